@@ -1,0 +1,73 @@
+//! What crosses the boundary between a controller and an arm (simulated or real).
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// One control period's command to an arm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ArmCommand {
+    /// Steering motor angle set points, degrees (negative pays the cable out: slack).
+    pub steer_motor_deg: [f64; 3],
+    /// Tip-rope speed set point, m/s (positive lets the arm grow).
+    pub rope_speed_mps: f64,
+    /// Pressure regulator set point, Pa.
+    pub pressure_setpoint_pa: f64,
+    /// Gripper closed (holding) or open.
+    pub gripper_closed: bool,
+}
+
+impl ArmCommand {
+    /// Everything released: motors at 0, rope still, the given pressure, gripper open.
+    #[must_use]
+    pub fn relaxed(pressure_pa: f64) -> Self {
+        Self { steer_motor_deg: [0.0; 3], rope_speed_mps: 0.0, pressure_setpoint_pa: pressure_pa, gripper_closed: false }
+    }
+
+    /// True if no field is NaN or infinite. A command that is not finite must
+    /// never reach a motor.
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        self.steer_motor_deg.iter().all(|v| v.is_finite()) && self.rope_speed_mps.is_finite() && self.pressure_setpoint_pa.is_finite()
+    }
+}
+
+/// A latched arm fault.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, thiserror::Error)]
+#[serde(tag = "fault", rename_all = "snake_case")]
+pub enum ArmFault {
+    /// Pressure went above the fabric's safe limit.
+    #[error("burst: pressure {pressure_pa:.0} Pa exceeded the fabric limit {limit_pa:.0} Pa")]
+    Burst {
+        /// Pressure at the fault.
+        pressure_pa: f64,
+        /// The limit.
+        limit_pa: f64,
+    },
+    /// The tip load exceeded the buckling limit at this pressure and length.
+    #[error("buckled: payload {payload_kg:.2} kg exceeded the limit {limit_kg:.2} kg")]
+    Buckled {
+        /// Payload at the fault.
+        payload_kg: f64,
+        /// The limit at the fault's pressure and length.
+        limit_kg: f64,
+    },
+}
+
+/// What the arm's sensors report in one control period.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ArmSensors {
+    /// Latest tip position from the tracker (arm frame, m), if any has arrived yet.
+    pub tip_position_m: Option<Vector3<f64>>,
+    /// True when `tip_position_m` is a sample that arrived during this period.
+    pub tip_sample_fresh: bool,
+    /// Steering motor encoders, degrees.
+    pub steer_motor_deg: [f64; 3],
+    /// Arm length from the rope encoder, m.
+    pub length_m: f64,
+    /// Measured pressure, Pa.
+    pub pressure_pa: f64,
+    /// The gripper holds something.
+    pub gripper_holding: bool,
+    /// A latched fault, if any.
+    pub fault: Option<ArmFault>,
+}

@@ -1,0 +1,29 @@
+//! The soft-growing manipulator of Dorosh et al. as pure geometry.
+//!
+//! * [`paper`]: the paper's kinematic model (eq. 1 and 2) and its closed-form
+//!   inverse, the reference feedforward of every steering controller.
+//! * [`pose`]: arm-frame spherical coordinates (length, pitch, rotation).
+//! * [`mount`]: where an arm sits on the platform (arm frame <-> platform frame).
+//! * [`sag`]: how gravity bends the arm (shared by the simulated plant and the
+//!   workspace check, so both agree on what is reachable).
+//! * [`workspace`]: cone workspace membership that says why a point is out.
+//! * [`arm_io`]: the command and sensor records that cross the arm boundary.
+//!
+//! Units are SI inside (m, s, kg, Pa); angles are degrees where the paper uses
+//! degrees, and every name says which.
+
+pub mod angles;
+pub mod arm_io;
+pub mod mount;
+pub mod paper;
+pub mod pose;
+pub mod sag;
+pub mod units;
+pub mod workspace;
+
+pub use arm_io::{ArmCommand, ArmFault, ArmSensors};
+pub use mount::ArmMount;
+pub use paper::{ModelError, MotorLayout, PaperModel, Sector};
+pub use pose::ArmPose;
+pub use sag::SagModel;
+pub use workspace::{GravityConditions, OutOfReach, Workspace};
