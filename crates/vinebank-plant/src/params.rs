@@ -1,0 +1,99 @@
+//! Physical parameters of the simulated arm and the curves fitted to the paper.
+
+use nalgebra::{Unit, Vector3};
+use serde::{Deserialize, Serialize};
+use vinebank_model::units::pa_to_psi;
+use vinebank_model::{MotorLayout, SagModel};
+
+/// Everything the plant needs. Built from `config/arm.toml` by `vinebank-config`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlantParams {
+    /// Pitch per degree of cable pull, deg/deg (paper's k, 0.104).
+    pub cable_gain_deg_per_deg: f64,
+    /// Steering motor layout.
+    pub layout: MotorLayout,
+    /// Mechanical steering limit of the collar, degrees (paper: 60).
+    pub max_pitch_deg: f64,
+    /// Steering motor first-order time constant, s.
+    pub steer_motor_time_constant_s: f64,
+    /// Steering motor speed limit, deg/s.
+    pub steer_motor_speed_max_dps: f64,
+    /// Steering motor travel, degrees (negative pays out: slack cable).
+    pub steer_motor_range_deg: [f64; 2],
+    /// Lag of the collar and arm behind the cable pulls, s.
+    pub collar_time_constant_s: f64,
+    /// Shortest and longest arm, m.
+    pub length_range_m: [f64; 2],
+    /// Extension speed gained per psi above the eversion threshold, m/s/psi.
+    pub extension_speed_per_psi_mps: f64,
+    /// Pressure below which the arm does not evert, psi.
+    pub eversion_threshold_psi: f64,
+    /// Upper bound of the extension speed (air supply flow), m/s.
+    pub extension_speed_cap_mps: f64,
+    /// Rope speed of the central motor with no load, m/s.
+    pub rope_free_speed_mps: f64,
+    /// Pressure at which the central motor stalls when retracting, psi.
+    pub rope_stall_pressure_psi: f64,
+    /// Central motor speed time constant, s.
+    pub rope_motor_time_constant_s: f64,
+    /// Pressure regulator time constant, s.
+    pub pressure_time_constant_s: f64,
+    /// Highest pressure the supply can give, Pa.
+    pub supply_pressure_max_pa: f64,
+    /// Fabric safe limit; above it the arm bursts, Pa (paper: 18 psi).
+    pub burst_pressure_pa: f64,
+    /// Gravity sag model.
+    pub sag: SagModel,
+    /// Mass of the end-effector mount, kg (paper: 275 g).
+    pub tip_mount_mass_kg: f64,
+    /// Mass of the gripper; counts as payload, kg.
+    pub gripper_mass_kg: f64,
+    /// Buckling payload per psi at the reference length, kg/psi (paper: 1.4 kg at 10 psi).
+    pub payload_limit_kg_per_psi: f64,
+    /// Length at which `payload_limit_kg_per_psi` holds, m (paper: 1.2).
+    pub payload_reference_length_m: f64,
+    /// Gravity direction in the arm frame (from the arm's mount).
+    pub gravity_arm: Unit<Vector3<f64>>,
+    /// Tip tracker sample rate, Hz (paper: 120).
+    pub mocap_rate_hz: f64,
+    /// Tip tracker latency, s.
+    pub mocap_latency_s: f64,
+    /// Tip tracker noise, standard deviation per axis, m.
+    pub mocap_noise_m: f64,
+    /// Steering encoder resolution, degrees.
+    pub encoder_resolution_deg: f64,
+    /// Rope encoder resolution, m.
+    pub length_encoder_resolution_m: f64,
+    /// Gripper closing time, s.
+    pub gripper_close_time_s: f64,
+    /// Tip-to-fruit distance within which a closing gripper catches it, m.
+    pub grasp_radius_m: f64,
+    /// How far a held fruit must be pulled from its stem to detach, m.
+    pub detach_distance_m: f64,
+}
+
+impl PlantParams {
+    /// Extension speed limit at a pressure: eversion speed grows linearly
+    /// with the pressure above the eversion threshold, capped by the supply.
+    #[must_use]
+    pub fn extension_speed_limit_mps(&self, pressure_pa: f64) -> f64 {
+        let over = pa_to_psi(pressure_pa) - self.eversion_threshold_psi;
+        (self.extension_speed_per_psi_mps * over).clamp(0.0, self.extension_speed_cap_mps)
+    }
+
+    /// Retraction speed limit at a pressure: the central motor's linear
+    /// torque-speed line, with rope tension proportional to pressure.
+    #[must_use]
+    pub fn retraction_speed_limit_mps(&self, pressure_pa: f64) -> f64 {
+        let load = (pa_to_psi(pressure_pa) / self.rope_stall_pressure_psi).clamp(0.0, 1.0);
+        self.rope_free_speed_mps * (1.0 - load)
+    }
+
+    /// Largest payload before buckling, kg: linear in pressure, inverse in length.
+    #[must_use]
+    pub fn payload_limit_kg(&self, pressure_pa: f64, length_m: f64) -> f64 {
+        let length = length_m.max(0.1 * self.payload_reference_length_m);
+        self.payload_limit_kg_per_psi * pa_to_psi(pressure_pa).max(0.0) * self.payload_reference_length_m / length
+    }
+
+}

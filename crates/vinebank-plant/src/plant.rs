@@ -1,0 +1,281 @@
+//! The arm's state and its integration step.
+//!
+//! Per step, in order: pressure regulator, steering motors, collar, central
+//! rope motor and length, gravity sag, fruit, faults, sensors. First-order
+//! dynamics use the exact exponential update, so any positive `dt` is stable.
+
+use crate::fruit::{Fruit, FruitState};
+use crate::mocap::Mocap;
+use crate::params::PlantParams;
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_pcg::Pcg64Mcg;
+use serde::Serialize;
+use vinebank_model::pose::direction;
+use vinebank_model::{ArmCommand, ArmFault, ArmPose, ArmSensors};
+
+/// The true state of the simulated arm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PlantState {
+    /// Simulated time since the plant was made, s.
+    pub time_s: f64,
+    /// Arm length, m.
+    pub length_m: f64,
+    /// Rate of change of the length, m/s.
+    pub length_rate_mps: f64,
+    /// Central rope motor speed, m/s.
+    pub rope_speed_mps: f64,
+    /// Arm pressure, Pa.
+    pub pressure_pa: f64,
+    /// Steering motor angles, degrees.
+    pub steer_motor_deg: [f64; 3],
+    /// Collar bend vector in the arm's y-z plane, degrees of pitch.
+    pub collar_bend_deg: [f64; 2],
+    /// Tip position, arm frame, m.
+    pub tip_position_m: Vector3<f64>,
+    /// Tip pose (length, pitch, rotation) in the arm frame.
+    pub tip_pose: ArmPose,
+    /// Current gravity sag angle, degrees.
+    pub sag_deg: f64,
+    /// Payload at the tip beyond the mount (gripper and fruit), kg.
+    pub payload_kg: f64,
+    /// Gripper closure, 0 open .. 1 closed.
+    pub gripper_closure: f64,
+    /// A latched fault.
+    pub fault: Option<ArmFault>,
+}
+
+/// A simulated arm.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    params: PlantParams,
+    state: PlantState,
+    extra_payload_kg: f64,
+    fruit: Option<Fruit>,
+    mocap: Mocap,
+    rng: Pcg64Mcg,
+}
+
+impl Plant {
+    /// A straight, still arm at `initial_length_m` and `initial_pressure_pa`.
+    #[must_use]
+    pub fn new(params: PlantParams, initial_length_m: f64, initial_pressure_pa: f64, seed: u64) -> Self {
+        let length_m = initial_length_m.clamp(params.length_range_m[0], params.length_range_m[1]);
+        let mut plant = Self {
+            params,
+            state: PlantState {
+                time_s: 0.0,
+                length_m,
+                length_rate_mps: 0.0,
+                rope_speed_mps: 0.0,
+                pressure_pa: initial_pressure_pa.clamp(0.0, params.supply_pressure_max_pa),
+                steer_motor_deg: [0.0; 3],
+                collar_bend_deg: [0.0; 2],
+                tip_position_m: Vector3::new(length_m, 0.0, 0.0),
+                tip_pose: ArmPose::straight(length_m),
+                sag_deg: 0.0,
+                payload_kg: params.gripper_mass_kg,
+                gripper_closure: 0.0,
+                fault: None,
+            },
+            extra_payload_kg: 0.0,
+            fruit: None,
+            mocap: Mocap::new(params.mocap_rate_hz, params.mocap_latency_s, params.mocap_noise_m),
+            rng: Pcg64Mcg::seed_from_u64(seed),
+        };
+        plant.update_tip();
+        plant.mocap.advance(0.0, &plant.state.tip_position_m, &mut plant.rng);
+        plant
+    }
+
+    /// The parameters this plant runs with.
+    #[must_use]
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    /// The true state.
+    #[must_use]
+    pub fn state(&self) -> &PlantState {
+        &self.state
+    }
+
+    /// Hangs an extra load on the tip (the paper's payload test), kg.
+    pub fn set_extra_payload_kg(&mut self, kg: f64) {
+        if kg.is_finite() {
+            self.extra_payload_kg = kg.max(0.0);
+        }
+    }
+
+    /// Puts a fruit in the scene near the arm (replacing any other).
+    pub fn place_fruit(&mut self, fruit: Fruit) {
+        self.fruit = Some(fruit);
+    }
+
+    /// The fruit the plant knows about, if any.
+    #[must_use]
+    pub fn fruit(&self) -> Option<&Fruit> {
+        self.fruit.as_ref()
+    }
+
+    /// Clears latched faults (an operator's reset after the cause is gone).
+    pub fn clear_fault(&mut self) {
+        self.state.fault = None;
+    }
+
+    /// Advances the arm by `dt_s` under `cmd`. A non-positive or non-finite
+    /// `dt_s` leaves the arm as it is; non-finite command fields hold the
+    /// previous value of that actuator.
+    pub fn step(&mut self, dt_s: f64, cmd: &ArmCommand) -> &PlantState {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return &self.state;
+        }
+        let p = self.params;
+        let s = &mut self.state;
+        s.time_s += dt_s;
+
+        // Pressure regulator (vents after a burst).
+        let set = if matches!(s.fault, Some(ArmFault::Burst { .. })) {
+            0.0
+        } else if cmd.pressure_setpoint_pa.is_finite() {
+            cmd.pressure_setpoint_pa.clamp(0.0, p.supply_pressure_max_pa)
+        } else {
+            s.pressure_pa
+        };
+        s.pressure_pa += (set - s.pressure_pa) * lag(dt_s, p.pressure_time_constant_s);
+
+        // Steering motors: first order towards the set point, speed limited.
+        let max_step = p.steer_motor_speed_max_dps * dt_s;
+        let a_motor = lag(dt_s, p.steer_motor_time_constant_s);
+        for (angle, &target) in s.steer_motor_deg.iter_mut().zip(cmd.steer_motor_deg.iter()) {
+            if target.is_finite() {
+                let target = target.clamp(p.steer_motor_range_deg[0], p.steer_motor_range_deg[1]);
+                *angle += ((target - *angle) * a_motor).clamp(-max_step, max_step);
+            }
+        }
+
+        // Collar: follows the vector sum of the cable pulls (slack cables pull nothing).
+        let mut pull = [0.0f64; 2];
+        for (i, &angle) in s.steer_motor_deg.iter().enumerate() {
+            let tension = angle.max(0.0) * p.cable_gain_deg_per_deg;
+            let (sb, cb) = p.layout.motor_direction_deg(i).to_radians().sin_cos();
+            pull[0] += tension * cb;
+            pull[1] += tension * sb;
+        }
+        let mag = (pull[0] * pull[0] + pull[1] * pull[1]).sqrt();
+        if mag > p.max_pitch_deg {
+            let scale = p.max_pitch_deg / mag;
+            pull[0] *= scale;
+            pull[1] *= scale;
+        }
+        let a_collar = lag(dt_s, p.collar_time_constant_s);
+        s.collar_bend_deg[0] += (pull[0] - s.collar_bend_deg[0]) * a_collar;
+        s.collar_bend_deg[1] += (pull[1] - s.collar_bend_deg[1]) * a_collar;
+
+        // Central motor and length: pressure pushes the arm out, the rope holds it back.
+        if cmd.rope_speed_mps.is_finite() {
+            s.rope_speed_mps += (cmd.rope_speed_mps - s.rope_speed_mps) * lag(dt_s, p.rope_motor_time_constant_s);
+        }
+        let rate = if s.rope_speed_mps >= 0.0 {
+            s.rope_speed_mps.min(p.extension_speed_limit_mps(s.pressure_pa))
+        } else {
+            s.rope_speed_mps.max(-p.retraction_speed_limit_mps(s.pressure_pa))
+        };
+        let new_length = (s.length_m + rate * dt_s).clamp(p.length_range_m[0], p.length_range_m[1]);
+        s.length_rate_mps = (new_length - s.length_m) / dt_s;
+        s.length_m = new_length;
+
+        // Gripper.
+        let closing = if cmd.gripper_closed { 1.0 } else { -1.0 };
+        s.gripper_closure = (s.gripper_closure + closing * dt_s / p.gripper_close_time_s.max(1e-6)).clamp(0.0, 1.0);
+
+        self.update_fruit();
+        self.update_faults();
+        self.update_tip();
+        let (tip, rng) = (self.state.tip_position_m, &mut self.rng);
+        self.mocap.advance(self.state.time_s, &tip, rng);
+        &self.state
+    }
+
+    fn tip_mass_kg(&self) -> f64 {
+        self.params.tip_mount_mass_kg + self.state.payload_kg
+    }
+
+    fn update_tip(&mut self) {
+        let p = &self.params;
+        let [by, bz] = self.state.collar_bend_deg;
+        let pitch = (by * by + bz * bz).sqrt();
+        let rotation = if pitch > 0.0 { bz.atan2(by).to_degrees() } else { 0.0 };
+        let collar = direction(pitch, rotation);
+        // A buckled arm has lost its stiffness: sag as if unpressurised.
+        let pressure = if matches!(self.state.fault, Some(ArmFault::Buckled { .. })) { 0.0 } else { self.state.pressure_pa };
+        let sag = p.sag.sag_angle_rad(&collar, self.state.length_m, pressure, self.tip_mass_kg(), &p.gravity_arm);
+        let tip_dir = vinebank_model::sag::rotate_towards(&collar, &p.gravity_arm, sag);
+        self.state.sag_deg = sag.to_degrees();
+        self.state.tip_position_m = tip_dir * self.state.length_m;
+        self.state.tip_pose = ArmPose::from_cartesian(&self.state.tip_position_m);
+    }
+
+    fn update_fruit(&mut self) {
+        let closed = self.state.gripper_closure >= 1.0;
+        let tip = self.state.tip_position_m;
+        let p = self.params;
+        let mut fruit_mass = 0.0;
+        if let Some(f) = self.fruit.as_mut() {
+            let dist = (tip - f.position_m).norm();
+            f.state = match f.state {
+                FruitState::OnTree if closed && f.graspable && dist <= p.grasp_radius_m => FruitState::GraspedOnStem,
+                FruitState::GraspedOnStem if !closed => FruitState::OnTree,
+                FruitState::GraspedOnStem if dist >= p.detach_distance_m => FruitState::Held,
+                FruitState::Held if !closed => FruitState::Released,
+                other => other,
+            };
+            if f.state == FruitState::Held {
+                fruit_mass = f.mass_kg;
+            }
+        }
+        self.state.payload_kg = p.gripper_mass_kg + self.extra_payload_kg + fruit_mass;
+    }
+
+    fn update_faults(&mut self) {
+        let p = &self.params;
+        let s = &mut self.state;
+        if s.fault.is_some() {
+            return;
+        }
+        if s.pressure_pa > p.burst_pressure_pa {
+            s.fault = Some(ArmFault::Burst { pressure_pa: s.pressure_pa, limit_pa: p.burst_pressure_pa });
+            return;
+        }
+        let limit_kg = p.payload_limit_kg(s.pressure_pa, s.length_m);
+        if s.payload_kg > limit_kg {
+            s.fault = Some(ArmFault::Buckled { payload_kg: s.payload_kg, limit_kg });
+        }
+    }
+
+    /// What the arm's sensors report now: the latest tracker sample, encoders
+    /// (quantised), pressure and the gripper's hold.
+    #[must_use]
+    pub fn sensors(&self) -> ArmSensors {
+        let p = &self.params;
+        let (tip, fresh) = self.mocap.latest();
+        let q = |v: f64, r: f64| if r > 0.0 { (v / r).round() * r } else { v };
+        let holding = self.state.gripper_closure >= 1.0
+            && self.fruit.is_some_and(|f| matches!(f.state, FruitState::GraspedOnStem | FruitState::Held));
+        ArmSensors {
+            tip_position_m: tip,
+            tip_sample_fresh: fresh,
+            steer_motor_deg: self.state.steer_motor_deg.map(|a| q(a, p.encoder_resolution_deg)),
+            length_m: q(self.state.length_m, p.length_encoder_resolution_m),
+            pressure_pa: self.state.pressure_pa,
+            gripper_holding: holding,
+            fault: self.state.fault,
+        }
+    }
+}
+
+/// Fraction of the way a first-order system with time constant `tau_s`
+/// closes its gap in `dt_s`.
+fn lag(dt_s: f64, tau_s: f64) -> f64 {
+    if tau_s <= 0.0 { 1.0 } else { 1.0 - (-dt_s / tau_s).exp() }
+}
