@@ -1,1 +1,15 @@
-//! stub
+//! vinebank's configuration: `config/arm.toml`, typed and checked.
+//!
+//! The file is the single source of defaults: [`ArmConfig::embedded_default`]
+//! parses the copy of `config/arm.toml` compiled into the binary, so the
+//! tools run with no files on disk. Errors say which file, which key, why.
+
+mod arm;
+mod error;
+mod validate;
+
+pub use arm::*;
+pub use error::ConfigError;
+
+/// The text of `config/arm.toml`, compiled in.
+pub const EMBEDDED_ARM_TOML: &str = include_str!("../../../config/arm.toml");

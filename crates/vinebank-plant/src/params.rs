@@ -97,3 +97,41 @@ impl PlantParams {
     }
 
 }
+
+#[cfg(test)]
+pub(crate) fn test_params() -> PlantParams {
+    use vinebank_model::units::psi_to_pa;
+    PlantParams {
+        cable_gain_deg_per_deg: 0.104,
+        layout: MotorLayout::default(),
+        max_pitch_deg: 60.0,
+        steer_motor_time_constant_s: 0.03,
+        steer_motor_speed_max_dps: 720.0,
+        steer_motor_range_deg: [-90.0, 720.0],
+        collar_time_constant_s: 0.08,
+        length_range_m: [0.0, 1.2],
+        extension_speed_per_psi_mps: 0.27 / 7.0,
+        eversion_threshold_psi: 1.0,
+        extension_speed_cap_mps: 0.4,
+        rope_free_speed_mps: 0.3,
+        rope_stall_pressure_psi: 18.0,
+        rope_motor_time_constant_s: 0.02,
+        pressure_time_constant_s: 0.25,
+        supply_pressure_max_pa: psi_to_pa(20.0),
+        burst_pressure_pa: psi_to_pa(18.0),
+        sag: SagModel { bending_stiffness_nm_per_rad_per_psi: 4.5, arm_linear_density_kg_per_m: 0.12 },
+        tip_mount_mass_kg: 0.275,
+        gripper_mass_kg: 0.0,
+        payload_limit_kg_per_psi: 0.14,
+        payload_reference_length_m: 1.2,
+        gravity_arm: Unit::new_normalize(Vector3::new(0.0, 0.0, -1.0)),
+        mocap_rate_hz: 120.0,
+        mocap_latency_s: 0.008,
+        mocap_noise_m: 0.0003,
+        encoder_resolution_deg: 0.1,
+        length_encoder_resolution_m: 0.0005,
+        gripper_close_time_s: 0.15,
+        grasp_radius_m: 0.03,
+        detach_distance_m: 0.05,
+    }
+}

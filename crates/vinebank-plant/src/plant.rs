@@ -279,3 +279,128 @@ impl Plant {
 fn lag(dt_s: f64, tau_s: f64) -> f64 {
     if tau_s <= 0.0 { 1.0 } else { 1.0 - (-dt_s / tau_s).exp() }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::test_params;
+    use proptest::prelude::*;
+    use vinebank_model::units::psi_to_pa;
+
+    fn run(plant: &mut Plant, cmd: &ArmCommand, seconds: f64) {
+        let n = (seconds / 0.001).round() as usize;
+        for _ in 0..n {
+            plant.step(0.001, cmd);
+        }
+    }
+
+    fn cmd(motors: [f64; 3], rope: f64, psi: f64) -> ArmCommand {
+        ArmCommand { steer_motor_deg: motors, rope_speed_mps: rope, pressure_setpoint_pa: psi_to_pa(psi), gripper_closed: false }
+    }
+
+    #[test]
+    fn a_paid_out_cable_pulls_nothing() {
+        let mut a = Plant::new(test_params(), 0.8, psi_to_pa(8.0), 1);
+        let mut b = Plant::new(test_params(), 0.8, psi_to_pa(8.0), 1);
+        run(&mut a, &cmd([200.0, 0.0, 0.0], 0.0, 8.0), 2.0);
+        run(&mut b, &cmd([200.0, -80.0, -80.0], 0.0, 8.0), 2.0);
+        assert_eq!(a.state().collar_bend_deg, b.state().collar_bend_deg);
+    }
+
+    #[test]
+    fn pitch_saturates_at_sixty_degrees() {
+        let mut p = Plant::new(test_params(), 0.5, psi_to_pa(8.0), 1);
+        run(&mut p, &cmd([720.0, 720.0, 0.0], 0.0, 8.0), 3.0);
+        let [y, z] = p.state().collar_bend_deg;
+        let collar_pitch = (y * y + z * z).sqrt();
+        assert!((collar_pitch - 60.0).abs() < 0.01, "{collar_pitch}");
+    }
+
+    #[test]
+    fn direction_is_the_true_vector_sum_not_the_linear_blend() {
+        let mut p = Plant::new(test_params(), 0.5, psi_to_pa(8.0), 1);
+        run(&mut p, &cmd([200.0, 100.0, 0.0], 0.0, 8.0), 3.0);
+        let [y, z] = p.state().collar_bend_deg;
+        let rot = z.atan2(y).to_degrees();
+        // Vector sum: atan2(100 sin120, 200 + 100 cos120) = 30 deg; the paper's blend says 40.
+        assert!((rot - 30.0).abs() < 0.1, "{rot}");
+    }
+
+    #[test]
+    fn over_the_fabric_limit_it_bursts() {
+        let mut p = Plant::new(test_params(), 0.5, psi_to_pa(8.0), 1);
+        run(&mut p, &cmd([0.0; 3], 0.0, 19.5), 3.0);
+        assert!(matches!(p.state().fault, Some(ArmFault::Burst { .. })));
+    }
+
+    #[test]
+    fn an_overload_buckles_the_arm() {
+        let mut p = Plant::new(test_params(), 1.2, psi_to_pa(10.0), 1);
+        p.set_extra_payload_kg(1.3);
+        run(&mut p, &cmd([0.0; 3], 0.0, 10.0), 0.1);
+        assert_eq!(p.state().fault, None);
+        p.set_extra_payload_kg(1.5);
+        run(&mut p, &cmd([0.0; 3], 0.0, 10.0), 0.1);
+        assert!(matches!(p.state().fault, Some(ArmFault::Buckled { .. })));
+    }
+
+    #[test]
+    fn same_seed_same_run_other_seed_other_noise() {
+        let mut a = Plant::new(test_params(), 0.5, psi_to_pa(8.0), 7);
+        let mut b = Plant::new(test_params(), 0.5, psi_to_pa(8.0), 7);
+        let mut c = Plant::new(test_params(), 0.5, psi_to_pa(8.0), 8);
+        let k = cmd([100.0, 50.0, 0.0], 0.1, 8.0);
+        run(&mut a, &k, 1.0);
+        run(&mut b, &k, 1.0);
+        run(&mut c, &k, 1.0);
+        assert_eq!(a.sensors(), b.sensors());
+        assert_ne!(a.sensors().tip_position_m, c.sensors().tip_position_m);
+    }
+
+    #[test]
+    fn the_tracker_runs_at_its_rate_with_its_latency() {
+        let mut p = Plant::new(test_params(), 0.5, psi_to_pa(8.0), 1);
+        let mut fresh = 0;
+        let k = cmd([0.0; 3], 0.0, 8.0);
+        for _ in 0..1000 {
+            p.step(0.001, &k);
+            fresh += usize::from(p.sensors().tip_sample_fresh);
+        }
+        assert!((119..=121).contains(&fresh), "{fresh} samples in 1 s");
+    }
+
+    #[test]
+    fn a_fruit_is_grasped_detached_and_released() {
+        let mut p = Plant::new(test_params(), 0.5, psi_to_pa(8.0), 1);
+        let at = p.state().tip_position_m;
+        p.place_fruit(Fruit::on_tree(at, 0.2));
+        let mut k = cmd([0.0; 3], 0.0, 8.0);
+        k.gripper_closed = true;
+        run(&mut p, &k, 0.3);
+        assert!(p.sensors().gripper_holding);
+        assert_eq!(p.fruit().unwrap().state, FruitState::GraspedOnStem);
+        k.rope_speed_mps = -0.2;
+        run(&mut p, &k, 0.5);
+        assert_eq!(p.fruit().unwrap().state, FruitState::Held);
+        assert!((p.state().payload_kg - 0.2).abs() < 1e-12);
+        k.gripper_closed = false;
+        run(&mut p, &k, 0.3);
+        assert_eq!(p.fruit().unwrap().state, FruitState::Released);
+        assert_eq!(p.state().payload_kg, 0.0);
+    }
+
+    proptest! {
+        #[test]
+        fn hostile_commands_never_make_the_state_non_finite(
+            steps in proptest::collection::vec((any::<f64>(), any::<f64>(), any::<f64>(), any::<f64>(), any::<f64>(), any::<f64>()), 1..60),
+        ) {
+            let mut p = Plant::new(test_params(), 0.5, psi_to_pa(8.0), 3);
+            for (a, b, c, rope, pr, dt) in steps {
+                let s = *p.step(dt.abs().min(0.5), &cmd([a, b, c], rope, pr / 6894.757));
+                prop_assert!(s.tip_position_m.iter().all(|v| v.is_finite()));
+                prop_assert!(s.length_m.is_finite() && s.pressure_pa.is_finite());
+                prop_assert!(s.steer_motor_deg.iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+}
