@@ -89,8 +89,8 @@ impl SteeringController {
         self.command
     }
 
-    /// Sets the desired pitch and rotation (degrees). A new target resets
-    /// both PIDs; the same target again changes nothing. Non-finite or
+    /// Sets the desired pitch and rotation (degrees). A target in another
+    /// sector resets both PIDs; the same target again changes nothing. Non-finite or
     /// negative pitch is ignored (the previous target stays).
     pub fn set_target(&mut self, pitch_deg: f64, rotation_deg: f64) {
         if !(pitch_deg.is_finite() && rotation_deg.is_finite()) || pitch_deg < 0.0 {
@@ -110,9 +110,14 @@ impl SteeringController {
         let (base_pitch_deg, base_rotation_rel_deg) =
             if self.params.feedforward { (pitch_deg, rel) } else { (0.0, sector.lower_deg()) };
         let target = Target { pitch_deg, rotation_deg, sector, base_pitch_deg, base_rotation_rel_deg };
+        // Within a sector the integrals carry over (bumpless: they hold the
+        // gravity and model-error correction, which changes little between
+        // nearby targets); a new sector starts from scratch.
+        if self.target.map(|t| t.sector) != Some(sector) {
+            self.pitch_pid.reset();
+            self.rotation_pid.reset();
+        }
         self.target = Some(target);
-        self.pitch_pid.reset();
-        self.rotation_pid.reset();
         self.pitch_pid.set_output_limits(-base_pitch_deg, self.params.max_pitch_command_deg - base_pitch_deg);
         let lower = sector.lower_deg();
         self.rotation_pid.set_output_limits(lower - base_rotation_rel_deg, lower + 120.0 - base_rotation_rel_deg);

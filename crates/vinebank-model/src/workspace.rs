@@ -274,7 +274,8 @@ pub fn arcs_of(flags: &[bool], step_deg: f64) -> Vec<(f64, f64)> {
                 lo -= 360.0;
                 hi -= 360.0;
             }
-            if hi > 360.0 {
+            // Runs that end at or past 360 read better just below 0 (-33..0, not 327..360).
+            if hi >= 360.0 {
                 lo -= 360.0;
                 hi -= 360.0;
             }

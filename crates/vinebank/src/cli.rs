@@ -1,0 +1,87 @@
+//! The command line, as clap sees it.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// vinebank: a bank of soft-growing arms harvesting apples.
+#[derive(Debug, Parser)]
+#[command(name = "vinebank", version, about)]
+pub struct Cli {
+    /// Arm configuration (TOML). Default: the compiled-in config/arm.toml.
+    #[arg(long, global = true, value_name = "FILE")]
+    pub arm_config: Option<PathBuf>,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// The paper's kinematic model (eq. 1 and 2) and its inverse.
+    Model {
+        /// Which direction.
+        #[command(subcommand)]
+        direction: ModelCommand,
+    },
+    /// Run plant and controllers to one target and report how they settle.
+    StepResponse(StepResponseArgs),
+    /// The paper's specification beside what the simulated arm measures.
+    Spec {
+        /// JSON on stdout: a list of {name, paper, simulated, unit}.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `vinebank model ...`
+#[derive(Debug, Subcommand)]
+pub enum ModelCommand {
+    /// Motor angles -> pitch, rotation, sector. Prints JSON.
+    Forward {
+        /// Motor angles 1,2,3 in degrees (one must be 0).
+        #[arg(long, value_name = "A,B,C", value_delimiter = ',', num_args = 3, allow_hyphen_values = true)]
+        phi_deg: Vec<f64>,
+        /// Model coefficient (default: from the arm config).
+        #[arg(long)]
+        k: Option<f64>,
+    },
+    /// Pitch and rotation -> motor angles of the sector's two motors. Prints JSON.
+    Inverse {
+        /// Pitch alpha, degrees (0..90).
+        #[arg(long, allow_hyphen_values = true)]
+        pitch_deg: f64,
+        /// Rotation theta, degrees.
+        #[arg(long, allow_hyphen_values = true)]
+        rotation_deg: f64,
+        /// Model coefficient (default: from the arm config).
+        #[arg(long)]
+        k: Option<f64>,
+    },
+}
+
+/// `vinebank step-response ...`
+#[derive(Debug, Args)]
+pub struct StepResponseArgs {
+    /// Target in the arm frame, metres.
+    #[arg(long, value_name = "X,Y,Z", value_delimiter = ',', num_args = 3, allow_hyphen_values = true)]
+    pub target: Vec<f64>,
+    /// PID alone, without the model feedforward (same gains).
+    #[arg(long)]
+    pub no_feedforward: bool,
+    /// Arm pressure, psi (default: the operating pressure).
+    #[arg(long)]
+    pub pressure_psi: Option<f64>,
+    /// How long to run, seconds.
+    #[arg(long, default_value_t = 6.0)]
+    pub duration_s: f64,
+    /// Noise seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print the figures as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the trajectory (every 10 ms) as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+}
