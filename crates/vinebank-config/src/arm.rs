@@ -236,9 +236,11 @@ impl ArmConfig {
         let s = &self.steering_motors;
         c.non_negative("steering_motors.time_constant_s", s.time_constant_s);
         c.positive("steering_motors.speed_max_dps", s.speed_max_dps);
-        c.rule("steering_motors.range_deg", s.range_deg[0].is_finite() && s.range_deg[1].is_finite() && s.range_deg[0] < s.range_deg[1], || {
-            format!("{:?} must be [low, high] with low < high", s.range_deg)
-        });
+        c.rule(
+            "steering_motors.range_deg",
+            s.range_deg[0].is_finite() && s.range_deg[1].is_finite() && s.range_deg[0] < s.range_deg[1],
+            || format!("{:?} must be [low, high] with low < high", s.range_deg),
+        );
         c.non_negative("steering_motors.collar_time_constant_s", s.collar_time_constant_s);
         c.non_negative("steering_motors.encoder_resolution_deg", s.encoder_resolution_deg);
         let l = &self.length_drive;
@@ -290,7 +292,14 @@ impl ArmConfig {
         c.positive("sequencer.length_tolerance_m", q.length_tolerance_m);
         c.non_negative("sequencer.release_open_s", q.release_open_s);
         let to = &q.timeouts_s;
-        for (name, v) in [("aim", to.aim), ("extend", to.extend), ("grasp", to.grasp), ("detach", to.detach), ("release", to.release), ("retract", to.retract)] {
+        for (name, v) in [
+            ("aim", to.aim),
+            ("extend", to.extend),
+            ("grasp", to.grasp),
+            ("detach", to.detach),
+            ("release", to.release),
+            ("retract", to.retract),
+        ] {
             c.positive(&format!("sequencer.timeouts_s.{name}"), v);
         }
         c.finish()
@@ -342,8 +351,7 @@ impl ArmConfig {
     /// Plant parameters for an arm on `mount`.
     #[must_use]
     pub fn plant_params(&self, mount: &ArmMount) -> PlantParams {
-        let (g, s, l, p, t, se) =
-            (&self.geometry, &self.steering_motors, &self.length_drive, &self.pressure, &self.tip, &self.sensing);
+        let (g, s, l, p, t, se) = (&self.geometry, &self.steering_motors, &self.length_drive, &self.pressure, &self.tip, &self.sensing);
         PlantParams {
             cable_gain_deg_per_deg: self.kinematics.cable_gain_deg_per_deg,
             layout: self.layout(),

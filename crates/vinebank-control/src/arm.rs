@@ -194,11 +194,7 @@ mod tests {
     }
 
     fn setpoint() -> ArmSetpoint {
-        ArmSetpoint {
-            pose: ArmPose { length_m: 1.0, pitch_deg: 20.0, rotation_deg: 45.0 },
-            pressure_pa: 55_000.0,
-            gripper_closed: false,
-        }
+        ArmSetpoint { pose: ArmPose { length_m: 1.0, pitch_deg: 20.0, rotation_deg: 45.0 }, pressure_pa: 55_000.0, gripper_closed: false }
     }
 
     #[test]

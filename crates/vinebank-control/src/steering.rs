@@ -107,8 +107,7 @@ impl SteeringController {
         let offset = self.params.model.layout.offset_deg;
         let rel = wrap_360(rotation_deg - offset);
         let sector = Sector::of_relative_rotation(rel);
-        let (base_pitch_deg, base_rotation_rel_deg) =
-            if self.params.feedforward { (pitch_deg, rel) } else { (0.0, sector.lower_deg()) };
+        let (base_pitch_deg, base_rotation_rel_deg) = if self.params.feedforward { (pitch_deg, rel) } else { (0.0, sector.lower_deg()) };
         let target = Target { pitch_deg, rotation_deg, sector, base_pitch_deg, base_rotation_rel_deg };
         // Within a sector the integrals carry over (bumpless: they hold the
         // gravity and model-error correction, which changes little between

@@ -342,11 +342,12 @@ pub fn pick_times_s(config: &ArmConfig, target: ArmPose) -> (Option<f64>, Option
 #[must_use]
 pub fn spec_table(config: &ArmConfig) -> Vec<SpecRow> {
     use Figure::{Number, Range, Text};
-    let mut rows = Vec::new();
-    rows.push(row("arm length (max)", Number(1.2), Number(max_length_m(config, 8.0)), "m"));
-    rows.push(row("steering limit (pitch)", Number(60.0), Number(max_pitch_deg(config)), "deg"));
-    rows.push(row("extension speed at 8 psi", Number(0.27), num(extension_speed_mps(config, 8.0)), "m/s"));
-    rows.push(row("retraction speed at 3 psi", Number(0.25), num(retraction_speed_mps(config, 3.0)), "m/s"));
+    let mut rows = vec![
+        row("arm length (max)", Number(1.2), Number(max_length_m(config, 8.0)), "m"),
+        row("steering limit (pitch)", Number(60.0), Number(max_pitch_deg(config)), "deg"),
+        row("extension speed at 8 psi", Number(0.27), num(extension_speed_mps(config, 8.0)), "m/s"),
+        row("retraction speed at 3 psi", Number(0.25), num(retraction_speed_mps(config, 3.0)), "m/s"),
+    ];
 
     let grid = k_grid(config, &K_PRESSURES_PSI, &K_LENGTHS_M);
     let ks: Vec<f64> = grid.iter().filter_map(|g| g.2).collect();

@@ -95,7 +95,6 @@ impl PlantParams {
         let length = length_m.max(0.1 * self.payload_reference_length_m);
         self.payload_limit_kg_per_psi * pa_to_psi(pressure_pa).max(0.0) * self.payload_reference_length_m / length
     }
-
 }
 
 #[cfg(test)]

@@ -40,10 +40,10 @@ pub enum ModelCommand {
     /// Motor angles -> pitch, rotation, sector. Prints JSON.
     Forward {
         /// Motor angles 1,2,3 in degrees (one must be 0).
-        #[arg(long, value_name = "A,B,C", value_delimiter = ',', num_args = 3, allow_hyphen_values = true)]
-        phi_deg: Vec<f64>,
+        #[arg(long, value_name = "A,B,C", value_parser = triple, allow_hyphen_values = true)]
+        phi_deg: [f64; 3],
         /// Model coefficient (default: from the arm config).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         k: Option<f64>,
     },
     /// Pitch and rotation -> motor angles of the sector's two motors. Prints JSON.
@@ -55,7 +55,7 @@ pub enum ModelCommand {
         #[arg(long, allow_hyphen_values = true)]
         rotation_deg: f64,
         /// Model coefficient (default: from the arm config).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         k: Option<f64>,
     },
 }
@@ -64,8 +64,8 @@ pub enum ModelCommand {
 #[derive(Debug, Args)]
 pub struct StepResponseArgs {
     /// Target in the arm frame, metres.
-    #[arg(long, value_name = "X,Y,Z", value_delimiter = ',', num_args = 3, allow_hyphen_values = true)]
-    pub target: Vec<f64>,
+    #[arg(long, value_name = "X,Y,Z", value_parser = triple, allow_hyphen_values = true)]
+    pub target: [f64; 3],
     /// PID alone, without the model feedforward (same gains).
     #[arg(long)]
     pub no_feedforward: bool,
@@ -84,4 +84,20 @@ pub struct StepResponseArgs {
     /// Write the trajectory (every 10 ms) as CSV.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+}
+
+/// Parses `A,B,C` into three finite numbers.
+fn triple(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!("expected three comma-separated numbers, got {}", parts.len()));
+    }
+    let mut out = [0.0; 3];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p.parse::<f64>().map_err(|_| format!("{p:?} is not a number"))?;
+        if !o.is_finite() {
+            return Err(format!("{p:?} is not a finite number"));
+        }
+    }
+    Ok(out)
 }

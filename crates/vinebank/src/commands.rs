@@ -36,8 +36,7 @@ fn model(config: &ArmConfig, direction: ModelCommand) -> Result<()> {
     match direction {
         ModelCommand::Forward { phi_deg, k } => {
             let m = model_with_k(config, k)?;
-            let phi: [f64; 3] = phi_deg.try_into().map_err(|_| anyhow::anyhow!("--phi-deg takes three angles"))?;
-            let f = m.forward(phi).context("forward model")?;
+            let f = m.forward(phi_deg).context("forward model")?;
             println!("{}", json!({"pitch_deg": f.pitch_deg, "rotation_deg": f.rotation_deg, "sector": f.sector.number()}));
         }
         ModelCommand::Inverse { pitch_deg, rotation_deg, k } => {
@@ -50,7 +49,7 @@ fn model(config: &ArmConfig, direction: ModelCommand) -> Result<()> {
 }
 
 fn step_response(config: &ArmConfig, args: &StepResponseArgs) -> Result<()> {
-    let [x, y, z]: [f64; 3] = args.target.clone().try_into().map_err(|_| anyhow::anyhow!("--target takes X,Y,Z"))?;
+    let [x, y, z] = args.target;
     let target = Vector3::new(x, y, z);
     let ws: Workspace = config.workspace();
     ws.check(&target, None).map_err(|why| anyhow::anyhow!("--target {x},{y},{z} is unreachable: {why}"))?;
@@ -69,9 +68,33 @@ fn step_response(config: &ArmConfig, args: &StepResponseArgs) -> Result<()> {
     let r = step_response::run(config, &opts);
     if let Some(path) = &args.csv {
         let mut w = csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
-        w.write_record(["t_s", "x_m", "y_m", "z_m", "pitch_deg", "rotation_deg", "length_m", "phi1_deg", "phi2_deg", "phi3_deg", "error_m"])?;
+        w.write_record([
+            "t_s",
+            "x_m",
+            "y_m",
+            "z_m",
+            "pitch_deg",
+            "rotation_deg",
+            "length_m",
+            "phi1_deg",
+            "phi2_deg",
+            "phi3_deg",
+            "error_m",
+        ])?;
         for s in &r.trajectory {
-            let row = [s.t_s, s.tip_m[0], s.tip_m[1], s.tip_m[2], s.pitch_deg, s.rotation_deg, s.length_m, s.motor_deg[0], s.motor_deg[1], s.motor_deg[2], s.error_m];
+            let row = [
+                s.t_s,
+                s.tip_m[0],
+                s.tip_m[1],
+                s.tip_m[2],
+                s.pitch_deg,
+                s.rotation_deg,
+                s.length_m,
+                s.motor_deg[0],
+                s.motor_deg[1],
+                s.motor_deg[2],
+                s.error_m,
+            ];
             w.write_record(row.iter().map(|v| format!("{v:.6}")))?;
         }
         w.flush().with_context(|| format!("cannot write {}", path.display()))?;
@@ -82,7 +105,10 @@ fn step_response(config: &ArmConfig, args: &StepResponseArgs) -> Result<()> {
         let settle = r.settling_time_s.map_or("never (within the run)".to_owned(), |t| format!("{t:.3} s"));
         println!("target            {x:.3}, {y:.3}, {z:.3} m (arm frame), feedforward {}", if r.feedforward { "on" } else { "off" });
         println!("settling time     {settle}");
-        println!("steady-state err  {:.4} m, pitch {:.2} deg, rotation {:.2} deg", r.steady_state_error_m, r.steady_state_error_pitch_deg, r.steady_state_error_rotation_deg);
+        println!(
+            "steady-state err  {:.4} m, pitch {:.2} deg, rotation {:.2} deg",
+            r.steady_state_error_m, r.steady_state_error_pitch_deg, r.steady_state_error_rotation_deg
+        );
         println!("overshoot         {:.4} m", r.overshoot_m);
     }
     Ok(())

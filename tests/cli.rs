@@ -1,0 +1,129 @@
+//! The command line as a user (or another tool) runs it.
+
+use std::io::Write;
+use vinebank_tests::{json_stdout, vinebank};
+
+fn stderr(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn assert_one_clear_error(out: &std::process::Output, must_mention: &str) {
+    assert!(!out.status.success(), "expected failure, got success: {}", String::from_utf8_lossy(&out.stdout));
+    let err = stderr(out);
+    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "expected one error line, got: {err:?}");
+    assert!(lines[0].starts_with("error"), "{err}");
+    assert!(err.contains(must_mention), "error should mention {must_mention:?}: {err}");
+}
+
+#[test]
+fn model_forward_prints_the_documented_keys() {
+    let out = vinebank(&["model", "forward", "--phi-deg", "100,100,0"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v = json_stdout(&out);
+    assert!((v["pitch_deg"].as_f64().unwrap() - 10.4).abs() < 1e-9, "{v}");
+    assert!((v["rotation_deg"].as_f64().unwrap() - 60.0).abs() < 1e-9, "{v}");
+    assert_eq!(v["sector"], 1);
+    let keys: Vec<&String> = v.as_object().unwrap().keys().collect();
+    assert_eq!(keys.len(), 3, "{v}");
+}
+
+#[test]
+fn model_inverse_round_trips_through_forward() {
+    let out = vinebank(&["model", "inverse", "--pitch-deg", "30", "--rotation-deg", "300", "--k", "0.1"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v = json_stdout(&out);
+    assert_eq!(v["sector"], 3);
+    let phi: Vec<f64> = v["phi_deg"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    assert_eq!(phi.len(), 3);
+    assert_eq!(phi[1], 0.0, "motor 2 is released in S3");
+    let arg = format!("{},{},{}", phi[0], phi[1], phi[2]);
+    let back = json_stdout(&vinebank(&["model", "forward", "--phi-deg", &arg, "--k", "0.1"]));
+    assert!((back["pitch_deg"].as_f64().unwrap() - 30.0).abs() < 1e-9, "{back}");
+    assert!((back["rotation_deg"].as_f64().unwrap() - 300.0).abs() < 1e-9, "{back}");
+}
+
+#[test]
+fn three_motors_pulling_is_one_clear_error() {
+    assert_one_clear_error(&vinebank(&["model", "forward", "--phi-deg", "1,2,3"]), "all three motors");
+}
+
+#[test]
+fn bad_cli_input_is_one_clear_error() {
+    assert_one_clear_error(&vinebank(&["model", "forward", "--phi-deg", "1,x,3"]), "--phi-deg");
+    assert_one_clear_error(&vinebank(&["model", "inverse", "--pitch-deg", "120", "--rotation-deg", "0"]), "pitch");
+    assert_one_clear_error(&vinebank(&["model", "inverse", "--pitch-deg", "10", "--rotation-deg", "0", "--k", "-1"]), "--k");
+    assert_one_clear_error(&vinebank(&["step-response", "--target", "2.0,0,0"]), "too far");
+    assert_one_clear_error(&vinebank(&["step-response", "--target", "0.8,0.1,0.1", "--pressure-psi", "15"]), "--pressure-psi");
+    assert_one_clear_error(&vinebank(&["frobnicate"]), "frobnicate");
+}
+
+#[test]
+fn bad_config_is_one_clear_error_naming_file_and_key() {
+    let text = vinebank_config::EMBEDDED_ARM_TOML.replacen("burst_psi = 18.0", "burst_psi = -4.0", 1);
+    let mut file = tempfile::NamedTempFile::new().unwrap();
+    file.write_all(text.as_bytes()).unwrap();
+    let path = file.path().to_str().unwrap().to_owned();
+    let out = vinebank(&["--arm-config", &path, "model", "forward", "--phi-deg", "1,0,0"]);
+    assert_one_clear_error(&out, "pressure.burst_psi");
+    assert!(stderr(&out).contains(&path), "{}", stderr(&out));
+
+    let out = vinebank(&["--arm-config", "/no/such/arm.toml", "spec"]);
+    assert_one_clear_error(&out, "/no/such/arm.toml");
+}
+
+#[test]
+fn step_response_json_has_the_documented_keys_and_csv_the_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("traj.csv");
+    let out = vinebank(&["step-response", "--target", "0.7,0.3,0.3", "--json", "--csv", csv.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v = json_stdout(&out);
+    for key in ["settling_time_s", "steady_state_error_m", "steady_state_error_pitch_deg", "steady_state_error_rotation_deg", "overshoot_m"]
+    {
+        assert!(v.get(key).is_some(), "missing {key}: {v}");
+    }
+    assert!(v["settling_time_s"].as_f64().is_some_and(|t| t > 0.0 && t < 6.0), "{v}");
+    assert!(v["steady_state_error_m"].as_f64().unwrap() < 0.02, "{v}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().starts_with("t_s,x_m,y_m,z_m"));
+    assert!(lines.count() > 500, "trajectory too short");
+}
+
+#[test]
+fn step_response_that_never_settles_reports_null() {
+    // Just below motor 1 at low pressure: the paper's scheme cannot hold it.
+    let (x, y, z) = (
+        1.12 * 30f64.to_radians().cos(),
+        1.12 * 30f64.to_radians().sin() * 350f64.to_radians().cos(),
+        1.12 * 30f64.to_radians().sin() * 350f64.to_radians().sin(),
+    );
+    let target = format!("{x},{y},{z}");
+    let out = vinebank(&["step-response", "--target", &target, "--pressure-psi", "3", "--duration-s", "15", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v = json_stdout(&out);
+    assert!(v["settling_time_s"].is_null(), "{v}");
+    assert!(v["steady_state_error_rotation_deg"].as_f64().unwrap() > 10.0, "{v}");
+}
+
+#[test]
+fn spec_json_is_a_list_of_rows_with_measured_figures() {
+    let out = vinebank(&["spec", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let rows = json_stdout(&out);
+    let rows = rows.as_array().expect("a list");
+    assert!(rows.len() >= 10);
+    for r in rows {
+        for key in ["name", "paper", "simulated", "unit"] {
+            assert!(r.get(key).is_some(), "row without {key}: {r}");
+        }
+        assert!(!r["simulated"].is_null(), "a figure was not measured: {r}");
+    }
+    let band = rows.iter().find(|r| r["name"].as_str().unwrap().starts_with("rotation band")).expect("band row");
+    let b = band["simulated"].as_array().expect("[low, high]");
+    assert_eq!(b.len(), 2);
+    let text = vinebank(&["spec"]);
+    assert!(text.status.success());
+    assert!(String::from_utf8_lossy(&text.stdout).contains("extension speed at 8 psi"));
+}
