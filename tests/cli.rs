@@ -127,3 +127,46 @@ fn spec_json_is_a_list_of_rows_with_measured_figures() {
     assert!(text.status.success());
     assert!(String::from_utf8_lossy(&text.stdout).contains("extension speed at 8 psi"));
 }
+
+#[test]
+fn sim_writes_a_report_with_the_documented_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("r.json");
+    let out = vinebank(&["sim", "--arms", "2", "--duration-s", "40", "--seed", "3", "--quiet", "--report", report.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("apples per hour") && stdout.contains("reachable"), "{stdout}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    for key in [
+        "seed",
+        "arms",
+        "sim_duration_s",
+        "wall_time_s",
+        "sim_speed_x",
+        "apples_total",
+        "apples_reachable",
+        "apples_picked",
+        "apples_missed",
+        "apples_failed",
+        "apples_per_hour",
+        "mean_cycle_s",
+        "double_picks",
+        "per_arm",
+    ] {
+        assert!(v.get(key).is_some(), "report without {key}: {v}");
+    }
+    assert_eq!(v["arms"], 2);
+    assert_eq!(v["double_picks"], 0);
+    for a in v["per_arm"].as_array().unwrap() {
+        for key in ["arm", "picks", "utilisation", "mean_cycle_s"] {
+            assert!(a.get(key).is_some(), "per_arm entry without {key}: {a}");
+        }
+    }
+}
+
+#[test]
+fn sim_rejects_bad_options_with_one_line() {
+    assert_one_clear_error(&vinebank(&["sim", "--arms", "0"]), "--arms");
+    assert_one_clear_error(&vinebank(&["sim", "--duration-s", "-3"]), "--duration-s");
+    assert_one_clear_error(&vinebank(&["sim", "--config", "/no/such/bank.toml"]), "/no/such/bank.toml");
+}

@@ -92,6 +92,7 @@ pub struct LengthDrive {
 #[allow(missing_docs)]
 pub struct Pressure {
     pub operating_psi: f64,
+    pub retract_psi: f64,
     pub operating_limit_psi: f64,
     pub burst_psi: f64,
     pub supply_max_psi: f64,
@@ -217,6 +218,11 @@ impl ArmConfig {
         Ok(config)
     }
 
+    /// Runs the range checks; `Err((key, reason))` for the first violation.
+    pub(crate) fn validate_public(&self) -> Result<(), (String, String)> {
+        self.validate()
+    }
+
     fn validate(&self) -> Result<(), (String, String)> {
         let mut c = Checker::default();
         let g = &self.geometry;
@@ -256,6 +262,7 @@ impl ArmConfig {
         c.within("pressure.burst_psi", p.burst_psi, 0.1, 100.0);
         c.within("pressure.operating_limit_psi", p.operating_limit_psi, 0.0, p.burst_psi);
         c.within("pressure.operating_psi", p.operating_psi, 0.0, p.operating_limit_psi);
+        c.within("pressure.retract_psi", p.retract_psi, 0.0, p.operating_limit_psi);
         c.positive("pressure.supply_max_psi", p.supply_max_psi);
         c.non_negative("pressure.regulator_time_constant_s", p.regulator_time_constant_s);
         let gr = &self.gravity;
@@ -418,6 +425,7 @@ impl ArmConfig {
             home_length_m: q.home_length_m,
             release_length_m: q.release_length_m,
             pressure_pa: self.operating_pressure_pa(),
+            retract_pressure_pa: psi_to_pa(self.pressure.retract_psi),
             aim_tolerance_deg: q.aim_tolerance_deg,
             reach_tolerance_m: q.reach_tolerance_m,
             detach_pull_m: q.detach_pull_m,

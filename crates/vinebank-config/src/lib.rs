@@ -5,11 +5,16 @@
 //! tools run with no files on disk. Errors say which file, which key, why.
 
 mod arm;
+mod bank;
 mod error;
 mod validate;
 
 pub use arm::*;
+pub use bank::*;
 pub use error::ConfigError;
 
 /// The text of `config/arm.toml`, compiled in.
 pub const EMBEDDED_ARM_TOML: &str = include_str!("../../../config/arm.toml");
+
+/// The text of `config/bank-4.toml`, compiled in: the default bank.
+pub const EMBEDDED_BANK_TOML: &str = include_str!("../../../config/bank-4.toml");

@@ -97,6 +97,9 @@ pub struct SequencerParams {
     pub release_length_m: f64,
     /// Operating pressure, Pa.
     pub pressure_pa: f64,
+    /// Pressure while retracting with nothing held, Pa: lower pressure lets
+    /// the central motor reel in faster.
+    pub retract_pressure_pa: f64,
     /// Aim is done when pitch and rotation errors are below this, degrees.
     pub aim_tolerance_deg: f64,
     /// Extend is done when the tip is this close to the target, m.
@@ -201,6 +204,14 @@ impl PickSequencer {
         self.pending = None;
         self.enter(PickPhase::Aim, now_s);
         Ok(())
+    }
+
+    /// Moves the target of a running pick (the platform moves under a fixed
+    /// apple). Ignored when idle or when `target` is not finite.
+    pub fn retarget(&mut self, target: ArmPose) {
+        if self.phase != PickPhase::Idle && self.target.is_some() && target.is_finite() {
+            self.target = Some(target);
+        }
     }
 
     /// Abandons the current pick safely: retract (dropping anything held over
@@ -336,7 +347,11 @@ impl PickSequencer {
             PickPhase::Detach => (detach_pose, true),
             PickPhase::Release => (ArmPose::straight(p.release_length_m), self.release_opened_s.is_none()),
         };
-        SequencerOutput { setpoint: ArmSetpoint { pose, pressure_pa: p.pressure_pa, gripper_closed }, phase: self.phase, outcome }
+        let pressure_pa = match self.phase {
+            PickPhase::Retract | PickPhase::Idle if !sensors.gripper_holding => p.retract_pressure_pa,
+            _ => p.pressure_pa,
+        };
+        SequencerOutput { setpoint: ArmSetpoint { pose, pressure_pa, gripper_closed }, phase: self.phase, outcome }
     }
 }
 
@@ -350,6 +365,7 @@ mod tests {
             home_length_m: 0.3,
             release_length_m: 0.3,
             pressure_pa: 55_000.0,
+            retract_pressure_pa: 40_000.0,
             aim_tolerance_deg: 3.0,
             reach_tolerance_m: 0.02,
             detach_pull_m: 0.08,

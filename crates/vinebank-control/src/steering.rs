@@ -14,6 +14,9 @@ use serde::{Deserialize, Serialize};
 use vinebank_model::angles::{short_way_deg, wrap_360};
 use vinebank_model::{ArmPose, PaperModel, Sector};
 
+/// Largest target change (|d pitch| + |d rotation|, degrees) that keeps the integrals.
+pub const BUMPLESS_JUMP_DEG: f64 = 10.0;
+
 /// Tuning and model of the steering controller.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SteeringParams {
@@ -90,7 +93,8 @@ impl SteeringController {
     }
 
     /// Sets the desired pitch and rotation (degrees). A target in another
-    /// sector resets both PIDs; the same target again changes nothing. Non-finite or
+    /// sector, or more than [`BUMPLESS_JUMP_DEG`] away, resets both PIDs; the
+    /// same target again changes nothing. Non-finite or
     /// negative pitch is ignored (the previous target stays).
     pub fn set_target(&mut self, pitch_deg: f64, rotation_deg: f64) {
         if !(pitch_deg.is_finite() && rotation_deg.is_finite()) || pitch_deg < 0.0 {
@@ -109,10 +113,14 @@ impl SteeringController {
         let sector = Sector::of_relative_rotation(rel);
         let (base_pitch_deg, base_rotation_rel_deg) = if self.params.feedforward { (pitch_deg, rel) } else { (0.0, sector.lower_deg()) };
         let target = Target { pitch_deg, rotation_deg, sector, base_pitch_deg, base_rotation_rel_deg };
-        // Within a sector the integrals carry over (bumpless: they hold the
-        // gravity and model-error correction, which changes little between
-        // nearby targets); a new sector starts from scratch.
-        if self.target.map(|t| t.sector) != Some(sector) {
+        // A nearby target in the same sector keeps the integrals (bumpless:
+        // they hold the gravity and model-error correction, which changes
+        // little between nearby targets, e.g. an apple drifting as the
+        // platform moves); a new sector or a jump starts from scratch.
+        let jump = self.target.is_none_or(|t| {
+            t.sector != sector || (t.pitch_deg - pitch_deg).abs() + short_way_deg(t.rotation_deg, rotation_deg).abs() > BUMPLESS_JUMP_DEG
+        });
+        if jump {
             self.pitch_pid.reset();
             self.rotation_pid.reset();
         }

@@ -54,6 +54,32 @@ pub struct Plant {
     fruit: Option<Fruit>,
     mocap: Mocap,
     rng: Pcg64Mcg,
+    /// Unit vectors (y, z) of the three cable directions, from the layout.
+    motor_dirs: [[f64; 2]; 3],
+    /// First-order factors for the last `dt` (the control period rarely changes).
+    lags: Lags,
+}
+
+/// `1 - exp(-dt / tau)` for each time constant, cached per `dt`.
+#[derive(Debug, Clone, Copy)]
+struct Lags {
+    dt_s: f64,
+    pressure: f64,
+    motor: f64,
+    collar: f64,
+    rope: f64,
+}
+
+impl Lags {
+    fn for_dt(p: &PlantParams, dt_s: f64) -> Self {
+        Self {
+            dt_s,
+            pressure: lag(dt_s, p.pressure_time_constant_s),
+            motor: lag(dt_s, p.steer_motor_time_constant_s),
+            collar: lag(dt_s, p.collar_time_constant_s),
+            rope: lag(dt_s, p.rope_motor_time_constant_s),
+        }
+    }
 }
 
 impl Plant {
@@ -82,6 +108,11 @@ impl Plant {
             fruit: None,
             mocap: Mocap::new(params.mocap_rate_hz, params.mocap_latency_s, params.mocap_noise_m),
             rng: Pcg64Mcg::seed_from_u64(seed),
+            motor_dirs: std::array::from_fn(|i| {
+                let (s, c) = params.layout.motor_direction_deg(i).to_radians().sin_cos();
+                [c, s]
+            }),
+            lags: Lags::for_dt(&params, 0.001),
         };
         plant.update_tip();
         plant.mocap.advance(0.0, &plant.state.tip_position_m, &mut plant.rng);
@@ -118,6 +149,16 @@ impl Plant {
         self.fruit.as_ref()
     }
 
+    /// The fruit, to move it (the platform carries the arm past a fixed apple).
+    pub fn fruit_mut(&mut self) -> Option<&mut Fruit> {
+        self.fruit.as_mut()
+    }
+
+    /// Takes the fruit out of the scene.
+    pub fn remove_fruit(&mut self) -> Option<Fruit> {
+        self.fruit.take()
+    }
+
     /// Clears latched faults (an operator's reset after the cause is gone).
     pub fn clear_fault(&mut self) {
         self.state.fault = None;
@@ -131,6 +172,10 @@ impl Plant {
             return &self.state;
         }
         let p = self.params;
+        if self.lags.dt_s != dt_s {
+            self.lags = Lags::for_dt(&p, dt_s);
+        }
+        let lags = self.lags;
         let s = &mut self.state;
         s.time_s += dt_s;
 
@@ -142,11 +187,11 @@ impl Plant {
         } else {
             s.pressure_pa
         };
-        s.pressure_pa += (set - s.pressure_pa) * lag(dt_s, p.pressure_time_constant_s);
+        s.pressure_pa += (set - s.pressure_pa) * lags.pressure;
 
         // Steering motors: first order towards the set point, speed limited.
         let max_step = p.steer_motor_speed_max_dps * dt_s;
-        let a_motor = lag(dt_s, p.steer_motor_time_constant_s);
+        let a_motor = lags.motor;
         for (angle, &target) in s.steer_motor_deg.iter_mut().zip(cmd.steer_motor_deg.iter()) {
             if target.is_finite() {
                 let target = target.clamp(p.steer_motor_range_deg[0], p.steer_motor_range_deg[1]);
@@ -156,11 +201,10 @@ impl Plant {
 
         // Collar: follows the vector sum of the cable pulls (slack cables pull nothing).
         let mut pull = [0.0f64; 2];
-        for (i, &angle) in s.steer_motor_deg.iter().enumerate() {
+        for (&angle, dir) in s.steer_motor_deg.iter().zip(&self.motor_dirs) {
             let tension = angle.max(0.0) * p.cable_gain_deg_per_deg;
-            let (sb, cb) = p.layout.motor_direction_deg(i).to_radians().sin_cos();
-            pull[0] += tension * cb;
-            pull[1] += tension * sb;
+            pull[0] += tension * dir[0];
+            pull[1] += tension * dir[1];
         }
         let mag = (pull[0] * pull[0] + pull[1] * pull[1]).sqrt();
         if mag > p.max_pitch_deg {
@@ -168,13 +212,13 @@ impl Plant {
             pull[0] *= scale;
             pull[1] *= scale;
         }
-        let a_collar = lag(dt_s, p.collar_time_constant_s);
+        let a_collar = lags.collar;
         s.collar_bend_deg[0] += (pull[0] - s.collar_bend_deg[0]) * a_collar;
         s.collar_bend_deg[1] += (pull[1] - s.collar_bend_deg[1]) * a_collar;
 
         // Central motor and length: pressure pushes the arm out, the rope holds it back.
         if cmd.rope_speed_mps.is_finite() {
-            s.rope_speed_mps += (cmd.rope_speed_mps - s.rope_speed_mps) * lag(dt_s, p.rope_motor_time_constant_s);
+            s.rope_speed_mps += (cmd.rope_speed_mps - s.rope_speed_mps) * lags.rope;
         }
         let rate = if s.rope_speed_mps >= 0.0 {
             s.rope_speed_mps.min(p.extension_speed_limit_mps(s.pressure_pa))

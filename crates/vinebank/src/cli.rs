@@ -26,6 +26,10 @@ pub enum Command {
     },
     /// Run plant and controllers to one target and report how they settle.
     StepResponse(StepResponseArgs),
+    /// Simulate a whole multi-arm harvest in one process.
+    Sim(SimArgs),
+    /// Benchmarks (simulation speed).
+    Bench(BenchArgs),
     /// The paper's specification beside what the simulated arm measures.
     Spec {
         /// JSON on stdout: a list of {name, paper, simulated, unit}.
@@ -58,6 +62,49 @@ pub enum ModelCommand {
         #[arg(long, allow_hyphen_values = true)]
         k: Option<f64>,
     },
+}
+
+/// `vinebank sim ...`
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    /// Bank configuration (TOML). Default: the compiled-in config/bank-4.toml.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Without --config: lay N arms out on the default frame.
+    #[arg(long, value_name = "N")]
+    pub arms: Option<usize>,
+    /// Scene and noise seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Stop after this much simulated time (default: when the platform has passed the row).
+    #[arg(long, allow_hyphen_values = true)]
+    pub duration_s: Option<f64>,
+    /// Platform driving speed, m/s (default: from the config).
+    #[arg(long)]
+    pub platform_speed_mps: Option<f64>,
+    /// Pace the simulation to the wall clock (for watching it live).
+    #[arg(long)]
+    pub realtime: bool,
+    /// Write the report as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `vinebank bench ...`
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Arm counts to run.
+    #[arg(long, value_delimiter = ',', default_values_t = [4usize, 8, 16])]
+    pub arms: Vec<usize>,
+    /// Simulated seconds per run.
+    #[arg(long, default_value_t = 120.0)]
+    pub sim_s: f64,
+    /// Runs per arm count (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub repeats: usize,
 }
 
 /// `vinebank step-response ...`

@@ -1,0 +1,434 @@
+//! The agent state machine.
+
+use crate::driver::ArmDriver;
+use nalgebra::Vector3;
+use vinebank_control::{ArmController, ArmControllerParams, PickOutcome, PickPhase, PickSequencer, SequencerParams};
+use vinebank_model::{ArmCommand, ArmMount, ArmPose};
+use vinebank_msg::{AppleId, ArmId, ArmPhase, ArmStatus, Assignment, Heartbeat, Message, PickReport, PickResult, PlatformOdometry};
+
+/// Everything an agent needs to know about its arm and its duties.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentParams {
+    /// This arm.
+    pub arm: ArmId,
+    /// Where it sits on the platform.
+    pub mount: ArmMount,
+    /// Its controllers.
+    pub controller: ArmControllerParams,
+    /// Its pick sequence.
+    pub sequencer: SequencerParams,
+    /// Period of `ArmStatus` messages, s (default 50 Hz).
+    pub state_period_s: f64,
+    /// Period of heartbeats, s.
+    pub heartbeat_period_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Current {
+    apple: AppleId,
+    world_m: Vector3<f64>,
+    started_s: f64,
+    grasp_at_arm_m: Option<[f64; 3]>,
+    cancelled: bool,
+}
+
+/// One arm's agent.
+#[derive(Debug, Clone)]
+pub struct Agent {
+    params: AgentParams,
+    controller: ArmController,
+    sequencer: PickSequencer,
+    current: Option<Current>,
+    odometry: PlatformOdometry,
+    estop: bool,
+    outbox: Vec<Message>,
+    next_state_s: f64,
+    next_heartbeat_s: f64,
+    heartbeat_seq: u64,
+    picks: u32,
+    last_command: ArmCommand,
+    last_phase: PickPhase,
+}
+
+impl Agent {
+    /// An idle agent.
+    #[must_use]
+    pub fn new(params: AgentParams) -> Self {
+        Self {
+            params,
+            controller: ArmController::new(params.controller),
+            sequencer: PickSequencer::new(params.sequencer),
+            current: None,
+            odometry: PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: 0.0 },
+            estop: false,
+            outbox: Vec::new(),
+            next_state_s: 0.0,
+            next_heartbeat_s: 0.0,
+            heartbeat_seq: 0,
+            picks: 0,
+            last_command: ArmCommand::relaxed(params.sequencer.pressure_pa),
+            last_phase: PickPhase::Idle,
+        }
+    }
+
+    /// This arm's id.
+    #[must_use]
+    pub fn arm(&self) -> ArmId {
+        self.params.arm
+    }
+
+    /// The parameters.
+    #[must_use]
+    pub fn params(&self) -> &AgentParams {
+        &self.params
+    }
+
+    /// The pick phase.
+    #[must_use]
+    pub fn phase(&self) -> PickPhase {
+        self.sequencer.phase()
+    }
+
+    /// The apple being picked.
+    #[must_use]
+    pub fn current_apple(&self) -> Option<AppleId> {
+        self.current.map(|c| c.apple)
+    }
+
+    /// Whether an emergency stop holds the arm.
+    #[must_use]
+    pub fn halted(&self) -> bool {
+        self.estop
+    }
+
+    /// Picks completed.
+    #[must_use]
+    pub fn picks(&self) -> u32 {
+        self.picks
+    }
+
+    /// The last command sent to the driver.
+    #[must_use]
+    pub fn last_command(&self) -> &ArmCommand {
+        &self.last_command
+    }
+
+    /// The sequencer's current target (arm frame), if picking.
+    #[must_use]
+    pub fn target(&self) -> Option<ArmPose> {
+        self.sequencer.target()
+    }
+
+    /// The latest measured tip pose.
+    #[must_use]
+    pub fn measured_tip(&self) -> Option<ArmPose> {
+        self.controller.measured_tip()
+    }
+
+    /// Messages produced since the last drain.
+    pub fn drain_outbox(&mut self) -> std::vec::Drain<'_, Message> {
+        self.outbox.drain(..)
+    }
+
+    /// The platform x the agent believes at `now_s` (odometry extrapolated).
+    #[must_use]
+    pub fn platform_x_m(&self, now_s: f64) -> f64 {
+        let o = &self.odometry;
+        o.x_m + o.speed_mps * (now_s - o.time_s).max(0.0)
+    }
+
+    /// Where a row-frame point is in this arm's frame at `now_s`.
+    #[must_use]
+    pub fn world_to_arm(&self, world_m: &Vector3<f64>, now_s: f64) -> Vector3<f64> {
+        let platform = world_m - Vector3::new(self.platform_x_m(now_s), 0.0, 0.0);
+        self.params.mount.to_arm(&platform)
+    }
+
+    /// Takes one incoming message. Messages for other arms are ignored.
+    pub fn handle(&mut self, now_s: f64, msg: &Message) {
+        match msg {
+            Message::Assignment(a) if a.arm == self.params.arm => self.assign(now_s, a),
+            Message::Cancel(c) if c.arm == self.params.arm => {
+                if let Some(cur) = self.current.as_mut().filter(|cur| cur.apple == c.apple) {
+                    cur.cancelled = true;
+                    self.sequencer.abort(now_s);
+                }
+            }
+            Message::EmergencyStop(e) => {
+                if e.engaged && !self.estop {
+                    self.sequencer.abort(now_s);
+                }
+                self.estop = e.engaged;
+            }
+            Message::PlatformOdometry(o) if o.time_s.is_finite() && o.x_m.is_finite() && o.speed_mps.is_finite() => {
+                self.odometry = o.clone();
+            }
+            _ => {}
+        }
+    }
+
+    fn assign(&mut self, now_s: f64, a: &Assignment) {
+        let world = Vector3::from(a.apple_world_m);
+        let report = |result: &str| PickReport {
+            arm: self.params.arm,
+            apple: a.apple,
+            result: PickResult::Failed(result.to_owned()),
+            time_s: now_s,
+            cycle_s: 0.0,
+            grasp_at_arm_m: None,
+        };
+        if self.estop {
+            self.outbox.push(Message::PickReport(report("emergency stop engaged")));
+            return;
+        }
+        if self.current.is_some() || self.sequencer.phase() != PickPhase::Idle {
+            self.outbox.push(Message::PickReport(report("arm busy")));
+            return;
+        }
+        let target = ArmPose::from_cartesian(&self.world_to_arm(&world, now_s));
+        match self.sequencer.start(now_s, target) {
+            Ok(()) => {
+                self.current = Some(Current { apple: a.apple, world_m: world, started_s: now_s, grasp_at_arm_m: None, cancelled: false });
+            }
+            Err(e) => self.outbox.push(Message::PickReport(report(&e.to_string()))),
+        }
+    }
+
+    /// One control period: read the arm, run sequencer and controllers,
+    /// command the arm, and queue any state, heartbeat or outcome message.
+    pub fn step(&mut self, now_s: f64, dt_s: f64, driver: &mut dyn ArmDriver) {
+        let sensors = driver.sensors();
+        if let Some(cur) = self.current {
+            let target = ArmPose::from_cartesian(&self.world_to_arm(&cur.world_m, now_s));
+            self.sequencer.retarget(target);
+        }
+        let tip = self.controller.measured_tip();
+        let out = self.sequencer.step(now_s, &sensors, tip.as_ref());
+        let mut cmd = self.controller.update(&out.setpoint, &sensors, dt_s);
+        if self.estop {
+            // Hold where the arm is: cables at their encoder angles, rope still.
+            cmd.steer_motor_deg = sensors.steer_motor_deg.map(|a| if a.is_finite() { a } else { 0.0 });
+            cmd.rope_speed_mps = 0.0;
+        }
+        driver.command(&cmd);
+        self.last_command = cmd;
+
+        if out.phase == PickPhase::Detach
+            && self.last_phase == PickPhase::Grasp
+            && let (Some(cur), Some(t)) = (self.current.as_mut(), self.sequencer.target())
+        {
+            cur.grasp_at_arm_m = Some(t.to_cartesian().into());
+        }
+        self.last_phase = out.phase;
+
+        if let Some(outcome) = out.outcome {
+            self.finish(now_s, outcome);
+        }
+        if now_s >= self.next_state_s {
+            // Fixed rate, no drift: the next slot, not `now + period`.
+            self.next_state_s = next_slot(self.next_state_s, self.params.state_period_s, now_s);
+            self.outbox.push(Message::ArmStatus(self.status(now_s, &out.setpoint.pose, &sensors)));
+        }
+        if now_s >= self.next_heartbeat_s {
+            self.next_heartbeat_s = next_slot(self.next_heartbeat_s, self.params.heartbeat_period_s, now_s);
+            self.heartbeat_seq += 1;
+            self.outbox.push(Message::Heartbeat(Heartbeat { arm: Some(self.params.arm), seq: self.heartbeat_seq, time_s: now_s }));
+        }
+    }
+
+    fn finish(&mut self, now_s: f64, outcome: PickOutcome) {
+        let Some(cur) = self.current.take() else { return };
+        let result = match outcome {
+            PickOutcome::Picked => {
+                self.picks += 1;
+                PickResult::Picked
+            }
+            PickOutcome::Missed { reason } => PickResult::Missed(reason.to_string()),
+            PickOutcome::Fault { .. } if cur.cancelled => PickResult::Failed("cancelled".into()),
+            PickOutcome::Fault { reason } => PickResult::Failed(reason.to_string()),
+        };
+        self.outbox.push(Message::PickReport(PickReport {
+            arm: self.params.arm,
+            apple: cur.apple,
+            result,
+            time_s: now_s,
+            cycle_s: now_s - cur.started_s,
+            grasp_at_arm_m: cur.grasp_at_arm_m,
+        }));
+    }
+
+    fn status(&self, now_s: f64, setpoint: &ArmPose, sensors: &vinebank_model::ArmSensors) -> ArmStatus {
+        let tip = self.controller.measured_tip().unwrap_or(ArmPose::straight(sensors.length_m));
+        let phase = if self.estop || sensors.fault.is_some() { ArmPhase::Halted } else { wire_phase(self.sequencer.phase()) };
+        ArmStatus {
+            arm: self.params.arm,
+            time_s: now_s,
+            phase,
+            apple: self.current_apple(),
+            tip_arm_m: tip.to_cartesian().into(),
+            length_m: sensors.length_m,
+            pitch_deg: tip.pitch_deg,
+            rotation_deg: tip.rotation_deg,
+            setpoint: [setpoint.length_m, setpoint.pitch_deg, setpoint.rotation_deg],
+            motor_deg: sensors.steer_motor_deg,
+            pressure_pa: sensors.pressure_pa,
+            picks: self.picks,
+            fault: sensors.fault.map(|f| f.to_string()),
+        }
+    }
+}
+
+/// The first multiple of `period_s` after `slot_s` that lies past `now_s`.
+fn next_slot(slot_s: f64, period_s: f64, now_s: f64) -> f64 {
+    if period_s.is_nan() || period_s <= 0.0 {
+        return now_s;
+    }
+    let behind = ((now_s - slot_s) / period_s).floor().max(0.0);
+    slot_s + (behind + 1.0) * period_s
+}
+
+/// The wire form of a pick phase.
+#[must_use]
+pub fn wire_phase(p: PickPhase) -> ArmPhase {
+    match p {
+        PickPhase::Idle => ArmPhase::Idle,
+        PickPhase::Aim => ArmPhase::Aim,
+        PickPhase::Extend => ArmPhase::Extend,
+        PickPhase::Grasp => ArmPhase::Grasp,
+        PickPhase::Detach => ArmPhase::Detach,
+        PickPhase::Release => ArmPhase::Release,
+        PickPhase::Retract => ArmPhase::Retract,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vinebank_config::ArmConfig;
+    use vinebank_msg::{Cancel, EmergencyStop};
+    use vinebank_plant::{Fruit, Plant};
+
+    struct PlantDriver(Plant, ArmCommand);
+
+    impl ArmDriver for PlantDriver {
+        fn sensors(&mut self) -> vinebank_model::ArmSensors {
+            self.0.sensors()
+        }
+        fn command(&mut self, cmd: &ArmCommand) {
+            self.1 = *cmd;
+        }
+    }
+
+    const ARM: ArmId = ArmId(3);
+
+    fn setup() -> (Agent, PlantDriver) {
+        let c = ArmConfig::embedded_default();
+        let mount = ArmMount::new([0.0, 0.45, 1.5], 90.0, 0.0, 0.0);
+        let agent = Agent::new(AgentParams {
+            arm: ARM,
+            mount,
+            controller: c.controller_params(),
+            sequencer: c.sequencer_params(),
+            state_period_s: 0.02,
+            heartbeat_period_s: 0.5,
+        });
+        let plant = Plant::new(c.plant_params(&mount), 0.3, c.operating_pressure_pa(), 9);
+        (agent, PlantDriver(plant, ArmCommand::relaxed(c.operating_pressure_pa())))
+    }
+
+    /// Steps agent and plant for `seconds` from `t`, collecting messages.
+    fn run(agent: &mut Agent, d: &mut PlantDriver, t: &mut f64, seconds: f64) -> Vec<Message> {
+        let mut out = Vec::new();
+        let n = (seconds / 0.001).round() as usize;
+        for _ in 0..n {
+            *t += 0.001;
+            agent.step(*t, 0.001, d);
+            let cmd = d.1;
+            d.0.step(0.001, &cmd);
+            out.extend(agent.drain_outbox());
+        }
+        out
+    }
+
+    fn reports(msgs: &[Message]) -> Vec<PickReport> {
+        msgs.iter().filter_map(|m| if let Message::PickReport(r) = m { Some(r.clone()) } else { None }).collect()
+    }
+
+    const APPLE_WORLD: [f64; 3] = [0.1, 1.35, 1.75];
+
+    fn assignment(apple: u32) -> Message {
+        Message::Assignment(Assignment { arm: ARM, apple: AppleId(apple), apple_world_m: APPLE_WORLD })
+    }
+
+    #[test]
+    fn an_assignment_ends_in_one_report_and_state_flows_at_its_rate() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &assignment(7));
+        let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
+        d.0.place_fruit(Fruit::on_tree(target, 0.2));
+        let msgs = run(&mut agent, &mut d, &mut t, 20.0);
+        let r = reports(&msgs);
+        assert_eq!(r.len(), 1, "{r:?}");
+        assert_eq!(r[0].result, PickResult::Picked, "{r:?}");
+        assert_eq!(r[0].apple, AppleId(7));
+        assert!(r[0].grasp_at_arm_m.is_some());
+        let states = msgs.iter().filter(|m| matches!(m, Message::ArmStatus(_))).count();
+        assert!((990..=1010).contains(&states), "{states} states in 20 s at 50 Hz");
+        assert!(msgs.iter().any(|m| matches!(m, Message::Heartbeat(h) if h.arm == Some(ARM))));
+        assert_eq!(agent.picks(), 1);
+        assert_eq!(agent.phase(), PickPhase::Idle);
+    }
+
+    #[test]
+    fn a_second_assignment_while_busy_is_refused_at_once() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &assignment(1));
+        run(&mut agent, &mut d, &mut t, 0.5);
+        agent.handle(t, &assignment(2));
+        let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
+        assert_eq!(r.len(), 1);
+        assert_eq!((r[0].apple, &r[0].result), (AppleId(2), &PickResult::Failed("arm busy".into())));
+        assert_eq!(agent.current_apple(), Some(AppleId(1)));
+    }
+
+    #[test]
+    fn a_cancel_retracts_and_reports_cancelled() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &assignment(1));
+        run(&mut agent, &mut d, &mut t, 1.5);
+        agent.handle(t, &Message::Cancel(Cancel { arm: ARM, apple: AppleId(1) }));
+        let r = reports(&run(&mut agent, &mut d, &mut t, 15.0));
+        assert_eq!(r.len(), 1);
+        assert_eq!(r[0].result, PickResult::Failed("cancelled".into()));
+        assert_eq!(agent.phase(), PickPhase::Idle);
+    }
+
+    #[test]
+    fn an_emergency_stop_holds_the_arm_and_refuses_work() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &assignment(1));
+        run(&mut agent, &mut d, &mut t, 1.0);
+        agent.handle(t, &Message::EmergencyStop(EmergencyStop { engaged: true, reason: "test".into() }));
+        let msgs = run(&mut agent, &mut d, &mut t, 0.05);
+        assert_eq!(agent.last_command().rope_speed_mps, 0.0);
+        assert!(msgs.iter().any(|m| matches!(m, Message::ArmStatus(s) if s.phase == ArmPhase::Halted)));
+        let length = d.0.state().length_m;
+        run(&mut agent, &mut d, &mut t, 1.0);
+        assert!((d.0.state().length_m - length).abs() < 0.01, "the arm kept moving under e-stop");
+        agent.handle(t, &assignment(2));
+        let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
+        assert_eq!(r[0].result, PickResult::Failed("emergency stop engaged".into()));
+    }
+
+    #[test]
+    fn messages_for_other_arms_are_ignored() {
+        let (mut agent, _) = setup();
+        agent.handle(0.0, &Message::Assignment(Assignment { arm: ArmId(9), apple: AppleId(1), apple_world_m: APPLE_WORLD }));
+        assert_eq!(agent.current_apple(), None);
+        assert_eq!(agent.drain_outbox().count(), 0);
+    }
+}

@@ -1,0 +1,11 @@
+//! One arm's agent, sans-IO (quinn-proto style): messages in through
+//! [`Agent::handle`], one control period through [`Agent::step`], messages
+//! out through [`Agent::drain_outbox`]. The arm itself is behind
+//! [`ArmDriver`]: the simulated plant is one driver, real hardware another.
+//! The same code runs in the one-process simulation and in an agent process.
+
+mod agent;
+mod driver;
+
+pub use agent::{Agent, AgentParams};
+pub use driver::ArmDriver;

@@ -1,0 +1,313 @@
+//! `config/bank-*.toml`: the bank, its arms on the platform, the row, the
+//! platform's motion and the coordinator's settings.
+
+use crate::arm::{ArmConfig, EMBEDDED_NAME, parse_toml};
+use crate::error::ConfigError;
+use crate::validate::Checker;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use vinebank_model::ArmMount;
+use vinebank_scene::{OrchardParams, PlatformMode, PlatformParams, VisionParams};
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BankFile {
+    name: String,
+    #[serde(default)]
+    arm_config: Option<PathBuf>,
+    state_rate_hz: f64,
+    heartbeat_period_s: f64,
+    #[serde(default)]
+    arm_overrides: Option<toml::Table>,
+    arms: Vec<ArmEntry>,
+    orchard: OrchardParams,
+    vision: VisionParams,
+    platform: PlatformFile,
+    coordinator: CoordinatorSettings,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ArmEntry {
+    id: u16,
+    position_m: [f64; 3],
+    yaw_deg: f64,
+    #[serde(default)]
+    elevation_deg: f64,
+    #[serde(default)]
+    roll_deg: f64,
+    #[serde(default)]
+    overrides: Option<toml::Table>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlatformFile {
+    mode: PlatformMode,
+    speed_mps: f64,
+    stop_spacing_m: f64,
+    dwell_s: f64,
+    start_x_m: f64,
+    end_x_m: f64,
+    odometry_rate_hz: f64,
+}
+
+/// `[coordinator]`
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoordinatorSettings {
+    /// How long a pick takes, for window feasibility, s.
+    pub cycle_estimate_s: f64,
+    /// An apple must stay in reach this far along the path to be started, m.
+    pub min_window_left_m: f64,
+    /// Failed attempts after which an apple is given up.
+    pub max_failures: u32,
+    /// Re-plan after the platform moved this far, m.
+    pub replan_distance_m: f64,
+    /// How often the coordinator polls and plans, s.
+    pub period_s: f64,
+}
+
+/// One arm of the bank, resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BankArm {
+    /// Its id.
+    pub id: u16,
+    /// Where it sits.
+    pub mount: ArmMount,
+    /// Its parameters, overrides applied.
+    pub config: ArmConfig,
+}
+
+/// A bank, resolved and checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BankConfig {
+    /// The bank's name (the Zenoh key prefix later).
+    pub name: String,
+    /// The arms, by id order.
+    pub arms: Vec<BankArm>,
+    /// ArmStatus rate, Hz.
+    pub state_rate_hz: f64,
+    /// Heartbeat period, s.
+    pub heartbeat_period_s: f64,
+    /// The row.
+    pub orchard: OrchardParams,
+    /// The vision system.
+    pub vision: VisionParams,
+    /// The platform's motion.
+    pub platform: PlatformParams,
+    /// Odometry rate, Hz.
+    pub odometry_rate_hz: f64,
+    /// Coordinator settings.
+    pub coordinator: CoordinatorSettings,
+}
+
+/// Name used in errors for the compiled-in default bank.
+pub const EMBEDDED_BANK_NAME: &str = "<embedded config/bank-4.toml>";
+
+/// Spacing of generated arm columns along the platform, m.
+const COLUMN_SPACING_M: f64 = 1.1;
+/// Collar heights of the two generated rows, m.
+const ROW_HEIGHTS_M: [f64; 2] = [1.25, 2.45];
+
+impl BankConfig {
+    /// The compiled-in default bank (`config/bank-4.toml`).
+    ///
+    /// # Panics
+    /// Never in a released binary: a test parses the embedded file.
+    #[must_use]
+    pub fn embedded_default() -> Self {
+        Self::from_toml_str(crate::EMBEDDED_BANK_TOML, Path::new(EMBEDDED_BANK_NAME))
+            .unwrap_or_else(|e| panic!("the embedded config/bank-4.toml is invalid: {e}"))
+    }
+
+    /// Reads and checks a bank file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { file: path.to_owned(), source })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses and checks bank TOML; `file` names it in errors and anchors
+    /// a relative `arm_config`.
+    pub fn from_toml_str(text: &str, file: &Path) -> Result<Self, ConfigError> {
+        let raw: BankFile = parse_toml(text, file)?;
+        let invalid = |key: String, reason: String| ConfigError::Invalid { file: file.to_owned(), key, reason };
+        let (arm_text, arm_file) = match &raw.arm_config {
+            Some(rel) => {
+                let path = file.parent().map_or_else(|| rel.clone(), |d| d.join(rel));
+                let text = std::fs::read_to_string(&path).map_err(|source| ConfigError::Read { file: path.clone(), source })?;
+                (text, path)
+            }
+            None => (crate::EMBEDDED_ARM_TOML.to_owned(), PathBuf::from(EMBEDDED_NAME)),
+        };
+        // The arm file on its own must be valid.
+        ArmConfig::from_toml_str(&arm_text, &arm_file)?;
+        let base: toml::Table = parse_toml(&arm_text, &arm_file)?;
+
+        let mut c = Checker::default();
+        c.rule("name", !raw.name.is_empty() && raw.name.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_'), || {
+            format!("{:?} must be letters, digits, '-' or '_' (it becomes a key expression)", raw.name)
+        });
+        c.rule("arms", !raw.arms.is_empty(), || "a bank needs at least one arm".into());
+        c.within("state_rate_hz", raw.state_rate_hz, 0.1, 1000.0);
+        c.positive("heartbeat_period_s", raw.heartbeat_period_s);
+        let o = &raw.orchard;
+        c.positive("orchard.row_length_m", o.row_length_m);
+        c.positive("orchard.tree_spacing_m", o.tree_spacing_m);
+        c.non_negative("orchard.canopy_depth_m", o.canopy_depth_m);
+        c.positive("orchard.canopy_height_m", o.canopy_height_m);
+        c.within("orchard.apples_per_tree", o.apples_per_tree, 0.0, 10_000.0);
+        c.rule("orchard.fruit_zone_z_m", o.fruit_zone_z_m[0] <= o.fruit_zone_z_m[1] && o.fruit_zone_z_m[0] >= 0.0, || {
+            format!("{:?} must be [low, high] above the ground", o.fruit_zone_z_m)
+        });
+        c.rule("orchard.apple_diameter_m", o.apple_diameter_m[0] > 0.0 && o.apple_diameter_m[0] <= o.apple_diameter_m[1], || {
+            format!("{:?} must be [low, high], positive", o.apple_diameter_m)
+        });
+        c.rule("orchard.apple_mass_kg", o.apple_mass_kg[0] > 0.0 && o.apple_mass_kg[0] <= o.apple_mass_kg[1], || {
+            format!("{:?} must be [low, high], positive", o.apple_mass_kg)
+        });
+        c.within("orchard.grasp_failure_rate", o.grasp_failure_rate, 0.0, 1.0);
+        let v = &raw.vision;
+        c.non_negative("vision.position_noise_m", v.position_noise_m);
+        c.within("vision.miss_rate", v.miss_rate, 0.0, 1.0);
+        c.rule("vision.view_x_m", v.view_x_m[0] < v.view_x_m[1], || format!("{:?} must be [low, high]", v.view_x_m));
+        c.positive("vision.period_s", v.period_s);
+        let p = &raw.platform;
+        c.positive("platform.speed_mps", p.speed_mps);
+        c.positive("platform.stop_spacing_m", p.stop_spacing_m);
+        c.non_negative("platform.dwell_s", p.dwell_s);
+        c.rule("platform.end_x_m", p.end_x_m > p.start_x_m, || format!("{} must be past platform.start_x_m ({})", p.end_x_m, p.start_x_m));
+        c.within("platform.odometry_rate_hz", p.odometry_rate_hz, 0.1, 1000.0);
+        let co = &raw.coordinator;
+        c.non_negative("coordinator.cycle_estimate_s", co.cycle_estimate_s);
+        c.non_negative("coordinator.min_window_left_m", co.min_window_left_m);
+        c.rule("coordinator.max_failures", co.max_failures >= 1, || "must be at least 1".into());
+        c.positive("coordinator.replan_distance_m", co.replan_distance_m);
+        c.within("coordinator.period_s", co.period_s, 1e-4, 10.0);
+        let mut ids: Vec<u16> = raw.arms.iter().map(|a| a.id).collect();
+        ids.sort_unstable();
+        c.rule("arms.id", ids.windows(2).all(|w| w[0] != w[1]), || format!("arm ids must be unique: {ids:?}"));
+        for (i, a) in raw.arms.iter().enumerate() {
+            let finite = a.position_m.iter().chain([&a.yaw_deg, &a.elevation_deg, &a.roll_deg]).all(|v| v.is_finite());
+            c.rule(&format!("arms[{i}]"), finite, || "position and angles must be finite numbers".into());
+        }
+        c.finish().map_err(|(k, r)| invalid(k, r))?;
+
+        let mut arms = Vec::new();
+        for (i, a) in raw.arms.iter().enumerate() {
+            let mut table = base.clone();
+            if let Some(o) = &raw.arm_overrides {
+                merge(&mut table, o);
+            }
+            if let Some(o) = &a.overrides {
+                merge(&mut table, o);
+            }
+            let label = PathBuf::from(format!("{} (arm {}, arm_config with overrides)", file.display(), a.id));
+            let config: ArmConfig = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| ConfigError::Parse {
+                file: label.clone(),
+                key: format!("arms[{i}].overrides.{}", e.path()),
+                line: None,
+                reason: e.into_inner().message().to_owned(),
+            })?;
+            config.validate_public().map_err(|(k, r)| ConfigError::Invalid { file: label, key: k, reason: r })?;
+            arms.push(BankArm { id: a.id, mount: ArmMount::new(a.position_m, a.yaw_deg, a.elevation_deg, a.roll_deg), config });
+        }
+        arms.sort_by_key(|a| a.id);
+        Ok(Self {
+            name: raw.name,
+            arms,
+            state_rate_hz: raw.state_rate_hz,
+            heartbeat_period_s: raw.heartbeat_period_s,
+            orchard: raw.orchard,
+            vision: raw.vision,
+            platform: PlatformParams {
+                mode: p.mode,
+                speed_mps: p.speed_mps,
+                stop_spacing_m: p.stop_spacing_m,
+                dwell_s: p.dwell_s,
+                start_x_m: p.start_x_m,
+                end_x_m: p.end_x_m,
+            },
+            odometry_rate_hz: p.odometry_rate_hz,
+            coordinator: raw.coordinator,
+        })
+    }
+
+    /// The default frame with `n` arms: columns 1.1 m apart, two rows (at
+    /// 1.25 m and 2.45 m), all facing the canopy; every other setting as in
+    /// this bank. Stops are spaced with the bank's width.
+    #[must_use]
+    pub fn with_generated_arms(&self, n: usize) -> Self {
+        let mut out = self.clone();
+        let template = self.arms.first().map(|a| a.config.clone()).unwrap_or_else(ArmConfig::embedded_default);
+        let cols = n.div_ceil(2).max(1);
+        let y = self.arms.first().map_or(0.45, |a| a.mount.arm_to_platform.translation.vector.y);
+        out.arms = (0..n)
+            .map(|i| {
+                let col = i % cols;
+                let row = i / cols;
+                let x = (col as f64 - (cols as f64 - 1.0) / 2.0) * COLUMN_SPACING_M;
+                let id = u16::try_from(i).unwrap_or(u16::MAX);
+                BankArm { id, mount: ArmMount::new([x, y, ROW_HEIGHTS_M[row.min(1)]], 90.0, 0.0, 0.0), config: template.clone() }
+            })
+            .collect();
+        out.name = format!("bank-{n}");
+        out.platform.stop_spacing_m = 0.225 * cols as f64;
+        out
+    }
+}
+
+/// Merges `over` into `base`, table by table.
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_embedded_banks_are_valid() {
+        let b = BankConfig::embedded_default();
+        assert_eq!(b.arms.len(), 4);
+        assert_eq!(b.arms[0].config.tip.gripper_mass_kg, 0.45, "arm_overrides applied");
+        let eight = BankConfig::from_toml_str(include_str!("../../../config/bank-8.toml"), Path::new("bank-8.toml")).unwrap();
+        assert_eq!(eight.arms.len(), 8);
+    }
+
+    #[test]
+    fn generated_layouts_have_n_arms_with_unique_ids() {
+        let b = BankConfig::embedded_default().with_generated_arms(16);
+        assert_eq!(b.arms.len(), 16);
+        let mut ids: Vec<u16> = b.arms.iter().map(|a| a.id).collect();
+        ids.dedup();
+        assert_eq!(ids.len(), 16);
+    }
+
+    #[test]
+    fn a_bad_override_names_the_arm_and_key() {
+        let text = crate::EMBEDDED_BANK_TOML.replacen("id = 2\n", "id = 2\noverrides = { pressure = { operating_psi = 50.0 } }\n", 1);
+        let e = BankConfig::from_toml_str(&text, Path::new("b.toml")).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("arm 2") && msg.contains("pressure.operating_psi"), "{msg}");
+        let text = crate::EMBEDDED_BANK_TOML.replacen("id = 2\n", "id = 2\noverrides = { pressure = { operating_pzi = 5.0 } }\n", 1);
+        let msg = BankConfig::from_toml_str(&text, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(msg.contains("operating_pzi"), "{msg}");
+    }
+
+    #[test]
+    fn duplicate_ids_and_unknown_keys_are_errors() {
+        let text = crate::EMBEDDED_BANK_TOML.replacen("id = 1\n", "id = 0\n", 1);
+        assert_eq!(BankConfig::from_toml_str(&text, Path::new("b.toml")).unwrap_err().key(), Some("arms.id"));
+        let text = crate::EMBEDDED_BANK_TOML.replacen("[vision]\n", "[vision]\nzoom = 2\n", 1);
+        let msg = BankConfig::from_toml_str(&text, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(msg.contains("zoom"), "{msg}");
+    }
+}

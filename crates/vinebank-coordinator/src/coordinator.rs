@@ -1,0 +1,635 @@
+//! The apple book and the re-planning around it.
+//!
+//! Rules (each pinned by a test):
+//! * every detected apple is in exactly one state, and it is never dropped;
+//! * an apple is assigned to at most one arm, and an arm holds at most one apple;
+//! * an outcome re-plans at once; an arm that goes away (liveliness) gives
+//!   its apple back to the pool; an arm that comes back gets work again;
+//! * an apple no arm can ever hold is `Unreachable` with the reason why.
+
+use crate::policy::{AssignmentPolicy, Candidate};
+use crate::reach::{ArmReach, Window};
+use nalgebra::Vector3;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use vinebank_msg::{AppleId, ArmId, ArmPhase, Assignment, Cancel, Detections, Heartbeat, Message, PickReport, PickResult};
+
+/// Where an apple is in its life.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(tag = "state", rename_all = "snake_case")]
+pub enum AppleState {
+    /// Waiting for an arm.
+    Unassigned,
+    /// An arm is on it.
+    Assigned {
+        /// The arm.
+        arm: ArmId,
+    },
+    /// In a catcher. Final.
+    Picked {
+        /// The arm that picked it.
+        arm: ArmId,
+    },
+    /// An arm tried and missed (grasp failed, dropped, not reached). Final.
+    Missed {
+        /// The arm.
+        arm: ArmId,
+        /// Why.
+        reason: String,
+    },
+    /// Arms failed on it too often (faults, aborts). Final.
+    Failed {
+        /// The last reason.
+        reason: String,
+    },
+    /// No arm can hold it anywhere on the path. Final.
+    Unreachable {
+        /// Why, from the nearest arm's workspace check.
+        reason: String,
+    },
+    /// Reachable once, but every window passed before an arm was free. Final.
+    Expired,
+}
+
+impl AppleState {
+    /// Whether the apple's story is over.
+    #[must_use]
+    pub fn is_final(&self) -> bool {
+        !matches!(self, Self::Unassigned | Self::Assigned { .. })
+    }
+}
+
+/// One apple in the book.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AppleRecord {
+    /// Id.
+    pub id: AppleId,
+    /// Row-frame position, m.
+    pub world_m: Vector3<f64>,
+    /// Diameter, m.
+    pub diameter_m: f64,
+    /// State.
+    pub state: AppleState,
+    /// Where along the path each arm can hold it.
+    pub windows: Vec<Window>,
+    /// Failed attempts so far.
+    pub failures: u32,
+}
+
+/// The coordinator's view of one arm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmSlot {
+    /// Geometry.
+    pub reach: ArmReach,
+    /// Liveliness says it is there.
+    pub alive: bool,
+    /// The apple it is on.
+    pub apple: Option<AppleId>,
+    /// Last reported phase.
+    pub phase: ArmPhase,
+    /// Picks reported.
+    pub picks: u32,
+    /// Sum of the cycle times of its picks, s.
+    pub pick_cycle_sum_s: f64,
+    /// Time spent with an apple assigned, s.
+    pub busy_s: f64,
+    busy_since_s: Option<f64>,
+}
+
+/// Coordinator tuning.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoordinatorParams {
+    /// The arms.
+    pub arms: Vec<ArmReach>,
+    /// How long a pick takes, for feasibility against a closing window, s.
+    pub cycle_estimate_s: f64,
+    /// An apple must stay in reach at least this far along the path, m.
+    pub min_window_left_m: f64,
+    /// The platform's driving speed, m/s: with the odometry's time left at a
+    /// stop, how far it may travel during one pick (an apple is only started
+    /// if it stays in reach that far ahead).
+    pub cruise_speed_mps: f64,
+    /// Failed attempts after which an apple is `Failed`.
+    pub max_failures: u32,
+    /// Coordinator heartbeat period, s.
+    pub heartbeat_period_s: f64,
+    /// Re-plan when the platform has moved this far since the last plan, m.
+    pub replan_distance_m: f64,
+}
+
+/// Counters.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct CoordinatorStats {
+    /// Re-plans run.
+    pub replans: u64,
+    /// Assignments sent.
+    pub assignments: u64,
+    /// Reports that matched no assignment (late, duplicate or cancelled).
+    pub stale_reports: u64,
+    /// Messages that did not decode (counted by the runner) or made no sense.
+    pub malformed: u64,
+    /// Detections of an apple already known.
+    pub duplicate_detections: u64,
+}
+
+/// The coordinator core.
+pub struct Coordinator {
+    params: CoordinatorParams,
+    policy: Box<dyn AssignmentPolicy>,
+    apples: BTreeMap<AppleId, AppleRecord>,
+    arms: BTreeMap<ArmId, ArmSlot>,
+    platform_x_m: f64,
+    platform_speed_mps: f64,
+    stop_left_s: f64,
+    odometry_time_s: f64,
+    planned_at_x_m: f64,
+    dirty: bool,
+    outbox: Vec<Message>,
+    next_heartbeat_s: f64,
+    heartbeat_seq: u64,
+    stats: CoordinatorStats,
+}
+
+impl Coordinator {
+    /// A coordinator with no apples; every arm starts not alive until
+    /// liveliness says otherwise.
+    #[must_use]
+    pub fn new(params: CoordinatorParams, policy: Box<dyn AssignmentPolicy>) -> Self {
+        let arms = params
+            .arms
+            .iter()
+            .map(|r| {
+                (
+                    r.arm,
+                    ArmSlot {
+                        reach: *r,
+                        alive: false,
+                        apple: None,
+                        phase: ArmPhase::Idle,
+                        picks: 0,
+                        pick_cycle_sum_s: 0.0,
+                        busy_s: 0.0,
+                        busy_since_s: None,
+                    },
+                )
+            })
+            .collect();
+        Self {
+            params,
+            policy,
+            apples: BTreeMap::new(),
+            arms,
+            platform_x_m: 0.0,
+            platform_speed_mps: 0.0,
+            stop_left_s: 0.0,
+            odometry_time_s: 0.0,
+            planned_at_x_m: f64::NEG_INFINITY,
+            dirty: true,
+            outbox: Vec::new(),
+            next_heartbeat_s: 0.0,
+            heartbeat_seq: 0,
+            stats: CoordinatorStats::default(),
+        }
+    }
+
+    /// Every apple.
+    pub fn apples(&self) -> impl Iterator<Item = &AppleRecord> {
+        self.apples.values()
+    }
+
+    /// One apple.
+    #[must_use]
+    pub fn apple(&self, id: AppleId) -> Option<&AppleRecord> {
+        self.apples.get(&id)
+    }
+
+    /// Every arm.
+    pub fn arms(&self) -> impl Iterator<Item = &ArmSlot> {
+        self.arms.values()
+    }
+
+    /// Counters.
+    #[must_use]
+    pub fn stats(&self) -> CoordinatorStats {
+        self.stats
+    }
+
+    /// Counts a message that could not be used.
+    pub fn note_malformed(&mut self) {
+        self.stats.malformed += 1;
+    }
+
+    /// Messages produced since the last drain.
+    pub fn drain_outbox(&mut self) -> std::vec::Drain<'_, Message> {
+        self.outbox.drain(..)
+    }
+
+    /// The platform x believed at `now_s`.
+    #[must_use]
+    pub fn platform_x_m(&self, now_s: f64) -> f64 {
+        self.platform_x_m + self.platform_speed_mps * (now_s - self.odometry_time_s).max(0.0)
+    }
+
+    /// Takes one incoming message.
+    pub fn handle(&mut self, now_s: f64, msg: &Message) {
+        match msg {
+            Message::Detections(d) => self.detections(d),
+            Message::PickReport(r) => self.report(now_s, r),
+            Message::ArmStatus(s) => {
+                if let Some(slot) = self.arms.get_mut(&s.arm) {
+                    slot.phase = s.phase;
+                }
+            }
+            Message::PlatformOdometry(o) => {
+                if o.x_m.is_finite() && o.speed_mps.is_finite() && o.time_s.is_finite() && !o.stop_left_s.is_nan() {
+                    // Starting or stopping changes which apples are feasible.
+                    if (o.speed_mps > 1e-9) != (self.platform_speed_mps > 1e-9) {
+                        self.dirty = true;
+                    }
+                    self.platform_x_m = o.x_m;
+                    self.stop_left_s = o.stop_left_s.max(0.0);
+                    self.platform_speed_mps = o.speed_mps;
+                    self.odometry_time_s = o.time_s;
+                } else {
+                    self.stats.malformed += 1;
+                }
+            }
+            Message::Heartbeat(_) | Message::Assignment(_) | Message::Cancel(_) | Message::EmergencyStop(_) => {}
+        }
+    }
+
+    /// An arm's liveliness changed.
+    pub fn arm_alive(&mut self, now_s: f64, arm: ArmId, alive: bool) {
+        let Some(slot) = self.arms.get_mut(&arm) else { return };
+        slot.alive = alive;
+        if !alive && let Some(apple) = slot.apple.take() {
+            if let Some(since) = slot.busy_since_s.take() {
+                slot.busy_s += now_s - since;
+            }
+            if let Some(rec) = self.apples.get_mut(&apple) {
+                rec.state = AppleState::Unassigned;
+            }
+        }
+        self.dirty = true;
+    }
+
+    fn detections(&mut self, d: &Detections) {
+        for a in &d.apples {
+            if !a.position_platform_m.iter().all(|v| v.is_finite()) {
+                self.stats.malformed += 1;
+                continue;
+            }
+            if self.apples.contains_key(&a.apple) {
+                self.stats.duplicate_detections += 1;
+                continue;
+            }
+            let p = a.position_platform_m;
+            let world = Vector3::new(p[0] + d.platform_x_m, p[1], p[2]);
+            let windows: Vec<Window> = self.params.arms.iter().flat_map(|r| r.windows(&world)).collect();
+            let state =
+                if windows.is_empty() { AppleState::Unreachable { reason: self.why_unreachable(&world) } } else { AppleState::Unassigned };
+            self.apples.insert(a.apple, AppleRecord { id: a.apple, world_m: world, diameter_m: a.diameter_m, state, windows, failures: 0 });
+        }
+        self.dirty = true;
+    }
+
+    /// The nearest arm's verdict when the apple is abeam of it.
+    fn why_unreachable(&self, world: &Vector3<f64>) -> String {
+        let best = self
+            .params
+            .arms
+            .iter()
+            .map(|r| {
+                let x = r.abeam_x_m(world);
+                (r.arm, r.to_arm(world, x).norm(), r.check(world, x))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        match best {
+            Some((arm, _, Err(e))) => format!("nearest arm {arm}: {e}"),
+            Some((arm, _, Ok(()))) => format!("arm {arm} holds it only between path samples"),
+            None => "no arms".to_owned(),
+        }
+    }
+
+    fn report(&mut self, now_s: f64, r: &PickReport) {
+        let Some(slot) = self.arms.get_mut(&r.arm) else {
+            self.stats.malformed += 1;
+            return;
+        };
+        if slot.apple != Some(r.apple) {
+            self.stats.stale_reports += 1;
+            return;
+        }
+        slot.apple = None;
+        if let Some(since) = slot.busy_since_s.take() {
+            slot.busy_s += now_s - since;
+        }
+        let Some(rec) = self.apples.get_mut(&r.apple) else {
+            self.stats.malformed += 1;
+            return;
+        };
+        rec.state = match &r.result {
+            PickResult::Picked => {
+                slot.picks += 1;
+                slot.pick_cycle_sum_s += r.cycle_s;
+                AppleState::Picked { arm: r.arm }
+            }
+            PickResult::Missed(reason) => AppleState::Missed { arm: r.arm, reason: reason.clone() },
+            PickResult::Failed(reason) => {
+                rec.failures += 1;
+                if rec.failures >= self.params.max_failures {
+                    AppleState::Failed { reason: reason.clone() }
+                } else {
+                    AppleState::Unassigned
+                }
+            }
+        };
+        self.dirty = true;
+    }
+
+    /// Re-plans if anything changed, expires apples whose windows passed,
+    /// and queues assignments and heartbeats.
+    pub fn tick(&mut self, now_s: f64) {
+        if now_s >= self.next_heartbeat_s {
+            self.next_heartbeat_s = now_s + self.params.heartbeat_period_s;
+            self.heartbeat_seq += 1;
+            self.outbox.push(Message::Heartbeat(Heartbeat { arm: None, seq: self.heartbeat_seq, time_s: now_s }));
+        }
+        let x = self.platform_x_m(now_s);
+        if !self.dirty && (x - self.planned_at_x_m).abs() < self.params.replan_distance_m {
+            return;
+        }
+        self.dirty = false;
+        self.planned_at_x_m = x;
+        self.stats.replans += 1;
+        self.expire(x);
+        let speed = self.platform_speed_mps;
+        // Travel during one pick: none while the stop lasts, cruise speed after.
+        let stop_left = (self.stop_left_s - (now_s - self.odometry_time_s).max(0.0)).max(0.0);
+        let moving_s = if speed > 1e-9 { self.params.cycle_estimate_s } else { (self.params.cycle_estimate_s - stop_left).max(0.0) };
+        let travel_m = moving_s * self.params.cruise_speed_mps;
+        let free: Vec<ArmId> =
+            self.arms.values().filter(|s| s.alive && s.apple.is_none() && s.phase != ArmPhase::Halted).map(|s| s.reach.arm).collect();
+        for arm in free {
+            let Some(slot) = self.arms.get(&arm) else { continue };
+            let reach = slot.reach;
+            let candidates: Vec<Candidate> = self
+                .apples
+                .values()
+                .filter(|a| a.state == AppleState::Unassigned)
+                .filter_map(|a| {
+                    let w = a.windows.iter().find(|w| w.arm == arm && w.contains(x))?;
+                    let left_m = w.to_x_m - x;
+                    let time_left_s = if speed > 1e-9 { left_m / speed } else { f64::INFINITY };
+                    let margin = self.params.min_window_left_m.max(travel_m);
+                    (left_m >= margin).then(|| Candidate {
+                        apple: a.id,
+                        window_closes_x_m: w.to_x_m,
+                        time_left_s,
+                        distance_m: reach.to_arm(&a.world_m, x).norm(),
+                    })
+                })
+                .collect();
+            let Some(apple) = self.policy.choose(arm, &candidates) else { continue };
+            let Some(rec) = self.apples.get_mut(&apple) else { continue };
+            if rec.state != AppleState::Unassigned {
+                continue; // a policy bug must not double-assign
+            }
+            rec.state = AppleState::Assigned { arm };
+            let world = rec.world_m;
+            if let Some(slot) = self.arms.get_mut(&arm) {
+                slot.apple = Some(apple);
+                slot.busy_since_s = Some(now_s);
+            }
+            self.stats.assignments += 1;
+            self.outbox.push(Message::Assignment(Assignment { arm, apple, apple_world_m: world.into() }));
+        }
+    }
+
+    fn expire(&mut self, x: f64) {
+        for a in self.apples.values_mut() {
+            if a.state == AppleState::Unassigned && a.windows.iter().all(|w| w.to_x_m < x) {
+                a.state = AppleState::Expired;
+            }
+        }
+    }
+
+    /// Ends the run: apples still waiting become `Expired`, assigned ones are
+    /// cancelled and become `Expired` too, so every apple ends final.
+    pub fn close(&mut self, now_s: f64) {
+        for slot in self.arms.values_mut() {
+            if let Some(apple) = slot.apple.take() {
+                if let Some(since) = slot.busy_since_s.take() {
+                    slot.busy_s += now_s - since;
+                }
+                self.outbox.push(Message::Cancel(Cancel { arm: slot.reach.arm, apple }));
+            }
+        }
+        for a in self.apples.values_mut() {
+            if !a.state.is_final() {
+                a.state = AppleState::Expired;
+            }
+        }
+    }
+
+    /// Checks the book's invariants; `Err` names the first broken one.
+    pub fn check_invariants(&self) -> Result<(), String> {
+        for slot in self.arms.values() {
+            if let Some(apple) = slot.apple {
+                match self.apples.get(&apple).map(|a| &a.state) {
+                    Some(AppleState::Assigned { arm }) if *arm == slot.reach.arm => {}
+                    other => return Err(format!("arm {} holds apple {apple} whose state is {other:?}", slot.reach.arm)),
+                }
+            }
+        }
+        for a in self.apples.values() {
+            if let AppleState::Assigned { arm } = a.state {
+                let holders = self.arms.values().filter(|s| s.apple == Some(a.id)).count();
+                if holders != 1 || self.arms.get(&arm).and_then(|s| s.apple) != Some(a.id) {
+                    return Err(format!("apple {} assigned to arm {arm} but held by {holders} arms", a.id));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::GreedySoonest;
+    use nalgebra::{Unit, Vector3};
+    use vinebank_model::units::psi_to_pa;
+    use vinebank_model::{ArmMount, GravityConditions, MotorLayout, SagModel, Workspace};
+    use vinebank_msg::{DetectedApple, PlatformOdometry};
+
+    fn reach(id: u16, x: f64) -> ArmReach {
+        let mount = ArmMount::new([x, 0.45, 1.5], 90.0, 0.0, 0.0);
+        ArmReach {
+            arm: ArmId(id),
+            mount,
+            workspace: Workspace::default(),
+            gravity: GravityConditions {
+                pressure_pa: psi_to_pa(8.0),
+                tip_mass_kg: 0.725,
+                gravity_arm: Unit::new_normalize(Vector3::new(0.0, 0.0, -1.0)),
+                sag: SagModel { bending_stiffness_nm_per_rad_per_psi: 4.5, arm_linear_density_kg_per_m: 0.12 },
+                layout: MotorLayout::default(),
+            },
+        }
+    }
+
+    fn coordinator(arms: &[(u16, f64)]) -> Coordinator {
+        let params = CoordinatorParams {
+            arms: arms.iter().map(|&(id, x)| reach(id, x)).collect(),
+            cycle_estimate_s: 7.0,
+            min_window_left_m: 0.05,
+            cruise_speed_mps: 0.25,
+            max_failures: 2,
+            heartbeat_period_s: 0.5,
+            replan_distance_m: 0.01,
+        };
+        let mut c = Coordinator::new(params, Box::new(GreedySoonest));
+        for &(id, _) in arms {
+            c.arm_alive(0.0, ArmId(id), true);
+        }
+        c.handle(0.0, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: 60.0 }));
+        c
+    }
+
+    fn detect(c: &mut Coordinator, id: u32, p: [f64; 3]) {
+        let d = Detections {
+            time_s: 0.0,
+            platform_x_m: 0.0,
+            apples: vec![DetectedApple { apple: AppleId(id), position_platform_m: p, diameter_m: 0.08 }],
+        };
+        c.handle(0.0, &Message::Detections(d));
+    }
+
+    fn assignments(c: &mut Coordinator) -> Vec<Assignment> {
+        c.drain_outbox().filter_map(|m| if let Message::Assignment(a) = m { Some(a) } else { None }).collect()
+    }
+
+    fn report(arm: u16, apple: u32, result: PickResult) -> Message {
+        Message::PickReport(PickReport { arm: ArmId(arm), apple: AppleId(apple), result, time_s: 1.0, cycle_s: 8.0, grasp_at_arm_m: None })
+    }
+
+    #[test]
+    fn a_reachable_apple_goes_to_one_free_arm_and_a_pick_is_final() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.01);
+        let a = assignments(&mut c);
+        assert_eq!(a.len(), 1);
+        assert_eq!((a[0].arm, a[0].apple), (ArmId(0), AppleId(1)));
+        assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Assigned { arm: ArmId(0) });
+        c.handle(1.0, &report(0, 1, PickResult::Picked));
+        assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Picked { arm: ArmId(0) });
+        c.check_invariants().unwrap();
+    }
+
+    #[test]
+    fn an_apple_out_of_every_cone_is_unreachable_with_a_reason() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        detect(&mut c, 1, [0.0, 3.5, 1.5]);
+        match &c.apple(AppleId(1)).unwrap().state {
+            AppleState::Unreachable { reason } => assert!(reason.contains("too far"), "{reason}"),
+            other => panic!("{other:?}"),
+        }
+        c.tick(0.01);
+        assert!(assignments(&mut c).is_empty());
+    }
+
+    #[test]
+    fn two_apples_two_arms_never_one_apple_twice() {
+        let mut c = coordinator(&[(0, -0.3), (1, 0.3)]);
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.01);
+        let a = assignments(&mut c);
+        assert_eq!(a.len(), 1, "one apple goes to one arm: {a:?}");
+        c.check_invariants().unwrap();
+        detect(&mut c, 2, [0.1, 1.3, 1.75]);
+        c.tick(0.02);
+        let b = assignments(&mut c);
+        assert_eq!(b.len(), 1);
+        assert_ne!(a[0].arm, b[0].arm);
+        assert_ne!(a[0].apple, b[0].apple);
+        c.check_invariants().unwrap();
+    }
+
+    #[test]
+    fn an_arm_that_goes_away_gives_its_apple_to_another() {
+        let mut c = coordinator(&[(0, -0.3), (1, 0.3)]);
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.01);
+        let first = assignments(&mut c)[0].arm;
+        c.arm_alive(0.5, first, false);
+        c.tick(0.6);
+        let again = assignments(&mut c);
+        assert_eq!(again.len(), 1);
+        assert_ne!(again[0].arm, first);
+        // A late report from the dead arm is stale and changes nothing.
+        c.handle(0.7, &report(first.0, 1, PickResult::Picked));
+        assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Assigned { arm: again[0].arm });
+        assert_eq!(c.stats().stale_reports, 1);
+        c.check_invariants().unwrap();
+        // The arm comes back and gets work again.
+        c.arm_alive(1.0, first, true);
+        detect(&mut c, 2, [0.05, 1.3, 1.4]);
+        c.tick(1.1);
+        let back = assignments(&mut c);
+        assert_eq!(back.len(), 1);
+        assert_eq!(back[0].arm, first);
+    }
+
+    #[test]
+    fn failures_re_plan_until_the_limit_then_fail() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.01);
+        assert_eq!(assignments(&mut c).len(), 1);
+        c.handle(1.0, &report(0, 1, PickResult::Failed("timeout".into())));
+        assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Unassigned);
+        c.tick(1.1);
+        assert_eq!(assignments(&mut c).len(), 1, "re-planned");
+        c.handle(2.0, &report(0, 1, PickResult::Failed("timeout".into())));
+        assert!(matches!(c.apple(AppleId(1)).unwrap().state, AppleState::Failed { .. }));
+    }
+
+    #[test]
+    fn a_miss_is_final_and_the_arm_moves_on() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        detect(&mut c, 2, [0.1, 1.3, 1.75]);
+        c.tick(0.01);
+        let a = assignments(&mut c);
+        c.handle(1.0, &report(0, a[0].apple.0, PickResult::Missed("grasp failed".into())));
+        c.tick(1.1);
+        let b = assignments(&mut c);
+        assert_eq!(b.len(), 1);
+        assert_ne!(b[0].apple, a[0].apple);
+        assert!(matches!(c.apple(a[0].apple).unwrap().state, AppleState::Missed { .. }));
+    }
+
+    #[test]
+    fn closing_leaves_every_apple_final() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        detect(&mut c, 2, [0.1, 1.3, 1.75]);
+        c.tick(0.01);
+        c.close(5.0);
+        assert!(c.apples().all(|a| a.state.is_final()));
+        c.check_invariants().unwrap();
+    }
+
+    #[test]
+    fn nonsense_odometry_and_duplicate_detections_are_counted() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        c.handle(0.0, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.0, x_m: f64::NAN, speed_mps: 0.0, stop_left_s: 0.0 }));
+        assert_eq!(c.stats().malformed, 1);
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        assert_eq!(c.stats().duplicate_detections, 1);
+        assert_eq!(c.apples().count(), 1);
+    }
+}

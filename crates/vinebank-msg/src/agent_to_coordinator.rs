@@ -1,0 +1,95 @@
+//! Agent -> coordinator.
+
+use crate::ids::{AppleId, ArmId};
+use serde::{Deserialize, Serialize};
+
+/// Pick phase on the wire (mirrors the sequencer's phases).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ArmPhase {
+    /// Home, no target.
+    Idle,
+    /// Steering at the home length.
+    Aim,
+    /// Growing to the target.
+    Extend,
+    /// Closing the gripper.
+    Grasp,
+    /// Pulling the fruit off.
+    Detach,
+    /// Over the catcher.
+    Release,
+    /// Going home.
+    Retract,
+    /// Stopped by an emergency stop or a fault.
+    Halted,
+}
+
+/// One arm's state, published at the state rate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmStatus {
+    /// Which arm.
+    pub arm: ArmId,
+    /// Agent time, s.
+    pub time_s: f64,
+    /// Pick phase.
+    pub phase: ArmPhase,
+    /// The apple being picked.
+    pub apple: Option<AppleId>,
+    /// Measured tip in the arm frame, m.
+    pub tip_arm_m: [f64; 3],
+    /// Measured length, pitch, rotation (m, deg, deg).
+    pub length_m: f64,
+    /// Measured pitch, degrees.
+    pub pitch_deg: f64,
+    /// Measured rotation, degrees.
+    pub rotation_deg: f64,
+    /// Set point length, pitch, rotation (m, deg, deg).
+    pub setpoint: [f64; 3],
+    /// Steering motor angles, degrees.
+    pub motor_deg: [f64; 3],
+    /// Pressure, Pa.
+    pub pressure_pa: f64,
+    /// Picks completed so far.
+    pub picks: u32,
+    /// A latched fault, as text.
+    pub fault: Option<String>,
+}
+
+/// How a pick ended, on the wire.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum PickResult {
+    /// In the catcher.
+    Picked,
+    /// Attempted and not picked; the arm is fine. The reason, as text.
+    Missed(String),
+    /// The arm failed during the pick (fault, abort, timeout). The reason, as text.
+    Failed(String),
+}
+
+/// One pick's end, sent once per assignment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PickReport {
+    /// Which arm.
+    pub arm: ArmId,
+    /// Which apple.
+    pub apple: AppleId,
+    /// How it ended.
+    pub result: PickResult,
+    /// Agent time at the end, s.
+    pub time_s: f64,
+    /// From assignment to report, s.
+    pub cycle_s: f64,
+    /// Where the target was in the arm frame when the gripper closed (if it did), m.
+    pub grasp_at_arm_m: Option<[f64; 3]>,
+}
+
+/// Alive signal, from an agent (`arm` set) or the coordinator (`arm` empty).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Heartbeat {
+    /// The arm, or `None` for the coordinator.
+    pub arm: Option<ArmId>,
+    /// Sender's sequence number.
+    pub seq: u64,
+    /// Sender's time, s.
+    pub time_s: f64,
+}

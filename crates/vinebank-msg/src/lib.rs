@@ -1,0 +1,79 @@
+//! Every message that crosses a process boundary in vinebank.
+//!
+//! One file per direction (as in dora's message crate):
+//! * [`agent_to_coordinator`]: arm state, pick reports, heartbeats;
+//! * [`coordinator_to_agent`]: assignments, cancellations, heartbeats, emergency stop;
+//! * [`scene_to_coordinator`]: apple detections and platform odometry.
+//!
+//! [`codec`] is the only place a message becomes bytes or bytes a message:
+//! a version field first, postcard after, and decoding rejects trailing
+//! bytes, unknown versions and garbage with a typed error.
+//! [`topic`] names where each message goes.
+
+pub mod agent_to_coordinator;
+pub mod codec;
+pub mod coordinator_to_agent;
+pub mod ids;
+pub mod scene_to_coordinator;
+pub mod topic;
+
+pub use agent_to_coordinator::{ArmPhase, ArmStatus, Heartbeat, PickReport, PickResult};
+pub use codec::{DecodeError, WIRE_VERSION, decode, encode};
+pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop};
+pub use ids::{AppleId, ArmId};
+pub use scene_to_coordinator::{DetectedApple, Detections, PlatformOdometry};
+pub use topic::{Topic, TopicFilter, TopicKind};
+
+use serde::{Deserialize, Serialize};
+
+/// Any vinebank message. The codec encodes exactly this type.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Message {
+    /// Agent -> coordinator: one arm's state.
+    ArmStatus(ArmStatus),
+    /// Agent -> coordinator: how a pick ended.
+    PickReport(PickReport),
+    /// Either way: I am alive.
+    Heartbeat(Heartbeat),
+    /// Coordinator -> agent: pick this apple.
+    Assignment(Assignment),
+    /// Coordinator -> agent: stop working on this apple.
+    Cancel(Cancel),
+    /// Anyone -> everyone: stop (or resume).
+    EmergencyStop(EmergencyStop),
+    /// Scene -> coordinator: apples seen.
+    Detections(Detections),
+    /// Scene -> everyone: where the platform is.
+    PlatformOdometry(PlatformOdometry),
+}
+
+impl Message {
+    /// The kind of topic this message is published on.
+    #[must_use]
+    pub fn topic_kind(&self) -> TopicKind {
+        match self {
+            Self::ArmStatus(_) => TopicKind::ArmState,
+            Self::PickReport(_) => TopicKind::ArmOutcome,
+            Self::Heartbeat(h) if h.arm.is_some() => TopicKind::ArmHeartbeat,
+            Self::Heartbeat(_) => TopicKind::CoordinatorHeartbeat,
+            Self::Assignment(_) | Self::Cancel(_) => TopicKind::ArmAssignment,
+            Self::EmergencyStop(_) => TopicKind::Estop,
+            Self::Detections(_) => TopicKind::Detections,
+            Self::PlatformOdometry(_) => TopicKind::Platform,
+        }
+    }
+
+    /// The topic this message is published on.
+    #[must_use]
+    pub fn topic(&self) -> Topic {
+        let arm = match self {
+            Self::ArmStatus(s) => Some(s.arm),
+            Self::PickReport(r) => Some(r.arm),
+            Self::Heartbeat(h) => h.arm,
+            Self::Assignment(a) => Some(a.arm),
+            Self::Cancel(c) => Some(c.arm),
+            _ => None,
+        };
+        Topic { kind: self.topic_kind(), arm }
+    }
+}

@@ -1,0 +1,153 @@
+//! The platform driving along the row.
+
+use serde::{Deserialize, Serialize};
+
+/// How the platform moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlatformMode {
+    /// Always at the configured speed.
+    Continuous,
+    /// Drive `stop_spacing_m` at the configured speed, stop `dwell_s`, repeat.
+    StopAndGo,
+}
+
+/// Platform motion.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlatformParams {
+    /// Continuous or stop-and-go.
+    pub mode: PlatformMode,
+    /// Driving speed, m/s.
+    pub speed_mps: f64,
+    /// Stop-and-go: distance between stops, m.
+    pub stop_spacing_m: f64,
+    /// Stop-and-go: time at each stop, s.
+    pub dwell_s: f64,
+    /// Row-frame x where the platform starts, m.
+    pub start_x_m: f64,
+    /// Row-frame x where the run ends, m.
+    pub end_x_m: f64,
+}
+
+/// The platform's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Platform {
+    params: PlatformParams,
+    x_m: f64,
+    speed_mps: f64,
+    next_stop_x_m: f64,
+    dwell_left_s: f64,
+}
+
+impl Platform {
+    /// At the start, about to drive.
+    #[must_use]
+    pub fn new(params: PlatformParams) -> Self {
+        Self {
+            params,
+            x_m: params.start_x_m,
+            speed_mps: 0.0,
+            next_stop_x_m: params.start_x_m + params.stop_spacing_m,
+            dwell_left_s: if params.mode == PlatformMode::StopAndGo { params.dwell_s } else { 0.0 },
+        }
+    }
+
+    /// Row-frame x of the platform origin, m.
+    #[must_use]
+    pub fn x_m(&self) -> f64 {
+        self.x_m
+    }
+
+    /// Current speed, m/s.
+    #[must_use]
+    pub fn speed_mps(&self) -> f64 {
+        self.speed_mps
+    }
+
+    /// While stopped, seconds until it drives on (0 while driving, infinite at the end).
+    #[must_use]
+    pub fn stop_left_s(&self) -> f64 {
+        if self.finished() { f64::INFINITY } else { self.dwell_left_s.max(0.0) }
+    }
+
+    /// Whether the platform has passed the end of the row.
+    #[must_use]
+    pub fn finished(&self) -> bool {
+        self.x_m >= self.params.end_x_m
+    }
+
+    /// The parameters.
+    #[must_use]
+    pub fn params(&self) -> &PlatformParams {
+        &self.params
+    }
+
+    /// Advances by `dt_s`.
+    pub fn step(&mut self, dt_s: f64) {
+        if !(dt_s.is_finite() && dt_s > 0.0) || self.finished() {
+            self.speed_mps = 0.0;
+            return;
+        }
+        let p = self.params;
+        match p.mode {
+            PlatformMode::Continuous => {
+                self.speed_mps = p.speed_mps;
+                self.x_m += p.speed_mps * dt_s;
+            }
+            PlatformMode::StopAndGo => {
+                if self.dwell_left_s > 0.0 {
+                    self.dwell_left_s -= dt_s;
+                    self.speed_mps = 0.0;
+                } else {
+                    self.speed_mps = p.speed_mps;
+                    self.x_m += p.speed_mps * dt_s;
+                    if self.x_m >= self.next_stop_x_m {
+                        self.x_m = self.next_stop_x_m;
+                        self.next_stop_x_m += p.stop_spacing_m;
+                        self.dwell_left_s = p.dwell_s;
+                        self.speed_mps = 0.0;
+                    }
+                }
+            }
+        }
+        self.x_m = self.x_m.min(p.end_x_m);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(mode: PlatformMode) -> PlatformParams {
+        PlatformParams { mode, speed_mps: 0.5, stop_spacing_m: 1.0, dwell_s: 2.0, start_x_m: 0.0, end_x_m: 3.0 }
+    }
+
+    #[test]
+    fn continuous_drives_at_speed_to_the_end() {
+        let mut p = Platform::new(params(PlatformMode::Continuous));
+        for _ in 0..1000 {
+            p.step(0.001);
+        }
+        assert!((p.x_m() - 0.5).abs() < 1e-9);
+        for _ in 0..10_000 {
+            p.step(0.001);
+        }
+        assert!(p.finished() && p.x_m() == 3.0);
+    }
+
+    #[test]
+    fn stop_and_go_dwells_at_each_stop() {
+        let mut p = Platform::new(params(PlatformMode::StopAndGo));
+        let mut t = 0.0;
+        while t < 2.0 - 1e-9 {
+            p.step(0.01);
+            t += 0.01;
+        }
+        assert!(p.x_m().abs() < 1e-9, "dwells first");
+        for _ in 0..210 {
+            p.step(0.01);
+        }
+        assert!((p.x_m() - 1.0).abs() < 1e-9, "stopped at the first stop: {}", p.x_m());
+        assert_eq!(p.speed_mps(), 0.0);
+    }
+}

@@ -1,0 +1,15 @@
+//! A whole harvest in one process, deterministic for a seed.
+//!
+//! The same agent and coordinator cores as the distributed deployment run
+//! here, exchanging encoded messages over the in-process transport; the
+//! scene plays vision and odometry; each arm's driver is a simulated plant.
+//! An [`Observer`] sees the world after every step (read only), which is
+//! where a visualisation plugs in without touching the core.
+
+mod observer;
+mod report;
+mod world;
+
+pub use observer::{NoObserver, Observer};
+pub use report::{ArmReport, Report};
+pub use world::{GraspRecord, PlantDriver, SimArm, SimOptions, World};

@@ -1,0 +1,73 @@
+//! The end-of-run report (the keys `vinebank sim --report` writes).
+
+use serde::Serialize;
+
+/// One arm's figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ArmReport {
+    /// Arm id.
+    pub arm: u16,
+    /// Apples it put in the catcher.
+    pub picks: u32,
+    /// Share of the run it had an apple assigned.
+    pub utilisation: f64,
+    /// Mean assignment-to-report time of its picks, s (0 if none).
+    pub mean_cycle_s: f64,
+}
+
+/// A whole run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// Scene and noise seed.
+    pub seed: u64,
+    /// Bank name.
+    pub bank: String,
+    /// Arms in the bank.
+    pub arms: usize,
+    /// Simulated time, s.
+    pub sim_duration_s: f64,
+    /// Wall-clock time of the run, s (not deterministic).
+    pub wall_time_s: f64,
+    /// Simulated seconds per wall second (not deterministic).
+    pub sim_speed_x: f64,
+    /// Apples in the scene.
+    pub apples_total: usize,
+    /// Apples some arm can hold at some point of the platform's path (ground truth).
+    pub apples_reachable: usize,
+    /// Apples the vision system reported.
+    pub apples_detected: usize,
+    /// Apples in a catcher.
+    pub apples_picked: usize,
+    /// Apples tried and missed.
+    pub apples_missed: usize,
+    /// Apples given up after arm failures.
+    pub apples_failed: usize,
+    /// Detected apples no arm could ever hold.
+    pub apples_unreachable: usize,
+    /// Reachable apples whose windows passed with no arm free.
+    pub apples_never_reached: usize,
+    /// Picked share of the reachable apples.
+    pub picked_share_of_reachable: f64,
+    /// Picks per hour of simulated time.
+    pub apples_per_hour: f64,
+    /// Mean pick cycle over all arms, s.
+    pub mean_cycle_s: f64,
+    /// Apples picked more than once (must be 0).
+    pub double_picks: usize,
+    /// Picks whose grasp was outside the picking arm's workspace (must be 0).
+    pub picks_outside_workspace: usize,
+    /// Messages that failed to decode.
+    pub malformed_messages: u64,
+    /// Coordinator re-plans.
+    pub replans: u64,
+    /// Per arm.
+    pub per_arm: Vec<ArmReport>,
+}
+
+impl Report {
+    /// The report with the non-deterministic fields zeroed, for comparisons.
+    #[must_use]
+    pub fn deterministic(&self) -> Self {
+        Self { wall_time_s: 0.0, sim_speed_x: 0.0, ..self.clone() }
+    }
+}

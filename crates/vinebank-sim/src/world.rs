@@ -1,0 +1,467 @@
+//! The simulated world and its step.
+
+use crate::observer::Observer;
+use crate::report::{ArmReport, Report};
+use nalgebra::Vector3;
+use std::collections::BTreeMap;
+use vinebank_agent::{Agent, AgentParams, ArmDriver};
+use vinebank_config::BankConfig;
+use vinebank_control::PickPhase;
+use vinebank_coordinator::{AppleState, ArmReach, Coordinator, CoordinatorParams, GreedySoonest};
+use vinebank_model::{ArmCommand, ArmMount, ArmSensors, GravityConditions, Workspace};
+use vinebank_msg::{AppleId, ArmId, Message, PlatformOdometry, Topic, TopicFilter, TopicKind, decode, encode};
+use vinebank_plant::{Fruit, FruitState, Plant};
+use vinebank_scene::{Orchard, Platform, Vision};
+use vinebank_transport::{InProcBus, InProcEndpoint, LivelinessEvent, Peer, Received, SubscriptionId, Transport};
+
+/// Run options on top of the bank config.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimOptions {
+    /// Scene and noise seed.
+    pub seed: u64,
+    /// End after this much simulated time (otherwise when the row is done).
+    pub duration_s: Option<f64>,
+}
+
+/// The simulated plant as an agent's driver.
+#[derive(Debug, Clone)]
+pub struct PlantDriver {
+    /// The arm.
+    pub plant: Plant,
+    /// The command of the current period.
+    pub command: ArmCommand,
+}
+
+impl ArmDriver for PlantDriver {
+    fn sensors(&mut self) -> ArmSensors {
+        self.plant.sensors()
+    }
+    fn command(&mut self, cmd: &ArmCommand) {
+        self.command = *cmd;
+    }
+}
+
+/// One arm in the world: its agent, its plant and its transport endpoint.
+#[derive(Debug)]
+pub struct SimArm {
+    /// The agent core.
+    pub agent: Agent,
+    /// Its plant.
+    pub driver: PlantDriver,
+    /// Where it sits.
+    pub mount: ArmMount,
+    /// Its cone.
+    pub workspace: Workspace,
+    endpoint: InProcEndpoint,
+    subs: Vec<SubscriptionId>,
+    fruit_apple: Option<AppleId>,
+}
+
+/// A grasp the plant saw: the real apple, in the arm's frame, when the gripper caught it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraspRecord {
+    /// The arm.
+    pub arm: ArmId,
+    /// The apple.
+    pub apple: AppleId,
+    /// The apple in the arm frame, m.
+    pub arm_frame_m: [f64; 3],
+    /// Whether that point is inside the arm's cone workspace.
+    pub inside_workspace: bool,
+    /// When, s.
+    pub time_s: f64,
+}
+
+/// Everything in one simulated harvest.
+pub struct World {
+    /// The bank.
+    pub bank: BankConfig,
+    /// The seed.
+    pub seed: u64,
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// Control period, s.
+    pub dt_s: f64,
+    /// The row as it really is.
+    pub orchard: Orchard,
+    /// The platform.
+    pub platform: Platform,
+    /// The coordinator core.
+    pub coordinator: Coordinator,
+    /// The arms.
+    pub arms: Vec<SimArm>,
+    /// Every grasp, in order.
+    pub grasps: Vec<GraspRecord>,
+    /// Apples that reached a catcher, with how many times (must be 1).
+    pub catcher: BTreeMap<AppleId, u32>,
+    vision: Vision,
+    reaches: Vec<ArmReach>,
+    /// Ground truth, computed once: which real apples some arm can hold on the path.
+    reachable_truth: Vec<bool>,
+    _bus: InProcBus,
+    scene: InProcEndpoint,
+    coord: InProcEndpoint,
+    coord_subs: Vec<SubscriptionId>,
+    malformed: u64,
+    steps: u64,
+    network_every: u64,
+    coordinator_every: u64,
+    next_odometry_s: f64,
+    duration_s: Option<f64>,
+    rx: Vec<Received>,
+    done: bool,
+}
+
+/// Steps between transport polls of the agents (10 ms at 1 kHz).
+const NETWORK_PERIOD_S: f64 = 0.01;
+
+impl World {
+    /// Builds the world: grows the row, places the arms, starts every participant.
+    #[must_use]
+    pub fn new(bank: BankConfig, opts: SimOptions) -> Self {
+        let seed = opts.seed;
+        let orchard = Orchard::generate(&bank.orchard, seed);
+        let vision = Vision::new(bank.vision, &orchard, seed);
+        let platform = Platform::new(bank.platform);
+        let dt_s = bank.arms.first().map_or(0.001, |a| a.config.control_period_s());
+        let bus = InProcBus::new();
+
+        let reaches: Vec<ArmReach> = bank
+            .arms
+            .iter()
+            .map(|a| {
+                let c = &a.config;
+                ArmReach {
+                    arm: ArmId(a.id),
+                    mount: a.mount,
+                    workspace: c.workspace(),
+                    gravity: GravityConditions {
+                        pressure_pa: c.operating_pressure_pa(),
+                        tip_mass_kg: c.tip.mount_mass_kg + c.tip.gripper_mass_kg,
+                        gravity_arm: a.mount.gravity_in_arm_frame(),
+                        sag: c.sag(),
+                        layout: c.layout(),
+                    },
+                }
+            })
+            .collect();
+        let co = &bank.coordinator;
+        let coordinator = Coordinator::new(
+            CoordinatorParams {
+                arms: reaches.clone(),
+                cycle_estimate_s: co.cycle_estimate_s,
+                min_window_left_m: co.min_window_left_m,
+                cruise_speed_mps: bank.platform.speed_mps,
+                max_failures: co.max_failures,
+                heartbeat_period_s: bank.heartbeat_period_s,
+                replan_distance_m: co.replan_distance_m,
+            },
+            Box::new(GreedySoonest),
+        );
+        let mut coord = bus.endpoint();
+        let coord_subs = [TopicKind::ArmState, TopicKind::ArmOutcome, TopicKind::Detections, TopicKind::Platform]
+            .into_iter()
+            .map(|k| coord.subscribe(TopicFilter::all(k)).expect("in-process subscribe"))
+            .collect();
+        coord.watch_liveliness().expect("in-process watch");
+        coord.declare_alive(Peer::Coordinator).expect("in-process declare");
+
+        let arms = bank
+            .arms
+            .iter()
+            .map(|a| {
+                let c = &a.config;
+                let plant_seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(u64::from(a.id) + 1);
+                let plant = Plant::new(c.plant_params(&a.mount), c.length_drive.initial_length_m, c.operating_pressure_pa(), plant_seed);
+                let agent = Agent::new(AgentParams {
+                    arm: ArmId(a.id),
+                    mount: a.mount,
+                    controller: c.controller_params(),
+                    sequencer: c.sequencer_params(),
+                    state_period_s: 1.0 / bank.state_rate_hz,
+                    heartbeat_period_s: bank.heartbeat_period_s,
+                });
+                let mut endpoint = bus.endpoint();
+                let subs = vec![
+                    endpoint.subscribe(TopicFilter::arm(TopicKind::ArmAssignment, ArmId(a.id))).expect("subscribe"),
+                    endpoint.subscribe(TopicFilter::all(TopicKind::Estop)).expect("subscribe"),
+                    endpoint.subscribe(TopicFilter::all(TopicKind::Platform)).expect("subscribe"),
+                ];
+                endpoint.declare_alive(Peer::Arm(ArmId(a.id))).expect("declare");
+                SimArm {
+                    agent,
+                    driver: PlantDriver { plant, command: ArmCommand::relaxed(c.operating_pressure_pa()) },
+                    mount: a.mount,
+                    workspace: c.workspace(),
+                    endpoint,
+                    subs,
+                    fruit_apple: None,
+                }
+            })
+            .collect();
+        let reachable_truth = orchard.apples.iter().map(|a| reachable_on_path(&reaches, &bank, &a.position_m)).collect();
+        let network_every = ((NETWORK_PERIOD_S / dt_s).round() as u64).max(1);
+        let coordinator_every = ((co.period_s / dt_s).round() as u64).max(1);
+        Self {
+            scene: bus.endpoint(),
+            bank,
+            seed,
+            time_s: 0.0,
+            dt_s,
+            orchard,
+            platform,
+            coordinator,
+            arms,
+            grasps: Vec::new(),
+            catcher: BTreeMap::new(),
+            vision,
+            reaches,
+            reachable_truth,
+            _bus: bus,
+            coord,
+            coord_subs,
+            malformed: 0,
+            steps: 0,
+            network_every,
+            coordinator_every,
+            next_odometry_s: 0.0,
+            duration_s: opts.duration_s,
+            rx: Vec::new(),
+            done: false,
+        }
+    }
+
+    /// Whether the run is over.
+    #[must_use]
+    pub fn done(&self) -> bool {
+        self.done
+    }
+
+    /// Messages that failed to decode so far.
+    #[must_use]
+    pub fn malformed_messages(&self) -> u64 {
+        self.malformed
+    }
+
+    /// Publishes raw bytes on a topic from the scene's endpoint (for fault tests).
+    pub fn inject_raw(&mut self, topic: &Topic, bytes: &[u8]) {
+        let _ = self.scene.publish(topic, bytes);
+    }
+
+    fn publish(endpoint: &mut InProcEndpoint, msg: &Message) {
+        // The in-process bus cannot fail while the world holds it.
+        let _ = endpoint.publish(&msg.topic(), &encode(msg));
+    }
+
+    /// Advances every participant by one control period.
+    pub fn step(&mut self, observer: &mut dyn Observer) {
+        if self.done {
+            return;
+        }
+        self.steps += 1;
+        self.time_s = self.steps as f64 * self.dt_s;
+        let now = self.time_s;
+        self.platform.step(self.dt_s);
+
+        // Scene: odometry and vision.
+        if now >= self.next_odometry_s {
+            self.next_odometry_s = now + 1.0 / self.bank.odometry_rate_hz;
+            let o = Message::PlatformOdometry(PlatformOdometry {
+                time_s: now,
+                x_m: self.platform.x_m(),
+                speed_mps: self.platform.speed_mps(),
+                stop_left_s: self.platform.stop_left_s(),
+            });
+            Self::publish(&mut self.scene, &o);
+        }
+        if let Some(d) = self.vision.step(now, self.platform.x_m(), &self.orchard)
+            && !d.apples.is_empty()
+        {
+            Self::publish(&mut self.scene, &Message::Detections(d));
+        }
+
+        // Coordinator.
+        if self.steps.is_multiple_of(self.coordinator_every) {
+            for &sub in &self.coord_subs {
+                self.rx.clear();
+                let _ = self.coord.poll(sub, &mut self.rx);
+                for r in &self.rx {
+                    match decode(&r.payload) {
+                        Ok(m) => self.coordinator.handle(now, &m),
+                        Err(_) => {
+                            self.malformed += 1;
+                            self.coordinator.note_malformed();
+                        }
+                    }
+                }
+            }
+            let mut events = Vec::new();
+            let _ = self.coord.poll_liveliness(&mut events);
+            for e in events {
+                match e {
+                    LivelinessEvent::Alive(Peer::Arm(a)) => self.coordinator.arm_alive(now, a, true),
+                    LivelinessEvent::Gone(Peer::Arm(a)) => self.coordinator.arm_alive(now, a, false),
+                    _ => {}
+                }
+            }
+            self.coordinator.tick(now);
+            let out: Vec<Message> = self.coordinator.drain_outbox().collect();
+            for m in &out {
+                Self::publish(&mut self.coord, m);
+            }
+        }
+
+        // Arms.
+        let poll = self.steps.is_multiple_of(self.network_every);
+        let platform_x = self.platform.x_m();
+        for arm in &mut self.arms {
+            if poll {
+                for &sub in &arm.subs {
+                    self.rx.clear();
+                    let _ = arm.endpoint.poll(sub, &mut self.rx);
+                    for r in &self.rx {
+                        match decode(&r.payload) {
+                            Ok(m) => arm.agent.handle(now, &m),
+                            Err(_) => self.malformed += 1,
+                        }
+                    }
+                }
+            }
+            // The plant knows where the assigned apple really is.
+            let current = arm.agent.current_apple();
+            if current != arm.fruit_apple {
+                arm.driver.plant.remove_fruit();
+                if let Some(apple) = current.and_then(|id| self.orchard.apple(id)) {
+                    let p = real_in_arm(&arm.mount, &apple.position_m, platform_x);
+                    arm.driver.plant.place_fruit(Fruit { graspable: apple.graspable, ..Fruit::on_tree(p, apple.mass_kg) });
+                }
+                arm.fruit_apple = current;
+            } else if let Some(apple) = current.and_then(|id| self.orchard.apple(id))
+                && let Some(f) = arm.driver.plant.fruit_mut()
+                && f.state == FruitState::OnTree
+            {
+                f.position_m = real_in_arm(&arm.mount, &apple.position_m, platform_x);
+            }
+            let before = arm.driver.plant.fruit().map(|f| f.state);
+            arm.agent.step(now, self.dt_s, &mut arm.driver);
+            let cmd = arm.driver.command;
+            arm.driver.plant.step(self.dt_s, &cmd);
+            let after = arm.driver.plant.fruit().map(|f| (f.state, f.position_m));
+            if let (Some(b), Some((a, pos)), Some(apple)) = (before, after, arm.fruit_apple) {
+                if b == FruitState::OnTree && a == FruitState::GraspedOnStem {
+                    self.grasps.push(GraspRecord {
+                        arm: arm.agent.arm(),
+                        apple,
+                        arm_frame_m: pos.into(),
+                        inside_workspace: arm.workspace.check(&pos, None).is_ok(),
+                        time_s: now,
+                    });
+                }
+                if b == FruitState::Held && a == FruitState::Released && arm.agent.phase() == PickPhase::Release {
+                    *self.catcher.entry(apple).or_insert(0) += 1;
+                }
+            }
+            for m in arm.agent.drain_outbox() {
+                Self::publish(&mut arm.endpoint, &m);
+            }
+        }
+
+        observer.on_step(self);
+
+        let out_of_time = self.duration_s.is_some_and(|d| now >= d);
+        let row_done = self.platform.finished()
+            && self.arms.iter().all(|a| a.agent.phase() == PickPhase::Idle && a.agent.current_apple().is_none())
+            && self.coordinator.apples().all(|a| !matches!(a.state, AppleState::Assigned { .. }));
+        if out_of_time || row_done {
+            self.coordinator.close(now);
+            self.done = true;
+        }
+    }
+
+    /// Runs to the end and reports. `wall_time_s` is filled in by the caller.
+    pub fn run(&mut self, observer: &mut dyn Observer) -> Report {
+        while !self.done {
+            self.step(observer);
+        }
+        self.report(0.0)
+    }
+
+    /// Whether some arm can hold this real apple somewhere on the platform's path.
+    #[must_use]
+    pub fn reachable(&self, apple_world_m: &[f64; 3]) -> bool {
+        reachable_on_path(&self.reaches, &self.bank, apple_world_m)
+    }
+
+    /// Missed and failed apples by reason, for the summary.
+    #[must_use]
+    pub fn miss_reasons(&self) -> BTreeMap<String, usize> {
+        let mut out = BTreeMap::new();
+        for a in self.coordinator.apples() {
+            let reason = match &a.state {
+                AppleState::Missed { reason, .. } => format!("missed: {reason}"),
+                AppleState::Failed { reason } => format!("failed: {reason}"),
+                _ => continue,
+            };
+            *out.entry(reason).or_insert(0) += 1;
+        }
+        out
+    }
+
+    /// The report so far; `wall_time_s` as measured by the caller.
+    #[must_use]
+    pub fn report(&self, wall_time_s: f64) -> Report {
+        let duration = self.time_s.max(self.dt_s);
+        let count = |f: &dyn Fn(&AppleState) -> bool| self.coordinator.apples().filter(|a| f(&a.state)).count();
+        let picked = count(&|s| matches!(s, AppleState::Picked { .. }));
+        let reachable = self.reachable_truth.iter().filter(|r| **r).count();
+        let per_arm: Vec<ArmReport> = self
+            .coordinator
+            .arms()
+            .map(|s| ArmReport {
+                arm: s.reach.arm.0,
+                picks: s.picks,
+                utilisation: s.busy_s / duration,
+                mean_cycle_s: if s.picks > 0 { s.pick_cycle_sum_s / f64::from(s.picks) } else { 0.0 },
+            })
+            .collect();
+        let total_picks: u32 = per_arm.iter().map(|a| a.picks).sum();
+        let cycle_sum: f64 = self.coordinator.arms().map(|s| s.pick_cycle_sum_s).sum();
+        let picked_ids: Vec<AppleId> =
+            self.coordinator.apples().filter(|a| matches!(a.state, AppleState::Picked { .. })).map(|a| a.id).collect();
+        let outside = self.grasps.iter().filter(|g| picked_ids.contains(&g.apple) && !g.inside_workspace).count();
+        Report {
+            seed: self.seed,
+            bank: self.bank.name.clone(),
+            arms: self.arms.len(),
+            sim_duration_s: self.time_s,
+            wall_time_s,
+            sim_speed_x: if wall_time_s > 0.0 { self.time_s / wall_time_s } else { 0.0 },
+            apples_total: self.orchard.apples.len(),
+            apples_reachable: reachable,
+            apples_detected: self.coordinator.apples().count(),
+            apples_picked: picked,
+            apples_missed: count(&|s| matches!(s, AppleState::Missed { .. })),
+            apples_failed: count(&|s| matches!(s, AppleState::Failed { .. })),
+            apples_unreachable: count(&|s| matches!(s, AppleState::Unreachable { .. })),
+            apples_never_reached: count(&|s| matches!(s, AppleState::Expired)),
+            picked_share_of_reachable: if reachable > 0 { picked as f64 / reachable as f64 } else { 0.0 },
+            apples_per_hour: picked as f64 / duration * 3600.0,
+            mean_cycle_s: if total_picks > 0 { cycle_sum / f64::from(total_picks) } else { 0.0 },
+            double_picks: self.catcher.values().filter(|n| **n > 1).count(),
+            picks_outside_workspace: outside,
+            malformed_messages: self.malformed,
+            replans: self.coordinator.stats().replans,
+            per_arm,
+        }
+    }
+}
+
+fn real_in_arm(mount: &ArmMount, world: &[f64; 3], platform_x_m: f64) -> Vector3<f64> {
+    mount.to_arm(&(Vector3::from(*world) - Vector3::new(platform_x_m, 0.0, 0.0)))
+}
+
+fn reachable_on_path(reaches: &[ArmReach], bank: &BankConfig, apple_world_m: &[f64; 3]) -> bool {
+    let p = bank.platform;
+    let w = Vector3::from(*apple_world_m);
+    reaches.iter().flat_map(|r| r.windows(&w)).any(|win| win.to_x_m >= p.start_x_m && win.from_x_m <= p.end_x_m)
+}

@@ -1,0 +1,185 @@
+//! The in-process bus: every endpoint shares one queue set. Single-threaded
+//! (the simulation steps everything on one thread), deterministic order.
+
+use crate::{LivelinessEvent, Peer, Received, SubscriptionId, Transport, TransportError};
+use std::cell::RefCell;
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::rc::{Rc, Weak};
+use vinebank_msg::{Topic, TopicFilter};
+
+#[derive(Debug, Default)]
+struct Bus {
+    next_endpoint: u32,
+    /// endpoint -> (subscription -> (filter, queue))
+    subscriptions: BTreeMap<u32, BTreeMap<SubscriptionId, (TopicFilter, VecDeque<Received>)>>,
+    /// Which endpoint declared which peers.
+    tokens: BTreeMap<u32, BTreeSet<Peer>>,
+    /// Endpoints watching liveliness, with their event queues.
+    watchers: BTreeMap<u32, VecDeque<LivelinessEvent>>,
+}
+
+impl Bus {
+    fn alive_count(&self, peer: Peer) -> usize {
+        self.tokens.values().filter(|t| t.contains(&peer)).count()
+    }
+
+    fn broadcast(&mut self, event: LivelinessEvent) {
+        for q in self.watchers.values_mut() {
+            q.push_back(event);
+        }
+    }
+}
+
+/// The shared bus. Make one per simulated world and an endpoint per participant.
+#[derive(Debug, Clone, Default)]
+pub struct InProcBus {
+    inner: Rc<RefCell<Bus>>,
+}
+
+impl InProcBus {
+    /// A new, empty bus.
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// A new participant. Dropping it withdraws its liveliness tokens, as a
+    /// process's death does.
+    #[must_use]
+    pub fn endpoint(&self) -> InProcEndpoint {
+        let mut bus = self.inner.borrow_mut();
+        let id = bus.next_endpoint;
+        bus.next_endpoint += 1;
+        bus.subscriptions.insert(id, BTreeMap::new());
+        InProcEndpoint { bus: Rc::downgrade(&self.inner), id, next_sub: 0 }
+    }
+}
+
+/// One participant's view of the bus.
+#[derive(Debug)]
+pub struct InProcEndpoint {
+    bus: Weak<RefCell<Bus>>,
+    id: u32,
+    next_sub: u32,
+}
+
+impl InProcEndpoint {
+    fn bus(&self) -> Result<Rc<RefCell<Bus>>, TransportError> {
+        self.bus.upgrade().ok_or(TransportError::Closed)
+    }
+}
+
+impl Transport for InProcEndpoint {
+    fn publish(&mut self, topic: &Topic, payload: &[u8]) -> Result<(), TransportError> {
+        let bus = self.bus()?;
+        let mut bus = bus.borrow_mut();
+        for subs in bus.subscriptions.values_mut() {
+            for (filter, queue) in subs.values_mut() {
+                if filter.matches(topic) {
+                    queue.push_back(Received { topic: *topic, payload: payload.to_vec() });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn subscribe(&mut self, filter: TopicFilter) -> Result<SubscriptionId, TransportError> {
+        let bus = self.bus()?;
+        let id = SubscriptionId(self.next_sub);
+        self.next_sub += 1;
+        bus.borrow_mut().subscriptions.entry(self.id).or_default().insert(id, (filter, VecDeque::new()));
+        Ok(id)
+    }
+
+    fn unsubscribe(&mut self, sub: SubscriptionId) -> Result<(), TransportError> {
+        let bus = self.bus()?;
+        let removed = bus.borrow_mut().subscriptions.get_mut(&self.id).and_then(|s| s.remove(&sub));
+        removed.map(|_| ()).ok_or(TransportError::UnknownSubscription(sub))
+    }
+
+    fn poll(&mut self, sub: SubscriptionId, out: &mut Vec<Received>) -> Result<(), TransportError> {
+        let bus = self.bus()?;
+        let mut bus = bus.borrow_mut();
+        let (_, queue) =
+            bus.subscriptions.get_mut(&self.id).and_then(|s| s.get_mut(&sub)).ok_or(TransportError::UnknownSubscription(sub))?;
+        out.extend(queue.drain(..));
+        Ok(())
+    }
+
+    fn declare_alive(&mut self, peer: Peer) -> Result<(), TransportError> {
+        let bus = self.bus()?;
+        let mut bus = bus.borrow_mut();
+        let was = bus.alive_count(peer);
+        if bus.tokens.entry(self.id).or_default().insert(peer) && was == 0 {
+            bus.broadcast(LivelinessEvent::Alive(peer));
+        }
+        Ok(())
+    }
+
+    fn undeclare_alive(&mut self, peer: Peer) -> Result<(), TransportError> {
+        let bus = self.bus()?;
+        let mut bus = bus.borrow_mut();
+        let removed = bus.tokens.get_mut(&self.id).is_some_and(|t| t.remove(&peer));
+        if removed && bus.alive_count(peer) == 0 {
+            bus.broadcast(LivelinessEvent::Gone(peer));
+        }
+        Ok(())
+    }
+
+    fn watch_liveliness(&mut self) -> Result<(), TransportError> {
+        let bus = self.bus()?;
+        let mut bus = bus.borrow_mut();
+        let alive: BTreeSet<Peer> = bus.tokens.values().flatten().copied().collect();
+        let q = bus.watchers.entry(self.id).or_default();
+        q.extend(alive.into_iter().map(LivelinessEvent::Alive));
+        Ok(())
+    }
+
+    fn poll_liveliness(&mut self, out: &mut Vec<LivelinessEvent>) -> Result<(), TransportError> {
+        let bus = self.bus()?;
+        let mut bus = bus.borrow_mut();
+        if let Some(q) = bus.watchers.get_mut(&self.id) {
+            out.extend(q.drain(..));
+        }
+        Ok(())
+    }
+}
+
+impl Drop for InProcEndpoint {
+    fn drop(&mut self) {
+        let Some(bus) = self.bus.upgrade() else { return };
+        let mut bus = bus.borrow_mut();
+        bus.subscriptions.remove(&self.id);
+        bus.watchers.remove(&self.id);
+        if let Some(tokens) = bus.tokens.remove(&self.id) {
+            for peer in tokens {
+                if bus.alive_count(peer) == 0 {
+                    bus.broadcast(LivelinessEvent::Gone(peer));
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conformance::{self, Harness};
+
+    struct InProc(InProcBus);
+
+    impl Harness for InProc {
+        type Endpoint = InProcEndpoint;
+        fn endpoint(&mut self) -> InProcEndpoint {
+            self.0.endpoint()
+        }
+        fn settle(&mut self, _endpoints: &mut [&mut InProcEndpoint]) {
+            // Delivery is synchronous: nothing to wait for.
+        }
+    }
+
+    #[test]
+    fn the_in_process_bus_passes_the_conformance_suite() {
+        conformance::run_all(&mut || InProc(InProcBus::new()));
+    }
+}

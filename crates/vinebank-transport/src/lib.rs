@@ -1,0 +1,84 @@
+//! How vinebank's processes (or in-process participants) exchange messages.
+//!
+//! [`Transport`] is deliberately small and poll-based, so the sans-IO agent
+//! and coordinator cores never see it: a runner polls the transport, feeds
+//! decoded messages to a core, and publishes what the core returns.
+//! Payloads are bytes from [`vinebank_msg::codec`]; a transport that can
+//! carry typed frames without serialising (iceoryx2, later) still fits:
+//! it implements the same calls.
+//!
+//! * [`inproc`]: the in-process bus of the one-process simulation.
+//! * [`conformance`]: the suite, written once, that every transport passes.
+
+pub mod conformance;
+pub mod inproc;
+
+pub use inproc::{InProcBus, InProcEndpoint};
+
+use vinebank_msg::{ArmId, Topic, TopicFilter};
+
+/// A subscription handle, local to one endpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SubscriptionId(pub u32);
+
+/// A message as received.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Received {
+    /// Where it was published.
+    pub topic: Topic,
+    /// The encoded message.
+    pub payload: Vec<u8>,
+}
+
+/// Who a liveliness token speaks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Peer {
+    /// An arm's agent (`alive/arm/<id>`).
+    Arm(ArmId),
+    /// The coordinator (`alive/coordinator`).
+    Coordinator,
+}
+
+/// A peer appeared or went away.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LivelinessEvent {
+    /// The peer's token was declared (or was already there when we looked).
+    Alive(Peer),
+    /// The token was undeclared, or its owner died or was cut off.
+    Gone(Peer),
+}
+
+/// A transport failure.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TransportError {
+    /// The subscription id is not one of this endpoint's.
+    #[error("unknown subscription {0:?}")]
+    UnknownSubscription(SubscriptionId),
+    /// The other side is gone (bus dropped, session closed).
+    #[error("transport closed")]
+    Closed,
+    /// Anything the underlying transport reports.
+    #[error("transport: {0}")]
+    Other(String),
+}
+
+/// Publish, subscribe and liveliness: all the cores' runners need.
+pub trait Transport {
+    /// Publishes `payload` on `topic`.
+    fn publish(&mut self, topic: &Topic, payload: &[u8]) -> Result<(), TransportError>;
+    /// Starts receiving every topic that `filter` matches.
+    fn subscribe(&mut self, filter: TopicFilter) -> Result<SubscriptionId, TransportError>;
+    /// Stops a subscription; messages not yet polled are dropped.
+    fn unsubscribe(&mut self, sub: SubscriptionId) -> Result<(), TransportError>;
+    /// Moves every message received on `sub` since the last poll into `out`,
+    /// in publication order per publisher.
+    fn poll(&mut self, sub: SubscriptionId, out: &mut Vec<Received>) -> Result<(), TransportError>;
+    /// Declares that `peer` is alive, until undeclared or this endpoint dies.
+    fn declare_alive(&mut self, peer: Peer) -> Result<(), TransportError>;
+    /// Withdraws a declaration.
+    fn undeclare_alive(&mut self, peer: Peer) -> Result<(), TransportError>;
+    /// Starts watching liveliness: the peers alive now arrive as `Alive` events.
+    fn watch_liveliness(&mut self) -> Result<(), TransportError>;
+    /// Moves liveliness events since the last poll into `out`.
+    fn poll_liveliness(&mut self, out: &mut Vec<LivelinessEvent>) -> Result<(), TransportError>;
+}

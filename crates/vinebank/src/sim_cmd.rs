@@ -1,0 +1,164 @@
+//! `vinebank sim` and `vinebank bench`: the edge around `vinebank-sim`
+//! (wall clock, progress bar, files).
+
+use crate::cli::{BenchArgs, SimArgs};
+use anyhow::{Context, Result, bail, ensure};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::time::{Duration, Instant};
+use vinebank_config::BankConfig;
+use vinebank_sim::{NoObserver, Report, SimOptions, World};
+
+fn bank_for(args: &SimArgs) -> Result<BankConfig> {
+    let mut bank = match &args.config {
+        Some(path) => {
+            if args.arms.is_some() {
+                bail!("--arms lays arms out on the default frame; it cannot be combined with --config");
+            }
+            BankConfig::load(path)?
+        }
+        None => BankConfig::embedded_default(),
+    };
+    if let Some(n) = args.arms {
+        ensure!((1..=64).contains(&n), "--arms {n} must be between 1 and 64");
+        bank = bank.with_generated_arms(n);
+    }
+    if let Some(v) = args.platform_speed_mps {
+        ensure!(v.is_finite() && v > 0.0 && v <= 5.0, "--platform-speed-mps {v} must be in (0, 5]");
+        bank.platform.speed_mps = v;
+    }
+    Ok(bank)
+}
+
+/// Runs `vinebank sim`.
+pub fn sim(args: &SimArgs) -> Result<()> {
+    if let Some(d) = args.duration_s {
+        ensure!(d.is_finite() && d > 0.0, "--duration-s {d} must be a positive number");
+    }
+    let bank = bank_for(args)?;
+    let mut world = World::new(bank, SimOptions { seed: args.seed, duration_s: args.duration_s });
+    let expected_s = args.duration_s.unwrap_or_else(|| estimate_duration_s(&world));
+    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new((expected_s * 10.0) as u64) };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{bar:30}] {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "),
+    );
+    let start = Instant::now();
+    let mut observer = NoObserver;
+    let mut last_draw = 0.0;
+    while !world.done() {
+        world.step(&mut observer);
+        if world.time_s - last_draw >= 1.0 {
+            last_draw = world.time_s;
+            let picked = world.coordinator.apples().filter(|a| matches!(a.state, vinebank_coordinator::AppleState::Picked { .. })).count();
+            bar.set_position((world.time_s * 10.0) as u64);
+            bar.set_message(format!(
+                "sim {:>7.1} s  picked {:>4}  x{:>6.0}",
+                world.time_s,
+                picked,
+                world.time_s / start.elapsed().as_secs_f64().max(1e-9)
+            ));
+            if args.realtime {
+                let ahead = Duration::from_secs_f64(world.time_s).saturating_sub(start.elapsed());
+                std::thread::sleep(ahead);
+            }
+        }
+    }
+    bar.finish_and_clear();
+    let report = world.report(start.elapsed().as_secs_f64());
+    print_summary(&report);
+    for (reason, n) in world.miss_reasons() {
+        println!("  {n:>6}  {reason}");
+    }
+    if let Some(path) = &args.report {
+        let text = serde_json::to_string_pretty(&report)?;
+        std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Simulated time the platform needs to pass the row (for the progress bar).
+fn estimate_duration_s(world: &World) -> f64 {
+    let p = world.platform.params();
+    let distance = p.end_x_m - p.start_x_m;
+    let drive = distance / p.speed_mps;
+    let stops = match p.mode {
+        vinebank_scene::PlatformMode::Continuous => 0.0,
+        vinebank_scene::PlatformMode::StopAndGo => (distance / p.stop_spacing_m).ceil() * p.dwell_s,
+    };
+    drive + stops
+}
+
+fn print_summary(r: &Report) {
+    println!("vinebank sim: {} ({} arms), seed {}", r.bank, r.arms, r.seed);
+    println!("  simulated {:.1} s in {:.2} s wall ({:.0}x real time)", r.sim_duration_s, r.wall_time_s, r.sim_speed_x);
+    println!("  apples in the scene   {:>6}", r.apples_total);
+    println!("  reachable             {:>6}   (some arm can hold it somewhere on the path)", r.apples_reachable);
+    println!("  detected              {:>6}", r.apples_detected);
+    println!("  picked                {:>6}   ({:.1} % of reachable)", r.apples_picked, 100.0 * r.picked_share_of_reachable);
+    println!("  missed                {:>6}", r.apples_missed);
+    println!("  failed                {:>6}", r.apples_failed);
+    println!("  unreachable           {:>6}   (detected, no arm can hold it)", r.apples_unreachable);
+    println!("  never reached         {:>6}   (reach window passed with no arm free)", r.apples_never_reached);
+    println!("  double picks          {:>6}", r.double_picks);
+    println!("  apples per hour       {:>8.0}", r.apples_per_hour);
+    println!("  mean cycle            {:>8.2} s", r.mean_cycle_s);
+    println!("  arm   picks   utilisation   mean cycle");
+    for a in &r.per_arm {
+        println!("  {:>3}   {:>5}   {:>10.1} %   {:>8.2} s", a.arm, a.picks, 100.0 * a.utilisation, a.mean_cycle_s);
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        0.0
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Runs `vinebank bench`: simulation speed for each arm count, against a
+/// baseline measured in the same run (the same number of arms' plants and
+/// controllers stepped with no coordinator, scene or transport).
+pub fn bench(args: &BenchArgs) -> Result<()> {
+    ensure!(args.sim_s.is_finite() && args.sim_s > 0.0, "--sim-s must be positive");
+    ensure!(args.repeats >= 1, "--repeats must be at least 1");
+    println!("{:>5}  {:>14}  {:>16}  {:>9}  {:>12}", "arms", "sim speed (x)", "baseline (x)", "ratio", "us / arm-step");
+    for &n in &args.arms {
+        ensure!((1..=64).contains(&n), "--arms {n} must be between 1 and 64");
+        let bank = BankConfig::embedded_default().with_generated_arms(n);
+        let mut speeds = Vec::new();
+        let mut base = Vec::new();
+        for rep in 0..args.repeats {
+            let mut world = World::new(bank.clone(), SimOptions { seed: 1 + rep as u64, duration_s: Some(args.sim_s) });
+            let t = Instant::now();
+            world.run(&mut NoObserver);
+            speeds.push(world.time_s / t.elapsed().as_secs_f64());
+            base.push(baseline_speed(&bank, args.sim_s));
+        }
+        let (s, b) = (median(speeds), median(base));
+        let per_arm_step_us = 1e6 / (s * 1000.0 * n as f64);
+        println!("{n:>5}  {s:>14.0}  {b:>16.0}  {:>9.2}  {per_arm_step_us:>12.3}", s / b);
+    }
+    Ok(())
+}
+
+fn baseline_speed(bank: &BankConfig, sim_s: f64) -> f64 {
+    use vinebank_lab::ArmRig;
+    use vinebank_model::ArmPose;
+    let mut rigs: Vec<ArmRig> = bank.arms.iter().map(|a| ArmRig::new(&a.config, 1)).collect();
+    let target = ArmPose { length_m: 0.9, pitch_deg: 25.0, rotation_deg: 60.0 };
+    let steps = (sim_s * 1000.0) as usize;
+    let t = Instant::now();
+    for _ in 0..steps {
+        for rig in &mut rigs {
+            if rig.sequencer.phase() == vinebank_control::PickPhase::Idle {
+                let _ = rig.start_pick(target);
+            }
+            rig.step_pick();
+        }
+    }
+    sim_s / t.elapsed().as_secs_f64()
+}

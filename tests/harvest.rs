@@ -1,0 +1,101 @@
+//! Whole harvests in one process: determinism and the apple book's rules.
+
+use vinebank_config::BankConfig;
+use vinebank_coordinator::AppleState;
+use vinebank_msg::{Topic, TopicKind};
+use vinebank_sim::{SimOptions, World};
+
+/// A short row so each run takes well under a second.
+fn small_bank() -> BankConfig {
+    let mut b = BankConfig::embedded_default();
+    b.orchard.row_length_m = 2.7;
+    b.orchard.apples_per_tree = 14.0;
+    b.platform.end_x_m = 4.2;
+    b.platform.dwell_s = 20.0;
+    b
+}
+
+fn run(bank: BankConfig, seed: u64) -> World {
+    let mut world = World::new(bank, SimOptions { seed, duration_s: None });
+    let mut broken: Option<String> = None;
+    let mut check = |w: &World| {
+        if broken.is_none()
+            && let Err(e) = w.coordinator.check_invariants()
+        {
+            broken = Some(format!("t = {:.3} s: {e}", w.time_s));
+        }
+    };
+    while !world.done() {
+        world.step(&mut check);
+    }
+    assert_eq!(broken, None, "the apple book broke a rule");
+    world
+}
+
+#[test]
+fn the_same_seed_gives_an_identical_report_and_other_seeds_other_scenes() {
+    let a = run(small_bank(), 7);
+    let b = run(small_bank(), 7);
+    assert_eq!(a.report(0.0).deterministic(), b.report(0.0).deterministic());
+    let c = run(small_bank(), 8);
+    assert_ne!(a.orchard.apples, c.orchard.apples, "a different seed must grow a different row");
+}
+
+#[test]
+fn every_apple_ends_once_none_twice_and_every_pick_inside_the_cone() {
+    for seed in [1, 2, 3] {
+        let w = run(small_bank(), seed);
+        let r = w.report(0.0);
+        assert!(r.apples_picked > 0, "seed {seed}: nothing picked: {r:?}");
+        assert!(w.coordinator.apples().all(|a| a.state.is_final()), "seed {seed}: an apple is not final");
+        assert_eq!(r.double_picks, 0);
+        assert_eq!(r.picks_outside_workspace, 0);
+        let finals = r.apples_picked + r.apples_missed + r.apples_failed + r.apples_unreachable + r.apples_never_reached;
+        assert_eq!(finals, r.apples_detected, "seed {seed}: the states do not add up: {r:?}");
+        // Every picked apple is in a catcher exactly once, and was grasped inside the picking arm's cone.
+        for a in w.coordinator.apples() {
+            if let AppleState::Picked { arm } = a.state {
+                assert_eq!(w.catcher.get(&a.id), Some(&1), "apple {} picked but not once in a catcher", a.id);
+                let g = w.grasps.iter().find(|g| g.apple == a.id && g.arm == arm).expect("a grasp record");
+                assert!(g.inside_workspace, "apple {} grasped outside arm {arm}'s workspace: {g:?}", a.id);
+            }
+        }
+        assert_eq!(w.catcher.len(), r.apples_picked);
+    }
+}
+
+#[test]
+fn the_baseline_picks_most_of_what_is_reachable_on_a_small_row() {
+    let r = run(small_bank(), 4).report(0.0);
+    assert!(r.picked_share_of_reachable > 0.75, "{r:?}");
+}
+
+#[test]
+fn garbage_on_the_wire_is_counted_and_dropped() {
+    let mut world = World::new(small_bank(), SimOptions { seed: 5, duration_s: None });
+    for _ in 0..2000 {
+        world.step(&mut |_: &vinebank_sim::World| {});
+    }
+    world.inject_raw(&Topic::bank(TopicKind::Detections), &[0xFF, 0xFF, 0xFF, 0x01]);
+    world.inject_raw(&Topic::bank(TopicKind::Platform), &[]);
+    world.inject_raw(&Topic::arm(TopicKind::ArmAssignment, vinebank_msg::ArmId(0)), b"not postcard");
+    while !world.done() {
+        world.step(&mut |_: &vinebank_sim::World| {});
+    }
+    let r = world.report(0.0);
+    // Each copy is dropped where it arrives: detections at the coordinator,
+    // odometry at the coordinator and every agent, the assignment at arm 0.
+    assert_eq!(r.malformed_messages, 1 + (1 + r.arms as u64) + 1, "{r:?}");
+    assert!(r.apples_picked > 0);
+    assert!(world.coordinator.apples().all(|a| a.state.is_final()));
+}
+
+#[test]
+fn a_run_can_end_early_and_still_closes_every_apple() {
+    let mut world = World::new(small_bank(), SimOptions { seed: 6, duration_s: Some(20.0) });
+    while !world.done() {
+        world.step(&mut |_: &vinebank_sim::World| {});
+    }
+    assert!((world.time_s - 20.0).abs() < 0.01);
+    assert!(world.coordinator.apples().all(|a| a.state.is_final()));
+}
