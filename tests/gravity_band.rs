@@ -60,7 +60,7 @@ fn cables_of_another_sector_can_still_lift_the_arm_into_the_band() {
     for _ in 0..4000 {
         plant.step(0.001, &cmd);
     }
-    let tip = plant.state().tip_pose;
+    let tip = plant.state().tip_pose();
     let err = vinebank_model::angles::short_way_deg(tip.rotation_deg, 345.0);
     assert!(err.abs() < 1.5 && (tip.pitch_deg - 30.0).abs() < 1.5, "{tip:?}");
 }

@@ -48,7 +48,11 @@ pub struct Agent {
     picks: u32,
     last_command: ArmCommand,
     last_phase: PickPhase,
+    retargeted_at_x_m: f64,
 }
+
+/// Platform travel after which a running pick's target is moved, m.
+const RETARGET_STEP_M: f64 = 0.0005;
 
 impl Agent {
     /// An idle agent.
@@ -68,6 +72,7 @@ impl Agent {
             picks: 0,
             last_command: ArmCommand::relaxed(params.sequencer.pressure_pa),
             last_phase: PickPhase::Idle,
+            retargeted_at_x_m: f64::NAN,
         }
     }
 
@@ -188,6 +193,7 @@ impl Agent {
         let target = ArmPose::from_cartesian(&self.world_to_arm(&world, now_s));
         match self.sequencer.start(now_s, target) {
             Ok(()) => {
+                self.retargeted_at_x_m = self.platform_x_m(now_s);
                 self.current = Some(Current { apple: a.apple, world_m: world, started_s: now_s, grasp_at_arm_m: None, cancelled: false });
             }
             Err(e) => self.outbox.push(Message::PickReport(report(&e.to_string()))),
@@ -199,8 +205,13 @@ impl Agent {
     pub fn step(&mut self, now_s: f64, dt_s: f64, driver: &mut dyn ArmDriver) {
         let sensors = driver.sensors();
         if let Some(cur) = self.current {
-            let target = ArmPose::from_cartesian(&self.world_to_arm(&cur.world_m, now_s));
-            self.sequencer.retarget(target);
+            // The apple moves in the arm frame only while the platform drives.
+            let x = self.platform_x_m(now_s);
+            if (x - self.retargeted_at_x_m).abs() > RETARGET_STEP_M {
+                self.retargeted_at_x_m = x;
+                let target = ArmPose::from_cartesian(&self.world_to_arm(&cur.world_m, now_s));
+                self.sequencer.retarget(target);
+            }
         }
         let tip = self.controller.measured_tip();
         let out = self.sequencer.step(now_s, &sensors, tip.as_ref());

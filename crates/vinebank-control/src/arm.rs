@@ -105,7 +105,9 @@ impl ArmController {
         if setpoint.is_finite() {
             self.setpoint = Some(*setpoint);
         }
-        if let Some(tip) = sensors.tip_position_m.filter(|t| t.iter().all(|v| v.is_finite())) {
+        if (sensors.tip_sample_fresh || self.measured_tip.is_none())
+            && let Some(tip) = sensors.tip_position_m.filter(|t| t.iter().all(|v| v.is_finite()))
+        {
             self.measured_tip = Some(ArmPose::from_cartesian(&tip));
         }
         let Some(sp) = self.setpoint else {

@@ -160,6 +160,8 @@ pub struct PickSequencer {
     phase: PickPhase,
     phase_started_s: f64,
     target: Option<ArmPose>,
+    /// `target` in Cartesian form, kept with it (the reach test runs every step).
+    target_m: [f64; 3],
     pending: Option<PickOutcome>,
     release_opened_s: Option<f64>,
     detach_from_m: f64,
@@ -174,6 +176,7 @@ impl PickSequencer {
             phase: PickPhase::Idle,
             phase_started_s: 0.0,
             target: None,
+            target_m: [0.0; 3],
             pending: None,
             release_opened_s: None,
             detach_from_m: 0.0,
@@ -201,6 +204,7 @@ impl PickSequencer {
             return Err(SequencerError::NotFinite);
         }
         self.target = Some(target);
+        self.target_m = target.to_cartesian().into();
         self.pending = None;
         self.enter(PickPhase::Aim, now_s);
         Ok(())
@@ -211,6 +215,7 @@ impl PickSequencer {
     pub fn retarget(&mut self, target: ArmPose) {
         if self.phase != PickPhase::Idle && self.target.is_some() && target.is_finite() {
             self.target = Some(target);
+            self.target_m = target.to_cartesian().into();
         }
     }
 
@@ -282,7 +287,8 @@ impl PickSequencer {
                 }
             }
             PickPhase::Extend => {
-                let reached = measured_tip.is_some_and(|m| (m.to_cartesian() - target.to_cartesian()).norm() <= p.reach_tolerance_m);
+                let goal = nalgebra::Vector3::from(self.target_m);
+                let reached = measured_tip.is_some_and(|m| (m.to_cartesian() - goal).norm() <= p.reach_tolerance_m);
                 if reached {
                     self.enter(PickPhase::Grasp, now_s);
                 } else if timed_out {

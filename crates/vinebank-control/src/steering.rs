@@ -53,6 +53,7 @@ pub struct SteeringController {
     pitch_pid: Pid,
     rotation_pid: Pid,
     target: Option<Target>,
+    last_request: Option<(f64, f64)>,
     unwrapped_rotation_deg: Option<f64>,
     last_rotation_deg: f64,
     command: [f64; 3],
@@ -68,6 +69,7 @@ impl SteeringController {
             pitch_pid: Pid::new(params.pitch, 0.0, 0.0).with_derivative_filter(f),
             rotation_pid: Pid::new(params.rotation, 0.0, 0.0).with_derivative_filter(f),
             target: None,
+            last_request: None,
             unwrapped_rotation_deg: None,
             last_rotation_deg: 0.0,
             command: [0.0; 3],
@@ -100,6 +102,10 @@ impl SteeringController {
         if !(pitch_deg.is_finite() && rotation_deg.is_finite()) || pitch_deg < 0.0 {
             return;
         }
+        if self.last_request == Some((pitch_deg, rotation_deg)) {
+            return;
+        }
+        self.last_request = Some((pitch_deg, rotation_deg));
         let pitch_deg = pitch_deg.min(self.params.max_pitch_command_deg);
         let rotation_deg = wrap_360(rotation_deg);
         if let Some(t) = self.target
@@ -134,6 +140,7 @@ impl SteeringController {
     /// Releases every motor and forgets the target.
     pub fn release(&mut self) {
         self.target = None;
+        self.last_request = None;
         self.pitch_pid.reset();
         self.rotation_pid.reset();
         self.command = [0.0; 3];

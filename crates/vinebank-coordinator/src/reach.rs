@@ -38,7 +38,7 @@ impl Window {
 }
 
 /// Resolution of the window search along the path, m.
-pub const WINDOW_STEP_M: f64 = 0.02;
+pub const WINDOW_STEP_M: f64 = 0.03;
 
 impl ArmReach {
     /// The apple (row frame) in this arm's frame with the platform at `platform_x_m`.
@@ -68,11 +68,14 @@ impl ArmReach {
         let mut out = Vec::new();
         let mut open: Option<f64> = None;
         let mut last_in = 0.0;
+        let cos_max_pitch = self.workspace.max_pitch_deg.to_radians().cos();
         for i in 0..=n {
             let x = centre - half + i as f64 * WINDOW_STEP_M;
-            // Cheap geometric test first; the gravity test only inside the cone.
+            // Cheap geometric test first (no trigonometry); the gravity test only inside the cone.
             let p = self.to_arm(apple_world_m, x);
-            let inside = self.workspace.check(&p, None).is_ok() && self.workspace.check(&p, Some(&self.gravity)).is_ok();
+            let r = p.norm();
+            let in_cone = r >= self.workspace.min_reach_m && r <= self.workspace.max_reach_m && p.x >= r * cos_max_pitch;
+            let inside = in_cone && self.workspace.check(&p, Some(&self.gravity)).is_ok();
             match (inside, open) {
                 (true, None) => {
                     open = Some(x);

@@ -243,8 +243,8 @@ pub fn rotation_sweep(config: &ArmConfig, length_m: f64, pressure_psi: f64, pitc
         for k in 0..steps {
             let s = rig.step_to(&sp);
             if k + window >= steps {
-                e_rot += short_way_deg(s.tip_pose.rotation_deg, rotation).abs();
-                e_pitch += (s.tip_pose.pitch_deg - pitch_deg).abs();
+                e_rot += short_way_deg(s.tip_pose().rotation_deg, rotation).abs();
+                e_pitch += (s.tip_pose().pitch_deg - pitch_deg).abs();
             }
         }
         let w = window.max(1) as f64;
@@ -268,7 +268,7 @@ pub fn feedforward_rotation_bias_deg(config: &ArmConfig, length_m: f64, pressure
         for _ in 0..3000 {
             p.step(DT, &cmd);
         }
-        let tip = p.state().tip_pose;
+        let tip = p.state().tip_pose();
         sum += short_way_deg(rotation, tip.rotation_deg).abs();
         n += 1;
     }

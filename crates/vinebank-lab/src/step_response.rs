@@ -103,16 +103,16 @@ pub fn run(config: &ArmConfig, opts: &StepResponseOptions) -> StepResponse {
         overshoot = overshoot.max((s.tip_position_m - tip0).dot(&along) - d0);
         if s.time_s >= steady_from {
             e_sum += err;
-            a_sum += (s.tip_pose.pitch_deg - pose.pitch_deg).abs();
-            t_sum += short_way_deg(s.tip_pose.rotation_deg, pose.rotation_deg).abs();
+            a_sum += (s.tip_pose().pitch_deg - pose.pitch_deg).abs();
+            t_sum += short_way_deg(s.tip_pose().rotation_deg, pose.rotation_deg).abs();
             n += 1;
         }
         if opts.sample_every > 0 && i % opts.sample_every == 0 {
             trajectory.push(TrajectorySample {
                 t_s: s.time_s,
                 tip_m: s.tip_position_m.into(),
-                pitch_deg: s.tip_pose.pitch_deg,
-                rotation_deg: s.tip_pose.rotation_deg,
+                pitch_deg: s.tip_pose().pitch_deg,
+                rotation_deg: s.tip_pose().rotation_deg,
                 length_m: s.length_m,
                 motor_deg: s.steer_motor_deg,
                 error_m: err,

@@ -38,7 +38,6 @@ impl SagModel {
         gravity: &Unit<Vector3<f64>>,
     ) -> f64 {
         let cos_to_g = collar_dir.dot(gravity).clamp(-1.0, 1.0);
-        let angle_to_g = cos_to_g.acos();
         let lever = (1.0 - cos_to_g * cos_to_g).max(0.0).sqrt();
         let length_m = length_m.max(0.0);
         let mass = tip_mass_kg.max(0.0) + self.arm_linear_density_kg_per_m * length_m / 2.0;
@@ -48,9 +47,12 @@ impl SagModel {
             return 0.0;
         }
         if stiffness <= 0.0 {
-            return angle_to_g;
+            return cos_to_g.acos();
         }
-        (moment_nm / stiffness).min(angle_to_g)
+        let sag = moment_nm / stiffness;
+        // The cap (never past hanging down) only matters when the sag is
+        // large or the arm already points down; skip the acos otherwise.
+        if sag < 0.5 && cos_to_g < 0.5_f64.cos() { sag } else { sag.min(cos_to_g.acos()) }
     }
 
     /// The tip direction that gravity makes of a collar direction.
@@ -78,17 +80,26 @@ impl SagModel {
         tip_mass_kg: f64,
         gravity: &Unit<Vector3<f64>>,
     ) -> Vector3<f64> {
-        let mut collar = *tip_dir;
-        for _ in 0..30 {
-            let sag = self.sag_angle_rad(&collar, length_m, pressure_pa, tip_mass_kg, gravity);
-            let next = rotate_towards(tip_dir, gravity, -sag);
-            let done = (next - collar).norm() < 1e-12;
-            collar = next;
-            if done {
+        // Solve s = sag(rotate(tip, -s)) for the scalar s: a few fixed-point
+        // steps to get close, then secant steps (converges in a handful).
+        let f = |s: f64| self.sag_angle_rad(&rotate_towards(tip_dir, gravity, -s), length_m, pressure_pa, tip_mass_kg, gravity);
+        let (mut s0, mut g0) = (0.0, f(0.0));
+        let mut s1 = g0;
+        let mut g1 = f(s1) - s1;
+        g0 -= s0;
+        for _ in 0..40 {
+            if g1.abs() < 1e-12 {
                 break;
             }
+            let denom = g1 - g0;
+            let next = if denom.abs() > 1e-15 { s1 - g1 * (s1 - s0) / denom } else { s1 + g1 };
+            let next = if next.is_finite() { next.clamp(0.0, std::f64::consts::PI) } else { s1 + g1 };
+            s0 = s1;
+            g0 = g1;
+            s1 = next;
+            g1 = f(s1) - s1;
         }
-        collar
+        rotate_towards(tip_dir, gravity, -s1)
     }
 }
 

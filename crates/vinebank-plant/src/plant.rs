@@ -11,7 +11,6 @@ use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::Serialize;
-use vinebank_model::pose::direction;
 use vinebank_model::{ArmCommand, ArmFault, ArmPose, ArmSensors};
 
 /// The true state of the simulated arm.
@@ -33,8 +32,6 @@ pub struct PlantState {
     pub collar_bend_deg: [f64; 2],
     /// Tip position, arm frame, m.
     pub tip_position_m: Vector3<f64>,
-    /// Tip pose (length, pitch, rotation) in the arm frame.
-    pub tip_pose: ArmPose,
     /// Current gravity sag angle, degrees.
     pub sag_deg: f64,
     /// Payload at the tip beyond the mount (gripper and fruit), kg.
@@ -43,6 +40,14 @@ pub struct PlantState {
     pub gripper_closure: f64,
     /// A latched fault.
     pub fault: Option<ArmFault>,
+}
+
+impl PlantState {
+    /// Tip pose (length, pitch, rotation) in the arm frame.
+    #[must_use]
+    pub fn tip_pose(&self) -> ArmPose {
+        ArmPose::from_cartesian(&self.tip_position_m)
+    }
 }
 
 /// A simulated arm.
@@ -58,7 +63,12 @@ pub struct Plant {
     motor_dirs: [[f64; 2]; 3],
     /// First-order factors for the last `dt` (the control period rarely changes).
     lags: Lags,
+    /// Collar bend, length, pressure and payload at the last tip update.
+    tip_key: [f64; 5],
 }
+
+/// Relative change below which the tip is not recomputed (far below sensor noise).
+const TIP_KEY_TOLERANCE: f64 = 1e-10;
 
 /// `1 - exp(-dt / tau)` for each time constant, cached per `dt`.
 #[derive(Debug, Clone, Copy)]
@@ -98,7 +108,6 @@ impl Plant {
                 steer_motor_deg: [0.0; 3],
                 collar_bend_deg: [0.0; 2],
                 tip_position_m: Vector3::new(length_m, 0.0, 0.0),
-                tip_pose: ArmPose::straight(length_m),
                 sag_deg: 0.0,
                 payload_kg: params.gripper_mass_kg,
                 gripper_closure: 0.0,
@@ -113,6 +122,7 @@ impl Plant {
                 [c, s]
             }),
             lags: Lags::for_dt(&params, 0.001),
+            tip_key: [f64::NAN; 5],
         };
         plant.update_tip();
         plant.mocap.advance(0.0, &plant.state.tip_position_m, &mut plant.rng);
@@ -235,7 +245,20 @@ impl Plant {
 
         self.update_fruit();
         self.update_faults();
-        self.update_tip();
+        // An arm at rest keeps its tip: skip the geometry when nothing that
+        // moves it has changed measurably since the last update.
+        let key = [
+            self.state.collar_bend_deg[0],
+            self.state.collar_bend_deg[1],
+            self.state.length_m,
+            self.state.pressure_pa,
+            self.state.payload_kg,
+        ];
+        let moved = key.iter().zip(&self.tip_key).any(|(a, b)| b.is_nan() || (a - b).abs() > TIP_KEY_TOLERANCE * (1.0 + b.abs()));
+        if moved || self.state.fault.is_some() {
+            self.tip_key = key;
+            self.update_tip();
+        }
         let (tip, rng) = (self.state.tip_position_m, &mut self.rng);
         self.mocap.advance(self.state.time_s, &tip, rng);
         &self.state
@@ -249,15 +272,15 @@ impl Plant {
         let p = &self.params;
         let [by, bz] = self.state.collar_bend_deg;
         let pitch = (by * by + bz * bz).sqrt();
-        let rotation = if pitch > 0.0 { bz.atan2(by).to_degrees() } else { 0.0 };
-        let collar = direction(pitch, rotation);
+        // The bend vector's own direction is the rotation: no atan2 needed.
+        let (sa, ca) = pitch.to_radians().sin_cos();
+        let collar = if pitch > 0.0 { Vector3::new(ca, sa * by / pitch, sa * bz / pitch) } else { Vector3::x() };
         // A buckled arm has lost its stiffness: sag as if unpressurised.
         let pressure = if matches!(self.state.fault, Some(ArmFault::Buckled { .. })) { 0.0 } else { self.state.pressure_pa };
         let sag = p.sag.sag_angle_rad(&collar, self.state.length_m, pressure, self.tip_mass_kg(), &p.gravity_arm);
         let tip_dir = vinebank_model::sag::rotate_towards(&collar, &p.gravity_arm, sag);
         self.state.sag_deg = sag.to_degrees();
         self.state.tip_position_m = tip_dir * self.state.length_m;
-        self.state.tip_pose = ArmPose::from_cartesian(&self.state.tip_position_m);
     }
 
     fn update_fruit(&mut self) {
