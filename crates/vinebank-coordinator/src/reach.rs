@@ -58,39 +58,57 @@ impl ArmReach {
         apple_world_m.x - self.mount.arm_to_platform.translation.vector.x
     }
 
-    /// Every window of this arm for an apple, scanning the platform positions
-    /// within the arm's reach along the row.
+    /// Whether the arm holds the apple with the platform at `x`: the cheap
+    /// cone test first (no trigonometry), the gravity test only inside it.
+    fn holds_at(&self, apple_world_m: &Vector3<f64>, x: f64, cos_max_pitch: f64) -> bool {
+        let p = self.to_arm(apple_world_m, x);
+        let r = p.norm();
+        let in_cone = r >= self.workspace.min_reach_m && r <= self.workspace.max_reach_m && p.x >= r * cos_max_pitch;
+        in_cone && self.workspace.check(&p, Some(&self.gravity)).is_ok()
+    }
+
+    /// Every window of this arm for an apple: a coarse scan of the platform
+    /// positions within the arm's reach along the row, each edge refined by
+    /// bisection to [`WINDOW_STEP_M`].
     #[must_use]
     pub fn windows(&self, apple_world_m: &Vector3<f64>) -> Vec<Window> {
+        let cos_max_pitch = self.workspace.max_pitch_deg.to_radians().cos();
         let centre = self.abeam_x_m(apple_world_m);
-        let half = self.workspace.max_reach_m + WINDOW_STEP_M;
-        let n = (2.0 * half / WINDOW_STEP_M).ceil() as usize;
+        let coarse = 2.0 * WINDOW_STEP_M;
+        let half = self.workspace.max_reach_m + coarse;
+        let n = (2.0 * half / coarse).ceil() as usize;
+        let at = |i: usize| centre - half + i as f64 * coarse;
+        // Bisect between an outside and an inside position; returns the inside end.
+        let edge = |mut outside: f64, mut inside: f64| {
+            while (outside - inside).abs() > WINDOW_STEP_M / 2.0 {
+                let mid = 0.5 * (outside + inside);
+                if self.holds_at(apple_world_m, mid, cos_max_pitch) {
+                    inside = mid;
+                } else {
+                    outside = mid;
+                }
+            }
+            inside
+        };
         let mut out = Vec::new();
         let mut open: Option<f64> = None;
-        let mut last_in = 0.0;
-        let cos_max_pitch = self.workspace.max_pitch_deg.to_radians().cos();
+        let mut prev = false;
         for i in 0..=n {
-            let x = centre - half + i as f64 * WINDOW_STEP_M;
-            // Cheap geometric test first (no trigonometry); the gravity test only inside the cone.
-            let p = self.to_arm(apple_world_m, x);
-            let r = p.norm();
-            let in_cone = r >= self.workspace.min_reach_m && r <= self.workspace.max_reach_m && p.x >= r * cos_max_pitch;
-            let inside = in_cone && self.workspace.check(&p, Some(&self.gravity)).is_ok();
-            match (inside, open) {
-                (true, None) => {
-                    open = Some(x);
-                    last_in = x;
+            let x = at(i);
+            let inside = self.holds_at(apple_world_m, x, cos_max_pitch);
+            match (prev, inside) {
+                (false, true) => open = Some(if i == 0 { x } else { edge(at(i - 1), x) }),
+                (true, false) => {
+                    if let Some(from) = open.take() {
+                        out.push(Window { arm: self.arm, from_x_m: from, to_x_m: edge(x, at(i - 1)) });
+                    }
                 }
-                (true, Some(_)) => last_in = x,
-                (false, Some(from)) => {
-                    out.push(Window { arm: self.arm, from_x_m: from, to_x_m: last_in });
-                    open = None;
-                }
-                (false, None) => {}
+                _ => {}
             }
+            prev = inside;
         }
         if let Some(from) = open {
-            out.push(Window { arm: self.arm, from_x_m: from, to_x_m: last_in });
+            out.push(Window { arm: self.arm, from_x_m: from, to_x_m: at(n) });
         }
         out
     }

@@ -23,9 +23,16 @@ fn bench(c: &mut Criterion) {
         });
     });
     let mut rig = ArmRig::new(&config, 1);
-    let cmd = ArmCommand { steer_motor_deg: [200.0, 100.0, 0.0], rope_speed_mps: 0.1, ..ArmCommand::relaxed(55_000.0) };
-    c.bench_function("plant step alone (baseline)", |b| {
-        b.iter(|| black_box(*rig.plant.step(0.001, black_box(&cmd))));
+    // A moving arm: the cable set points sweep back and forth.
+    let mut i = 0u32;
+    c.bench_function("plant step alone (baseline, arm moving)", |b| {
+        b.iter(|| {
+            i = i.wrapping_add(1);
+            let sweep = f64::from(i % 2000) * 0.2;
+            let cmd =
+                ArmCommand { steer_motor_deg: [100.0 + sweep, 400.0 - sweep, 0.0], rope_speed_mps: 0.0, ..ArmCommand::relaxed(55_000.0) };
+            black_box(*rig.plant.step(0.001, black_box(&cmd)))
+        });
     });
 }
 

@@ -326,7 +326,7 @@ impl Plant {
     pub fn sensors(&self) -> ArmSensors {
         let p = &self.params;
         let (tip, fresh) = self.mocap.latest();
-        let q = |v: f64, r: f64| if r > 0.0 { (v / r).round() * r } else { v };
+        let q = |v: f64, r: f64| if r > 0.0 { round_fast(v / r) * r } else { v };
         let holding = self.state.gripper_closure >= 1.0
             && self.fruit.is_some_and(|f| matches!(f.state, FruitState::GraspedOnStem | FruitState::Held));
         ArmSensors {
@@ -339,6 +339,13 @@ impl Plant {
             fault: self.state.fault,
         }
     }
+}
+
+/// Rounds to the nearest integer (ties to even) without a libm call; exact
+/// for |x| < 2^51, and larger values are returned as they are (already integral).
+fn round_fast(x: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
+    if x.abs() < 2_251_799_813_685_248.0 { (x + MAGIC) - MAGIC } else { x }
 }
 
 /// Fraction of the way a first-order system with time constant `tau_s`
