@@ -99,3 +99,33 @@ fn a_run_can_end_early_and_still_closes_every_apple() {
     assert!((world.time_s - 20.0).abs() < 0.01);
     assert!(world.coordinator.apples().all(|a| a.state.is_final()));
 }
+
+#[test]
+fn a_continuously_moving_platform_keeps_every_rule() {
+    let mut bank = small_bank();
+    bank.platform.mode = vinebank_scene::PlatformMode::Continuous;
+    bank.platform.speed_mps = 0.02;
+    let w = run(bank, 9);
+    let r = w.report(0.0);
+    assert!(r.apples_picked > 0, "{r:?}");
+    assert_eq!((r.double_picks, r.picks_outside_workspace), (0, 0));
+    assert!(w.coordinator.apples().all(|a| a.state.is_final()));
+}
+
+#[test]
+fn an_observer_sees_every_step() {
+    let mut world = World::new(small_bank(), SimOptions { seed: 2, duration_s: Some(5.0) });
+    let mut steps = 0u32;
+    let mut last_t = 0.0;
+    let mut monotonic = true;
+    let mut obs = |w: &World| {
+        steps += 1;
+        monotonic &= w.time_s > last_t;
+        last_t = w.time_s;
+    };
+    while !world.done() {
+        world.step(&mut obs);
+    }
+    assert_eq!(steps, 5000);
+    assert!(monotonic);
+}
