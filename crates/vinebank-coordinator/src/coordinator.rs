@@ -8,10 +8,10 @@
 //! * an apple no arm can ever hold is `Unreachable` with the reason why.
 
 use crate::policy::{AssignmentPolicy, Candidate};
-use crate::reach::{ArmReach, Window};
+use crate::reach::{ArmReach, Window, windows_for_all};
 use nalgebra::Vector3;
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use vinebank_msg::{AppleId, ArmId, ArmPhase, Assignment, Cancel, Detections, Heartbeat, Message, PickReport, PickResult};
 
 /// Where an apple is in its life.
@@ -137,6 +137,8 @@ pub struct Coordinator {
     params: CoordinatorParams,
     policy: Box<dyn AssignmentPolicy>,
     apples: BTreeMap<AppleId, AppleRecord>,
+    /// The apples in `Unassigned`: the only ones a re-plan looks at.
+    waiting: BTreeSet<AppleId>,
     arms: BTreeMap<ArmId, ArmSlot>,
     platform_x_m: f64,
     platform_speed_mps: f64,
@@ -178,6 +180,7 @@ impl Coordinator {
             params,
             policy,
             apples: BTreeMap::new(),
+            waiting: BTreeSet::new(),
             arms,
             platform_x_m: 0.0,
             platform_speed_mps: 0.0,
@@ -268,6 +271,7 @@ impl Coordinator {
             }
             if let Some(rec) = self.apples.get_mut(&apple) {
                 rec.state = AppleState::Unassigned;
+                self.waiting.insert(apple);
             }
         }
         self.dirty = true;
@@ -285,9 +289,13 @@ impl Coordinator {
             }
             let p = a.position_platform_m;
             let world = Vector3::new(p[0] + d.platform_x_m, p[1], p[2]);
-            let windows: Vec<Window> = self.params.arms.iter().flat_map(|r| r.windows(&world)).collect();
-            let state =
-                if windows.is_empty() { AppleState::Unreachable { reason: self.why_unreachable(&world) } } else { AppleState::Unassigned };
+            let windows: Vec<Window> = windows_for_all(&self.params.arms, &world);
+            let state = if windows.is_empty() {
+                AppleState::Unreachable { reason: self.why_unreachable(&world) }
+            } else {
+                self.waiting.insert(a.apple);
+                AppleState::Unassigned
+            };
             self.apples.insert(a.apple, AppleRecord { id: a.apple, world_m: world, diameter_m: a.diameter_m, state, windows, failures: 0 });
         }
         self.dirty = true;
@@ -340,6 +348,7 @@ impl Coordinator {
                 if rec.failures >= self.params.max_failures {
                     AppleState::Failed { reason: reason.clone() }
                 } else {
+                    self.waiting.insert(r.apple);
                     AppleState::Unassigned
                 }
             }
@@ -374,9 +383,9 @@ impl Coordinator {
             let Some(slot) = self.arms.get(&arm) else { continue };
             let reach = slot.reach;
             let candidates: Vec<Candidate> = self
-                .apples
-                .values()
-                .filter(|a| a.state == AppleState::Unassigned)
+                .waiting
+                .iter()
+                .filter_map(|id| self.apples.get(id))
                 .filter_map(|a| {
                     let w = a.windows.iter().find(|w| w.arm == arm && w.contains(x))?;
                     let left_m = w.to_x_m - x;
@@ -396,6 +405,7 @@ impl Coordinator {
                 continue; // a policy bug must not double-assign
             }
             rec.state = AppleState::Assigned { arm };
+            self.waiting.remove(&apple);
             let world = rec.world_m;
             if let Some(slot) = self.arms.get_mut(&arm) {
                 slot.apple = Some(apple);
@@ -407,11 +417,16 @@ impl Coordinator {
     }
 
     fn expire(&mut self, x: f64) {
-        for a in self.apples.values_mut() {
-            if a.state == AppleState::Unassigned && a.windows.iter().all(|w| w.to_x_m < x) {
+        let apples = &mut self.apples;
+        self.waiting.retain(|id| {
+            let Some(a) = apples.get_mut(id) else { return false };
+            if a.windows.iter().all(|w| w.to_x_m < x) {
                 a.state = AppleState::Expired;
+                false
+            } else {
+                true
             }
-        }
+        });
     }
 
     /// Ends the run: apples still waiting become `Expired`, assigned ones are
@@ -430,10 +445,15 @@ impl Coordinator {
                 a.state = AppleState::Expired;
             }
         }
+        self.waiting.clear();
     }
 
     /// Checks the book's invariants; `Err` names the first broken one.
     pub fn check_invariants(&self) -> Result<(), String> {
+        let unassigned: BTreeSet<AppleId> = self.apples.values().filter(|a| a.state == AppleState::Unassigned).map(|a| a.id).collect();
+        if unassigned != self.waiting {
+            return Err(format!("the waiting index {:?} differs from the unassigned apples {unassigned:?}", self.waiting));
+        }
         for slot in self.arms.values() {
             if let Some(apple) = slot.apple {
                 match self.apples.get(&apple).map(|a| &a.state) {

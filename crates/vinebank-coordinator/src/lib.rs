@@ -12,4 +12,4 @@ pub mod reach;
 
 pub use coordinator::{AppleRecord, AppleState, ArmSlot, Coordinator, CoordinatorParams, CoordinatorStats};
 pub use policy::{AssignmentPolicy, Candidate, GreedySoonest};
-pub use reach::{ArmReach, Window};
+pub use reach::{ArmReach, Window, windows_for_all};

@@ -113,3 +113,77 @@ impl ArmReach {
         out
     }
 }
+
+/// Windows of an apple for every arm. Arms that differ only in where they
+/// sit along the platform's x axis sweep the same space as the platform
+/// drives, so their windows are one arm's shifted by the offset: each
+/// distinct "arm shape" is searched once.
+#[must_use]
+pub fn windows_for_all(arms: &[ArmReach], apple_world_m: &Vector3<f64>) -> Vec<Window> {
+    let mut searched: Vec<(&ArmReach, Vec<Window>)> = Vec::new();
+    let mut out = Vec::new();
+    for arm in arms {
+        let twin = searched.iter().find(|(r, _)| same_shape(r, arm));
+        let x_of = |r: &ArmReach| r.mount.arm_to_platform.translation.vector.x;
+        match twin {
+            Some((r, ws)) => {
+                let shift = x_of(r) - x_of(arm);
+                out.extend(ws.iter().map(|w| Window { arm: arm.arm, from_x_m: w.from_x_m + shift, to_x_m: w.to_x_m + shift }));
+            }
+            None => {
+                let ws = arm.windows(apple_world_m);
+                out.extend(ws.iter().copied());
+                searched.push((arm, ws));
+            }
+        }
+    }
+    out
+}
+
+/// Equal but for the mount's x position.
+fn same_shape(a: &ArmReach, b: &ArmReach) -> bool {
+    let (ta, tb) = (a.mount.arm_to_platform.translation.vector, b.mount.arm_to_platform.translation.vector);
+    ta.y == tb.y
+        && ta.z == tb.z
+        && a.mount.arm_to_platform.rotation == b.mount.arm_to_platform.rotation
+        && a.workspace == b.workspace
+        && a.gravity == b.gravity
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Unit;
+    use vinebank_model::units::psi_to_pa;
+    use vinebank_model::{MotorLayout, SagModel};
+
+    fn reach(id: u16, x: f64, z: f64) -> ArmReach {
+        ArmReach {
+            arm: ArmId(id),
+            mount: ArmMount::new([x, 0.45, z], 90.0, 0.0, 0.0),
+            workspace: Workspace::default(),
+            gravity: GravityConditions {
+                pressure_pa: psi_to_pa(8.0),
+                tip_mass_kg: 0.725,
+                gravity_arm: Unit::new_normalize(Vector3::new(0.0, 0.0, -1.0)),
+                sag: SagModel { bending_stiffness_nm_per_rad_per_psi: 4.5, arm_linear_density_kg_per_m: 0.12 },
+                layout: MotorLayout::default(),
+            },
+        }
+    }
+
+    #[test]
+    fn shifted_twins_give_the_windows_a_search_gives() {
+        let arms = [reach(0, -0.55, 1.25), reach(1, 0.55, 1.25), reach(2, 1.1, 2.45), reach(3, -0.3, 2.45)];
+        for apple in [Vector3::new(3.0, 1.3, 1.6), Vector3::new(2.0, 1.5, 2.2), Vector3::new(1.0, 1.1, 0.9)] {
+            let fast = windows_for_all(&arms, &apple);
+            let slow: Vec<Window> = arms.iter().flat_map(|a| a.windows(&apple)).collect();
+            assert_eq!(fast.len(), slow.len());
+            for (f, s) in fast.iter().zip(&slow) {
+                assert_eq!(f.arm, s.arm);
+                // The scan grid differs by the shift: edges agree to the search's resolution.
+                assert!((f.from_x_m - s.from_x_m).abs() <= WINDOW_STEP_M && (f.to_x_m - s.to_x_m).abs() <= WINDOW_STEP_M, "{f:?} vs {s:?}");
+            }
+        }
+    }
+}

@@ -31,8 +31,9 @@ pub enum DecodeError {
 /// Encodes a message with the current wire version.
 #[must_use]
 pub fn encode(msg: &Message) -> Vec<u8> {
-    // Serialising our own enum into a Vec cannot fail.
-    postcard::to_allocvec(&(WIRE_VERSION, msg)).unwrap_or_default()
+    // Serialising our own enum into a Vec cannot fail. Most messages fit in
+    // 128 bytes: one allocation instead of a growing vector.
+    postcard::to_extend(&(WIRE_VERSION, msg), Vec::with_capacity(128)).unwrap_or_default()
 }
 
 /// Decodes bytes into a message; never panics.

@@ -463,5 +463,5 @@ fn real_in_arm(mount: &ArmMount, world: &[f64; 3], platform_x_m: f64) -> Vector3
 fn reachable_on_path(reaches: &[ArmReach], bank: &BankConfig, apple_world_m: &[f64; 3]) -> bool {
     let p = bank.platform;
     let w = Vector3::from(*apple_world_m);
-    reaches.iter().flat_map(|r| r.windows(&w)).any(|win| win.to_x_m >= p.start_x_m && win.from_x_m <= p.end_x_m)
+    vinebank_coordinator::windows_for_all(reaches, &w).iter().any(|win| win.to_x_m >= p.start_x_m && win.from_x_m <= p.end_x_m)
 }

@@ -99,9 +99,9 @@ pub struct BenchArgs {
     /// Arm counts to run.
     #[arg(long, value_delimiter = ',', default_values_t = [4usize, 8, 16])]
     pub arms: Vec<usize>,
-    /// Simulated seconds per run.
-    #[arg(long, default_value_t = 120.0)]
-    pub sim_s: f64,
+    /// Simulated seconds per run (default: the whole row, as `vinebank sim` runs it).
+    #[arg(long)]
+    pub sim_s: Option<f64>,
     /// Runs per arm count (the median is reported).
     #[arg(long, default_value_t = 5)]
     pub repeats: usize,

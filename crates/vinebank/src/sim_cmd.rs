@@ -123,7 +123,9 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// baseline measured in the same run (the same number of arms' plants and
 /// controllers stepped with no coordinator, scene or transport).
 pub fn bench(args: &BenchArgs) -> Result<()> {
-    ensure!(args.sim_s.is_finite() && args.sim_s > 0.0, "--sim-s must be positive");
+    if let Some(s) = args.sim_s {
+        ensure!(s.is_finite() && s > 0.0, "--sim-s {s} must be positive");
+    }
     ensure!(args.repeats >= 1, "--repeats must be at least 1");
     println!("{:>5}  {:>14}  {:>16}  {:>9}  {:>12}", "arms", "sim speed (x)", "baseline (x)", "ratio", "us / arm-step");
     for &n in &args.arms {
@@ -132,11 +134,12 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         let mut speeds = Vec::new();
         let mut base = Vec::new();
         for rep in 0..args.repeats {
-            let mut world = World::new(bank.clone(), SimOptions { seed: 1 + rep as u64, duration_s: Some(args.sim_s) });
+            let mut world = World::new(bank.clone(), SimOptions { seed: 1 + rep as u64, duration_s: args.sim_s });
             let t = Instant::now();
             world.run(&mut NoObserver);
             speeds.push(world.time_s / t.elapsed().as_secs_f64());
-            base.push(baseline_speed(&bank, args.sim_s));
+            // The baseline steps as long as the run did, capped to keep the command short.
+            base.push(baseline_speed(&bank, world.time_s.min(300.0)));
         }
         let (s, b) = (median(speeds), median(base));
         let per_arm_step_us = 1e6 / (s * 1000.0 * n as f64);
