@@ -219,11 +219,7 @@ impl ArmConfig {
     }
 
     /// Runs the range checks; `Err((key, reason))` for the first violation.
-    pub(crate) fn validate_public(&self) -> Result<(), (String, String)> {
-        self.validate()
-    }
-
-    fn validate(&self) -> Result<(), (String, String)> {
+    pub(crate) fn validate(&self) -> Result<(), (String, String)> {
         let mut c = Checker::default();
         let g = &self.geometry;
         c.non_negative("geometry.length_min_m", g.length_min_m);

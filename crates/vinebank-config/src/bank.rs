@@ -209,7 +209,7 @@ impl BankConfig {
                 line: None,
                 reason: e.into_inner().message().to_owned(),
             })?;
-            config.validate_public().map_err(|(k, r)| ConfigError::Invalid { file: label, key: k, reason: r })?;
+            config.validate().map_err(|(k, r)| ConfigError::Invalid { file: label, key: k, reason: r })?;
             arms.push(BankArm { id: a.id, mount: ArmMount::new(a.position_m, a.yaw_deg, a.elevation_deg, a.roll_deg), config });
         }
         arms.sort_by_key(|a| a.id);
