@@ -156,6 +156,7 @@ pub struct Control {
     pub rate_hz: f64,
     pub feedforward: bool,
     pub max_rope_speed_mps: f64,
+    pub length_deadband_m: f64,
     pub min_pitch_for_rotation_deg: f64,
     pub derivative_filter_s: f64,
     pub length_pid: Gains,
@@ -279,6 +280,7 @@ impl ArmConfig {
         let co = &self.control;
         c.within("control.rate_hz", co.rate_hz, 10.0, 100_000.0);
         c.positive("control.max_rope_speed_mps", co.max_rope_speed_mps);
+        c.within("control.length_deadband_m", co.length_deadband_m, 0.0, 0.05);
         c.within("control.min_pitch_for_rotation_deg", co.min_pitch_for_rotation_deg, 0.0, 30.0);
         c.non_negative("control.derivative_filter_s", co.derivative_filter_s);
         for (name, gains) in [("length_pid", co.length_pid), ("pitch_pid", co.pitch_pid), ("rotation_pid", co.rotation_pid)] {
@@ -406,6 +408,7 @@ impl ArmConfig {
             },
             length: co.length_pid.into(),
             max_rope_speed_mps: co.max_rope_speed_mps,
+            length_deadband_m: co.length_deadband_m,
             operating_pressure_max_pa: psi_to_pa(self.pressure.operating_limit_psi),
             steer_motor_range_deg: self.steering_motors.range_deg,
             length_range_m: [self.geometry.length_min_m, self.geometry.length_max_m],

@@ -25,6 +25,8 @@ pub struct ArmControllerParams {
     pub length: PidGains,
     /// Largest rope speed commanded, m/s.
     pub max_rope_speed_mps: f64,
+    /// Length error within which the rope stands still, m.
+    pub length_deadband_m: f64,
     /// Highest pressure ever commanded, Pa (paper: reliable below 10 psi).
     pub operating_pressure_max_pa: f64,
     /// Steering motor command range, degrees.
@@ -62,6 +64,8 @@ pub struct ArmController {
     since_tip_sample_s: f64,
     command: ArmCommand,
     measured_tip: Option<ArmPose>,
+    /// Length reading of the last full update.
+    last_length_m: f64,
 }
 
 impl ArmController {
@@ -70,12 +74,13 @@ impl ArmController {
     pub fn new(params: ArmControllerParams) -> Self {
         Self {
             params,
-            length: LengthController::new(params.length, params.max_rope_speed_mps),
+            length: LengthController::new(params.length, params.max_rope_speed_mps, params.length_deadband_m),
             steering: SteeringController::new(params.steering),
             setpoint: None,
             since_tip_sample_s: 0.0,
             command: ArmCommand::relaxed(0.0),
             measured_tip: None,
+            last_length_m: f64::NAN,
         }
     }
 
@@ -102,6 +107,19 @@ impl ArmController {
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return self.command;
         }
+        // Nothing new: same set point, no tracker sample, the same length
+        // reading inside the length deadband, no fault. Every controller's
+        // output would be what it was, so it is.
+        if self.length.resting()
+            && !sensors.tip_sample_fresh
+            && sensors.fault.is_none()
+            && sensors.length_m == self.last_length_m
+            && self.setpoint.as_ref() == Some(setpoint)
+        {
+            self.since_tip_sample_s += dt_s;
+            return self.command;
+        }
+        self.last_length_m = sensors.length_m;
         if setpoint.is_finite() {
             self.setpoint = Some(*setpoint);
         }
@@ -177,6 +195,7 @@ mod tests {
             },
             length: PidGains { kp: 5.0, ki: 0.5, kd: 0.0 },
             max_rope_speed_mps: 0.4,
+            length_deadband_m: 0.001,
             operating_pressure_max_pa: 68_947.0,
             steer_motor_range_deg: [-90.0, 720.0],
             length_range_m: [0.0, 1.2],

@@ -65,7 +65,13 @@ pub struct Plant {
     lags: Lags,
     /// Collar bend, length, pressure and payload at the last tip update.
     tip_key: [f64; 5],
+    /// The command under which the arm came to rest, if it is at rest.
+    rest: Option<ArmCommand>,
 }
+
+/// Per-step change (SI units and degrees) below which every state is
+/// considered settled: the arm is at rest and stays so under the same command.
+const REST_TOLERANCE: f64 = 1e-9;
 
 /// Relative change below which the tip is not recomputed (far below sensor noise).
 const TIP_KEY_TOLERANCE: f64 = 1e-10;
@@ -123,6 +129,7 @@ impl Plant {
             }),
             lags: Lags::for_dt(&params, 0.001),
             tip_key: [f64::NAN; 5],
+            rest: None,
         };
         plant.update_tip();
         plant.mocap.advance(0.0, &plant.state.tip_position_m, &mut plant.rng);
@@ -145,12 +152,14 @@ impl Plant {
     pub fn set_extra_payload_kg(&mut self, kg: f64) {
         if kg.is_finite() {
             self.extra_payload_kg = kg.max(0.0);
+            self.rest = None;
         }
     }
 
     /// Puts a fruit in the scene near the arm (replacing any other).
     pub fn place_fruit(&mut self, fruit: Fruit) {
         self.fruit = Some(fruit);
+        self.rest = None;
     }
 
     /// The fruit the plant knows about, if any.
@@ -171,6 +180,7 @@ impl Plant {
 
     /// Clears latched faults (an operator's reset after the cause is gone).
     pub fn clear_fault(&mut self) {
+        self.rest = None;
         self.state.fault = None;
     }
 
@@ -181,6 +191,15 @@ impl Plant {
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return &self.state;
         }
+        // At rest under the same command nothing moves: only time and the tracker.
+        if self.rest.as_ref() == Some(cmd) && self.fruit.is_none() {
+            self.state.time_s += dt_s;
+            self.state.length_rate_mps = 0.0;
+            let (tip, rng) = (self.state.tip_position_m, &mut self.rng);
+            self.mocap.advance(self.state.time_s, &tip, rng);
+            return &self.state;
+        }
+        let before = self.dynamic_state();
         let p = self.params;
         if self.lags.dt_s != dt_s {
             self.lags = Lags::for_dt(&p, dt_s);
@@ -261,7 +280,27 @@ impl Plant {
         }
         let (tip, rng) = (self.state.tip_position_m, &mut self.rng);
         self.mocap.advance(self.state.time_s, &tip, rng);
+        let after = self.dynamic_state();
+        let settled = before.iter().zip(&after).all(|(a, b)| (a - b).abs() <= REST_TOLERANCE);
+        self.rest = (settled && self.state.fault.is_none() && self.fruit.is_none() && cmd.is_finite()).then_some(*cmd);
         &self.state
+    }
+
+    /// Everything that integrates over time, for the rest test.
+    fn dynamic_state(&self) -> [f64; 10] {
+        let s = &self.state;
+        [
+            s.pressure_pa,
+            s.steer_motor_deg[0],
+            s.steer_motor_deg[1],
+            s.steer_motor_deg[2],
+            s.collar_bend_deg[0],
+            s.collar_bend_deg[1],
+            s.rope_speed_mps,
+            s.length_m,
+            s.gripper_closure,
+            s.payload_kg,
+        ]
     }
 
     fn tip_mass_kg(&self) -> f64 {
@@ -429,6 +468,24 @@ mod tests {
         run(&mut c, &k, 1.0);
         assert_eq!(a.sensors(), b.sensors());
         assert_ne!(a.sensors().tip_position_m, c.sensors().tip_position_m);
+    }
+
+    #[test]
+    fn an_arm_at_rest_stays_put_keeps_tracking_and_wakes_on_a_new_command() {
+        let mut p = Plant::new(test_params(), 0.5, psi_to_pa(5.0), 1);
+        let hold = cmd([0.0; 3], 0.0, 5.0);
+        run(&mut p, &hold, 6.0);
+        let rested = *p.state();
+        let mut fresh = 0;
+        for _ in 0..1000 {
+            p.step(0.001, &hold);
+            fresh += usize::from(p.sensors().tip_sample_fresh);
+        }
+        assert!((119..=121).contains(&fresh), "the tracker must keep sampling at rest: {fresh}");
+        assert_eq!(p.state().tip_position_m, rested.tip_position_m);
+        assert!((p.state().time_s - rested.time_s - 1.0).abs() < 1e-9);
+        run(&mut p, &cmd([200.0, 0.0, 0.0], 0.0, 5.0), 1.0);
+        assert!(p.state().tip_position_m.y > rested.tip_position_m.y + 0.05, "a new command must move the arm");
     }
 
     #[test]
