@@ -170,3 +170,14 @@ fn sim_rejects_bad_options_with_one_line() {
     assert_one_clear_error(&vinebank(&["sim", "--duration-s", "-3"]), "--duration-s");
     assert_one_clear_error(&vinebank(&["sim", "--config", "/no/such/bank.toml"]), "/no/such/bank.toml");
 }
+
+#[test]
+fn sim_takes_the_arm_file_from_arm_config() {
+    let text = vinebank_config::EMBEDDED_ARM_TOML.replacen("burst_psi = 18.0", "burst_psi = -1.0", 1);
+    let mut file = tempfile::NamedTempFile::new().unwrap();
+    file.write_all(text.as_bytes()).unwrap();
+    let path = file.path().to_str().unwrap().to_owned();
+    let out = vinebank(&["--arm-config", &path, "sim", "--quiet", "--duration-s", "5"]);
+    assert_one_clear_error(&out, &path);
+    assert!(stderr(&out).contains("pressure.burst_psi"), "{}", stderr(&out));
+}

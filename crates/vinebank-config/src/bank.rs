@@ -127,18 +127,35 @@ impl BankConfig {
         Self::from_toml_str(&text, path)
     }
 
+    /// Like [`BankConfig::load`] (or the embedded default when `path` is
+    /// `None`), but every arm starts from the arm file `arm_path` instead of
+    /// the bank's `arm_config`; the bank's overrides still apply.
+    pub fn load_with_arm(path: Option<&Path>, arm_path: &Path) -> Result<Self, ConfigError> {
+        let (text, file) = match path {
+            Some(p) => (std::fs::read_to_string(p).map_err(|source| ConfigError::Read { file: p.to_owned(), source })?, p.to_owned()),
+            None => (crate::EMBEDDED_BANK_TOML.to_owned(), PathBuf::from(EMBEDDED_BANK_NAME)),
+        };
+        let arm_text = std::fs::read_to_string(arm_path).map_err(|source| ConfigError::Read { file: arm_path.to_owned(), source })?;
+        Self::parse(&text, &file, Some((arm_text, arm_path.to_owned())))
+    }
+
     /// Parses and checks bank TOML; `file` names it in errors and anchors
     /// a relative `arm_config`.
     pub fn from_toml_str(text: &str, file: &Path) -> Result<Self, ConfigError> {
+        Self::parse(text, file, None)
+    }
+
+    fn parse(text: &str, file: &Path, arm: Option<(String, PathBuf)>) -> Result<Self, ConfigError> {
         let raw: BankFile = parse_toml(text, file)?;
         let invalid = |key: String, reason: String| ConfigError::Invalid { file: file.to_owned(), key, reason };
-        let (arm_text, arm_file) = match &raw.arm_config {
-            Some(rel) => {
+        let (arm_text, arm_file) = match (arm, &raw.arm_config) {
+            (Some(given), _) => given,
+            (None, Some(rel)) => {
                 let path = file.parent().map_or_else(|| rel.clone(), |d| d.join(rel));
                 let text = std::fs::read_to_string(&path).map_err(|source| ConfigError::Read { file: path.clone(), source })?;
                 (text, path)
             }
-            None => (crate::EMBEDDED_ARM_TOML.to_owned(), PathBuf::from(EMBEDDED_NAME)),
+            (None, None) => (crate::EMBEDDED_ARM_TOML.to_owned(), PathBuf::from(EMBEDDED_NAME)),
         };
         // The arm file on its own must be valid.
         ArmConfig::from_toml_str(&arm_text, &arm_file)?;

@@ -7,7 +7,8 @@ use std::path::PathBuf;
 #[derive(Debug, Parser)]
 #[command(name = "vinebank", version, about)]
 pub struct Cli {
-    /// Arm configuration (TOML). Default: the compiled-in config/arm.toml.
+    /// Arm configuration (TOML). Default: the compiled-in config/arm.toml
+    /// (for `sim`: the bank's arm file; this replaces it, the bank's overrides still apply).
     #[arg(long, global = true, value_name = "FILE")]
     pub arm_config: Option<PathBuf>,
     /// What to do.

@@ -20,7 +20,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Model { direction } => model(&config, direction),
         Command::StepResponse(args) => step_response(&config, &args),
         Command::Spec { json } => spec_table(&config, json),
-        Command::Sim(args) => crate::sim_cmd::sim(&args),
+        Command::Sim(args) => crate::sim_cmd::sim(&args, cli.arm_config.as_deref()),
         Command::Bench(args) => crate::sim_cmd::bench(&args),
     }
 }

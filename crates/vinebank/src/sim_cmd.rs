@@ -4,19 +4,19 @@
 use crate::cli::{BenchArgs, SimArgs};
 use anyhow::{Context, Result, bail, ensure};
 use indicatif::{ProgressBar, ProgressStyle};
+use std::path::Path;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
 use vinebank_sim::{NoObserver, Report, SimOptions, World};
 
-fn bank_for(args: &SimArgs) -> Result<BankConfig> {
-    let mut bank = match &args.config {
-        Some(path) => {
-            if args.arms.is_some() {
-                bail!("--arms lays arms out on the default frame; it cannot be combined with --config");
-            }
-            BankConfig::load(path)?
-        }
-        None => BankConfig::embedded_default(),
+fn bank_for(args: &SimArgs, arm_config: Option<&Path>) -> Result<BankConfig> {
+    if args.config.is_some() && args.arms.is_some() {
+        bail!("--arms lays arms out on the default frame; it cannot be combined with --config");
+    }
+    let mut bank = match (&args.config, arm_config) {
+        (path, Some(arm)) => BankConfig::load_with_arm(path.as_deref(), arm)?,
+        (Some(path), None) => BankConfig::load(path)?,
+        (None, None) => BankConfig::embedded_default(),
     };
     if let Some(n) = args.arms {
         ensure!((1..=64).contains(&n), "--arms {n} must be between 1 and 64");
@@ -29,12 +29,12 @@ fn bank_for(args: &SimArgs) -> Result<BankConfig> {
     Ok(bank)
 }
 
-/// Runs `vinebank sim`.
-pub fn sim(args: &SimArgs) -> Result<()> {
+/// Runs `vinebank sim`; `arm_config` replaces the bank's arm file.
+pub fn sim(args: &SimArgs, arm_config: Option<&Path>) -> Result<()> {
     if let Some(d) = args.duration_s {
         ensure!(d.is_finite() && d > 0.0, "--duration-s {d} must be a positive number");
     }
-    let bank = bank_for(args)?;
+    let bank = bank_for(args, arm_config)?;
     let mut world = World::new(bank, SimOptions { seed: args.seed, duration_s: args.duration_s });
     let expected_s = args.duration_s.unwrap_or_else(|| estimate_duration_s(&world));
     let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new((expected_s * 10.0) as u64) };
