@@ -7,6 +7,14 @@ fn stderr(out: &std::process::Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
+/// A temporary copy of the embedded arm.toml with one text replaced.
+fn arm_toml_with(replace: &str, by: &str) -> tempfile::NamedTempFile {
+    let text = vinebank_config::EMBEDDED_ARM_TOML.replacen(replace, by, 1);
+    let mut file = tempfile::NamedTempFile::new().unwrap();
+    file.write_all(text.as_bytes()).unwrap();
+    file
+}
+
 fn assert_one_clear_error(out: &std::process::Output, must_mention: &str) {
     assert!(!out.status.success(), "expected failure, got success: {}", String::from_utf8_lossy(&out.stdout));
     let err = stderr(out);
@@ -60,9 +68,7 @@ fn bad_cli_input_is_one_clear_error() {
 
 #[test]
 fn bad_config_is_one_clear_error_naming_file_and_key() {
-    let text = vinebank_config::EMBEDDED_ARM_TOML.replacen("burst_psi = 18.0", "burst_psi = -4.0", 1);
-    let mut file = tempfile::NamedTempFile::new().unwrap();
-    file.write_all(text.as_bytes()).unwrap();
+    let file = arm_toml_with("burst_psi = 18.0", "burst_psi = -4.0");
     let path = file.path().to_str().unwrap().to_owned();
     let out = vinebank(&["--arm-config", &path, "model", "forward", "--phi-deg", "1,0,0"]);
     assert_one_clear_error(&out, "pressure.burst_psi");
@@ -173,9 +179,7 @@ fn sim_rejects_bad_options_with_one_line() {
 
 #[test]
 fn sim_takes_the_arm_file_from_arm_config() {
-    let text = vinebank_config::EMBEDDED_ARM_TOML.replacen("burst_psi = 18.0", "burst_psi = -1.0", 1);
-    let mut file = tempfile::NamedTempFile::new().unwrap();
-    file.write_all(text.as_bytes()).unwrap();
+    let file = arm_toml_with("burst_psi = 18.0", "burst_psi = -1.0");
     let path = file.path().to_str().unwrap().to_owned();
     let out = vinebank(&["--arm-config", &path, "sim", "--quiet", "--duration-s", "5"]);
     assert_one_clear_error(&out, &path);

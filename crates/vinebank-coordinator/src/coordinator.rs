@@ -478,25 +478,10 @@ impl Coordinator {
 mod tests {
     use super::*;
     use crate::policy::GreedySoonest;
-    use nalgebra::{Unit, Vector3};
-    use vinebank_model::units::psi_to_pa;
-    use vinebank_model::{ArmMount, GravityConditions, MotorLayout, SagModel, Workspace};
     use vinebank_msg::{DetectedApple, PlatformOdometry};
 
     fn reach(id: u16, x: f64) -> ArmReach {
-        let mount = ArmMount::new([x, 0.45, 1.5], 90.0, 0.0, 0.0);
-        ArmReach {
-            arm: ArmId(id),
-            mount,
-            workspace: Workspace::default(),
-            gravity: GravityConditions {
-                pressure_pa: psi_to_pa(8.0),
-                tip_mass_kg: 0.725,
-                gravity_arm: Unit::new_normalize(Vector3::new(0.0, 0.0, -1.0)),
-                sag: SagModel { bending_stiffness_nm_per_rad_per_psi: 4.5, arm_linear_density_kg_per_m: 0.12 },
-                layout: MotorLayout::default(),
-            },
-        }
+        crate::reach::tests::reach(id, x, 1.5)
     }
 
     fn coordinator(arms: &[(u16, f64)]) -> Coordinator {

@@ -151,13 +151,14 @@ fn same_shape(a: &ArmReach, b: &ArmReach) -> bool {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
-    use nalgebra::Unit;
-    use vinebank_model::units::psi_to_pa;
-    use vinebank_model::{MotorLayout, SagModel};
 
-    fn reach(id: u16, x: f64, z: f64) -> ArmReach {
+    /// A test arm facing the canopy at (x, 0.45, z), 8 psi, gripper on.
+    pub(crate) fn reach(id: u16, x: f64, z: f64) -> ArmReach {
+        use nalgebra::Unit;
+        use vinebank_model::units::psi_to_pa;
+        use vinebank_model::{MotorLayout, SagModel};
         ArmReach {
             arm: ArmId(id),
             mount: ArmMount::new([x, 0.45, z], 90.0, 0.0, 0.0),
