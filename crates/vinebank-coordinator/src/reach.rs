@@ -60,11 +60,9 @@ impl ArmReach {
 
     /// Whether the arm holds the apple with the platform at `x`: the cheap
     /// cone test first (no trigonometry), the gravity test only inside it.
-    fn holds_at(&self, apple_world_m: &Vector3<f64>, x: f64, cos_max_pitch: f64) -> bool {
+    fn holds_at(&self, apple_world_m: &Vector3<f64>, x: f64) -> bool {
         let p = self.to_arm(apple_world_m, x);
-        let r = p.norm();
-        let in_cone = r >= self.workspace.min_reach_m && r <= self.workspace.max_reach_m && p.x >= r * cos_max_pitch;
-        in_cone && self.workspace.check(&p, Some(&self.gravity)).is_ok()
+        self.workspace.in_cone(&p) && self.workspace.check(&p, Some(&self.gravity)).is_ok()
     }
 
     /// Every window of this arm for an apple: a coarse scan of the platform
@@ -72,7 +70,6 @@ impl ArmReach {
     /// bisection to [`WINDOW_STEP_M`].
     #[must_use]
     pub fn windows(&self, apple_world_m: &Vector3<f64>) -> Vec<Window> {
-        let cos_max_pitch = self.workspace.max_pitch_deg.to_radians().cos();
         let centre = self.abeam_x_m(apple_world_m);
         let coarse = 2.0 * WINDOW_STEP_M;
         let half = self.workspace.max_reach_m + coarse;
@@ -82,7 +79,7 @@ impl ArmReach {
         let edge = |mut outside: f64, mut inside: f64| {
             while (outside - inside).abs() > WINDOW_STEP_M / 2.0 {
                 let mid = 0.5 * (outside + inside);
-                if self.holds_at(apple_world_m, mid, cos_max_pitch) {
+                if self.holds_at(apple_world_m, mid) {
                     inside = mid;
                 } else {
                     outside = mid;
@@ -95,7 +92,7 @@ impl ArmReach {
         let mut prev = false;
         for i in 0..=n {
             let x = at(i);
-            let inside = self.holds_at(apple_world_m, x, cos_max_pitch);
+            let inside = self.holds_at(apple_world_m, x);
             match (prev, inside) {
                 (false, true) => open = Some(if i == 0 { x } else { edge(at(i - 1), x) }),
                 (true, false) => {

@@ -123,6 +123,15 @@ const WEDGE_TOLERANCE_DEG: f64 = 1e-6;
 const BAND_STEP_DEG: f64 = 0.25;
 
 impl Workspace {
+    /// The cone test alone (distance and pitch), without trigonometry and
+    /// without a reason: the fast pre-filter for searches. Agrees with
+    /// [`Workspace::check`] without gravity.
+    #[must_use]
+    pub fn in_cone(&self, target_arm: &Vector3<f64>) -> bool {
+        let r = target_arm.norm();
+        r >= self.min_reach_m && r <= self.max_reach_m && target_arm.x >= r * self.max_pitch_deg.to_radians().cos()
+    }
+
     /// Checks an arm-frame point. Without gravity conditions only the cone is
     /// tested; with them, whether the paper's cable scheme can hold it.
     pub fn check(&self, target_arm: &Vector3<f64>, gravity: Option<&GravityConditions>) -> Result<ArmPose, OutOfReach> {
@@ -335,6 +344,17 @@ mod tests {
         let bands_lo = w.gravity_bands(30.0, 1.12, &g);
         let width = |b: &Vec<(f64, f64)>| b.iter().map(|(l, h)| h - l).fold(0.0, f64::max);
         assert!(width(&bands_hi) < width(&bands_lo));
+    }
+
+    #[test]
+    fn the_fast_cone_test_agrees_with_the_check() {
+        let w = Workspace::default();
+        for i in 0..2000 {
+            let f = f64::from(i);
+            let p = ArmPose { length_m: 0.1 + (f * 0.37) % 1.3, pitch_deg: (f * 7.3) % 80.0, rotation_deg: (f * 13.1) % 360.0 };
+            let c = p.to_cartesian();
+            assert_eq!(w.in_cone(&c), w.check(&c, None).is_ok(), "{p:?}");
+        }
     }
 
     #[test]

@@ -336,7 +336,8 @@ impl World {
                     arm.driver.plant.place_fruit(Fruit { graspable: apple.graspable, ..Fruit::on_tree(p, apple.mass_kg) });
                 }
                 arm.fruit_apple = current;
-            } else if let Some(apple) = current.and_then(|id| self.orchard.apple(id))
+            } else if self.platform.speed_mps() > 0.0
+                && let Some(apple) = current.and_then(|id| self.orchard.apple(id))
                 && let Some(f) = arm.driver.plant.fruit_mut()
                 && f.state == FruitState::OnTree
             {
@@ -426,9 +427,8 @@ impl World {
             .collect();
         let total_picks: u32 = per_arm.iter().map(|a| a.picks).sum();
         let cycle_sum: f64 = self.coordinator.arms().map(|s| s.pick_cycle_sum_s).sum();
-        let picked_ids: Vec<AppleId> =
-            self.coordinator.apples().filter(|a| matches!(a.state, AppleState::Picked { .. })).map(|a| a.id).collect();
-        let outside = self.grasps.iter().filter(|g| picked_ids.contains(&g.apple) && !g.inside_workspace).count();
+        let is_picked = |id: AppleId| self.coordinator.apple(id).is_some_and(|a| matches!(a.state, AppleState::Picked { .. }));
+        let outside = self.grasps.iter().filter(|g| !g.inside_workspace && is_picked(g.apple)).count();
         Report {
             seed: self.seed,
             bank: self.bank.name.clone(),
