@@ -4,7 +4,9 @@ use crate::driver::ArmDriver;
 use nalgebra::Vector3;
 use vinebank_control::{ArmController, ArmControllerParams, PickOutcome, PickPhase, PickSequencer, SequencerParams};
 use vinebank_model::{ArmCommand, ArmMount, ArmPose};
-use vinebank_msg::{AppleId, ArmId, ArmPhase, ArmStatus, Assignment, Heartbeat, Message, PickReport, PickResult, PlatformOdometry};
+use vinebank_msg::{
+    AppleId, ArmId, ArmPhase, ArmStatus, ArmStatusReport, Assignment, Heartbeat, LoopTiming, Message, PickReport, PickResult, PlatformOdometry,
+};
 
 /// Everything an agent needs to know about its arm and its duties.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,6 +23,10 @@ pub struct AgentParams {
     pub state_period_s: f64,
     /// Period of heartbeats, s.
     pub heartbeat_period_s: f64,
+    /// With no coordinator heartbeat for this long (once one was heard) the
+    /// agent aborts a pick that holds no apple yet, lets one that holds an
+    /// apple finish, and takes no new work until heartbeats return, s.
+    pub coordinator_watchdog_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,6 +55,9 @@ pub struct Agent {
     last_command: ArmCommand,
     last_phase: PickPhase,
     retargeted_at_x_m: f64,
+    last_coordinator_s: Option<f64>,
+    watchdog_tripped: bool,
+    last_status: Option<ArmStatus>,
 }
 
 /// Platform travel after which a running pick's target is moved, m.
@@ -73,6 +82,44 @@ impl Agent {
             last_command: ArmCommand::relaxed(params.sequencer.pressure_pa),
             last_phase: PickPhase::Idle,
             retargeted_at_x_m: f64::NAN,
+            last_coordinator_s: None,
+            watchdog_tripped: false,
+            last_status: None,
+        }
+    }
+
+    /// Whether the coordinator watchdog holds the arm.
+    #[must_use]
+    pub fn watchdog_tripped(&self) -> bool {
+        self.watchdog_tripped
+    }
+
+    /// What the agent is doing, for a status query; `timing` is the runner's.
+    #[must_use]
+    pub fn status_report(&self, now_s: f64, timing: LoopTiming) -> ArmStatusReport {
+        let s = self.last_status.as_ref();
+        let mut faults = Vec::new();
+        if let Some(f) = s.and_then(|s| s.fault.clone()) {
+            faults.push(f);
+        }
+        if self.estop {
+            faults.push("emergency stop engaged".to_owned());
+        }
+        if self.watchdog_tripped {
+            faults.push("no coordinator heartbeat: holding retracted".to_owned());
+        }
+        ArmStatusReport {
+            arm: self.params.arm,
+            time_s: now_s,
+            phase: s.map_or(ArmPhase::Idle, |s| s.phase),
+            pose: s.map_or([0.0; 3], |s| [s.length_m, s.pitch_deg, s.rotation_deg]),
+            setpoint: s.map_or([0.0; 3], |s| s.setpoint),
+            target_apple: self.current_apple(),
+            target_world_m: self.current.map(|c| c.world_m.into()),
+            picks: self.picks,
+            faults,
+            watchdog_tripped: self.watchdog_tripped,
+            timing,
         }
     }
 
@@ -168,6 +215,10 @@ impl Agent {
             Message::PlatformOdometry(o) if o.time_s.is_finite() && o.x_m.is_finite() && o.speed_mps.is_finite() => {
                 self.odometry = o.clone();
             }
+            Message::Heartbeat(h) if h.arm.is_none() => {
+                self.last_coordinator_s = Some(now_s);
+                self.watchdog_tripped = false;
+            }
             _ => {}
         }
     }
@@ -184,6 +235,10 @@ impl Agent {
         };
         if self.estop {
             self.outbox.push(Message::PickReport(report("emergency stop engaged")));
+            return;
+        }
+        if self.watchdog_tripped {
+            self.outbox.push(Message::PickReport(report("coordinator watchdog: no heartbeat")));
             return;
         }
         if self.current.is_some() || self.sequencer.phase() != PickPhase::Idle {
@@ -203,6 +258,7 @@ impl Agent {
     /// One control period: read the arm, run sequencer and controllers,
     /// command the arm, and queue any state, heartbeat or outcome message.
     pub fn step(&mut self, now_s: f64, dt_s: f64, driver: &mut dyn ArmDriver) {
+        self.watch_coordinator(now_s);
         let sensors = driver.sensors();
         if let Some(cur) = self.current {
             // The apple moves in the arm frame only while the platform drives.
@@ -238,12 +294,28 @@ impl Agent {
         if now_s >= self.next_state_s {
             // Fixed rate, no drift: the next slot, not `now + period`.
             self.next_state_s = next_slot(self.next_state_s, self.params.state_period_s, now_s);
-            self.outbox.push(Message::ArmStatus(self.status(now_s, &out.setpoint.pose, &sensors)));
+            let status = self.status(now_s, &out.setpoint.pose, &sensors);
+            self.last_status = Some(status.clone());
+            self.outbox.push(Message::ArmStatus(status));
         }
         if now_s >= self.next_heartbeat_s {
             self.next_heartbeat_s = next_slot(self.next_heartbeat_s, self.params.heartbeat_period_s, now_s);
             self.heartbeat_seq += 1;
             self.outbox.push(Message::Heartbeat(Heartbeat { arm: Some(self.params.arm), seq: self.heartbeat_seq, time_s: now_s }));
+        }
+    }
+
+    /// The watchdog: trips once the coordinator's heartbeats stop.
+    fn watch_coordinator(&mut self, now_s: f64) {
+        let Some(last) = self.last_coordinator_s else { return };
+        if self.watchdog_tripped || now_s - last <= self.params.coordinator_watchdog_s {
+            return;
+        }
+        self.watchdog_tripped = true;
+        // Holding an apple (detach, release): finish into the catcher. Before
+        // that: abort, which retracts.
+        if matches!(self.sequencer.phase(), PickPhase::Aim | PickPhase::Extend | PickPhase::Grasp) {
+            self.sequencer.abort(now_s);
         }
     }
 
@@ -342,6 +414,7 @@ mod tests {
             sequencer: c.sequencer_params(),
             state_period_s: 0.02,
             heartbeat_period_s: 0.5,
+            coordinator_watchdog_s: 2.0,
         });
         let plant = Plant::new(c.plant_params(&mount), 0.3, c.operating_pressure_pa(), 9);
         (agent, PlantDriver(plant, ArmCommand::relaxed(c.operating_pressure_pa())))
@@ -441,5 +514,65 @@ mod tests {
         agent.handle(0.0, &Message::Assignment(Assignment { arm: ArmId(9), apple: AppleId(1), apple_world_m: APPLE_WORLD }));
         assert_eq!(agent.current_apple(), None);
         assert_eq!(agent.drain_outbox().count(), 0);
+    }
+
+    fn coordinator_heartbeat(t: f64) -> Message {
+        Message::Heartbeat(Heartbeat { arm: None, seq: 1, time_s: t })
+    }
+
+    #[test]
+    fn the_watchdog_aborts_a_pick_and_holds_the_arm_until_heartbeats_return() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &coordinator_heartbeat(t));
+        agent.handle(t, &assignment(1));
+        run(&mut agent, &mut d, &mut t, 1.9);
+        assert!(!agent.watchdog_tripped(), "within the watchdog time");
+        let msgs = run(&mut agent, &mut d, &mut t, 15.0);
+        assert!(agent.watchdog_tripped());
+        let r = reports(&msgs);
+        assert_eq!(r.len(), 1, "{r:?}");
+        assert!(matches!(&r[0].result, PickResult::Failed(_)), "{r:?}");
+        assert_eq!(agent.phase(), PickPhase::Idle, "retracted and idle");
+        assert!(d.0.state().length_m < 0.35, "held retracted: {} m", d.0.state().length_m);
+        agent.handle(t, &assignment(2));
+        let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
+        assert!(matches!(&r[0].result, PickResult::Failed(why) if why.contains("watchdog")), "{r:?}");
+        let report = agent.status_report(t, LoopTiming::default());
+        assert!(report.watchdog_tripped && report.faults.iter().any(|f| f.contains("coordinator")), "{report:?}");
+        agent.handle(t, &coordinator_heartbeat(t));
+        assert!(!agent.watchdog_tripped());
+        agent.handle(t, &assignment(3));
+        assert_eq!(agent.current_apple(), Some(AppleId(3)), "work again once the coordinator is back");
+    }
+
+    #[test]
+    fn the_watchdog_lets_a_pick_holding_an_apple_finish() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &coordinator_heartbeat(t));
+        agent.handle(t, &assignment(7));
+        let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
+        d.0.place_fruit(Fruit::on_tree(target, 0.2));
+        let mut msgs = Vec::new();
+        // Keep the coordinator alive until the gripper holds the apple.
+        while agent.phase() != PickPhase::Detach && t < 20.0 {
+            agent.handle(t, &coordinator_heartbeat(t));
+            msgs.extend(run(&mut agent, &mut d, &mut t, 0.01));
+        }
+        assert_eq!(agent.phase(), PickPhase::Detach);
+        msgs.extend(run(&mut agent, &mut d, &mut t, 20.0));
+        assert!(agent.watchdog_tripped());
+        let r = reports(&msgs);
+        assert_eq!(r.len(), 1);
+        assert_eq!(r[0].result, PickResult::Picked, "the held apple reaches the catcher");
+    }
+
+    #[test]
+    fn an_agent_that_never_heard_a_coordinator_does_not_trip() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        run(&mut agent, &mut d, &mut t, 5.0);
+        assert!(!agent.watchdog_tripped());
     }
 }

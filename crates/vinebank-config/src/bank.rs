@@ -24,6 +24,43 @@ struct BankFile {
     vision: VisionParams,
     platform: PlatformFile,
     coordinator: CoordinatorSettings,
+    #[serde(default)]
+    deploy: DeploySettings,
+    #[serde(default)]
+    zenoh: Option<toml::Table>,
+}
+
+/// `[deploy]`: settings of the distributed deployment (agent, coordinator
+/// and scene processes). Every key has a default.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DeploySettings {
+    /// With no coordinator heartbeat for this long an agent aborts its pick
+    /// and holds retracted, s.
+    pub coordinator_watchdog_s: f64,
+    /// How often agents and the coordinator refresh their status answers, s.
+    pub status_period_s: f64,
+    /// How often the scene republishes where the apples really are, s.
+    pub apple_truth_period_s: f64,
+}
+
+impl Default for DeploySettings {
+    fn default() -> Self {
+        Self { coordinator_watchdog_s: 2.0, status_period_s: 0.1, apple_truth_period_s: 1.0 }
+    }
+}
+
+/// `[zenoh]`: passed through to Zenoh's own configuration. Keys are Zenoh's
+/// (`mode`, `connect.endpoints`, `scouting.multicast.enabled`, ...), except
+/// `file`, which names a Zenoh JSON5 file (relative to the bank file) to start from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZenohSection {
+    /// The bank file the section came from (for errors).
+    pub origin: PathBuf,
+    /// A Zenoh JSON5 file to start from, resolved.
+    pub file: Option<PathBuf>,
+    /// The other keys, as written.
+    pub settings: toml::Table,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -100,6 +137,10 @@ pub struct BankConfig {
     pub odometry_rate_hz: f64,
     /// Coordinator settings.
     pub coordinator: CoordinatorSettings,
+    /// Deployment settings.
+    pub deploy: DeploySettings,
+    /// Zenoh settings (an empty section when the file has none).
+    pub zenoh: ZenohSection,
 }
 
 /// Name used in errors for the compiled-in default bank.
@@ -201,6 +242,13 @@ impl BankConfig {
         c.rule("coordinator.max_failures", co.max_failures >= 1, || "must be at least 1".into());
         c.positive("coordinator.replan_distance_m", co.replan_distance_m);
         c.within("coordinator.period_s", co.period_s, 1e-4, 10.0);
+        let d = &raw.deploy;
+        c.within("deploy.coordinator_watchdog_s", d.coordinator_watchdog_s, 0.05, 3600.0);
+        c.within("deploy.status_period_s", d.status_period_s, 0.001, 60.0);
+        c.within("deploy.apple_truth_period_s", d.apple_truth_period_s, 0.01, 600.0);
+        if let Some(z) = &raw.zenoh {
+            c.rule("zenoh.file", z.get("file").is_none_or(toml::Value::is_str), || "must be a path string".into());
+        }
         let mut ids: Vec<u16> = raw.arms.iter().map(|a| a.id).collect();
         ids.sort_unstable();
         c.rule("arms.id", ids.windows(2).all(|w| w[0] != w[1]), || format!("arm ids must be unique: {ids:?}"));
@@ -247,7 +295,15 @@ impl BankConfig {
             },
             odometry_rate_hz: p.odometry_rate_hz,
             coordinator: raw.coordinator,
+            deploy: raw.deploy,
+            zenoh: zenoh_section(raw.zenoh.unwrap_or_default(), file),
         })
+    }
+
+    /// Looks up one arm by id.
+    #[must_use]
+    pub fn arm(&self, id: u16) -> Option<&BankArm> {
+        self.arms.iter().find(|a| a.id == id)
     }
 
     /// The default frame with `n` arms: columns 1.1 m apart, two rows (at
@@ -327,4 +383,11 @@ mod tests {
         let msg = BankConfig::from_toml_str(&text, Path::new("b.toml")).unwrap_err().to_string();
         assert!(msg.contains("zoom"), "{msg}");
     }
+}
+
+fn zenoh_section(mut settings: toml::Table, origin: &Path) -> ZenohSection {
+    let file = settings.remove("file").and_then(|v| v.as_str().map(PathBuf::from)).map(|rel| {
+        if rel.is_absolute() { rel } else { origin.parent().map_or_else(|| rel.clone(), |d| d.join(&rel)) }
+    });
+    ZenohSection { origin: origin.to_owned(), file, settings }
 }

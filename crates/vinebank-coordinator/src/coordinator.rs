@@ -5,14 +5,20 @@
 //! * an apple is assigned to at most one arm, and an arm holds at most one apple;
 //! * an outcome re-plans at once; an arm that goes away (liveliness) gives
 //!   its apple back to the pool; an arm that comes back gets work again;
-//! * an apple no arm can ever hold is `Unreachable` with the reason why.
+//! * an apple no arm can ever hold is `Unreachable` with the reason why;
+//! * an arm that reports working on an apple this coordinator did not give
+//!   it (a coordinator restarted mid-pick) keeps it: the apple is adopted,
+//!   never handed to a second arm.
 
 use crate::policy::{AssignmentPolicy, Candidate};
 use crate::reach::{ArmReach, Window, windows_for_all};
 use nalgebra::Vector3;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
-use vinebank_msg::{AppleId, ArmId, ArmPhase, Assignment, Cancel, Detections, Heartbeat, Message, PickReport, PickResult};
+use vinebank_msg::{
+    AppleEntry, AppleId, ArmEvent, ArmId, ArmPhase, ArmQueue, Assignment, Cancel, CoordinatorStatusReport, Detections, Heartbeat, Message, PickReport,
+    PickResult,
+};
 
 /// Where an apple is in its life.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -130,7 +136,12 @@ pub struct CoordinatorStats {
     pub malformed: u64,
     /// Detections of an apple already known.
     pub duplicate_detections: u64,
+    /// In-flight picks taken over from arms (after a coordinator restart).
+    pub adopted: u64,
 }
+
+/// Arm events kept for the status report.
+const MAX_ARM_EVENTS: usize = 256;
 
 /// The coordinator core.
 pub struct Coordinator {
@@ -150,6 +161,9 @@ pub struct Coordinator {
     next_heartbeat_s: f64,
     heartbeat_seq: u64,
     stats: CoordinatorStats,
+    /// Apples arms were found working on before this coordinator knew them.
+    adopted: BTreeMap<AppleId, ArmId>,
+    arm_events: Vec<ArmEvent>,
 }
 
 impl Coordinator {
@@ -192,6 +206,8 @@ impl Coordinator {
             next_heartbeat_s: 0.0,
             heartbeat_seq: 0,
             stats: CoordinatorStats::default(),
+            adopted: BTreeMap::new(),
+            arm_events: Vec::new(),
         }
     }
 
@@ -241,6 +257,11 @@ impl Coordinator {
             Message::ArmStatus(s) => {
                 if let Some(slot) = self.arms.get_mut(&s.arm) {
                     slot.phase = s.phase;
+                    if let Some(apple) = s.apple
+                        && slot.apple.is_none()
+                    {
+                        self.adopt(now_s, s.arm, apple);
+                    }
                 }
             }
             Message::PlatformOdometry(o) => {
@@ -257,15 +278,56 @@ impl Coordinator {
                     self.stats.malformed += 1;
                 }
             }
-            Message::Heartbeat(_) | Message::Assignment(_) | Message::Cancel(_) | Message::EmergencyStop(_) => {}
+            Message::Heartbeat(_)
+            | Message::Assignment(_)
+            | Message::Cancel(_)
+            | Message::EmergencyStop(_)
+            | Message::AppleTruth(_) => {}
         }
+    }
+
+    /// An idle slot's arm says it is on `apple`: a pick this coordinator did
+    /// not start (it restarted while the arm worked). A final apple's report
+    /// is simply late; an apple given to another arm is cancelled on this
+    /// one; otherwise the arm keeps it.
+    fn adopt(&mut self, now_s: f64, arm: ArmId, apple: AppleId) {
+        let state = self.apples.get(&apple).map(|a| a.state.clone());
+        match state {
+            Some(s) if s.is_final() => return,
+            Some(AppleState::Assigned { arm: other }) if other != arm => {
+                self.outbox.push(Message::Cancel(Cancel { arm, apple }));
+                return;
+            }
+            Some(_) => {
+                if let Some(rec) = self.apples.get_mut(&apple) {
+                    rec.state = AppleState::Assigned { arm };
+                }
+                self.waiting.remove(&apple);
+            }
+            None => {
+                self.adopted.insert(apple, arm);
+            }
+        }
+        if let Some(slot) = self.arms.get_mut(&arm) {
+            slot.apple = Some(apple);
+            slot.busy_since_s = Some(now_s);
+        }
+        self.stats.adopted += 1;
+        self.dirty = true;
     }
 
     /// An arm's liveliness changed.
     pub fn arm_alive(&mut self, now_s: f64, arm: ArmId, alive: bool) {
         let Some(slot) = self.arms.get_mut(&arm) else { return };
+        if slot.alive != alive {
+            if self.arm_events.len() >= MAX_ARM_EVENTS {
+                self.arm_events.remove(0);
+            }
+            self.arm_events.push(ArmEvent { arm, alive, time_s: now_s });
+        }
         slot.alive = alive;
         if !alive && let Some(apple) = slot.apple.take() {
+            self.adopted.remove(&apple);
             if let Some(since) = slot.busy_since_s.take() {
                 slot.busy_s += now_s - since;
             }
@@ -290,7 +352,10 @@ impl Coordinator {
             let p = a.position_platform_m;
             let world = Vector3::new(p[0] + d.platform_x_m, p[1], p[2]);
             let windows: Vec<Window> = windows_for_all(&self.params.arms, &world);
-            let state = if windows.is_empty() {
+            let adopted_by = self.adopted.remove(&a.apple).filter(|arm| self.arms.get(arm).is_some_and(|s| s.apple == Some(a.apple)));
+            let state = if let Some(arm) = adopted_by {
+                AppleState::Assigned { arm }
+            } else if windows.is_empty() {
                 AppleState::Unreachable { reason: self.why_unreachable(&world) }
             } else {
                 self.waiting.insert(a.apple);
@@ -333,7 +398,10 @@ impl Coordinator {
             slot.busy_s += now_s - since;
         }
         let Some(rec) = self.apples.get_mut(&r.apple) else {
-            self.stats.malformed += 1;
+            // An adopted pick of an apple never detected here: done with it.
+            if self.adopted.remove(&r.apple).is_none() {
+                self.stats.malformed += 1;
+            }
             return;
         };
         rec.state = match &r.result {
@@ -446,6 +514,67 @@ impl Coordinator {
             }
         }
         self.waiting.clear();
+        self.adopted.clear();
+    }
+
+    /// Whether the harvest is over: the platform will not move again, no
+    /// arm is on an apple, and no waiting apple is in reach of a free arm.
+    #[must_use]
+    pub fn harvest_finished(&self, now_s: f64) -> bool {
+        let parked = self.stop_left_s.is_infinite() && self.platform_speed_mps.abs() < 1e-9;
+        if !parked || self.arms.values().any(|s| s.apple.is_some()) {
+            return false;
+        }
+        let x = self.platform_x_m(now_s);
+        let workable = |arm: ArmId| self.arms.get(&arm).is_some_and(|s| s.alive && s.phase != ArmPhase::Halted);
+        !self.waiting.iter().filter_map(|id| self.apples.get(id)).any(|a| a.windows.iter().any(|w| w.contains(x) && workable(w.arm)))
+    }
+
+    /// Arms appearing and going away, oldest first (the last few hundred).
+    #[must_use]
+    pub fn arm_events(&self) -> &[ArmEvent] {
+        &self.arm_events
+    }
+
+    /// The book as a status report (re-plan latency is the runner's to fill in).
+    #[must_use]
+    pub fn status_report(&self, now_s: f64) -> CoordinatorStatusReport {
+        let mut by_state: BTreeMap<String, usize> =
+            ["unassigned", "assigned", "picked", "missed", "failed", "unreachable", "expired"].iter().map(|s| ((*s).to_owned(), 0)).collect();
+        let apples: Vec<AppleEntry> = self
+            .apples
+            .values()
+            .map(|a| {
+                let (state, arm, reason) = match &a.state {
+                    AppleState::Unassigned => ("unassigned", None, None),
+                    AppleState::Assigned { arm } => ("assigned", Some(*arm), None),
+                    AppleState::Picked { arm } => ("picked", Some(*arm), None),
+                    AppleState::Missed { arm, reason } => ("missed", Some(*arm), Some(reason.clone())),
+                    AppleState::Failed { reason } => ("failed", None, Some(reason.clone())),
+                    AppleState::Unreachable { reason } => ("unreachable", None, Some(reason.clone())),
+                    AppleState::Expired => ("expired", None, None),
+                };
+                *by_state.entry(state.to_owned()).or_insert(0) += 1;
+                AppleEntry { apple: a.id, state: state.to_owned(), arm, reason, world_m: a.world_m.into() }
+            })
+            .collect();
+        CoordinatorStatusReport {
+            time_s: now_s,
+            apples_by_state: by_state,
+            arms: self
+                .arms
+                .values()
+                .map(|s| ArmQueue { arm: s.reach.arm, alive: s.alive, phase: s.phase, queue: s.apple.into_iter().collect(), picks: s.picks })
+                .collect(),
+            arm_events: self.arm_events.clone(),
+            apples,
+            finished: self.harvest_finished(now_s),
+            platform_x_m: self.platform_x_m(now_s),
+            malformed_messages: self.stats.malformed,
+            replans: self.stats.replans,
+            replan_p50_us: 0.0,
+            replan_max_us: 0.0,
+        }
     }
 
     /// Checks the book's invariants; `Err` names the first broken one.
@@ -458,6 +587,7 @@ impl Coordinator {
             if let Some(apple) = slot.apple {
                 match self.apples.get(&apple).map(|a| &a.state) {
                     Some(AppleState::Assigned { arm }) if *arm == slot.reach.arm => {}
+                    None if self.adopted.get(&apple) == Some(&slot.reach.arm) => {}
                     other => return Err(format!("arm {} holds apple {apple} whose state is {other:?}", slot.reach.arm)),
                 }
             }
@@ -636,5 +766,88 @@ mod tests {
         detect(&mut c, 1, [0.0, 1.3, 1.6]);
         assert_eq!(c.stats().duplicate_detections, 1);
         assert_eq!(c.apples().count(), 1);
+    }
+
+    fn working_on(arm: u16, apple: Option<u32>) -> Message {
+        Message::ArmStatus(vinebank_msg::ArmStatus {
+            arm: ArmId(arm),
+            time_s: 1.0,
+            phase: if apple.is_some() { ArmPhase::Extend } else { ArmPhase::Idle },
+            apple: apple.map(AppleId),
+            tip_arm_m: [0.1, 0.0, 0.0],
+            length_m: 0.1,
+            pitch_deg: 0.0,
+            rotation_deg: 0.0,
+            setpoint: [0.1, 0.0, 0.0],
+            motor_deg: [0.0; 3],
+            pressure_pa: 20_000.0,
+            picks: 0,
+            fault: None,
+        })
+    }
+
+    #[test]
+    fn a_restarted_coordinator_adopts_picks_in_flight_and_never_doubles_them() {
+        let mut c = coordinator(&[(0, 0.0), (1, 0.1)]);
+        // Arm 0 is on apple 5 (given by the coordinator before the restart).
+        c.handle(0.1, &working_on(0, Some(5)));
+        // Then vision sees apple 5 (and 6) again.
+        detect(&mut c, 5, [0.0, 1.3, 1.6]);
+        detect(&mut c, 6, [0.05, 1.3, 1.7]);
+        c.tick(0.2);
+        let a = assignments(&mut c);
+        assert!(a.iter().all(|a| a.apple != AppleId(5)), "apple 5 must not go to a second arm: {a:?}");
+        assert_eq!(c.apple(AppleId(5)).unwrap().state, AppleState::Assigned { arm: ArmId(0) });
+        c.check_invariants().unwrap();
+        c.handle(5.0, &report(0, 5, PickResult::Picked));
+        assert_eq!(c.apple(AppleId(5)).unwrap().state, AppleState::Picked { arm: ArmId(0) });
+        assert_eq!(c.stats().adopted, 1);
+        // A late status naming a final apple changes nothing.
+        c.handle(5.1, &working_on(0, Some(5)));
+        assert_eq!(c.apple(AppleId(5)).unwrap().state, AppleState::Picked { arm: ArmId(0) });
+        c.check_invariants().unwrap();
+    }
+
+    #[test]
+    fn an_arm_working_on_an_apple_given_to_another_is_cancelled() {
+        let mut c2 = coordinator(&[(0, 0.0), (1, 0.1)]);
+        detect(&mut c2, 1, [0.0, 1.3, 1.6]);
+        c2.tick(0.01);
+        let given = assignments(&mut c2);
+        let holder = given[0].arm;
+        let other = if holder == ArmId(0) { 1 } else { 0 };
+        c2.handle(0.5, &working_on(other, Some(1)));
+        let cancels: Vec<Message> = c2.drain_outbox().filter(|m| matches!(m, Message::Cancel(_))).collect();
+        assert_eq!(cancels, vec![Message::Cancel(Cancel { arm: ArmId(other), apple: AppleId(1) })]);
+        c2.check_invariants().unwrap();
+    }
+
+    #[test]
+    fn the_harvest_is_finished_only_when_parked_and_idle() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        assert!(!c.harvest_finished(0.0), "the platform still has a stop to finish");
+        c.handle(0.0, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: f64::INFINITY }));
+        assert!(!c.harvest_finished(0.0), "an apple in reach of a free arm waits");
+        c.tick(0.01);
+        let a = assignments(&mut c);
+        assert!(!c.harvest_finished(0.02), "an arm is on an apple");
+        c.handle(5.0, &report(0, a[0].apple.0, PickResult::Picked));
+        assert!(c.harvest_finished(5.0));
+        let r = c.status_report(5.0);
+        assert!(r.finished);
+        assert_eq!(r.apples_by_state["picked"], 1);
+        assert_eq!(r.apples_by_state["unassigned"], 0);
+        assert_eq!(r.apples.len(), 1);
+    }
+
+    #[test]
+    fn liveliness_changes_are_kept_as_arm_events() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        c.arm_alive(3.0, ArmId(0), false);
+        c.arm_alive(3.5, ArmId(0), false);
+        c.arm_alive(4.0, ArmId(0), true);
+        let ev: Vec<(bool, f64)> = c.arm_events().iter().map(|e| (e.alive, e.time_s)).collect();
+        assert_eq!(ev, vec![(true, 0.0), (false, 3.0), (true, 4.0)], "one event per change");
     }
 }

@@ -1,6 +1,13 @@
 //! The one codec: `[version: u16 varint][Message: postcard]`, nothing after.
+//!
+//! Also the two JSON forms that face people and Python tools: detections
+//! published as JSON (a list of `{"id", "x", "y", "z"}` in the platform
+//! frame, metres) and the status reports answered to queries.
 
 use crate::Message;
+use crate::ids::AppleId;
+use crate::scene_to_coordinator::DetectedApple;
+use serde::Serialize;
 
 /// The wire version this build speaks.
 pub const WIRE_VERSION: u16 = 1;
@@ -20,6 +27,9 @@ pub enum DecodeError {
     /// The body is not a valid message.
     #[error("malformed message: {0}")]
     Malformed(String),
+    /// JSON that is not what the key expects.
+    #[error("bad JSON: {0}")]
+    Json(String),
     /// A valid message followed by extra bytes.
     #[error("{count} trailing bytes after the message")]
     TrailingBytes {
@@ -47,6 +57,74 @@ pub fn decode(bytes: &[u8]) -> Result<Message, DecodeError> {
         return Err(DecodeError::TrailingBytes { count: rest.len() });
     }
     Ok(msg)
+}
+
+/// The names of the message variants, in wire (discriminant) order.
+const TYPE_NAMES: [&str; 9] =
+    ["ArmStatus", "PickReport", "Heartbeat", "Assignment", "Cancel", "EmergencyStop", "Detections", "PlatformOdometry", "AppleTruth"];
+
+/// What an encoded message says it is: its type and wire version. Shown as
+/// `<Type>/v<version>` (for example `ArmStatus/v1`); transports tag payloads with it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Schema {
+    /// The message type (`ArmStatus`, `PickReport`, ...).
+    pub type_name: &'static str,
+    /// The wire version.
+    pub version: u16,
+}
+
+impl std::fmt::Display for Schema {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/v{}", self.type_name, self.version)
+    }
+}
+
+/// Reads the schema from an encoded message's first bytes, without decoding
+/// the rest. `None` if the bytes do not start like a message.
+#[must_use]
+pub fn schema_of(bytes: &[u8]) -> Option<Schema> {
+    let (version, rest): (u16, &[u8]) = postcard::take_from_bytes(bytes).ok()?;
+    let (variant, _): (u32, &[u8]) = postcard::take_from_bytes(rest).ok()?;
+    let type_name = TYPE_NAMES.get(usize::try_from(variant).ok()?)?;
+    Some(Schema { type_name, version })
+}
+
+/// Diameter assumed for a JSON detection that gives none, m.
+pub const JSON_DEFAULT_DIAMETER_M: f64 = 0.08;
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JsonApple {
+    id: u32,
+    x: f64,
+    y: f64,
+    z: f64,
+    #[serde(default)]
+    diameter: Option<f64>,
+}
+
+/// Decodes detections published as JSON: a list of
+/// `{"id": 7, "x": 0.2, "y": 1.2, "z": 1.6}` (platform frame, metres; an
+/// optional `"diameter"`, m). Non-finite or missing coordinates, unknown
+/// keys and anything after the list are errors.
+pub fn decode_json_detections(bytes: &[u8]) -> Result<Vec<DetectedApple>, DecodeError> {
+    let list: Vec<JsonApple> = serde_json::from_slice(bytes).map_err(|e| DecodeError::Json(e.to_string()))?;
+    list.into_iter()
+        .map(|a| {
+            let d = a.diameter.unwrap_or(JSON_DEFAULT_DIAMETER_M);
+            if ![a.x, a.y, a.z, d].iter().all(|v| v.is_finite()) || d <= 0.0 {
+                return Err(DecodeError::Json(format!("apple {}: coordinates and diameter must be finite (diameter > 0)", a.id)));
+            }
+            Ok(DetectedApple { apple: AppleId(a.id), position_platform_m: [a.x, a.y, a.z], diameter_m: d })
+        })
+        .collect()
+}
+
+/// Encodes a status report (or any reply meant for people) as JSON.
+#[must_use]
+pub fn status_to_json<T: Serialize>(report: &T) -> Vec<u8> {
+    // Our status types hold no maps with non-string keys: this cannot fail.
+    serde_json::to_vec(report).unwrap_or_default()
 }
 
 #[cfg(test)]
@@ -90,6 +168,10 @@ mod tests {
                 apples: vec![DetectedApple { apple: AppleId(5), position_platform_m: [0.1, 1.2, 2.0], diameter_m: 0.08 }],
             }),
             Message::PlatformOdometry(PlatformOdometry { time_s: 2.0, x_m: 1.0, speed_mps: 0.05, stop_left_s: 0.0 }),
+            Message::AppleTruth(AppleTruth {
+                time_s: 3.0,
+                apples: vec![TrueApple { apple: AppleId(9), world_m: [4.0, 1.3, 2.2], mass_kg: 0.2, graspable: true }],
+            }),
         ]
     }
 
@@ -97,6 +179,43 @@ mod tests {
     fn every_message_round_trips() {
         for m in samples() {
             assert_eq!(decode(&encode(&m)).unwrap(), m);
+        }
+    }
+
+    #[test]
+    fn schema_names_type_and_version() {
+        for m in samples() {
+            let schema = schema_of(&encode(&m)).expect("a schema");
+            assert_eq!(schema.to_string(), format!("{}/v{WIRE_VERSION}", m.type_name()));
+        }
+        assert_eq!(schema_of(&[]), None);
+        assert_eq!(schema_of(&[1, 99]), None, "no such variant");
+    }
+
+    #[test]
+    fn json_detections_decode_with_and_without_diameter() {
+        let got = decode_json_detections(br#"[{"id": 7, "x": 0.5, "y": 1.2, "z": 1.6}, {"id": 8, "x": 0, "y": 1, "z": 2, "diameter": 0.07}]"#)
+            .expect("valid");
+        assert_eq!(got.len(), 2);
+        assert_eq!(got[0].apple, AppleId(7));
+        assert_eq!(got[0].position_platform_m, [0.5, 1.2, 1.6]);
+        assert_eq!(got[0].diameter_m, JSON_DEFAULT_DIAMETER_M);
+        assert_eq!(got[1].diameter_m, 0.07);
+        assert_eq!(decode_json_detections(b"[]"), Ok(Vec::new()));
+    }
+
+    #[test]
+    fn bad_json_detections_are_errors() {
+        for bad in [
+            &b"{}"[..],
+            b"[{\"id\": 1, \"x\": 0, \"y\": 1}]",
+            b"[{\"id\": 1, \"x\": 0, \"y\": 1, \"z\": 1, \"colour\": \"red\"}]",
+            b"[{\"id\": -1, \"x\": 0, \"y\": 1, \"z\": 1}]",
+            b"[{\"id\": 1, \"x\": 0, \"y\": 1, \"z\": 1, \"diameter\": 0}]",
+            b"[] []",
+            b"\xff",
+        ] {
+            assert!(matches!(decode_json_detections(bad), Err(DecodeError::Json(_))), "{:?}", String::from_utf8_lossy(bad));
         }
     }
 

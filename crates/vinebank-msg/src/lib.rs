@@ -3,7 +3,9 @@
 //! One file per direction (as in dora's message crate):
 //! * [`agent_to_coordinator`]: arm state, pick reports, heartbeats;
 //! * [`coordinator_to_agent`]: assignments, cancellations, heartbeats, emergency stop;
-//! * [`scene_to_coordinator`]: apple detections and platform odometry.
+//! * [`scene_to_coordinator`]: apple detections and platform odometry;
+//! * [`scene_to_agent`]: where the apples really are (simulated drivers only);
+//! * [`status`]: the JSON status reports answered to queries.
 //!
 //! [`codec`] is the only place a message becomes bytes or bytes a message:
 //! a version field first, postcard after, and decoding rejects trailing
@@ -14,14 +16,18 @@ pub mod agent_to_coordinator;
 pub mod codec;
 pub mod coordinator_to_agent;
 pub mod ids;
+pub mod scene_to_agent;
 pub mod scene_to_coordinator;
+pub mod status;
 pub mod topic;
 
 pub use agent_to_coordinator::{ArmPhase, ArmStatus, Heartbeat, PickReport, PickResult};
-pub use codec::{DecodeError, WIRE_VERSION, decode, encode};
+pub use codec::{DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, encode, schema_of, status_to_json};
 pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop};
 pub use ids::{AppleId, ArmId};
+pub use scene_to_agent::{AppleTruth, TrueApple};
 pub use scene_to_coordinator::{DetectedApple, Detections, PlatformOdometry};
+pub use status::{AppleEntry, ArmEvent, ArmQueue, ArmStatusReport, CoordinatorStatusReport, LoopTiming};
 pub use topic::{Topic, TopicFilter, TopicKind};
 
 use serde::{Deserialize, Serialize};
@@ -45,6 +51,8 @@ pub enum Message {
     Detections(Detections),
     /// Scene -> everyone: where the platform is.
     PlatformOdometry(PlatformOdometry),
+    /// Scene -> simulated arm drivers: where the apples really are.
+    AppleTruth(AppleTruth),
 }
 
 impl Message {
@@ -60,6 +68,23 @@ impl Message {
             Self::EmergencyStop(_) => TopicKind::Estop,
             Self::Detections(_) => TopicKind::Detections,
             Self::PlatformOdometry(_) => TopicKind::Platform,
+            Self::AppleTruth(_) => TopicKind::SceneApples,
+        }
+    }
+
+    /// The message's type name, as tagged on the wire (`ArmStatus`, ...).
+    #[must_use]
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            Self::ArmStatus(_) => "ArmStatus",
+            Self::PickReport(_) => "PickReport",
+            Self::Heartbeat(_) => "Heartbeat",
+            Self::Assignment(_) => "Assignment",
+            Self::Cancel(_) => "Cancel",
+            Self::EmergencyStop(_) => "EmergencyStop",
+            Self::Detections(_) => "Detections",
+            Self::PlatformOdometry(_) => "PlatformOdometry",
+            Self::AppleTruth(_) => "AppleTruth",
         }
     }
 

@@ -23,6 +23,8 @@ pub enum TopicKind {
     Platform,
     /// `estop`
     Estop,
+    /// `scene/apples` (ground truth for simulated drivers)
+    SceneApples,
 }
 
 impl TopicKind {
@@ -68,8 +70,60 @@ impl Topic {
             TopicKind::Detections => format!("vinebank/{bank}/detections"),
             TopicKind::Platform => format!("vinebank/{bank}/platform"),
             TopicKind::Estop => format!("vinebank/{bank}/estop"),
+            TopicKind::SceneApples => format!("vinebank/{bank}/scene/apples"),
         }
     }
+
+    /// The topic a key expression names in a bank, if it is one of ours.
+    #[must_use]
+    pub fn from_key_expr(bank: &str, key: &str) -> Option<Self> {
+        let rest = key.strip_prefix("vinebank/")?.strip_prefix(bank)?.strip_prefix('/')?;
+        let parts: Vec<&str> = rest.split('/').collect();
+        let kind = |k| Some(Self::bank(k));
+        match parts.as_slice() {
+            ["arm", id, leaf] => {
+                let arm = ArmId(id.parse().ok()?);
+                let kind = match *leaf {
+                    "state" => TopicKind::ArmState,
+                    "outcome" => TopicKind::ArmOutcome,
+                    "assignment" => TopicKind::ArmAssignment,
+                    "heartbeat" => TopicKind::ArmHeartbeat,
+                    _ => return None,
+                };
+                Some(Self::arm(kind, arm))
+            }
+            ["coordinator", "heartbeat"] => kind(TopicKind::CoordinatorHeartbeat),
+            ["detections"] => kind(TopicKind::Detections),
+            ["platform"] => kind(TopicKind::Platform),
+            ["estop"] => kind(TopicKind::Estop),
+            ["scene", "apples"] => kind(TopicKind::SceneApples),
+            _ => None,
+        }
+    }
+}
+
+/// Key of an arm's JSON status query: `vinebank/<bank>/arm/<id>/status`.
+#[must_use]
+pub fn arm_status_key(bank: &str, arm: ArmId) -> String {
+    format!("vinebank/{bank}/arm/{}/status", arm.0)
+}
+
+/// Key of the coordinator's JSON status query: `vinebank/<bank>/coordinator/status`.
+#[must_use]
+pub fn coordinator_status_key(bank: &str) -> String {
+    format!("vinebank/{bank}/coordinator/status")
+}
+
+/// Liveliness token of an arm's agent: `vinebank/<bank>/alive/arm/<id>`.
+#[must_use]
+pub fn alive_arm_key(bank: &str, arm: ArmId) -> String {
+    format!("vinebank/{bank}/alive/arm/{}", arm.0)
+}
+
+/// Liveliness token of the coordinator: `vinebank/<bank>/alive/coordinator`.
+#[must_use]
+pub fn alive_coordinator_key(bank: &str) -> String {
+    format!("vinebank/{bank}/alive/coordinator")
 }
 
 /// What a subscriber wants: one kind, for one arm or for all of them.
@@ -116,6 +170,29 @@ mod tests {
         assert_eq!(Topic::arm(TopicKind::ArmState, ArmId(2)).key_expr("b4"), "vinebank/b4/arm/2/state");
         assert_eq!(TopicFilter::all(TopicKind::ArmOutcome).key_expr("b4"), "vinebank/b4/arm/*/outcome");
         assert_eq!(Topic::bank(TopicKind::Estop).key_expr("b4"), "vinebank/b4/estop");
+    }
+
+    #[test]
+    fn key_expressions_parse_back_to_their_topics() {
+        let kinds = [
+            TopicKind::ArmState,
+            TopicKind::ArmOutcome,
+            TopicKind::ArmAssignment,
+            TopicKind::ArmHeartbeat,
+            TopicKind::CoordinatorHeartbeat,
+            TopicKind::Detections,
+            TopicKind::Platform,
+            TopicKind::Estop,
+            TopicKind::SceneApples,
+        ];
+        for kind in kinds {
+            let t = if kind.per_arm() { Topic::arm(kind, ArmId(12)) } else { Topic::bank(kind) };
+            assert_eq!(Topic::from_key_expr("b-4", &t.key_expr("b-4")), Some(t), "{kind:?}");
+            assert_eq!(Topic::from_key_expr("other", &t.key_expr("b-4")), None, "another bank's key");
+        }
+        for bad in ["vinebank/b-4/arm/x/state", "vinebank/b-4/arm/1/nope", "vinebank/b-4", "zenoh/b-4/estop", "vinebank/b-4/estop/extra"] {
+            assert_eq!(Topic::from_key_expr("b-4", bad), None, "{bad}");
+        }
     }
 
     #[test]

@@ -180,6 +180,7 @@ impl World {
                     sequencer: c.sequencer_params(),
                     state_period_s: 1.0 / bank.state_rate_hz,
                     heartbeat_period_s: bank.heartbeat_period_s,
+                    coordinator_watchdog_s: bank.deploy.coordinator_watchdog_s,
                 });
                 let mut endpoint = bus.endpoint();
                 let subs = vec![

@@ -4,7 +4,8 @@
 //! that can reach each other, and how to wait until what was sent has
 //! arrived) and calls [`run_all`]. Each case panics with a message on failure.
 
-use crate::{LivelinessEvent, Peer, Received, Transport};
+use crate::{LivelinessEvent, PayloadFormat, Peer, Received, Transport};
+use std::time::Duration;
 use vinebank_msg::{ArmId, Topic, TopicFilter, TopicKind};
 
 /// What the suite needs from a transport under test.
@@ -27,6 +28,9 @@ pub fn run_all<H: Harness>(make: &mut dyn FnMut() -> H) {
     payload_bytes_arrive_unchanged(&mut make());
     liveliness_reports_present_and_departed_peers(&mut make());
     a_dropped_endpoint_is_gone(&mut make());
+    json_payloads_arrive_marked_as_json(&mut make());
+    wait_reports_waiting_traffic(&mut make());
+    status_queries_get_the_latest_answer(&mut make());
 }
 
 fn state(arm: u16) -> Topic {
@@ -53,8 +57,8 @@ pub fn delivers_to_matching_subscribers<H: Harness>(h: &mut H) {
     h.settle(&mut [&mut publisher, &mut a, &mut b]);
     let got_a = drain(&mut a, sa);
     let got_b = drain(&mut b, sb);
-    assert_eq!(got_a, vec![Received { topic: state(1), payload: b"hello".to_vec() }], "state subscriber");
-    assert_eq!(got_b, vec![Received { topic: outcome, payload: b"done".to_vec() }], "outcome subscriber");
+    assert_eq!(got_a, vec![Received::postcard(state(1), b"hello".to_vec())], "state subscriber");
+    assert_eq!(got_b, vec![Received::postcard(outcome, b"done".to_vec())], "outcome subscriber");
 }
 
 /// A per-arm filter receives that arm only.
@@ -175,4 +179,56 @@ pub fn a_dropped_endpoint_is_gone<H: Harness>(h: &mut H) {
         }
     }
     assert!(ev.contains(&LivelinessEvent::Gone(Peer::Arm(ArmId(7)))), "{ev:?}");
+}
+
+/// A payload published as JSON arrives marked as JSON; the default is postcard.
+pub fn json_payloads_arrive_marked_as_json<H: Harness>(h: &mut H) {
+    let mut publisher = h.endpoint();
+    let mut sub = h.endpoint();
+    let s = sub.subscribe(TopicFilter::all(TopicKind::Detections)).expect("subscribe");
+    h.settle(&mut [&mut publisher, &mut sub]);
+    let topic = Topic::bank(TopicKind::Detections);
+    publisher.publish_as(&topic, br#"[{"id":1,"x":0,"y":1,"z":1}]"#, PayloadFormat::Json).expect("publish");
+    publisher.publish(&topic, &[1, 2]).expect("publish");
+    let mut got = Vec::new();
+    for _ in 0..50 {
+        h.settle(&mut [&mut publisher, &mut sub]);
+        got.extend(drain(&mut sub, s));
+        if got.len() >= 2 {
+            break;
+        }
+    }
+    let formats: Vec<PayloadFormat> = got.iter().map(|r| r.format).collect();
+    assert_eq!(formats, vec![PayloadFormat::Json, PayloadFormat::Postcard], "{got:?}");
+}
+
+/// `wait` says whether traffic is waiting, and polling empties it.
+pub fn wait_reports_waiting_traffic<H: Harness>(h: &mut H) {
+    let mut publisher = h.endpoint();
+    let mut sub = h.endpoint();
+    let s = sub.subscribe(TopicFilter::all(TopicKind::Platform)).expect("subscribe");
+    h.settle(&mut [&mut publisher, &mut sub]);
+    assert!(!sub.wait(Duration::from_millis(20)).expect("wait"), "nothing was sent");
+    publisher.publish(&Topic::bank(TopicKind::Platform), b"odo").expect("publish");
+    h.settle(&mut [&mut publisher, &mut sub]);
+    assert!(sub.wait(Duration::from_secs(5)).expect("wait"), "the message never came");
+    assert_eq!(drain(&mut sub, s).len(), 1);
+    assert!(!sub.wait(Duration::from_millis(20)).expect("wait"), "polled: nothing waits any more");
+}
+
+/// A status query gets the latest answer set, and nothing once the server is gone.
+pub fn status_queries_get_the_latest_answer<H: Harness>(h: &mut H) {
+    let mut arm = h.endpoint();
+    let mut asker = h.endpoint();
+    let peer = Peer::Arm(ArmId(3));
+    assert_eq!(asker.query_status(peer, Duration::from_millis(100)).expect("query"), None, "nobody serves yet");
+    arm.serve_status(peer, br#"{"v":1}"#.to_vec()).expect("serve");
+    h.settle(&mut [&mut arm, &mut asker]);
+    arm.serve_status(peer, br#"{"v":2}"#.to_vec()).expect("serve");
+    let got = asker.query_status(peer, Duration::from_secs(5)).expect("query");
+    assert_eq!(got.as_deref(), Some(&br#"{"v":2}"#[..]), "the latest answer");
+    assert_eq!(asker.query_status(Peer::Coordinator, Duration::from_millis(100)).expect("query"), None, "another peer's status");
+    drop(arm);
+    h.settle(&mut [&mut asker]);
+    assert_eq!(asker.query_status(peer, Duration::from_millis(200)).expect("query"), None, "the server is gone");
 }

@@ -1,10 +1,11 @@
 //! The in-process bus: every endpoint shares one queue set. Single-threaded
 //! (the simulation steps everything on one thread), deterministic order.
 
-use crate::{LivelinessEvent, Peer, Received, SubscriptionId, Transport, TransportError};
+use crate::{LivelinessEvent, PayloadFormat, Peer, Received, SubscriptionId, Transport, TransportError};
 use std::cell::RefCell;
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::rc::{Rc, Weak};
+use std::time::Duration;
 use vinebank_msg::{Topic, TopicFilter};
 
 #[derive(Debug, Default)]
@@ -16,6 +17,8 @@ struct Bus {
     tokens: BTreeMap<u32, BTreeSet<Peer>>,
     /// Endpoints watching liveliness, with their event queues.
     watchers: BTreeMap<u32, VecDeque<LivelinessEvent>>,
+    /// Status answers: peer -> (serving endpoint, JSON).
+    status: BTreeMap<Peer, (u32, Vec<u8>)>,
 }
 
 impl Bus {
@@ -70,13 +73,13 @@ impl InProcEndpoint {
 }
 
 impl Transport for InProcEndpoint {
-    fn publish(&mut self, topic: &Topic, payload: &[u8]) -> Result<(), TransportError> {
+    fn publish_as(&mut self, topic: &Topic, payload: &[u8], format: PayloadFormat) -> Result<(), TransportError> {
         let bus = self.bus()?;
         let mut bus = bus.borrow_mut();
         for subs in bus.subscriptions.values_mut() {
             for (filter, queue) in subs.values_mut() {
                 if filter.matches(topic) {
-                    queue.push_back(Received { topic: *topic, payload: payload.to_vec() });
+                    queue.push_back(Received { topic: *topic, payload: payload.to_vec(), format });
                 }
             }
         }
@@ -143,6 +146,25 @@ impl Transport for InProcEndpoint {
         }
         Ok(())
     }
+
+    fn wait(&mut self, _timeout: Duration) -> Result<bool, TransportError> {
+        let bus = self.bus()?;
+        let bus = bus.borrow();
+        let messages = bus.subscriptions.get(&self.id).is_some_and(|s| s.values().any(|(_, q)| !q.is_empty()));
+        let events = bus.watchers.get(&self.id).is_some_and(|q| !q.is_empty());
+        Ok(messages || events)
+    }
+
+    fn serve_status(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError> {
+        let bus = self.bus()?;
+        bus.borrow_mut().status.insert(peer, (self.id, json));
+        Ok(())
+    }
+
+    fn query_status(&mut self, peer: Peer, _timeout: Duration) -> Result<Option<Vec<u8>>, TransportError> {
+        let bus = self.bus()?;
+        Ok(bus.borrow().status.get(&peer).map(|(_, json)| json.clone()))
+    }
 }
 
 impl Drop for InProcEndpoint {
@@ -151,6 +173,8 @@ impl Drop for InProcEndpoint {
         let mut bus = bus.borrow_mut();
         bus.subscriptions.remove(&self.id);
         bus.watchers.remove(&self.id);
+        let id = self.id;
+        bus.status.retain(|_, (owner, _)| *owner != id);
         if let Some(tokens) = bus.tokens.remove(&self.id) {
             for peer in tokens {
                 if bus.alive_count(peer) == 0 {

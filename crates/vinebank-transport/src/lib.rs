@@ -15,11 +15,22 @@ pub mod inproc;
 
 pub use inproc::{InProcBus, InProcEndpoint};
 
+use std::time::Duration;
 use vinebank_msg::{ArmId, Topic, TopicFilter};
 
 /// A subscription handle, local to one endpoint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SubscriptionId(pub u32);
+
+/// How a payload is encoded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum PayloadFormat {
+    /// [`vinebank_msg::codec`]'s binary form (postcard, versioned): what vinebank publishes.
+    #[default]
+    Postcard,
+    /// JSON, as Python tools publish detections (see `codec::decode_json_detections`).
+    Json,
+}
 
 /// A message as received.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -28,6 +39,16 @@ pub struct Received {
     pub topic: Topic,
     /// The encoded message.
     pub payload: Vec<u8>,
+    /// How it is encoded.
+    pub format: PayloadFormat,
+}
+
+impl Received {
+    /// A postcard-encoded message as received.
+    #[must_use]
+    pub fn postcard(topic: Topic, payload: Vec<u8>) -> Self {
+        Self { topic, payload, format: PayloadFormat::Postcard }
+    }
 }
 
 /// Who a liveliness token speaks for.
@@ -62,10 +83,14 @@ pub enum TransportError {
     Other(String),
 }
 
-/// Publish, subscribe and liveliness: all the cores' runners need.
+/// Publish, subscribe, liveliness and status queries: all the cores' runners need.
 pub trait Transport {
-    /// Publishes `payload` on `topic`.
-    fn publish(&mut self, topic: &Topic, payload: &[u8]) -> Result<(), TransportError>;
+    /// Publishes a codec-encoded `payload` on `topic`.
+    fn publish(&mut self, topic: &Topic, payload: &[u8]) -> Result<(), TransportError> {
+        self.publish_as(topic, payload, PayloadFormat::Postcard)
+    }
+    /// Publishes `payload`, encoded as `format`, on `topic`.
+    fn publish_as(&mut self, topic: &Topic, payload: &[u8], format: PayloadFormat) -> Result<(), TransportError>;
     /// Starts receiving every topic that `filter` matches.
     fn subscribe(&mut self, filter: TopicFilter) -> Result<SubscriptionId, TransportError>;
     /// Stops a subscription; messages not yet polled are dropped.
@@ -81,4 +106,14 @@ pub trait Transport {
     fn watch_liveliness(&mut self) -> Result<(), TransportError>;
     /// Moves liveliness events since the last poll into `out`.
     fn poll_liveliness(&mut self, out: &mut Vec<LivelinessEvent>) -> Result<(), TransportError>;
+    /// Blocks until a message or a liveliness event is waiting, or `timeout`
+    /// passed; returns whether something is waiting. A runner's idle wait:
+    /// it wakes on traffic instead of polling on a period. (The in-process
+    /// bus is single-threaded: it answers at once.)
+    fn wait(&mut self, timeout: Duration) -> Result<bool, TransportError>;
+    /// Sets the JSON that queries of `peer`'s status get as answer from now
+    /// on (`.../arm/<id>/status` or `.../coordinator/status`).
+    fn serve_status(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError>;
+    /// Asks for `peer`'s status; `None` if nobody answered within `timeout`.
+    fn query_status(&mut self, peer: Peer, timeout: Duration) -> Result<Option<Vec<u8>>, TransportError>;
 }

@@ -1,0 +1,119 @@
+//! Status reports answered to JSON queries (`.../arm/<id>/status`,
+//! `.../coordinator/status`): for people and tools, not for the cores.
+//!
+//! They are plain serde types; [`crate::codec`] turns them into JSON.
+
+use crate::agent_to_coordinator::ArmPhase;
+use crate::ids::{AppleId, ArmId};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Control-loop timing of an agent: how regular its periods are.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct LoopTiming {
+    /// Control periods run.
+    pub ticks: u64,
+    /// Periods that started more than one period late.
+    pub overruns: u64,
+    /// Period jitter (|actual - nominal|), median, us.
+    pub jitter_p50_us: f64,
+    /// Period jitter, 99th percentile, us.
+    pub jitter_p99_us: f64,
+    /// Period jitter, largest, us.
+    pub jitter_max_us: f64,
+}
+
+/// What an arm's agent is doing (`vinebank/<bank>/arm/<id>/status`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmStatusReport {
+    /// The arm.
+    pub arm: ArmId,
+    /// Agent time, s.
+    pub time_s: f64,
+    /// Pick phase (`halted` under an emergency stop or a fault).
+    pub phase: ArmPhase,
+    /// Measured tip pose: length m, pitch deg, rotation deg.
+    pub pose: [f64; 3],
+    /// The set point: length m, pitch deg, rotation deg.
+    pub setpoint: [f64; 3],
+    /// The apple being picked, if any.
+    pub target_apple: Option<AppleId>,
+    /// Where that apple is (row frame, m), as assigned.
+    pub target_world_m: Option<[f64; 3]>,
+    /// Picks completed.
+    pub picks: u32,
+    /// Faults and holds in force (fault, emergency stop, watchdog).
+    pub faults: Vec<String>,
+    /// Whether the coordinator watchdog holds the arm.
+    pub watchdog_tripped: bool,
+    /// Control-loop timing.
+    pub timing: LoopTiming,
+}
+
+/// One apple in the coordinator's book.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AppleEntry {
+    /// The apple.
+    pub apple: AppleId,
+    /// Its state: `unassigned`, `assigned`, `picked`, `missed`, `failed`, `unreachable`, `expired`.
+    pub state: String,
+    /// The arm it is assigned to or was picked (or missed) by.
+    pub arm: Option<ArmId>,
+    /// Why, for missed, failed and unreachable apples.
+    pub reason: Option<String>,
+    /// Row-frame position, m.
+    pub world_m: [f64; 3],
+}
+
+/// One arm as the coordinator sees it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmQueue {
+    /// The arm.
+    pub arm: ArmId,
+    /// Whether its liveliness token is there.
+    pub alive: bool,
+    /// Its last reported phase.
+    pub phase: ArmPhase,
+    /// Its queue: the apple it is on (the baseline planner assigns one at a time).
+    pub queue: Vec<AppleId>,
+    /// Picks it reported.
+    pub picks: u32,
+}
+
+/// An arm appearing or going away, as the coordinator saw it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ArmEvent {
+    /// The arm.
+    pub arm: ArmId,
+    /// Alive (true) or gone (false).
+    pub alive: bool,
+    /// Coordinator time, s.
+    pub time_s: f64,
+}
+
+/// The coordinator's book (`vinebank/<bank>/coordinator/status`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CoordinatorStatusReport {
+    /// Coordinator time, s.
+    pub time_s: f64,
+    /// Apple counts by state (every state listed, zeros included).
+    pub apples_by_state: BTreeMap<String, usize>,
+    /// The arms.
+    pub arms: Vec<ArmQueue>,
+    /// Arms appearing and going away, oldest first.
+    pub arm_events: Vec<ArmEvent>,
+    /// Every apple.
+    pub apples: Vec<AppleEntry>,
+    /// The platform will not move again and no apple is in work: the harvest is over.
+    pub finished: bool,
+    /// Platform position believed now, m.
+    pub platform_x_m: f64,
+    /// Messages that did not decode or made no sense.
+    pub malformed_messages: u64,
+    /// Re-plans run.
+    pub replans: u64,
+    /// Re-plan latency (one planning call), median, us.
+    pub replan_p50_us: f64,
+    /// Re-plan latency, largest, us.
+    pub replan_max_us: f64,
+}

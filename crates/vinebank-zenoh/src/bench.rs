@@ -1,0 +1,139 @@
+//! State latency, agent to coordinator: through [`ZenohTransport`] (encode,
+//! publish, callback, inbox, `wait`/`poll`, decode) against raw Zenoh put
+//! and subscribe (default FIFO handler, `recv` on a thread) of the same
+//! bytes, on the same two loopback sessions, interleaved in one run.
+
+use crate::ZenohError;
+use crate::config::{free_port, loopback_config};
+use crate::transport::ZenohTransport;
+use std::sync::mpsc::channel;
+use std::time::{Duration, Instant};
+use vinebank_msg::{AppleId, ArmId, ArmPhase, ArmStatus, Message, Topic, TopicFilter, TopicKind, decode, encode};
+use vinebank_transport::Transport;
+use zenoh::Wait;
+
+/// Latency figures of one path, us.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LatencyStats {
+    /// Samples.
+    pub samples: usize,
+    /// Median.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// Largest.
+    pub max_us: f64,
+}
+
+/// Both paths of one run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LatencyComparison {
+    /// Through the project's transport.
+    pub transport: LatencyStats,
+    /// Raw Zenoh.
+    pub raw: LatencyStats,
+}
+
+impl LatencyComparison {
+    /// Median through the transport over median of raw Zenoh.
+    #[must_use]
+    pub fn ratio_p50(&self) -> f64 {
+        self.transport.p50_us / self.raw.p50_us
+    }
+}
+
+fn stats(mut us: Vec<f64>) -> LatencyStats {
+    us.sort_by(f64::total_cmp);
+    let at = |q: f64| us.get(((us.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
+    LatencyStats { samples: us.len(), p50_us: at(0.5), p99_us: at(0.99), max_us: us.last().copied().unwrap_or(f64::NAN) }
+}
+
+fn status(seq: u32) -> Message {
+    Message::ArmStatus(ArmStatus {
+        arm: ArmId(1),
+        time_s: f64::from(seq) * 0.02,
+        phase: ArmPhase::Extend,
+        apple: Some(AppleId(seq)),
+        tip_arm_m: [0.5, 0.1, -0.2],
+        length_m: 0.55,
+        pitch_deg: 20.0,
+        rotation_deg: 300.0,
+        setpoint: [0.9, 20.0, 300.0],
+        motor_deg: [10.0, 0.0, 90.0],
+        pressure_pa: 55_000.0,
+        picks: seq,
+        fault: None,
+    })
+}
+
+/// Runs `samples` messages down each path, one at a time, `gap` apart.
+pub fn state_latency(samples: usize, gap: Duration) -> Result<LatencyComparison, ZenohError> {
+    let bank = format!("bench-{}", std::process::id());
+    let (pc, pa) = (free_port().map_err(|e| ZenohError::Open(e.to_string()))?, free_port().map_err(|e| ZenohError::Open(e.to_string()))?);
+    let mut coordinator = ZenohTransport::open(loopback_config(pc, &[])?, &bank)?;
+    let mut agent = ZenohTransport::open(loopback_config(pa, &[pc])?, &bank)?;
+    let raw_key = format!("vinebank/{bank}/raw/state");
+    let sub = coordinator.subscribe(TopicFilter::all(TopicKind::ArmState)).map_err(|e| ZenohError::Open(e.to_string()))?;
+    let raw_sub = coordinator.session().declare_subscriber(&raw_key).wait().map_err(|e| ZenohError::Open(e.to_string()))?;
+    let raw_pub = agent.session().declare_publisher(raw_key.clone()).wait().map_err(|e| ZenohError::Open(e.to_string()))?;
+    let topic = Topic::arm(TopicKind::ArmState, ArmId(1));
+    let agent_zid = agent.zid();
+    while !agent.has_subscribers(&topic).unwrap_or(false)
+        || !raw_pub.matching_status().wait().map(|m| m.matching()).unwrap_or(false)
+        || !coordinator.barrier(&agent_zid, Duration::from_secs(5)).unwrap_or(false)
+    {
+        std::thread::yield_now();
+    }
+
+    let (ours_tx, ours_rx) = channel::<Instant>();
+    let (raw_tx, raw_rx) = channel::<Instant>();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let stop_ours = std::sync::Arc::clone(&stop);
+    let ours = std::thread::spawn(move || {
+        let mut got = Vec::new();
+        while !stop_ours.load(std::sync::atomic::Ordering::Relaxed) {
+            if coordinator.wait(Duration::from_millis(50)).unwrap_or(false) {
+                got.clear();
+                let _ = coordinator.poll(sub, &mut got);
+                for r in &got {
+                    if decode(&r.payload).is_ok() {
+                        let _ = ours_tx.send(Instant::now());
+                    }
+                }
+            }
+        }
+    });
+    let raw = std::thread::spawn(move || {
+        while let Ok(sample) = raw_sub.recv() {
+            let _ = sample.payload().to_bytes();
+            if raw_tx.send(Instant::now()).is_err() {
+                break;
+            }
+        }
+    });
+
+    let (mut ours_us, mut raw_us) = (Vec::with_capacity(samples), Vec::with_capacity(samples));
+    let deadline = Duration::from_secs(2);
+    for i in 0..samples {
+        let seq = u32::try_from(i).unwrap_or(u32::MAX);
+        let bytes = encode(&status(seq));
+        let sent = Instant::now();
+        let _ = agent.publish(&topic, &bytes);
+        if let Ok(at) = ours_rx.recv_timeout(deadline) {
+            ours_us.push(at.duration_since(sent).as_secs_f64() * 1e6);
+        }
+        std::thread::sleep(gap);
+        let sent = Instant::now();
+        let _ = raw_pub.put(bytes).wait();
+        if let Ok(at) = raw_rx.recv_timeout(deadline) {
+            raw_us.push(at.duration_since(sent).as_secs_f64() * 1e6);
+        }
+        std::thread::sleep(gap);
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let _ = ours.join();
+    // The raw thread ends when the coordinator's session (closed with its
+    // transport above) drops the subscriber.
+    drop(raw);
+    Ok(LatencyComparison { transport: stats(ours_us), raw: stats(raw_us) })
+}

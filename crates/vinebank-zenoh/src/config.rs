@@ -1,0 +1,140 @@
+//! The bank config's `[zenoh]` section -> a Zenoh configuration.
+//!
+//! The section passes through: every leaf key is handed to Zenoh's own
+//! `insert_json5` under its slash path (`scouting.multicast.enabled` ->
+//! `scouting/multicast/enabled`), so whatever Zenoh can configure (mode,
+//! endpoints, scouting, TLS, user/password, access control) can be set, and
+//! Zenoh's own error says why a key is wrong.
+
+use crate::ZenohError;
+use vinebank_config::ZenohSection;
+
+/// What a process is in the Zenoh network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// As the section says (agents, coordinator, scene, tools).
+    AsConfigured,
+    /// The bank's router: mode `router`, listening where the others connect.
+    Router,
+}
+
+/// Builds the Zenoh configuration for `role` from a bank's `[zenoh]` section.
+pub fn zenoh_config(section: &ZenohSection, role: Role) -> Result<zenoh::Config, ZenohError> {
+    let origin = section.origin.display().to_string();
+    let mut config = match &section.file {
+        Some(file) => zenoh::Config::from_file(file)
+            .map_err(|e| ZenohError::Config { file: file.display().to_string(), key: "file".into(), reason: e.to_string() })?,
+        None => zenoh::Config::default(),
+    };
+    let mut leaves = Vec::new();
+    flatten("", &toml::Value::Table(section.settings.clone()), &mut leaves);
+    for (path, value) in &leaves {
+        let json = serde_json::to_string(value).map_err(|e| ZenohError::Config {
+            file: origin.clone(),
+            key: format!("zenoh.{}", path.replace('/', ".")),
+            reason: e.to_string(),
+        })?;
+        config.insert_json5(path, &json).map_err(|e| ZenohError::Config {
+            file: origin.clone(),
+            key: format!("zenoh.{}", path.replace('/', ".")),
+            reason: e.to_string(),
+        })?;
+    }
+    if role == Role::Router {
+        let connect: Vec<serde_json::Value> = leaves
+            .iter()
+            .find(|(p, _)| p == "connect/endpoints")
+            .and_then(|(_, v)| serde_json::to_value(v).ok())
+            .and_then(|v| v.as_array().cloned())
+            .unwrap_or_default();
+        if connect.is_empty() {
+            return Err(ZenohError::Config {
+                file: origin,
+                key: "zenoh.connect.endpoints".into(),
+                reason: "the router listens where the others connect: name at least one endpoint".into(),
+            });
+        }
+        let set = |config: &mut zenoh::Config, key: &str, json: String| {
+            config.insert_json5(key, &json).map_err(|e| ZenohError::Config { file: origin.clone(), key: key.into(), reason: e.to_string() })
+        };
+        set(&mut config, "mode", "\"router\"".into())?;
+        set(&mut config, "listen/endpoints", serde_json::Value::Array(connect).to_string())?;
+        set(&mut config, "connect/endpoints", "[]".into())?;
+    }
+    Ok(config)
+}
+
+/// The Zenoh configuration of a test or bench session: peer, no multicast,
+/// listening on `listen` (loopback) and connecting to `connect`.
+pub fn loopback_config(listen_port: u16, connect_ports: &[u16]) -> Result<zenoh::Config, ZenohError> {
+    let mut config = zenoh::Config::default();
+    let connect: Vec<String> = connect_ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect();
+    let pairs = [
+        ("mode", "\"peer\"".to_owned()),
+        ("scouting/multicast/enabled", "false".to_owned()),
+        ("listen/endpoints", serde_json::json!([format!("tcp/127.0.0.1:{listen_port}")]).to_string()),
+        ("connect/endpoints", serde_json::json!(connect).to_string()),
+    ];
+    for (key, json) in pairs {
+        config
+            .insert_json5(key, &json)
+            .map_err(|e| ZenohError::Config { file: "<loopback config>".into(), key: key.into(), reason: e.to_string() })?;
+    }
+    Ok(config)
+}
+
+/// A free TCP port on 127.0.0.1 (bound, read, released).
+pub fn free_port() -> std::io::Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
+fn flatten(prefix: &str, value: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
+    match value {
+        toml::Value::Table(t) if !t.is_empty() || prefix.is_empty() => {
+            for (k, v) in t {
+                let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}/{k}") };
+                flatten(&path, v, out);
+            }
+        }
+        other => out.push((prefix.to_owned(), other.clone())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn section(toml_text: &str) -> ZenohSection {
+        ZenohSection { origin: "bank.toml".into(), file: None, settings: toml::from_str(toml_text).expect("toml") }
+    }
+
+    #[test]
+    fn keys_pass_through_to_zenoh() {
+        let c = zenoh_config(
+            &section("mode = \"client\"\nconnect.endpoints = [\"tcp/127.0.0.1:7999\"]\nscouting.multicast.enabled = false"),
+            Role::AsConfigured,
+        )
+        .expect("valid");
+        let text = c.to_string();
+        assert!(text.contains("client"), "{text}");
+        assert!(text.contains("tcp/127.0.0.1:7999"), "{text}");
+    }
+
+    #[test]
+    fn a_wrong_key_names_file_and_key() {
+        let err = zenoh_config(&section("scouting.multicast.enabld = false"), Role::AsConfigured).expect_err("unknown key");
+        let text = err.to_string();
+        assert!(text.contains("bank.toml") && text.contains("zenoh.scouting.multicast.enabld"), "{text}");
+        let err = zenoh_config(&section("mode = \"sideways\""), Role::AsConfigured).expect_err("bad mode");
+        assert!(err.to_string().contains("zenoh.mode"), "{err}");
+    }
+
+    #[test]
+    fn the_router_listens_where_the_others_connect() {
+        let c = zenoh_config(&section("mode = \"peer\"\nconnect.endpoints = [\"tcp/127.0.0.1:7998\"]"), Role::Router).expect("valid");
+        let text = c.to_string();
+        assert!(text.contains("router"), "{text}");
+        let err = zenoh_config(&section("mode = \"peer\""), Role::Router).expect_err("nowhere to listen");
+        assert!(err.to_string().contains("connect.endpoints"), "{err}");
+    }
+}

@@ -1,0 +1,35 @@
+//! vinebank over Zenoh: the only crate that knows Zenoh.
+//!
+//! * [`transport`]: [`ZenohTransport`], the transport trait on a Zenoh
+//!   session; it passes the same conformance suite as the in-process bus.
+//! * [`config`]: the bank config's `[zenoh]` section, passed through to
+//!   Zenoh's own configuration.
+//! * [`router`]: a `vinebank` process as the bank's Zenoh router.
+//! * [`bench`]: state latency through the transport against raw Zenoh.
+
+pub mod bench;
+pub mod config;
+pub mod router;
+pub mod transport;
+
+pub use config::{Role, free_port, loopback_config, zenoh_config};
+pub use router::Router;
+pub use transport::{POSTCARD_ENCODING, ZenohTransport};
+
+/// What can go wrong setting up Zenoh.
+#[derive(Debug, thiserror::Error)]
+pub enum ZenohError {
+    /// A `[zenoh]` key Zenoh refused.
+    #[error("{file}: key `{key}`: {reason}")]
+    Config {
+        /// The bank (or Zenoh) file.
+        file: String,
+        /// The key.
+        key: String,
+        /// Zenoh's reason.
+        reason: String,
+    },
+    /// The session did not open (nothing listening where it must connect, a port taken, ...).
+    #[error("cannot open the Zenoh session: {0}")]
+    Open(String),
+}

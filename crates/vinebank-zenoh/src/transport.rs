@@ -1,0 +1,469 @@
+//! [`ZenohTransport`]: the transport trait over a Zenoh session.
+//!
+//! Zenoh calls our callbacks on its own threads; they only copy the sample
+//! into one channel (the inbox). `poll` and `wait` read that channel on the
+//! runner's thread, so the sans-IO cores never meet a Zenoh thread, and a
+//! runner can block in `wait` and wake on the first sample.
+
+use crate::ZenohError;
+use std::borrow::Cow;
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use vinebank_msg::topic::{alive_arm_key, alive_coordinator_key, arm_status_key, coordinator_status_key};
+use vinebank_msg::{ArmId, Schema, Topic, TopicFilter, TopicKind, schema_of};
+use vinebank_transport::{LivelinessEvent, PayloadFormat, Peer, Received, SubscriptionId, Transport, TransportError};
+use zenoh::Wait;
+use zenoh::bytes::Encoding;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::query::Queryable;
+use zenoh::sample::SampleKind;
+
+/// The encoding prefix of vinebank's postcard payloads; the schema
+/// (`ArmStatus/v1`, ...) follows after `;`.
+pub const POSTCARD_ENCODING: &str = "vinebank/postcard";
+
+enum Inbound {
+    Data(SubscriptionId, Received),
+    Live(LivelinessEvent),
+}
+
+/// Counters of what the transport dropped before any decoding.
+#[derive(Debug, Default)]
+pub struct ZenohCounters {
+    /// Samples whose key is not one of the bank's topics.
+    pub foreign_keys: AtomicU64,
+    /// Liveliness tokens that name no peer of ours.
+    pub foreign_tokens: AtomicU64,
+}
+
+/// A vinebank participant on a Zenoh session.
+pub struct ZenohTransport {
+    session: zenoh::Session,
+    bank: String,
+    inbox_tx: Sender<Inbound>,
+    inbox: Receiver<Inbound>,
+    subs: BTreeMap<SubscriptionId, (Subscriber<()>, VecDeque<Received>)>,
+    next_sub: u32,
+    publishers: HashMap<Topic, Publisher<'static>>,
+    encodings: HashMap<Schema, Encoding>,
+    tokens: BTreeMap<Peer, LivelinessToken>,
+    liveliness: Option<Subscriber<()>>,
+    events: VecDeque<LivelinessEvent>,
+    status: BTreeMap<Peer, (Queryable<()>, Arc<Mutex<Vec<u8>>>)>,
+    _sync: Queryable<()>,
+    counters: Arc<ZenohCounters>,
+}
+
+impl std::fmt::Debug for ZenohTransport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ZenohTransport").field("zid", &self.session.zid().to_string()).field("bank", &self.bank).finish_non_exhaustive()
+    }
+}
+
+fn other(e: impl std::fmt::Display) -> TransportError {
+    TransportError::Other(e.to_string())
+}
+
+fn sync_key(bank: &str, zid: &str) -> String {
+    format!("vinebank/{bank}/_sync/{zid}")
+}
+
+impl ZenohTransport {
+    /// Opens a session with `config` and joins bank `bank`.
+    pub fn open(config: zenoh::Config, bank: &str) -> Result<Self, ZenohError> {
+        let session = zenoh::open(config).wait().map_err(|e| ZenohError::Open(e.to_string()))?;
+        let zid = session.zid().to_string();
+        let sync = session
+            .declare_queryable(sync_key(bank, &zid))
+            .callback(|q| {
+                let _ = q.reply(q.key_expr().clone(), Vec::<u8>::new()).wait();
+            })
+            .wait()
+            .map_err(|e| ZenohError::Open(e.to_string()))?;
+        let (inbox_tx, inbox) = channel();
+        Ok(Self {
+            session,
+            bank: bank.to_owned(),
+            inbox_tx,
+            inbox,
+            subs: BTreeMap::new(),
+            next_sub: 0,
+            publishers: HashMap::new(),
+            encodings: HashMap::new(),
+            tokens: BTreeMap::new(),
+            liveliness: None,
+            events: VecDeque::new(),
+            status: BTreeMap::new(),
+            _sync: sync,
+            counters: Arc::default(),
+        })
+    }
+
+    /// This session's Zenoh id.
+    #[must_use]
+    pub fn zid(&self) -> String {
+        self.session.zid().to_string()
+    }
+
+    /// The bank this transport speaks for.
+    #[must_use]
+    pub fn bank(&self) -> &str {
+        &self.bank
+    }
+
+    /// What was dropped before decoding.
+    #[must_use]
+    pub fn counters(&self) -> &ZenohCounters {
+        &self.counters
+    }
+
+    /// Waits until `other` and this session have seen each other's earlier
+    /// traffic: a query to `other`'s sync queryable travels behind
+    /// everything this session sent it, and the reply behind everything
+    /// `other` sent before. Returns whether the reply came within `timeout`.
+    /// Until `other` is known here (its queryable declared), a query finds
+    /// no route and ends at once: it is asked again until `timeout`.
+    pub fn barrier(&self, other_zid: &str, timeout: Duration) -> Result<bool, TransportError> {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                return Ok(false);
+            }
+            let replies = self.session.get(sync_key(&self.bank, other_zid)).timeout(left).wait().map_err(other)?;
+            while let Ok(reply) = replies.recv() {
+                if reply.result().is_ok() {
+                    return Ok(true);
+                }
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Whether at least one subscriber somewhere matches `topic` (for start-up:
+    /// a put before the other side's subscriber is known is lost).
+    pub fn has_subscribers(&mut self, topic: &Topic) -> Result<bool, TransportError> {
+        let publisher = self.publisher(topic)?;
+        Ok(publisher.matching_status().wait().map_err(other)?.matching())
+    }
+
+    /// The underlying session, for tools in this crate.
+    pub(crate) fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
+    fn publisher(&mut self, topic: &Topic) -> Result<&Publisher<'static>, TransportError> {
+        if !self.publishers.contains_key(topic) {
+            // Outcomes, assignments, detections and the stop must arrive:
+            // they block under congestion. State, heartbeats and odometry
+            // are refreshed anyway: drop rather than stall.
+            let (congestion, priority, express) = match topic.kind {
+                TopicKind::Estop => (CongestionControl::Block, Priority::RealTime, true),
+                TopicKind::ArmOutcome | TopicKind::ArmAssignment | TopicKind::Detections | TopicKind::SceneApples => {
+                    (CongestionControl::Block, Priority::Data, false)
+                }
+                _ => (CongestionControl::Drop, Priority::Data, false),
+            };
+            let p = self
+                .session
+                .declare_publisher(topic.key_expr(&self.bank))
+                .congestion_control(congestion)
+                .priority(priority)
+                .express(express)
+                .wait()
+                .map_err(other)?;
+            self.publishers.insert(*topic, p);
+        }
+        self.publishers.get(topic).ok_or(TransportError::Closed)
+    }
+
+    fn encoding(&mut self, payload: &[u8], format: PayloadFormat) -> Encoding {
+        match format {
+            PayloadFormat::Json => Encoding::APPLICATION_JSON,
+            PayloadFormat::Postcard => match schema_of(payload) {
+                Some(schema) => {
+                    self.encodings.entry(schema).or_insert_with(|| Encoding::from(format!("{POSTCARD_ENCODING};{schema}"))).clone()
+                }
+                None => Encoding::from(POSTCARD_ENCODING),
+            },
+        }
+    }
+
+    fn dispatch(&mut self, item: Inbound) {
+        match item {
+            Inbound::Data(sub, r) => {
+                if let Some((_, q)) = self.subs.get_mut(&sub) {
+                    q.push_back(r);
+                }
+            }
+            Inbound::Live(e) => self.events.push_back(e),
+        }
+    }
+
+    fn drain_inbox(&mut self) {
+        while let Ok(item) = self.inbox.try_recv() {
+            self.dispatch(item);
+        }
+    }
+
+    fn anything_waiting(&self) -> bool {
+        !self.events.is_empty() || self.subs.values().any(|(_, q)| !q.is_empty())
+    }
+
+    fn status_key(&self, peer: Peer) -> String {
+        match peer {
+            Peer::Arm(a) => arm_status_key(&self.bank, a),
+            Peer::Coordinator => coordinator_status_key(&self.bank),
+        }
+    }
+
+    fn alive_key(&self, peer: Peer) -> String {
+        match peer {
+            Peer::Arm(a) => alive_arm_key(&self.bank, a),
+            Peer::Coordinator => alive_coordinator_key(&self.bank),
+        }
+    }
+}
+
+fn peer_of(bank: &str, key: &str) -> Option<Peer> {
+    let rest = key.strip_prefix("vinebank/")?.strip_prefix(bank)?.strip_prefix("/alive/")?;
+    if rest == "coordinator" {
+        return Some(Peer::Coordinator);
+    }
+    rest.strip_prefix("arm/")?.parse().ok().map(|id| Peer::Arm(ArmId(id)))
+}
+
+fn format_of(encoding: &Encoding) -> PayloadFormat {
+    if *encoding == Encoding::APPLICATION_JSON {
+        return PayloadFormat::Json;
+    }
+    let text: Cow<'_, str> = encoding.into();
+    if text.starts_with("application/json") { PayloadFormat::Json } else { PayloadFormat::Postcard }
+}
+
+impl Transport for ZenohTransport {
+    fn publish_as(&mut self, topic: &Topic, payload: &[u8], format: PayloadFormat) -> Result<(), TransportError> {
+        let encoding = self.encoding(payload, format);
+        let publisher = self.publisher(topic)?;
+        publisher.put(payload.to_vec()).encoding(encoding).wait().map_err(other)
+    }
+
+    fn subscribe(&mut self, filter: TopicFilter) -> Result<SubscriptionId, TransportError> {
+        let id = SubscriptionId(self.next_sub);
+        self.next_sub += 1;
+        let tx = self.inbox_tx.clone();
+        let bank = self.bank.clone();
+        let counters = Arc::clone(&self.counters);
+        let sub = self
+            .session
+            .declare_subscriber(filter.key_expr(&self.bank))
+            .callback(move |sample| {
+                let Some(topic) = Topic::from_key_expr(&bank, sample.key_expr().as_str()) else {
+                    counters.foreign_keys.fetch_add(1, Ordering::Relaxed);
+                    return;
+                };
+                let received =
+                    Received { topic, payload: sample.payload().to_bytes().into_owned(), format: format_of(sample.encoding()) };
+                let _ = tx.send(Inbound::Data(id, received));
+            })
+            .wait()
+            .map_err(other)?;
+        self.subs.insert(id, (sub, VecDeque::new()));
+        Ok(id)
+    }
+
+    fn unsubscribe(&mut self, sub: SubscriptionId) -> Result<(), TransportError> {
+        let (s, _) = self.subs.remove(&sub).ok_or(TransportError::UnknownSubscription(sub))?;
+        s.undeclare().wait().map_err(other)
+    }
+
+    fn poll(&mut self, sub: SubscriptionId, out: &mut Vec<Received>) -> Result<(), TransportError> {
+        self.drain_inbox();
+        let (_, q) = self.subs.get_mut(&sub).ok_or(TransportError::UnknownSubscription(sub))?;
+        out.extend(q.drain(..));
+        Ok(())
+    }
+
+    fn declare_alive(&mut self, peer: Peer) -> Result<(), TransportError> {
+        if !self.tokens.contains_key(&peer) {
+            let token = self.session.liveliness().declare_token(self.alive_key(peer)).wait().map_err(other)?;
+            self.tokens.insert(peer, token);
+        }
+        Ok(())
+    }
+
+    fn undeclare_alive(&mut self, peer: Peer) -> Result<(), TransportError> {
+        if let Some(token) = self.tokens.remove(&peer) {
+            token.undeclare().wait().map_err(other)?;
+        }
+        Ok(())
+    }
+
+    fn watch_liveliness(&mut self) -> Result<(), TransportError> {
+        if self.liveliness.is_some() {
+            return Ok(());
+        }
+        let tx = self.inbox_tx.clone();
+        let bank = self.bank.clone();
+        let counters = Arc::clone(&self.counters);
+        let sub = self
+            .session
+            .liveliness()
+            .declare_subscriber(format!("vinebank/{}/alive/**", self.bank))
+            .history(true)
+            .callback(move |sample| {
+                let Some(peer) = peer_of(&bank, sample.key_expr().as_str()) else {
+                    counters.foreign_tokens.fetch_add(1, Ordering::Relaxed);
+                    return;
+                };
+                let event = match sample.kind() {
+                    SampleKind::Put => LivelinessEvent::Alive(peer),
+                    SampleKind::Delete => LivelinessEvent::Gone(peer),
+                };
+                let _ = tx.send(Inbound::Live(event));
+            })
+            .wait()
+            .map_err(other)?;
+        self.liveliness = Some(sub);
+        Ok(())
+    }
+
+    fn poll_liveliness(&mut self, out: &mut Vec<LivelinessEvent>) -> Result<(), TransportError> {
+        self.drain_inbox();
+        out.extend(self.events.drain(..));
+        Ok(())
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Result<bool, TransportError> {
+        self.drain_inbox();
+        if self.anything_waiting() {
+            return Ok(true);
+        }
+        match self.inbox.recv_timeout(timeout) {
+            Ok(item) => {
+                self.dispatch(item);
+                self.drain_inbox();
+                Ok(self.anything_waiting())
+            }
+            Err(RecvTimeoutError::Timeout) => Ok(false),
+            // We hold a sender ourselves: the channel cannot disconnect.
+            Err(RecvTimeoutError::Disconnected) => Err(TransportError::Closed),
+        }
+    }
+
+    fn serve_status(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError> {
+        if let Some((_, slot)) = self.status.get(&peer) {
+            *slot.lock().map_err(|_| TransportError::Closed)? = json;
+            return Ok(());
+        }
+        let slot = Arc::new(Mutex::new(json));
+        let answer = Arc::clone(&slot);
+        let queryable = self
+            .session
+            .declare_queryable(self.status_key(peer))
+            .callback(move |q| {
+                let body = answer.lock().map(|b| b.clone()).unwrap_or_default();
+                let _ = q.reply(q.key_expr().clone(), body).encoding(Encoding::APPLICATION_JSON).wait();
+            })
+            .wait()
+            .map_err(other)?;
+        self.status.insert(peer, (queryable, slot));
+        Ok(())
+    }
+
+    fn query_status(&mut self, peer: Peer, timeout: Duration) -> Result<Option<Vec<u8>>, TransportError> {
+        let replies = self.session.get(self.status_key(peer)).timeout(timeout).wait().map_err(other)?;
+        while let Ok(reply) = replies.recv() {
+            if let Ok(sample) = reply.result() {
+                return Ok(Some(sample.payload().to_bytes().into_owned()));
+            }
+        }
+        Ok(None)
+    }
+}
+
+impl Drop for ZenohTransport {
+    fn drop(&mut self) {
+        // Tokens, subscribers and queryables go with the session.
+        let _ = self.session.close().wait();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{free_port, loopback_config};
+    use vinebank_transport::conformance::{self, Harness};
+
+    /// Sessions on loopback, each listening on a free port and connected to
+    /// every earlier one (peers do not relay since Zenoh 1.9: a full mesh).
+    struct Loopback {
+        ports: Vec<u16>,
+        bank: String,
+    }
+
+    impl Harness for Loopback {
+        type Endpoint = ZenohTransport;
+        fn endpoint(&mut self) -> ZenohTransport {
+            let port = free_port().expect("free port");
+            let t = ZenohTransport::open(loopback_config(port, &self.ports).expect("config"), &self.bank).expect("open");
+            self.ports.push(port);
+            t
+        }
+        fn settle(&mut self, endpoints: &mut [&mut ZenohTransport]) {
+            if endpoints.len() == 1 {
+                // Nobody to meet: give a departure or late sample time to arrive.
+                let _ = endpoints[0].wait(Duration::from_millis(200));
+                return;
+            }
+            for i in 0..endpoints.len() {
+                for j in 0..endpoints.len() {
+                    if i != j {
+                        let zid = endpoints[j].zid();
+                        assert!(endpoints[i].barrier(&zid, Duration::from_secs(5)).expect("barrier"), "no barrier reply from {zid}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_zenoh_transport_passes_the_conformance_suite() {
+        let mut n = 0;
+        conformance::run_all(&mut || {
+            n += 1;
+            Loopback { ports: Vec::new(), bank: format!("conformance-{}-{n}", std::process::id()) }
+        });
+    }
+
+    #[test]
+    fn liveliness_keys_name_peers_of_this_bank_only() {
+        assert_eq!(peer_of("b", "vinebank/b/alive/arm/3"), Some(Peer::Arm(ArmId(3))));
+        assert_eq!(peer_of("b", "vinebank/b/alive/coordinator"), Some(Peer::Coordinator));
+        assert_eq!(peer_of("b", "vinebank/c/alive/arm/3"), None);
+        assert_eq!(peer_of("b", "vinebank/b/alive/arm/x"), None);
+    }
+
+    #[test]
+    fn samples_on_foreign_keys_are_counted_and_dropped() {
+        let (pa, pb) = (free_port().expect("port"), free_port().expect("port"));
+        let bank = format!("foreign-{}", std::process::id());
+        let mut a = ZenohTransport::open(loopback_config(pa, &[]).expect("config"), &bank).expect("open");
+        let mut b = ZenohTransport::open(loopback_config(pb, &[pa]).expect("config"), &bank).expect("open");
+        // A subscription to every arm's state also matches keys like `arm/x/state`.
+        let s = b.subscribe(TopicFilter::all(TopicKind::ArmState)).expect("subscribe");
+        assert!(a.barrier(&b.zid(), Duration::from_secs(5)).expect("barrier"));
+        a.session().put(format!("vinebank/{bank}/arm/x/state"), vec![1u8]).wait().expect("put");
+        a.publish(&Topic::arm(TopicKind::ArmState, ArmId(1)), &[2]).expect("publish");
+        assert!(a.barrier(&b.zid(), Duration::from_secs(5)).expect("barrier"));
+        let mut got = Vec::new();
+        b.poll(s, &mut got).expect("poll");
+        assert_eq!(got.len(), 1, "{got:?}");
+        assert_eq!(b.counters().foreign_keys.load(Ordering::Relaxed), 1);
+    }
+}
