@@ -29,6 +29,24 @@ pub struct AgentParams {
     pub coordinator_watchdog_s: f64,
 }
 
+impl AgentParams {
+    /// The parameters of one arm of a bank, as both the simulation and the
+    /// agent process use them.
+    #[must_use]
+    pub fn for_bank_arm(bank: &vinebank_config::BankConfig, arm: &vinebank_config::BankArm) -> Self {
+        let c = &arm.config;
+        Self {
+            arm: ArmId(arm.id),
+            mount: arm.mount,
+            controller: c.controller_params(),
+            sequencer: c.sequencer_params(),
+            state_period_s: 1.0 / bank.state_rate_hz,
+            heartbeat_period_s: bank.heartbeat_period_s,
+            coordinator_watchdog_s: bank.deploy.coordinator_watchdog_s,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Current {
     apple: AppleId,

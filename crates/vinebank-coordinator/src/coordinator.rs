@@ -123,6 +123,24 @@ pub struct CoordinatorParams {
     pub replan_distance_m: f64,
 }
 
+impl CoordinatorParams {
+    /// The coordinator of a bank, as both the simulation and the coordinator
+    /// process use it.
+    #[must_use]
+    pub fn for_bank(bank: &vinebank_config::BankConfig) -> Self {
+        let co = &bank.coordinator;
+        Self {
+            arms: bank.arms.iter().map(ArmReach::for_bank_arm).collect(),
+            cycle_estimate_s: co.cycle_estimate_s,
+            min_window_left_m: co.min_window_left_m,
+            cruise_speed_mps: bank.platform.speed_mps,
+            max_failures: co.max_failures,
+            heartbeat_period_s: bank.heartbeat_period_s,
+            replan_distance_m: co.replan_distance_m,
+        }
+    }
+}
+
 /// Counters.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct CoordinatorStats {

@@ -41,6 +41,25 @@ impl Window {
 pub const WINDOW_STEP_M: f64 = 0.03;
 
 impl ArmReach {
+    /// One arm of a bank: its mount, cone and the gravity conditions at its
+    /// operating pressure.
+    #[must_use]
+    pub fn for_bank_arm(a: &vinebank_config::BankArm) -> Self {
+        let c = &a.config;
+        Self {
+            arm: ArmId(a.id),
+            mount: a.mount,
+            workspace: c.workspace(),
+            gravity: GravityConditions {
+                pressure_pa: c.operating_pressure_pa(),
+                tip_mass_kg: c.tip.mount_mass_kg + c.tip.gripper_mass_kg,
+                gravity_arm: a.mount.gravity_in_arm_frame(),
+                sag: c.sag(),
+                layout: c.layout(),
+            },
+        }
+    }
+
     /// The apple (row frame) in this arm's frame with the platform at `platform_x_m`.
     #[must_use]
     pub fn to_arm(&self, apple_world_m: &Vector3<f64>, platform_x_m: f64) -> Vector3<f64> {

@@ -1,1 +1,44 @@
-//! placeholder
+//! vinebank's processes: the agent, coordinator and scene cores run on
+//! threads against the wall clock, over any [`Transport`].
+//!
+//! This is the thin edge around the sans-IO cores: it owns the clock, the
+//! threads and the channels between them, and nothing else decides. The
+//! same `Agent` and `Coordinator` code runs here as in the one-process
+//! simulation. The binary chooses the transport (Zenoh) and wires signals
+//! to the [`StopFlag`].
+//!
+//! * [`agent_node`]: the control loop on its own thread at the arm's rate,
+//!   never blocked by networking; a network thread feeds it.
+//! * [`coordinator_node`]: the coordinator core fed by the transport.
+//! * [`scene_node`]: the simulated row and platform as a process.
+//! * [`sim_driver`]: the simulated arm behind the driver trait.
+//! * [`timing`]: control-period jitter and re-plan latency statistics.
+//!
+//! [`Transport`]: vinebank_transport::Transport
+
+pub mod agent_node;
+pub mod clock;
+pub mod coordinator_node;
+pub mod inbound;
+pub mod scene_node;
+pub mod sim_driver;
+pub mod timing;
+
+pub use agent_node::{AgentSummary, run_agent};
+pub use clock::{StopFlag, wall_now_s};
+pub use coordinator_node::{CoordinatorSummary, run_coordinator};
+pub use scene_node::{SceneReport, run_scene};
+
+/// What stops a node.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// The transport failed.
+    #[error(transparent)]
+    Transport(#[from] vinebank_transport::TransportError),
+    /// The bank has no arm with this id.
+    #[error("the bank has no arm {0}")]
+    NoSuchArm(u16),
+    /// The control thread died.
+    #[error("the control thread stopped: {0}")]
+    ControlThread(String),
+}

@@ -8,7 +8,7 @@ use vinebank_agent::{Agent, AgentParams, ArmDriver};
 use vinebank_config::BankConfig;
 use vinebank_control::PickPhase;
 use vinebank_coordinator::{AppleState, ArmReach, Coordinator, CoordinatorParams, GreedySoonest};
-use vinebank_model::{ArmCommand, ArmMount, ArmSensors, GravityConditions, Workspace};
+use vinebank_model::{ArmCommand, ArmMount, ArmSensors, Workspace};
 use vinebank_msg::{AppleId, ArmId, Message, PlatformOdometry, Topic, TopicFilter, TopicKind, decode, encode};
 use vinebank_plant::{Fruit, FruitState, Plant};
 use vinebank_scene::{Orchard, Platform, Vision};
@@ -126,38 +126,10 @@ impl World {
         let dt_s = bank.arms.first().map_or(0.001, |a| a.config.control_period_s());
         let bus = InProcBus::new();
 
-        let reaches: Vec<ArmReach> = bank
-            .arms
-            .iter()
-            .map(|a| {
-                let c = &a.config;
-                ArmReach {
-                    arm: ArmId(a.id),
-                    mount: a.mount,
-                    workspace: c.workspace(),
-                    gravity: GravityConditions {
-                        pressure_pa: c.operating_pressure_pa(),
-                        tip_mass_kg: c.tip.mount_mass_kg + c.tip.gripper_mass_kg,
-                        gravity_arm: a.mount.gravity_in_arm_frame(),
-                        sag: c.sag(),
-                        layout: c.layout(),
-                    },
-                }
-            })
-            .collect();
+        let params = CoordinatorParams::for_bank(&bank);
+        let reaches: Vec<ArmReach> = params.arms.clone();
         let co = &bank.coordinator;
-        let coordinator = Coordinator::new(
-            CoordinatorParams {
-                arms: reaches.clone(),
-                cycle_estimate_s: co.cycle_estimate_s,
-                min_window_left_m: co.min_window_left_m,
-                cruise_speed_mps: bank.platform.speed_mps,
-                max_failures: co.max_failures,
-                heartbeat_period_s: bank.heartbeat_period_s,
-                replan_distance_m: co.replan_distance_m,
-            },
-            Box::new(GreedySoonest),
-        );
+        let coordinator = Coordinator::new(params, Box::new(GreedySoonest));
         let mut coord = bus.endpoint();
         let coord_subs = [TopicKind::ArmState, TopicKind::ArmOutcome, TopicKind::Detections, TopicKind::Platform]
             .into_iter()
@@ -173,15 +145,7 @@ impl World {
                 let c = &a.config;
                 let plant_seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(u64::from(a.id) + 1);
                 let plant = Plant::new(c.plant_params(&a.mount), c.length_drive.initial_length_m, c.operating_pressure_pa(), plant_seed);
-                let agent = Agent::new(AgentParams {
-                    arm: ArmId(a.id),
-                    mount: a.mount,
-                    controller: c.controller_params(),
-                    sequencer: c.sequencer_params(),
-                    state_period_s: 1.0 / bank.state_rate_hz,
-                    heartbeat_period_s: bank.heartbeat_period_s,
-                    coordinator_watchdog_s: bank.deploy.coordinator_watchdog_s,
-                });
+                let agent = Agent::new(AgentParams::for_bank_arm(&bank, a));
                 let mut endpoint = bus.endpoint();
                 let subs = vec![
                     endpoint.subscribe(TopicFilter::arm(TopicKind::ArmAssignment, ArmId(a.id))).expect("subscribe"),

@@ -18,6 +18,10 @@ pub use inproc::{InProcBus, InProcEndpoint};
 use std::time::Duration;
 use vinebank_msg::{ArmId, Topic, TopicFilter};
 
+/// Wakes a runner blocked in [`Transport::wait`] from another thread (a
+/// control loop that queued something to publish).
+pub type Waker = Box<dyn Fn() + Send + Sync>;
+
 /// A subscription handle, local to one endpoint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SubscriptionId(pub u32);
@@ -111,6 +115,11 @@ pub trait Transport {
     /// it wakes on traffic instead of polling on a period. (The in-process
     /// bus is single-threaded: it answers at once.)
     fn wait(&mut self, timeout: Duration) -> Result<bool, TransportError>;
+    /// A waker for [`Transport::wait`], if the transport can block (the
+    /// in-process bus never does).
+    fn waker(&mut self) -> Option<Waker> {
+        None
+    }
     /// Sets the JSON that queries of `peer`'s status get as answer from now
     /// on (`.../arm/<id>/status` or `.../coordinator/status`).
     fn serve_status(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError>;

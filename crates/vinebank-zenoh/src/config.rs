@@ -83,6 +83,19 @@ pub fn loopback_config(listen_port: u16, connect_ports: &[u16]) -> Result<zenoh:
     Ok(config)
 }
 
+/// A `[zenoh]` section for one host without multicast: a client of the
+/// router at `127.0.0.1:router_port` (the embedded bank's default, on
+/// another port). For tests and benchmarks that start their own router.
+#[must_use]
+pub fn loopback_section(router_port: u16) -> ZenohSection {
+    let text = format!(
+        "mode = \"client\"\nconnect.endpoints = [\"tcp/127.0.0.1:{router_port}\"]\nscouting.multicast.enabled = false\n"
+    );
+    // The text above is valid TOML by construction.
+    let settings: toml::Table = toml::from_str(&text).unwrap_or_default();
+    ZenohSection { origin: "<loopback section>".into(), file: None, settings }
+}
+
 /// A free TCP port on 127.0.0.1 (bound, read, released).
 pub fn free_port() -> std::io::Result<u16> {
     Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
@@ -118,6 +131,14 @@ mod tests {
         let text = c.to_string();
         assert!(text.contains("client"), "{text}");
         assert!(text.contains("tcp/127.0.0.1:7999"), "{text}");
+    }
+
+    #[test]
+    fn the_loopback_section_is_valid_zenoh() {
+        let s = loopback_section(7001);
+        let text = zenoh_config(&s, Role::AsConfigured).expect("valid").to_string();
+        assert!(text.contains("tcp/127.0.0.1:7001"), "{text}");
+        assert!(zenoh_config(&s, Role::Router).expect("valid").to_string().contains("router"));
     }
 
     #[test]

@@ -30,6 +30,7 @@ pub const POSTCARD_ENCODING: &str = "vinebank/postcard";
 enum Inbound {
     Data(SubscriptionId, Received),
     Live(LivelinessEvent),
+    Wake,
 }
 
 /// Counters of what the transport dropped before any decoding.
@@ -40,6 +41,9 @@ pub struct ZenohCounters {
     /// Liveliness tokens that name no peer of ours.
     pub foreign_tokens: AtomicU64,
 }
+
+/// A status queryable and the answer it gives.
+type StatusServer = (Queryable<()>, Arc<Mutex<Vec<u8>>>);
 
 /// A vinebank participant on a Zenoh session.
 pub struct ZenohTransport {
@@ -54,9 +58,10 @@ pub struct ZenohTransport {
     tokens: BTreeMap<Peer, LivelinessToken>,
     liveliness: Option<Subscriber<()>>,
     events: VecDeque<LivelinessEvent>,
-    status: BTreeMap<Peer, (Queryable<()>, Arc<Mutex<Vec<u8>>>)>,
+    status: BTreeMap<Peer, StatusServer>,
     _sync: Queryable<()>,
     counters: Arc<ZenohCounters>,
+    woken: bool,
 }
 
 impl std::fmt::Debug for ZenohTransport {
@@ -101,6 +106,7 @@ impl ZenohTransport {
             status: BTreeMap::new(),
             _sync: sync,
             counters: Arc::default(),
+            woken: false,
         })
     }
 
@@ -202,6 +208,7 @@ impl ZenohTransport {
                 }
             }
             Inbound::Live(e) => self.events.push_back(e),
+            Inbound::Wake => self.woken = true,
         }
     }
 
@@ -340,20 +347,29 @@ impl Transport for ZenohTransport {
     }
 
     fn wait(&mut self, timeout: Duration) -> Result<bool, TransportError> {
+        self.woken = false;
         self.drain_inbox();
-        if self.anything_waiting() {
-            return Ok(true);
+        if self.anything_waiting() || std::mem::take(&mut self.woken) {
+            return Ok(self.anything_waiting());
         }
         match self.inbox.recv_timeout(timeout) {
             Ok(item) => {
                 self.dispatch(item);
                 self.drain_inbox();
+                self.woken = false;
                 Ok(self.anything_waiting())
             }
             Err(RecvTimeoutError::Timeout) => Ok(false),
             // We hold a sender ourselves: the channel cannot disconnect.
             Err(RecvTimeoutError::Disconnected) => Err(TransportError::Closed),
         }
+    }
+
+    fn waker(&mut self) -> Option<vinebank_transport::Waker> {
+        let tx = self.inbox_tx.clone();
+        Some(Box::new(move || {
+            let _ = tx.send(Inbound::Wake);
+        }))
     }
 
     fn serve_status(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError> {
@@ -439,6 +455,19 @@ mod tests {
             n += 1;
             Loopback { ports: Vec::new(), bank: format!("conformance-{}-{n}", std::process::id()) }
         });
+    }
+
+    #[test]
+    fn a_waker_ends_a_wait_early() {
+        let port = free_port().expect("port");
+        let mut t = ZenohTransport::open(loopback_config(port, &[]).expect("config"), "waker").expect("open");
+        let wake = t.waker().expect("zenoh can block");
+        let waker = std::thread::spawn(wake);
+        let started = std::time::Instant::now();
+        let got = t.wait(Duration::from_secs(30)).expect("wait");
+        waker.join().expect("waker thread");
+        assert!(!got, "woken, but no traffic waits");
+        assert!(started.elapsed() < Duration::from_secs(10), "the wait was not ended by the waker");
     }
 
     #[test]

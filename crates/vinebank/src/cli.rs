@@ -37,6 +37,139 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// One arm's agent over Zenoh: control loop, state, liveliness, watchdog.
+    Agent(AgentArgs),
+    /// The coordinator over Zenoh: assigns apples, re-plans on liveliness.
+    Coordinator(DeployArgs),
+    /// The scene over Zenoh: row, platform and vision of the simulation.
+    Scene(SceneArgs),
+    /// The bank's Zenoh router (listens where `[zenoh] connect.endpoints` point).
+    Router(DeployArgs),
+    /// Router, scene, coordinator and every agent as child processes; Ctrl-C stops them all.
+    Up(UpArgs),
+    /// Ask a running bank for the coordinator's (or one arm's) JSON status.
+    Status(StatusArgs),
+    /// Engage (or release) the emergency stop of a running bank.
+    Estop(EstopArgs),
+    /// Deployment benchmarks: control-loop jitter, state latency, coordinator capacity.
+    BenchNet(BenchNetArgs),
+}
+
+/// The bank config every deployment command reads.
+#[derive(Debug, Args)]
+pub struct DeployArgs {
+    /// Bank configuration (TOML). Default: the compiled-in config/bank-4.toml.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+}
+
+/// `vinebank agent ...`
+#[derive(Debug, Args)]
+pub struct AgentArgs {
+    /// The bank.
+    #[command(flatten)]
+    pub deploy: DeployArgs,
+    /// Which arm of the bank.
+    #[arg(long)]
+    pub arm: u16,
+    /// The arm driver (only the simulated arm for now).
+    #[arg(long, value_enum, default_value_t = Driver::Sim)]
+    pub driver: Driver,
+    /// Noise seed of the simulated arm.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// Arm drivers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Driver {
+    /// The simulated plant, with the scene's ground truth.
+    Sim,
+}
+
+/// `vinebank scene ...`
+#[derive(Debug, Args)]
+pub struct SceneArgs {
+    /// The bank.
+    #[command(flatten)]
+    pub deploy: DeployArgs,
+    /// Row seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// At exit, write what the scene saw (every pick report) as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
+}
+
+/// `vinebank up ...`
+#[derive(Debug, Args)]
+pub struct UpArgs {
+    /// The bank.
+    #[command(flatten)]
+    pub deploy: DeployArgs,
+    /// Row seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Stop everything once the coordinator says the harvest is finished.
+    #[arg(long)]
+    pub exit_when_done: bool,
+    /// Do not start a router (one is already running, e.g. `zenohd`).
+    #[arg(long)]
+    pub no_router: bool,
+    /// Pass to the scene: write its report here at exit.
+    #[arg(long, value_name = "FILE")]
+    pub scene_report: Option<PathBuf>,
+}
+
+/// `vinebank status ...`
+#[derive(Debug, Args)]
+pub struct StatusArgs {
+    /// The bank.
+    #[command(flatten)]
+    pub deploy: DeployArgs,
+    /// One arm's status instead of the coordinator's.
+    #[arg(long)]
+    pub arm: Option<u16>,
+    /// How long to wait for an answer, ms.
+    #[arg(long, default_value_t = 3000)]
+    pub timeout_ms: u64,
+}
+
+/// `vinebank estop ...`
+#[derive(Debug, Args)]
+pub struct EstopArgs {
+    /// The bank.
+    #[command(flatten)]
+    pub deploy: DeployArgs,
+    /// Release the stop instead of engaging it.
+    #[arg(long)]
+    pub release: bool,
+    /// Why (logged by the arms).
+    #[arg(long, default_value = "operator")]
+    pub reason: String,
+}
+
+/// `vinebank bench-net ...`
+#[derive(Debug, Args)]
+pub struct BenchNetArgs {
+    /// Agent counts for the control-loop timing (each runs a whole bank in this process).
+    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 8])]
+    pub loop_arms: Vec<usize>,
+    /// Seconds of control-loop timing per agent count.
+    #[arg(long, default_value_t = 10.0)]
+    pub loop_s: f64,
+    /// State messages per path for the latency comparison.
+    #[arg(long, default_value_t = 2000)]
+    pub latency_samples: usize,
+    /// Arm counts for the coordinator capacity run.
+    #[arg(long, value_delimiter = ',', default_values_t = [8usize, 32, 128, 512])]
+    pub coordinator_arms: Vec<usize>,
+    /// Seconds per coordinator run.
+    #[arg(long, default_value_t = 5.0)]
+    pub coordinator_s: f64,
+    /// Only these parts: loop, latency, coordinator.
+    #[arg(long, value_delimiter = ',', default_values_t = ["loop".to_owned(), "latency".to_owned(), "coordinator".to_owned()])]
+    pub only: Vec<String>,
 }
 
 /// `vinebank model ...`

@@ -22,6 +22,14 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Spec { json } => spec_table(&config, json),
         Command::Sim(args) => crate::sim_cmd::sim(&args, cli.arm_config.as_deref()),
         Command::Bench(args) => crate::sim_cmd::bench(&args),
+        Command::Agent(args) => crate::deploy_cmd::agent(&args, cli.arm_config.as_deref()),
+        Command::Coordinator(args) => crate::deploy_cmd::coordinator(&args, cli.arm_config.as_deref()),
+        Command::Scene(args) => crate::deploy_cmd::scene(&args, cli.arm_config.as_deref()),
+        Command::Router(args) => crate::deploy_cmd::router(&args, cli.arm_config.as_deref()),
+        Command::Up(args) => crate::deploy_cmd::up(&args, cli.arm_config.as_deref()),
+        Command::Status(args) => crate::deploy_cmd::status(&args, cli.arm_config.as_deref()),
+        Command::Estop(args) => crate::deploy_cmd::estop(&args, cli.arm_config.as_deref()),
+        Command::BenchNet(args) => crate::bench_net::bench_net(&args),
     }
 }
 

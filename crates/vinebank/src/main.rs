@@ -2,7 +2,9 @@
 //! clap and anyhow; everything it runs lives in the pure crates.
 
 mod cli;
+mod bench_net;
 mod commands;
+mod deploy_cmd;
 mod sim_cmd;
 
 use clap::Parser;

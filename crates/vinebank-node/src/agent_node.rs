@@ -1,0 +1,173 @@
+//! One arm's agent as a process: the control loop on its own thread at the
+//! arm's control rate, a network loop on the caller's thread.
+//!
+//! The control thread touches nothing but two channels, the agent core and
+//! the driver: a slow or blocked network never delays a control period.
+//! Incoming messages are drained at the start of every period, so an
+//! emergency stop that reached the process is obeyed in the next period.
+
+use crate::NodeError;
+use crate::clock::{StopFlag, wall_now_s};
+use crate::inbound::{Incoming, decode_received};
+use crate::sim_driver::SimArmDriver;
+use crate::timing::{Histogram, PeriodStats};
+use std::sync::mpsc::{Receiver, Sender, channel};
+use std::time::{Duration, Instant};
+use vinebank_agent::{Agent, AgentParams};
+use vinebank_config::BankConfig;
+use vinebank_msg::{ArmId, LoopTiming, Message, TopicFilter, TopicKind, encode, status_to_json};
+use vinebank_transport::{Peer, Received, Transport};
+
+/// How an agent run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentSummary {
+    /// The arm.
+    pub arm: ArmId,
+    /// Picks completed.
+    pub picks: u32,
+    /// Control-loop timing over the run.
+    pub timing: LoopTiming,
+    /// Messages that did not decode (counted, dropped).
+    pub malformed: u64,
+    /// Every period's jitter, us (for benchmarks).
+    pub jitter: Histogram,
+}
+
+enum ToControl {
+    Message(Message),
+}
+
+enum FromControl {
+    Publish(Message),
+    Status(Vec<u8>),
+}
+
+/// Runs arm `arm` of `bank` with the simulated driver until `stop` is set.
+/// The caller's thread runs the network; the control loop gets its own.
+pub fn run_agent<T: Transport>(mut transport: T, bank: &BankConfig, arm: u16, seed: u64, stop: &StopFlag) -> Result<AgentSummary, NodeError> {
+    let entry = bank.arm(arm).ok_or(NodeError::NoSuchArm(arm))?.clone();
+    let params = AgentParams::for_bank_arm(bank, &entry);
+    let period_s = entry.config.control_period_s();
+    let status_period_s = bank.deploy.status_period_s;
+    let id = ArmId(arm);
+
+    let subs = [
+        transport.subscribe(TopicFilter::arm(TopicKind::ArmAssignment, id))?,
+        transport.subscribe(TopicFilter::all(TopicKind::Estop))?,
+        transport.subscribe(TopicFilter::all(TopicKind::Platform))?,
+        transport.subscribe(TopicFilter::all(TopicKind::CoordinatorHeartbeat))?,
+        transport.subscribe(TopicFilter::all(TopicKind::SceneApples))?,
+    ];
+    transport.declare_alive(Peer::Arm(id))?;
+
+    let (to_control, control_rx) = channel::<ToControl>();
+    let (control_tx, from_control) = channel::<FromControl>();
+    let waker = transport.waker();
+    let control_stop = stop.clone();
+    let driver_seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(u64::from(arm) + 1);
+    let driver = SimArmDriver::new(&entry, driver_seed);
+    let control = std::thread::Builder::new()
+        .name(format!("arm-{arm}-control"))
+        .spawn(move || {
+            control_loop(Agent::new(params), driver, period_s, status_period_s, &control_rx, &control_tx, waker.as_deref(), &control_stop)
+        })
+        .map_err(|e| NodeError::ControlThread(e.to_string()))?;
+
+    let mut malformed = 0u64;
+    let mut rx: Vec<Received> = Vec::new();
+    let mut net_error = None;
+    while !stop.is_set() && !control.is_finished() {
+        if let Err(e) = transport.wait(Duration::from_millis(50)) {
+            net_error = Some(e);
+            break;
+        }
+        for &sub in &subs {
+            rx.clear();
+            transport.poll(sub, &mut rx)?;
+            for r in &rx {
+                match decode_received(r) {
+                    Ok(Incoming::Message(m)) => {
+                        let _ = to_control.send(ToControl::Message(m));
+                    }
+                    Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
+                }
+            }
+        }
+        while let Ok(out) = from_control.try_recv() {
+            match out {
+                FromControl::Publish(m) => transport.publish(&m.topic(), &encode(&m))?,
+                FromControl::Status(json) => transport.serve_status(Peer::Arm(id), json)?,
+            }
+        }
+    }
+    stop.stop();
+    let (agent, stats) = control.join().map_err(|_| NodeError::ControlThread("panicked".into()))?;
+    // Last words (a final report, the last state) go out before the token goes.
+    while let Ok(FromControl::Publish(m)) = from_control.try_recv() {
+        let _ = transport.publish(&m.topic(), &encode(&m));
+    }
+    let _ = transport.undeclare_alive(Peer::Arm(id));
+    if let Some(e) = net_error {
+        return Err(e.into());
+    }
+    Ok(AgentSummary { arm: id, picks: agent.picks(), timing: stats.snapshot(), malformed, jitter: stats.jitter().clone() })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn control_loop(
+    mut agent: Agent,
+    mut driver: SimArmDriver,
+    period_s: f64,
+    status_period_s: f64,
+    inbox: &Receiver<ToControl>,
+    outbox: &Sender<FromControl>,
+    wake: Option<&(dyn Fn() + Send + Sync)>,
+    stop: &StopFlag,
+) -> (Agent, PeriodStats) {
+    let period = Duration::from_secs_f64(period_s);
+    let mut stats = PeriodStats::new(period_s);
+    let start = Instant::now();
+    let wall_start_s = wall_now_s();
+    let mut k: u64 = 0;
+    let mut next_status_s = 0.0;
+    while !stop.is_set() {
+        k += 1;
+        let deadline = start + period.mul_f64(k as f64);
+        let now = Instant::now();
+        if deadline > now {
+            std::thread::sleep(deadline - now);
+        } else if now - deadline > period {
+            // More than a period late: skip ahead instead of bursting.
+            stats.overrun();
+            k = (now.duration_since(start).as_secs_f64() / period_s).floor() as u64;
+        }
+        let tick = Instant::now();
+        stats.tick(tick);
+        let now_s = wall_start_s + tick.duration_since(start).as_secs_f64();
+
+        while let Ok(ToControl::Message(m)) = inbox.try_recv() {
+            match &m {
+                Message::AppleTruth(t) => driver.set_truth(t),
+                other => agent.handle(now_s, other),
+            }
+        }
+        driver.sync_fruit(agent.current_apple(), agent.platform_x_m(now_s));
+        agent.step(now_s, period_s, &mut driver);
+        driver.advance(period_s);
+
+        let mut sent = false;
+        for m in agent.drain_outbox() {
+            sent = true;
+            let _ = outbox.send(FromControl::Publish(m));
+        }
+        if now_s >= next_status_s {
+            next_status_s = now_s + status_period_s;
+            sent = true;
+            let _ = outbox.send(FromControl::Status(status_to_json(&agent.status_report(now_s, stats.snapshot()))));
+        }
+        if sent && let Some(w) = wake {
+            w();
+        }
+    }
+    (agent, stats)
+}

@@ -1,0 +1,108 @@
+//! The coordinator as a process: the core fed by the transport.
+//!
+//! One thread: it sleeps in `Transport::wait` until traffic arrives or the
+//! next planning tick is due, hands every message to the core, turns
+//! liveliness into `arm_alive`, times each re-plan, and serves the book as
+//! JSON status.
+
+use crate::NodeError;
+use crate::clock::{StopFlag, wall_now_s};
+use crate::inbound::{Incoming, decode_received};
+use crate::timing::Samples;
+use std::time::{Duration, Instant};
+use vinebank_config::BankConfig;
+use vinebank_coordinator::{Coordinator, CoordinatorParams, GreedySoonest};
+use vinebank_msg::{CoordinatorStatusReport, Detections, Message, TopicFilter, TopicKind, encode, status_to_json};
+use vinebank_transport::{LivelinessEvent, Peer, Received, Transport};
+
+/// How a coordinator run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoordinatorSummary {
+    /// The book at the end.
+    pub status: CoordinatorStatusReport,
+    /// Re-plan latency samples (the last few thousand), us.
+    pub replan_us: Vec<f64>,
+}
+
+/// Runs the coordinator of `bank` until `stop` is set.
+pub fn run_coordinator<T: Transport>(mut transport: T, bank: &BankConfig, stop: &StopFlag) -> Result<CoordinatorSummary, NodeError> {
+    let mut core = Coordinator::new(CoordinatorParams::for_bank(bank), Box::new(GreedySoonest));
+    let subs = [
+        transport.subscribe(TopicFilter::all(TopicKind::ArmState))?,
+        transport.subscribe(TopicFilter::all(TopicKind::ArmOutcome))?,
+        transport.subscribe(TopicFilter::all(TopicKind::Detections))?,
+        transport.subscribe(TopicFilter::all(TopicKind::Platform))?,
+    ];
+    transport.watch_liveliness()?;
+    transport.declare_alive(Peer::Coordinator)?;
+
+    let period = Duration::from_secs_f64(bank.coordinator.period_s);
+    let status_period_s = bank.deploy.status_period_s;
+    let mut replan_us = Samples::new(4096);
+    let mut rx: Vec<Received> = Vec::new();
+    let mut events: Vec<LivelinessEvent> = Vec::new();
+    let mut next_tick = Instant::now();
+    let mut next_status_s = 0.0;
+    let mut closed = false;
+    let status = |core: &Coordinator, replan: &Samples, now_s: f64| {
+        let mut s = core.status_report(now_s);
+        s.replan_p50_us = replan.quantile(0.5);
+        s.replan_max_us = replan.max();
+        s
+    };
+    while !stop.is_set() {
+        let left = next_tick.saturating_duration_since(Instant::now());
+        transport.wait(left)?;
+        let now_s = wall_now_s();
+        for &sub in &subs {
+            rx.clear();
+            transport.poll(sub, &mut rx)?;
+            for r in &rx {
+                match decode_received(r) {
+                    Ok(Incoming::Message(m)) => core.handle(now_s, &m),
+                    Ok(Incoming::JsonDetections(apples)) => {
+                        let d = Detections { time_s: now_s, platform_x_m: core.platform_x_m(now_s), apples };
+                        core.handle(now_s, &Message::Detections(d));
+                    }
+                    Err(_) => core.note_malformed(),
+                }
+            }
+        }
+        events.clear();
+        transport.poll_liveliness(&mut events)?;
+        for e in &events {
+            match *e {
+                LivelinessEvent::Alive(Peer::Arm(a)) => core.arm_alive(now_s, a, true),
+                LivelinessEvent::Gone(Peer::Arm(a)) => core.arm_alive(now_s, a, false),
+                _ => {}
+            }
+        }
+        if Instant::now() >= next_tick {
+            next_tick += period;
+            if next_tick < Instant::now() {
+                next_tick = Instant::now() + period;
+            }
+            let before = core.stats().replans;
+            let t0 = Instant::now();
+            core.tick(now_s);
+            if core.stats().replans > before {
+                replan_us.push(t0.elapsed().as_secs_f64() * 1e6);
+            }
+            let finished = core.harvest_finished(now_s);
+            if finished && !closed {
+                core.close(now_s);
+            }
+            closed = finished;
+        }
+        for m in core.drain_outbox() {
+            transport.publish(&m.topic(), &encode(&m))?;
+        }
+        if now_s >= next_status_s {
+            next_status_s = now_s + status_period_s;
+            transport.serve_status(Peer::Coordinator, status_to_json(&status(&core, &replan_us, now_s)))?;
+        }
+    }
+    let now_s = wall_now_s();
+    let _ = transport.undeclare_alive(Peer::Coordinator);
+    Ok(CoordinatorSummary { status: status(&core, &replan_us, now_s), replan_us: replan_us.window().to_vec() })
+}

@@ -1,0 +1,40 @@
+//! Received bytes -> messages, through the one codec.
+
+use vinebank_msg::{DecodeError, DetectedApple, Message, TopicKind, decode, decode_json_detections};
+use vinebank_transport::{PayloadFormat, Received};
+
+/// A decoded arrival.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Incoming {
+    /// A vinebank message.
+    Message(Message),
+    /// Detections published as JSON (platform frame, stamped on arrival).
+    JsonDetections(Vec<DetectedApple>),
+}
+
+/// Decodes one arrival. JSON is accepted on the detections topic only.
+pub fn decode_received(r: &Received) -> Result<Incoming, DecodeError> {
+    match r.format {
+        PayloadFormat::Postcard => decode(&r.payload).map(Incoming::Message),
+        PayloadFormat::Json if r.topic.kind == TopicKind::Detections => decode_json_detections(&r.payload).map(Incoming::JsonDetections),
+        PayloadFormat::Json => Err(DecodeError::Json(format!("JSON is accepted on detections only, not on {:?}", r.topic.kind))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vinebank_msg::{EmergencyStop, Topic, encode};
+
+    #[test]
+    fn json_is_taken_on_detections_only() {
+        let json = br#"[{"id": 1, "x": 0.0, "y": 1.2, "z": 1.5}]"#.to_vec();
+        let on = |kind| Received { topic: Topic::bank(kind), payload: json.clone(), format: PayloadFormat::Json };
+        assert!(matches!(decode_received(&on(TopicKind::Detections)), Ok(Incoming::JsonDetections(a)) if a.len() == 1));
+        assert!(decode_received(&on(TopicKind::Estop)).is_err());
+        let stop = Message::EmergencyStop(EmergencyStop { engaged: true, reason: "x".into() });
+        let r = Received::postcard(Topic::bank(TopicKind::Estop), encode(&stop));
+        assert_eq!(decode_received(&r), Ok(Incoming::Message(stop)));
+        assert!(decode_received(&Received::postcard(Topic::bank(TopicKind::Estop), vec![9, 9, 9])).is_err());
+    }
+}

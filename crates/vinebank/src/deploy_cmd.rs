@@ -1,0 +1,293 @@
+//! The deployment commands: `agent`, `coordinator`, `scene`, `router`,
+//! `up`, `status`, `estop`. Each reads the bank config, opens Zenoh as its
+//! `[zenoh]` section says, and runs one node until SIGINT or SIGTERM.
+
+use crate::cli::{AgentArgs, DeployArgs, EstopArgs, SceneArgs, StatusArgs, UpArgs};
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+use vinebank_config::BankConfig;
+use vinebank_msg::{ArmId, CoordinatorStatusReport, EmergencyStop, Message, encode};
+use vinebank_node::StopFlag;
+use vinebank_transport::{Peer, Transport};
+use vinebank_zenoh::{Role, ZenohTransport, zenoh_config};
+
+/// Loads the bank of a deployment command (`--config`, `--arm-config`).
+pub fn load_bank(config: Option<&Path>, arm_config: Option<&Path>) -> Result<BankConfig> {
+    Ok(match (config, arm_config) {
+        (path, Some(arm)) => BankConfig::load_with_arm(path, arm)?,
+        (Some(path), None) => BankConfig::load(path)?,
+        (None, None) => BankConfig::embedded_default(),
+    })
+}
+
+/// Opens the bank's Zenoh session as its `[zenoh]` section says.
+pub fn open_transport(bank: &BankConfig) -> Result<ZenohTransport> {
+    let config = zenoh_config(&bank.zenoh, Role::AsConfigured)?;
+    ZenohTransport::open(config, &bank.name).with_context(|| format!("bank {}", bank.name))
+}
+
+/// A stop flag set by SIGINT or SIGTERM (a tokio runtime on its own thread).
+pub fn stop_on_signals() -> Result<StopFlag> {
+    let stop = StopFlag::new();
+    let flag = stop.clone();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().context("signal runtime")?;
+    std::thread::Builder::new().name("signals".into()).spawn(move || {
+        rt.block_on(async move {
+            use tokio::signal::unix::{SignalKind, signal};
+            let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
+                return;
+            };
+            tokio::select! {
+                _ = term.recv() => {}
+                _ = int.recv() => {}
+            }
+            flag.stop();
+        });
+    })?;
+    Ok(stop)
+}
+
+/// `vinebank agent`
+pub fn agent(args: &AgentArgs, arm_config: Option<&Path>) -> Result<()> {
+    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    if bank.arm(args.arm).is_none() {
+        let ids: Vec<u16> = bank.arms.iter().map(|a| a.id).collect();
+        bail!("bank {} has no arm {} (its arms: {ids:?})", bank.name, args.arm);
+    }
+    let stop = stop_on_signals()?;
+    let transport = open_transport(&bank)?;
+    eprintln!("agent {}: arm {} of bank {} up ({} Hz control)", std::process::id(), args.arm, bank.name, control_rate_hz(&bank, args.arm));
+    let s = vinebank_node::run_agent(transport, &bank, args.arm, args.seed, &stop)?;
+    eprintln!(
+        "agent {}: arm {} stopped: {} picks; control period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us over {} periods; {} overruns; {} malformed",
+        std::process::id(),
+        args.arm,
+        s.picks,
+        s.timing.jitter_p50_us,
+        s.timing.jitter_p99_us,
+        s.timing.jitter_max_us,
+        s.timing.ticks,
+        s.timing.overruns,
+        s.malformed
+    );
+    Ok(())
+}
+
+fn control_rate_hz(bank: &BankConfig, arm: u16) -> f64 {
+    bank.arm(arm).map_or(0.0, |a| 1.0 / a.config.control_period_s())
+}
+
+/// `vinebank coordinator`
+pub fn coordinator(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
+    let bank = load_bank(args.config.as_deref(), arm_config)?;
+    let stop = stop_on_signals()?;
+    let transport = open_transport(&bank)?;
+    eprintln!("coordinator {}: bank {} with {} arms up", std::process::id(), bank.name, bank.arms.len());
+    let s = vinebank_node::run_coordinator(transport, &bank, &stop)?;
+    let st = &s.status;
+    eprintln!(
+        "coordinator {}: stopped: apples {}; {} re-plans (p50 {:.0} us, max {:.0} us); {} malformed messages",
+        std::process::id(),
+        serde_json::to_string(&st.apples_by_state)?,
+        st.replans,
+        st.replan_p50_us,
+        st.replan_max_us,
+        st.malformed_messages
+    );
+    Ok(())
+}
+
+/// `vinebank scene`
+pub fn scene(args: &SceneArgs, arm_config: Option<&Path>) -> Result<()> {
+    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let stop = stop_on_signals()?;
+    let transport = open_transport(&bank)?;
+    eprintln!("scene {}: bank {} row (seed {}) up", std::process::id(), bank.name, args.seed);
+    let r = vinebank_node::run_scene(transport, &bank, args.seed, &stop)?;
+    eprintln!(
+        "scene {}: stopped at x {:.2} m: {} apples picked, {} double picks, {} external apples",
+        std::process::id(),
+        r.platform_x_m,
+        r.picked_by.len(),
+        r.double_picks,
+        r.apples_external
+    );
+    if let Some(path) = &args.report {
+        std::fs::write(path, serde_json::to_vec_pretty(&r)?).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// `vinebank router`
+pub fn router(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
+    let bank = load_bank(args.config.as_deref(), arm_config)?;
+    let stop = stop_on_signals()?;
+    let router = vinebank_zenoh::Router::start(&bank.zenoh)?;
+    eprintln!("router {}: bank {} routing as {}", std::process::id(), bank.name, router.zid());
+    while !stop.is_set() {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    drop(router);
+    eprintln!("router {}: stopped", std::process::id());
+    Ok(())
+}
+
+/// `vinebank status`
+pub fn status(args: &StatusArgs, arm_config: Option<&Path>) -> Result<()> {
+    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let mut t = open_transport(&bank)?;
+    let (peer, who) = match args.arm {
+        Some(a) => (Peer::Arm(ArmId(a)), format!("arm {a}")),
+        None => (Peer::Coordinator, "the coordinator".to_owned()),
+    };
+    let timeout = Duration::from_millis(args.timeout_ms);
+    let Some(json) = t.query_status(peer, timeout)? else {
+        bail!("no answer from {who} of bank {} within {} ms (is it running, and is the router reachable?)", bank.name, args.timeout_ms);
+    };
+    let value: serde_json::Value = serde_json::from_slice(&json).context("the status answer is not JSON")?;
+    println!("{}", serde_json::to_string_pretty(&value)?);
+    Ok(())
+}
+
+/// `vinebank estop`
+pub fn estop(args: &EstopArgs, arm_config: Option<&Path>) -> Result<()> {
+    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let mut t = open_transport(&bank)?;
+    let m = Message::EmergencyStop(EmergencyStop { engaged: !args.release, reason: args.reason.clone() });
+    // A put before the arms' subscriptions are known here would be lost.
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while !t.has_subscribers(&m.topic())? {
+        if Instant::now() > deadline {
+            bail!("no arm of bank {} listens for the emergency stop", bank.name);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    t.publish(&m.topic(), &encode(&m))?;
+    eprintln!("emergency stop {}", if args.release { "released" } else { "engaged" });
+    Ok(())
+}
+
+/// A child process of `vinebank up`.
+struct Node {
+    name: String,
+    child: Child,
+}
+
+/// `vinebank up`
+pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
+    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let stop = stop_on_signals()?;
+    let exe = std::env::current_exe().context("finding the vinebank binary")?;
+    let common = |cmd: &mut Command| {
+        if let Some(a) = arm_config {
+            cmd.arg("--arm-config").arg(a);
+        }
+    };
+    let config_args: Vec<PathBuf> = args.deploy.config.iter().cloned().collect();
+    let spawn = |name: String, sub: &[String]| -> Result<Node> {
+        let mut cmd = Command::new(&exe);
+        common(&mut cmd);
+        cmd.args(sub);
+        for c in &config_args {
+            cmd.arg("--config").arg(c);
+        }
+        let child = cmd.spawn().with_context(|| format!("starting {name}"))?;
+        Ok(Node { name, child })
+    };
+    let mut nodes: Vec<Node> = Vec::new();
+    let result = (|| -> Result<()> {
+        if !args.no_router {
+            nodes.push(spawn("router".into(), &["router".into()])?);
+            wait_for_router(&bank)?;
+        }
+        nodes.push(spawn("coordinator".into(), &["coordinator".into()])?);
+        let mut scene = vec!["scene".to_owned(), "--seed".to_owned(), args.seed.to_string()];
+        if let Some(r) = &args.scene_report {
+            scene.push("--report".into());
+            scene.push(r.display().to_string());
+        }
+        nodes.push(spawn("scene".into(), &scene)?);
+        for a in &bank.arms {
+            let sub = ["agent".to_owned(), "--arm".to_owned(), a.id.to_string(), "--seed".to_owned(), args.seed.to_string()];
+            nodes.push(spawn(format!("agent {}", a.id), &sub)?);
+        }
+        eprintln!("up: {} processes for bank {}; Ctrl-C stops them all", nodes.len(), bank.name);
+        watch(&bank, &stop, &mut nodes, args.exit_when_done)
+    })();
+    // Agents first (they finish their last words), the router last.
+    for n in nodes.iter_mut().rev() {
+        terminate(n);
+    }
+    for n in &mut nodes {
+        let _ = n.child.wait();
+    }
+    eprintln!("up: stopped");
+    result
+}
+
+fn wait_for_router(bank: &BankConfig) -> Result<()> {
+    let addrs = router_addresses(bank);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    for addr in addrs {
+        while std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_err() {
+            if Instant::now() > deadline {
+                bail!("the router did not start listening on {addr}");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    Ok(())
+}
+
+/// The TCP addresses in `[zenoh] connect.endpoints` (where the router listens).
+fn router_addresses(bank: &BankConfig) -> Vec<std::net::SocketAddr> {
+    let endpoints = bank.zenoh.settings.get("connect").and_then(|c| c.get("endpoints")).and_then(|e| e.as_array()).cloned().unwrap_or_default();
+    endpoints
+        .iter()
+        .filter_map(|e| e.as_str())
+        .filter_map(|e| e.strip_prefix("tcp/"))
+        .filter_map(|a| a.split('#').next())
+        .filter_map(|a| a.parse().ok())
+        .collect()
+}
+
+fn watch(bank: &BankConfig, stop: &StopFlag, nodes: &mut [Node], exit_when_done: bool) -> Result<()> {
+    let mut t = open_transport(bank)?;
+    let mut next_query = Instant::now();
+    let mut last_print = Instant::now();
+    while !stop.is_set() {
+        for n in nodes.iter_mut() {
+            if let Ok(Some(status)) = n.child.try_wait() {
+                bail!("{} exited ({status}); stopping the others", n.name);
+            }
+        }
+        if Instant::now() >= next_query {
+            next_query = Instant::now() + Duration::from_secs(1);
+            if let Some(json) = t.query_status(Peer::Coordinator, Duration::from_millis(500))?
+                && let Ok(s) = serde_json::from_slice::<CoordinatorStatusReport>(&json)
+            {
+                if last_print.elapsed() >= Duration::from_secs(5) {
+                    last_print = Instant::now();
+                    let alive = s.arms.iter().filter(|a| a.alive).count();
+                    eprintln!("up: x {:.2} m, arms alive {alive}/{}, apples {}", s.platform_x_m, s.arms.len(), serde_json::to_string(&s.apples_by_state)?);
+                }
+                if exit_when_done && s.finished {
+                    eprintln!("up: the harvest is finished: apples {}", serde_json::to_string(&s.apples_by_state)?);
+                    return Ok(());
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    Ok(())
+}
+
+fn terminate(n: &mut Node) {
+    use nix::sys::signal::{Signal, kill};
+    use nix::unistd::Pid;
+    if let Ok(pid) = i32::try_from(n.child.id()) {
+        let _ = kill(Pid::from_raw(pid), Signal::SIGTERM);
+    }
+}
