@@ -1,5 +1,7 @@
 //! Helpers shared by vinebank's integration tests.
 
+pub mod deployment;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 use std::sync::OnceLock;

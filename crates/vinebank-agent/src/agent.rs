@@ -5,7 +5,8 @@ use nalgebra::Vector3;
 use vinebank_control::{ArmController, ArmControllerParams, PickOutcome, PickPhase, PickSequencer, SequencerParams};
 use vinebank_model::{ArmCommand, ArmMount, ArmPose};
 use vinebank_msg::{
-    AppleId, ArmId, ArmPhase, ArmStatus, ArmStatusReport, Assignment, Heartbeat, LoopTiming, Message, PickReport, PickResult, PlatformOdometry,
+    AppleId, ArmId, ArmPhase, ArmStatus, ArmStatusReport, Assignment, Heartbeat, LoopTiming, Message, PickReport, PickResult,
+    PlatformOdometry,
 };
 
 /// Everything an agent needs to know about its arm and its duties.

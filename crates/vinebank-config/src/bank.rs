@@ -342,6 +342,14 @@ fn merge(base: &mut toml::Table, over: &toml::Table) {
     }
 }
 
+fn zenoh_section(mut settings: toml::Table, origin: &Path) -> ZenohSection {
+    let file = settings
+        .remove("file")
+        .and_then(|v| v.as_str().map(PathBuf::from))
+        .map(|rel| if rel.is_absolute() { rel } else { origin.parent().map_or_else(|| rel.clone(), |d| d.join(&rel)) });
+    ZenohSection { origin: origin.to_owned(), file, settings }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -383,11 +391,19 @@ mod tests {
         let msg = BankConfig::from_toml_str(&text, Path::new("b.toml")).unwrap_err().to_string();
         assert!(msg.contains("zoom"), "{msg}");
     }
-}
 
-fn zenoh_section(mut settings: toml::Table, origin: &Path) -> ZenohSection {
-    let file = settings.remove("file").and_then(|v| v.as_str().map(PathBuf::from)).map(|rel| {
-        if rel.is_absolute() { rel } else { origin.parent().map_or_else(|| rel.clone(), |d| d.join(&rel)) }
-    });
-    ZenohSection { origin: origin.to_owned(), file, settings }
+    #[test]
+    fn deploy_and_zenoh_sections_are_read_and_checked() {
+        let b = BankConfig::embedded_default();
+        assert_eq!(b.deploy.coordinator_watchdog_s, 2.0);
+        assert_eq!(b.zenoh.settings.get("mode").and_then(|v| v.as_str()), Some("client"));
+        let text = crate::EMBEDDED_BANK_TOML.replacen("coordinator_watchdog_s = 2.0", "coordinator_watchdog_s = -1.0", 1);
+        assert_eq!(BankConfig::from_toml_str(&text, Path::new("b.toml")).unwrap_err().key(), Some("deploy.coordinator_watchdog_s"));
+        let text = crate::EMBEDDED_BANK_TOML.replacen("[zenoh]\n", "[zenoh]\nfile = \"z.json5\"\n", 1);
+        let b = BankConfig::from_toml_str(&text, Path::new("/etc/vinebank/b.toml")).unwrap();
+        assert_eq!(b.zenoh.file.as_deref(), Some(Path::new("/etc/vinebank/z.json5")), "relative to the bank file");
+        assert!(b.zenoh.settings.get("file").is_none(), "file is ours, not Zenoh's");
+        let text = crate::EMBEDDED_BANK_TOML.replacen("[zenoh]\n", "[zenoh]\nfile = 3\n", 1);
+        assert_eq!(BankConfig::from_toml_str(&text, Path::new("b.toml")).unwrap_err().key(), Some("zenoh.file"));
+    }
 }

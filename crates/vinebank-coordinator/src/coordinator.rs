@@ -16,8 +16,8 @@ use nalgebra::Vector3;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use vinebank_msg::{
-    AppleEntry, AppleId, ArmEvent, ArmId, ArmPhase, ArmQueue, Assignment, Cancel, CoordinatorStatusReport, Detections, Heartbeat, Message, PickReport,
-    PickResult,
+    AppleEntry, AppleId, ArmEvent, ArmId, ArmPhase, ArmQueue, Assignment, Cancel, CoordinatorStatusReport, Detections, Heartbeat, Message,
+    PickReport, PickResult,
 };
 
 /// Where an apple is in its life.
@@ -296,11 +296,7 @@ impl Coordinator {
                     self.stats.malformed += 1;
                 }
             }
-            Message::Heartbeat(_)
-            | Message::Assignment(_)
-            | Message::Cancel(_)
-            | Message::EmergencyStop(_)
-            | Message::AppleTruth(_) => {}
+            Message::Heartbeat(_) | Message::Assignment(_) | Message::Cancel(_) | Message::EmergencyStop(_) | Message::AppleTruth(_) => {}
         }
     }
 
@@ -557,8 +553,10 @@ impl Coordinator {
     /// The book as a status report (re-plan latency is the runner's to fill in).
     #[must_use]
     pub fn status_report(&self, now_s: f64) -> CoordinatorStatusReport {
-        let mut by_state: BTreeMap<String, usize> =
-            ["unassigned", "assigned", "picked", "missed", "failed", "unreachable", "expired"].iter().map(|s| ((*s).to_owned(), 0)).collect();
+        let mut by_state: BTreeMap<String, usize> = ["unassigned", "assigned", "picked", "missed", "failed", "unreachable", "expired"]
+            .iter()
+            .map(|s| ((*s).to_owned(), 0))
+            .collect();
         let apples: Vec<AppleEntry> = self
             .apples
             .values()
@@ -582,7 +580,13 @@ impl Coordinator {
             arms: self
                 .arms
                 .values()
-                .map(|s| ArmQueue { arm: s.reach.arm, alive: s.alive, phase: s.phase, queue: s.apple.into_iter().collect(), picks: s.picks })
+                .map(|s| ArmQueue {
+                    arm: s.reach.arm,
+                    alive: s.alive,
+                    phase: s.phase,
+                    queue: s.apple.into_iter().collect(),
+                    picks: s.picks,
+                })
                 .collect(),
             arm_events: self.arm_events.clone(),
             apples,

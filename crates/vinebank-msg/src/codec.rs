@@ -194,8 +194,9 @@ mod tests {
 
     #[test]
     fn json_detections_decode_with_and_without_diameter() {
-        let got = decode_json_detections(br#"[{"id": 7, "x": 0.5, "y": 1.2, "z": 1.6}, {"id": 8, "x": 0, "y": 1, "z": 2, "diameter": 0.07}]"#)
-            .expect("valid");
+        let got =
+            decode_json_detections(br#"[{"id": 7, "x": 0.5, "y": 1.2, "z": 1.6}, {"id": 8, "x": 0, "y": 1, "z": 2, "diameter": 0.07}]"#)
+                .expect("valid");
         assert_eq!(got.len(), 2);
         assert_eq!(got[0].apple, AppleId(7));
         assert_eq!(got[0].position_platform_m, [0.5, 1.2, 1.6]);

@@ -44,7 +44,13 @@ enum FromControl {
 
 /// Runs arm `arm` of `bank` with the simulated driver until `stop` is set.
 /// The caller's thread runs the network; the control loop gets its own.
-pub fn run_agent<T: Transport>(mut transport: T, bank: &BankConfig, arm: u16, seed: u64, stop: &StopFlag) -> Result<AgentSummary, NodeError> {
+pub fn run_agent<T: Transport>(
+    mut transport: T,
+    bank: &BankConfig,
+    arm: u16,
+    seed: u64,
+    stop: &StopFlag,
+) -> Result<AgentSummary, NodeError> {
     let entry = bank.arm(arm).ok_or(NodeError::NoSuchArm(arm))?.clone();
     let params = AgentParams::for_bank_arm(bank, &entry);
     let period_s = entry.config.control_period_s();

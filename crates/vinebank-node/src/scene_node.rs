@@ -14,9 +14,7 @@ use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
-use vinebank_msg::{
-    AppleId, AppleTruth, DetectedApple, Message, PickResult, PlatformOdometry, TopicFilter, TopicKind, TrueApple, encode,
-};
+use vinebank_msg::{AppleId, AppleTruth, DetectedApple, Message, PickResult, PlatformOdometry, TopicFilter, TopicKind, TrueApple, encode};
 use vinebank_scene::{Orchard, Platform, Vision};
 use vinebank_transport::{Received, Transport};
 
@@ -192,7 +190,10 @@ fn add_external(
             continue;
         }
         let p = a.position_platform_m;
-        truth.insert(a.apple, TrueApple { apple: a.apple, world_m: [p[0] + platform_x_m, p[1], p[2]], mass_kg: EXTERNAL_APPLE_MASS_KG, graspable: true });
+        truth.insert(
+            a.apple,
+            TrueApple { apple: a.apple, world_m: [p[0] + platform_x_m, p[1], p[2]], mass_kg: EXTERNAL_APPLE_MASS_KG, graspable: true },
+        );
         report.apples_external += 1;
         *changed = true;
     }

@@ -22,8 +22,11 @@ pub enum Role {
 pub fn zenoh_config(section: &ZenohSection, role: Role) -> Result<zenoh::Config, ZenohError> {
     let origin = section.origin.display().to_string();
     let mut config = match &section.file {
-        Some(file) => zenoh::Config::from_file(file)
-            .map_err(|e| ZenohError::Config { file: file.display().to_string(), key: "file".into(), reason: e.to_string() })?,
+        Some(file) => zenoh::Config::from_file(file).map_err(|e| ZenohError::Config {
+            file: file.display().to_string(),
+            key: "file".into(),
+            reason: e.to_string(),
+        })?,
         None => zenoh::Config::default(),
     };
     let mut leaves = Vec::new();
@@ -76,9 +79,11 @@ pub fn loopback_config(listen_port: u16, connect_ports: &[u16]) -> Result<zenoh:
         ("connect/endpoints", serde_json::json!(connect).to_string()),
     ];
     for (key, json) in pairs {
-        config
-            .insert_json5(key, &json)
-            .map_err(|e| ZenohError::Config { file: "<loopback config>".into(), key: key.into(), reason: e.to_string() })?;
+        config.insert_json5(key, &json).map_err(|e| ZenohError::Config {
+            file: "<loopback config>".into(),
+            key: key.into(),
+            reason: e.to_string(),
+        })?;
     }
     Ok(config)
 }
@@ -88,9 +93,7 @@ pub fn loopback_config(listen_port: u16, connect_ports: &[u16]) -> Result<zenoh:
 /// another port). For tests and benchmarks that start their own router.
 #[must_use]
 pub fn loopback_section(router_port: u16) -> ZenohSection {
-    let text = format!(
-        "mode = \"client\"\nconnect.endpoints = [\"tcp/127.0.0.1:{router_port}\"]\nscouting.multicast.enabled = false\n"
-    );
+    let text = format!("mode = \"client\"\nconnect.endpoints = [\"tcp/127.0.0.1:{router_port}\"]\nscouting.multicast.enabled = false\n");
     // The text above is valid TOML by construction.
     let settings: toml::Table = toml::from_str(&text).unwrap_or_default();
     ZenohSection { origin: "<loopback section>".into(), file: None, settings }

@@ -274,8 +274,7 @@ impl Transport for ZenohTransport {
                     counters.foreign_keys.fetch_add(1, Ordering::Relaxed);
                     return;
                 };
-                let received =
-                    Received { topic, payload: sample.payload().to_bytes().into_owned(), format: format_of(sample.encoding()) };
+                let received = Received { topic, payload: sample.payload().to_bytes().into_owned(), format: format_of(sample.encoding()) };
                 let _ = tx.send(Inbound::Data(id, received));
             })
             .wait()

@@ -14,9 +14,7 @@ use anyhow::{Result, anyhow};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
-use vinebank_msg::{
-    AppleId, ArmId, ArmPhase, ArmStatus, Message, PickReport, PickResult, TopicFilter, TopicKind, decode, encode,
-};
+use vinebank_msg::{AppleId, ArmId, ArmPhase, ArmStatus, Message, PickReport, PickResult, TopicFilter, TopicKind, decode, encode};
 use vinebank_node::timing::{Histogram, Samples};
 use vinebank_node::{StopFlag, run_agent, run_coordinator, run_scene};
 use vinebank_transport::{Peer, Received, Transport};
@@ -152,8 +150,11 @@ fn coordinator_capacity(n: usize, seconds: f64) -> Result<Capacity> {
                 busy.insert(a.arm, (a.apple, Instant::now()));
             }
         }
-        let done: Vec<(ArmId, AppleId)> =
-            busy.iter().filter(|(_, (_, t))| t.elapsed().as_secs_f64() > SYNTHETIC_PICK_S).map(|(arm, (apple, _))| (*arm, *apple)).collect();
+        let done: Vec<(ArmId, AppleId)> = busy
+            .iter()
+            .filter(|(_, (_, t))| t.elapsed().as_secs_f64() > SYNTHETIC_PICK_S)
+            .map(|(arm, (apple, _))| (*arm, *apple))
+            .collect();
         for (arm, apple) in done {
             busy.remove(&arm);
             let m = Message::PickReport(PickReport {

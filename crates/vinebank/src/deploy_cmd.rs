@@ -243,7 +243,8 @@ fn wait_for_router(bank: &BankConfig) -> Result<()> {
 
 /// The TCP addresses in `[zenoh] connect.endpoints` (where the router listens).
 fn router_addresses(bank: &BankConfig) -> Vec<std::net::SocketAddr> {
-    let endpoints = bank.zenoh.settings.get("connect").and_then(|c| c.get("endpoints")).and_then(|e| e.as_array()).cloned().unwrap_or_default();
+    let endpoints =
+        bank.zenoh.settings.get("connect").and_then(|c| c.get("endpoints")).and_then(|e| e.as_array()).cloned().unwrap_or_default();
     endpoints
         .iter()
         .filter_map(|e| e.as_str())
@@ -271,7 +272,12 @@ fn watch(bank: &BankConfig, stop: &StopFlag, nodes: &mut [Node], exit_when_done:
                 if last_print.elapsed() >= Duration::from_secs(5) {
                     last_print = Instant::now();
                     let alive = s.arms.iter().filter(|a| a.alive).count();
-                    eprintln!("up: x {:.2} m, arms alive {alive}/{}, apples {}", s.platform_x_m, s.arms.len(), serde_json::to_string(&s.apples_by_state)?);
+                    eprintln!(
+                        "up: x {:.2} m, arms alive {alive}/{}, apples {}",
+                        s.platform_x_m,
+                        s.arms.len(),
+                        serde_json::to_string(&s.apples_by_state)?
+                    );
                 }
                 if exit_when_done && s.finished {
                     eprintln!("up: the harvest is finished: apples {}", serde_json::to_string(&s.apples_by_state)?);

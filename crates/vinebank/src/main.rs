@@ -1,8 +1,8 @@
 //! `vinebank`: the command-line edge of the project. Only this crate knows
 //! clap and anyhow; everything it runs lives in the pure crates.
 
-mod cli;
 mod bench_net;
+mod cli;
 mod commands;
 mod deploy_cmd;
 mod sim_cmd;

@@ -1,0 +1,329 @@
+//! The bank as separate processes over Zenoh on loopback: each test starts
+//! its own router on a free port (multicast scouting off), its own
+//! coordinator, scene and agents, and kills them at the end.
+//!
+//! These tests run one at a time (each is a whole bank on two cores).
+
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+use vinebank_msg::{ArmPhase, CoordinatorStatusReport, Topic, TopicKind};
+use vinebank_tests::deployment::{Deployment, signal, wait_until};
+use vinebank_tests::vinebank_bin;
+use vinebank_transport::{PayloadFormat, Transport};
+
+static ONE_BANK_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    ONE_BANK_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+const ARMS: [u16; 3] = [0, 1, 2];
+const FINAL: [&str; 5] = ["picked", "missed", "failed", "unreachable", "expired"];
+
+fn scene_report(d: &Deployment) -> serde_json::Value {
+    let text = std::fs::read_to_string(d.file("scene.json")).unwrap_or_else(|e| panic!("scene report: {e}\n{}", d.logs()));
+    serde_json::from_str(&text).expect("scene report JSON")
+}
+
+/// Every apple final, each picked apple picked once, by the arm the book says.
+fn check_book(d: &Deployment, s: &CoordinatorStatusReport) {
+    for a in &s.apples {
+        assert!(FINAL.contains(&a.state.as_str()), "apple {} ends {}: {s:?}", a.apple.0, a.state);
+    }
+    let r = scene_report(d);
+    assert_eq!(r["double_picks"], 0, "{r}");
+    let picked_by = r["picked_by"].as_object().expect("picked_by");
+    for (apple, arms) in picked_by {
+        assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {apple} picked more than once: {r}");
+    }
+    for a in s.apples.iter().filter(|a| a.state == "picked") {
+        let by = &picked_by
+            .get(&a.apple.0.to_string())
+            .unwrap_or_else(|| panic!("apple {} picked in the book, not in the scene: {r}", a.apple.0))[0];
+        assert_eq!(by.as_u64(), a.arm.map(|x| u64::from(x.0)), "apple {}", a.apple.0);
+    }
+}
+
+#[test]
+fn three_agent_processes_harvest_a_small_scene_to_the_end() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_all(&ARMS);
+    let s = d.wait_for_coordinator(Duration::from_secs(180), "the harvest to finish", |s| s.finished.then(|| s.clone()));
+    assert!(d.terminate("scene"), "the scene stops cleanly on SIGTERM\n{}", d.logs());
+    check_book(&d, &s);
+    let picked = s.apples_by_state["picked"];
+    assert!(s.apples.len() >= 8, "vision saw the row: {s:?}");
+    assert!(picked >= 4, "only {picked} picked: {s:?}");
+    let arms_that_picked = s.arms.iter().filter(|a| a.picks > 0).count();
+    assert!(arms_that_picked >= 2, "work was shared: {s:?}");
+    for a in ARMS {
+        assert!(d.terminate(&format!("agent {a}")), "agent {a} stops cleanly\n{}", d.logs());
+        let log = d.log(&format!("agent {a}"));
+        assert!(log.contains("stopped") && log.contains("jitter"), "agent {a} reports its loop timing: {log}");
+    }
+    println!("harvest: {} apples, by state {:?}", s.apples.len(), s.apples_by_state);
+}
+
+#[test]
+fn a_killed_agent_is_seen_gone_and_its_apple_goes_to_another_arm() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_all(&ARMS);
+    // Wait until some arm is well into a pick (its apple assigned, arm extending or grasping).
+    let (victim, apple) = d.wait_for_coordinator(Duration::from_secs(60), "an arm mid-pick", |s| {
+        s.arms
+            .iter()
+            .find(|a| a.alive && matches!(a.phase, ArmPhase::Extend | ArmPhase::Grasp) && !a.queue.is_empty())
+            .map(|a| (a.arm, a.queue[0]))
+    });
+    let killed_at = vinebank_node::wall_now_s();
+    d.kill(&format!("agent {}", victim.0));
+    let gone_at = d.wait_for_coordinator(Duration::from_secs(15), "the coordinator to see the agent gone", |s| {
+        s.arm_events.iter().rev().find(|e| e.arm == victim && !e.alive && e.time_s >= killed_at - 0.5).map(|e| e.time_s)
+    });
+    let detection_ms = (gone_at - killed_at) * 1e3;
+    println!("SIGKILL of arm {} seen by the coordinator after {detection_ms:.1} ms", victim.0);
+    assert!(detection_ms < 3000.0, "liveliness took {detection_ms} ms");
+    let entry = d.wait_for_coordinator(Duration::from_secs(120), "the killed arm's apple to end", |s| {
+        s.apples.iter().find(|a| a.apple == apple && FINAL.contains(&a.state.as_str())).cloned()
+    });
+    assert_eq!(entry.state, "picked", "apple {} of the killed arm: {entry:?}\n{}", apple.0, d.logs());
+    assert_ne!(entry.arm, Some(victim), "picked by another arm");
+    let s = d.wait_for_coordinator(Duration::from_secs(180), "the harvest to finish", |s| s.finished.then(|| s.clone()));
+    assert!(d.terminate("scene"));
+    check_book(&d, &s);
+}
+
+#[test]
+fn a_stopped_coordinator_holds_the_agents_and_a_restarted_one_finishes_without_double_picks() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_all(&ARMS);
+    d.wait_for_coordinator(Duration::from_secs(60), "a first pick and an arm busy", |s| {
+        (s.apples_by_state["picked"] >= 1 && s.arms.iter().any(|a| !a.queue.is_empty())).then_some(())
+    });
+    let stopped_at = Instant::now();
+    d.kill("coordinator");
+    // Every agent trips its watchdog (2 s) and ends retracted and idle.
+    let watchdog_s = 2.0;
+    let mut tripped_after = BTreeMap::new();
+    wait_until(Duration::from_secs(30), "every agent to hold retracted", || {
+        for a in ARMS {
+            if let Some(st) = d.arm_status(a)
+                && st.watchdog_tripped
+            {
+                tripped_after.entry(a).or_insert_with(|| stopped_at.elapsed().as_secs_f64());
+            }
+        }
+        let all_idle =
+            ARMS.iter().all(|&a| d.arm_status(a).is_some_and(|s| s.watchdog_tripped && s.phase == ArmPhase::Idle && s.pose[0] < 0.4));
+        all_idle.then_some(())
+    });
+    for (a, t) in &tripped_after {
+        println!("arm {a}: watchdog seen tripped {t:.2} s after the coordinator died");
+        assert!(*t < watchdog_s + 1.0, "arm {a} tripped only after {t:.2} s");
+    }
+    assert_eq!(tripped_after.len(), ARMS.len());
+    d.spawn("coordinator", &["coordinator"]);
+    let s = d.wait_for_coordinator(Duration::from_secs(180), "the restarted coordinator to finish", |s| s.finished.then(|| s.clone()));
+    assert!(d.terminate("scene"));
+    check_book(&d, &s);
+    let r = scene_report(&d);
+    let picks = r["picked_by"].as_object().map_or(0, serde_json::Map::len);
+    assert!(picks >= 3, "the harvest went on after the restart: {r}");
+    for a in ARMS {
+        let st = d.arm_status(a).expect("agent alive");
+        assert!(!st.watchdog_tripped, "arm {a} works again: {st:?}");
+    }
+}
+
+#[test]
+fn bad_messages_are_counted_and_a_detection_out_of_reach_says_why() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_router();
+    d.spawn("coordinator", &["coordinator"]);
+    d.wait_for_coordinator(Duration::from_secs(20), "the coordinator", |_| Some(()));
+    let detections = Topic::bank(TopicKind::Detections);
+    let state = Topic::arm(TopicKind::ArmState, vinebank_msg::ArmId(1));
+    let t = d.transport();
+    wait_until(Duration::from_secs(10), "the coordinator's subscriptions", || t.has_subscribers(&detections).ok()?.then_some(()));
+    t.publish(&state, &[1, 200, 3, 4]).expect("publish garbage");
+    t.publish(&detections, &[]).expect("publish empty");
+    t.publish_as(&detections, b"{\"not\": \"a list\"}", PayloadFormat::Json).expect("publish bad JSON");
+    t.publish_as(
+        &detections,
+        br#"[{"id": 900, "x": 0.0, "y": 9.0, "z": 1.0}, {"id": 901, "x": 0.0, "y": 1.3, "z": 1.6}]"#,
+        PayloadFormat::Json,
+    )
+    .expect("publish JSON detections");
+    let s = d.wait_for_coordinator(Duration::from_secs(10), "the coordinator to take the detections", |s| {
+        (s.apples.len() == 2).then(|| s.clone())
+    });
+    assert!(s.malformed_messages >= 3, "{s:?}");
+    let far = s.apples.iter().find(|a| a.apple.0 == 900).expect("apple 900");
+    assert_eq!(far.state, "unreachable");
+    let why = far.reason.clone().unwrap_or_default();
+    assert!(why.contains("nearest arm") && !why.is_empty(), "{why}");
+    let near = s.apples.iter().find(|a| a.apple.0 == 901).expect("apple 901");
+    assert_eq!(near.state, "unassigned", "in reach, no arm alive yet: {near:?}");
+    assert!(d.terminate("coordinator"), "still alive after the bad messages\n{}", d.logs());
+}
+
+#[test]
+fn up_starts_the_bank_and_ctrl_c_stops_every_process() {
+    let _one = lock();
+    /// Stops `up` (which stops its children) if the test fails half-way.
+    struct Up(std::process::Child);
+    impl Drop for Up {
+        fn drop(&mut self) {
+            signal(&self.0, nix::sys::signal::Signal::SIGINT);
+            let _ = self.0.wait();
+        }
+    }
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    let up = std::process::Command::new(vinebank_bin())
+        .args(["up", "--config"])
+        .arg(d.config())
+        .stderr(std::fs::File::create(d.file("up.log")).expect("log"))
+        .spawn()
+        .expect("start up");
+    let mut up = Up(up);
+    let addr: std::net::SocketAddr = format!("127.0.0.1:{}", d.port()).parse().expect("address");
+    wait_until(Duration::from_secs(20), "up's router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
+    d.wait_for_coordinator(Duration::from_secs(60), "all three arms alive", |s| {
+        (s.arms.iter().filter(|a| a.alive).count() == 3).then_some(())
+    });
+    signal(&up.0, nix::sys::signal::Signal::SIGINT);
+    let status = wait_until(Duration::from_secs(30), "up to exit", || up.0.try_wait().ok().flatten());
+    assert!(status.success(), "{}", std::fs::read_to_string(d.file("up.log")).unwrap_or_default());
+    let log = std::fs::read_to_string(d.file("up.log")).unwrap_or_default();
+    for who in ["router", "coordinator", "scene", "arm 0", "arm 1", "arm 2"] {
+        assert!(log.lines().any(|l| l.contains(who) && l.contains("stopped")), "{who} did not stop cleanly:\n{log}");
+    }
+    // Nothing answers any more: the router is gone with the rest.
+    assert!(std::net::TcpStream::connect(addr).is_err(), "the router still listens");
+}
+
+/// Runs a command; `Err` with its stderr if it fails.
+fn sh(args: &[&str]) -> Result<(), String> {
+    let out = std::process::Command::new(args[0]).args(&args[1..]).output().map_err(|e| format!("{}: {e}", args.join(" ")))?;
+    if out.status.success() { Ok(()) } else { Err(format!("{}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim())) }
+}
+
+/// Three network namespaces made by the test: a router host joined by veth
+/// links to an arm host and a coordinator host, with no route between the
+/// two (forwarding is off in a new namespace). Removed on drop.
+struct Hosts {
+    names: Vec<String>,
+}
+
+impl Hosts {
+    fn make(tag: &str) -> Result<Self, String> {
+        let names: Vec<String> = ["r", "a", "c"].iter().map(|h| format!("vb{tag}{h}")).collect();
+        let hosts = Self { names };
+        let [r, a, c] = [&hosts.names[0], &hosts.names[1], &hosts.names[2]];
+        for ns in &hosts.names {
+            sh(&["ip", "netns", "add", ns])?;
+            sh(&["ip", "-n", ns, "link", "set", "lo", "up"])?;
+        }
+        for (peer, net, short) in [(a, "10.231.1", "a"), (c, "10.231.2", "c")] {
+            let (here, there) = (format!("vb{tag}r{short}"), format!("vb{tag}{short}r"));
+            sh(&["ip", "link", "add", &here, "netns", r, "type", "veth", "peer", "name", &there, "netns", peer])?;
+            sh(&["ip", "-n", r, "addr", "add", &format!("{net}.1/24"), "dev", &here])?;
+            sh(&["ip", "-n", peer, "addr", "add", &format!("{net}.2/24"), "dev", &there])?;
+            sh(&["ip", "-n", r, "link", "set", &here, "up"])?;
+            sh(&["ip", "-n", peer, "link", "set", &there, "up"])?;
+        }
+        Ok(hosts)
+    }
+}
+
+impl Drop for Hosts {
+    fn drop(&mut self) {
+        for ns in &self.names {
+            let _ = sh(&["ip", "netns", "del", ns]);
+        }
+    }
+}
+
+fn is_root() -> bool {
+    nix::unistd::geteuid().is_root()
+}
+
+#[test]
+fn agents_and_coordinator_on_separate_hosts_meet_through_a_router() {
+    let _one = lock();
+    if !is_root() {
+        println!("skipped: the multi-host test makes network namespaces, which needs root (CI runs as root)");
+        return;
+    }
+    if sh(&["ip", "netns", "list"]).is_err() {
+        println!("skipped: `ip netns` is not available here (install iproute2)");
+        return;
+    }
+    let tag = format!("{}", std::process::id() % 10_000);
+    let hosts = Hosts::make(&tag).unwrap_or_else(|e| panic!("making the test hosts: {e}"));
+    let [r, a, c] = [hosts.names[0].clone(), hosts.names[1].clone(), hosts.names[2].clone()];
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    let port = d.port();
+    let text = std::fs::read_to_string(d.config()).expect("config");
+    let local = format!("\"tcp/127.0.0.1:{port}\"");
+    let write = |name: &str, endpoints: &str| {
+        let path = d.file(name);
+        std::fs::write(&path, text.replace(&local, endpoints)).expect("write host config");
+        path
+    };
+    let router_cfg = write("router.toml", &format!("\"tcp/10.231.1.1:{port}\", \"tcp/10.231.2.1:{port}\""));
+    let arm_cfg = write("arm-host.toml", &format!("\"tcp/10.231.1.1:{port}\""));
+    let coord_cfg = write("coordinator-host.toml", &format!("\"tcp/10.231.2.1:{port}\""));
+    // No route between the arm host and the coordinator host: only the router joins them.
+    assert!(sh(&["ip", "-n", &a, "route", "get", "10.231.2.2"]).is_err(), "the arm host must have no route to the coordinator host");
+
+    let run = |d: &mut Deployment, name: &str, args: &[&str], host: &str, cfg: &std::path::Path| {
+        d.spawn_with(name, args, &["ip", "netns", "exec", host], cfg);
+    };
+    run(&mut d, "router", &["router"], &r, &router_cfg);
+    wait_until(Duration::from_secs(20), "the router listens on both links", || {
+        let ok =
+            |host: &str, addr: &str| sh(&["ip", "netns", "exec", host, "bash", "-c", &format!("exec 3<>/dev/tcp/{addr}/{port}")]).is_ok();
+        (ok(&a, "10.231.1.1") && ok(&c, "10.231.2.1")).then_some(())
+    });
+    run(&mut d, "coordinator", &["coordinator"], &c, &coord_cfg);
+    let report = d.file("scene.json").display().to_string();
+    run(&mut d, "scene", &["scene", "--report", &report], &c, &coord_cfg);
+    for arm in ARMS {
+        let id = arm.to_string();
+        run(&mut d, &format!("agent {arm}"), &["agent", "--arm", &id], &a, &arm_cfg);
+    }
+    let status = |host: &str, cfg: &std::path::Path| -> Option<CoordinatorStatusReport> {
+        let out = std::process::Command::new("ip")
+            .args(["netns", "exec", host])
+            .arg(vinebank_bin())
+            .args(["status", "--timeout-ms", "1000", "--config"])
+            .arg(cfg)
+            .output()
+            .ok()?;
+        serde_json::from_slice(&out.stdout).ok()
+    };
+    let deadline = Instant::now() + Duration::from_secs(240);
+    let s = loop {
+        if let Some(s) = status(&c, &coord_cfg)
+            && s.finished
+        {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "the multi-host harvest did not finish\n{}", d.logs());
+        std::thread::sleep(Duration::from_millis(500));
+    };
+    // The arm host sees the coordinator too, through the router.
+    assert!(status(&a, &arm_cfg).is_some(), "the arm host cannot ask the coordinator");
+    assert!(d.terminate("scene"));
+    check_book(&d, &s);
+    assert!(s.apples_by_state["picked"] >= 4, "{s:?}");
+    assert!(s.arms.iter().all(|x| x.alive), "{s:?}");
+    drop(d);
+    drop(hosts);
+}

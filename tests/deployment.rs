@@ -1,0 +1,234 @@
+//! A bank of `vinebank` processes for tests: its own router on a free
+//! loopback port, a config copied from a fixture with that port, children
+//! killed when the test ends, and a Zenoh client to ask them for status.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use vinebank_msg::{ArmId, ArmStatusReport, CoordinatorStatusReport};
+use vinebank_transport::{Peer, Transport};
+use vinebank_zenoh::{ZenohTransport, free_port, loopback_section, zenoh_config};
+
+/// A running bank of processes.
+pub struct Deployment {
+    dir: tempfile::TempDir,
+    config: PathBuf,
+    bank: String,
+    port: u16,
+    children: BTreeMap<String, Child>,
+    client: Option<ZenohTransport>,
+}
+
+impl Deployment {
+    /// A bank from `tests/fixtures/<fixture>` on a router port of its own,
+    /// with `patch` (TOML text) appended to the config.
+    ///
+    /// # Panics
+    /// If the fixture cannot be read or the temp dir made.
+    #[must_use]
+    pub fn new(fixture: &str, patch: &str) -> Self {
+        let port = free_port().expect("a free port");
+        let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(fixture)).expect("fixture");
+        let bank = format!("t{}-{port}", std::process::id());
+        let text = text.replace("tcp/127.0.0.1:7447", &format!("tcp/127.0.0.1:{port}")).replacen(
+            "name = \"small-3\"",
+            &format!("name = \"{bank}\""),
+            1,
+        );
+        let dir = tempfile::tempdir().expect("temp dir");
+        let config = dir.path().join("bank.toml");
+        std::fs::write(&config, format!("{text}\n{patch}\n")).expect("write config");
+        Self { dir, config, bank, port, children: BTreeMap::new(), client: None }
+    }
+
+    /// The config file the processes read.
+    #[must_use]
+    pub fn config(&self) -> &Path {
+        &self.config
+    }
+
+    /// The router's port.
+    #[must_use]
+    pub fn port(&self) -> u16 {
+        self.port
+    }
+
+    /// A file in the deployment's temp dir.
+    #[must_use]
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+
+    /// Starts `vinebank <args> --config <config>` as `name`, its stderr to `<name>.log`.
+    ///
+    /// # Panics
+    /// If the process cannot start.
+    pub fn spawn(&mut self, name: &str, args: &[&str]) {
+        let config = self.config.clone();
+        self.spawn_with(name, args, &[], &config);
+    }
+
+    /// As [`Self::spawn`], prefixed with a wrapper command (e.g. `ip netns
+    /// exec NS`) and reading another config file.
+    ///
+    /// # Panics
+    /// If the process cannot start.
+    pub fn spawn_with(&mut self, name: &str, args: &[&str], wrapper: &[&str], config: &Path) {
+        let log = std::fs::File::create(self.file(&format!("{}.log", name.replace(' ', "-")))).expect("log file");
+        let bin = crate::vinebank_bin();
+        let mut cmd = if let Some((first, rest)) = wrapper.split_first() {
+            let mut c = Command::new(first);
+            c.args(rest).arg(&bin);
+            c
+        } else {
+            Command::new(&bin)
+        };
+        cmd.args(args).arg("--config").arg(config).stdout(Stdio::null()).stderr(log);
+        let child = cmd.spawn().unwrap_or_else(|e| panic!("start {name}: {e}"));
+        self.children.insert(name.to_owned(), child);
+    }
+
+    /// Starts the router and waits until it accepts connections.
+    ///
+    /// # Panics
+    /// If it does not listen within 20 s.
+    pub fn start_router(&mut self) {
+        self.spawn("router", &["router"]);
+        let addr: std::net::SocketAddr = format!("127.0.0.1:{}", self.port).parse().expect("address");
+        wait_until(Duration::from_secs(20), "the router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
+    }
+
+    /// Router, coordinator, scene (report to `scene.json`) and every arm's agent.
+    pub fn start_all(&mut self, arms: &[u16]) {
+        self.start_router();
+        self.spawn("coordinator", &["coordinator"]);
+        let report = self.file("scene.json").display().to_string();
+        self.spawn("scene", &["scene", "--report", &report]);
+        for a in arms {
+            let id = a.to_string();
+            self.spawn(&format!("agent {a}"), &["agent", "--arm", &id]);
+        }
+    }
+
+    /// SIGKILLs a child (no clean-up: a crash).
+    ///
+    /// # Panics
+    /// If there is no such child.
+    pub fn kill(&mut self, name: &str) {
+        let mut c = self.children.remove(name).unwrap_or_else(|| panic!("no child {name}"));
+        let _ = c.kill();
+        let _ = c.wait();
+    }
+
+    /// SIGTERMs a child and waits for it; returns whether it exited cleanly.
+    ///
+    /// # Panics
+    /// If there is no such child.
+    pub fn terminate(&mut self, name: &str) -> bool {
+        let mut c = self.children.remove(name).unwrap_or_else(|| panic!("no child {name}"));
+        signal(&c, nix::sys::signal::Signal::SIGTERM);
+        c.wait().is_ok_and(|s| s.success())
+    }
+
+    /// The child's log so far.
+    #[must_use]
+    pub fn log(&self, name: &str) -> String {
+        std::fs::read_to_string(self.file(&format!("{}.log", name.replace(' ', "-")))).unwrap_or_default()
+    }
+
+    /// Every log, for failure messages.
+    #[must_use]
+    pub fn logs(&self) -> String {
+        let mut out = String::new();
+        for e in std::fs::read_dir(self.dir.path()).into_iter().flatten().flatten() {
+            if e.path().extension().is_some_and(|x| x == "log") {
+                out.push_str(&format!("--- {}\n{}\n", e.path().display(), std::fs::read_to_string(e.path()).unwrap_or_default()));
+            }
+        }
+        out
+    }
+
+    fn client(&mut self) -> &mut ZenohTransport {
+        if self.client.is_none() {
+            let config = zenoh_config(&loopback_section(self.port), vinebank_zenoh::Role::AsConfigured).expect("config");
+            self.client = Some(ZenohTransport::open(config, &self.bank).expect("open a client session"));
+        }
+        self.client.as_mut().expect("just opened")
+    }
+
+    /// A Zenoh client of this bank (for publishing test traffic).
+    pub fn transport(&mut self) -> &mut ZenohTransport {
+        self.client()
+    }
+
+    /// The coordinator's status, if it answers.
+    pub fn coordinator_status(&mut self) -> Option<CoordinatorStatusReport> {
+        let json = self.client().query_status(Peer::Coordinator, Duration::from_millis(500)).ok()??;
+        serde_json::from_slice(&json).ok()
+    }
+
+    /// One arm's status, if its agent answers.
+    pub fn arm_status(&mut self, arm: u16) -> Option<ArmStatusReport> {
+        let json = self.client().query_status(Peer::Arm(ArmId(arm)), Duration::from_millis(500)).ok()??;
+        serde_json::from_slice(&json).ok()
+    }
+
+    /// Waits (asking the coordinator every 100 ms) until `f` of its status gives a value.
+    ///
+    /// # Panics
+    /// On timeout, with every log.
+    pub fn wait_for_coordinator<T>(
+        &mut self,
+        timeout: Duration,
+        what: &str,
+        mut f: impl FnMut(&CoordinatorStatusReport) -> Option<T>,
+    ) -> T {
+        let deadline = Instant::now() + timeout;
+        let mut last = None;
+        loop {
+            if let Some(s) = self.coordinator_status() {
+                if let Some(v) = f(&s) {
+                    return v;
+                }
+                last = Some(s);
+            }
+            if Instant::now() > deadline {
+                panic!("timed out waiting for {what}; last status: {last:?}\n{}", self.logs());
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+impl Drop for Deployment {
+    fn drop(&mut self) {
+        self.client = None;
+        for c in self.children.values_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Sends a signal to a child.
+pub fn signal(c: &Child, sig: nix::sys::signal::Signal) {
+    if let Ok(pid) = i32::try_from(c.id()) {
+        let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), sig);
+    }
+}
+
+/// Polls `f` every 50 ms until it gives a value.
+///
+/// # Panics
+/// On timeout.
+pub fn wait_until<T>(timeout: Duration, what: &str, mut f: impl FnMut() -> Option<T>) -> T {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(Instant::now() < deadline, "timed out waiting until {what}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
