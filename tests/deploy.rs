@@ -327,3 +327,44 @@ fn agents_and_coordinator_on_separate_hosts_meet_through_a_router() {
     drop(d);
     drop(hosts);
 }
+
+fn python_with_zenoh() -> bool {
+    std::process::Command::new("python3").args(["-c", "import zenoh"]).output().is_ok_and(|o| o.status.success())
+}
+
+#[test]
+fn a_python_client_reads_both_statuses_and_its_json_detection_gets_picked() {
+    let _one = lock();
+    if !python_with_zenoh() {
+        println!("skipped: python3 with the eclipse-zenoh package is not installed (.ci/run installs it)");
+        return;
+    }
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_all(&ARMS);
+    d.wait_for_coordinator(Duration::from_secs(60), "all three arms alive", |s| {
+        (s.arms.iter().filter(|a| a.alive).count() == 3).then_some(())
+    });
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/python/bank_client.py");
+    let bank = d.bank().to_owned();
+    let router = format!("tcp/127.0.0.1:{}", d.port());
+    let py = |args: &[&str]| {
+        let out = std::process::Command::new("python3")
+            .arg(&script)
+            .args(["--bank", &bank, "--router", &router])
+            .args(args)
+            .output()
+            .expect("run python3");
+        assert!(out.status.success(), "python {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let coordinator: serde_json::Value = serde_json::from_str(&py(&["status"])).expect("coordinator status JSON");
+    assert!(coordinator["apples_by_state"].is_object() && coordinator["arms"].as_array().is_some_and(|a| a.len() == 3), "{coordinator}");
+    let arm: serde_json::Value = serde_json::from_str(&py(&["status", "--arm", "1"])).expect("arm status JSON");
+    assert_eq!(arm["arm"], 1, "{arm}");
+    assert!(arm["phase"].is_string() && arm["pose"].is_array() && arm["timing"]["ticks"].as_u64() > Some(0), "{arm}");
+    py(&["detect", "1000", "0.0", "1.2", "1.55"]);
+    let entry = d.wait_for_coordinator(Duration::from_secs(120), "the Python apple to end", |s| {
+        s.apples.iter().find(|a| a.apple.0 == 1000 && FINAL.contains(&a.state.as_str())).cloned()
+    });
+    assert_eq!(entry.state, "picked", "{entry:?}\n{}", d.logs());
+}

@@ -48,6 +48,12 @@ impl Deployment {
         &self.config
     }
 
+    /// The bank's name (unique to this deployment).
+    #[must_use]
+    pub fn bank(&self) -> &str {
+        &self.bank
+    }
+
     /// The router's port.
     #[must_use]
     pub fn port(&self) -> u16 {
