@@ -368,3 +368,30 @@ fn a_python_client_reads_both_statuses_and_its_json_detection_gets_picked() {
     });
     assert_eq!(entry.state, "picked", "{entry:?}\n{}", d.logs());
 }
+
+#[test]
+fn the_emergency_stop_halts_an_agent_and_releases_it() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_router();
+    d.spawn("agent 1", &["agent", "--arm", "1"]);
+    wait_until(Duration::from_secs(20), "the agent answers", || d.arm_status(1));
+    let stop =
+        std::process::Command::new(vinebank_bin()).args(["estop", "--reason", "test", "--config"]).arg(d.config()).output().expect("estop");
+    assert!(stop.status.success(), "{}", String::from_utf8_lossy(&stop.stderr));
+    let st = wait_until(Duration::from_secs(5), "the arm halted", || d.arm_status(1).filter(|s| s.phase == ArmPhase::Halted));
+    assert!(st.faults.iter().any(|f| f.contains("emergency stop")), "{st:?}");
+    // Garbage on the agent's own keys is counted and dropped; the agent lives on.
+    let t = d.transport();
+    t.publish(&Topic::arm(TopicKind::ArmAssignment, vinebank_msg::ArmId(1)), &[0xff, 0xff, 0x01]).expect("publish garbage");
+    let release = std::process::Command::new(vinebank_bin())
+        .args(["estop", "--release", "--config"])
+        .arg(d.config())
+        .output()
+        .expect("estop release");
+    assert!(release.status.success());
+    let st = wait_until(Duration::from_secs(5), "the arm released", || d.arm_status(1).filter(|s| s.phase != ArmPhase::Halted));
+    assert!(st.faults.is_empty(), "{st:?}");
+    assert!(d.terminate("agent 1"), "{}", d.logs());
+    assert!(d.log("agent 1").contains("1 malformed"), "the garbage was counted: {}", d.log("agent 1"));
+}

@@ -42,11 +42,14 @@ pub struct DeploySettings {
     pub status_period_s: f64,
     /// How often the scene republishes where the apples really are, s.
     pub apple_truth_period_s: f64,
+    /// Run each agent's control thread with real-time (FIFO) scheduling
+    /// where the process may (root or CAP_SYS_NICE); normal priority otherwise.
+    pub realtime_control: bool,
 }
 
 impl Default for DeploySettings {
     fn default() -> Self {
-        Self { coordinator_watchdog_s: 2.0, status_period_s: 0.1, apple_truth_period_s: 1.0 }
+        Self { coordinator_watchdog_s: 2.0, status_period_s: 0.1, apple_truth_period_s: 1.0, realtime_control: true }
     }
 }
 

@@ -31,6 +31,8 @@ pub struct AgentSummary {
     pub malformed: u64,
     /// Every period's jitter, us (for benchmarks).
     pub jitter: Histogram,
+    /// Whether the control thread got real-time (FIFO) scheduling.
+    pub realtime: bool,
 }
 
 enum ToControl {
@@ -55,6 +57,7 @@ pub fn run_agent<T: Transport>(
     let params = AgentParams::for_bank_arm(bank, &entry);
     let period_s = entry.config.control_period_s();
     let status_period_s = bank.deploy.status_period_s;
+    let want_realtime = bank.deploy.realtime_control;
     let id = ArmId(arm);
 
     let subs = [
@@ -75,7 +78,18 @@ pub fn run_agent<T: Transport>(
     let control = std::thread::Builder::new()
         .name(format!("arm-{arm}-control"))
         .spawn(move || {
-            control_loop(Agent::new(params), driver, period_s, status_period_s, &control_rx, &control_tx, waker.as_deref(), &control_stop)
+            let realtime = want_realtime && realtime_scheduling();
+            let (agent, stats) = control_loop(
+                Agent::new(params),
+                driver,
+                period_s,
+                status_period_s,
+                &control_rx,
+                &control_tx,
+                waker.as_deref(),
+                &control_stop,
+            );
+            (agent, stats, realtime)
         })
         .map_err(|e| NodeError::ControlThread(e.to_string()))?;
 
@@ -107,7 +121,7 @@ pub fn run_agent<T: Transport>(
         }
     }
     stop.stop();
-    let (agent, stats) = control.join().map_err(|_| NodeError::ControlThread("panicked".into()))?;
+    let (agent, stats, realtime) = control.join().map_err(|_| NodeError::ControlThread("panicked".into()))?;
     // Last words (a final report, the last state) go out before the token goes.
     while let Ok(FromControl::Publish(m)) = from_control.try_recv() {
         let _ = transport.publish(&m.topic(), &encode(&m));
@@ -116,7 +130,23 @@ pub fn run_agent<T: Transport>(
     if let Some(e) = net_error {
         return Err(e.into());
     }
-    Ok(AgentSummary { arm: id, picks: agent.picks(), timing: stats.snapshot(), malformed, jitter: stats.jitter().clone() })
+    Ok(AgentSummary { arm: id, picks: agent.picks(), timing: stats.snapshot(), malformed, jitter: stats.jitter().clone(), realtime })
+}
+
+/// Asks for FIFO real-time scheduling of the calling thread (it needs root
+/// or CAP_SYS_NICE; without, the loop runs at normal priority).
+fn realtime_scheduling() -> bool {
+    use thread_priority::{
+        RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy, set_thread_priority_and_policy,
+        thread_native_id,
+    };
+    let Ok(priority) = ThreadPriorityValue::try_from(50u8) else { return false };
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Crossplatform(priority),
+        ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+    )
+    .is_ok()
 }
 
 #[allow(clippy::too_many_arguments)]

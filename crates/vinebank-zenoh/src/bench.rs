@@ -25,13 +25,15 @@ pub struct LatencyStats {
     pub max_us: f64,
 }
 
-/// Both paths of one run.
+/// The paths of one run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LatencyComparison {
     /// Through the project's transport.
     pub transport: LatencyStats,
-    /// Raw Zenoh.
+    /// Raw Zenoh, plain bytes (default encoding).
     pub raw: LatencyStats,
+    /// Raw Zenoh, the same bytes tagged with the same encoding as the transport's.
+    pub raw_tagged: LatencyStats,
 }
 
 impl LatencyComparison {
@@ -39,6 +41,12 @@ impl LatencyComparison {
     #[must_use]
     pub fn ratio_p50(&self) -> f64 {
         self.transport.p50_us / self.raw.p50_us
+    }
+
+    /// Median through the transport over median of raw Zenoh with the same tag.
+    #[must_use]
+    pub fn ratio_tagged_p50(&self) -> f64 {
+        self.transport.p50_us / self.raw_tagged.p50_us
     }
 }
 
@@ -112,7 +120,8 @@ pub fn state_latency(samples: usize, gap: Duration) -> Result<LatencyComparison,
         }
     });
 
-    let (mut ours_us, mut raw_us) = (Vec::with_capacity(samples), Vec::with_capacity(samples));
+    let (mut ours_us, mut raw_us, mut tagged_us) = (Vec::with_capacity(samples), Vec::with_capacity(samples), Vec::with_capacity(samples));
+    let tag = crate::transport::encoding_of(&encode(&status(0)));
     let deadline = Duration::from_secs(2);
     for i in 0..samples {
         let seq = u32::try_from(i).unwrap_or(u32::MAX);
@@ -124,9 +133,15 @@ pub fn state_latency(samples: usize, gap: Duration) -> Result<LatencyComparison,
         }
         std::thread::sleep(gap);
         let sent = Instant::now();
-        let _ = raw_pub.put(bytes).wait();
+        let _ = raw_pub.put(bytes.clone()).wait();
         if let Ok(at) = raw_rx.recv_timeout(deadline) {
             raw_us.push(at.duration_since(sent).as_secs_f64() * 1e6);
+        }
+        std::thread::sleep(gap);
+        let sent = Instant::now();
+        let _ = raw_pub.put(bytes).encoding(tag.clone()).wait();
+        if let Ok(at) = raw_rx.recv_timeout(deadline) {
+            tagged_us.push(at.duration_since(sent).as_secs_f64() * 1e6);
         }
         std::thread::sleep(gap);
     }
@@ -135,5 +150,5 @@ pub fn state_latency(samples: usize, gap: Duration) -> Result<LatencyComparison,
     // The raw thread ends when the coordinator's session (closed with its
     // transport above) drops the subscriber.
     drop(raw);
-    Ok(LatencyComparison { transport: stats(ours_us), raw: stats(raw_us) })
+    Ok(LatencyComparison { transport: stats(ours_us), raw: stats(raw_us), raw_tagged: stats(tagged_us) })
 }

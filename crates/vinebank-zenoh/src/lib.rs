@@ -14,7 +14,7 @@ pub mod transport;
 
 pub use config::{Role, free_port, loopback_config, loopback_section, zenoh_config};
 pub use router::Router;
-pub use transport::{POSTCARD_ENCODING, ZenohTransport};
+pub use transport::{SCHEMA_PREFIX, ZenohTransport, encoding_of};
 
 /// What can go wrong setting up Zenoh.
 #[derive(Debug, thiserror::Error)]

@@ -9,7 +9,6 @@ use crate::ZenohError;
 use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use vinebank_msg::topic::{alive_arm_key, alive_coordinator_key, arm_status_key, coordinator_status_key};
@@ -23,9 +22,19 @@ use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Queryable;
 use zenoh::sample::SampleKind;
 
-/// The encoding prefix of vinebank's postcard payloads; the schema
-/// (`ArmStatus/v1`, ...) follows after `;`.
-pub const POSTCARD_ENCODING: &str = "vinebank/postcard";
+/// The schema prefix of vinebank's postcard payloads: they travel as
+/// `application/octet-stream;vinebank/<Type>/v<version>` (a known encoding
+/// id with a schema costs less per sample than a custom encoding string).
+pub const SCHEMA_PREFIX: &str = "vinebank/";
+
+/// The Zenoh encoding of an encoded message: its type and wire version.
+#[must_use]
+pub fn encoding_of(payload: &[u8]) -> Encoding {
+    match schema_of(payload) {
+        Some(schema) => Encoding::APPLICATION_OCTET_STREAM.with_schema(format!("{SCHEMA_PREFIX}{schema}")),
+        None => Encoding::APPLICATION_OCTET_STREAM,
+    }
+}
 
 enum Inbound {
     Data(SubscriptionId, Received),
@@ -49,8 +58,8 @@ type StatusServer = (Queryable<()>, Arc<Mutex<Vec<u8>>>);
 pub struct ZenohTransport {
     session: zenoh::Session,
     bank: String,
-    inbox_tx: Sender<Inbound>,
-    inbox: Receiver<Inbound>,
+    inbox_tx: flume::Sender<Inbound>,
+    inbox: flume::Receiver<Inbound>,
     subs: BTreeMap<SubscriptionId, (Subscriber<()>, VecDeque<Received>)>,
     next_sub: u32,
     publishers: HashMap<Topic, Publisher<'static>>,
@@ -90,7 +99,7 @@ impl ZenohTransport {
             })
             .wait()
             .map_err(|e| ZenohError::Open(e.to_string()))?;
-        let (inbox_tx, inbox) = channel();
+        let (inbox_tx, inbox) = flume::unbounded();
         Ok(Self {
             session,
             bank: bank.to_owned(),
@@ -192,10 +201,8 @@ impl ZenohTransport {
         match format {
             PayloadFormat::Json => Encoding::APPLICATION_JSON,
             PayloadFormat::Postcard => match schema_of(payload) {
-                Some(schema) => {
-                    self.encodings.entry(schema).or_insert_with(|| Encoding::from(format!("{POSTCARD_ENCODING};{schema}"))).clone()
-                }
-                None => Encoding::from(POSTCARD_ENCODING),
+                Some(schema) => self.encodings.entry(schema).or_insert_with(|| encoding_of(payload)).clone(),
+                None => Encoding::APPLICATION_OCTET_STREAM,
             },
         }
     }
@@ -249,6 +256,8 @@ fn format_of(encoding: &Encoding) -> PayloadFormat {
     if *encoding == Encoding::APPLICATION_JSON {
         return PayloadFormat::Json;
     }
+    // Only JSON with a schema (`application/json;...`) is left to find: the
+    // cheap comparison above takes the common case without a string.
     let text: Cow<'_, str> = encoding.into();
     if text.starts_with("application/json") { PayloadFormat::Json } else { PayloadFormat::Postcard }
 }
@@ -358,9 +367,9 @@ impl Transport for ZenohTransport {
                 self.woken = false;
                 Ok(self.anything_waiting())
             }
-            Err(RecvTimeoutError::Timeout) => Ok(false),
+            Err(flume::RecvTimeoutError::Timeout) => Ok(false),
             // We hold a sender ourselves: the channel cannot disconnect.
-            Err(RecvTimeoutError::Disconnected) => Err(TransportError::Closed),
+            Err(flume::RecvTimeoutError::Disconnected) => Err(TransportError::Closed),
         }
     }
 
@@ -467,6 +476,16 @@ mod tests {
         waker.join().expect("waker thread");
         assert!(!got, "woken, but no traffic waits");
         assert!(started.elapsed() < Duration::from_secs(10), "the wait was not ended by the waker");
+    }
+
+    #[test]
+    fn payloads_are_tagged_with_type_and_version() {
+        let m = vinebank_msg::Message::Heartbeat(vinebank_msg::Heartbeat { arm: None, seq: 1, time_s: 0.0 });
+        let tag = encoding_of(&vinebank_msg::encode(&m)).to_string();
+        assert_eq!(tag, format!("application/octet-stream;vinebank/Heartbeat/v{}", vinebank_msg::WIRE_VERSION));
+        assert_eq!(format_of(&Encoding::APPLICATION_JSON), PayloadFormat::Json);
+        assert_eq!(format_of(&Encoding::from("application/json;utf-8")), PayloadFormat::Json);
+        assert_eq!(format_of(&encoding_of(&vinebank_msg::encode(&m))), PayloadFormat::Postcard);
     }
 
     #[test]

@@ -25,20 +25,44 @@ pub fn bench_net(args: &BenchNetArgs) -> Result<()> {
     let wants = |p: &str| args.only.iter().any(|o| o == p);
     if wants("loop") {
         println!("control-loop timing at 1 kHz (whole bank in one process over Zenoh; jitter = |period - 1 ms|):");
-        println!("{:>6} {:>10} {:>10} {:>10} {:>10} {:>10}", "agents", "periods", "p50 us", "p99 us", "max us", "overruns");
+        println!(
+            "{:>6} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
+            "agents", "scheduling", "periods", "p50 us", "p99 us", "max us", "overruns"
+        );
+        let bare = bare_loop(args.loop_s);
+        println!(
+            "{:>6} {:>10} {:>10} {:>10.0} {:>10.0} {:>10.0} {:>10}  <- baseline: a bare thread sleeping to the same schedule",
+            0,
+            "normal",
+            bare.count(),
+            bare.quantile(0.5),
+            bare.quantile(0.99),
+            bare.max(),
+            "-"
+        );
         for &n in &args.loop_arms {
-            let (h, overruns) = loop_timing(n, args.loop_s)?;
-            println!("{n:>6} {:>10} {:>10.0} {:>10.0} {:>10.0} {overruns:>10}", h.count(), h.quantile(0.5), h.quantile(0.99), h.max());
+            for realtime in [false, true] {
+                let (h, overruns) = loop_timing(n, args.loop_s, realtime)?;
+                let sched = if realtime { "real-time" } else { "normal" };
+                println!(
+                    "{n:>6} {sched:>10} {:>10} {:>10.0} {:>10.0} {:>10.0} {overruns:>10}",
+                    h.count(),
+                    h.quantile(0.5),
+                    h.quantile(0.99),
+                    h.max()
+                );
+            }
         }
     }
     if wants("latency") {
         let c = vinebank_zenoh::bench::state_latency(args.latency_samples, Duration::from_micros(500))?;
         println!("state latency agent -> coordinator, one way, same bytes ({} samples each, interleaved):", c.transport.samples);
-        println!("{:>22} {:>10} {:>10} {:>10}", "path", "p50 us", "p99 us", "max us");
-        for (name, s) in [("vinebank transport", c.transport), ("raw zenoh put/sub", c.raw)] {
-            println!("{name:>22} {:>10.1} {:>10.1} {:>10.1}", s.p50_us, s.p99_us, s.max_us);
+        println!("{:>24} {:>10} {:>10} {:>10}", "path", "p50 us", "p99 us", "max us");
+        for (name, s) in [("vinebank transport", c.transport), ("raw zenoh put/sub", c.raw), ("raw, same encoding tag", c.raw_tagged)] {
+            println!("{name:>24} {:>10.1} {:>10.1} {:>10.1}", s.p50_us, s.p99_us, s.max_us);
         }
         println!("ratio (median, transport / raw): {:.2} (target 1.1 or less)", c.ratio_p50());
+        println!("ratio (median, transport / raw with the same encoding tag): {:.2}", c.ratio_tagged_p50());
     }
     if wants("coordinator") {
         println!("coordinator capacity: N arms at 50 Hz state, one coordinator, {} s each:", args.coordinator_s);
@@ -74,9 +98,28 @@ fn open(bank: &BankConfig) -> Result<ZenohTransport> {
     Ok(ZenohTransport::open(zenoh_config(&bank.zenoh, Role::AsConfigured)?, &bank.name)?)
 }
 
-fn loop_timing(n: usize, seconds: f64) -> Result<(Histogram, u64)> {
+/// The machine's own timer jitter: a thread doing nothing but sleeping to
+/// an absolute 1 kHz schedule, as the control loop does.
+fn bare_loop(seconds: f64) -> Histogram {
+    let period = Duration::from_millis(1);
+    let mut stats = vinebank_node::timing::PeriodStats::new(0.001);
+    let start = Instant::now();
+    let mut k = 0u32;
+    while start.elapsed().as_secs_f64() < seconds {
+        k += 1;
+        let deadline = start + period * k;
+        if let Some(left) = deadline.checked_duration_since(Instant::now()) {
+            std::thread::sleep(left);
+        }
+        stats.tick(Instant::now());
+    }
+    stats.jitter().clone()
+}
+
+fn loop_timing(n: usize, seconds: f64, realtime: bool) -> Result<(Histogram, u64)> {
     let port = free_port()?;
-    let bank = local_bank(n, port, "loop");
+    let mut bank = local_bank(n, port, "loop");
+    bank.deploy.realtime_control = realtime;
     let _router = Router::start(&bank.zenoh)?;
     let stop = StopFlag::new();
     let coordinator = {

@@ -61,7 +61,7 @@ pub fn agent(args: &AgentArgs, arm_config: Option<&Path>) -> Result<()> {
     eprintln!("agent {}: arm {} of bank {} up ({} Hz control)", std::process::id(), args.arm, bank.name, control_rate_hz(&bank, args.arm));
     let s = vinebank_node::run_agent(transport, &bank, args.arm, args.seed, &stop)?;
     eprintln!(
-        "agent {}: arm {} stopped: {} picks; control period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us over {} periods; {} overruns; {} malformed",
+        "agent {}: arm {} stopped: {} picks; control period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us over {} periods ({} scheduling); {} overruns; {} malformed",
         std::process::id(),
         args.arm,
         s.picks,
@@ -69,6 +69,7 @@ pub fn agent(args: &AgentArgs, arm_config: Option<&Path>) -> Result<()> {
         s.timing.jitter_p99_us,
         s.timing.jitter_max_us,
         s.timing.ticks,
+        if s.realtime { "real-time" } else { "normal" },
         s.timing.overruns,
         s.malformed
     );
