@@ -5,10 +5,11 @@
 //! These tests run one at a time (each is a whole bank on two cores).
 
 use std::collections::BTreeMap;
+use std::os::unix::process::CommandExt;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 use vinebank_msg::{ArmPhase, CoordinatorStatusReport, Topic, TopicKind};
-use vinebank_tests::deployment::{Deployment, signal, wait_until};
+use vinebank_tests::deployment::{Deployment, signal, stop_within, wait_until};
 use vinebank_tests::vinebank_bin;
 use vinebank_transport::{PayloadFormat, Transport};
 
@@ -81,11 +82,11 @@ fn a_killed_agent_is_seen_gone_and_its_apple_goes_to_another_arm() {
     let killed_at = vinebank_node::wall_now_s();
     d.kill(&format!("agent {}", victim.0));
     let gone_at = d.wait_for_coordinator(Duration::from_secs(15), "the coordinator to see the agent gone", |s| {
-        s.arm_events.iter().rev().find(|e| e.arm == victim && !e.alive && e.time_s >= killed_at - 0.5).map(|e| e.time_s)
+        s.arm_events.iter().rev().find(|e| e.arm == victim && !e.alive && e.time_s >= killed_at).map(|e| e.time_s)
     });
     let detection_ms = (gone_at - killed_at) * 1e3;
     println!("SIGKILL of arm {} seen by the coordinator after {detection_ms:.1} ms", victim.0);
-    assert!(detection_ms < 3000.0, "liveliness took {detection_ms} ms");
+    assert!((0.0..3000.0).contains(&detection_ms), "liveliness took {detection_ms} ms");
     let entry = d.wait_for_coordinator(Duration::from_secs(120), "the killed arm's apple to end", |s| {
         s.apples.iter().find(|a| a.apple == apple && FINAL.contains(&a.state.as_str())).cloned()
     });
@@ -101,12 +102,26 @@ fn a_stopped_coordinator_holds_the_agents_and_a_restarted_one_finishes_without_d
     let _one = lock();
     let mut d = Deployment::new("bank-3-small.toml", "");
     d.start_all(&ARMS);
+    // 1. Restart at once, while an arm is mid-pick: the new coordinator adopts that pick.
+    let busy = d.wait_for_coordinator(Duration::from_secs(60), "an arm early in a pick", |s| {
+        s.arms.iter().find(|a| !a.queue.is_empty() && matches!(a.phase, ArmPhase::Aim | ArmPhase::Extend)).map(|a| (a.arm, a.queue[0]))
+    });
+    d.kill("coordinator");
+    d.spawn("coordinator", &["coordinator"]);
+    let adopted = d.wait_for_coordinator(Duration::from_secs(20), "the new coordinator to adopt the pick in flight", |s| {
+        (s.adopted >= 1).then(|| s.apples.iter().find(|a| a.apple == busy.1).cloned())
+    });
+    println!("restart within the watchdog: arm {} kept apple {} ({adopted:?})", busy.0.0, busy.1.0);
+    if let Some(a) = &adopted {
+        assert!(a.arm == Some(busy.0) || a.state != "assigned", "the adopted apple went to another arm: {a:?}");
+    }
+    // 2. Stop it for longer than the watchdog: every agent holds retracted.
     d.wait_for_coordinator(Duration::from_secs(60), "a first pick and an arm busy", |s| {
         (s.apples_by_state["picked"] >= 1 && s.arms.iter().any(|a| !a.queue.is_empty())).then_some(())
     });
+    let picks_at_stop = scene_picks_so_far(&mut d);
     let stopped_at = Instant::now();
     d.kill("coordinator");
-    // Every agent trips its watchdog (2 s) and ends retracted and idle.
     let watchdog_s = 2.0;
     let mut tripped_after = BTreeMap::new();
     wait_until(Duration::from_secs(30), "every agent to hold retracted", || {
@@ -126,17 +141,23 @@ fn a_stopped_coordinator_holds_the_agents_and_a_restarted_one_finishes_without_d
         assert!(*t < watchdog_s + 1.0, "arm {a} tripped only after {t:.2} s");
     }
     assert_eq!(tripped_after.len(), ARMS.len());
+    // 3. A new coordinator: the harvest resumes and ends with no apple picked twice.
     d.spawn("coordinator", &["coordinator"]);
     let s = d.wait_for_coordinator(Duration::from_secs(180), "the restarted coordinator to finish", |s| s.finished.then(|| s.clone()));
     assert!(d.terminate("scene"));
     check_book(&d, &s);
     let r = scene_report(&d);
     let picks = r["picked_by"].as_object().map_or(0, serde_json::Map::len);
-    assert!(picks >= 3, "the harvest went on after the restart: {r}");
+    assert!(picks > picks_at_stop, "no pick after the restart: {picks_at_stop} before, {picks} at the end: {r}");
     for a in ARMS {
         let st = d.arm_status(a).expect("agent alive");
         assert!(!st.watchdog_tripped, "arm {a} works again: {st:?}");
     }
+}
+
+/// Picks so far, as the arms report them (their status counts).
+fn scene_picks_so_far(d: &mut Deployment) -> usize {
+    ARMS.iter().filter_map(|&a| d.arm_status(a)).map(|s| s.picks as usize).sum()
 }
 
 #[test]
@@ -175,12 +196,16 @@ fn bad_messages_are_counted_and_a_detection_out_of_reach_says_why() {
 #[test]
 fn up_starts_the_bank_and_ctrl_c_stops_every_process() {
     let _one = lock();
-    /// Stops `up` (which stops its children) if the test fails half-way.
+    /// Stops `up` and its children if the test fails half-way: `up` leads a
+    /// process group of its own, so whatever is left of it is killed with it.
     struct Up(std::process::Child);
     impl Drop for Up {
         fn drop(&mut self) {
             signal(&self.0, nix::sys::signal::Signal::SIGINT);
-            let _ = self.0.wait();
+            stop_within(&mut self.0, Duration::from_secs(20));
+            if let Ok(pid) = i32::try_from(self.0.id()) {
+                let _ = nix::sys::signal::killpg(nix::unistd::Pid::from_raw(pid), nix::sys::signal::Signal::SIGKILL);
+            }
         }
     }
     let mut d = Deployment::new("bank-3-small.toml", "");
@@ -188,6 +213,7 @@ fn up_starts_the_bank_and_ctrl_c_stops_every_process() {
         .args(["up", "--config"])
         .arg(d.config())
         .stderr(std::fs::File::create(d.file("up.log")).expect("log"))
+        .process_group(0)
         .spawn()
         .expect("start up");
     let mut up = Up(up);

@@ -134,7 +134,7 @@ impl Deployment {
     pub fn terminate(&mut self, name: &str) -> bool {
         let mut c = self.children.remove(name).unwrap_or_else(|| panic!("no child {name}"));
         signal(&c, nix::sys::signal::Signal::SIGTERM);
-        c.wait().is_ok_and(|s| s.success())
+        stop_within(&mut c, Duration::from_secs(20))
     }
 
     /// The child's log so far.
@@ -213,6 +213,23 @@ impl Drop for Deployment {
         for c in self.children.values_mut() {
             let _ = c.kill();
             let _ = c.wait();
+        }
+    }
+}
+
+/// Waits up to `grace` for a child to exit; kills it after that. Whether it
+/// exited by itself with success.
+pub fn stop_within(c: &mut Child, grace: Duration) -> bool {
+    let deadline = Instant::now() + grace;
+    loop {
+        match c.try_wait() {
+            Ok(Some(status)) => return status.success(),
+            Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(20)),
+            _ => {
+                let _ = c.kill();
+                let _ = c.wait();
+                return false;
+            }
         }
     }
 }

@@ -275,8 +275,10 @@ impl Coordinator {
             Message::ArmStatus(s) => {
                 if let Some(slot) = self.arms.get_mut(&s.arm) {
                     slot.phase = s.phase;
+                    // A dead arm's late state must not take an apple back.
                     if let Some(apple) = s.apple
                         && slot.apple.is_none()
+                        && slot.alive
                     {
                         self.adopt(now_s, s.arm, apple);
                     }
@@ -541,7 +543,13 @@ impl Coordinator {
         }
         let x = self.platform_x_m(now_s);
         let workable = |arm: ArmId| self.arms.get(&arm).is_some_and(|s| s.alive && s.phase != ArmPhase::Halted);
-        !self.waiting.iter().filter_map(|id| self.apples.get(id)).any(|a| a.windows.iter().any(|w| w.contains(x) && workable(w.arm)))
+        // The same test `tick` applies when parked: in the window, with the margin left.
+        let margin = self.params.min_window_left_m;
+        !self
+            .waiting
+            .iter()
+            .filter_map(|id| self.apples.get(id))
+            .any(|a| a.windows.iter().any(|w| w.contains(x) && w.to_x_m - x >= margin && workable(w.arm)))
     }
 
     /// Arms appearing and going away, oldest first (the last few hundred).
@@ -594,6 +602,7 @@ impl Coordinator {
             platform_x_m: self.platform_x_m(now_s),
             malformed_messages: self.stats.malformed,
             replans: self.stats.replans,
+            adopted: self.stats.adopted,
             replan_p50_us: 0.0,
             replan_max_us: 0.0,
         }
@@ -861,6 +870,17 @@ mod tests {
         assert_eq!(r.apples_by_state["picked"], 1);
         assert_eq!(r.apples_by_state["unassigned"], 0);
         assert_eq!(r.apples.len(), 1);
+    }
+
+    #[test]
+    fn a_gone_arm_adopts_nothing() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        c.arm_alive(1.0, ArmId(0), false);
+        c.handle(1.01, &working_on(0, Some(5)));
+        detect(&mut c, 5, [0.0, 1.3, 1.6]);
+        assert_eq!(c.apple(AppleId(5)).unwrap().state, AppleState::Unassigned, "a late state of a dead arm");
+        assert_eq!(c.stats().adopted, 0);
+        c.check_invariants().unwrap();
     }
 
     #[test]

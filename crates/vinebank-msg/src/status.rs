@@ -112,6 +112,8 @@ pub struct CoordinatorStatusReport {
     pub malformed_messages: u64,
     /// Re-plans run.
     pub replans: u64,
+    /// Picks in flight taken over from arms (after a coordinator restart).
+    pub adopted: u64,
     /// Re-plan latency (one planning call), median, us.
     pub replan_p50_us: f64,
     /// Re-plan latency, largest, us.

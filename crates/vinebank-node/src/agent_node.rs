@@ -35,6 +35,9 @@ pub struct AgentSummary {
     pub realtime: bool,
 }
 
+/// The most periods a stalled control loop replays to catch up (0.2 s at 1 kHz).
+const MAX_CATCH_UP_PERIODS: u64 = 200;
+
 enum ToControl {
     Message(Message),
 }
@@ -95,41 +98,43 @@ pub fn run_agent<T: Transport>(
 
     let mut malformed = 0u64;
     let mut rx: Vec<Received> = Vec::new();
-    let mut net_error = None;
-    while !stop.is_set() && !control.is_finished() {
-        if let Err(e) = transport.wait(Duration::from_millis(50)) {
-            net_error = Some(e);
-            break;
-        }
-        for &sub in &subs {
-            rx.clear();
-            transport.poll(sub, &mut rx)?;
-            for r in &rx {
-                match decode_received(r) {
-                    Ok(Incoming::Message(m)) => {
-                        let _ = to_control.send(ToControl::Message(m));
+    // Any network error ends the loop, but the control thread is always
+    // stopped and joined, and its last words always go out.
+    let mut net = || -> Result<(), vinebank_transport::TransportError> {
+        while !stop.is_set() && !control.is_finished() {
+            transport.wait(Duration::from_millis(50))?;
+            for &sub in &subs {
+                rx.clear();
+                transport.poll(sub, &mut rx)?;
+                for r in &rx {
+                    match decode_received(r) {
+                        Ok(Incoming::Message(m)) => {
+                            let _ = to_control.send(ToControl::Message(m));
+                        }
+                        Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
                     }
-                    Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
+                }
+            }
+            while let Ok(out) = from_control.try_recv() {
+                match out {
+                    FromControl::Publish(m) => transport.publish(&m.topic(), &encode(&m))?,
+                    FromControl::Status(json) => transport.serve_status(Peer::Arm(id), json)?,
                 }
             }
         }
-        while let Ok(out) = from_control.try_recv() {
-            match out {
-                FromControl::Publish(m) => transport.publish(&m.topic(), &encode(&m))?,
-                FromControl::Status(json) => transport.serve_status(Peer::Arm(id), json)?,
-            }
-        }
-    }
+        Ok(())
+    };
+    let net_result = net();
     stop.stop();
     let (agent, stats, realtime) = control.join().map_err(|_| NodeError::ControlThread("panicked".into()))?;
     // Last words (a final report, the last state) go out before the token goes.
-    while let Ok(FromControl::Publish(m)) = from_control.try_recv() {
-        let _ = transport.publish(&m.topic(), &encode(&m));
+    while let Ok(out) = from_control.try_recv() {
+        if let FromControl::Publish(m) = out {
+            let _ = transport.publish(&m.topic(), &encode(&m));
+        }
     }
     let _ = transport.undeclare_alive(Peer::Arm(id));
-    if let Some(e) = net_error {
-        return Err(e.into());
-    }
+    net_result?;
     Ok(AgentSummary { arm: id, picks: agent.picks(), timing: stats.snapshot(), malformed, jitter: stats.jitter().clone(), realtime })
 }
 
@@ -170,12 +175,17 @@ fn control_loop(
         k += 1;
         let deadline = start + period.mul_f64(k as f64);
         let now = Instant::now();
+        // Periods the simulated arm must advance this tick: one, or more after a stall.
+        let mut periods = 1u64;
         if deadline > now {
             std::thread::sleep(deadline - now);
         } else if now - deadline > period {
-            // More than a period late: skip ahead instead of bursting.
+            // More than a period late: skip ahead instead of bursting, and
+            // let the simulated arm catch up with the wall clock.
             stats.overrun();
-            k = (now.duration_since(start).as_secs_f64() / period_s).floor() as u64;
+            let due = (now.duration_since(start).as_secs_f64() / period_s).floor() as u64;
+            periods = (due.saturating_sub(k) + 1).clamp(1, MAX_CATCH_UP_PERIODS);
+            k = due;
         }
         let tick = Instant::now();
         stats.tick(tick);
@@ -187,9 +197,12 @@ fn control_loop(
                 other => agent.handle(now_s, other),
             }
         }
-        driver.sync_fruit(agent.current_apple(), agent.platform_x_m(now_s));
-        agent.step(now_s, period_s, &mut driver);
-        driver.advance(period_s);
+        for i in (0..periods).rev() {
+            let t = now_s - i as f64 * period_s;
+            driver.sync_fruit(agent.current_apple(), agent.platform_x_m(t));
+            agent.step(t, period_s, &mut driver);
+            driver.advance(period_s);
+        }
 
         let mut sent = false;
         for m in agent.drain_outbox() {

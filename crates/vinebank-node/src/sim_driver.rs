@@ -38,18 +38,17 @@ impl SimArmDriver {
     pub fn sync_fruit(&mut self, current: Option<AppleId>, platform_x_m: f64) {
         if current != self.fruit_apple {
             self.plant.remove_fruit();
-            if let Some(apple) = current.and_then(|id| self.truth.get(&id)) {
-                let p = self.in_arm(apple.world_m, platform_x_m);
-                self.plant.place_fruit(Fruit { graspable: apple.graspable, ..Fruit::on_tree(p, apple.mass_kg) });
-            }
             self.fruit_apple = current;
-        } else if let Some(apple) = current.and_then(|id| self.truth.get(&id)) {
-            let p = self.in_arm(apple.world_m, platform_x_m);
-            if let Some(f) = self.plant.fruit_mut()
-                && f.state == FruitState::OnTree
-            {
-                f.position_m = p;
-            }
+        }
+        let Some(apple) = current.and_then(|id| self.truth.get(&id)) else { return };
+        let p = self.in_arm(apple.world_m, platform_x_m);
+        match self.plant.fruit_mut() {
+            // Still hanging: it moves in the arm frame while the platform drives.
+            Some(f) if f.state == FruitState::OnTree => f.position_m = p,
+            Some(_) => {}
+            // Not placed yet (the assignment came before the scene's word on
+            // this apple): hang it now.
+            None => self.plant.place_fruit(Fruit { graspable: apple.graspable, ..Fruit::on_tree(p, apple.mass_kg) }),
         }
     }
 
@@ -76,5 +75,28 @@ impl ArmDriver for SimArmDriver {
     }
     fn command(&mut self, cmd: &ArmCommand) {
         self.command = *cmd;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vinebank_config::BankConfig;
+
+    #[test]
+    fn an_apple_the_scene_names_late_is_still_hung() {
+        let bank = BankConfig::embedded_default();
+        let mut d = SimArmDriver::new(&bank.arms[0], 1);
+        d.sync_fruit(Some(AppleId(4)), 0.0);
+        assert!(d.plant().fruit().is_none(), "no word from the scene yet");
+        d.set_truth(&AppleTruth {
+            time_s: 0.0,
+            apples: vec![TrueApple { apple: AppleId(4), world_m: [-0.5, 1.2, 1.4], mass_kg: 0.2, graspable: true }],
+        });
+        d.sync_fruit(Some(AppleId(4)), 0.0);
+        let f = d.plant().fruit().expect("hung once the truth came");
+        assert_eq!(f.state, FruitState::OnTree);
+        d.sync_fruit(None, 0.0);
+        assert!(d.plant().fruit().is_none(), "taken away when the agent moves on");
     }
 }

@@ -86,10 +86,14 @@ pub fn state_latency(samples: usize, gap: Duration) -> Result<LatencyComparison,
     let raw_pub = agent.session().declare_publisher(raw_key.clone()).wait().map_err(|e| ZenohError::Open(e.to_string()))?;
     let topic = Topic::arm(TopicKind::ArmState, ArmId(1));
     let agent_zid = agent.zid();
+    let setup_deadline = Instant::now() + Duration::from_secs(20);
     while !agent.has_subscribers(&topic).unwrap_or(false)
         || !raw_pub.matching_status().wait().map(|m| m.matching()).unwrap_or(false)
         || !coordinator.barrier(&agent_zid, Duration::from_secs(5)).unwrap_or(false)
     {
+        if Instant::now() > setup_deadline {
+            return Err(ZenohError::Open("the two bench sessions did not see each other within 20 s".into()));
+        }
         std::thread::yield_now();
     }
 
@@ -126,18 +130,22 @@ pub fn state_latency(samples: usize, gap: Duration) -> Result<LatencyComparison,
     for i in 0..samples {
         let seq = u32::try_from(i).unwrap_or(u32::MAX);
         let bytes = encode(&status(seq));
+        // A sample that came after its deadline must not count for the next one.
+        while ours_rx.try_recv().is_ok() || raw_rx.try_recv().is_ok() {}
         let sent = Instant::now();
         let _ = agent.publish(&topic, &bytes);
         if let Ok(at) = ours_rx.recv_timeout(deadline) {
             ours_us.push(at.duration_since(sent).as_secs_f64() * 1e6);
         }
         std::thread::sleep(gap);
+        while raw_rx.try_recv().is_ok() {}
         let sent = Instant::now();
         let _ = raw_pub.put(bytes.clone()).wait();
         if let Ok(at) = raw_rx.recv_timeout(deadline) {
             raw_us.push(at.duration_since(sent).as_secs_f64() * 1e6);
         }
         std::thread::sleep(gap);
+        while raw_rx.try_recv().is_ok() {}
         let sent = Instant::now();
         let _ = raw_pub.put(bytes).encoding(tag.clone()).wait();
         if let Ok(at) = raw_rx.recv_timeout(deadline) {

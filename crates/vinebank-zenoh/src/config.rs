@@ -44,12 +44,8 @@ pub fn zenoh_config(section: &ZenohSection, role: Role) -> Result<zenoh::Config,
         })?;
     }
     if role == Role::Router {
-        let connect: Vec<serde_json::Value> = leaves
-            .iter()
-            .find(|(p, _)| p == "connect/endpoints")
-            .and_then(|(_, v)| serde_json::to_value(v).ok())
-            .and_then(|v| v.as_array().cloned())
-            .unwrap_or_default();
+        // From the built config, so endpoints named in a Zenoh file count too.
+        let connect: Vec<serde_json::Value> = endpoints_of(&config).into_iter().map(serde_json::Value::String).collect();
         if connect.is_empty() {
             return Err(ZenohError::Config {
                 file: origin,
@@ -65,6 +61,25 @@ pub fn zenoh_config(section: &ZenohSection, role: Role) -> Result<zenoh::Config,
         set(&mut config, "connect/endpoints", "[]".into())?;
     }
     Ok(config)
+}
+
+/// The endpoints a configuration connects to (a plain list, or every list of
+/// a per-mode map), as strings.
+fn endpoints_of(config: &zenoh::Config) -> Vec<String> {
+    let value = config.get_json("connect/endpoints").ok().and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok());
+    let mut out = Vec::new();
+    let mut push = |v: &serde_json::Value| out.extend(v.as_array().into_iter().flatten().filter_map(|e| e.as_str().map(str::to_owned)));
+    match &value {
+        Some(serde_json::Value::Object(per_mode)) => per_mode.values().for_each(&mut push),
+        Some(v) => push(v),
+        None => {}
+    }
+    out
+}
+
+/// Where the processes of a bank connect (where its router must listen).
+pub fn connect_endpoints(section: &ZenohSection) -> Result<Vec<String>, ZenohError> {
+    Ok(endpoints_of(&zenoh_config(section, Role::AsConfigured)?))
 }
 
 /// The Zenoh configuration of a test or bench session: peer, no multicast,
@@ -134,6 +149,18 @@ mod tests {
         let text = c.to_string();
         assert!(text.contains("client"), "{text}");
         assert!(text.contains("tcp/127.0.0.1:7999"), "{text}");
+    }
+
+    #[test]
+    fn endpoints_are_read_from_a_zenoh_file_too() {
+        let dir = std::env::temp_dir().join(format!("vinebank-zenoh-file-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let file = dir.join("z.json5");
+        std::fs::write(&file, r#"{ mode: "client", connect: { endpoints: ["tcp/127.0.0.1:7123"] } }"#).expect("write");
+        let s = ZenohSection { origin: "bank.toml".into(), file: Some(file.clone()), settings: toml::Table::new() };
+        assert_eq!(connect_endpoints(&s).expect("valid"), vec!["tcp/127.0.0.1:7123".to_owned()]);
+        assert!(zenoh_config(&s, Role::Router).expect("the router listens there").to_string().contains("7123"));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

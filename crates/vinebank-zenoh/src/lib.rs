@@ -12,7 +12,7 @@ pub mod config;
 pub mod router;
 pub mod transport;
 
-pub use config::{Role, free_port, loopback_config, loopback_section, zenoh_config};
+pub use config::{Role, connect_endpoints, free_port, loopback_config, loopback_section, zenoh_config};
 pub use router::Router;
 pub use transport::{SCHEMA_PREFIX, ZenohTransport, encoding_of};
 

@@ -184,7 +184,6 @@ fn coordinator_capacity(n: usize, seconds: f64) -> Result<Capacity> {
     let mut states = 0u64;
     let mut rx: Vec<Received> = Vec::new();
     while start.elapsed().as_secs_f64() < seconds {
-        next += Duration::from_millis(20);
         fleet.wait(next.saturating_duration_since(Instant::now()))?;
         rx.clear();
         fleet.poll(assignments, &mut rx)?;
@@ -211,6 +210,7 @@ fn coordinator_capacity(n: usize, seconds: f64) -> Result<Capacity> {
             fleet.publish(&m.topic(), &encode(&m))?;
         }
         if Instant::now() >= next {
+            next += Duration::from_millis(20);
             for a in &bank.arms {
                 let id = ArmId(a.id);
                 let apple = busy.get(&id).map(|(apple, _)| *apple);

@@ -44,6 +44,12 @@ pub fn stop_on_signals() -> Result<StopFlag> {
                 _ = int.recv() => {}
             }
             flag.stop();
+            // A second signal means now: no clean-up.
+            tokio::select! {
+                _ = term.recv() => {}
+                _ = int.recv() => {}
+            }
+            std::process::exit(130);
         });
     })?;
     Ok(stop)
@@ -217,12 +223,12 @@ pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
         eprintln!("up: {} processes for bank {}; Ctrl-C stops them all", nodes.len(), bank.name);
         watch(&bank, &stop, &mut nodes, args.exit_when_done)
     })();
-    // Agents first (they finish their last words), the router last.
-    for n in nodes.iter_mut().rev() {
-        terminate(n);
-    }
-    for n in &mut nodes {
-        let _ = n.child.wait();
+    // Agents first (they send their last words), then scene and
+    // coordinator, the router last; whoever does not stop in time is killed.
+    let (agents, rest): (Vec<&mut Node>, Vec<&mut Node>) = nodes.iter_mut().partition(|n| n.name.starts_with("agent"));
+    let (router, middle): (Vec<&mut Node>, Vec<&mut Node>) = rest.into_iter().partition(|n| n.name == "router");
+    for group in [agents, middle, router] {
+        stop_group(group);
     }
     eprintln!("up: stopped");
     result
@@ -242,13 +248,11 @@ fn wait_for_router(bank: &BankConfig) -> Result<()> {
     Ok(())
 }
 
-/// The TCP addresses in `[zenoh] connect.endpoints` (where the router listens).
+/// The TCP addresses the bank connects to (where the router listens).
 fn router_addresses(bank: &BankConfig) -> Vec<std::net::SocketAddr> {
-    let endpoints =
-        bank.zenoh.settings.get("connect").and_then(|c| c.get("endpoints")).and_then(|e| e.as_array()).cloned().unwrap_or_default();
-    endpoints
+    vinebank_zenoh::connect_endpoints(&bank.zenoh)
+        .unwrap_or_default()
         .iter()
-        .filter_map(|e| e.as_str())
         .filter_map(|e| e.strip_prefix("tcp/"))
         .filter_map(|a| a.split('#').next())
         .filter_map(|a| a.parse().ok())
@@ -291,10 +295,26 @@ fn watch(bank: &BankConfig, stop: &StopFlag, nodes: &mut [Node], exit_when_done:
     Ok(())
 }
 
-fn terminate(n: &mut Node) {
+/// How long a child may take to stop after SIGTERM before it is killed.
+const STOP_GRACE: Duration = Duration::from_secs(5);
+
+fn stop_group(mut group: Vec<&mut Node>) {
     use nix::sys::signal::{Signal, kill};
     use nix::unistd::Pid;
-    if let Ok(pid) = i32::try_from(n.child.id()) {
-        let _ = kill(Pid::from_raw(pid), Signal::SIGTERM);
+    for n in &group {
+        if let Ok(pid) = i32::try_from(n.child.id()) {
+            let _ = kill(Pid::from_raw(pid), Signal::SIGTERM);
+        }
+    }
+    let deadline = Instant::now() + STOP_GRACE;
+    for n in &mut group {
+        while matches!(n.child.try_wait(), Ok(None)) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if matches!(n.child.try_wait(), Ok(None)) {
+            eprintln!("up: {} did not stop within {} s: killed", n.name, STOP_GRACE.as_secs());
+            let _ = n.child.kill();
+            let _ = n.child.wait();
+        }
     }
 }
