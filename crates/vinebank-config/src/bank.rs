@@ -24,16 +24,15 @@ struct BankFile {
     vision: VisionParams,
     platform: PlatformFile,
     coordinator: CoordinatorSettings,
-    #[serde(default)]
     deploy: DeploySettings,
     #[serde(default)]
     zenoh: Option<toml::Table>,
 }
 
 /// `[deploy]`: settings of the distributed deployment (agent, coordinator
-/// and scene processes). Every key has a default.
+/// and scene processes).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(deny_unknown_fields)]
 pub struct DeploySettings {
     /// With no coordinator heartbeat for this long an agent aborts its pick
     /// and holds retracted, s.
@@ -45,12 +44,6 @@ pub struct DeploySettings {
     /// Run each agent's control thread with real-time (FIFO) scheduling
     /// where the process may (root or CAP_SYS_NICE); normal priority otherwise.
     pub realtime_control: bool,
-}
-
-impl Default for DeploySettings {
-    fn default() -> Self {
-        Self { coordinator_watchdog_s: 2.0, status_period_s: 0.1, apple_truth_period_s: 1.0, realtime_control: true }
-    }
 }
 
 /// `[zenoh]`: passed through to Zenoh's own configuration. Keys are Zenoh's
