@@ -402,11 +402,18 @@ fn the_emergency_stop_halts_an_agent_and_releases_it() {
     d.start_router();
     d.spawn("agent 1", &["agent", "--arm", "1"]);
     wait_until(Duration::from_secs(20), "the agent answers", || d.arm_status(1));
-    let stop =
-        std::process::Command::new(vinebank_bin()).args(["estop", "--reason", "test", "--config"]).arg(d.config()).output().expect("estop");
-    assert!(stop.status.success(), "{}", String::from_utf8_lossy(&stop.stderr));
+    // Engage from the test's own session, to time it: published -> in force in the agent's control loop.
+    let estop = Topic::bank(TopicKind::Estop);
+    wait_until(Duration::from_secs(10), "the agent's estop subscription", || d.transport().has_subscribers(&estop).ok()?.then_some(()));
+    let m = vinebank_msg::Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged: true, reason: "test".into() });
+    let published_at = vinebank_node::wall_now_s();
+    d.transport().publish(&estop, &vinebank_msg::encode(&m)).expect("publish estop");
     let st = wait_until(Duration::from_secs(5), "the arm halted", || d.arm_status(1).filter(|s| s.phase == ArmPhase::Halted));
     assert!(st.faults.iter().any(|f| f.contains("emergency stop")), "{st:?}");
+    let since = st.estop_since_s.expect("the agent says since when");
+    let latency_ms = (since - published_at) * 1e3;
+    println!("emergency stop in force {latency_ms:.2} ms after it was published");
+    assert!((0.0..100.0).contains(&latency_ms), "{latency_ms} ms");
     // Garbage on the agent's own keys is counted and dropped; the agent lives on.
     let t = d.transport();
     t.publish(&Topic::arm(TopicKind::ArmAssignment, vinebank_msg::ArmId(1)), &[0xff, 0xff, 0x01]).expect("publish garbage");
@@ -415,9 +422,14 @@ fn the_emergency_stop_halts_an_agent_and_releases_it() {
         .arg(d.config())
         .output()
         .expect("estop release");
-    assert!(release.status.success());
+    assert!(release.status.success(), "{}", String::from_utf8_lossy(&release.stderr));
     let st = wait_until(Duration::from_secs(5), "the arm released", || d.arm_status(1).filter(|s| s.phase != ArmPhase::Halted));
-    assert!(st.faults.is_empty(), "{st:?}");
+    assert!(st.faults.is_empty() && st.estop_since_s.is_none(), "{st:?}");
+    // The command line engages it too.
+    let stop =
+        std::process::Command::new(vinebank_bin()).args(["estop", "--reason", "cli", "--config"]).arg(d.config()).output().expect("estop");
+    assert!(stop.status.success(), "{}", String::from_utf8_lossy(&stop.stderr));
+    wait_until(Duration::from_secs(5), "the arm halted by the CLI", || d.arm_status(1).filter(|s| s.phase == ArmPhase::Halted));
     assert!(d.terminate("agent 1"), "{}", d.logs());
     assert!(d.log("agent 1").contains("1 malformed"), "the garbage was counted: {}", d.log("agent 1"));
 }

@@ -77,6 +77,7 @@ pub struct Agent {
     last_coordinator_s: Option<f64>,
     watchdog_tripped: bool,
     last_status: Option<ArmStatus>,
+    estop_since_s: Option<f64>,
 }
 
 /// Platform travel after which a running pick's target is moved, m.
@@ -104,6 +105,7 @@ impl Agent {
             last_coordinator_s: None,
             watchdog_tripped: false,
             last_status: None,
+            estop_since_s: None,
         }
     }
 
@@ -138,6 +140,7 @@ impl Agent {
             picks: self.picks,
             faults,
             watchdog_tripped: self.watchdog_tripped,
+            estop_since_s: self.estop_since_s,
             timing,
         }
     }
@@ -228,6 +231,10 @@ impl Agent {
             Message::EmergencyStop(e) => {
                 if e.engaged && !self.estop {
                     self.sequencer.abort(now_s);
+                    self.estop_since_s = Some(now_s);
+                }
+                if !e.engaged {
+                    self.estop_since_s = None;
                 }
                 self.estop = e.engaged;
             }
@@ -519,6 +526,8 @@ mod tests {
         let msgs = run(&mut agent, &mut d, &mut t, 0.05);
         assert_eq!(agent.last_command().rope_speed_mps, 0.0);
         assert!(msgs.iter().any(|m| matches!(m, Message::ArmStatus(s) if s.phase == ArmPhase::Halted)));
+        let since = agent.status_report(t, LoopTiming::default()).estop_since_s.expect("since when");
+        assert!((since - 1.0).abs() < 1e-9, "held since the period it came in: {since}");
         let length = d.0.state().length_m;
         run(&mut agent, &mut d, &mut t, 1.0);
         assert!((d.0.state().length_m - length).abs() < 0.01, "the arm kept moving under e-stop");

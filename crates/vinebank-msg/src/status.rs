@@ -46,6 +46,9 @@ pub struct ArmStatusReport {
     pub faults: Vec<String>,
     /// Whether the coordinator watchdog holds the arm.
     pub watchdog_tripped: bool,
+    /// Since when (agent time, s) an emergency stop holds the arm: the
+    /// control period in which it took effect.
+    pub estop_since_s: Option<f64>,
     /// Control-loop timing.
     pub timing: LoopTiming,
 }
