@@ -800,21 +800,8 @@ mod tests {
     }
 
     fn working_on(arm: u16, apple: Option<u32>) -> Message {
-        Message::ArmStatus(vinebank_msg::ArmStatus {
-            arm: ArmId(arm),
-            time_s: 1.0,
-            phase: if apple.is_some() { ArmPhase::Extend } else { ArmPhase::Idle },
-            apple: apple.map(AppleId),
-            tip_arm_m: [0.1, 0.0, 0.0],
-            length_m: 0.1,
-            pitch_deg: 0.0,
-            rotation_deg: 0.0,
-            setpoint: [0.1, 0.0, 0.0],
-            motor_deg: [0.0; 3],
-            pressure_pa: 20_000.0,
-            picks: 0,
-            fault: None,
-        })
+        let phase = if apple.is_some() { ArmPhase::Extend } else { ArmPhase::Idle };
+        Message::ArmStatus(vinebank_msg::ArmStatus::synthetic(ArmId(arm), 1.0, phase, apple.map(AppleId)))
     }
 
     #[test]

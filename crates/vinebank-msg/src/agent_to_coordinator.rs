@@ -55,6 +55,29 @@ pub struct ArmStatus {
     pub fault: Option<String>,
 }
 
+impl ArmStatus {
+    /// The state of a straight, short arm in `phase`, working on `apple`:
+    /// what tools and benchmarks publish for arms they simulate without a plant.
+    #[must_use]
+    pub fn synthetic(arm: ArmId, time_s: f64, phase: ArmPhase, apple: Option<AppleId>) -> Self {
+        Self {
+            arm,
+            time_s,
+            phase,
+            apple,
+            tip_arm_m: [0.3, 0.0, 0.0],
+            length_m: 0.3,
+            pitch_deg: 0.0,
+            rotation_deg: 0.0,
+            setpoint: [0.3, 0.0, 0.0],
+            motor_deg: [0.0; 3],
+            pressure_pa: 20_000.0,
+            picks: 0,
+            fault: None,
+        }
+    }
+}
+
 /// How a pick ended, on the wire.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum PickResult {

@@ -58,19 +58,8 @@ fn stats(mut us: Vec<f64>) -> LatencyStats {
 
 fn status(seq: u32) -> Message {
     Message::ArmStatus(ArmStatus {
-        arm: ArmId(1),
-        time_s: f64::from(seq) * 0.02,
-        phase: ArmPhase::Extend,
-        apple: Some(AppleId(seq)),
-        tip_arm_m: [0.5, 0.1, -0.2],
-        length_m: 0.55,
-        pitch_deg: 20.0,
-        rotation_deg: 300.0,
-        setpoint: [0.9, 20.0, 300.0],
-        motor_deg: [10.0, 0.0, 90.0],
-        pressure_pa: 55_000.0,
         picks: seq,
-        fault: None,
+        ..ArmStatus::synthetic(ArmId(1), f64::from(seq) * 0.02, ArmPhase::Extend, Some(AppleId(seq)))
     })
 }
 

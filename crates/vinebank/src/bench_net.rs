@@ -214,7 +214,12 @@ fn coordinator_capacity(n: usize, seconds: f64) -> Result<Capacity> {
             for a in &bank.arms {
                 let id = ArmId(a.id);
                 let apple = busy.get(&id).map(|(apple, _)| *apple);
-                let m = Message::ArmStatus(synthetic_status(id, apple));
+                let m = Message::ArmStatus(ArmStatus::synthetic(
+                    id,
+                    vinebank_node::wall_now_s(),
+                    if apple.is_some() { ArmPhase::Extend } else { ArmPhase::Idle },
+                    apple,
+                ));
                 fleet.publish(&m.topic(), &encode(&m))?;
                 states += 1;
             }
@@ -229,22 +234,4 @@ fn coordinator_capacity(n: usize, seconds: f64) -> Result<Capacity> {
         replans.push(*v);
     }
     Ok(Capacity { states_per_s: states as f64 / elapsed, replans })
-}
-
-fn synthetic_status(arm: ArmId, apple: Option<AppleId>) -> ArmStatus {
-    ArmStatus {
-        arm,
-        time_s: vinebank_node::wall_now_s(),
-        phase: if apple.is_some() { ArmPhase::Extend } else { ArmPhase::Idle },
-        apple,
-        tip_arm_m: [0.3, 0.0, 0.0],
-        length_m: 0.3,
-        pitch_deg: 0.0,
-        rotation_deg: 0.0,
-        setpoint: [0.3, 0.0, 0.0],
-        motor_deg: [0.0; 3],
-        pressure_pa: 20_000.0,
-        picks: 0,
-        fault: None,
-    }
 }

@@ -13,7 +13,8 @@ use vinebank_node::StopFlag;
 use vinebank_transport::{Peer, Transport};
 use vinebank_zenoh::{Role, ZenohTransport, zenoh_config};
 
-/// Loads the bank of a deployment command (`--config`, `--arm-config`).
+/// Loads the bank a command names (`--config`, `--arm-config`; the embedded
+/// default without either): `sim` and every deployment command.
 pub fn load_bank(config: Option<&Path>, arm_config: Option<&Path>) -> Result<BankConfig> {
     Ok(match (config, arm_config) {
         (path, Some(arm)) => BankConfig::load_with_arm(path, arm)?,

@@ -13,11 +13,7 @@ fn bank_for(args: &SimArgs, arm_config: Option<&Path>) -> Result<BankConfig> {
     if args.config.is_some() && args.arms.is_some() {
         bail!("--arms lays arms out on the default frame; it cannot be combined with --config");
     }
-    let mut bank = match (&args.config, arm_config) {
-        (path, Some(arm)) => BankConfig::load_with_arm(path.as_deref(), arm)?,
-        (Some(path), None) => BankConfig::load(path)?,
-        (None, None) => BankConfig::embedded_default(),
-    };
+    let mut bank = crate::deploy_cmd::load_bank(args.config.as_deref(), arm_config)?;
     if let Some(n) = args.arms {
         ensure!((1..=64).contains(&n), "--arms {n} must be between 1 and 64");
         bank = bank.with_generated_arms(n);
