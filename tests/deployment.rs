@@ -117,6 +117,24 @@ impl Deployment {
         }
     }
 
+    /// Waits for a child to exit by itself; its status, or None after `timeout`.
+    ///
+    /// # Panics
+    /// If there is no such child.
+    pub fn wait_exit(&mut self, name: &str, timeout: Duration) -> Option<std::process::ExitStatus> {
+        let c = self.children.get_mut(name).unwrap_or_else(|| panic!("no child {name}"));
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Ok(Some(status)) = c.try_wait() {
+                return Some(status);
+            }
+            if Instant::now() > deadline {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
     /// SIGKILLs a child (no clean-up: a crash).
     ///
     /// # Panics

@@ -1,6 +1,7 @@
 //! Helpers shared by vinebank's integration tests.
 
 pub mod deployment;
+pub mod rrd;
 
 use std::path::PathBuf;
 use std::process::{Command, Output};

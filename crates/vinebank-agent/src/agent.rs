@@ -157,6 +157,12 @@ impl Agent {
         &self.params
     }
 
+    /// The state the agent published last (None before the first).
+    #[must_use]
+    pub fn last_status(&self) -> Option<&ArmStatus> {
+        self.last_status.as_ref()
+    }
+
     /// The pick phase.
     #[must_use]
     pub fn phase(&self) -> PickPhase {

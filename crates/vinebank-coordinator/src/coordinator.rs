@@ -579,7 +579,7 @@ impl Coordinator {
                     AppleState::Expired => ("expired", None, None),
                 };
                 *by_state.entry(state.to_owned()).or_insert(0) += 1;
-                AppleEntry { apple: a.id, state: state.to_owned(), arm, reason, world_m: a.world_m.into() }
+                AppleEntry { apple: a.id, state: state.to_owned(), arm, reason, world_m: a.world_m.into(), diameter_m: Some(a.diameter_m) }
             })
             .collect();
         CoordinatorStatusReport {
@@ -605,6 +605,7 @@ impl Coordinator {
             adopted: self.stats.adopted,
             replan_p50_us: 0.0,
             replan_max_us: 0.0,
+            replan_last_us: 0.0,
         }
     }
 

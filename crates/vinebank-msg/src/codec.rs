@@ -127,11 +127,53 @@ pub fn status_to_json<T: Serialize>(report: &T) -> Vec<u8> {
     serde_json::to_vec(report).unwrap_or_default()
 }
 
+/// Decodes a status report from its JSON (what `status_to_json` made):
+/// tools reading `.../status` answers. Trailing data is an error.
+pub fn status_from_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+    serde_json::from_slice(bytes).map_err(|e| DecodeError::Json(e.to_string()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn status_reports_round_trip_through_json_and_reject_junk() {
+        let c = vinebank_status_sample();
+        let back: CoordinatorStatusReport = status_from_json(&status_to_json(&c)).unwrap();
+        assert_eq!(back, c);
+        let mut junk = status_to_json(&c);
+        junk.extend_from_slice(b" {}");
+        assert!(status_from_json::<CoordinatorStatusReport>(&junk).is_err());
+        assert!(status_from_json::<CoordinatorStatusReport>(b"[1,2]").is_err());
+    }
+
+    fn vinebank_status_sample() -> CoordinatorStatusReport {
+        CoordinatorStatusReport {
+            time_s: 1.0,
+            apples_by_state: std::collections::BTreeMap::from([("picked".to_owned(), 1)]),
+            arms: vec![],
+            arm_events: vec![],
+            apples: vec![AppleEntry {
+                apple: AppleId(3),
+                state: "picked".into(),
+                arm: Some(ArmId(1)),
+                reason: None,
+                world_m: [1.0, 1.2, 1.5],
+                diameter_m: Some(0.08),
+            }],
+            finished: false,
+            platform_x_m: 0.5,
+            malformed_messages: 0,
+            replans: 2,
+            adopted: 0,
+            replan_p50_us: 10.0,
+            replan_max_us: 20.0,
+            replan_last_us: 12.0,
+        }
+    }
 
     fn samples() -> Vec<Message> {
         vec![

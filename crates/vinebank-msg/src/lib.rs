@@ -22,7 +22,7 @@ pub mod status;
 pub mod topic;
 
 pub use agent_to_coordinator::{ArmPhase, ArmStatus, Heartbeat, PickReport, PickResult};
-pub use codec::{DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, encode, schema_of, status_to_json};
+pub use codec::{DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, encode, schema_of, status_from_json, status_to_json};
 pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop};
 pub use ids::{AppleId, ArmId};
 pub use scene_to_agent::{AppleTruth, TrueApple};

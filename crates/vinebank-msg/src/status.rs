@@ -66,6 +66,9 @@ pub struct AppleEntry {
     pub reason: Option<String>,
     /// Row-frame position, m.
     pub world_m: [f64; 3],
+    /// Diameter as vision measured it, m (absent from older coordinators).
+    #[serde(default)]
+    pub diameter_m: Option<f64>,
 }
 
 /// One arm as the coordinator sees it.
@@ -121,4 +124,7 @@ pub struct CoordinatorStatusReport {
     pub replan_p50_us: f64,
     /// Re-plan latency, largest, us.
     pub replan_max_us: f64,
+    /// Latency of the latest re-plan, us (0 before the first).
+    #[serde(default)]
+    pub replan_last_us: f64,
 }

@@ -48,6 +48,7 @@ pub fn run_coordinator<T: Transport>(mut transport: T, bank: &BankConfig, stop: 
         let mut s = core.status_report(now_s);
         s.replan_p50_us = replan.quantile(0.5);
         s.replan_max_us = replan.max();
+        s.replan_last_us = replan.last();
         s
     };
     while !stop.is_set() {

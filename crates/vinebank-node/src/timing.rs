@@ -37,6 +37,16 @@ impl Samples {
         self.count
     }
 
+    /// The sample added last; 0 when empty.
+    #[must_use]
+    pub fn last(&self) -> f64 {
+        if self.values.len() < self.capacity {
+            self.values.last().copied().unwrap_or(0.0)
+        } else {
+            self.values[(self.next + self.capacity - 1) % self.capacity]
+        }
+    }
+
     /// The `q` quantile (0..1) of the window; 0 when empty.
     #[must_use]
     pub fn quantile(&self, q: f64) -> f64 {
@@ -198,6 +208,9 @@ mod tests {
             s.push(1.0);
         }
         assert_eq!(s.quantile(0.99), 1.0, "the window slid");
+        s.push(7.0);
+        assert_eq!(s.last(), 7.0, "the last sample, after the window wrapped");
+        assert_eq!(Samples::new(4).last(), 0.0);
         assert_eq!(s.max(), 100.0, "the largest is kept");
         assert_eq!(s.count(), 200);
     }

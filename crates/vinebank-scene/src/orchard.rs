@@ -31,6 +31,15 @@ pub struct OrchardParams {
     pub grasp_failure_rate: f64,
 }
 
+impl OrchardParams {
+    /// Where the trunks stand along the row, m: one per spacing, centred in it.
+    #[must_use]
+    pub fn trunks_x_m(&self) -> Vec<f64> {
+        let trees = (self.row_length_m / self.tree_spacing_m).floor().max(0.0) as usize;
+        (0..trees).map(|k| self.tree_spacing_m * (k as f64 + 0.5)).collect()
+    }
+}
+
 /// One apple as it really is.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Apple {
@@ -62,8 +71,7 @@ impl Orchard {
     #[must_use]
     pub fn generate(params: &OrchardParams, seed: u64) -> Self {
         let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x0A11_E5EE_D000_0001);
-        let trees = (params.row_length_m / params.tree_spacing_m).floor().max(0.0) as usize;
-        let trunks_x_m: Vec<f64> = (0..trees).map(|k| params.tree_spacing_m * (k as f64 + 0.5)).collect();
+        let trunks_x_m = params.trunks_x_m();
         let mut apples = Vec::new();
         let span = |rng: &mut Pcg64Mcg, [lo, hi]: [f64; 2]| if hi > lo { rng.random_range(lo..hi) } else { lo };
         for &x in &trunks_x_m {

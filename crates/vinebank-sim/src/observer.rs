@@ -6,6 +6,12 @@ use crate::world::World;
 pub trait Observer {
     /// Called after each control step with read access to everything.
     fn on_step(&mut self, world: &World);
+
+    /// Runs the coordinator's tick; an observer at the edge may time it
+    /// (the world itself reads no clock). Must call `tick` exactly once.
+    fn around_coordinator_tick(&mut self, tick: &mut dyn FnMut()) {
+        tick();
+    }
 }
 
 /// Observes nothing.

@@ -269,7 +269,8 @@ impl World {
                     _ => {}
                 }
             }
-            self.coordinator.tick(now);
+            let coordinator = &mut self.coordinator;
+            observer.around_coordinator_tick(&mut || coordinator.tick(now));
             let out: Vec<Message> = self.coordinator.drain_outbox().collect();
             for m in &out {
                 Self::publish(&mut self.coord, m);

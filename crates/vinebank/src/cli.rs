@@ -53,6 +53,8 @@ pub enum Command {
     Estop(EstopArgs),
     /// Deployment benchmarks: control-loop jitter, state latency, coordinator capacity.
     BenchNet(BenchNetArgs),
+    /// Join a running bank as a passive observer and record it for Rerun until Ctrl-C.
+    Record(RecordArgs),
 }
 
 /// The bank config every deployment command reads.
@@ -225,6 +227,43 @@ pub struct SimArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Where the Rerun view goes (none: no recording).
+    #[command(flatten)]
+    pub view: ViewArgs,
+}
+
+/// Where a Rerun recording goes (`sim` and `record`).
+#[derive(Debug, Args, Clone)]
+pub struct ViewArgs {
+    /// Write a Rerun recording (.rrd); open it with `rerun FILE`.
+    #[arg(long, value_name = "FILE")]
+    pub rrd: Option<PathBuf>,
+    /// Start a Rerun viewer here and stream to it (needs `rerun` on the PATH).
+    #[arg(long, conflicts_with_all = ["rrd", "connect"])]
+    pub spawn: bool,
+    /// Stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
+    #[arg(long, value_name = "URL", conflicts_with = "rrd")]
+    pub connect: Option<String>,
+    /// Frames per second of the view (bodies, targets, plots), in simulated time for `sim`.
+    #[arg(long, default_value_t = 30.0)]
+    pub view_rate_hz: f64,
+}
+
+/// `vinebank record ...`
+#[derive(Debug, Args)]
+pub struct RecordArgs {
+    /// The bank.
+    #[command(flatten)]
+    pub deploy: DeployArgs,
+    /// Where the recording goes (--rrd, --connect or --spawn).
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// Seconds between flushes of the recording to its sink (the file is valid up to the last one).
+    #[arg(long, default_value_t = 1.0)]
+    pub flush_s: f64,
+    /// Stop once the coordinator says the harvest is finished.
+    #[arg(long)]
+    pub exit_when_done: bool,
 }
 
 /// `vinebank bench ...`

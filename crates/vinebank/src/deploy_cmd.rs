@@ -273,7 +273,7 @@ fn watch(bank: &BankConfig, stop: &StopFlag, nodes: &mut [Node], exit_when_done:
         if Instant::now() >= next_query {
             next_query = Instant::now() + Duration::from_secs(1);
             if let Some(json) = t.query_status(Peer::Coordinator, Duration::from_millis(500))?
-                && let Ok(s) = serde_json::from_slice::<CoordinatorStatusReport>(&json)
+                && let Ok(s) = vinebank_msg::status_from_json::<CoordinatorStatusReport>(&json)
             {
                 if last_print.elapsed() >= Duration::from_secs(5) {
                     last_print = Instant::now();

@@ -1,13 +1,14 @@
 //! `vinebank sim` and `vinebank bench`: the edge around `vinebank-sim`
 //! (wall clock, progress bar, files).
 
-use crate::cli::{BenchArgs, SimArgs};
+use crate::cli::{BenchArgs, SimArgs, ViewArgs};
 use anyhow::{Context, Result, bail, ensure};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
 use vinebank_sim::{NoObserver, Report, SimOptions, World};
+use vinebank_view::{BankView, SimRecorder, ViewClock, ViewSink, ViewStats};
 
 fn bank_for(args: &SimArgs, arm_config: Option<&Path>) -> Result<BankConfig> {
     if args.config.is_some() && args.arms.is_some() {
@@ -37,11 +38,14 @@ pub fn sim(args: &SimArgs, arm_config: Option<&Path>) -> Result<()> {
     bar.set_style(
         ProgressStyle::with_template("{spinner} [{bar:30}] {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "),
     );
+    let mut recorder = open_view(&args.view, &world)?.map(|view| SimRecorder::new(view, &world, args.view.view_rate_hz));
     let start = Instant::now();
-    let mut observer = NoObserver;
     let mut last_draw = 0.0;
     while !world.done() {
-        world.step(&mut observer);
+        match recorder.as_mut() {
+            Some(r) => world.step(r),
+            None => world.step(&mut NoObserver),
+        }
         if world.time_s - last_draw >= 1.0 {
             last_draw = world.time_s;
             let picked = world.coordinator.apples().filter(|a| matches!(a.state, vinebank_coordinator::AppleState::Picked { .. })).count();
@@ -59,8 +63,15 @@ pub fn sim(args: &SimArgs, arm_config: Option<&Path>) -> Result<()> {
         }
     }
     bar.finish_and_clear();
+    let view_stats = match recorder {
+        Some(r) => Some(r.finish(&world).context("recording the view")?),
+        None => None,
+    };
     let report = world.report(start.elapsed().as_secs_f64());
     print_summary(&report);
+    if let Some(v) = view_stats {
+        print_view_summary(&args.view, &v, report.sim_duration_s);
+    }
     for (reason, n) in world.miss_reasons() {
         println!("  {n:>6}  {reason}");
     }
@@ -69,6 +80,53 @@ pub fn sim(args: &SimArgs, arm_config: Option<&Path>) -> Result<()> {
         std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
+}
+
+/// Opens the Rerun view the arguments ask for (none without --rrd, --spawn or --connect).
+pub fn open_view_for(view: &ViewArgs, bank: &BankConfig, clock: ViewClock) -> Result<Option<BankView>> {
+    ensure!(
+        view.view_rate_hz.is_finite() && view.view_rate_hz > 0.0 && view.view_rate_hz <= 1000.0,
+        "--view-rate-hz {} must be in (0, 1000]",
+        view.view_rate_hz
+    );
+    let sink = if let Some(path) = &view.rrd {
+        ViewSink::File(path.clone())
+    } else if let Some(url) = &view.connect {
+        ViewSink::Connect(url.clone())
+    } else if view.spawn {
+        ViewSink::Spawn
+    } else {
+        return Ok(None);
+    };
+    Ok(Some(BankView::open(&sink, bank, clock)?))
+}
+
+fn open_view(view: &ViewArgs, world: &World) -> Result<Option<BankView>> {
+    open_view_for(view, &world.bank, ViewClock::Sim)
+}
+
+/// Prints where the recording went and how big it is.
+pub fn print_view_summary(view: &ViewArgs, v: &ViewStats, covered_s: f64) {
+    println!("{}", view_summary(view, v, covered_s));
+}
+
+/// Where the recording went and how big it is, as one line.
+pub fn view_summary(view: &ViewArgs, v: &ViewStats, covered_s: f64) -> String {
+    let what = format!("{} frames, {} bodies, {} apple updates, {} events", v.frames, v.bodies, v.apple_updates, v.events);
+    match &view.rrd {
+        Some(path) => {
+            let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+            let per_min = if covered_s > 0.0 { bytes as f64 / (covered_s / 60.0) } else { 0.0 };
+            format!(
+                "  recording             {} ({:.1} MB, {:.2} MB per minute covered; {what}); view it with `rerun {}`",
+                path.display(),
+                bytes as f64 / 1e6,
+                per_min / 1e6,
+                path.display()
+            )
+        }
+        None => format!("  view                  streamed to the viewer ({what})"),
+    }
 }
 
 /// Simulated time the platform needs to pass the row (for the progress bar).

@@ -1,0 +1,475 @@
+//! What the view knows of the bank: every apple's mark, every arm's last
+//! state, and the text events their changes make.
+//!
+//! Pure (no Rerun, no clock): the simulation feed fills it from the world,
+//! the traffic feed from the bank's messages; the recorder draws it. Both
+//! feeds go through the same transitions, so both make the same events.
+
+use std::collections::BTreeMap;
+use vinebank_msg::{AppleId, ArmId, ArmPhase, ArmStatus, Assignment, Cancel, CoordinatorStatusReport, Detections, PickReport, PickResult};
+
+/// An apple's state as drawn (one colour each).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum AppleLook {
+    /// Waiting for an arm.
+    Unassigned,
+    /// An arm is on it.
+    Assigned,
+    /// In a catcher.
+    Picked,
+    /// Tried and missed.
+    Missed,
+    /// Given up after arm failures.
+    Failed,
+    /// No arm can hold it anywhere on the path.
+    Unreachable,
+    /// Its reach windows passed with no arm free.
+    Expired,
+}
+
+impl AppleLook {
+    /// Every look, in class-id order.
+    pub const ALL: [Self; 7] =
+        [Self::Unassigned, Self::Assigned, Self::Picked, Self::Missed, Self::Failed, Self::Unreachable, Self::Expired];
+
+    /// The coordinator's name of the state (`picked`, ...), also the last
+    /// part of the `coordinator/apples/<state>` series path.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Unassigned => "unassigned",
+            Self::Assigned => "assigned",
+            Self::Picked => "picked",
+            Self::Missed => "missed",
+            Self::Failed => "failed",
+            Self::Unreachable => "unreachable",
+            Self::Expired => "expired",
+        }
+    }
+
+    /// The look of a coordinator state name.
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|l| l.name() == name)
+    }
+
+    /// The class id in the recording's annotation context (the index in [`Self::ALL`]).
+    #[must_use]
+    pub fn class_id(self) -> u16 {
+        Self::ALL.iter().position(|l| *l == self).unwrap_or(0) as u16
+    }
+
+    /// Display colour, RGBA.
+    #[must_use]
+    pub fn rgba(self) -> [u8; 4] {
+        match self {
+            Self::Unassigned => [200, 30, 40, 255],   // ripe red, waiting
+            Self::Assigned => [255, 200, 0, 255],     // yellow: an arm is on it
+            Self::Picked => [40, 200, 90, 255],       // green: in the catcher
+            Self::Missed => [255, 120, 20, 255],      // orange
+            Self::Failed => [120, 60, 30, 255],       // brown
+            Self::Unreachable => [150, 90, 220, 255], // violet
+            Self::Expired => [130, 130, 130, 255],    // grey
+        }
+    }
+}
+
+/// One apple as the view shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AppleMark {
+    /// The apple.
+    pub apple: AppleId,
+    /// Row-frame position (the vision estimate), m.
+    pub world_m: [f64; 3],
+    /// Diameter, m.
+    pub diameter_m: f64,
+    /// State.
+    pub look: AppleLook,
+    /// The arm it is assigned to, or that picked or missed it.
+    pub arm: Option<ArmId>,
+    /// Why, for missed, failed and unreachable apples.
+    pub reason: Option<String>,
+}
+
+impl AppleMark {
+    /// The label drawn on hover: id, state and owner.
+    #[must_use]
+    pub fn label(&self) -> String {
+        match (self.look, self.arm) {
+            (AppleLook::Assigned, Some(a)) => format!("apple {} assigned to arm {}", self.apple.0, a.0),
+            (look, Some(a)) => format!("apple {} {} by arm {}", self.apple.0, look.name(), a.0),
+            (look, None) => format!("apple {} {}", self.apple.0, look.name()),
+        }
+    }
+}
+
+/// Severity of a text event (the Rerun text-log level).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventLevel {
+    /// Routine: assignments.
+    Debug,
+    /// Outcomes: picks, arms coming back.
+    Info,
+    /// Misses, unreachable apples, halts, arms gone.
+    Warn,
+    /// Faults and apples given up.
+    Error,
+}
+
+/// A text event: a pick outcome, a fault, an arm appearing or going.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewEvent {
+    /// Severity.
+    pub level: EventLevel,
+    /// What happened, for people.
+    pub text: String,
+}
+
+/// What the view knows of one arm.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ArmSeen {
+    /// Its last state.
+    pub status: Option<ArmStatus>,
+    /// Whether it is there (liveliness); None until first heard of.
+    pub alive: Option<bool>,
+}
+
+/// The view's book: apples, arms, platform and pending events.
+#[derive(Debug, Clone, Default)]
+pub struct ViewBook {
+    apples: BTreeMap<AppleId, AppleMark>,
+    apples_changed: bool,
+    arms: BTreeMap<ArmId, ArmSeen>,
+    events: Vec<ViewEvent>,
+    platform_x_m: f64,
+    replan_samples_us: Vec<f64>,
+    replans_seen: u64,
+}
+
+impl ViewBook {
+    /// A book for these arms (liveliness unknown until first heard of).
+    #[must_use]
+    pub fn new(arms: impl IntoIterator<Item = ArmId>) -> Self {
+        Self { arms: arms.into_iter().map(|a| (a, ArmSeen::default())).collect(), ..Self::default() }
+    }
+
+    /// Every apple, by id.
+    pub fn apples(&self) -> impl Iterator<Item = &AppleMark> {
+        self.apples.values()
+    }
+
+    /// One apple.
+    #[must_use]
+    pub fn apple(&self, id: AppleId) -> Option<&AppleMark> {
+        self.apples.get(&id)
+    }
+
+    /// Every arm, by id.
+    pub fn arms(&self) -> impl Iterator<Item = (ArmId, &ArmSeen)> {
+        self.arms.iter().map(|(a, s)| (*a, s))
+    }
+
+    /// Platform position along the row, m.
+    #[must_use]
+    pub fn platform_x_m(&self) -> f64 {
+        self.platform_x_m
+    }
+
+    /// Apples per look, in [`AppleLook::ALL`] order.
+    #[must_use]
+    pub fn apples_by_look(&self) -> [usize; 7] {
+        let mut n = [0; 7];
+        for m in self.apples.values() {
+            n[m.look.class_id() as usize] += 1;
+        }
+        n
+    }
+
+    /// Whether any apple changed since the last call (and clears the flag).
+    pub fn take_apples_changed(&mut self) -> bool {
+        std::mem::take(&mut self.apples_changed)
+    }
+
+    /// The events since the last call.
+    pub fn take_events(&mut self) -> Vec<ViewEvent> {
+        std::mem::take(&mut self.events)
+    }
+
+    /// The re-plan latencies (us) seen since the last call.
+    pub fn take_replan_samples_us(&mut self) -> Vec<f64> {
+        std::mem::take(&mut self.replan_samples_us)
+    }
+
+    /// Where the platform is.
+    pub fn set_platform_x_m(&mut self, x_m: f64) {
+        if x_m.is_finite() {
+            self.platform_x_m = x_m;
+        }
+    }
+
+    /// One re-plan took this long, us; `replans` is the coordinator's count
+    /// after it (a sample for a count already seen is ignored).
+    pub fn replanned(&mut self, replans: u64, latency_us: f64) {
+        if replans > self.replans_seen && latency_us.is_finite() {
+            self.replans_seen = replans;
+            self.replan_samples_us.push(latency_us);
+        }
+    }
+
+    fn event(&mut self, level: EventLevel, text: String) {
+        self.events.push(ViewEvent { level, text });
+    }
+
+    /// Adds a text event of its own (an emergency stop, say).
+    pub fn note(&mut self, level: EventLevel, text: String) {
+        self.event(level, text);
+    }
+
+    /// Sets an apple's mark, adding it if new; a change of state makes its event.
+    pub fn set_apple(
+        &mut self,
+        apple: AppleId,
+        world_m: [f64; 3],
+        diameter_m: f64,
+        look: AppleLook,
+        arm: Option<ArmId>,
+        reason: Option<&str>,
+    ) {
+        if !world_m.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let diameter_m = if diameter_m.is_finite() && diameter_m > 0.0 { diameter_m } else { 0.08 };
+        let before = self.apples.get(&apple).map(|m| (m.look, m.arm));
+        if before == Some((look, arm)) {
+            return;
+        }
+        let id = apple.0;
+        let why = reason.unwrap_or("no reason given");
+        match (look, arm) {
+            (AppleLook::Assigned, Some(a)) => self.event(EventLevel::Debug, format!("apple {id} assigned to arm {}", a.0)),
+            (AppleLook::Picked, Some(a)) => self.event(EventLevel::Info, format!("arm {} picked apple {id}", a.0)),
+            (AppleLook::Missed, Some(a)) => self.event(EventLevel::Warn, format!("arm {} missed apple {id}: {why}", a.0)),
+            (AppleLook::Failed, _) => self.event(EventLevel::Error, format!("apple {id} given up: {why}")),
+            (AppleLook::Unreachable, _) => self.event(EventLevel::Warn, format!("apple {id} unreachable: {why}")),
+            (AppleLook::Expired, _) => {
+                self.event(EventLevel::Info, format!("apple {id} expired: its reach windows passed with no arm free"))
+            }
+            _ => {}
+        }
+        let diameter_m = self.apples.get(&apple).map_or(diameter_m, |m| m.diameter_m);
+        self.apples.insert(apple, AppleMark { apple, world_m, diameter_m, look, arm, reason: reason.map(str::to_owned) });
+        self.apples_changed = true;
+    }
+
+    /// New apples from vision (known ones keep their state).
+    pub fn detections(&mut self, d: &Detections) {
+        for a in &d.apples {
+            if self.apples.contains_key(&a.apple) {
+                continue;
+            }
+            let p = a.position_platform_m;
+            self.set_apple(a.apple, [p[0] + d.platform_x_m, p[1], p[2]], a.diameter_m, AppleLook::Unassigned, None, None);
+        }
+    }
+
+    /// The coordinator gave an apple to an arm.
+    pub fn assignment(&mut self, a: &Assignment) {
+        let diameter = self.apples.get(&a.apple).map_or(0.08, |m| m.diameter_m);
+        self.set_apple(a.apple, a.apple_world_m, diameter, AppleLook::Assigned, Some(a.arm), None);
+    }
+
+    /// The coordinator took an apple back from an arm.
+    pub fn cancel(&mut self, c: &Cancel) {
+        if let Some(m) = self.apples.get(&c.apple).filter(|m| m.look == AppleLook::Assigned && m.arm == Some(c.arm)).cloned() {
+            self.set_apple(m.apple, m.world_m, m.diameter_m, AppleLook::Unassigned, None, None);
+        }
+    }
+
+    /// An arm reported how a pick ended.
+    pub fn pick_report(&mut self, r: &PickReport) {
+        let Some(m) = self.apples.get(&r.apple).cloned() else { return };
+        match &r.result {
+            PickResult::Picked => self.set_apple(m.apple, m.world_m, m.diameter_m, AppleLook::Picked, Some(r.arm), None),
+            PickResult::Missed(why) => self.set_apple(m.apple, m.world_m, m.diameter_m, AppleLook::Missed, Some(r.arm), Some(why)),
+            PickResult::Failed(why) => {
+                // The coordinator decides whether another arm tries it.
+                self.event(EventLevel::Error, format!("arm {} failed on apple {}: {why}", r.arm.0, r.apple.0));
+                self.set_apple(m.apple, m.world_m, m.diameter_m, AppleLook::Unassigned, None, None);
+            }
+        }
+    }
+
+    /// The coordinator's whole book (from its status): authoritative for
+    /// every apple it lists, and for its re-plan count.
+    pub fn coordinator_book(&mut self, s: &CoordinatorStatusReport) {
+        for e in &s.apples {
+            let Some(look) = AppleLook::from_name(&e.state) else { continue };
+            let diameter = e.diameter_m.unwrap_or_else(|| self.apples.get(&e.apple).map_or(0.08, |m| m.diameter_m));
+            self.set_apple(e.apple, e.world_m, diameter, look, e.arm, e.reason.as_deref());
+        }
+        self.replanned(s.replans, s.replan_last_us);
+        self.set_platform_x_m(s.platform_x_m);
+    }
+
+    /// An arm's state: faults and halts appearing and clearing make events.
+    pub fn arm_status(&mut self, s: &ArmStatus) {
+        let seen = self.arms.entry(s.arm).or_default();
+        let (old_fault, old_phase) = seen.status.as_ref().map_or((None, None), |o| (o.fault.clone(), Some(o.phase)));
+        seen.status = Some(s.clone());
+        let arm = s.arm.0;
+        if s.fault != old_fault {
+            match &s.fault {
+                Some(f) => self.event(EventLevel::Error, format!("arm {arm} fault: {f}")),
+                None => self.event(EventLevel::Info, format!("arm {arm} fault cleared")),
+            }
+        }
+        if s.phase == ArmPhase::Halted && old_phase != Some(ArmPhase::Halted) && s.fault.is_none() {
+            self.event(EventLevel::Warn, format!("arm {arm} halted (emergency stop)"));
+        } else if old_phase == Some(ArmPhase::Halted) && s.phase != ArmPhase::Halted {
+            self.event(EventLevel::Info, format!("arm {arm} running again"));
+        }
+    }
+
+    /// An arm appeared or went away. The first word on an arm only sets
+    /// its state; changes after it make events.
+    pub fn arm_alive(&mut self, arm: ArmId, alive: bool) {
+        let seen = self.arms.entry(arm).or_default();
+        let before = seen.alive.replace(alive);
+        if before.is_some_and(|b| b != alive) {
+            if alive {
+                self.event(EventLevel::Info, format!("arm {} is back", arm.0));
+            } else {
+                self.event(EventLevel::Warn, format!("arm {} gone (liveliness lost)", arm.0));
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vinebank_msg::DetectedApple;
+
+    fn detections() -> Detections {
+        Detections {
+            time_s: 1.0,
+            platform_x_m: 2.0,
+            apples: vec![
+                DetectedApple { apple: AppleId(1), position_platform_m: [0.5, 1.2, 1.5], diameter_m: 0.07 },
+                DetectedApple { apple: AppleId(2), position_platform_m: [-0.5, 1.3, 2.0], diameter_m: 0.09 },
+            ],
+        }
+    }
+
+    #[test]
+    fn looks_round_trip_through_their_names_and_class_ids() {
+        for (i, l) in AppleLook::ALL.into_iter().enumerate() {
+            assert_eq!(AppleLook::from_name(l.name()), Some(l));
+            assert_eq!(l.class_id() as usize, i);
+        }
+        assert_eq!(AppleLook::from_name("ripe"), None);
+    }
+
+    #[test]
+    fn detections_put_apples_in_the_row_frame_and_keep_known_ones() {
+        let mut b = ViewBook::new([ArmId(0)]);
+        b.detections(&detections());
+        let a = b.apple(AppleId(1)).unwrap();
+        assert_eq!(a.world_m, [2.5, 1.2, 1.5]);
+        assert_eq!(a.look, AppleLook::Unassigned);
+        assert!(b.take_apples_changed());
+        b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(1), apple_world_m: [2.5, 1.2, 1.5] });
+        b.detections(&detections());
+        assert_eq!(b.apple(AppleId(1)).unwrap().look, AppleLook::Assigned, "a re-announcement must not reset a state");
+        assert_eq!(b.apples_by_look()[..2], [1, 1]);
+    }
+
+    #[test]
+    fn outcomes_make_events_and_change_colour() {
+        let mut b = ViewBook::new([ArmId(0), ArmId(1)]);
+        b.detections(&detections());
+        b.take_apples_changed();
+        b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(1), apple_world_m: [2.5, 1.2, 1.5] });
+        let report =
+            |apple, result| PickReport { arm: ArmId(0), apple: AppleId(apple), result, time_s: 5.0, cycle_s: 4.0, grasp_at_arm_m: None };
+        b.pick_report(&report(1, PickResult::Picked));
+        b.pick_report(&report(2, PickResult::Missed("grasp failed".into())));
+        let a = b.apple(AppleId(1)).unwrap();
+        assert_eq!((a.look, a.arm), (AppleLook::Picked, Some(ArmId(0))));
+        assert_eq!(a.label(), "apple 1 picked by arm 0");
+        assert!(b.take_apples_changed());
+        let ev = b.take_events();
+        assert!(ev.iter().any(|e| e.level == EventLevel::Info && e.text == "arm 0 picked apple 1"), "{ev:?}");
+        assert!(ev.iter().any(|e| e.level == EventLevel::Warn && e.text.contains("missed apple 2: grasp failed")), "{ev:?}");
+        assert!(b.take_events().is_empty(), "events are taken once");
+        // The same state again changes nothing.
+        b.pick_report(&report(1, PickResult::Picked));
+        assert!(!b.take_apples_changed());
+        assert!(b.take_events().is_empty());
+    }
+
+    #[test]
+    fn a_failed_pick_returns_the_apple_and_a_cancel_only_frees_its_own_arm() {
+        let mut b = ViewBook::new([ArmId(0), ArmId(1)]);
+        b.detections(&detections());
+        b.assignment(&Assignment { arm: ArmId(1), apple: AppleId(2), apple_world_m: [1.5, 1.3, 2.0] });
+        b.cancel(&Cancel { arm: ArmId(0), apple: AppleId(2) });
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Assigned);
+        b.cancel(&Cancel { arm: ArmId(1), apple: AppleId(2) });
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Unassigned);
+        b.assignment(&Assignment { arm: ArmId(1), apple: AppleId(2), apple_world_m: [1.5, 1.3, 2.0] });
+        b.pick_report(&PickReport {
+            arm: ArmId(1),
+            apple: AppleId(2),
+            result: PickResult::Failed("burst".into()),
+            time_s: 1.0,
+            cycle_s: 1.0,
+            grasp_at_arm_m: None,
+        });
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Unassigned);
+        assert!(b.take_events().iter().any(|e| e.level == EventLevel::Error && e.text.contains("burst")));
+    }
+
+    #[test]
+    fn faults_halts_and_liveliness_make_events_on_change_only() {
+        let mut b = ViewBook::new([ArmId(3)]);
+        let mut s = ArmStatus::synthetic(ArmId(3), 0.0, ArmPhase::Idle, None);
+        b.arm_status(&s);
+        assert!(b.take_events().is_empty());
+        s.fault = Some("pressure burst".into());
+        s.phase = ArmPhase::Halted;
+        b.arm_status(&s);
+        b.arm_status(&s);
+        let ev = b.take_events();
+        assert_eq!(ev.len(), 1, "{ev:?}");
+        assert_eq!(ev[0].level, EventLevel::Error);
+        b.arm_alive(ArmId(3), true);
+        assert!(b.take_events().is_empty(), "the first word sets the state quietly");
+        b.arm_alive(ArmId(3), false);
+        b.arm_alive(ArmId(3), false);
+        b.arm_alive(ArmId(3), true);
+        let ev = b.take_events();
+        assert_eq!(ev.iter().map(|e| e.level).collect::<Vec<_>>(), [EventLevel::Warn, EventLevel::Info]);
+    }
+
+    #[test]
+    fn non_finite_positions_never_enter_the_book() {
+        let mut b = ViewBook::default();
+        b.set_apple(AppleId(9), [f64::NAN, 0.0, 0.0], 0.08, AppleLook::Unassigned, None, None);
+        assert!(b.apple(AppleId(9)).is_none());
+        b.set_apple(AppleId(9), [1.0, 1.0, 1.0], f64::NAN, AppleLook::Unassigned, None, None);
+        assert_eq!(b.apple(AppleId(9)).unwrap().diameter_m, 0.08);
+        b.set_platform_x_m(f64::INFINITY);
+        assert_eq!(b.platform_x_m(), 0.0);
+    }
+
+    #[test]
+    fn replan_samples_are_taken_once_per_count() {
+        let mut b = ViewBook::default();
+        b.replanned(1, 12.0);
+        b.replanned(1, 12.0);
+        b.replanned(2, 30.0);
+        assert_eq!(b.take_replan_samples_us(), [12.0, 30.0]);
+        assert!(b.take_replan_samples_us().is_empty());
+    }
+}

@@ -1,0 +1,70 @@
+//! The recording's entity paths: a public interface (people query them),
+//! so a change here is a breaking change. The README lists them.
+
+use vinebank_msg::ArmId;
+
+/// The platform: its deck and masts, moved along the row by a transform.
+pub const PLATFORM: &str = "platform";
+/// Everything on the platform (the arms), under the same moving transform.
+pub const BANK: &str = "bank";
+/// The fruiting wall (a box) of the row, row frame.
+pub const CANOPY: &str = "orchard/canopy";
+/// The trunks, row frame.
+pub const TRUNKS: &str = "orchard/canopy/trunks";
+/// The platform's path along the row (and its stops), row frame.
+pub const PATH: &str = "orchard/path";
+/// Every detected apple as a point: radius, state colour, class id, label.
+pub const APPLES: &str = "orchard/apples";
+/// Pick outcomes, faults and arms coming and going, as text log entries.
+pub const EVENTS: &str = "events";
+/// Latency of each coordinator re-plan, us.
+pub const REPLAN_US: &str = "coordinator/replan_us";
+
+/// The time line of a simulation (simulated seconds).
+pub const SIM_TIME: &str = "sim_time";
+/// The time line of a live deployment (wall clock).
+pub const WALL_TIME: &str = "time";
+
+/// `coordinator/apples/<state>`: how many apples are in a state.
+#[must_use]
+pub fn apples_in_state(state: &str) -> String {
+    format!("coordinator/apples/{state}")
+}
+
+/// `bank/arm/<id>`: one arm's subtree.
+#[must_use]
+pub fn arm(id: ArmId) -> String {
+    format!("bank/arm/{}", id.0)
+}
+
+/// One part of an arm: `bank/arm/<id>/<part>`, for example `body`,
+/// `cone`, `cone/gravity_band`, `base`, `target`, `phase`, or a series such
+/// as `pitch_deg/setpoint`.
+#[must_use]
+pub fn arm_part(id: ArmId, part: &str) -> String {
+    format!("bank/arm/{}/{part}", id.0)
+}
+
+/// The per-arm time series, as (path under the arm, what it is).
+pub const ARM_SERIES: [(&str, &str); 10] = [
+    ("length_m/setpoint", "length set point, m"),
+    ("length_m/actual", "length measured, m"),
+    ("pitch_deg/setpoint", "pitch set point, deg"),
+    ("pitch_deg/actual", "pitch measured (tracker), deg"),
+    ("rotation_deg/setpoint", "rotation set point, deg"),
+    ("rotation_deg/actual", "rotation measured (tracker), deg"),
+    ("motor_deg/m1", "steering motor 1 angle, deg"),
+    ("motor_deg/m2", "steering motor 2 angle, deg"),
+    ("motor_deg/m3", "steering motor 3 angle, deg"),
+    ("pressure_kpa", "arm pressure, kPa"),
+];
+
+/// The per-arm geometry parts, as (path under the arm, archetype, what it is).
+pub const ARM_PARTS: [(&str, &str, &str); 6] = [
+    ("base", "Arrows3D", "the arm frame at the collar (x red, y green, z blue), static"),
+    ("cone", "LineStrips3D", "the cone workspace as a wireframe, static"),
+    ("cone/gravity_band", "LineStrips3D", "rotations the cables cannot hold against gravity, on the outer cap, static"),
+    ("body", "LineStrips3D", "the body from collar to measured tip (sagging), and the straight collar direction"),
+    ("target", "LineStrips3D", "from the tip to the assigned apple, cleared when idle"),
+    ("phase", "StateChange", "the pick phase, on change"),
+];

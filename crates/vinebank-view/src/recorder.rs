@@ -1,0 +1,494 @@
+//! The bank drawn into a Rerun recording: the scenery once, then frames.
+
+use crate::blueprint::blueprint;
+use crate::book::{AppleLook, EventLevel, ViewBook};
+use crate::geometry::{self, P3};
+use crate::paths;
+use rerun::{RecordingStream, RecordingStreamBuilder, TimeColumn};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use vinebank_config::BankConfig;
+use vinebank_coordinator::ArmReach;
+use vinebank_msg::{ArmId, ArmPhase, ArmStatus};
+
+/// Where a recording goes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ViewSink {
+    /// An `.rrd` file.
+    File(PathBuf),
+    /// A viewer started here (the `rerun` command must be on the PATH).
+    Spawn,
+    /// A running viewer's gRPC address (`rerun+http://127.0.0.1:9876/proxy`).
+    Connect(String),
+}
+
+/// Which time line the frames are on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ViewClock {
+    /// `sim_time`, simulated seconds (a simulation).
+    Sim,
+    /// `time`, Unix seconds (a live deployment).
+    Wall,
+}
+
+/// What can go wrong while recording.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewError {
+    /// The recording could not be opened (file, viewer, address).
+    #[error("cannot open the recording ({sink}): {reason}")]
+    Open {
+        /// Where it was to go.
+        sink: String,
+        /// Rerun's error.
+        reason: String,
+    },
+    /// A viewer to spawn was not found.
+    #[error(
+        "no Rerun viewer to start ({reason}); install one with `pip install rerun-sdk=={version}` (it puts `rerun` on the PATH), or write a file with --rrd"
+    )]
+    NoViewer {
+        /// Rerun's error.
+        reason: String,
+        /// The SDK version the viewer must match.
+        version: &'static str,
+    },
+    /// Logging failed (serialisation, a closed sink).
+    #[error("cannot log to the recording: {0}")]
+    Log(String),
+}
+
+fn log_err(e: impl std::fmt::Display) -> ViewError {
+    ViewError::Log(e.to_string())
+}
+
+/// The rerun crate version this build logs with (the viewer must match it).
+pub const RERUN_VERSION: &str = "0.36.3";
+
+/// Frames between sends of the buffered time series to a live viewer (one second at 30 Hz).
+const LIVE_SERIES_BATCH_FRAMES: u64 = 30;
+/// The same for a file: fewer, larger chunks (the file is smaller).
+const FILE_SERIES_BATCH_FRAMES: u64 = 600;
+/// Tip movement below which an arm's body is not redrawn, m.
+const BODY_REDRAW_M: f64 = 0.0005;
+
+/// Per-arm colours (the body and its `actual` series).
+const ARM_COLOURS: [[u8; 4]; 8] = [
+    [31, 119, 180, 255],
+    [214, 39, 40, 255],
+    [44, 160, 44, 255],
+    [148, 103, 189, 255],
+    [255, 127, 14, 255],
+    [23, 190, 207, 255],
+    [227, 119, 194, 255],
+    [188, 189, 34, 255],
+];
+
+/// An arm's display colour.
+#[must_use]
+pub fn arm_colour(id: ArmId) -> [u8; 4] {
+    ARM_COLOURS[usize::from(id.0) % ARM_COLOURS.len()]
+}
+
+fn rgba(c: [u8; 4]) -> rerun::Color {
+    rerun::Color::from_unmultiplied_rgba(c[0], c[1], c[2], c[3])
+}
+
+/// One series waiting to be sent: samples, and a held repeat of the last value.
+#[derive(Debug, Default)]
+struct Pending {
+    times: Vec<f64>,
+    values: Vec<f64>,
+    last_value: Option<f64>,
+    held: Option<(f64, f64)>,
+}
+
+/// Time series waiting to be sent as columns, by path. A run of equal
+/// values is stored as its first and last sample (the plot is the same line).
+#[derive(Debug, Default)]
+struct SeriesBuffer {
+    series: BTreeMap<String, Pending>,
+}
+
+impl SeriesBuffer {
+    fn push(&mut self, path: &str, t: f64, v: f64) {
+        if !(t.is_finite() && v.is_finite()) {
+            return;
+        }
+        let p = match self.series.get_mut(path) {
+            Some(p) => p,
+            None => self.series.entry(path.to_owned()).or_default(),
+        };
+        if p.last_value == Some(v) {
+            p.held = Some((t, v));
+            return;
+        }
+        if let Some((ht, hv)) = p.held.take() {
+            p.times.push(ht);
+            p.values.push(hv);
+        }
+        p.times.push(t);
+        p.values.push(v);
+        p.last_value = Some(v);
+    }
+
+    fn send(&mut self, rec: &RecordingStream, clock: ViewClock) -> Result<(), ViewError> {
+        for (path, p) in &mut self.series {
+            // The plot reaches to now: a held value goes out with the batch.
+            if let Some((ht, hv)) = p.held.take() {
+                p.times.push(ht);
+                p.values.push(hv);
+            }
+            if p.times.is_empty() {
+                continue;
+            }
+            let index = match clock {
+                ViewClock::Sim => TimeColumn::new_duration_secs(paths::SIM_TIME, p.times.drain(..)),
+                ViewClock::Wall => TimeColumn::new_timestamp_secs_since_epoch(paths::WALL_TIME, p.times.drain(..)),
+            };
+            let columns = rerun::Scalars::new(p.values.drain(..)).columns_of_unit_batches().map_err(log_err)?;
+            rec.send_columns(path.as_str(), [index], columns).map_err(log_err)?;
+        }
+        Ok(())
+    }
+}
+
+/// Counters of what was recorded.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ViewStats {
+    /// Frames drawn.
+    pub frames: u64,
+    /// Arm bodies drawn.
+    pub bodies: u64,
+    /// Times the apples were redrawn.
+    pub apple_updates: u64,
+    /// Text events logged.
+    pub events: u64,
+}
+
+/// One bank being drawn into one recording.
+pub struct BankView {
+    rec: RecordingStream,
+    clock: ViewClock,
+    reaches: Vec<ArmReach>,
+    series: SeriesBuffer,
+    platform_x_m: Option<f64>,
+    last_drawn_s: BTreeMap<ArmId, f64>,
+    phases: BTreeMap<ArmId, ArmPhase>,
+    targeting: BTreeMap<ArmId, bool>,
+    drawn_tip: BTreeMap<ArmId, ([f64; 3], Option<vinebank_msg::AppleId>)>,
+    series_batch_frames: u64,
+    stats: ViewStats,
+}
+
+impl BankView {
+    /// Opens a recording of `bank` (its blueprint sent with it) and draws the scenery.
+    pub fn open(sink: &ViewSink, bank: &BankConfig, clock: ViewClock) -> Result<Self, ViewError> {
+        let builder = RecordingStreamBuilder::new("vinebank").with_blueprint(blueprint(bank));
+        let opened = match sink {
+            ViewSink::File(path) => builder.save(path),
+            ViewSink::Spawn => builder.spawn(),
+            ViewSink::Connect(url) => builder.connect_grpc_opts(url.clone()),
+        };
+        let rec = opened.map_err(|e| match sink {
+            ViewSink::Spawn => ViewError::NoViewer { reason: e.to_string(), version: RERUN_VERSION },
+            ViewSink::File(p) => ViewError::Open { sink: p.display().to_string(), reason: e.to_string() },
+            ViewSink::Connect(u) => ViewError::Open { sink: u.clone(), reason: e.to_string() },
+        })?;
+        let mut v = Self::with_stream(rec, bank, clock)?;
+        if matches!(sink, ViewSink::File(_)) {
+            v.series_batch_frames = FILE_SERIES_BATCH_FRAMES;
+        }
+        Ok(v)
+    }
+
+    /// Draws into an existing stream (a memory sink in tests).
+    pub fn with_stream(rec: RecordingStream, bank: &BankConfig, clock: ViewClock) -> Result<Self, ViewError> {
+        let reaches = bank.arms.iter().map(ArmReach::for_bank_arm).collect();
+        let mut v = Self {
+            rec,
+            clock,
+            reaches,
+            series: SeriesBuffer::default(),
+            platform_x_m: None,
+            last_drawn_s: BTreeMap::new(),
+            phases: BTreeMap::new(),
+            targeting: BTreeMap::new(),
+            drawn_tip: BTreeMap::new(),
+            series_batch_frames: LIVE_SERIES_BATCH_FRAMES,
+            stats: ViewStats::default(),
+        };
+        v.scenery(bank)?;
+        Ok(v)
+    }
+
+    /// The stream (to flush or to hand to a viewer).
+    #[must_use]
+    pub fn stream(&self) -> &RecordingStream {
+        &self.rec
+    }
+
+    /// What has been recorded so far.
+    #[must_use]
+    pub fn stats(&self) -> ViewStats {
+        self.stats
+    }
+
+    fn scenery(&mut self, bank: &BankConfig) -> Result<(), ViewError> {
+        let rec = &self.rec;
+        rec.log_static("/", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(log_err)?;
+        let classes: Vec<(u16, &str, rerun::Rgba32)> = AppleLook::ALL
+            .iter()
+            .map(|l| {
+                let [r, g, b, a] = l.rgba();
+                (l.class_id(), l.name(), rerun::Rgba32::from_unmultiplied_rgba(r, g, b, a))
+            })
+            .collect();
+        rec.log_static(paths::APPLES, &rerun::AnnotationContext::new(classes)).map_err(log_err)?;
+        let (centre, half) = geometry::canopy_wall(&bank.orchard);
+        rec.log_static(
+            paths::CANOPY,
+            &rerun::Boxes3D::from_centers_and_half_sizes([centre], [half])
+                .with_colors([rgba([60, 140, 60, 60])])
+                .with_fill_mode(rerun::FillMode::Solid)
+                .with_labels(["fruiting wall"])
+                .with_show_labels(false),
+        )
+        .map_err(log_err)?;
+        rec.log_static(
+            paths::TRUNKS,
+            &rerun::LineStrips3D::new(geometry::trunks(&bank.orchard)).with_radii([0.05]).with_colors([rgba([110, 75, 40, 255])]),
+        )
+        .map_err(log_err)?;
+        let (line, stops) = geometry::path(&bank.platform);
+        rec.log_static(paths::PATH, &rerun::LineStrips3D::new([line]).with_radii([0.01]).with_colors([rgba([90, 90, 90, 255])]))
+            .map_err(log_err)?;
+        if !stops.is_empty() {
+            rec.log_static(paths::PATH, &rerun::Points3D::new(stops).with_radii([0.03]).with_colors([rgba([90, 90, 90, 255])]))
+                .map_err(log_err)?;
+        }
+        let (deck_c, deck_h) = geometry::deck(&self.reaches);
+        rec.log_static(
+            paths::PLATFORM,
+            &rerun::Boxes3D::from_centers_and_half_sizes([deck_c], [deck_h])
+                .with_colors([rgba([120, 120, 130, 255])])
+                .with_fill_mode(rerun::FillMode::Solid),
+        )
+        .map_err(log_err)?;
+        rec.log_static(
+            paths::PLATFORM,
+            &rerun::LineStrips3D::new(geometry::masts(&self.reaches)).with_radii([0.03]).with_colors([rgba([150, 150, 160, 255])]),
+        )
+        .map_err(log_err)?;
+        for reach in &self.reaches {
+            let id = reach.arm;
+            let colour = arm_colour(id);
+            let (origin, axes) = geometry::base_axes(reach);
+            rec.log_static(
+                paths::arm_part(id, "base"),
+                &rerun::Arrows3D::from_vectors(axes).with_origins([origin; 3]).with_colors([
+                    rgba([230, 50, 50, 255]),
+                    rgba([50, 200, 50, 255]),
+                    rgba([60, 90, 240, 255]),
+                ]),
+            )
+            .map_err(log_err)?;
+            rec.log_static(
+                paths::arm_part(id, "body"),
+                &rerun::LineStrips3D::update_fields()
+                    .with_radii([0.025, 0.003])
+                    .with_colors([rgba(colour), rgba([160, 160, 160, 180])])
+                    .with_labels([format!("arm {}", id.0), format!("arm {} collar direction", id.0)])
+                    .with_show_labels(false),
+            )
+            .map_err(log_err)?;
+            let [r, g, b, _] = colour;
+            rec.log_static(
+                paths::arm_part(id, "cone"),
+                &rerun::LineStrips3D::new(geometry::cone_wireframe(reach)).with_radii([0.002]).with_colors([rgba([r, g, b, 110])]),
+            )
+            .map_err(log_err)?;
+            rec.log_static(
+                paths::arm_part(id, "cone/gravity_band"),
+                &rerun::LineStrips3D::new(geometry::gravity_band_arcs(reach)).with_radii([0.008]).with_colors([rgba([230, 30, 30, 220])]),
+            )
+            .map_err(log_err)?;
+            for (part, what) in paths::ARM_SERIES {
+                let c = if part.ends_with("setpoint") { [150, 150, 150, 255] } else { colour };
+                rec.log_static(
+                    paths::arm_part(id, part),
+                    &rerun::SeriesLines::new().with_names([format!("arm {} {what}", id.0)]).with_colors([rgba(c)]).with_widths([1.5]),
+                )
+                .map_err(log_err)?;
+            }
+        }
+        for look in AppleLook::ALL {
+            rec.log_static(
+                paths::apples_in_state(look.name()),
+                &rerun::SeriesLines::new().with_names([look.name()]).with_colors([rgba(look.rgba())]).with_widths([2.0]),
+            )
+            .map_err(log_err)?;
+        }
+        rec.log_static(paths::REPLAN_US, &rerun::SeriesPoints::new().with_names(["re-plan latency, us"]).with_marker_sizes([2.0]))
+            .map_err(log_err)?;
+        Ok(())
+    }
+
+    fn set_time(&self, t: f64) {
+        match self.clock {
+            ViewClock::Sim => self.rec.set_duration_secs(paths::SIM_TIME, t),
+            ViewClock::Wall => self.rec.set_timestamp_secs_since_epoch(paths::WALL_TIME, t),
+        }
+    }
+
+    /// Draws the bank as the book has it at time `t` (simulated or Unix
+    /// seconds, per the clock): moved platform, changed bodies, targets,
+    /// phases, apples if any changed, series samples and pending events.
+    pub fn frame(&mut self, t: f64, book: &mut ViewBook) -> Result<(), ViewError> {
+        if !t.is_finite() {
+            return Ok(());
+        }
+        self.set_time(t);
+        let x = book.platform_x_m();
+        if self.platform_x_m.is_none_or(|last| (last - x).abs() > 1e-6) {
+            self.platform_x_m = Some(x);
+            let tf = rerun::Transform3D::from_translation([x as f32, 0.0, 0.0]);
+            self.rec.log(paths::PLATFORM, &tf).map_err(log_err)?;
+            self.rec.log(paths::BANK, &tf).map_err(log_err)?;
+        }
+        for i in 0..self.reaches.len() {
+            let reach = self.reaches[i];
+            let id = reach.arm;
+            let Some(status) = book.arms().find(|(a, _)| *a == id).and_then(|(_, s)| s.status.clone()) else { continue };
+            self.arm(t, &reach, &status, book)?;
+        }
+        if book.take_apples_changed() {
+            self.apples(book)?;
+        }
+        let counts = book.apples_by_look();
+        for look in AppleLook::ALL {
+            self.series.push(&paths::apples_in_state(look.name()), t, counts[look.class_id() as usize] as f64);
+        }
+        for us in book.take_replan_samples_us() {
+            self.series.push(paths::REPLAN_US, t, us);
+        }
+        for e in book.take_events() {
+            let level = match e.level {
+                EventLevel::Debug => rerun::TextLogLevel::DEBUG,
+                EventLevel::Info => rerun::TextLogLevel::INFO,
+                EventLevel::Warn => rerun::TextLogLevel::WARN,
+                EventLevel::Error => rerun::TextLogLevel::ERROR,
+            };
+            self.rec.log(paths::EVENTS, &rerun::TextLog::new(e.text).with_level(level)).map_err(log_err)?;
+            self.stats.events += 1;
+        }
+        self.stats.frames += 1;
+        if self.stats.frames.is_multiple_of(self.series_batch_frames) {
+            self.series.send(&self.rec, self.clock)?;
+        }
+        Ok(())
+    }
+
+    fn arm(&mut self, t: f64, reach: &ArmReach, s: &ArmStatus, book: &ViewBook) -> Result<(), ViewError> {
+        let id = reach.arm;
+        let fresh = self.last_drawn_s.get(&id).is_none_or(|last| *last != s.time_s);
+        if !fresh {
+            return Ok(());
+        }
+        self.last_drawn_s.insert(id, s.time_s);
+        let x = book.platform_x_m();
+        let moved = self
+            .drawn_tip
+            .get(&id)
+            .is_none_or(|(tip, apple)| *apple != s.apple || tip.iter().zip(&s.tip_arm_m).any(|(a, b)| (a - b).abs() > BODY_REDRAW_M));
+        if moved && let Some(shape) = geometry::body_shape(reach, s) {
+            self.drawn_tip.insert(id, (s.tip_arm_m, s.apple));
+            self.rec
+                .log(
+                    paths::arm_part(id, "body"),
+                    &rerun::LineStrips3D::update_fields().with_strips([shape.body, shape.collar_line.to_vec()]),
+                )
+                .map_err(log_err)?;
+            self.stats.bodies += 1;
+            let target = s.apple.and_then(|a| book.apple(a)).map(|m| {
+                let w = m.world_m;
+                [(w[0] - x) as f32, w[1] as f32, w[2] as f32]
+            });
+            let was = self.targeting.get(&id).copied().unwrap_or(false);
+            match target {
+                Some(p) => {
+                    let strip: Vec<P3> = vec![shape.tip, p];
+                    self.rec
+                        .log(
+                            paths::arm_part(id, "target"),
+                            &rerun::LineStrips3D::new([strip]).with_radii([0.006]).with_colors([rgba(AppleLook::Assigned.rgba())]),
+                        )
+                        .map_err(log_err)?;
+                    self.targeting.insert(id, true);
+                }
+                None if was => {
+                    self.rec.log(paths::arm_part(id, "target"), &rerun::Clear::flat()).map_err(log_err)?;
+                    self.targeting.insert(id, false);
+                }
+                None => {}
+            }
+        }
+        if self.phases.get(&id) != Some(&s.phase) {
+            self.phases.insert(id, s.phase);
+            self.rec.log(paths::arm_part(id, "phase"), &rerun::StateChange::single(phase_name(s.phase))).map_err(log_err)?;
+        }
+        let base = paths::arm(id);
+        let sp = s.setpoint;
+        let samples = [
+            ("length_m/setpoint", sp[0]),
+            ("length_m/actual", s.length_m),
+            ("pitch_deg/setpoint", sp[1]),
+            ("pitch_deg/actual", s.pitch_deg),
+            ("rotation_deg/setpoint", sp[2]),
+            ("rotation_deg/actual", s.rotation_deg),
+            ("motor_deg/m1", s.motor_deg[0]),
+            ("motor_deg/m2", s.motor_deg[1]),
+            ("motor_deg/m3", s.motor_deg[2]),
+            ("pressure_kpa", s.pressure_pa / 1000.0),
+        ];
+        for (part, v) in samples {
+            self.series.push(&format!("{base}/{part}"), t, v);
+        }
+        Ok(())
+    }
+
+    fn apples(&mut self, book: &ViewBook) -> Result<(), ViewError> {
+        let marks: Vec<_> = book.apples().collect();
+        let positions: Vec<P3> = marks.iter().map(|m| [m.world_m[0] as f32, m.world_m[1] as f32, m.world_m[2] as f32]).collect();
+        let points = rerun::Points3D::new(positions)
+            .with_radii(marks.iter().map(|m| (m.diameter_m / 2.0) as f32))
+            .with_colors(marks.iter().map(|m| rgba(m.look.rgba())))
+            .with_class_ids(marks.iter().map(|m| m.look.class_id()))
+            .with_labels(marks.iter().map(|m| m.label()))
+            .with_show_labels(false);
+        self.rec.log(paths::APPLES, &points).map_err(log_err)?;
+        self.stats.apple_updates += 1;
+        Ok(())
+    }
+
+    /// Sends the buffered series and waits until the sink has everything
+    /// (for a file: written, so the file is valid up to here).
+    pub fn flush(&mut self) -> Result<(), ViewError> {
+        self.series.send(&self.rec, self.clock)?;
+        self.rec.flush_blocking().map_err(log_err)
+    }
+}
+
+/// The wire name of a phase, as drawn in the state timeline.
+#[must_use]
+pub fn phase_name(p: ArmPhase) -> &'static str {
+    match p {
+        ArmPhase::Idle => "idle",
+        ArmPhase::Aim => "aim",
+        ArmPhase::Extend => "extend",
+        ArmPhase::Grasp => "grasp",
+        ArmPhase::Detach => "detach",
+        ArmPhase::Release => "release",
+        ArmPhase::Retract => "retract",
+        ArmPhase::Halted => "halted",
+    }
+}

@@ -1,0 +1,42 @@
+//! `vinebank record`: joins a running bank over Zenoh as a passive observer
+//! and records it for Rerun until SIGINT or SIGTERM.
+
+use crate::cli::RecordArgs;
+use crate::deploy_cmd::{load_bank, open_transport, stop_on_signals};
+use crate::sim_cmd::{open_view_for, view_summary};
+use anyhow::{Result, bail, ensure};
+use std::path::Path;
+use vinebank_view::{RecordOptions, ViewClock, run_recorder};
+
+/// `vinebank record`
+pub fn record(args: &RecordArgs, arm_config: Option<&Path>) -> Result<()> {
+    ensure!(args.flush_s.is_finite() && args.flush_s > 0.0, "--flush-s {} must be a positive number of seconds", args.flush_s);
+    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let Some(view) = open_view_for(&args.view, &bank, ViewClock::Wall)? else {
+        bail!("record needs somewhere to put the recording: --rrd FILE, --connect URL or --spawn");
+    };
+    let stop = stop_on_signals()?;
+    let mut transport = open_transport(&bank)?;
+    eprintln!("record {}: recording bank {} ({} arms); Ctrl-C stops", std::process::id(), bank.name, bank.arms.len());
+    let opts = RecordOptions {
+        frame_period_s: 1.0 / args.view.view_rate_hz,
+        flush_period_s: args.flush_s,
+        exit_when_done: args.exit_when_done,
+        ..RecordOptions::default()
+    };
+    let on_flush = Box::new(|n: vinebank_view::FlushNote| {
+        eprintln!("record: flushed {} frames up to t={:.3} ({} dropped)", n.frames, n.last_frame_s, n.dropped);
+    });
+    let s = run_recorder(&mut transport, &bank, view, &opts, &stop, on_flush)?;
+    eprintln!(
+        "vinebank record: bank {}, {:.1} s; {} messages, {} malformed, {} coordinator books; {} frames dropped (writer behind)\n{}",
+        bank.name,
+        s.duration_s,
+        s.messages,
+        s.malformed,
+        s.statuses,
+        s.frames_dropped,
+        view_summary(&args.view, &s.view, s.duration_s)
+    );
+    Ok(())
+}

@@ -1,0 +1,189 @@
+//! The Rerun view, read back through Rerun's own decoder: a simulation's
+//! recording, a recording made by `vinebank record` of a bank of processes
+//! over Zenoh (loopback, own router on a free port), and what a recorder
+//! killed with SIGKILL leaves behind.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+use std::time::Duration;
+use vinebank_tests::deployment::{Deployment, wait_until};
+use vinebank_tests::rrd::{self, Recording};
+use vinebank_tests::vinebank_bin;
+
+static ONE_BANK_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    ONE_BANK_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// The apple states, in the recording's class-id order (README: "Entity paths").
+const STATES: [&str; 7] = ["unassigned", "assigned", "picked", "missed", "failed", "unreachable", "expired"];
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
+}
+
+/// Every documented entity path with the archetype it must hold (README).
+fn check_documented_paths(r: &Recording, arms: &[u16]) {
+    for (path, archetype) in [
+        ("platform", "Transform3D"),
+        ("platform", "Boxes3D"),
+        ("bank", "Transform3D"),
+        ("orchard/canopy", "Boxes3D"),
+        ("orchard/canopy/trunks", "LineStrips3D"),
+        ("orchard/path", "LineStrips3D"),
+        ("orchard/apples", "Points3D"),
+        ("orchard/apples", "AnnotationContext"),
+        ("events", "TextLog"),
+        ("coordinator/replan_us", "Scalars"),
+    ] {
+        r.expect(path, archetype);
+    }
+    for s in STATES {
+        r.expect(&format!("coordinator/apples/{s}"), "Scalars");
+    }
+    for a in arms {
+        for (part, archetype) in [
+            ("base", "Arrows3D"),
+            ("cone", "LineStrips3D"),
+            ("cone/gravity_band", "LineStrips3D"),
+            ("body", "LineStrips3D"),
+            ("target", "LineStrips3D"),
+            ("phase", "StateChange"),
+        ] {
+            r.expect(&format!("bank/arm/{a}/{part}"), archetype);
+        }
+        for series in [
+            "length_m/setpoint",
+            "length_m/actual",
+            "pitch_deg/setpoint",
+            "pitch_deg/actual",
+            "rotation_deg/setpoint",
+            "rotation_deg/actual",
+            "motor_deg/m1",
+            "motor_deg/m2",
+            "motor_deg/m3",
+            "pressure_kpa",
+        ] {
+            r.expect(&format!("bank/arm/{a}/{series}"), "Scalars");
+        }
+        // One body per arm: the curve and its collar direction.
+        assert_eq!(r.latest_strip_count(&format!("bank/arm/{a}/body")), 2, "arm {a}'s body");
+    }
+    let bodies: Vec<&String> = r.entities.keys().filter(|p| p.starts_with("bank/arm/") && p.ends_with("/body")).collect();
+    assert_eq!(bodies.len(), arms.len(), "one body per arm: {bodies:?}");
+    assert!(r.blueprint_chunks > 0, "the blueprint travels with the recording");
+}
+
+/// Apples per state in the last `orchard/apples` row.
+fn final_states(r: &Recording, timeline: &'static str) -> BTreeMap<&'static str, usize> {
+    let ids = r.latest_class_ids("orchard/apples", timeline);
+    let mut n: BTreeMap<&'static str, usize> = STATES.iter().map(|s| (*s, 0)).collect();
+    for id in ids {
+        *n.get_mut(STATES[usize::from(id)]).expect("a known class id") += 1;
+    }
+    n
+}
+
+#[test]
+fn a_simulations_recording_holds_the_documented_view_and_the_final_apple_states() {
+    let dir = tempfile::tempdir().unwrap();
+    let (rrd_path, report_path) = (dir.path().join("sim.rrd"), dir.path().join("report.json"));
+    let out = Command::new(vinebank_bin())
+        .args(["sim", "--quiet", "--config"])
+        .arg(fixture("bank-3-small.toml"))
+        .arg("--rrd")
+        .arg(&rrd_path)
+        .arg("--report")
+        .arg(&report_path)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
+    let r = rrd::load(&rrd_path);
+    assert_eq!(r.tail_error, None, "a finished recording decodes to its end");
+    check_documented_paths(&r, &[0, 1, 2]);
+    assert!(r.entity("bank/arm/0/body").timelines.contains("sim_time"), "a simulation is on sim_time");
+    assert!(!r.entities.values().any(|e| e.timelines.contains("time")), "a simulation has no wall-clock time line");
+
+    let n = final_states(&r, "sim_time");
+    let want = |k: &str| usize::try_from(report[k].as_u64().unwrap()).unwrap();
+    assert_eq!(n.values().sum::<usize>(), want("apples_detected"), "every detected apple is drawn: {n:?} vs {report}");
+    assert_eq!(n["picked"], want("apples_picked"), "{n:?} vs {report}");
+    assert_eq!(n["missed"], want("apples_missed"), "{n:?} vs {report}");
+    assert_eq!(n["failed"], want("apples_failed"), "{n:?} vs {report}");
+    assert_eq!(n["unreachable"], want("apples_unreachable"), "{n:?} vs {report}");
+    assert_eq!(n["expired"], want("apples_never_reached"), "{n:?} vs {report}");
+    assert!(n["picked"] > 0, "the small row has picks: {report}");
+    // Each pick is a text event.
+    let picks = r.texts("events").iter().filter(|t| t.contains(" picked apple ")).count();
+    assert_eq!(picks, n["picked"], "one 'picked' event per picked apple");
+    // Plots are at the display rate, not the control rate (1 kHz).
+    let sim_s = report["sim_duration_s"].as_f64().unwrap();
+    let rows = r.rows_on("coordinator/apples/picked", "sim_time");
+    assert!(rows > 0 && (rows as f64) < sim_s * 31.0, "{rows} rows of a plot for {sim_s} s");
+}
+
+fn spawn_record(d: &mut Deployment, name: &str, rrd_path: &Path, extra: &[&str]) {
+    let mut args = vec!["record", "--rrd", rrd_path.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    d.spawn(name, &args);
+}
+
+#[test]
+fn record_of_a_bank_of_processes_holds_the_same_view() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_all(&[0, 1, 2]);
+    let rrd_path = d.file("live.rrd");
+    spawn_record(&mut d, "record", &rrd_path, &["--exit-when-done"]);
+    let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
+    // The recorder stops by itself once the coordinator says the harvest is over.
+    let status = d.wait_exit("record", Duration::from_secs(30));
+    assert!(status.is_some_and(|s| s.success()), "the recorder exits by itself, cleanly: {status:?}\n{}", d.log("record"));
+    assert!(d.log("record").contains("vinebank record:"), "{}", d.log("record"));
+    let r = rrd::load(&rrd_path);
+    assert_eq!(r.tail_error, None, "{}", d.log("record"));
+    check_documented_paths(&r, &[0, 1, 2]);
+    assert!(r.entity("bank/arm/0/body").timelines.contains("time"), "a live recording is on wall-clock time");
+    let n = final_states(&r, "time");
+    let mut want: BTreeMap<&str, usize> = STATES.iter().map(|k| (*k, 0)).collect();
+    for a in &s.apples {
+        *want.get_mut(a.state.as_str()).unwrap() += 1;
+    }
+    assert_eq!(n, want, "the recording's last apples vs the coordinator's book\n{}", d.log("record"));
+    assert!(n["picked"] > 0);
+    assert!(r.texts("events").iter().any(|t| t.contains(" picked apple ")), "pick outcomes are text events");
+}
+
+#[test]
+fn a_recorder_killed_with_sigkill_leaves_a_file_that_loads_to_its_last_flush() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_router();
+    d.spawn("scene", &["scene"]);
+    d.spawn("coordinator", &["coordinator"]);
+    let rrd_path = d.file("killed.rrd");
+    spawn_record(&mut d, "record", &rrd_path, &["--flush-s", "0.3"]);
+    // "record: flushed N frames up to t=T (D dropped)"
+    let flushed = |log: &str| -> Option<(u64, f64)> {
+        log.lines()
+            .rev()
+            .filter_map(|l| l.strip_prefix("record: flushed "))
+            .filter_map(|l| {
+                let (n, rest) = l.split_once(" frames up to t=")?;
+                Some((n.parse().ok()?, rest.split(' ').next()?.parse().ok()?))
+            })
+            .next()
+    };
+    let (frames, last_t) =
+        wait_until(Duration::from_secs(60), "the recorder to flush 60 frames", || flushed(&d.log("record")).filter(|(n, _)| *n >= 60));
+    d.kill("record");
+    let r = rrd::load(&rrd_path);
+    assert!(r.entities.contains_key("orchard/canopy"), "the scenery reached the file");
+    // Everything up to the last flush we saw is there (a tail after it may be cut).
+    let newest_s = r.max_time_s("coordinator/apples/unassigned", "time").expect("apple counts in the file");
+    assert!(newest_s >= last_t - 1e-3, "the file ends at t={newest_s:.3}, the recorder had flushed {frames} frames up to t={last_t:.3}");
+}
