@@ -1,6 +1,6 @@
 //! Watch a harvest from outside through the simulation's observer hook:
 //! print every arm's pick phase changes for the first simulated minute.
-//! This is where a visualisation (Rerun, later) plugs in.
+//! The Rerun view plugs in here the same way (see `record_harvest`).
 //!
 //! `cargo run -p vinebank-examples --example observe_harvest`
 

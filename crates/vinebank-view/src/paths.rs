@@ -47,16 +47,16 @@ pub fn arm_part(id: ArmId, part: &str) -> String {
 
 /// The per-arm time series, as (path under the arm, what it is).
 pub const ARM_SERIES: [(&str, &str); 10] = [
-    ("length_m/setpoint", "length set point, m"),
-    ("length_m/actual", "length measured, m"),
-    ("pitch_deg/setpoint", "pitch set point, deg"),
-    ("pitch_deg/actual", "pitch measured (tracker), deg"),
-    ("rotation_deg/setpoint", "rotation set point, deg"),
-    ("rotation_deg/actual", "rotation measured (tracker), deg"),
-    ("motor_deg/m1", "steering motor 1 angle, deg"),
-    ("motor_deg/m2", "steering motor 2 angle, deg"),
-    ("motor_deg/m3", "steering motor 3 angle, deg"),
-    ("pressure_kpa", "arm pressure, kPa"),
+    ("length_m/setpoint", "length set point m"),
+    ("length_m/actual", "length m"),
+    ("pitch_deg/setpoint", "pitch set point deg"),
+    ("pitch_deg/actual", "pitch deg"),
+    ("rotation_deg/setpoint", "rotation set point deg"),
+    ("rotation_deg/actual", "rotation deg"),
+    ("motor_deg/m1", "motor 1 deg"),
+    ("motor_deg/m2", "motor 2 deg"),
+    ("motor_deg/m3", "motor 3 deg"),
+    ("pressure_kpa", "pressure kPa"),
 ];
 
 /// The per-arm geometry parts, as (path under the arm, archetype, what it is).

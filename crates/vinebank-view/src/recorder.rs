@@ -1,6 +1,5 @@
 //! The bank drawn into a Rerun recording: the scenery once, then frames.
 
-use crate::blueprint::blueprint;
 use crate::book::{AppleLook, EventLevel, ViewBook};
 use crate::geometry::{self, P3};
 use crate::paths;
@@ -183,7 +182,7 @@ pub struct BankView {
 impl BankView {
     /// Opens a recording of `bank` (its blueprint sent with it) and draws the scenery.
     pub fn open(sink: &ViewSink, bank: &BankConfig, clock: ViewClock) -> Result<Self, ViewError> {
-        let builder = RecordingStreamBuilder::new("vinebank").with_blueprint(blueprint(bank));
+        let builder = RecordingStreamBuilder::new("vinebank");
         let opened = match sink {
             ViewSink::File(path) => builder.save(path),
             ViewSink::Spawn => builder.spawn(),
@@ -203,6 +202,7 @@ impl BankView {
 
     /// Draws into an existing stream (a memory sink in tests).
     pub fn with_stream(rec: RecordingStream, bank: &BankConfig, clock: ViewClock) -> Result<Self, ViewError> {
+        crate::blueprint::send(&rec, bank)?;
         let reaches = bank.arms.iter().map(ArmReach::for_bank_arm).collect();
         let mut v = Self {
             rec,
@@ -313,7 +313,16 @@ impl BankView {
             )
             .map_err(log_err)?;
             for (part, what) in paths::ARM_SERIES {
-                let c = if part.ends_with("setpoint") { [150, 150, 150, 255] } else { colour };
+                let light = [colour[0] / 2 + 128, colour[1] / 2 + 128, colour[2] / 2 + 128, 255];
+                let c = match part {
+                    "rotation_deg/setpoint" => [210, 210, 210, 255],
+                    p if p.ends_with("setpoint") => [140, 140, 140, 255],
+                    "rotation_deg/actual" => light,
+                    "motor_deg/m1" => [230, 60, 60, 255],
+                    "motor_deg/m2" => [60, 200, 60, 255],
+                    "motor_deg/m3" => [70, 110, 250, 255],
+                    _ => colour,
+                };
                 rec.log_static(
                     paths::arm_part(id, part),
                     &rerun::SeriesLines::new().with_names([format!("arm {} {what}", id.0)]).with_colors([rgba(c)]).with_widths([1.5]),
@@ -490,5 +499,92 @@ pub fn phase_name(p: ArmPhase) -> &'static str {
         ArmPhase::Release => "release",
         ArmPhase::Retract => "retract",
         ArmPhase::Halted => "halted",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vinebank_msg::{AppleId, Assignment, DetectedApple, Detections};
+
+    #[test]
+    fn a_run_of_equal_values_is_stored_as_its_ends() {
+        let mut b = SeriesBuffer::default();
+        for (t, v) in [(0.0, 1.0), (1.0, 1.0), (2.0, 1.0), (3.0, 2.0), (4.0, 2.0)] {
+            b.push("x", t, v);
+        }
+        b.push("x", 5.0, f64::NAN);
+        let p = &b.series["x"];
+        assert_eq!(p.times, [0.0, 2.0, 3.0], "the first and last of the run of ones, then the two");
+        assert_eq!(p.values, [1.0, 1.0, 2.0]);
+        assert_eq!(p.held, Some((4.0, 2.0)), "the last sample waits for the next change or the send");
+    }
+
+    fn memory_view() -> (BankView, rerun::sink::MemorySinkStorage, BankConfig) {
+        let bank = BankConfig::embedded_default();
+        let (rec, storage) = RecordingStreamBuilder::new("vinebank-test").memory().unwrap();
+        (BankView::with_stream(rec, &bank, ViewClock::Sim).unwrap(), storage, bank)
+    }
+
+    fn paths_logged(storage: &rerun::sink::MemorySinkStorage) -> std::collections::BTreeSet<String> {
+        storage
+            .take()
+            .into_iter()
+            .filter_map(|m| match m {
+                rerun::external::re_log_types::LogMsg::ArrowMsg(_, a) => {
+                    rerun::log::Chunk::from_arrow_msg(&a).ok().map(|c| c.entity_path().to_string())
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn bodies_are_redrawn_only_when_the_tip_moves_and_targets_follow_the_book() {
+        let (mut view, storage, bank) = memory_view();
+        let arm = ArmId(bank.arms[0].id);
+        let mut book = ViewBook::new(bank.arms.iter().map(|a| ArmId(a.id)));
+        book.detections(&Detections {
+            time_s: 0.0,
+            platform_x_m: 0.0,
+            apples: vec![DetectedApple { apple: AppleId(5), position_platform_m: [-0.5, 1.3, 1.4], diameter_m: 0.08 }],
+        });
+        let mut s = ArmStatus::synthetic(arm, 0.1, ArmPhase::Idle, None);
+        book.arm_status(&s);
+        view.frame(0.1, &mut book).unwrap();
+        s.time_s = 0.2;
+        book.arm_status(&s);
+        view.frame(0.2, &mut book).unwrap();
+        assert_eq!(view.stats().bodies, 1, "an arm that did not move is not redrawn");
+        book.assignment(&Assignment { arm, apple: AppleId(5), apple_world_m: [-0.5, 1.3, 1.4] });
+        s.time_s = 0.3;
+        s.phase = ArmPhase::Extend;
+        s.apple = Some(AppleId(5));
+        s.tip_arm_m = [0.5, 0.05, 0.0];
+        book.arm_status(&s);
+        view.frame(0.3, &mut book).unwrap();
+        assert_eq!(view.stats().bodies, 2);
+        assert_eq!(view.stats().apple_updates, 2, "redrawn for the detection and for the assignment, not in between");
+        view.flush().unwrap();
+        let logged = paths_logged(&storage);
+        for p in [
+            "/orchard/apples",
+            "/bank/arm/0/body",
+            "/bank/arm/0/target",
+            "/bank/arm/0/phase",
+            "/bank/arm/0/pitch_deg/actual",
+            "/platform",
+            "/bank",
+        ] {
+            assert!(logged.contains(p), "{p} missing from {logged:?}");
+        }
+    }
+
+    #[test]
+    fn a_non_finite_time_draws_nothing() {
+        let (mut view, _storage, bank) = memory_view();
+        let mut book = ViewBook::new(bank.arms.iter().map(|a| ArmId(a.id)));
+        view.frame(f64::NAN, &mut book).unwrap();
+        assert_eq!(view.stats().frames, 0);
     }
 }

@@ -278,6 +278,10 @@ pub struct BenchArgs {
     /// Runs per arm count (the median is reported).
     #[arg(long, default_value_t = 5)]
     pub repeats: usize,
+    /// Also run each with a Rerun recording to a temporary file (at this
+    /// display rate, Hz) and report its speed and size against the same run without.
+    #[arg(long, value_name = "HZ", num_args = 0..=1, default_missing_value = "30")]
+    pub view: Option<f64>,
 }
 
 /// `vinebank step-response ...`

@@ -181,6 +181,9 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         ensure!(s.is_finite() && s > 0.0, "--sim-s {s} must be positive");
     }
     ensure!(args.repeats >= 1, "--repeats must be at least 1");
+    if let Some(hz) = args.view {
+        return bench_view(args, hz);
+    }
     println!("{:>5}  {:>14}  {:>16}  {:>9}  {:>12}", "arms", "sim speed (x)", "baseline (x)", "ratio", "us / arm-step");
     for &n in &args.arms {
         ensure!((1..=64).contains(&n), "--arms {n} must be between 1 and 64");
@@ -199,6 +202,46 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         let per_arm_step_us = 1e6 / (s * 1000.0 * n as f64);
         println!("{n:>5}  {s:>14.0}  {b:>16.0}  {:>9.2}  {per_arm_step_us:>12.3}", s / b);
     }
+    Ok(())
+}
+
+/// `vinebank bench --view`: each run twice, interleaved, without and with
+/// a recording to a temporary file; speeds, their ratio and the file size.
+fn bench_view(args: &BenchArgs, hz: f64) -> Result<()> {
+    ensure!(hz.is_finite() && hz > 0.0 && hz <= 1000.0, "--view {hz} must be in (0, 1000] Hz");
+    let dir = std::env::temp_dir().join(format!("vinebank-bench-view-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot make {}", dir.display()))?;
+    println!("{:>5}  {:>16}  {:>18}  {:>9}  {:>14}  {:>10}", "arms", "no view (x)", "recording (x)", "ratio", "MB / sim min", "frames");
+    for &n in &args.arms {
+        ensure!((1..=64).contains(&n), "--arms {n} must be between 1 and 64");
+        let bank = BankConfig::embedded_default().with_generated_arms(n);
+        let (mut plain, mut viewed, mut sizes, mut frames) = (Vec::new(), Vec::new(), Vec::new(), 0);
+        for rep in 0..args.repeats {
+            let opts = SimOptions { seed: 1 + rep as u64, duration_s: args.sim_s };
+            let mut world = World::new(bank.clone(), opts);
+            let t = Instant::now();
+            world.run(&mut NoObserver);
+            plain.push(world.time_s / t.elapsed().as_secs_f64());
+
+            let path = dir.join(format!("bench-{n}-{rep}.rrd"));
+            let mut world = World::new(bank.clone(), opts);
+            let t = Instant::now();
+            let view = BankView::open(&ViewSink::File(path.clone()), &world.bank, ViewClock::Sim)?;
+            let mut rec = SimRecorder::new(view, &world, hz);
+            while !world.done() {
+                world.step(&mut rec);
+            }
+            let stats = rec.finish(&world)?;
+            viewed.push(world.time_s / t.elapsed().as_secs_f64());
+            frames = stats.frames;
+            let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+            sizes.push(bytes as f64 / 1e6 / (world.time_s / 60.0));
+            let _ = std::fs::remove_file(&path);
+        }
+        let (p, v) = (median(plain), median(viewed));
+        println!("{n:>5}  {p:>16.0}  {v:>18.0}  {:>9.2}  {:>14.2}  {frames:>10}", v / p, median(sizes));
+    }
+    let _ = std::fs::remove_dir(&dir);
     Ok(())
 }
 
