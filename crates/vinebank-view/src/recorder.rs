@@ -67,6 +67,9 @@ pub const RERUN_VERSION: &str = "0.36.3";
 const LIVE_SERIES_BATCH_FRAMES: u64 = 30;
 /// The same for a file: fewer, larger chunks (the file is smaller).
 const FILE_SERIES_BATCH_FRAMES: u64 = 600;
+/// How long a flush to a live viewer may take.
+pub const LIVE_FLUSH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+
 /// Tip movement below which an arm's body is not redrawn, m.
 const BODY_REDRAW_M: f64 = 0.0005;
 
@@ -176,6 +179,10 @@ pub struct BankView {
     targeting: BTreeMap<ArmId, bool>,
     drawn_tip: BTreeMap<ArmId, ([f64; 3], Option<vinebank_msg::AppleId>)>,
     series_batch_frames: u64,
+    live: Option<String>,
+    wedged: bool,
+    series_paths: BTreeMap<ArmId, Vec<String>>,
+    count_paths: Vec<String>,
     stats: ViewStats,
 }
 
@@ -186,7 +193,10 @@ impl BankView {
         let opened = match sink {
             ViewSink::File(path) => builder.save(path),
             ViewSink::Spawn => builder.spawn(),
-            ViewSink::Connect(url) => builder.connect_grpc_opts(url.clone()),
+            ViewSink::Connect(url) => {
+                check_viewer_listens(url)?;
+                builder.connect_grpc_opts(url.clone())
+            }
         };
         let rec = opened.map_err(|e| match sink {
             ViewSink::Spawn => ViewError::NoViewer { reason: e.to_string(), version: RERUN_VERSION },
@@ -194,8 +204,10 @@ impl BankView {
             ViewSink::Connect(u) => ViewError::Open { sink: u.clone(), reason: e.to_string() },
         })?;
         let mut v = Self::with_stream(rec, bank, clock)?;
-        if matches!(sink, ViewSink::File(_)) {
-            v.series_batch_frames = FILE_SERIES_BATCH_FRAMES;
+        match sink {
+            ViewSink::File(_) => v.series_batch_frames = FILE_SERIES_BATCH_FRAMES,
+            ViewSink::Spawn => v.live = Some("the spawned viewer".to_owned()),
+            ViewSink::Connect(url) => v.live = Some(format!("the viewer at {url}")),
         }
         Ok(v)
     }
@@ -215,6 +227,10 @@ impl BankView {
             targeting: BTreeMap::new(),
             drawn_tip: BTreeMap::new(),
             series_batch_frames: LIVE_SERIES_BATCH_FRAMES,
+            live: None,
+            wedged: false,
+            series_paths: BTreeMap::new(),
+            count_paths: AppleLook::ALL.iter().map(|l| paths::apples_in_state(l.name())).collect(),
             stats: ViewStats::default(),
         };
         v.scenery(bank)?;
@@ -374,8 +390,8 @@ impl BankView {
             self.apples(book)?;
         }
         let counts = book.apples_by_look();
-        for look in AppleLook::ALL {
-            self.series.push(&paths::apples_in_state(look.name()), t, counts[look.class_id() as usize] as f64);
+        for (path, n) in self.count_paths.iter().zip(counts) {
+            self.series.push(path, t, n as f64);
         }
         for us in book.take_replan_samples_us() {
             self.series.push(paths::REPLAN_US, t, us);
@@ -445,22 +461,23 @@ impl BankView {
             self.phases.insert(id, s.phase);
             self.rec.log(paths::arm_part(id, "phase"), &rerun::StateChange::single(phase_name(s.phase))).map_err(log_err)?;
         }
-        let base = paths::arm(id);
         let sp = s.setpoint;
+        // In the order of `paths::ARM_SERIES`.
         let samples = [
-            ("length_m/setpoint", sp[0]),
-            ("length_m/actual", s.length_m),
-            ("pitch_deg/setpoint", sp[1]),
-            ("pitch_deg/actual", s.pitch_deg),
-            ("rotation_deg/setpoint", sp[2]),
-            ("rotation_deg/actual", s.rotation_deg),
-            ("motor_deg/m1", s.motor_deg[0]),
-            ("motor_deg/m2", s.motor_deg[1]),
-            ("motor_deg/m3", s.motor_deg[2]),
-            ("pressure_kpa", s.pressure_pa / 1000.0),
+            sp[0],
+            s.length_m,
+            sp[1],
+            s.pitch_deg,
+            sp[2],
+            s.rotation_deg,
+            s.motor_deg[0],
+            s.motor_deg[1],
+            s.motor_deg[2],
+            s.pressure_pa / 1000.0,
         ];
-        for (part, v) in samples {
-            self.series.push(&format!("{base}/{part}"), t, v);
+        let names = self.series_paths.entry(id).or_insert_with(|| paths::ARM_SERIES.iter().map(|(part, _)| paths::arm_part(id, part)).collect());
+        for (path, v) in names.iter().zip(samples) {
+            self.series.push(path, t, v);
         }
         Ok(())
     }
@@ -480,10 +497,46 @@ impl BankView {
     }
 
     /// Sends the buffered series and waits until the sink has everything
-    /// (for a file: written, so the file is valid up to here).
+    /// (for a file: written, so the file is valid up to here). A viewer
+    /// that does not take it within [`LIVE_FLUSH_TIMEOUT`] is an error, not a hang.
     pub fn flush(&mut self) -> Result<(), ViewError> {
         self.series.send(&self.rec, self.clock)?;
-        self.rec.flush_blocking().map_err(log_err)
+        match &self.live {
+            None => self.rec.flush_blocking().map_err(log_err),
+            Some(who) => {
+                let r = self.rec.flush_with_timeout(LIVE_FLUSH_TIMEOUT).map_err(|e| {
+                    ViewError::Log(format!("{who} did not take the recording within {} s (is it running?): {e}", LIVE_FLUSH_TIMEOUT.as_secs()))
+                });
+                self.wedged |= r.is_err();
+                r
+            }
+        }
+    }
+}
+
+impl Drop for BankView {
+    fn drop(&mut self) {
+        // Dropping a stream waits for its sink; a viewer that stopped
+        // answering would hang the process. Leave such a stream alive.
+        if self.wedged {
+            std::mem::forget(self.rec.clone());
+        }
+    }
+}
+
+/// Fails fast when nothing listens at a viewer's address (Rerun's client
+/// would wait for it forever).
+fn check_viewer_listens(url: &str) -> Result<(), ViewError> {
+    use std::net::{TcpStream, ToSocketAddrs};
+    let open_err = |reason: String| ViewError::Open { sink: url.to_owned(), reason };
+    let rest = url.split_once("://").map_or(url, |(_, r)| r);
+    let authority = rest.split('/').next().unwrap_or(rest);
+    let addrs: Vec<_> = authority.to_socket_addrs().map_err(|e| open_err(format!("'{authority}' is not a host:port ({e})")))?.collect();
+    let timeout = std::time::Duration::from_secs(2);
+    if addrs.iter().any(|a| TcpStream::connect_timeout(a, timeout).is_ok()) {
+        Ok(())
+    } else {
+        Err(open_err(format!("no Rerun viewer listens at {authority} (start one with `rerun`, which listens on 9876)")))
     }
 }
 
