@@ -82,7 +82,7 @@ fn eye(bank: &BankConfig) -> EyeControls3D {
         .with_position([x - 3.2, -3.0, 3.6])
         .with_look_target([x + 0.6, wall_y * 0.8, 1.5])
         .with_eye_up([0.0, 0.0, 1.0])
-        .with_tracking_entity("/bank")
+        .with_tracking_entity("/platform")
 }
 
 fn err(e: impl std::fmt::Display) -> ViewError {
