@@ -475,7 +475,8 @@ impl BankView {
             s.motor_deg[2],
             s.pressure_pa / 1000.0,
         ];
-        let names = self.series_paths.entry(id).or_insert_with(|| paths::ARM_SERIES.iter().map(|(part, _)| paths::arm_part(id, part)).collect());
+        let names =
+            self.series_paths.entry(id).or_insert_with(|| paths::ARM_SERIES.iter().map(|(part, _)| paths::arm_part(id, part)).collect());
         for (path, v) in names.iter().zip(samples) {
             self.series.push(path, t, v);
         }
@@ -505,7 +506,10 @@ impl BankView {
             None => self.rec.flush_blocking().map_err(log_err),
             Some(who) => {
                 let r = self.rec.flush_with_timeout(LIVE_FLUSH_TIMEOUT).map_err(|e| {
-                    ViewError::Log(format!("{who} did not take the recording within {} s (is it running?): {e}", LIVE_FLUSH_TIMEOUT.as_secs()))
+                    ViewError::Log(format!(
+                        "{who} did not take the recording within {} s (is it running?): {e}",
+                        LIVE_FLUSH_TIMEOUT.as_secs()
+                    ))
                 });
                 self.wedged |= r.is_err();
                 r
