@@ -152,6 +152,19 @@ impl Recording {
             .map(|ns| ns as f64 * 1e-9)
     }
 
+    /// Distinct times on `timeline` over every temporal chunk (the frames drawn).
+    #[must_use]
+    pub fn distinct_times(&self, timeline: &'static str) -> usize {
+        let name = re_log_types::TimelineName::from(timeline);
+        let mut all: BTreeSet<i64> = BTreeSet::new();
+        for c in &self.chunks {
+            if let Some(t) = c.timelines().get(&name) {
+                all.extend(t.times_raw().iter().copied());
+            }
+        }
+        all.len()
+    }
+
     /// Text of every `TextLog` row of `path`.
     #[must_use]
     pub fn texts(&self, path: &str) -> Vec<String> {

@@ -120,10 +120,10 @@ fn a_simulations_recording_holds_the_documented_view_and_the_final_apple_states(
     // Each pick is a text event.
     let picks = r.texts("events").iter().filter(|t| t.contains(" picked apple ")).count();
     assert_eq!(picks, n["picked"], "one 'picked' event per picked apple");
-    // Plots are at the display rate, not the control rate (1 kHz).
+    // Frames at the display rate (30 Hz of simulated time), not the control rate (1 kHz).
     let sim_s = report["sim_duration_s"].as_f64().unwrap();
-    let rows = r.rows_on("coordinator/apples/picked", "sim_time");
-    assert!(rows > 0 && (rows as f64) < sim_s * 31.0, "{rows} rows of a plot for {sim_s} s");
+    let frames = r.distinct_times("sim_time") as f64;
+    assert!(frames <= sim_s * 30.0 + 3.0 && frames >= sim_s * 15.0, "{frames} distinct frame times for {sim_s} s");
 }
 
 fn spawn_record(d: &mut Deployment, name: &str, rrd_path: &Path, extra: &[&str]) {
@@ -149,8 +149,10 @@ fn record_of_a_bank_of_processes_holds_the_same_view() {
     check_documented_paths(&r, &[0, 1, 2]);
     assert!(r.entity("bank/arm/0/body").timelines.contains("time"), "a live recording is on wall-clock time");
     let n = final_states(&r, "time");
+    // The coordinator's book now (closed: the recorder waited for that).
+    let last = d.coordinator_status().unwrap_or(s);
     let mut want: BTreeMap<&str, usize> = STATES.iter().map(|k| (*k, 0)).collect();
-    for a in &s.apples {
+    for a in &last.apples {
         *want.get_mut(a.state.as_str()).unwrap() += 1;
     }
     assert_eq!(n, want, "the recording's last apples vs the coordinator's book\n{}", d.log("record"));

@@ -208,11 +208,11 @@ mod tests {
             s.push(1.0);
         }
         assert_eq!(s.quantile(0.99), 1.0, "the window slid");
+        assert_eq!(s.max(), 100.0, "the largest is kept");
+        assert_eq!(s.count(), 200);
         s.push(7.0);
         assert_eq!(s.last(), 7.0, "the last sample, after the window wrapped");
         assert_eq!(Samples::new(4).last(), 0.0);
-        assert_eq!(s.max(), 100.0, "the largest is kept");
-        assert_eq!(s.count(), 200);
     }
 
     #[test]

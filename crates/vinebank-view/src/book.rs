@@ -3,7 +3,9 @@
 //!
 //! Pure (no Rerun, no clock): the simulation feed fills it from the world,
 //! the traffic feed from the bank's messages; the recorder draws it. Both
-//! feeds go through the same transitions, so both make the same events.
+//! feeds go through the same transitions, so both make the same outcome
+//! events (the traffic feed also hears of failed picks that the simulation
+//! feed only sees as the apple going back to waiting).
 
 use std::collections::BTreeMap;
 use vinebank_msg::{AppleId, ArmId, ArmPhase, ArmStatus, Assignment, Cancel, CoordinatorStatusReport, Detections, PickReport, PickResult};
@@ -51,6 +53,12 @@ impl AppleLook {
     #[must_use]
     pub fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|l| l.name() == name)
+    }
+
+    /// Whether the state is final (the coordinator never changes it again).
+    #[must_use]
+    pub fn is_final(self) -> bool {
+        !matches!(self, Self::Unassigned | Self::Assigned)
     }
 
     /// The class id in the recording's annotation context (the index in [`Self::ALL`]).
@@ -125,6 +133,9 @@ pub struct ViewEvent {
     pub text: String,
 }
 
+/// The diameter drawn for an apple heard of without one, m.
+const PLACEHOLDER_DIAMETER_M: f64 = 0.08;
+
 /// What the view knows of one arm.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ArmSeen {
@@ -144,6 +155,7 @@ pub struct ViewBook {
     platform_x_m: f64,
     replan_samples_us: Vec<f64>,
     replans_seen: u64,
+    odometry_seen: bool,
 }
 
 impl ViewBook {
@@ -208,8 +220,12 @@ impl ViewBook {
     }
 
     /// One re-plan took this long, us; `replans` is the coordinator's count
-    /// after it (a sample for a count already seen is ignored).
+    /// after it (a sample for a count already seen is ignored; a smaller
+    /// count is a restarted coordinator).
     pub fn replanned(&mut self, replans: u64, latency_us: f64) {
+        if replans < self.replans_seen {
+            self.replans_seen = 0;
+        }
         if replans > self.replans_seen && latency_us.is_finite() {
             self.replans_seen = replans;
             self.replan_samples_us.push(latency_us);
@@ -225,12 +241,14 @@ impl ViewBook {
         self.event(level, text);
     }
 
-    /// Sets an apple's mark, adding it if new; a change of state makes its event.
+    /// Sets an apple's mark, adding it if new; a change of state makes its
+    /// event. `diameter_m` None (or not a positive number) keeps the known
+    /// diameter (8 cm for an apple first heard of without one).
     pub fn set_apple(
         &mut self,
         apple: AppleId,
         world_m: [f64; 3],
-        diameter_m: f64,
+        diameter_m: Option<f64>,
         look: AppleLook,
         arm: Option<ArmId>,
         reason: Option<&str>,
@@ -238,9 +256,18 @@ impl ViewBook {
         if !world_m.iter().all(|v| v.is_finite()) {
             return;
         }
-        let diameter_m = if diameter_m.is_finite() && diameter_m > 0.0 { diameter_m } else { 0.08 };
-        let before = self.apples.get(&apple).map(|m| (m.look, m.arm));
-        if before == Some((look, arm)) {
+        let diameter_m = diameter_m.filter(|d| d.is_finite() && *d > 0.0);
+        let before = self.apples.get(&apple).map(|m| (m.look, m.arm, m.diameter_m));
+        if let Some((l, a, d)) = before
+            && (l, a) == (look, arm)
+        {
+            if let Some(new_d) = diameter_m
+                && new_d != d
+                && let Some(m) = self.apples.get_mut(&apple)
+            {
+                m.diameter_m = new_d;
+                self.apples_changed = true;
+            }
             return;
         }
         let id = apple.0;
@@ -256,7 +283,7 @@ impl ViewBook {
             }
             _ => {}
         }
-        let diameter_m = self.apples.get(&apple).map_or(diameter_m, |m| m.diameter_m);
+        let diameter_m = diameter_m.or(before.map(|b| b.2)).unwrap_or(PLACEHOLDER_DIAMETER_M);
         self.apples.insert(apple, AppleMark { apple, world_m, diameter_m, look, arm, reason: reason.map(str::to_owned) });
         self.apples_changed = true;
     }
@@ -268,47 +295,71 @@ impl ViewBook {
                 continue;
             }
             let p = a.position_platform_m;
-            self.set_apple(a.apple, [p[0] + d.platform_x_m, p[1], p[2]], a.diameter_m, AppleLook::Unassigned, None, None);
+            self.set_apple(a.apple, [p[0] + d.platform_x_m, p[1], p[2]], Some(a.diameter_m), AppleLook::Unassigned, None, None);
         }
     }
 
-    /// The coordinator gave an apple to an arm.
+    /// The coordinator gave an apple to an arm (a final apple stays final).
     pub fn assignment(&mut self, a: &Assignment) {
-        let diameter = self.apples.get(&a.apple).map_or(0.08, |m| m.diameter_m);
-        self.set_apple(a.apple, a.apple_world_m, diameter, AppleLook::Assigned, Some(a.arm), None);
+        if self.apples.get(&a.apple).is_some_and(|m| m.look.is_final()) {
+            return;
+        }
+        self.set_apple(a.apple, a.apple_world_m, None, AppleLook::Assigned, Some(a.arm), None);
     }
 
     /// The coordinator took an apple back from an arm.
     pub fn cancel(&mut self, c: &Cancel) {
         if let Some(m) = self.apples.get(&c.apple).filter(|m| m.look == AppleLook::Assigned && m.arm == Some(c.arm)).cloned() {
-            self.set_apple(m.apple, m.world_m, m.diameter_m, AppleLook::Unassigned, None, None);
+            self.set_apple(m.apple, m.world_m, None, AppleLook::Unassigned, None, None);
         }
     }
 
-    /// An arm reported how a pick ended.
+    /// An arm reported how a pick ended. As the coordinator does, a report
+    /// counts only from the arm the apple is assigned to (a late report of
+    /// a cancelled or re-given pick changes nothing).
     pub fn pick_report(&mut self, r: &PickReport) {
-        let Some(m) = self.apples.get(&r.apple).cloned() else { return };
+        let Some(m) = self.apples.get(&r.apple).filter(|m| m.look == AppleLook::Assigned && m.arm == Some(r.arm)).cloned() else {
+            return;
+        };
         match &r.result {
-            PickResult::Picked => self.set_apple(m.apple, m.world_m, m.diameter_m, AppleLook::Picked, Some(r.arm), None),
-            PickResult::Missed(why) => self.set_apple(m.apple, m.world_m, m.diameter_m, AppleLook::Missed, Some(r.arm), Some(why)),
+            PickResult::Picked => self.set_apple(m.apple, m.world_m, None, AppleLook::Picked, Some(r.arm), None),
+            PickResult::Missed(why) => self.set_apple(m.apple, m.world_m, None, AppleLook::Missed, Some(r.arm), Some(why)),
             PickResult::Failed(why) => {
                 // The coordinator decides whether another arm tries it.
                 self.event(EventLevel::Error, format!("arm {} failed on apple {}: {why}", r.arm.0, r.apple.0));
-                self.set_apple(m.apple, m.world_m, m.diameter_m, AppleLook::Unassigned, None, None);
+                self.set_apple(m.apple, m.world_m, None, AppleLook::Unassigned, None, None);
             }
         }
     }
 
-    /// The coordinator's whole book (from its status): authoritative for
-    /// every apple it lists, and for its re-plan count.
+    /// The coordinator's whole book (from its status, which may be a little
+    /// older than the traffic already folded in). It brings apples the
+    /// traffic never showed, final states (which never change again), and
+    /// assignments the traffic missed; it never takes an apple back from an
+    /// arm or out of a final state (the traffic's cancels and reports do).
     pub fn coordinator_book(&mut self, s: &CoordinatorStatusReport) {
         for e in &s.apples {
             let Some(look) = AppleLook::from_name(&e.state) else { continue };
-            let diameter = e.diameter_m.unwrap_or_else(|| self.apples.get(&e.apple).map_or(0.08, |m| m.diameter_m));
-            self.set_apple(e.apple, e.world_m, diameter, look, e.arm, e.reason.as_deref());
+            let applies = match self.apples.get(&e.apple).map(|m| m.look) {
+                None => true,
+                Some(known) if known.is_final() => false,
+                Some(AppleLook::Assigned) => look.is_final() || look == AppleLook::Assigned,
+                Some(_) => true,
+            };
+            if applies {
+                self.set_apple(e.apple, e.world_m, e.diameter_m, look, e.arm, e.reason.as_deref());
+            }
         }
         self.replanned(s.replans, s.replan_last_us);
-        self.set_platform_x_m(s.platform_x_m);
+        if !self.odometry_seen {
+            self.set_platform_x_m(s.platform_x_m);
+        }
+    }
+
+    /// Where the platform is, from odometry (preferred over the coordinator's estimate).
+    pub fn odometry(&mut self, x_m: f64) {
+        self.odometry_seen = true;
+        self.set_platform_x_m(x_m);
     }
 
     /// An arm's state: faults and halts appearing and clearing make events.
@@ -393,6 +444,7 @@ mod tests {
         let report =
             |apple, result| PickReport { arm: ArmId(0), apple: AppleId(apple), result, time_s: 5.0, cycle_s: 4.0, grasp_at_arm_m: None };
         b.pick_report(&report(1, PickResult::Picked));
+        b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(2), apple_world_m: [1.5, 1.3, 2.0] });
         b.pick_report(&report(2, PickResult::Missed("grasp failed".into())));
         let a = b.apple(AppleId(1)).unwrap();
         assert_eq!((a.look, a.arm), (AppleLook::Picked, Some(ArmId(0))));
@@ -406,6 +458,47 @@ mod tests {
         b.pick_report(&report(1, PickResult::Picked));
         assert!(!b.take_apples_changed());
         assert!(b.take_events().is_empty());
+    }
+
+    #[test]
+    fn reports_count_only_from_the_assigned_arm_and_a_stale_status_never_reverts() {
+        let mut b = ViewBook::new([ArmId(0), ArmId(1)]);
+        b.detections(&detections());
+        b.assignment(&Assignment { arm: ArmId(1), apple: AppleId(1), apple_world_m: [2.5, 1.2, 1.5] });
+        let late = PickReport {
+            arm: ArmId(0),
+            apple: AppleId(1),
+            result: PickResult::Failed("cancelled".into()),
+            time_s: 1.0,
+            cycle_s: 1.0,
+            grasp_at_arm_m: None,
+        };
+        b.take_events();
+        b.pick_report(&late);
+        assert_eq!(b.apple(AppleId(1)).unwrap().arm, Some(ArmId(1)), "arm 0's late report does not touch arm 1's apple");
+        assert!(b.take_events().is_empty());
+        b.pick_report(&PickReport { arm: ArmId(1), result: PickResult::Picked, ..late });
+        // A status taken before the pick (apple 1 still assigned, apple 2 unassigned but known assigned here) changes nothing.
+        b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(2), apple_world_m: [1.5, 1.3, 2.0] });
+        let mut s = vinebank_coordinator::Coordinator::new(
+            vinebank_coordinator::CoordinatorParams::for_bank(&vinebank_config::BankConfig::embedded_default()),
+            Box::new(vinebank_coordinator::GreedySoonest),
+        )
+        .status_report(0.0);
+        let entry = |apple, state: &str, arm| vinebank_msg::AppleEntry {
+            apple: AppleId(apple),
+            state: state.into(),
+            arm,
+            reason: None,
+            world_m: [1.0, 1.0, 1.0],
+            diameter_m: Some(0.085),
+        };
+        s.apples = vec![entry(1, "assigned", Some(ArmId(1))), entry(2, "unassigned", None), entry(7, "unreachable", None)];
+        b.coordinator_book(&s);
+        assert_eq!(b.apple(AppleId(1)).unwrap().look, AppleLook::Picked, "final stays final");
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Assigned, "the status does not take an apple back");
+        assert_eq!(b.apple(AppleId(2)).unwrap().diameter_m, 0.09, "a known diameter stays");
+        assert_eq!(b.apple(AppleId(7)).unwrap().look, AppleLook::Unreachable, "an apple the traffic never showed comes in");
     }
 
     #[test]
@@ -455,9 +548,9 @@ mod tests {
     #[test]
     fn non_finite_positions_never_enter_the_book() {
         let mut b = ViewBook::default();
-        b.set_apple(AppleId(9), [f64::NAN, 0.0, 0.0], 0.08, AppleLook::Unassigned, None, None);
+        b.set_apple(AppleId(9), [f64::NAN, 0.0, 0.0], Some(0.08), AppleLook::Unassigned, None, None);
         assert!(b.apple(AppleId(9)).is_none());
-        b.set_apple(AppleId(9), [1.0, 1.0, 1.0], f64::NAN, AppleLook::Unassigned, None, None);
+        b.set_apple(AppleId(9), [1.0, 1.0, 1.0], Some(f64::NAN), AppleLook::Unassigned, None, None);
         assert_eq!(b.apple(AppleId(9)).unwrap().diameter_m, 0.08);
         b.set_platform_x_m(f64::INFINITY);
         assert_eq!(b.platform_x_m(), 0.0);

@@ -2,12 +2,15 @@
 //!
 //! Two threads. The listener owns the transport: it waits for traffic,
 //! folds every message into the [`TrafficFeed`] (never dropped), asks the
-//! coordinator for its book now and then, and at the frame rate hands a copy
-//! of the book to the writer through a short queue. The writer owns the
-//! Rerun stream: it draws frames and flushes the sink. A slow viewer or disk
-//! fills the queue and frames are dropped (counted), never the listener
-//! blocked; a dropped frame's events and apple changes stay in the book and
-//! go out with the next frame that is sent.
+//! coordinator for its book once a second (waiting at most 0.3 s for the
+//! answer; traffic queues in the transport's inbox meanwhile, nothing is
+//! lost), and at the frame rate hands a copy of the book to the writer
+//! through a short queue. The writer owns the Rerun stream: it draws frames
+//! and flushes the sink. A slow viewer or disk fills the queue and frames
+//! are dropped (counted), the listener never waits for the sink; a dropped
+//! frame's events and apple changes stay in the book and go out with the
+//! next frame that is sent. A writer that failed ends the recording with
+//! its error.
 
 use crate::book::ViewBook;
 use crate::recorder::{BankView, ViewError, ViewStats};
@@ -145,11 +148,12 @@ pub fn run_recorder<T: Transport>(
     stop: &StopFlag,
     mut on_flush: Box<dyn FnMut(FlushNote) + Send>,
 ) -> Result<RecordSummary, RecordError> {
+    let secs = |v: f64, lo: f64, hi: f64, default: f64| Duration::from_secs_f64(if v.is_finite() { v.clamp(lo, hi) } else { default });
     let subs = RECORDED_KINDS.iter().map(|k| transport.subscribe(TopicFilter::all(*k))).collect::<Result<Vec<_>, _>>()?;
     transport.watch_liveliness()?;
     let (tx, rx) = flume::bounded::<Frame>(opts.queue_frames.max(1));
     let dropped = Arc::new(AtomicU64::new(0));
-    let flush_period = Duration::from_secs_f64(opts.flush_period_s.clamp(0.05, 60.0));
+    let flush_period = secs(opts.flush_period_s, 0.05, 60.0, 1.0);
     let writer_dropped = Arc::clone(&dropped);
     let handle = std::thread::Builder::new()
         .name("record-writer".into())
@@ -157,9 +161,11 @@ pub fn run_recorder<T: Transport>(
         .map_err(|e| RecordError::Writer(e.to_string()))?;
 
     let mut feed = TrafficFeed::new(bank);
-    let frame_period = Duration::from_secs_f64(opts.frame_period_s.clamp(0.001, 10.0));
-    let status_period = Duration::from_secs_f64(opts.status_period_s.clamp(0.05, 60.0));
-    let status_timeout = Duration::from_secs_f64(opts.status_timeout_s.clamp(0.01, 10.0));
+    let frame_period = secs(opts.frame_period_s, 0.001, 10.0, 1.0 / 30.0);
+    let status_period = secs(opts.status_period_s, 0.05, 60.0, 1.0);
+    let status_timeout = secs(opts.status_timeout_s, 0.01, 10.0, 0.3);
+    // After the coordinator says "finished", wait for a book with every apple final (it closes its book then).
+    let mut finished_since: Option<Instant> = None;
     let start = Instant::now();
     let mut next_frame = Instant::now();
     let mut next_status = Instant::now();
@@ -189,21 +195,40 @@ pub fn run_recorder<T: Transport>(
                     _ => {}
                 }
             }
-            let stopping = stop.is_set() || (opts.exit_when_done && feed.finished());
-            if Instant::now() >= next_status || stopping {
+            if Instant::now() >= next_status {
                 next_status = Instant::now() + status_period;
                 if let Some(json) = transport.query_status(Peer::Coordinator, status_timeout)? {
                     let _ = feed.coordinator_status(&json);
                 }
             }
+            if opts.exit_when_done && feed.finished() {
+                let since = *finished_since.get_or_insert_with(Instant::now);
+                // Ask again soon: the closed book follows the first "finished" within a period.
+                next_status = next_status.min(Instant::now() + Duration::from_millis(100));
+                if feed.book().apples().all(|a| a.look.is_final()) || since.elapsed() > Duration::from_secs(10) {
+                    stop.stop();
+                }
+            }
+            let stopping = stop.is_set();
             if Instant::now() >= next_frame || stopping {
                 next_frame += frame_period;
                 if next_frame < Instant::now() {
                     next_frame = Instant::now() + frame_period;
                 }
                 let frame = (wall_now_s(), feed.book().clone());
-                let sent = if stopping { tx.send(frame).is_ok() } else { tx.try_send(frame).is_ok() };
-                if sent {
+                let sent = if stopping {
+                    tx.send(frame).map_err(|_| flume::TrySendError::Disconnected(()))
+                } else {
+                    tx.try_send(frame).map_err(|e| match e {
+                        flume::TrySendError::Full(_) => flume::TrySendError::Full(()),
+                        flume::TrySendError::Disconnected(_) => flume::TrySendError::Disconnected(()),
+                    })
+                };
+                if let Err(flume::TrySendError::Disconnected(())) = sent {
+                    // The writer stopped: its error ends the recording.
+                    return Ok(());
+                }
+                if sent.is_ok() {
                     // The copy carries them: take them from the book.
                     let book = feed.book_mut();
                     book.take_events();

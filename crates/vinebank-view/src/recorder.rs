@@ -124,6 +124,23 @@ impl SeriesBuffer {
             p.held = Some((t, v));
             return;
         }
+        Self::append(p, t, v);
+    }
+
+    /// A sample that is an event of its own (a scatter point): never merged into a run.
+    fn push_event(&mut self, path: &str, t: f64, v: f64) {
+        if !(t.is_finite() && v.is_finite()) {
+            return;
+        }
+        let p = match self.series.get_mut(path) {
+            Some(p) => p,
+            None => self.series.entry(path.to_owned()).or_default(),
+        };
+        Self::append(p, t, v);
+        p.last_value = None;
+    }
+
+    fn append(p: &mut Pending, t: f64, v: f64) {
         if let Some((ht, hv)) = p.held.take() {
             p.times.push(ht);
             p.values.push(hv);
@@ -176,7 +193,8 @@ pub struct BankView {
     platform_x_m: Option<f64>,
     last_drawn_s: BTreeMap<ArmId, f64>,
     phases: BTreeMap<ArmId, ArmPhase>,
-    targeting: BTreeMap<ArmId, bool>,
+    targeting: BTreeMap<ArmId, Option<[P3; 2]>>,
+    tip_drawn: BTreeMap<ArmId, P3>,
     drawn_tip: BTreeMap<ArmId, ([f64; 3], Option<vinebank_msg::AppleId>)>,
     series_batch_frames: u64,
     live: Option<String>,
@@ -225,6 +243,7 @@ impl BankView {
             last_drawn_s: BTreeMap::new(),
             phases: BTreeMap::new(),
             targeting: BTreeMap::new(),
+            tip_drawn: BTreeMap::new(),
             drawn_tip: BTreeMap::new(),
             series_batch_frames: LIVE_SERIES_BATCH_FRAMES,
             live: None,
@@ -394,7 +413,7 @@ impl BankView {
             self.series.push(path, t, n as f64);
         }
         for us in book.take_replan_samples_us() {
-            self.series.push(paths::REPLAN_US, t, us);
+            self.series.push_event(paths::REPLAN_US, t, us);
         }
         for e in book.take_events() {
             let level = match e.level {
@@ -425,37 +444,41 @@ impl BankView {
             .drawn_tip
             .get(&id)
             .is_none_or(|(tip, apple)| *apple != s.apple || tip.iter().zip(&s.tip_arm_m).any(|(a, b)| (a - b).abs() > BODY_REDRAW_M));
-        if moved && let Some(shape) = geometry::body_shape(reach, s) {
+        let shape = if moved { geometry::body_shape(reach, s) } else { None };
+        if let Some(shape) = &shape {
             self.drawn_tip.insert(id, (s.tip_arm_m, s.apple));
+            self.tip_drawn.insert(id, shape.tip);
             self.rec
                 .log(
                     paths::arm_part(id, "body"),
-                    &rerun::LineStrips3D::update_fields().with_strips([shape.body, shape.collar_line.to_vec()]),
+                    &rerun::LineStrips3D::update_fields().with_strips([shape.body.clone(), shape.collar_line.to_vec()]),
                 )
                 .map_err(log_err)?;
             self.stats.bodies += 1;
-            let target = s.apple.and_then(|a| book.apple(a)).map(|m| {
-                let w = m.world_m;
-                [(w[0] - x) as f32, w[1] as f32, w[2] as f32]
-            });
-            let was = self.targeting.get(&id).copied().unwrap_or(false);
-            match target {
-                Some(p) => {
-                    let strip: Vec<P3> = vec![shape.tip, p];
-                    self.rec
-                        .log(
-                            paths::arm_part(id, "target"),
-                            &rerun::LineStrips3D::new([strip]).with_radii([0.006]).with_colors([rgba(AppleLook::Assigned.rgba())]),
-                        )
-                        .map_err(log_err)?;
-                    self.targeting.insert(id, true);
-                }
-                None if was => {
-                    self.rec.log(paths::arm_part(id, "target"), &rerun::Clear::flat()).map_err(log_err)?;
-                    self.targeting.insert(id, false);
-                }
-                None => {}
+        }
+        // The target line: from the drawn tip to the apple (bank frame), redrawn
+        // when either end moved; cleared when the arm has no apple (or no drawable tip).
+        let alive = book.arms().find(|(a, _)| *a == id).is_none_or(|(_, seen)| seen.alive != Some(false));
+        let tip = self.tip_drawn.get(&id).copied().filter(|_| geometry::body_shape(reach, s).is_some() || shape.is_some());
+        let target = s.apple.filter(|_| alive).and_then(|a| book.apple(a)).zip(tip).map(|(m, tip)| {
+            let w = m.world_m;
+            [tip, [(w[0] - x) as f32, w[1] as f32, w[2] as f32]]
+        });
+        match target {
+            Some(line) if self.targeting.get(&id) != Some(&Some(line)) => {
+                self.rec
+                    .log(
+                        paths::arm_part(id, "target"),
+                        &rerun::LineStrips3D::new([line.to_vec()]).with_radii([0.006]).with_colors([rgba(AppleLook::Assigned.rgba())]),
+                    )
+                    .map_err(log_err)?;
+                self.targeting.insert(id, Some(line));
             }
+            None if self.targeting.get(&id).is_some_and(Option::is_some) => {
+                self.rec.log(paths::arm_part(id, "target"), &rerun::Clear::flat()).map_err(log_err)?;
+                self.targeting.insert(id, None);
+            }
+            _ => {}
         }
         if self.phases.get(&id) != Some(&s.phase) {
             self.phases.insert(id, s.phase);

@@ -34,10 +34,12 @@ fn look_of(s: &AppleState) -> (AppleLook, Option<ArmId>, Option<&str>) {
 }
 
 impl SimRecorder {
-    /// Draws `world`'s bank into `view` at `display_rate_hz` (clamped to 1..=1000).
+    /// Draws `world`'s bank into `view` at `display_rate_hz` (clamped to
+    /// 0.1..=1000). Call [`Self::finish`] at the end: dropping it instead
+    /// loses the series not yet sent.
     #[must_use]
     pub fn new(view: BankView, world: &World, display_rate_hz: f64) -> Self {
-        let rate = if display_rate_hz.is_finite() { display_rate_hz.clamp(1.0, 1000.0) } else { 30.0 };
+        let rate = if display_rate_hz.is_finite() { display_rate_hz.clamp(0.1, 1000.0) } else { 30.0 };
         let book = ViewBook::new(world.arms.iter().map(|a| a.agent.arm()));
         Self { view, book, period_s: 1.0 / rate, next_frame_s: 0.0, last_tick_us: 0.0, error: None, liveliness_heard: false }
     }
@@ -64,7 +66,7 @@ impl SimRecorder {
         }
         for a in world.coordinator.apples() {
             let (look, arm, reason) = look_of(&a.state);
-            self.book.set_apple(a.id, a.world_m.into(), a.diameter_m, look, arm, reason);
+            self.book.set_apple(a.id, a.world_m.into(), Some(a.diameter_m), look, arm, reason);
         }
     }
 

@@ -42,7 +42,7 @@ impl TrafficFeed {
             Message::Assignment(a) => self.book.assignment(a),
             Message::Cancel(c) => self.book.cancel(c),
             Message::Detections(d) => self.book.detections(d),
-            Message::PlatformOdometry(o) => self.book.set_platform_x_m(o.x_m),
+            Message::PlatformOdometry(o) => self.book.odometry(o.x_m),
             Message::EmergencyStop(e) if e.engaged => self.book.note(EventLevel::Warn, format!("emergency stop engaged: {}", e.reason)),
             Message::EmergencyStop(e) => self.book.note(EventLevel::Info, format!("emergency stop released: {}", e.reason)),
             Message::Heartbeat(_) | Message::AppleTruth(_) => {}

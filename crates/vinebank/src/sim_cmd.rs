@@ -63,21 +63,19 @@ pub fn sim(args: &SimArgs, arm_config: Option<&Path>) -> Result<()> {
         }
     }
     bar.finish_and_clear();
-    let view_stats = match recorder {
-        Some(r) => Some(r.finish(&world).context("recording the view")?),
-        None => None,
-    };
     let report = world.report(start.elapsed().as_secs_f64());
+    // The run is done: its report goes out even if the view failed.
+    let view = recorder.map(|r| r.finish(&world));
     print_summary(&report);
-    if let Some(v) = view_stats {
-        print_view_summary(&args.view, &v, report.sim_duration_s);
-    }
     for (reason, n) in world.miss_reasons() {
         println!("  {n:>6}  {reason}");
     }
     if let Some(path) = &args.report {
         let text = serde_json::to_string_pretty(&report)?;
         std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Some(v) = view {
+        print_view_summary(&args.view, &v.context("recording the view")?, report.sim_duration_s);
     }
     Ok(())
 }
