@@ -189,3 +189,55 @@ fn a_recorder_killed_with_sigkill_leaves_a_file_that_loads_to_its_last_flush() {
     let newest_s = r.max_time_s("coordinator/apples/unassigned", "time").expect("apple counts in the file");
     assert!(newest_s >= last_t - 1e-3, "the file ends at t={newest_s:.3}, the recorder had flushed {frames} frames up to t={last_t:.3}");
 }
+
+/// A viewer (here: a sink that takes nothing until told) that stalls the
+/// writer must not stall the listener: frames are dropped and counted, and
+/// every message is still folded in.
+#[test]
+fn a_stalled_sink_drops_frames_and_loses_no_traffic() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use vinebank_msg::{ArmId, ArmPhase, ArmStatus, Message, encode};
+    use vinebank_transport::Transport;
+    use vinebank_zenoh::{ZenohTransport, free_port, loopback_config};
+
+    let bank = vinebank_config::BankConfig::embedded_default();
+    let name = format!("stall-{}", std::process::id());
+    let (pr, pp) = (free_port().unwrap(), free_port().unwrap());
+    let mut recorder_side = ZenohTransport::open(loopback_config(pr, &[]).unwrap(), &name).unwrap();
+    let mut publisher = ZenohTransport::open(loopback_config(pp, &[pr]).unwrap(), &name).unwrap();
+    let recorder_zid = recorder_side.zid();
+
+    let stalled = Arc::new(AtomicBool::new(false));
+    let gate = Arc::clone(&stalled);
+    let (rec, _storage) = rerun::RecordingStreamBuilder::new("stall-test").memory().unwrap();
+    rec.set_sink(Box::new(rerun::sink::CallbackSink::new(move |_msgs| {
+        // The stalled viewer: while stalled, it takes nothing.
+        while gate.load(Ordering::Acquire) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    })));
+    let view = vinebank_view::BankView::with_stream(rec, &bank, vinebank_view::ViewClock::Wall).unwrap();
+    view.stream().flush_blocking().unwrap();
+    stalled.store(true, Ordering::Release);
+    let stop = vinebank_node::StopFlag::new();
+    let opts = vinebank_view::RecordOptions { frame_period_s: 0.005, flush_period_s: 0.05, queue_frames: 4, ..Default::default() };
+    let (stop2, bank2) = (stop.clone(), bank.clone());
+    let recorder =
+        std::thread::spawn(move || vinebank_view::run_recorder(&mut recorder_side, &bank2, view, &opts, &stop2, Box::new(|_| {})));
+
+    let topic = Message::ArmStatus(ArmStatus::synthetic(ArmId(0), 0.0, ArmPhase::Idle, None)).topic();
+    wait_until(Duration::from_secs(10), "the recorder to subscribe", || publisher.has_subscribers(&topic).unwrap().then_some(()));
+    let sent = 400u32;
+    for i in 0..sent {
+        let m = Message::ArmStatus(ArmStatus::synthetic(ArmId(0), f64::from(i) * 0.01, ArmPhase::Idle, None));
+        publisher.publish(&m.topic(), &encode(&m)).unwrap();
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(publisher.barrier(&recorder_zid, Duration::from_secs(5)).unwrap(), "every message reached the recorder's session");
+    stop.stop();
+    stalled.store(false, Ordering::Release);
+    let s = recorder.join().unwrap().unwrap();
+    assert_eq!(s.messages, u64::from(sent), "no message lost while the sink was stalled: {s:?}");
+    assert!(s.frames_dropped > 10, "a stalled sink drops frames instead of blocking the listener: {s:?}");
+}

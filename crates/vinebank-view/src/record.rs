@@ -173,7 +173,11 @@ pub fn run_recorder<T: Transport>(
     let mut events: Vec<LivelinessEvent> = Vec::new();
     let result = (|| -> Result<(), RecordError> {
         loop {
-            transport.wait(next_frame.saturating_duration_since(Instant::now()))?;
+            // Read before polling: everything that arrived before the stop is folded in.
+            let stopping = stop.is_set();
+            if !stopping {
+                transport.wait(next_frame.saturating_duration_since(Instant::now()))?;
+            }
             for &sub in &subs {
                 rx_buf.clear();
                 transport.poll(sub, &mut rx_buf)?;
@@ -195,21 +199,21 @@ pub fn run_recorder<T: Transport>(
                     _ => {}
                 }
             }
-            if Instant::now() >= next_status {
+            if Instant::now() >= next_status || stopping {
                 next_status = Instant::now() + status_period;
                 if let Some(json) = transport.query_status(Peer::Coordinator, status_timeout)? {
                     let _ = feed.coordinator_status(&json);
                 }
             }
-            if opts.exit_when_done && feed.finished() {
+            if opts.exit_when_done && feed.finished() && !stopping {
                 let since = *finished_since.get_or_insert_with(Instant::now);
                 // Ask again soon: the closed book follows the first "finished" within a period.
                 next_status = next_status.min(Instant::now() + Duration::from_millis(100));
                 if feed.book().apples().all(|a| a.look.is_final()) || since.elapsed() > Duration::from_secs(10) {
+                    // The next pass folds what is left and draws the last frame.
                     stop.stop();
                 }
             }
-            let stopping = stop.is_set();
             if Instant::now() >= next_frame || stopping {
                 next_frame += frame_period;
                 if next_frame < Instant::now() {
