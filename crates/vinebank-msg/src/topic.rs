@@ -28,6 +28,19 @@ pub enum TopicKind {
 }
 
 impl TopicKind {
+    /// Every kind.
+    pub const ALL: [Self; 9] = [
+        Self::ArmState,
+        Self::ArmOutcome,
+        Self::ArmAssignment,
+        Self::ArmHeartbeat,
+        Self::CoordinatorHeartbeat,
+        Self::Detections,
+        Self::Platform,
+        Self::Estop,
+        Self::SceneApples,
+    ];
+
     /// Whether topics of this kind belong to one arm.
     #[must_use]
     pub fn per_arm(self) -> bool {
@@ -174,18 +187,7 @@ mod tests {
 
     #[test]
     fn key_expressions_parse_back_to_their_topics() {
-        let kinds = [
-            TopicKind::ArmState,
-            TopicKind::ArmOutcome,
-            TopicKind::ArmAssignment,
-            TopicKind::ArmHeartbeat,
-            TopicKind::CoordinatorHeartbeat,
-            TopicKind::Detections,
-            TopicKind::Platform,
-            TopicKind::Estop,
-            TopicKind::SceneApples,
-        ];
-        for kind in kinds {
+        for kind in TopicKind::ALL {
             let t = if kind.per_arm() { Topic::arm(kind, ArmId(12)) } else { Topic::bank(kind) };
             assert_eq!(Topic::from_key_expr("b-4", &t.key_expr("b-4")), Some(t), "{kind:?}");
             assert_eq!(Topic::from_key_expr("other", &t.key_expr("b-4")), None, "another bank's key");

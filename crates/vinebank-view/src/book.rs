@@ -176,6 +176,12 @@ impl ViewBook {
         self.apples.get(&id)
     }
 
+    /// One arm.
+    #[must_use]
+    pub fn arm(&self, id: ArmId) -> Option<&ArmSeen> {
+        self.arms.get(&id)
+    }
+
     /// Every arm, by id.
     pub fn arms(&self) -> impl Iterator<Item = (ArmId, &ArmSeen)> {
         self.arms.iter().map(|(a, s)| (*a, s))
@@ -232,13 +238,9 @@ impl ViewBook {
         }
     }
 
-    fn event(&mut self, level: EventLevel, text: String) {
-        self.events.push(ViewEvent { level, text });
-    }
-
-    /// Adds a text event of its own (an emergency stop, say).
+    /// Adds a text event (an emergency stop, say; the book's own transitions add theirs).
     pub fn note(&mut self, level: EventLevel, text: String) {
-        self.event(level, text);
+        self.events.push(ViewEvent { level, text });
     }
 
     /// Sets an apple's mark, adding it if new; a change of state makes its
@@ -273,13 +275,13 @@ impl ViewBook {
         let id = apple.0;
         let why = reason.unwrap_or("no reason given");
         match (look, arm) {
-            (AppleLook::Assigned, Some(a)) => self.event(EventLevel::Debug, format!("apple {id} assigned to arm {}", a.0)),
-            (AppleLook::Picked, Some(a)) => self.event(EventLevel::Info, format!("arm {} picked apple {id}", a.0)),
-            (AppleLook::Missed, Some(a)) => self.event(EventLevel::Warn, format!("arm {} missed apple {id}: {why}", a.0)),
-            (AppleLook::Failed, _) => self.event(EventLevel::Error, format!("apple {id} given up: {why}")),
-            (AppleLook::Unreachable, _) => self.event(EventLevel::Warn, format!("apple {id} unreachable: {why}")),
+            (AppleLook::Assigned, Some(a)) => self.note(EventLevel::Debug, format!("apple {id} assigned to arm {}", a.0)),
+            (AppleLook::Picked, Some(a)) => self.note(EventLevel::Info, format!("arm {} picked apple {id}", a.0)),
+            (AppleLook::Missed, Some(a)) => self.note(EventLevel::Warn, format!("arm {} missed apple {id}: {why}", a.0)),
+            (AppleLook::Failed, _) => self.note(EventLevel::Error, format!("apple {id} given up: {why}")),
+            (AppleLook::Unreachable, _) => self.note(EventLevel::Warn, format!("apple {id} unreachable: {why}")),
             (AppleLook::Expired, _) => {
-                self.event(EventLevel::Info, format!("apple {id} expired: its reach windows passed with no arm free"))
+                self.note(EventLevel::Info, format!("apple {id} expired: its reach windows passed with no arm free"))
             }
             _ => {}
         }
@@ -326,7 +328,7 @@ impl ViewBook {
             PickResult::Missed(why) => self.set_apple(m.apple, m.world_m, None, AppleLook::Missed, Some(r.arm), Some(why)),
             PickResult::Failed(why) => {
                 // The coordinator decides whether another arm tries it.
-                self.event(EventLevel::Error, format!("arm {} failed on apple {}: {why}", r.arm.0, r.apple.0));
+                self.note(EventLevel::Error, format!("arm {} failed on apple {}: {why}", r.arm.0, r.apple.0));
                 self.set_apple(m.apple, m.world_m, None, AppleLook::Unassigned, None, None);
             }
         }
@@ -370,14 +372,14 @@ impl ViewBook {
         let arm = s.arm.0;
         if s.fault != old_fault {
             match &s.fault {
-                Some(f) => self.event(EventLevel::Error, format!("arm {arm} fault: {f}")),
-                None => self.event(EventLevel::Info, format!("arm {arm} fault cleared")),
+                Some(f) => self.note(EventLevel::Error, format!("arm {arm} fault: {f}")),
+                None => self.note(EventLevel::Info, format!("arm {arm} fault cleared")),
             }
         }
         if s.phase == ArmPhase::Halted && old_phase != Some(ArmPhase::Halted) && s.fault.is_none() {
-            self.event(EventLevel::Warn, format!("arm {arm} halted (emergency stop)"));
+            self.note(EventLevel::Warn, format!("arm {arm} halted (emergency stop)"));
         } else if old_phase == Some(ArmPhase::Halted) && s.phase != ArmPhase::Halted {
-            self.event(EventLevel::Info, format!("arm {arm} running again"));
+            self.note(EventLevel::Info, format!("arm {arm} running again"));
         }
     }
 
@@ -388,9 +390,9 @@ impl ViewBook {
         let before = seen.alive.replace(alive);
         if before.is_some_and(|b| b != alive) {
             if alive {
-                self.event(EventLevel::Info, format!("arm {} is back", arm.0));
+                self.note(EventLevel::Info, format!("arm {} is back", arm.0));
             } else {
-                self.event(EventLevel::Warn, format!("arm {} gone (liveliness lost)", arm.0));
+                self.note(EventLevel::Warn, format!("arm {} gone (liveliness lost)", arm.0));
             }
         }
     }

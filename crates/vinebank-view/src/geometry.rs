@@ -32,15 +32,21 @@ pub struct BodyShape {
     pub tip: P3,
 }
 
+/// Whether a state has the finite numbers a body needs (tip, length, pressure).
+#[must_use]
+pub fn drawable(s: &ArmStatus) -> bool {
+    s.tip_arm_m.iter().all(|v| v.is_finite()) && s.length_m.is_finite() && s.pressure_pa.is_finite()
+}
+
 /// The body of an arm in the state `s`: a curve that leaves the collar along
 /// the cable-held direction and ends at the measured tip. None for a state
 /// with non-finite numbers (drawn as nothing rather than as garbage).
 #[must_use]
 pub fn body_shape(reach: &ArmReach, s: &ArmStatus) -> Option<BodyShape> {
-    let tip = Vector3::from(s.tip_arm_m);
-    if !(tip.iter().all(|v| v.is_finite()) && s.length_m.is_finite() && s.pressure_pa.is_finite()) {
+    if !drawable(s) {
         return None;
     }
+    let tip = Vector3::from(s.tip_arm_m);
     let length_m = s.length_m.max(0.0);
     let tip_dir = if tip.norm() > 1e-6 { tip.normalize() } else { Vector3::x() };
     let g = &reach.gravity;

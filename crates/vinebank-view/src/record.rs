@@ -96,18 +96,11 @@ pub enum RecordError {
     Writer(String),
 }
 
-/// The kinds the recorder listens to: everything the bank publishes
+/// Whether the recorder listens to a kind: everything the bank publishes
 /// except the simulation's ground truth.
-pub const RECORDED_KINDS: [TopicKind; 8] = [
-    TopicKind::ArmState,
-    TopicKind::ArmOutcome,
-    TopicKind::ArmAssignment,
-    TopicKind::ArmHeartbeat,
-    TopicKind::CoordinatorHeartbeat,
-    TopicKind::Detections,
-    TopicKind::Platform,
-    TopicKind::Estop,
-];
+fn recorded(kind: TopicKind) -> bool {
+    kind != TopicKind::SceneApples
+}
 
 type Frame = (f64, ViewBook);
 
@@ -149,7 +142,11 @@ pub fn run_recorder<T: Transport>(
     mut on_flush: Box<dyn FnMut(FlushNote) + Send>,
 ) -> Result<RecordSummary, RecordError> {
     let secs = |v: f64, lo: f64, hi: f64, default: f64| Duration::from_secs_f64(if v.is_finite() { v.clamp(lo, hi) } else { default });
-    let subs = RECORDED_KINDS.iter().map(|k| transport.subscribe(TopicFilter::all(*k))).collect::<Result<Vec<_>, _>>()?;
+    let subs = TopicKind::ALL
+        .into_iter()
+        .filter(|k| recorded(*k))
+        .map(|k| transport.subscribe(TopicFilter::all(k)))
+        .collect::<Result<Vec<_>, _>>()?;
     transport.watch_liveliness()?;
     let (tx, rx) = flume::bounded::<Frame>(opts.queue_frames.max(1));
     let dropped = Arc::new(AtomicU64::new(0));
@@ -219,11 +216,13 @@ pub fn run_recorder<T: Transport>(
                 if next_frame < Instant::now() {
                     next_frame = Instant::now() + frame_period;
                 }
-                let frame = (wall_now_s(), feed.book().clone());
-                let sent = if stopping {
-                    tx.send(frame).map_err(|_| flume::TrySendError::Disconnected(()))
+                // A full queue drops the frame before the book is copied.
+                let sent = if !stopping && tx.is_full() {
+                    Err(flume::TrySendError::Full(()))
+                } else if stopping {
+                    tx.send((wall_now_s(), feed.book().clone())).map_err(|_| flume::TrySendError::Disconnected(()))
                 } else {
-                    tx.try_send(frame).map_err(|e| match e {
+                    tx.try_send((wall_now_s(), feed.book().clone())).map_err(|e| match e {
                         flume::TrySendError::Full(_) => flume::TrySendError::Full(()),
                         flume::TrySendError::Disconnected(_) => flume::TrySendError::Disconnected(()),
                     })

@@ -112,14 +112,19 @@ struct SeriesBuffer {
 }
 
 impl SeriesBuffer {
-    fn push(&mut self, path: &str, t: f64, v: f64) {
+    /// The pending series at `path` for a finite sample (None for a non-finite one).
+    fn pending(&mut self, path: &str, t: f64, v: f64) -> Option<&mut Pending> {
         if !(t.is_finite() && v.is_finite()) {
-            return;
+            return None;
         }
-        let p = match self.series.get_mut(path) {
-            Some(p) => p,
-            None => self.series.entry(path.to_owned()).or_default(),
-        };
+        if !self.series.contains_key(path) {
+            self.series.insert(path.to_owned(), Pending::default());
+        }
+        self.series.get_mut(path)
+    }
+
+    fn push(&mut self, path: &str, t: f64, v: f64) {
+        let Some(p) = self.pending(path, t, v) else { return };
         if p.last_value == Some(v) {
             p.held = Some((t, v));
             return;
@@ -129,13 +134,7 @@ impl SeriesBuffer {
 
     /// A sample that is an event of its own (a scatter point): never merged into a run.
     fn push_event(&mut self, path: &str, t: f64, v: f64) {
-        if !(t.is_finite() && v.is_finite()) {
-            return;
-        }
-        let p = match self.series.get_mut(path) {
-            Some(p) => p,
-            None => self.series.entry(path.to_owned()).or_default(),
-        };
+        let Some(p) = self.pending(path, t, v) else { return };
         Self::append(p, t, v);
         p.last_value = None;
     }
@@ -402,8 +401,9 @@ impl BankView {
         for i in 0..self.reaches.len() {
             let reach = self.reaches[i];
             let id = reach.arm;
-            let Some(status) = book.arms().find(|(a, _)| *a == id).and_then(|(_, s)| s.status.clone()) else { continue };
-            self.arm(t, &reach, &status, book)?;
+            let book: &ViewBook = book;
+            let Some(status) = book.arm(id).and_then(|seen| seen.status.as_ref()) else { continue };
+            self.arm(t, &reach, status, book)?;
         }
         if book.take_apples_changed() {
             self.apples(book)?;
@@ -458,8 +458,8 @@ impl BankView {
         }
         // The target line: from the drawn tip to the apple (bank frame), redrawn
         // when either end moved; cleared when the arm has no apple (or no drawable tip).
-        let alive = book.arms().find(|(a, _)| *a == id).is_none_or(|(_, seen)| seen.alive != Some(false));
-        let tip = self.tip_drawn.get(&id).copied().filter(|_| geometry::body_shape(reach, s).is_some() || shape.is_some());
+        let alive = book.arm(id).is_none_or(|seen| seen.alive != Some(false));
+        let tip = self.tip_drawn.get(&id).copied().filter(|_| geometry::drawable(s));
         let target = s.apple.filter(|_| alive).and_then(|a| book.apple(a)).zip(tip).map(|(m, tip)| {
             let w = m.world_m;
             [tip, [(w[0] - x) as f32, w[1] as f32, w[2] as f32]]

@@ -38,7 +38,8 @@ pub fn sim(args: &SimArgs, arm_config: Option<&Path>) -> Result<()> {
     bar.set_style(
         ProgressStyle::with_template("{spinner} [{bar:30}] {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "),
     );
-    let mut recorder = open_view(&args.view, &world)?.map(|view| SimRecorder::new(view, &world, args.view.view_rate_hz));
+    let view = open_view_for(&args.view, &world.bank, ViewClock::Sim)?;
+    let mut recorder = view.map(|view| SimRecorder::new(view, &world, args.view.view_rate_hz));
     let start = Instant::now();
     let mut last_draw = 0.0;
     while !world.done() {
@@ -97,10 +98,6 @@ pub fn open_view_for(view: &ViewArgs, bank: &BankConfig, clock: ViewClock) -> Re
         return Ok(None);
     };
     Ok(Some(BankView::open(&sink, bank, clock)?))
-}
-
-fn open_view(view: &ViewArgs, world: &World) -> Result<Option<BankView>> {
-    open_view_for(view, &world.bank, ViewClock::Sim)
 }
 
 /// Prints where the recording went and how big it is.
