@@ -2,8 +2,8 @@
 
 use crate::driver::ArmDriver;
 use nalgebra::Vector3;
-use vinebank_control::{ArmController, ArmControllerParams, PickOutcome, PickPhase, PickSequencer, SequencerParams};
-use vinebank_model::{ArmCommand, ArmMount, ArmPose};
+use vinebank_control::{ArmController, ArmControllerParams, PickOutcome, PickPhase, PickRecord, PickSequencer, SequencerParams};
+use vinebank_model::{ArmCommand, ArmMount, ArmPose, PickTimeModel};
 use vinebank_msg::{
     AppleId, ArmId, ArmPhase, ArmStatus, ArmStatusReport, Assignment, Heartbeat, LoopTiming, Message, PickReport, PickResult,
     PlatformOdometry,
@@ -20,6 +20,8 @@ pub struct AgentParams {
     pub controller: ArmControllerParams,
     /// Its pick sequence.
     pub sequencer: SequencerParams,
+    /// Its actuators' figures, for each pick's physical bound.
+    pub pick_time: PickTimeModel,
     /// Period of `ArmStatus` messages, s (default 50 Hz).
     pub state_period_s: f64,
     /// Period of heartbeats, s.
@@ -39,8 +41,9 @@ impl AgentParams {
         Self {
             arm: ArmId(arm.id),
             mount: arm.mount,
-            controller: c.controller_params(),
+            controller: c.controller_params_on(&arm.mount),
             sequencer: c.sequencer_params(),
+            pick_time: c.pick_time_model(),
             state_period_s: 1.0 / bank.state_rate_hz,
             heartbeat_period_s: bank.heartbeat_period_s,
             coordinator_watchdog_s: bank.deploy.coordinator_watchdog_s,
@@ -55,6 +58,7 @@ struct Current {
     started_s: f64,
     grasp_at_arm_m: Option<[f64; 3]>,
     cancelled: bool,
+    bound_s: f64,
 }
 
 /// One arm's agent.
@@ -78,6 +82,8 @@ pub struct Agent {
     watchdog_tripped: bool,
     last_status: Option<ArmStatus>,
     estop_since_s: Option<f64>,
+    /// The measured length of the last step, m (a new pick's bound starts there).
+    length_m: f64,
 }
 
 /// Platform travel after which a running pick's target is moved, m.
@@ -106,6 +112,7 @@ impl Agent {
             watchdog_tripped: false,
             last_status: None,
             estop_since_s: None,
+            length_m: params.sequencer.home_length_m,
         }
     }
 
@@ -257,14 +264,7 @@ impl Agent {
 
     fn assign(&mut self, now_s: f64, a: &Assignment) {
         let world = Vector3::from(a.apple_world_m);
-        let report = |result: &str| PickReport {
-            arm: self.params.arm,
-            apple: a.apple,
-            result: PickResult::Failed(result.to_owned()),
-            time_s: now_s,
-            cycle_s: 0.0,
-            grasp_at_arm_m: None,
-        };
+        let report = |result: &str| PickReport::refused(self.params.arm, a.apple, now_s, result);
         if self.estop {
             self.outbox.push(Message::PickReport(report("emergency stop engaged")));
             return;
@@ -281,7 +281,10 @@ impl Agent {
         match self.sequencer.start(now_s, target) {
             Ok(()) => {
                 self.retargeted_at_x_m = self.platform_x_m(now_s);
-                self.current = Some(Current { apple: a.apple, world_m: world, started_s: now_s, grasp_at_arm_m: None, cancelled: false });
+                // The agent does not weigh the fruit: the bound of the lightest (none).
+                let bound_s = self.params.pick_time.bound(self.length_m, &target, 0.0).total_s;
+                self.current =
+                    Some(Current { apple: a.apple, world_m: world, started_s: now_s, grasp_at_arm_m: None, cancelled: false, bound_s });
             }
             Err(e) => self.outbox.push(Message::PickReport(report(&e.to_string()))),
         }
@@ -320,8 +323,9 @@ impl Agent {
         }
         self.last_phase = out.phase;
 
+        self.length_m = sensors.length_m;
         if let Some(outcome) = out.outcome {
-            self.finish(now_s, outcome);
+            self.finish(now_s, outcome, out.record.unwrap_or(PickRecord { phases: Default::default(), grasp_attempts: 0 }));
         }
         if now_s >= self.next_state_s {
             // Fixed rate, no drift: the next slot, not `now + period`.
@@ -351,7 +355,7 @@ impl Agent {
         }
     }
 
-    fn finish(&mut self, now_s: f64, outcome: PickOutcome) {
+    fn finish(&mut self, now_s: f64, outcome: PickOutcome, record: PickRecord) {
         let Some(cur) = self.current.take() else { return };
         let result = match outcome {
             PickOutcome::Picked => {
@@ -369,6 +373,9 @@ impl Agent {
             time_s: now_s,
             cycle_s: now_s - cur.started_s,
             grasp_at_arm_m: cur.grasp_at_arm_m,
+            phases_s: record.phases.to_array(),
+            grasp_attempts: record.grasp_attempts,
+            bound_s: cur.bound_s,
         }));
     }
 
@@ -444,6 +451,7 @@ mod tests {
             mount,
             controller: c.controller_params(),
             sequencer: c.sequencer_params(),
+            pick_time: c.pick_time_model(),
             state_period_s: 0.02,
             heartbeat_period_s: 0.5,
             coordinator_watchdog_s: 2.0,

@@ -4,10 +4,10 @@ use crate::error::ConfigError;
 use crate::validate::Checker;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
-use vinebank_control::sequencer::PhaseTimeouts;
-use vinebank_control::{ArmControllerParams, PidGains, SequencerParams, SteeringParams};
+use vinebank_control::sequencer::{LoadedPressure, PhaseTimeouts};
+use vinebank_control::{ArmControllerParams, GravityFeedforward, PidGains, SequencerParams, SteeringParams};
 use vinebank_model::units::psi_to_pa;
-use vinebank_model::{ArmMount, MotorLayout, PaperModel, SagModel, Workspace};
+use vinebank_model::{ArmMount, MotorLayout, PaperModel, PickTimeModel, SagModel, Workspace};
 use vinebank_plant::PlantParams;
 
 /// One arm's configuration, as in `config/arm.toml`.
@@ -92,7 +92,10 @@ pub struct LengthDrive {
 #[allow(missing_docs)]
 pub struct Pressure {
     pub operating_psi: f64,
+    pub grow_psi: f64,
     pub retract_psi: f64,
+    pub carry_min_psi: f64,
+    pub carry_margin: f64,
     pub operating_limit_psi: f64,
     pub burst_psi: f64,
     pub supply_max_psi: f64,
@@ -118,6 +121,7 @@ pub struct Tip {
     pub payload_limit_kg_per_psi: f64,
     pub payload_reference_length_m: f64,
     pub gripper_close_time_s: f64,
+    pub fruit_mass_max_kg: f64,
     pub grasp_radius_m: f64,
     pub detach_distance_m: f64,
 }
@@ -155,6 +159,7 @@ impl From<Gains> for PidGains {
 pub struct Control {
     pub rate_hz: f64,
     pub feedforward: bool,
+    pub gravity_feedforward: bool,
     pub max_rope_speed_mps: f64,
     pub length_deadband_m: f64,
     pub min_pitch_for_rotation_deg: f64,
@@ -172,6 +177,10 @@ pub struct Sequencer {
     pub home_length_m: f64,
     pub release_length_m: f64,
     pub aim_tolerance_deg: f64,
+    pub steer_while_growing_deg: f64,
+    pub grow_before_aimed_m: f64,
+    pub max_grasp_attempts: u32,
+    pub regrasp_open_s: f64,
     pub reach_tolerance_m: f64,
     pub detach_pull_m: f64,
     pub length_tolerance_m: f64,
@@ -259,7 +268,10 @@ impl ArmConfig {
         c.within("pressure.burst_psi", p.burst_psi, 0.1, 100.0);
         c.within("pressure.operating_limit_psi", p.operating_limit_psi, 0.0, p.burst_psi);
         c.within("pressure.operating_psi", p.operating_psi, 0.0, p.operating_limit_psi);
+        c.within("pressure.grow_psi", p.grow_psi, self.length_drive.eversion_threshold_psi, p.operating_limit_psi);
         c.within("pressure.retract_psi", p.retract_psi, 0.0, p.operating_limit_psi);
+        c.within("pressure.carry_min_psi", p.carry_min_psi, 0.0, p.operating_limit_psi);
+        c.within("pressure.carry_margin", p.carry_margin, 1.0, 10.0);
         c.positive("pressure.supply_max_psi", p.supply_max_psi);
         c.non_negative("pressure.regulator_time_constant_s", p.regulator_time_constant_s);
         let gr = &self.gravity;
@@ -271,6 +283,7 @@ impl ArmConfig {
         c.positive("tip.payload_limit_kg_per_psi", t.payload_limit_kg_per_psi);
         c.positive("tip.payload_reference_length_m", t.payload_reference_length_m);
         c.positive("tip.gripper_close_time_s", t.gripper_close_time_s);
+        c.within("tip.fruit_mass_max_kg", t.fruit_mass_max_kg, 0.0, 10.0);
         c.positive("tip.grasp_radius_m", t.grasp_radius_m);
         c.positive("tip.detach_distance_m", t.detach_distance_m);
         let se = &self.sensing;
@@ -292,6 +305,10 @@ impl ArmConfig {
         c.within("sequencer.home_length_m", q.home_length_m, g.length_min_m, g.length_max_m);
         c.within("sequencer.release_length_m", q.release_length_m, g.length_min_m, g.length_max_m);
         c.within("sequencer.aim_tolerance_deg", q.aim_tolerance_deg, 0.01, 45.0);
+        c.within("sequencer.steer_while_growing_deg", q.steer_while_growing_deg, 0.0, 90.0);
+        c.within("sequencer.grow_before_aimed_m", q.grow_before_aimed_m, 0.0, g.length_max_m);
+        c.rule("sequencer.max_grasp_attempts", q.max_grasp_attempts >= 1, || "must be at least 1".into());
+        c.non_negative("sequencer.regrasp_open_s", q.regrasp_open_s);
         c.positive("sequencer.reach_tolerance_m", q.reach_tolerance_m);
         c.positive("sequencer.detach_pull_m", q.detach_pull_m);
         c.positive("sequencer.length_tolerance_m", q.length_tolerance_m);
@@ -412,6 +429,44 @@ impl ArmConfig {
             operating_pressure_max_pa: psi_to_pa(self.pressure.operating_limit_psi),
             steer_motor_range_deg: self.steering_motors.range_deg,
             length_range_m: [self.geometry.length_min_m, self.geometry.length_max_m],
+            gravity: None,
+        }
+    }
+
+    /// Controller parameters of this arm on `mount`: with gravity-aware
+    /// feedforward when `control.gravity_feedforward` is on (it needs the
+    /// mount to know where down is).
+    #[must_use]
+    pub fn controller_params_on(&self, mount: &ArmMount) -> ArmControllerParams {
+        let gravity = (self.control.feedforward && self.control.gravity_feedforward).then(|| GravityFeedforward {
+            sag: self.sag(),
+            tip_mass_kg: self.tip.mount_mass_kg + self.tip.gripper_mass_kg,
+            gravity_arm: mount.gravity_in_arm_frame(),
+        });
+        ArmControllerParams { gravity, ..self.controller_params() }
+    }
+
+    /// The actuator figures of this arm's pick-time bound (the plant's own
+    /// speed laws, the operating limit, the catcher's place).
+    #[must_use]
+    pub fn pick_time_model(&self) -> PickTimeModel {
+        let (l, t) = (&self.length_drive, &self.tip);
+        PickTimeModel {
+            extension_speed_per_psi_mps: l.extension_speed_per_psi_mps,
+            eversion_threshold_psi: l.eversion_threshold_psi,
+            extension_speed_cap_mps: l.extension_speed_cap_mps,
+            rope_free_speed_mps: l.rope_free_speed_mps,
+            rope_stall_pressure_psi: l.rope_stall_pressure_psi,
+            max_rope_speed_mps: self.control.max_rope_speed_mps,
+            operating_limit_pa: psi_to_pa(self.pressure.operating_limit_psi),
+            steer_motor_speed_dps: self.steering_motors.speed_max_dps,
+            cable_gain_deg_per_deg: self.kinematics.cable_gain_deg_per_deg,
+            payload_limit_kg_per_psi: t.payload_limit_kg_per_psi,
+            payload_reference_length_m: t.payload_reference_length_m,
+            gripper_mass_kg: t.gripper_mass_kg,
+            gripper_close_time_s: t.gripper_close_time_s,
+            catcher_length_m: self.sequencer.release_length_m,
+            home_length_m: self.sequencer.home_length_m,
         }
     }
 
@@ -423,9 +478,21 @@ impl ArmConfig {
         SequencerParams {
             home_length_m: q.home_length_m,
             release_length_m: q.release_length_m,
-            pressure_pa: self.operating_pressure_pa(),
+            pressure_pa: psi_to_pa(self.pressure.grow_psi),
             retract_pressure_pa: psi_to_pa(self.pressure.retract_psi),
+            loaded: LoadedPressure {
+                payload_limit_kg_per_pa: self.tip.payload_limit_kg_per_psi / psi_to_pa(1.0),
+                reference_length_m: self.tip.payload_reference_length_m,
+                payload_kg: self.tip.gripper_mass_kg + self.tip.fruit_mass_max_kg,
+                margin: self.pressure.carry_margin,
+                floor_pa: psi_to_pa(self.pressure.carry_min_psi),
+                ceiling_pa: psi_to_pa(self.pressure.operating_limit_psi),
+            },
             aim_tolerance_deg: q.aim_tolerance_deg,
+            steer_while_growing_deg: q.steer_while_growing_deg,
+            grow_before_aimed_m: q.grow_before_aimed_m,
+            max_grasp_attempts: q.max_grasp_attempts,
+            regrasp_open_s: q.regrasp_open_s,
             reach_tolerance_m: q.reach_tolerance_m,
             detach_pull_m: q.detach_pull_m,
             length_tolerance_m: q.length_tolerance_m,

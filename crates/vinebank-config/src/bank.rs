@@ -99,7 +99,16 @@ pub struct CoordinatorSettings {
     pub replan_distance_m: f64,
     /// How often the coordinator polls and plans, s.
     pub period_s: f64,
+    /// The planning policy, one of [`POLICY_NAMES`].
+    pub policy: String,
+    /// Interference rule: two picks at once need targets this far apart
+    /// (and straight reaches half of it), m; 0 turns the rule off.
+    pub interference_clearance_m: f64,
 }
+
+/// The planning policies `[coordinator] policy` and `--policy` accept
+/// (`best` is the recommended one; see the coordinator's `policy` module).
+pub const POLICY_NAMES: [&str; 4] = ["greedy", "hungarian", "lookahead", "best"];
 
 /// One arm of the bank, resolved.
 #[derive(Debug, Clone, PartialEq)]
@@ -238,6 +247,10 @@ impl BankConfig {
         c.rule("coordinator.max_failures", co.max_failures >= 1, || "must be at least 1".into());
         c.positive("coordinator.replan_distance_m", co.replan_distance_m);
         c.within("coordinator.period_s", co.period_s, 1e-4, 10.0);
+        c.rule("coordinator.policy", POLICY_NAMES.contains(&co.policy.as_str()), || {
+            format!("unknown policy {:?}: one of {}", co.policy, POLICY_NAMES.join(", "))
+        });
+        c.within("coordinator.interference_clearance_m", co.interference_clearance_m, 0.0, 5.0);
         let d = &raw.deploy;
         c.within("deploy.coordinator_watchdog_s", d.coordinator_watchdog_s, 0.05, 3600.0);
         c.within("deploy.status_period_s", d.status_period_s, 0.001, 60.0);

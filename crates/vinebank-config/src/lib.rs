@@ -12,6 +12,7 @@ mod validate;
 pub use arm::*;
 pub use bank::*;
 pub use error::ConfigError;
+pub use vinebank_scene::{PlatformMode, PlatformParams};
 
 /// The text of `config/arm.toml`, compiled in.
 pub const EMBEDDED_ARM_TOML: &str = include_str!("../../../config/arm.toml");

@@ -13,8 +13,36 @@
 use crate::length::LengthController;
 use crate::pid::PidGains;
 use crate::steering::{SteeringController, SteeringParams};
+use nalgebra::{Unit, Vector3};
 use serde::{Deserialize, Serialize};
-use vinebank_model::{ArmCommand, ArmPose, ArmSensors};
+use vinebank_model::{ArmCommand, ArmPose, ArmSensors, SagModel};
+
+/// Gravity-aware feedforward beside the paper's model: the steering
+/// feedforward aims the collar where the shared sag model says the tip
+/// will hang on the target, instead of at the target itself, so the
+/// integrators need not work the sag off (the paper's open problem).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GravityFeedforward {
+    /// How the arm sags (the same model as the plant and the planner).
+    pub sag: SagModel,
+    /// Tip mass without fruit (mount and gripper), kg.
+    pub tip_mass_kg: f64,
+    /// Gravity in this arm's frame.
+    pub gravity_arm: Unit<Vector3<f64>>,
+}
+
+impl GravityFeedforward {
+    /// The collar pose (pitch, rotation, degrees) that puts the tip on `target`
+    /// at `pressure_pa`.
+    #[must_use]
+    pub fn collar_pose(&self, target: &ArmPose, pressure_pa: f64) -> (f64, f64) {
+        let tip = target.to_cartesian();
+        let Some(dir) = tip.try_normalize(1e-12) else { return (target.pitch_deg, target.rotation_deg) };
+        let collar = self.sag.collar_direction_for(&dir, target.length_m, pressure_pa, self.tip_mass_kg, &self.gravity_arm);
+        let pose = ArmPose::from_cartesian(&(collar * target.length_m));
+        if pose.is_finite() { (pose.pitch_deg, pose.rotation_deg) } else { (target.pitch_deg, target.rotation_deg) }
+    }
+}
 
 /// Parameters of the whole arm controller.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -33,6 +61,8 @@ pub struct ArmControllerParams {
     pub steer_motor_range_deg: [f64; 2],
     /// Shortest and longest length set point, m.
     pub length_range_m: [f64; 2],
+    /// Gravity-aware feedforward (`None`: the paper's model alone).
+    pub gravity: Option<GravityFeedforward>,
 }
 
 /// What the arm should do: where the tip goes, at what pressure, gripper state.
@@ -66,6 +96,12 @@ pub struct ArmController {
     measured_tip: Option<ArmPose>,
     /// Length reading of the last full update.
     last_length_m: f64,
+    /// The set point pose the gravity feedforward was solved for (at the
+    /// pressure of that moment: a carried fruit's falling pressure does not
+    /// re-solve it every period).
+    feedforward_for: Option<ArmPose>,
+    /// The collar pose the gravity feedforward aims at, if any.
+    feedforward_pose: Option<(f64, f64)>,
 }
 
 impl ArmController {
@@ -81,6 +117,8 @@ impl ArmController {
             command: ArmCommand::relaxed(0.0),
             measured_tip: None,
             last_length_m: f64::NAN,
+            feedforward_for: None,
+            feedforward_pose: None,
         }
     }
 
@@ -147,7 +185,16 @@ impl ArmController {
             self.command.rope_speed_mps
         };
 
-        self.steering.set_target(sp.pose.pitch_deg, sp.pose.rotation_deg);
+        // With gravity feedforward the collar aims above the target by the
+        // sag (computed once per new set point: a solve of the sag model).
+        if self.feedforward_for.as_ref() != Some(&sp.pose) {
+            self.feedforward_for = Some(sp.pose);
+            self.feedforward_pose = match p.gravity {
+                Some(g) if sp.pose.pitch_deg >= 1.0 => Some(g.collar_pose(&sp.pose, self.clamp_pressure(sp.pressure_pa))),
+                _ => None,
+            };
+        }
+        self.steering.set_target_with_feedforward(sp.pose.pitch_deg, sp.pose.rotation_deg, self.feedforward_pose);
         self.since_tip_sample_s += dt_s;
         if sensors.tip_sample_fresh
             && let Some(tip) = self.measured_tip
@@ -199,6 +246,7 @@ mod tests {
             operating_pressure_max_pa: 68_947.0,
             steer_motor_range_deg: [-90.0, 720.0],
             length_range_m: [0.0, 1.2],
+            gravity: None,
         }
     }
 

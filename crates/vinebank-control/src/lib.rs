@@ -16,8 +16,11 @@ pub mod pid;
 pub mod sequencer;
 pub mod steering;
 
-pub use arm::{ArmController, ArmControllerParams, ArmSetpoint};
+pub use arm::{ArmController, ArmControllerParams, ArmSetpoint, GravityFeedforward};
 pub use length::LengthController;
 pub use pid::{Pid, PidGains};
-pub use sequencer::{MissReason, PickFault, PickOutcome, PickPhase, PickSequencer, SequencerOutput, SequencerParams};
+pub use sequencer::{
+    LoadedPressure, MissReason, PhaseDurations, PickFault, PickOutcome, PickPhase, PickRecord, PickSequencer, SequencerOutput,
+    SequencerParams,
+};
 pub use steering::{SteeringController, SteeringParams};

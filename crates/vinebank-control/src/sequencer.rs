@@ -8,8 +8,11 @@
 
 use crate::arm::ArmSetpoint;
 use serde::{Deserialize, Serialize};
-use vinebank_model::angles::short_way_deg;
 use vinebank_model::{ArmFault, ArmPose, ArmSensors};
+
+/// A retreating arm keeps its direction until it is this close to its
+/// final length, then straightens, m.
+const STRAIGHTEN_WITHIN_M: f64 = 0.05;
 
 /// The phases of one pick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -95,13 +98,27 @@ pub struct SequencerParams {
     pub home_length_m: f64,
     /// Arm length over the catcher, m.
     pub release_length_m: f64,
-    /// Operating pressure, Pa.
+    /// Pressure while aiming, growing and grasping, and at rest, Pa: the
+    /// highest the operating limit allows grows fastest and sags least.
     pub pressure_pa: f64,
-    /// Pressure while retracting with nothing held, Pa: lower pressure lets
-    /// the central motor reel in faster.
+    /// Lowest pressure while retracting with nothing held, Pa: lower pressure
+    /// lets the central motor reel in faster.
     pub retract_pressure_pa: f64,
-    /// Aim is done when pitch and rotation errors are below this, degrees.
+    /// How the pressure follows payload and length while a fruit is carried.
+    pub loaded: LoadedPressure,
+    /// The arm is aimed when its tip direction is within this angle of the
+    /// target's, degrees; only then does it grow past `grow_before_aimed_m`.
     pub aim_tolerance_deg: f64,
+    /// Growing starts once the aim error is below this, degrees: steering
+    /// finishes while the arm grows (0 or `aim_tolerance_deg`: aim first).
+    pub steer_while_growing_deg: f64,
+    /// How far past the home length the arm may grow before it is aimed, m
+    /// (short of the canopy, so it never grows into the fruit wall the wrong way).
+    pub grow_before_aimed_m: f64,
+    /// Grasp attempts per pick (1: a failed grasp is a miss at once).
+    pub max_grasp_attempts: u32,
+    /// How long the gripper opens between two grasp attempts, s.
+    pub regrasp_open_s: f64,
     /// Extend is done when the tip is this close to the target, m.
     pub reach_tolerance_m: f64,
     /// How far to pull back to detach the fruit, m.
@@ -112,6 +129,90 @@ pub struct SequencerParams {
     pub release_open_s: f64,
     /// Timeouts per phase, s.
     pub timeouts: PhaseTimeouts,
+}
+
+/// The pressure schedule while the arm carries a fruit: never below the
+/// pressure at which the heaviest expected payload would buckle the arm at
+/// its current length (times a margin), never above the operating limit;
+/// as low as that allows, since a lower pressure reels in faster.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LoadedPressure {
+    /// Payload before buckling per Pa at the reference length, kg/Pa.
+    pub payload_limit_kg_per_pa: f64,
+    /// Length at which the payload limit holds, m.
+    pub reference_length_m: f64,
+    /// Gripper plus the heaviest fruit expected, kg.
+    pub payload_kg: f64,
+    /// Factor on the buckling pressure (at least 1).
+    pub margin: f64,
+    /// Never below this, Pa.
+    pub floor_pa: f64,
+    /// Never above this (the operating limit), Pa.
+    pub ceiling_pa: f64,
+}
+
+impl LoadedPressure {
+    /// The pressure to carry the payload at `length_m`, Pa.
+    #[must_use]
+    pub fn at_length_pa(&self, length_m: f64) -> f64 {
+        let length = length_m.max(0.1 * self.reference_length_m);
+        let buckle = self.payload_kg * length / (self.payload_limit_kg_per_pa.max(1e-12) * self.reference_length_m);
+        (buckle * self.margin.max(1.0)).max(self.floor_pa).min(self.ceiling_pa)
+    }
+}
+
+/// Time spent in each phase of one pick, s. The phases partition the pick:
+/// their sum is the time from the start to the outcome.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhaseDurations {
+    /// Steering before growing.
+    pub aim_s: f64,
+    /// Growing (and any steering that goes on meanwhile).
+    pub extend_s: f64,
+    /// Closing the gripper (every attempt).
+    pub grasp_s: f64,
+    /// Pulling the fruit off.
+    pub detach_s: f64,
+    /// Reeling to the catcher and letting go.
+    pub release_s: f64,
+    /// Going home.
+    pub retract_s: f64,
+}
+
+impl PhaseDurations {
+    /// The whole pick, s.
+    #[must_use]
+    pub fn total_s(&self) -> f64 {
+        self.aim_s + self.extend_s + self.grasp_s + self.detach_s + self.release_s + self.retract_s
+    }
+
+    /// In wire order: aim, extend, grasp, detach, release, retract.
+    #[must_use]
+    pub fn to_array(&self) -> [f64; 6] {
+        [self.aim_s, self.extend_s, self.grasp_s, self.detach_s, self.release_s, self.retract_s]
+    }
+
+    fn add(&mut self, phase: PickPhase, seconds: f64) {
+        let slot = match phase {
+            PickPhase::Idle => return,
+            PickPhase::Aim => &mut self.aim_s,
+            PickPhase::Extend => &mut self.extend_s,
+            PickPhase::Grasp => &mut self.grasp_s,
+            PickPhase::Detach => &mut self.detach_s,
+            PickPhase::Release => &mut self.release_s,
+            PickPhase::Retract => &mut self.retract_s,
+        };
+        *slot += seconds.max(0.0);
+    }
+}
+
+/// How a finished pick went: what the sequencer measured of it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PickRecord {
+    /// Time per phase.
+    pub phases: PhaseDurations,
+    /// Grasp attempts made (0 when the arm never reached the fruit).
+    pub grasp_attempts: u32,
 }
 
 /// Per-phase timeouts, s.
@@ -151,6 +252,8 @@ pub struct SequencerOutput {
     pub phase: PickPhase,
     /// The pick's outcome, once, on the step it ends.
     pub outcome: Option<PickOutcome>,
+    /// What the pick measured, on the same step as `outcome`.
+    pub record: Option<PickRecord>,
 }
 
 /// The pick sequencer of one arm.
@@ -165,6 +268,14 @@ pub struct PickSequencer {
     pending: Option<PickOutcome>,
     release_opened_s: Option<f64>,
     detach_from_m: f64,
+    phases: PhaseDurations,
+    grasp_attempts: u32,
+    regrasp_until_s: Option<f64>,
+    attempt_started_s: f64,
+    /// The length measured at the last step, m.
+    length_m: f64,
+    /// The length at which the current retreat (release or retract) began, m.
+    retreat_from_m: f64,
 }
 
 impl PickSequencer {
@@ -180,6 +291,12 @@ impl PickSequencer {
             pending: None,
             release_opened_s: None,
             detach_from_m: 0.0,
+            phases: PhaseDurations::default(),
+            grasp_attempts: 0,
+            regrasp_until_s: None,
+            attempt_started_s: 0.0,
+            length_m: params.home_length_m,
+            retreat_from_m: params.home_length_m,
         }
     }
 
@@ -206,6 +323,9 @@ impl PickSequencer {
         self.target = Some(target);
         self.target_m = target.to_cartesian().into();
         self.pending = None;
+        self.phases = PhaseDurations::default();
+        self.grasp_attempts = 0;
+        self.phase = PickPhase::Idle;
         self.enter(PickPhase::Aim, now_s);
         Ok(())
     }
@@ -229,9 +349,34 @@ impl PickSequencer {
     }
 
     fn enter(&mut self, phase: PickPhase, now_s: f64) {
+        self.phases.add(self.phase, now_s - self.phase_started_s);
         self.phase = phase;
         self.phase_started_s = now_s;
         self.release_opened_s = None;
+        self.regrasp_until_s = None;
+        if phase == PickPhase::Grasp {
+            self.grasp_attempts += 1;
+            self.attempt_started_s = now_s;
+        }
+        if matches!(phase, PickPhase::Release | PickPhase::Retract) {
+            self.retreat_from_m = self.length_m;
+        }
+    }
+
+    /// What the pick so far measured.
+    fn record(&self) -> PickRecord {
+        PickRecord { phases: self.phases, grasp_attempts: self.grasp_attempts }
+    }
+
+    /// The angle between the measured tip's direction and the target's, degrees.
+    fn aim_error_deg(&self, measured: &ArmPose) -> f64 {
+        let m = measured.to_cartesian();
+        let t = nalgebra::Vector3::from(self.target_m);
+        let (mn, tn) = (m.norm(), t.norm());
+        if mn < 1e-9 || tn < 1e-9 {
+            return 0.0;
+        }
+        (m.dot(&t) / (mn * tn)).clamp(-1.0, 1.0).acos().to_degrees()
     }
 
     fn miss(&mut self, reason: MissReason, now_s: f64) {
@@ -268,19 +413,21 @@ impl PickSequencer {
             self.enter(PickPhase::Idle, now_s);
             outcome = Some(PickOutcome::Fault { reason: PickFault::Arm(fault) });
         }
+        let aim_error_deg = measured_tip.map(|m| self.aim_error_deg(m));
+        if sensors.length_m.is_finite() {
+            self.length_m = sensors.length_m;
+        }
         let elapsed = now_s - self.phase_started_s;
-        let timed_out = elapsed > self.timeout_s(self.phase);
+        // A pick with grasp retries may spend several grasp timeouts in Grasp.
+        let timed_out = self.phase != PickPhase::Grasp && elapsed > self.timeout_s(self.phase);
         let target = self.target.unwrap_or_else(|| self.home());
         let aim_pose = ArmPose { length_m: p.home_length_m, ..target };
 
         match self.phase {
             PickPhase::Idle => {}
             PickPhase::Aim => {
-                let aimed = measured_tip.is_some_and(|m| {
-                    (m.pitch_deg - target.pitch_deg).abs() <= p.aim_tolerance_deg
-                        && (target.pitch_deg < 1.0 || short_way_deg(m.rotation_deg, target.rotation_deg).abs() <= p.aim_tolerance_deg)
-                });
-                if aimed {
+                let start_growing = p.steer_while_growing_deg.max(p.aim_tolerance_deg);
+                if aim_error_deg.is_some_and(|e| e <= start_growing) {
                     self.enter(PickPhase::Extend, now_s);
                 } else if timed_out {
                     self.miss(MissReason::NotReached { phase: PickPhase::Aim }, now_s);
@@ -296,10 +443,21 @@ impl PickSequencer {
                 }
             }
             PickPhase::Grasp => {
-                if sensors.gripper_holding {
+                // Each attempt has its own timeout; the reopening between
+                // attempts counts as Grasp too.
+                let attempt_timed_out = now_s - self.attempt_started_s > self.timeout_s(PickPhase::Grasp);
+                if let Some(until) = self.regrasp_until_s {
+                    if now_s >= until {
+                        self.regrasp_until_s = None;
+                        self.attempt_started_s = now_s;
+                        self.grasp_attempts += 1;
+                    }
+                } else if sensors.gripper_holding {
                     self.detach_from_m = sensors.length_m;
                     self.enter(PickPhase::Detach, now_s);
-                } else if timed_out {
+                } else if attempt_timed_out && self.grasp_attempts < p.max_grasp_attempts {
+                    self.regrasp_until_s = Some(now_s + p.regrasp_open_s);
+                } else if attempt_timed_out {
                     self.miss(MissReason::GraspFailed, now_s);
                 }
             }
@@ -345,19 +503,41 @@ impl PickSequencer {
         }
 
         let detach_pose = ArmPose { length_m: (self.detach_from_m - p.detach_pull_m).max(p.release_length_m), ..target };
+        // Until aimed, grow no further than is safe short of the canopy.
+        let aimed = aim_error_deg.is_some_and(|e| e <= p.aim_tolerance_deg);
+        let extend_pose =
+            if aimed { target } else { ArmPose { length_m: target.length_m.min(p.home_length_m + p.grow_before_aimed_m), ..target } };
+        let regrasping = self.regrasp_until_s.is_some();
+        // Back out along the way in: the pitch unwinds with the length, so a
+        // long arm never sweeps sideways through the canopy or a neighbour.
+        let retreat = |to_m: f64| {
+            // Along the approach line until the last few centimetres, then straighten.
+            let f = ((sensors.length_m - to_m) / STRAIGHTEN_WITHIN_M).clamp(0.0, 1.0);
+            let f = if f.is_finite() && self.retreat_from_m > to_m + STRAIGHTEN_WITHIN_M { f } else { 0.0 };
+            ArmPose { length_m: to_m, pitch_deg: target.pitch_deg * f, rotation_deg: target.rotation_deg }
+        };
         let (pose, gripper_closed) = match self.phase {
-            PickPhase::Idle | PickPhase::Retract => (self.home(), false),
+            PickPhase::Idle => (self.home(), false),
+            PickPhase::Retract => (retreat(p.home_length_m), false),
             PickPhase::Aim => (aim_pose, false),
-            PickPhase::Extend => (target, false),
-            PickPhase::Grasp => (target, true),
+            PickPhase::Extend => (extend_pose, false),
+            PickPhase::Grasp => (target, !regrasping),
             PickPhase::Detach => (detach_pose, true),
-            PickPhase::Release => (ArmPose::straight(p.release_length_m), self.release_opened_s.is_none()),
+            PickPhase::Release => (retreat(p.release_length_m), self.release_opened_s.is_none()),
         };
-        let pressure_pa = match self.phase {
-            PickPhase::Retract | PickPhase::Idle if !sensors.gripper_holding => p.retract_pressure_pa,
-            _ => p.pressure_pa,
+        let carrying = sensors.gripper_holding && matches!(self.phase, PickPhase::Detach | PickPhase::Release);
+        let pressure_pa = if carrying {
+            p.loaded.at_length_pa(sensors.length_m)
+        } else {
+            match self.phase {
+                // Empty and far out: reel in at the lowest pressure; near home
+                // pressurise again, so the next pick can grow at once.
+                PickPhase::Retract | PickPhase::Release if sensors.length_m > p.home_length_m + 0.05 => p.retract_pressure_pa,
+                _ => p.pressure_pa,
+            }
         };
-        SequencerOutput { setpoint: ArmSetpoint { pose, pressure_pa, gripper_closed }, phase: self.phase, outcome }
+        let record = outcome.map(|_| self.record());
+        SequencerOutput { setpoint: ArmSetpoint { pose, pressure_pa, gripper_closed }, phase: self.phase, outcome, record }
     }
 }
 
@@ -372,7 +552,19 @@ mod tests {
             release_length_m: 0.3,
             pressure_pa: 55_000.0,
             retract_pressure_pa: 40_000.0,
+            loaded: LoadedPressure {
+                payload_limit_kg_per_pa: 0.14 / 6894.76,
+                reference_length_m: 1.2,
+                payload_kg: 0.75,
+                margin: 1.2,
+                floor_pa: 10_000.0,
+                ceiling_pa: 68_947.0,
+            },
             aim_tolerance_deg: 3.0,
+            steer_while_growing_deg: 3.0,
+            grow_before_aimed_m: 0.2,
+            max_grasp_attempts: 1,
+            regrasp_open_s: 0.2,
             reach_tolerance_m: 0.02,
             detach_pull_m: 0.08,
             length_tolerance_m: 0.01,
@@ -397,15 +589,31 @@ mod tests {
 
     /// Drives the sequencer through a scripted arm that does what it is told at once.
     fn scripted(grasp_ok: bool) -> (Vec<PickPhase>, Option<PickOutcome>) {
-        let mut s = PickSequencer::new(params());
+        let (phases, outcome, _, _) = scripted_with(params(), |_| grasp_ok);
+        (phases, outcome)
+    }
+
+    /// As `scripted`, with parameters, a grasp that succeeds when `grasp_ok(attempt)`,
+    /// and the pick's record and duration.
+    fn scripted_with(
+        params: SequencerParams,
+        grasp_ok: impl Fn(u32) -> bool,
+    ) -> (Vec<PickPhase>, Option<PickOutcome>, Option<PickRecord>, f64) {
+        let mut s = PickSequencer::new(params);
         s.start(0.0, TARGET).unwrap();
         let mut phases = vec![s.phase()];
         let mut now = 0.0;
         let mut holding = false;
         let mut out = s.step(now, &sensors(0.3, false), None);
+        let mut attempt = 0;
+        let mut was_closed = false;
         for _ in 0..10_000 {
             now += 0.01;
-            if out.setpoint.gripper_closed && grasp_ok {
+            if out.setpoint.gripper_closed && !was_closed {
+                attempt += 1;
+            }
+            was_closed = out.setpoint.gripper_closed;
+            if out.setpoint.gripper_closed && grasp_ok(attempt) {
                 holding = true;
             }
             if !out.setpoint.gripper_closed {
@@ -419,10 +627,10 @@ mod tests {
                 phases.push(out.phase);
             }
             if out.outcome.is_some() {
-                return (phases, out.outcome);
+                return (phases, out.outcome, out.record, now);
             }
         }
-        (phases, None)
+        (phases, None, None, now)
     }
 
     #[test]
@@ -482,5 +690,64 @@ mod tests {
         assert_eq!(s.phase(), PickPhase::Retract);
         let out = s.step(0.6, &sensors(0.3, false), Some(&ArmPose::straight(0.3)));
         assert_eq!(out.outcome, Some(PickOutcome::Fault { reason: PickFault::Aborted }));
+    }
+
+    #[test]
+    fn the_phases_partition_the_pick() {
+        let (_, outcome, record, ended_s) = scripted_with(params(), |_| true);
+        assert_eq!(outcome, Some(PickOutcome::Picked));
+        let r = record.expect("a record with the outcome");
+        assert!((r.phases.total_s() - ended_s).abs() < 1e-9, "{:?} sums to {} not {ended_s}", r.phases, r.phases.total_s());
+        assert!(r.phases.to_array().iter().all(|d| *d > 0.0), "every phase took time: {:?}", r.phases);
+        assert_eq!(r.grasp_attempts, 1);
+    }
+
+    #[test]
+    fn a_failed_grasp_is_retried_and_the_retry_is_counted() {
+        let retry = SequencerParams { max_grasp_attempts: 2, ..params() };
+        let (phases, outcome, record, ended_s) = scripted_with(retry, |attempt| attempt >= 2);
+        assert_eq!(outcome, Some(PickOutcome::Picked), "{phases:?}");
+        let r = record.unwrap();
+        assert_eq!(r.grasp_attempts, 2);
+        assert!(r.phases.grasp_s > params().timeouts.grasp_s + params().regrasp_open_s - 0.02, "{:?}", r.phases);
+        assert!((r.phases.total_s() - ended_s).abs() < 1e-9);
+        // Out of attempts: a miss, every attempt counted.
+        let (_, outcome, record, _) = scripted_with(retry, |_| false);
+        assert_eq!(outcome, Some(PickOutcome::Missed { reason: MissReason::GraspFailed }));
+        assert_eq!(record.unwrap().grasp_attempts, 2);
+    }
+
+    #[test]
+    fn growing_starts_before_the_aim_is_done_but_stays_short_until_aimed() {
+        let p = SequencerParams { steer_while_growing_deg: 25.0, ..params() };
+        let mut s = PickSequencer::new(p);
+        s.start(0.0, TARGET).unwrap();
+        // The tip 10 degrees off the target's pitch: growing may start, not past the safe length.
+        let off = ArmPose { length_m: 0.3, pitch_deg: TARGET.pitch_deg - 10.0, rotation_deg: TARGET.rotation_deg };
+        let out = s.step(0.01, &sensors(0.3, false), Some(&off));
+        assert_eq!(out.phase, PickPhase::Extend);
+        let out = s.step(0.02, &sensors(0.3, false), Some(&off));
+        assert!((out.setpoint.pose.length_m - (p.home_length_m + p.grow_before_aimed_m)).abs() < 1e-12, "{:?}", out.setpoint);
+        // Aimed: the whole length.
+        let on = ArmPose { length_m: 0.4, ..TARGET };
+        let out = s.step(0.03, &sensors(0.4, false), Some(&on));
+        assert_eq!(out.setpoint.pose.length_m, TARGET.length_m);
+        // With the old rule (aim first) the same tip stays in Aim.
+        let mut strict = PickSequencer::new(params());
+        strict.start(0.0, TARGET).unwrap();
+        assert_eq!(strict.step(0.01, &sensors(0.3, false), Some(&off)).phase, PickPhase::Aim);
+    }
+
+    #[test]
+    fn a_carried_fruit_gets_the_least_pressure_that_holds_it_and_never_more_than_the_ceiling() {
+        let l = params().loaded;
+        let (near, far) = (l.at_length_pa(0.4), l.at_length_pa(1.2));
+        assert!(near < far, "shorter arms carry more per Pa");
+        let buckle_far = l.payload_kg / l.payload_limit_kg_per_pa;
+        assert!(far >= buckle_far && far <= l.ceiling_pa, "{far} vs buckling at {buckle_far}");
+        let heavy = LoadedPressure { payload_kg: 5.0, ..l };
+        assert_eq!(heavy.at_length_pa(1.2), l.ceiling_pa);
+        assert_eq!(l.at_length_pa(0.0), l.floor_pa.max(l.at_length_pa(0.0)));
+        assert!(l.at_length_pa(0.05) >= l.floor_pa);
     }
 }

@@ -54,6 +54,7 @@ pub struct SteeringController {
     rotation_pid: Pid,
     target: Option<Target>,
     last_request: Option<(f64, f64)>,
+    last_feedforward: Option<(f64, f64)>,
     unwrapped_rotation_deg: Option<f64>,
     last_rotation_deg: f64,
     command: [f64; 3],
@@ -70,6 +71,7 @@ impl SteeringController {
             rotation_pid: Pid::new(params.rotation, 0.0, 0.0).with_derivative_filter(f),
             target: None,
             last_request: None,
+            last_feedforward: None,
             unwrapped_rotation_deg: None,
             last_rotation_deg: 0.0,
             command: [0.0; 3],
@@ -99,25 +101,47 @@ impl SteeringController {
     /// same target again changes nothing. Non-finite or
     /// negative pitch is ignored (the previous target stays).
     pub fn set_target(&mut self, pitch_deg: f64, rotation_deg: f64) {
+        self.set_target_with_feedforward(pitch_deg, rotation_deg, None);
+    }
+
+    /// As [`Self::set_target`], with the feedforward taken from another pose
+    /// than the target (pitch, rotation, degrees): the collar pose a gravity
+    /// model says puts the tip on the target. Feedback still acts on the
+    /// tip's error from the target. Ignored when feedforward is off.
+    pub fn set_target_with_feedforward(&mut self, pitch_deg: f64, rotation_deg: f64, feedforward: Option<(f64, f64)>) {
         if !(pitch_deg.is_finite() && rotation_deg.is_finite()) || pitch_deg < 0.0 {
             return;
         }
-        if self.last_request == Some((pitch_deg, rotation_deg)) {
+        let feedforward = feedforward.filter(|(p, r)| p.is_finite() && r.is_finite() && *p >= 0.0);
+        if self.last_request == Some((pitch_deg, rotation_deg)) && self.last_feedforward == feedforward {
             return;
         }
         self.last_request = Some((pitch_deg, rotation_deg));
+        self.last_feedforward = feedforward;
         let pitch_deg = pitch_deg.min(self.params.max_pitch_command_deg);
         let rotation_deg = wrap_360(rotation_deg);
-        if let Some(t) = self.target
-            && t.pitch_deg == pitch_deg
-            && t.rotation_deg == rotation_deg
-        {
-            return;
-        }
         let offset = self.params.model.layout.offset_deg;
         let rel = wrap_360(rotation_deg - offset);
         let sector = Sector::of_relative_rotation(rel);
-        let (base_pitch_deg, base_rotation_rel_deg) = if self.params.feedforward { (pitch_deg, rel) } else { (0.0, sector.lower_deg()) };
+        let (base_pitch_deg, base_rotation_rel_deg) = match feedforward {
+            _ if !self.params.feedforward => (0.0, sector.lower_deg()),
+            None => (pitch_deg, rel),
+            // The collar pose, expressed in the target's sector (it may lie
+            // just across a sector edge: the PIDs' limits still bound it).
+            Some((ff_pitch, ff_rotation)) => {
+                let lower = sector.lower_deg();
+                let ff_rel = lower + short_way_deg(lower, wrap_360(ff_rotation - offset));
+                (ff_pitch.min(self.params.max_pitch_command_deg), ff_rel.clamp(lower, lower + 120.0))
+            }
+        };
+        if let Some(t) = self.target
+            && t.pitch_deg == pitch_deg
+            && t.rotation_deg == rotation_deg
+            && t.base_pitch_deg == base_pitch_deg
+            && t.base_rotation_rel_deg == base_rotation_rel_deg
+        {
+            return;
+        }
         let target = Target { pitch_deg, rotation_deg, sector, base_pitch_deg, base_rotation_rel_deg };
         // A nearby target in the same sector keeps the integrals (bumpless:
         // they hold the gravity and model-error correction, which changes
@@ -134,13 +158,15 @@ impl SteeringController {
         self.pitch_pid.set_output_limits(-base_pitch_deg, self.params.max_pitch_command_deg - base_pitch_deg);
         let lower = sector.lower_deg();
         self.rotation_pid.set_output_limits(lower - base_rotation_rel_deg, lower + 120.0 - base_rotation_rel_deg);
-        self.command = self.map(0.0, 0.0);
+        // A bumpless change keeps the corrections the PIDs hold.
+        self.command = if jump { self.map(0.0, 0.0) } else { self.map(self.pitch_pid.output(), self.rotation_pid.output()) };
     }
 
     /// Releases every motor and forgets the target.
     pub fn release(&mut self) {
         self.target = None;
         self.last_request = None;
+        self.last_feedforward = None;
         self.pitch_pid.reset();
         self.rotation_pid.reset();
         self.command = [0.0; 3];

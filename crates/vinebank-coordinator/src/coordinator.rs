@@ -10,14 +10,15 @@
 //!   it (a coordinator restarted mid-pick) keeps it: the apple is adopted,
 //!   never handed to a second arm.
 
-use crate::policy::{AssignmentPolicy, Candidate};
+use crate::interference;
+use crate::policy::{AssignmentPolicy, Candidate, PlanInput, StopInput};
 use crate::reach::{ArmReach, Window, windows_for_all};
 use nalgebra::Vector3;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use vinebank_msg::{
     AppleEntry, AppleId, ArmEvent, ArmId, ArmPhase, ArmQueue, Assignment, Cancel, CoordinatorStatusReport, Detections, Heartbeat, Message,
-    PickReport, PickResult,
+    PHASE_NAMES, PickReport, PickResult, PlatformCommand,
 };
 
 /// Where an apple is in its life.
@@ -99,8 +100,26 @@ pub struct ArmSlot {
     pub pick_cycle_sum_s: f64,
     /// Time spent with an apple assigned, s.
     pub busy_s: f64,
+    /// How long its next pick is expected to take, s: the configured
+    /// estimate at first, then learned from its reports.
+    pub cycle_estimate_s: f64,
+    /// Picks reported with phase times.
+    pub timed_picks: u32,
+    /// Sums over those picks of the time per phase, s (aim .. retract).
+    pub phase_sum_s: [f64; 6],
+    /// Picks reported with a physical bound.
+    pub bounded_picks: u32,
+    /// Sum over those picks of `cycle_s / bound_s`.
+    pub bound_ratio_sum: f64,
+    /// The smallest `cycle_s / bound_s` of those picks (infinite before the first).
+    pub bound_ratio_min: f64,
+    /// Grasp attempts over all its picks.
+    pub grasp_attempts: u32,
     busy_since_s: Option<f64>,
 }
+
+/// Weight of a new report in the learned cycle estimate.
+const CYCLE_LEARNING_RATE: f64 = 0.2;
 
 /// Coordinator tuning.
 #[derive(Debug, Clone, PartialEq)]
@@ -121,6 +140,11 @@ pub struct CoordinatorParams {
     pub heartbeat_period_s: f64,
     /// Re-plan when the platform has moved this far since the last plan, m.
     pub replan_distance_m: f64,
+    /// Stop-and-go: distance between stops, m (`None` for continuous motion).
+    pub stop_spacing_m: Option<f64>,
+    /// Interference rule: concurrent targets at least this far apart, reaches
+    /// half of it (`None`: no rule), m.
+    pub interference_clearance_m: Option<f64>,
 }
 
 impl CoordinatorParams {
@@ -137,6 +161,8 @@ impl CoordinatorParams {
             max_failures: co.max_failures,
             heartbeat_period_s: bank.heartbeat_period_s,
             replan_distance_m: co.replan_distance_m,
+            stop_spacing_m: (bank.platform.mode == vinebank_config::PlatformMode::StopAndGo).then_some(bank.platform.stop_spacing_m),
+            interference_clearance_m: Some(co.interference_clearance_m),
         }
     }
 }
@@ -156,7 +182,15 @@ pub struct CoordinatorStats {
     pub duplicate_detections: u64,
     /// In-flight picks taken over from arms (after a coordinator restart).
     pub adopted: u64,
+    /// Planned pairs dropped because they broke a rule (a policy's mistake).
+    pub plan_rejected: u64,
+    /// Planned pairs put off by the interference rule.
+    pub interference_deferred: u64,
+    /// Stops the policy ordered the platform to leave before its dwell ran out.
+    pub stops_left_early: u64,
 }
+
+use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
 
 /// Arm events kept for the status report.
 const MAX_ARM_EVENTS: usize = 256;
@@ -182,6 +216,8 @@ pub struct Coordinator {
     /// Apples arms were found working on before this coordinator knew them.
     adopted: BTreeMap<AppleId, ArmId>,
     arm_events: Vec<ArmEvent>,
+    /// The stop the platform was last told to leave.
+    leave_ordered_at_x_m: Option<f64>,
 }
 
 impl Coordinator {
@@ -203,6 +239,13 @@ impl Coordinator {
                         picks: 0,
                         pick_cycle_sum_s: 0.0,
                         busy_s: 0.0,
+                        cycle_estimate_s: params.cycle_estimate_s,
+                        timed_picks: 0,
+                        phase_sum_s: [0.0; 6],
+                        bounded_picks: 0,
+                        bound_ratio_sum: 0.0,
+                        bound_ratio_min: f64::INFINITY,
+                        grasp_attempts: 0,
                         busy_since_s: None,
                     },
                 )
@@ -226,7 +269,20 @@ impl Coordinator {
             stats: CoordinatorStats::default(),
             adopted: BTreeMap::new(),
             arm_events: Vec::new(),
+            leave_ordered_at_x_m: None,
         }
+    }
+
+    /// The coordinator of a bank with the policy its config names, as both
+    /// the simulation and the coordinator process run it.
+    pub fn for_bank(bank: &vinebank_config::BankConfig) -> Result<Self, crate::policy::UnknownPolicy> {
+        Ok(Self::new(CoordinatorParams::for_bank(bank), crate::policy::policy_by_name(&bank.coordinator.policy)?))
+    }
+
+    /// The policy's name.
+    #[must_use]
+    pub fn policy_name(&self) -> &'static str {
+        self.policy.name()
     }
 
     /// Every apple.
@@ -298,7 +354,12 @@ impl Coordinator {
                     self.stats.malformed += 1;
                 }
             }
-            Message::Heartbeat(_) | Message::Assignment(_) | Message::Cancel(_) | Message::EmergencyStop(_) | Message::AppleTruth(_) => {}
+            Message::Heartbeat(_)
+            | Message::Assignment(_)
+            | Message::Cancel(_)
+            | Message::EmergencyStop(_)
+            | Message::AppleTruth(_)
+            | Message::PlatformCommand(_) => {}
         }
     }
 
@@ -413,6 +474,20 @@ impl Coordinator {
         if let Some(since) = slot.busy_since_s.take() {
             slot.busy_s += now_s - since;
         }
+        slot.grasp_attempts += r.grasp_attempts;
+        let timed = r.cycle_s > 0.0 && r.cycle_s.is_finite() && r.phases_s.iter().all(|p| p.is_finite());
+        if timed && r.result == PickResult::Picked {
+            slot.timed_picks += 1;
+            for (sum, p) in slot.phase_sum_s.iter_mut().zip(r.phases_s) {
+                *sum += p;
+            }
+            if r.bound_s > 0.0 && r.bound_s.is_finite() {
+                slot.bound_ratio_sum += r.cycle_s / r.bound_s;
+                slot.bound_ratio_min = slot.bound_ratio_min.min(r.cycle_s / r.bound_s);
+                slot.bounded_picks += 1;
+            }
+            slot.cycle_estimate_s += CYCLE_LEARNING_RATE * (r.cycle_s - slot.cycle_estimate_s);
+        }
         let Some(rec) = self.apples.get_mut(&r.apple) else {
             // An adopted pick of an apple never detected here: done with it.
             if self.adopted.remove(&r.apple).is_none() {
@@ -441,12 +516,19 @@ impl Coordinator {
     }
 
     /// Re-plans if anything changed, expires apples whose windows passed,
-    /// and queues assignments and heartbeats.
+    /// and queues assignments, platform commands and heartbeats.
     pub fn tick(&mut self, now_s: f64) {
         if now_s >= self.next_heartbeat_s {
             self.next_heartbeat_s = now_s + self.params.heartbeat_period_s;
             self.heartbeat_seq += 1;
             self.outbox.push(Message::Heartbeat(Heartbeat { arm: None, seq: self.heartbeat_seq, time_s: now_s }));
+            // Repeat a standing leave order (a lost message must not strand the platform).
+            if let Some(stop_x) = self.leave_ordered_at_x_m
+                && self.platform_speed_mps.abs() < 1e-9
+                && (self.platform_x_m - stop_x).abs() < STOP_MATCH_M
+            {
+                self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, leave_stop_at_x_m: stop_x }));
+            }
         }
         let x = self.platform_x_m(now_s);
         if !self.dirty && (x - self.planned_at_x_m).abs() < self.params.replan_distance_m {
@@ -457,46 +539,133 @@ impl Coordinator {
         self.stats.replans += 1;
         self.expire(x);
         let speed = self.platform_speed_mps;
-        // Travel during one pick: none while the stop lasts, cruise speed after.
         let stop_left = (self.stop_left_s - (now_s - self.odometry_time_s).max(0.0)).max(0.0);
-        let moving_s = if speed > 1e-9 { self.params.cycle_estimate_s } else { (self.params.cycle_estimate_s - stop_left).max(0.0) };
-        let travel_m = moving_s * self.params.cruise_speed_mps;
         let free: Vec<ArmId> =
             self.arms.values().filter(|s| s.alive && s.apple.is_none() && s.phase != ArmPhase::Halted).map(|s| s.reach.arm).collect();
-        for arm in free {
+        let workable: BTreeSet<ArmId> =
+            self.arms.values().filter(|s| s.alive && s.phase != ArmPhase::Halted).map(|s| s.reach.arm).collect();
+        let mut candidates = Vec::new();
+        for &arm in &free {
             let Some(slot) = self.arms.get(&arm) else { continue };
             let reach = slot.reach;
-            let candidates: Vec<Candidate> = self
-                .waiting
-                .iter()
-                .filter_map(|id| self.apples.get(id))
-                .filter_map(|a| {
-                    let w = a.windows.iter().find(|w| w.arm == arm && w.contains(x))?;
-                    let left_m = w.to_x_m - x;
-                    let time_left_s = if speed > 1e-9 { left_m / speed } else { f64::INFINITY };
-                    let margin = self.params.min_window_left_m.max(travel_m);
-                    (left_m >= margin).then(|| Candidate {
-                        apple: a.id,
-                        window_closes_x_m: w.to_x_m,
-                        time_left_s,
-                        distance_m: reach.to_arm(&a.world_m, x).norm(),
-                    })
-                })
-                .collect();
-            let Some(apple) = self.policy.choose(arm, &candidates) else { continue };
-            let Some(rec) = self.apples.get_mut(&apple) else { continue };
-            if rec.state != AppleState::Unassigned {
-                continue; // a policy bug must not double-assign
+            let estimate_s = slot.cycle_estimate_s;
+            // Travel during one pick: none while the stop lasts, cruise speed after.
+            let moving_s = if speed > 1e-9 { estimate_s } else { (estimate_s - stop_left).max(0.0) };
+            let margin = self.params.min_window_left_m.max(moving_s * self.params.cruise_speed_mps);
+            for a in self.waiting.iter().filter_map(|id| self.apples.get(id)) {
+                let Some(w) = a.windows.iter().find(|w| w.arm == arm && w.contains(x)) else { continue };
+                let left_m = w.to_x_m - x;
+                if left_m < margin {
+                    continue;
+                }
+                let last = a.windows.iter().filter(|w| workable.contains(&w.arm)).map(|w| w.to_x_m).fold(w.to_x_m, f64::max);
+                candidates.push(Candidate {
+                    arm,
+                    apple: a.id,
+                    window_closes_x_m: w.to_x_m,
+                    last_window_closes_x_m: last,
+                    time_left_s: if speed > 1e-9 { left_m / speed } else { f64::INFINITY },
+                    distance_m: reach.to_arm(&a.world_m, x).norm(),
+                    pick_estimate_s: estimate_s,
+                });
             }
-            rec.state = AppleState::Assigned { arm };
-            self.waiting.remove(&apple);
-            let world = rec.world_m;
-            if let Some(slot) = self.arms.get_mut(&arm) {
-                slot.apple = Some(apple);
-                slot.busy_since_s = Some(now_s);
+        }
+        let input =
+            PlanInput { now_s, platform_x_m: x, cruise_speed_mps: self.params.cruise_speed_mps, free_arms: &free, candidates: &candidates };
+        let plan = self.policy.plan(&input);
+        // How far the platform may carry running picks before the next
+        // decision: to the next stop while standing, a pick's travel while driving.
+        let sweep_m = if speed > 1e-9 {
+            self.params.cruise_speed_mps * self.params.cycle_estimate_s
+        } else {
+            self.params.stop_spacing_m.unwrap_or(0.0)
+        };
+        for (arm, apple) in plan {
+            self.start_pick(now_s, x, sweep_m, arm, apple, &candidates);
+        }
+        self.platform_decision(now_s, x, &workable);
+    }
+
+    /// Starts one planned pick, unless it breaks a rule: not a candidate, the
+    /// arm already busy, the apple not waiting, or interference with a
+    /// running pick. A policy's mistake is counted, never obeyed.
+    fn start_pick(&mut self, now_s: f64, x: f64, sweep_m: f64, arm: ArmId, apple: AppleId, candidates: &[Candidate]) {
+        let busy = self.arms.get(&arm).is_none_or(|s| s.apple.is_some());
+        let waiting = self.apples.get(&apple).is_some_and(|r| r.state == AppleState::Unassigned);
+        if busy || !waiting || !candidates.iter().any(|c| c.arm == arm && c.apple == apple) {
+            self.stats.plan_rejected += 1;
+            return;
+        }
+        let sweep = [x, x + 0.25 * sweep_m, x + 0.5 * sweep_m, x + 0.75 * sweep_m, x + sweep_m];
+        if !sweep.iter().all(|&at| self.clear_of_running_picks(at, arm, apple)) {
+            self.stats.interference_deferred += 1;
+            return;
+        }
+        let Some(rec) = self.apples.get_mut(&apple) else { return };
+        rec.state = AppleState::Assigned { arm };
+        self.waiting.remove(&apple);
+        let world = rec.world_m;
+        if let Some(slot) = self.arms.get_mut(&arm) {
+            slot.apple = Some(apple);
+            slot.busy_since_s = Some(now_s);
+        }
+        self.stats.assignments += 1;
+        self.outbox.push(Message::Assignment(Assignment { arm, apple, apple_world_m: world.into() }));
+    }
+
+    /// The interference rule against every pick running now, with the
+    /// platform at `x` (checked along the stretch it may drive during the pick).
+    fn clear_of_running_picks(&self, x: f64, arm: ArmId, apple: AppleId) -> bool {
+        let Some(clearance) = self.params.interference_clearance_m.filter(|c| *c > 0.0) else { return true };
+        let reach_of = |arm: ArmId, apple: AppleId| -> Option<interference::Reach> {
+            let slot = self.arms.get(&arm)?;
+            let rec = self.apples.get(&apple)?;
+            let collar = slot.reach.mount.arm_to_platform.translation.vector;
+            Some(interference::Reach { collar_m: collar, target_m: rec.world_m - Vector3::new(x, 0.0, 0.0) })
+        };
+        let Some(mine) = reach_of(arm, apple) else { return true };
+        self.arms
+            .values()
+            .filter(|s| s.reach.arm != arm)
+            .filter_map(|s| s.apple.and_then(|a| reach_of(s.reach.arm, a)))
+            .all(|other| interference::compatible(&mine, &other, clearance))
+    }
+
+    /// At a stop, asks the policy whether to leave it, and orders it once.
+    fn platform_decision(&mut self, now_s: f64, x: f64, workable: &BTreeSet<ArmId>) {
+        let dwelling = self.platform_speed_mps.abs() < 1e-9 && self.stop_left_s > 0.0 && self.stop_left_s.is_finite();
+        let Some(spacing) = self.params.stop_spacing_m.filter(|_| dwelling) else { return };
+        if self.leave_ordered_at_x_m.is_some_and(|s| (s - x).abs() < STOP_MATCH_M) {
+            return;
+        }
+        let next = x + spacing;
+        let margin = self.params.min_window_left_m;
+        let lost_after_move = |last_close: f64| last_close < next + margin;
+        let mut at_risk = 0;
+        for a in self.apples.values() {
+            match a.state {
+                AppleState::Unassigned => {
+                    let startable = a.windows.iter().any(|w| workable.contains(&w.arm) && w.contains(x) && w.to_x_m - x >= margin);
+                    let last = a.windows.iter().filter(|w| workable.contains(&w.arm)).map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
+                    if startable && lost_after_move(last) {
+                        at_risk += 1;
+                    }
+                }
+                AppleState::Assigned { arm } => {
+                    let closes =
+                        a.windows.iter().filter(|w| w.arm == arm && w.contains(x)).map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
+                    if lost_after_move(closes) {
+                        at_risk += 1;
+                    }
+                }
+                _ => {}
             }
-            self.stats.assignments += 1;
-            self.outbox.push(Message::Assignment(Assignment { arm, apple, apple_world_m: world.into() }));
+        }
+        let stop = StopInput { stop_x_m: x, next_stop_x_m: next, at_risk };
+        if self.policy.leave_stop(&stop) == Some(true) {
+            self.leave_ordered_at_x_m = Some(x);
+            self.stats.stops_left_early += 1;
+            self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, leave_stop_at_x_m: x }));
         }
     }
 
@@ -606,7 +775,32 @@ impl Coordinator {
             replan_p50_us: 0.0,
             replan_max_us: 0.0,
             replan_last_us: 0.0,
+            policy: self.policy.name().to_owned(),
+            phase_means_s: self.phase_means_s(),
+            mean_cycle_bound_ratio: self.mean_cycle_bound_ratio(),
         }
+    }
+
+    /// Mean time per phase over every arm's picks, s, by lower-case phase name.
+    #[must_use]
+    pub fn phase_means_s(&self) -> BTreeMap<String, f64> {
+        let n: u32 = self.arms.values().map(|s| s.timed_picks).sum();
+        PHASE_NAMES
+            .iter()
+            .enumerate()
+            .map(|(i, name)| {
+                let sum: f64 = self.arms.values().map(|s| s.phase_sum_s[i]).sum();
+                ((*name).to_owned(), if n > 0 { sum / f64::from(n) } else { 0.0 })
+            })
+            .collect()
+    }
+
+    /// Mean `cycle / bound` over every arm's picks (0 before the first).
+    #[must_use]
+    pub fn mean_cycle_bound_ratio(&self) -> f64 {
+        let n: u32 = self.arms.values().map(|s| s.bounded_picks).sum();
+        let sum: f64 = self.arms.values().map(|s| s.bound_ratio_sum).sum();
+        if n > 0 { sum / f64::from(n) } else { 0.0 }
     }
 
     /// Checks the book's invariants; `Err` names the first broken one.
@@ -655,6 +849,8 @@ mod tests {
             max_failures: 2,
             heartbeat_period_s: 0.5,
             replan_distance_m: 0.01,
+            stop_spacing_m: Some(0.45),
+            interference_clearance_m: None,
         };
         let mut c = Coordinator::new(params, Box::new(GreedySoonest));
         for &(id, _) in arms {
@@ -678,7 +874,17 @@ mod tests {
     }
 
     fn report(arm: u16, apple: u32, result: PickResult) -> Message {
-        Message::PickReport(PickReport { arm: ArmId(arm), apple: AppleId(apple), result, time_s: 1.0, cycle_s: 8.0, grasp_at_arm_m: None })
+        Message::PickReport(PickReport {
+            arm: ArmId(arm),
+            apple: AppleId(apple),
+            result,
+            time_s: 1.0,
+            cycle_s: 8.0,
+            grasp_at_arm_m: None,
+            phases_s: [0.0; 6],
+            grasp_attempts: 1,
+            bound_s: 0.0,
+        })
     }
 
     #[test]

@@ -2,14 +2,22 @@
 //!
 //! * [`reach`]: where along the platform's path each arm can hold an apple
 //!   (its *windows*), from the model crate's workspace check with gravity.
-//! * [`policy`]: the assignment policy trait and the greedy baseline.
+//! * [`policy`]: the planning policies (greedy baseline, optimal assignment,
+//!   look-ahead with platform motion) behind one trait.
+//! * [`interference`]: the rule that keeps neighbouring arms apart.
+//! * [`bound`]: the upper bounds a run is measured against.
 //! * [`coordinator`]: the apple book (one state per apple, never lost, never
 //!   on two arms) and the re-planning around it.
 
+pub mod bound;
 pub mod coordinator;
+pub mod interference;
 pub mod policy;
 pub mod reach;
 
 pub use coordinator::{AppleRecord, AppleState, ArmSlot, Coordinator, CoordinatorParams, CoordinatorStats};
-pub use policy::{AssignmentPolicy, Candidate, GreedySoonest};
+pub use policy::{
+    AssignmentPolicy, Candidate, GreedySoonest, LookAhead, OptimalAssignment, POLICY_NAMES, PlanInput, StopInput, UnknownPolicy,
+    policy_by_name,
+};
 pub use reach::{ArmReach, Window, windows_for_all};

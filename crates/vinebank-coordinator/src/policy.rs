@@ -1,54 +1,283 @@
-//! Who picks what next. Planning quality is a later issue; this is the trait
-//! and a sound baseline.
+//! Who picks what next, and when the platform moves on.
+//!
+//! A policy sees one planning epoch whole: every free arm and every
+//! feasible (arm, apple) pair at once, and answers with a set of pairs. The
+//! coordinator keeps its invariants outside the policies: it drops a pair
+//! that is not among the candidates, a second apple for one arm, a second
+//! arm for one apple, and any pair the interference rule forbids.
+//!
+//! * [`GreedySoonest`] (`greedy`): the baseline, arm by arm, the apple about
+//!   to leave that arm first; the platform moves as configured.
+//! * [`OptimalAssignment`] (`hungarian`): one optimal assignment per epoch
+//!   (Kuhn-Munkres, from the `pathfinding` crate) over costs that weigh how
+//!   soon each apple is lost to the whole bank and how long the pick takes;
+//!   the platform moves as configured.
+//! * [`LookAhead`] (`lookahead`, and `best`): the same assignment, and it
+//!   drives the platform: it leaves a stop as soon as moving on loses no
+//!   apple (every waiting or assigned apple stays in reach of a working arm
+//!   past the next stop), so the bank dwells only as long as it has work.
 
+use pathfinding::kuhn_munkres::kuhn_munkres;
+use pathfinding::matrix::Matrix;
 use vinebank_msg::{AppleId, ArmId};
 
-/// An apple an arm could start on now.
+/// An (arm, apple) pair the arm could start on now.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Candidate {
+    /// The arm.
+    pub arm: ArmId,
     /// The apple.
     pub apple: AppleId,
-    /// Platform x at which the arm's window closes, m.
+    /// Platform x at which this arm's window on the apple closes, m.
     pub window_closes_x_m: f64,
-    /// Seconds until the window closes at the current speed (infinite when stopped).
+    /// Platform x at which the last window of any working arm on the apple closes, m.
+    pub last_window_closes_x_m: f64,
+    /// Seconds until this arm's window closes at the current speed (infinite when stopped).
     pub time_left_s: f64,
     /// Distance from the arm's collar to the apple now, m.
     pub distance_m: f64,
+    /// The arm's current estimate of how long this pick takes, s.
+    pub pick_estimate_s: f64,
 }
 
-/// Chooses the next apple for a free arm from the feasible candidates
-/// (unassigned, inside the arm's reach now, for long enough to pick).
+/// One planning epoch, as a policy sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct PlanInput<'a> {
+    /// Coordinator time, s.
+    pub now_s: f64,
+    /// Platform x now, m.
+    pub platform_x_m: f64,
+    /// The platform's cruise speed, m/s.
+    pub cruise_speed_mps: f64,
+    /// Arms free to start a pick, by id.
+    pub free_arms: &'a [ArmId],
+    /// Every feasible pair (arm free, apple waiting, in reach long enough).
+    pub candidates: &'a [Candidate],
+}
+
+/// Where the platform is, for a decision to leave a stop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopInput {
+    /// The stop's x, m.
+    pub stop_x_m: f64,
+    /// The next stop's x, m.
+    pub next_stop_x_m: f64,
+    /// Apples, waiting or being picked, that moving to the next stop would
+    /// lose: their last window on a working arm closes before it.
+    pub at_risk: usize,
+}
+
+/// A planning policy.
 pub trait AssignmentPolicy {
-    /// Which candidate `arm` should take, if any.
-    fn choose(&mut self, arm: ArmId, candidates: &[Candidate]) -> Option<AppleId>;
+    /// The policy's name, as `--policy` and `[coordinator] policy` spell it.
+    fn name(&self) -> &'static str;
+
+    /// The pairs to start now. Pairs that break a rule are dropped by the coordinator.
+    fn plan(&mut self, input: &PlanInput<'_>) -> Vec<(ArmId, AppleId)>;
+
+    /// Whether the platform, standing at a stop, should leave it now. `None`:
+    /// this policy leaves the platform's motion as configured.
+    fn leave_stop(&mut self, _stop: &StopInput) -> Option<bool> {
+        None
+    }
 }
 
-/// The baseline: every feasible apple can be reached at once, so "soonest"
-/// is decided by the apple that is about to be lost: the free arm takes the
-/// candidate whose window closes first, then the nearest, then the lowest id.
+/// The baseline: arm by arm in id order, the free arm takes the candidate
+/// whose window on it closes first, then the nearest, then the lowest id.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct GreedySoonest;
 
 impl AssignmentPolicy for GreedySoonest {
-    fn choose(&mut self, _arm: ArmId, candidates: &[Candidate]) -> Option<AppleId> {
-        candidates
-            .iter()
-            .min_by(|a, b| {
+    fn name(&self) -> &'static str {
+        "greedy"
+    }
+
+    fn plan(&mut self, input: &PlanInput<'_>) -> Vec<(ArmId, AppleId)> {
+        let mut taken = std::collections::BTreeSet::new();
+        let mut out = Vec::new();
+        for &arm in input.free_arms {
+            let best = input.candidates.iter().filter(|c| c.arm == arm && !taken.contains(&c.apple)).min_by(|a, b| {
                 a.window_closes_x_m.total_cmp(&b.window_closes_x_m).then(a.distance_m.total_cmp(&b.distance_m)).then(a.apple.cmp(&b.apple))
-            })
-            .map(|c| c.apple)
+            });
+            if let Some(c) = best {
+                taken.insert(c.apple);
+                out.push((arm, c.apple));
+            }
+        }
+        out
     }
 }
+
+/// How long an apple may wait before it counts as not urgent at all, s.
+const URGENCY_HORIZON_S: f64 = 600.0;
+
+/// The cost of a pair, s: how soon the bank loses the apple (slack at
+/// cruise speed, capped) plus how long this arm needs for it.
+fn pair_cost_s(c: &Candidate, input: &PlanInput<'_>) -> f64 {
+    let slack_m = (c.last_window_closes_x_m - input.platform_x_m).max(0.0);
+    let slack_s = (slack_m / input.cruise_speed_mps.max(1e-6)).min(URGENCY_HORIZON_S);
+    slack_s + c.pick_estimate_s.clamp(0.0, URGENCY_HORIZON_S)
+}
+
+/// One optimal assignment per epoch: as many arms busy as possible, and
+/// among those plans the one that starts the most urgent, quickest picks.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct OptimalAssignment;
+
+/// Solves one epoch's assignment (shared by the optimal and look-ahead policies).
+fn assign_optimally(input: &PlanInput<'_>) -> Vec<(ArmId, AppleId)> {
+    let mut apples: Vec<AppleId> = input.candidates.iter().map(|c| c.apple).collect();
+    apples.sort_unstable();
+    apples.dedup();
+    let arms: Vec<ArmId> = input.free_arms.iter().copied().filter(|a| input.candidates.iter().any(|c| c.arm == *a)).collect();
+    if arms.is_empty() || apples.is_empty() {
+        return Vec::new();
+    }
+    // Weights to maximise: a feasible pair is worth far more than any cost
+    // difference (so the most arms get work), infeasible pairs are never taken.
+    const SCALE: f64 = 1_000.0;
+    const FEASIBLE: i64 = 10_000_000_000;
+    const INFEASIBLE: i64 = -1_000_000_000_000;
+    let weight = |arm: ArmId, apple: AppleId| -> i64 {
+        input
+            .candidates
+            .iter()
+            .find(|c| c.arm == arm && c.apple == apple)
+            .map_or(INFEASIBLE, |c| FEASIBLE - (pair_cost_s(c, input) * SCALE).round() as i64)
+    };
+    // Kuhn-Munkres wants no more rows than columns: rows are the smaller side.
+    let arms_are_rows = arms.len() <= apples.len();
+    let (rows, cols) = if arms_are_rows { (arms.len(), apples.len()) } else { (apples.len(), arms.len()) };
+    let mut data = Vec::with_capacity(rows * cols);
+    for r in 0..rows {
+        for c in 0..cols {
+            let (arm, apple) = if arms_are_rows { (arms[r], apples[c]) } else { (arms[c], apples[r]) };
+            data.push(weight(arm, apple));
+        }
+    }
+    let Ok(matrix) = Matrix::from_vec(rows, cols, data) else { return Vec::new() };
+    let (_, by_row) = kuhn_munkres(&matrix);
+    let mut out: Vec<(ArmId, AppleId)> = by_row
+        .iter()
+        .enumerate()
+        .filter(|&(r, &c)| matrix[(r, c)] > 0)
+        .map(|(r, &c)| if arms_are_rows { (arms[r], apples[c]) } else { (arms[c], apples[r]) })
+        .collect();
+    out.sort_unstable();
+    out
+}
+
+impl AssignmentPolicy for OptimalAssignment {
+    fn name(&self) -> &'static str {
+        "hungarian"
+    }
+
+    fn plan(&mut self, input: &PlanInput<'_>) -> Vec<(ArmId, AppleId)> {
+        assign_optimally(input)
+    }
+}
+
+/// The optimal assignment, and a platform that leaves each stop as soon as
+/// moving on loses no apple.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LookAhead;
+
+impl AssignmentPolicy for LookAhead {
+    fn name(&self) -> &'static str {
+        "lookahead"
+    }
+
+    fn plan(&mut self, input: &PlanInput<'_>) -> Vec<(ArmId, AppleId)> {
+        assign_optimally(input)
+    }
+
+    fn leave_stop(&mut self, stop: &StopInput) -> Option<bool> {
+        Some(stop.at_risk == 0)
+    }
+}
+
+pub use vinebank_config::POLICY_NAMES;
+
+/// The policy called `name` (`greedy`, `hungarian`, `lookahead`, or `best`,
+/// which is `lookahead`).
+pub fn policy_by_name(name: &str) -> Result<Box<dyn AssignmentPolicy + Send>, UnknownPolicy> {
+    match name {
+        "greedy" => Ok(Box::new(GreedySoonest)),
+        "hungarian" => Ok(Box::new(OptimalAssignment)),
+        "lookahead" | "best" => Ok(Box::new(LookAhead)),
+        other => Err(UnknownPolicy(other.to_owned())),
+    }
+}
+
+/// A policy name nobody knows.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown policy {0:?} (known: greedy, hungarian, lookahead, best)")]
+pub struct UnknownPolicy(pub String);
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn c(arm: u16, id: u32, closes: f64, last: f64, d: f64) -> Candidate {
+        Candidate {
+            arm: ArmId(arm),
+            apple: AppleId(id),
+            window_closes_x_m: closes,
+            last_window_closes_x_m: last,
+            time_left_s: 10.0,
+            distance_m: d,
+            pick_estimate_s: 6.0,
+        }
+    }
+
+    fn input<'a>(arms: &'a [ArmId], cands: &'a [Candidate]) -> PlanInput<'a> {
+        PlanInput { now_s: 0.0, platform_x_m: 0.0, cruise_speed_mps: 0.25, free_arms: arms, candidates: cands }
+    }
+
     #[test]
-    fn takes_the_apple_about_to_leave_first() {
-        let c = |id, closes, d| Candidate { apple: AppleId(id), window_closes_x_m: closes, time_left_s: 10.0, distance_m: d };
-        let mut p = GreedySoonest;
-        assert_eq!(p.choose(ArmId(0), &[c(1, 5.0, 0.5), c(2, 3.0, 0.9), c(3, 3.0, 0.7)]), Some(AppleId(3)));
-        assert_eq!(p.choose(ArmId(0), &[]), None);
+    fn greedy_takes_the_apple_about_to_leave_first() {
+        let cands = [c(0, 1, 5.0, 5.0, 0.5), c(0, 2, 3.0, 3.0, 0.9), c(0, 3, 3.0, 3.0, 0.7)];
+        assert_eq!(GreedySoonest.plan(&input(&[ArmId(0)], &cands)), vec![(ArmId(0), AppleId(3))]);
+        assert!(GreedySoonest.plan(&input(&[ArmId(0)], &[])).is_empty());
+    }
+
+    #[test]
+    fn the_optimal_assignment_keeps_more_arms_busy_than_greedy() {
+        // Arm 0 can take apples 1 and 2, arm 1 only apple 1. Greedy gives
+        // arm 0 apple 1 (it closes first) and leaves arm 1 idle.
+        let arms = [ArmId(0), ArmId(1)];
+        let cands = [c(0, 1, 1.0, 2.0, 0.5), c(0, 2, 3.0, 3.0, 0.5), c(1, 1, 2.0, 2.0, 0.5)];
+        let greedy = GreedySoonest.plan(&input(&arms, &cands));
+        assert_eq!(greedy, vec![(ArmId(0), AppleId(1))]);
+        let optimal = OptimalAssignment.plan(&input(&arms, &cands));
+        assert_eq!(optimal, vec![(ArmId(0), AppleId(2)), (ArmId(1), AppleId(1))]);
+    }
+
+    #[test]
+    fn the_optimal_assignment_prefers_the_apple_the_bank_loses_first() {
+        // One arm, two apples: apple 2 leaves the whole bank sooner.
+        let cands = [c(0, 1, 1.0, 4.0, 0.5), c(0, 2, 2.0, 2.0, 0.5)];
+        assert_eq!(OptimalAssignment.plan(&input(&[ArmId(0)], &cands)), vec![(ArmId(0), AppleId(2))]);
+        // More arms than apples works too.
+        let arms = [ArmId(0), ArmId(1), ArmId(2)];
+        let cands = [c(2, 7, 1.0, 1.0, 0.5)];
+        assert_eq!(OptimalAssignment.plan(&input(&arms, &cands)), vec![(ArmId(2), AppleId(7))]);
+    }
+
+    #[test]
+    fn the_look_ahead_policy_leaves_a_stop_only_when_nothing_is_lost() {
+        let at = |n| StopInput { stop_x_m: 1.0, next_stop_x_m: 1.45, at_risk: n };
+        assert_eq!(LookAhead.leave_stop(&at(0)), Some(true));
+        assert_eq!(LookAhead.leave_stop(&at(2)), Some(false));
+        assert_eq!(GreedySoonest.leave_stop(&at(0)), None, "greedy keeps the configured motion");
+    }
+
+    #[test]
+    fn policies_by_name() {
+        for n in POLICY_NAMES {
+            assert!(policy_by_name(n).is_ok(), "{n}");
+        }
+        assert_eq!(policy_by_name("best").unwrap().name(), "lookahead");
+        assert!(policy_by_name("random").err().is_some_and(|e| e.to_string().contains("greedy")));
     }
 }

@@ -7,6 +7,8 @@
 //! * [`sag`]: how gravity bends the arm (shared by the simulated plant and the
 //!   workspace check, so both agree on what is reachable).
 //! * [`workspace`]: cone workspace membership that says why a point is out.
+//! * [`pick_time`]: the physical lower bound of one pick (actuator travel at
+//!   the best pressure the limits allow), the yardstick of every pick cycle.
 //! * [`arm_io`]: the command and sensor records that cross the arm boundary.
 //!
 //! Units are SI inside (m, s, kg, Pa); angles are degrees where the paper uses
@@ -16,6 +18,7 @@ pub mod angles;
 pub mod arm_io;
 pub mod mount;
 pub mod paper;
+pub mod pick_time;
 pub mod pose;
 pub mod sag;
 pub mod units;
@@ -24,6 +27,7 @@ pub mod workspace;
 pub use arm_io::{ArmCommand, ArmFault, ArmSensors};
 pub use mount::ArmMount;
 pub use paper::{ModelError, MotorLayout, PaperModel, Sector};
+pub use pick_time::{PickBound, PickTimeModel};
 pub use pose::ArmPose;
 pub use sag::SagModel;
 pub use workspace::{GravityConditions, OutOfReach, Workspace};

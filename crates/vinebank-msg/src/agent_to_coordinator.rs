@@ -104,6 +104,34 @@ pub struct PickReport {
     pub cycle_s: f64,
     /// Where the target was in the arm frame when the gripper closed (if it did), m.
     pub grasp_at_arm_m: Option<[f64; 3]>,
+    /// Time in each phase, s, in the order of [`PHASE_NAMES`]; they sum to `cycle_s`.
+    pub phases_s: [f64; 6],
+    /// Grasp attempts (0 when the gripper never closed, more than 1 after retries).
+    pub grasp_attempts: u32,
+    /// The physical lower bound of this pick, s (actuator travel at the best
+    /// pressure the limits allow; 0 when the pick never started).
+    pub bound_s: f64,
+}
+
+/// The pick phases a [`PickReport`] times, in its `phases_s` order.
+pub const PHASE_NAMES: [&str; 6] = ["aim", "extend", "grasp", "detach", "release", "retract"];
+
+impl PickReport {
+    /// A report of a pick that never started (refused: busy, halted, ...).
+    #[must_use]
+    pub fn refused(arm: ArmId, apple: AppleId, time_s: f64, reason: &str) -> Self {
+        Self {
+            arm,
+            apple,
+            result: PickResult::Failed(reason.to_owned()),
+            time_s,
+            cycle_s: 0.0,
+            grasp_at_arm_m: None,
+            phases_s: [0.0; 6],
+            grasp_attempts: 0,
+            bound_s: 0.0,
+        }
+    }
 }
 
 /// Alive signal, from an agent (`arm` set) or the coordinator (`arm` empty).

@@ -10,7 +10,8 @@ use crate::scene_to_coordinator::DetectedApple;
 use serde::Serialize;
 
 /// The wire version this build speaks.
-pub const WIRE_VERSION: u16 = 1;
+/// Version 2: `PickReport` carries phase durations, grasp attempts and the pick's bound.
+pub const WIRE_VERSION: u16 = 2;
 
 /// Why bytes did not decode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -60,8 +61,18 @@ pub fn decode(bytes: &[u8]) -> Result<Message, DecodeError> {
 }
 
 /// The names of the message variants, in wire (discriminant) order.
-const TYPE_NAMES: [&str; 9] =
-    ["ArmStatus", "PickReport", "Heartbeat", "Assignment", "Cancel", "EmergencyStop", "Detections", "PlatformOdometry", "AppleTruth"];
+const TYPE_NAMES: [&str; 10] = [
+    "ArmStatus",
+    "PickReport",
+    "Heartbeat",
+    "Assignment",
+    "Cancel",
+    "EmergencyStop",
+    "Detections",
+    "PlatformOdometry",
+    "AppleTruth",
+    "PlatformCommand",
+];
 
 /// What an encoded message says it is: its type and wire version. Shown as
 /// `<Type>/v<version>` (for example `ArmStatus/v1`); transports tag payloads with it.
@@ -172,6 +183,9 @@ mod tests {
             replan_p50_us: 10.0,
             replan_max_us: 20.0,
             replan_last_us: 12.0,
+            policy: "lookahead".into(),
+            phase_means_s: std::collections::BTreeMap::from([("aim".to_owned(), 0.4)]),
+            mean_cycle_bound_ratio: 1.3,
         }
     }
 
@@ -199,6 +213,9 @@ mod tests {
                 time_s: 9.0,
                 cycle_s: 7.5,
                 grasp_at_arm_m: Some([0.8, 0.0, 0.1]),
+                phases_s: [0.5, 2.0, 1.0, 0.0, 0.0, 4.0],
+                grasp_attempts: 2,
+                bound_s: 4.2,
             }),
             Message::Heartbeat(Heartbeat { arm: None, seq: 7, time_s: 0.2 }),
             Message::Assignment(Assignment { arm: ArmId(0), apple: AppleId(9), apple_world_m: [3.0, 1.2, 1.7] }),
@@ -214,6 +231,7 @@ mod tests {
                 time_s: 3.0,
                 apples: vec![TrueApple { apple: AppleId(9), world_m: [4.0, 1.3, 2.2], mass_kg: 0.2, graspable: true }],
             }),
+            Message::PlatformCommand(PlatformCommand { time_s: 4.0, leave_stop_at_x_m: 2.25 }),
         ]
     }
 
@@ -296,7 +314,7 @@ mod tests {
         }
 
         #[test]
-        fn bit_flips_never_panic(idx in 0usize..8, flip in 0usize..4096, bit in 0u8..8) {
+        fn bit_flips_never_panic(idx in 0usize..10, flip in 0usize..4096, bit in 0u8..8) {
             let mut b = encode(&samples()[idx]);
             let i = flip % b.len();
             b[i] ^= 1 << bit;

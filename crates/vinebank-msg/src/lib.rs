@@ -3,6 +3,7 @@
 //! One file per direction (as in dora's message crate):
 //! * [`agent_to_coordinator`]: arm state, pick reports, heartbeats;
 //! * [`coordinator_to_agent`]: assignments, cancellations, heartbeats, emergency stop;
+//! * [`coordinator_to_platform`]: when to leave a stop;
 //! * [`scene_to_coordinator`]: apple detections and platform odometry;
 //! * [`scene_to_agent`]: where the apples really are (simulated drivers only);
 //! * [`status`]: the JSON status reports answered to queries.
@@ -15,15 +16,17 @@
 pub mod agent_to_coordinator;
 pub mod codec;
 pub mod coordinator_to_agent;
+pub mod coordinator_to_platform;
 pub mod ids;
 pub mod scene_to_agent;
 pub mod scene_to_coordinator;
 pub mod status;
 pub mod topic;
 
-pub use agent_to_coordinator::{ArmPhase, ArmStatus, Heartbeat, PickReport, PickResult};
+pub use agent_to_coordinator::{ArmPhase, ArmStatus, Heartbeat, PHASE_NAMES, PickReport, PickResult};
 pub use codec::{DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, encode, schema_of, status_from_json, status_to_json};
 pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop};
+pub use coordinator_to_platform::PlatformCommand;
 pub use ids::{AppleId, ArmId};
 pub use scene_to_agent::{AppleTruth, TrueApple};
 pub use scene_to_coordinator::{DetectedApple, Detections, PlatformOdometry};
@@ -53,6 +56,8 @@ pub enum Message {
     PlatformOdometry(PlatformOdometry),
     /// Scene -> simulated arm drivers: where the apples really are.
     AppleTruth(AppleTruth),
+    /// Coordinator -> platform: leave the stop now.
+    PlatformCommand(PlatformCommand),
 }
 
 impl Message {
@@ -69,6 +74,7 @@ impl Message {
             Self::Detections(_) => TopicKind::Detections,
             Self::PlatformOdometry(_) => TopicKind::Platform,
             Self::AppleTruth(_) => TopicKind::SceneApples,
+            Self::PlatformCommand(_) => TopicKind::PlatformCommand,
         }
     }
 
@@ -85,6 +91,7 @@ impl Message {
             Self::Detections(_) => "Detections",
             Self::PlatformOdometry(_) => "PlatformOdometry",
             Self::AppleTruth(_) => "AppleTruth",
+            Self::PlatformCommand(_) => "PlatformCommand",
         }
     }
 

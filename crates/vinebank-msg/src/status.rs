@@ -127,4 +127,13 @@ pub struct CoordinatorStatusReport {
     /// Latency of the latest re-plan, us (0 before the first).
     #[serde(default)]
     pub replan_last_us: f64,
+    /// The planning policy.
+    #[serde(default)]
+    pub policy: String,
+    /// Mean time per phase over the picks so far, s (`aim` .. `retract`).
+    #[serde(default)]
+    pub phase_means_s: BTreeMap<String, f64>,
+    /// Mean `cycle / bound` over the picks so far (0 before the first).
+    #[serde(default)]
+    pub mean_cycle_bound_ratio: f64,
 }

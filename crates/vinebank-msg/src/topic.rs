@@ -25,11 +25,13 @@ pub enum TopicKind {
     Estop,
     /// `scene/apples` (ground truth for simulated drivers)
     SceneApples,
+    /// `platform/command` (the coordinator's orders to the platform's drive)
+    PlatformCommand,
 }
 
 impl TopicKind {
     /// Every kind.
-    pub const ALL: [Self; 9] = [
+    pub const ALL: [Self; 10] = [
         Self::ArmState,
         Self::ArmOutcome,
         Self::ArmAssignment,
@@ -39,6 +41,7 @@ impl TopicKind {
         Self::Platform,
         Self::Estop,
         Self::SceneApples,
+        Self::PlatformCommand,
     ];
 
     /// Whether topics of this kind belong to one arm.
@@ -84,6 +87,7 @@ impl Topic {
             TopicKind::Platform => format!("vinebank/{bank}/platform"),
             TopicKind::Estop => format!("vinebank/{bank}/estop"),
             TopicKind::SceneApples => format!("vinebank/{bank}/scene/apples"),
+            TopicKind::PlatformCommand => format!("vinebank/{bank}/platform/command"),
         }
     }
 
@@ -108,6 +112,7 @@ impl Topic {
             ["coordinator", "heartbeat"] => kind(TopicKind::CoordinatorHeartbeat),
             ["detections"] => kind(TopicKind::Detections),
             ["platform"] => kind(TopicKind::Platform),
+            ["platform", "command"] => kind(TopicKind::PlatformCommand),
             ["estop"] => kind(TopicKind::Estop),
             ["scene", "apples"] => kind(TopicKind::SceneApples),
             _ => None,

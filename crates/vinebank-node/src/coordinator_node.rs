@@ -11,7 +11,7 @@ use crate::inbound::{Incoming, decode_received};
 use crate::timing::Samples;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
-use vinebank_coordinator::{Coordinator, CoordinatorParams, GreedySoonest};
+use vinebank_coordinator::Coordinator;
 use vinebank_msg::{CoordinatorStatusReport, Detections, Message, TopicFilter, TopicKind, encode, status_to_json};
 use vinebank_transport::{LivelinessEvent, Peer, Received, Transport};
 
@@ -26,7 +26,7 @@ pub struct CoordinatorSummary {
 
 /// Runs the coordinator of `bank` until `stop` is set.
 pub fn run_coordinator<T: Transport>(mut transport: T, bank: &BankConfig, stop: &StopFlag) -> Result<CoordinatorSummary, NodeError> {
-    let mut core = Coordinator::new(CoordinatorParams::for_bank(bank), Box::new(GreedySoonest));
+    let mut core = Coordinator::for_bank(bank)?;
     let subs = [
         transport.subscribe(TopicFilter::all(TopicKind::ArmState))?,
         transport.subscribe(TopicFilter::all(TopicKind::ArmOutcome))?,

@@ -41,4 +41,7 @@ pub enum NodeError {
     /// The control thread died.
     #[error("the control thread stopped: {0}")]
     ControlThread(String),
+    /// The coordinator's policy is not one this build knows.
+    #[error(transparent)]
+    Policy(#[from] vinebank_coordinator::UnknownPolicy),
 }

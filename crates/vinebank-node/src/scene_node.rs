@@ -45,6 +45,8 @@ pub struct SceneReport {
     pub platform_x_m: f64,
     /// Whether the platform had finished the row.
     pub platform_finished: bool,
+    /// Stops left early on the coordinator's order.
+    pub stops_left_early: u64,
 }
 
 /// Runs the scene of `bank` (row grown from `seed`) until `stop` is set.
@@ -54,6 +56,7 @@ pub fn run_scene<T: Transport>(mut transport: T, bank: &BankConfig, seed: u64, s
     let mut platform = Platform::new(bank.platform);
     let outcomes = transport.subscribe(TopicFilter::all(TopicKind::ArmOutcome))?;
     let detections = transport.subscribe(TopicFilter::all(TopicKind::Detections))?;
+    let commands = transport.subscribe(TopicFilter::all(TopicKind::PlatformCommand))?;
 
     let mut truth: BTreeMap<AppleId, TrueApple> = orchard
         .apples
@@ -102,6 +105,20 @@ pub fn run_scene<T: Transport>(mut transport: T, bank: &BankConfig, seed: u64, s
                         picked.insert(p.apple);
                         truth.remove(&p.apple);
                         truth_changed = true;
+                    }
+                }
+                Ok(_) => {}
+                Err(_) => report.malformed += 1,
+            }
+        }
+        rx.clear();
+        transport.poll(commands, &mut rx)?;
+        for r in &rx {
+            match decode_received(r) {
+                // The drive obeys the coordinator's order to leave a stop early.
+                Ok(Incoming::Message(Message::PlatformCommand(c))) => {
+                    if platform.leave_stop_at(c.leave_stop_at_x_m, vinebank_msg::coordinator_to_platform::STOP_MATCH_M) {
+                        report.stops_left_early += 1;
                     }
                 }
                 Ok(_) => {}

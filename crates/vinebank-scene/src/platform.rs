@@ -82,6 +82,20 @@ impl Platform {
         &self.params
     }
 
+    /// An order to leave the stop at `stop_x_m` now (the coordinator's
+    /// platform command). Obeyed only while dwelling at that stop (within
+    /// `match_m`); anything else (driving, another stop, continuous motion)
+    /// ignores it. Returns whether it was obeyed.
+    pub fn leave_stop_at(&mut self, stop_x_m: f64, match_m: f64) -> bool {
+        let dwelling = self.params.mode == PlatformMode::StopAndGo && self.dwell_left_s > 0.0 && !self.finished();
+        if dwelling && stop_x_m.is_finite() && (self.x_m - stop_x_m).abs() <= match_m {
+            self.dwell_left_s = 0.0;
+            true
+        } else {
+            false
+        }
+    }
+
     /// Advances by `dt_s`.
     pub fn step(&mut self, dt_s: f64) {
         if !(dt_s.is_finite() && dt_s > 0.0) || self.finished() {
@@ -149,5 +163,17 @@ mod tests {
         }
         assert!((p.x_m() - 1.0).abs() < 1e-9, "stopped at the first stop: {}", p.x_m());
         assert_eq!(p.speed_mps(), 0.0);
+    }
+
+    #[test]
+    fn an_order_to_leave_ends_the_dwell_at_that_stop_only() {
+        let mut p = Platform::new(params(PlatformMode::StopAndGo));
+        assert!(!p.leave_stop_at(1.0, 0.005), "not at that stop");
+        assert!(p.leave_stop_at(0.0, 0.005));
+        p.step(0.01);
+        assert!(p.speed_mps() > 0.0, "drives on at once");
+        assert!(!p.leave_stop_at(p.x_m(), 0.005), "driving: nothing to leave");
+        let mut c = Platform::new(params(PlatformMode::Continuous));
+        assert!(!c.leave_stop_at(0.0, 0.005));
     }
 }

@@ -1,6 +1,7 @@
 //! The end-of-run report (the keys `vinebank sim --report` writes).
 
 use serde::Serialize;
+use std::collections::BTreeMap;
 
 /// One arm's figures.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -62,6 +63,32 @@ pub struct Report {
     pub replans: u64,
     /// Per arm.
     pub per_arm: Vec<ArmReport>,
+    /// The planning policy.
+    pub policy: String,
+    /// Apples reachable and graspable as they really are, and detected at least once.
+    pub apples_pickable: usize,
+    /// Picked share of the pickable apples.
+    pub picked_share_of_pickable: f64,
+    /// The most pickable apples any policy could pick with this run's
+    /// platform motion (a relaxation, see the coordinator's `bound` module).
+    pub upper_bound_apples: usize,
+    /// `1 - picked / upper_bound_apples`.
+    pub gap_to_bound: f64,
+    /// Every arm busy all the time at its physical per-pick bound.
+    pub upper_bound_apples_per_hour: f64,
+    /// Mean seconds per phase over the picks (`aim` .. `retract`).
+    pub phase_means_s: BTreeMap<String, f64>,
+    /// Mean of `cycle / physical bound` over the picks.
+    pub mean_cycle_bound_ratio: f64,
+    /// Grasp attempts, retries included.
+    pub grasp_attempts: u32,
+    /// Coordinator ticks at which two working arms' bodies were closer than
+    /// one arm diameter (axis to axis, plus the motion between checks; must be 0).
+    pub interference_violations: u64,
+    /// The closest two working arms' bodies came, axis to axis, m (0 when never two at once).
+    pub closest_bodies_m: f64,
+    /// Stops the coordinator told the platform to leave before the dwell ran out.
+    pub stops_left_early: u64,
 }
 
 impl Report {

@@ -7,7 +7,8 @@ use std::collections::BTreeMap;
 use vinebank_agent::{Agent, AgentParams, ArmDriver};
 use vinebank_config::BankConfig;
 use vinebank_control::PickPhase;
-use vinebank_coordinator::{AppleState, ArmReach, Coordinator, CoordinatorParams, GreedySoonest};
+use vinebank_coordinator::bound::{BoundApple, BoundArm, PathTime, upper_bound_apples, upper_bound_apples_per_hour};
+use vinebank_coordinator::{AppleState, ArmReach, Coordinator, CoordinatorParams, policy_by_name};
 use vinebank_model::{ArmCommand, ArmMount, ArmSensors, Workspace};
 use vinebank_msg::{AppleId, ArmId, Message, PlatformOdometry, Topic, TopicFilter, TopicKind, decode, encode};
 use vinebank_plant::{Fruit, FruitState, Plant};
@@ -110,6 +111,12 @@ pub struct World {
     duration_s: Option<f64>,
     rx: Vec<Received>,
     done: bool,
+    scene_subs: Vec<SubscriptionId>,
+    path_time: PathTime,
+    /// Times two working arms' tips came closer than the interference rule allows.
+    interference_violations: u64,
+    /// The closest two working arms' bodies came (axis to axis), m.
+    closest_bodies_m: f64,
 }
 
 /// Steps between transport polls of the agents (10 ms at 1 kHz).
@@ -128,8 +135,10 @@ impl World {
 
         let params = CoordinatorParams::for_bank(&bank);
         let reaches: Vec<ArmReach> = params.arms.clone();
+        // The config was checked: its policy is one this build knows.
         let co = &bank.coordinator;
-        let coordinator = Coordinator::new(params, Box::new(GreedySoonest));
+        let policy = policy_by_name(&co.policy).unwrap_or_else(|_| Box::new(vinebank_coordinator::LookAhead));
+        let coordinator = Coordinator::new(params, policy);
         let mut coord = bus.endpoint();
         let coord_subs = [TopicKind::ArmState, TopicKind::ArmOutcome, TopicKind::Detections, TopicKind::Platform]
             .into_iter()
@@ -166,9 +175,16 @@ impl World {
             .collect();
         let reachable_truth = orchard.apples.iter().map(|a| reachable_on_path(&reaches, &bank, &a.position_m)).collect();
         let network_every = ((NETWORK_PERIOD_S / dt_s).round() as u64).max(1);
+        let mut scene = bus.endpoint();
+        let scene_subs = vec![scene.subscribe(TopicFilter::all(TopicKind::PlatformCommand)).expect("in-process subscribe")];
+        let path_time = PathTime::new(bank.platform.start_x_m, bank.platform.end_x_m);
         let coordinator_every = ((co.period_s / dt_s).round() as u64).max(1);
         Self {
-            scene: bus.endpoint(),
+            scene,
+            scene_subs,
+            path_time,
+            interference_violations: 0,
+            closest_bodies_m: f64::INFINITY,
             bank,
             seed,
             time_s: 0.0,
@@ -226,6 +242,7 @@ impl World {
         self.steps += 1;
         self.time_s = self.steps as f64 * self.dt_s;
         let now = self.time_s;
+        self.path_time.add(self.platform.x_m(), self.dt_s);
         self.platform.step(self.dt_s);
 
         // Scene: odometry and vision.
@@ -275,6 +292,8 @@ impl World {
             for m in &out {
                 Self::publish(&mut self.coord, m);
             }
+            self.obey_platform_commands();
+            self.check_interference();
         }
 
         // Arms.
@@ -345,6 +364,52 @@ impl World {
         }
     }
 
+    /// The platform's drive obeys the coordinator's orders (as the scene process does).
+    fn obey_platform_commands(&mut self) {
+        for &sub in &self.scene_subs {
+            self.rx.clear();
+            let _ = self.scene.poll(sub, &mut self.rx);
+            for r in &self.rx {
+                match decode(&r.payload) {
+                    Ok(Message::PlatformCommand(c)) => {
+                        self.platform.leave_stop_at(c.leave_stop_at_x_m, vinebank_msg::coordinator_to_platform::STOP_MATCH_M);
+                    }
+                    Ok(_) => {}
+                    Err(_) => self.malformed += 1,
+                }
+            }
+        }
+    }
+
+    /// The interference check, every coordinator tick: two arms out on
+    /// picks (not idle) must not touch. Each body is taken as the straight
+    /// segment from its collar to its measured tip; their axes must stay at
+    /// least one arm diameter apart plus the most two tips can move towards
+    /// each other between checks (both at the rope speed limit).
+    fn check_interference(&mut self) {
+        if self.bank.coordinator.interference_clearance_m <= 0.0 {
+            return;
+        }
+        let period_s = self.coordinator_every as f64 * self.dt_s;
+        let diameter_m = self.bank.arms.iter().map(|a| a.config.geometry.diameter_m).fold(0.0, f64::max);
+        let limit_m = diameter_m + 2.0 * 0.4 * period_s;
+        let bodies: Vec<(Vector3<f64>, Vector3<f64>)> = self
+            .arms
+            .iter()
+            .filter(|a| a.agent.phase() != PickPhase::Idle)
+            .map(|a| (a.mount.to_platform(&Vector3::zeros()), a.mount.to_platform(&a.driver.plant.state().tip_position_m)))
+            .collect();
+        for (i, a) in bodies.iter().enumerate() {
+            for b in &bodies[i + 1..] {
+                let d = vinebank_coordinator::interference::segment_distance_m(&a.0, &a.1, &b.0, &b.1);
+                self.closest_bodies_m = self.closest_bodies_m.min(d);
+                if d < limit_m {
+                    self.interference_violations += 1;
+                }
+            }
+        }
+    }
+
     /// Runs to the end and reports. `wall_time_s` is filled in by the caller.
     pub fn run(&mut self, observer: &mut dyn Observer) -> Report {
         while !self.done {
@@ -395,6 +460,26 @@ impl World {
         let cycle_sum: f64 = self.coordinator.arms().map(|s| s.pick_cycle_sum_s).sum();
         let is_picked = |id: AppleId| self.coordinator.apple(id).is_some_and(|a| matches!(a.state, AppleState::Picked { .. }));
         let outside = self.grasps.iter().filter(|g| !g.inside_workspace && is_picked(g.apple)).count();
+        // Pickable: reachable and graspable as it really is, and detected at least once.
+        let pickable: Vec<&vinebank_scene::Apple> = self
+            .orchard
+            .apples
+            .iter()
+            .zip(&self.reachable_truth)
+            .filter(|(a, r)| **r && a.graspable && self.coordinator.apple(a.id).is_some())
+            .map(|(a, _)| a)
+            .collect();
+        let bound_arms: Vec<BoundArm> =
+            self.bank.arms.iter().zip(&self.reaches).map(|(a, r)| BoundArm { reach: *r, pick_time: a.config.pick_time_model() }).collect();
+        let bound_apples: Vec<BoundApple> = pickable
+            .iter()
+            .map(|a| {
+                let w = Vector3::from(a.position_m);
+                BoundApple { world_m: w, windows: vinebank_coordinator::windows_for_all(&self.reaches, &w) }
+            })
+            .collect();
+        let upper_bound = upper_bound_apples(&bound_arms, &bound_apples, &self.path_time);
+        let attempts: u32 = self.coordinator.arms().map(|s| s.grasp_attempts).sum();
         Report {
             seed: self.seed,
             bank: self.bank.name.clone(),
@@ -418,6 +503,18 @@ impl World {
             malformed_messages: self.malformed,
             replans: self.coordinator.stats().replans,
             per_arm,
+            policy: self.coordinator.policy_name().to_owned(),
+            apples_pickable: pickable.len(),
+            picked_share_of_pickable: if pickable.is_empty() { 0.0 } else { picked as f64 / pickable.len() as f64 },
+            upper_bound_apples: upper_bound,
+            gap_to_bound: if upper_bound > 0 { 1.0 - picked as f64 / upper_bound as f64 } else { 0.0 },
+            upper_bound_apples_per_hour: upper_bound_apples_per_hour(&bound_arms, &bound_apples),
+            phase_means_s: self.coordinator.phase_means_s(),
+            mean_cycle_bound_ratio: self.coordinator.mean_cycle_bound_ratio(),
+            grasp_attempts: attempts,
+            interference_violations: self.interference_violations,
+            closest_bodies_m: if self.closest_bodies_m.is_finite() { self.closest_bodies_m } else { 0.0 },
+            stops_left_early: self.coordinator.stats().stops_left_early,
         }
     }
 }

@@ -443,8 +443,17 @@ mod tests {
         b.detections(&detections());
         b.take_apples_changed();
         b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(1), apple_world_m: [2.5, 1.2, 1.5] });
-        let report =
-            |apple, result| PickReport { arm: ArmId(0), apple: AppleId(apple), result, time_s: 5.0, cycle_s: 4.0, grasp_at_arm_m: None };
+        let report = |apple, result| PickReport {
+            arm: ArmId(0),
+            apple: AppleId(apple),
+            result,
+            time_s: 5.0,
+            cycle_s: 4.0,
+            grasp_at_arm_m: None,
+            phases_s: [0.0; 6],
+            grasp_attempts: 1,
+            bound_s: 0.0,
+        };
         b.pick_report(&report(1, PickResult::Picked));
         b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(2), apple_world_m: [1.5, 1.3, 2.0] });
         b.pick_report(&report(2, PickResult::Missed("grasp failed".into())));
@@ -474,6 +483,9 @@ mod tests {
             time_s: 1.0,
             cycle_s: 1.0,
             grasp_at_arm_m: None,
+            phases_s: [0.0; 6],
+            grasp_attempts: 1,
+            bound_s: 0.0,
         };
         b.take_events();
         b.pick_report(&late);
@@ -520,6 +532,9 @@ mod tests {
             time_s: 1.0,
             cycle_s: 1.0,
             grasp_at_arm_m: None,
+            phases_s: [0.0; 6],
+            grasp_attempts: 1,
+            bound_s: 0.0,
         });
         assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Unassigned);
         assert!(b.take_events().iter().any(|e| e.level == EventLevel::Error && e.text.contains("burst")));

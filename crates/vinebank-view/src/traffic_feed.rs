@@ -45,7 +45,7 @@ impl TrafficFeed {
             Message::PlatformOdometry(o) => self.book.odometry(o.x_m),
             Message::EmergencyStop(e) if e.engaged => self.book.note(EventLevel::Warn, format!("emergency stop engaged: {}", e.reason)),
             Message::EmergencyStop(e) => self.book.note(EventLevel::Info, format!("emergency stop released: {}", e.reason)),
-            Message::Heartbeat(_) | Message::AppleTruth(_) => {}
+            Message::Heartbeat(_) | Message::AppleTruth(_) | Message::PlatformCommand(_) => {}
         }
     }
 
@@ -116,6 +116,9 @@ mod tests {
             time_s: 3.0,
             cycle_s: 2.0,
             grasp_at_arm_m: None,
+            phases_s: [0.0; 6],
+            grasp_attempts: 1,
+            bound_s: 0.0,
         }));
         let m = f.book().apple(AppleId(4)).unwrap();
         assert_eq!((m.look, m.arm, m.diameter_m), (AppleLook::Picked, Some(ArmId(1)), 0.075));

@@ -174,14 +174,16 @@ impl ZenohTransport {
 
     fn publisher(&mut self, topic: &Topic) -> Result<&Publisher<'static>, TransportError> {
         if !self.publishers.contains_key(topic) {
-            // Outcomes, assignments, detections and the stop must arrive:
+            // Outcomes, assignments, detections, platform orders and the stop must arrive:
             // they block under congestion. State, heartbeats and odometry
             // are refreshed anyway: drop rather than stall.
             let (congestion, priority, express) = match topic.kind {
                 TopicKind::Estop => (CongestionControl::Block, Priority::RealTime, true),
-                TopicKind::ArmOutcome | TopicKind::ArmAssignment | TopicKind::Detections | TopicKind::SceneApples => {
-                    (CongestionControl::Block, Priority::Data, false)
-                }
+                TopicKind::ArmOutcome
+                | TopicKind::ArmAssignment
+                | TopicKind::Detections
+                | TopicKind::SceneApples
+                | TopicKind::PlatformCommand => (CongestionControl::Block, Priority::Data, false),
                 _ => (CongestionControl::Drop, Priority::Data, false),
             };
             let p = self

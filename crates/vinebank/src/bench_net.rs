@@ -206,6 +206,9 @@ fn coordinator_capacity(n: usize, seconds: f64) -> Result<Capacity> {
                 time_s: vinebank_node::wall_now_s(),
                 cycle_s: SYNTHETIC_PICK_S,
                 grasp_at_arm_m: None,
+                phases_s: [0.0; 6],
+                grasp_attempts: 1,
+                bound_s: 0.0,
             });
             fleet.publish(&m.topic(), &encode(&m))?;
         }

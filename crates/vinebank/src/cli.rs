@@ -55,6 +55,28 @@ pub enum Command {
     BenchNet(BenchNetArgs),
     /// Join a running bank as a passive observer and record it for Rerun until Ctrl-C.
     Record(RecordArgs),
+    /// The same seeded scenes through every planning policy, against each run's upper bounds.
+    PlanBench(PlanBenchArgs),
+}
+
+/// `vinebank plan-bench ...`
+#[derive(Debug, Args)]
+pub struct PlanBenchArgs {
+    /// Bank configuration (TOML). Default: the compiled-in config/bank-4.toml.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// How many scenes (seeds) to run.
+    #[arg(long, default_value_t = 5)]
+    pub scenes: usize,
+    /// The first seed (scenes use consecutive seeds; the default is not one the policies were tuned on).
+    #[arg(long, default_value_t = 100)]
+    pub first_seed: u64,
+    /// One policy, or `all` (greedy, hungarian, lookahead).
+    #[arg(long, default_value = "all")]
+    pub policy: String,
+    /// The table as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The bank config every deployment command reads.
@@ -218,6 +240,9 @@ pub struct SimArgs {
     /// Platform driving speed, m/s (default: from the config).
     #[arg(long)]
     pub platform_speed_mps: Option<f64>,
+    /// Planning policy: greedy, hungarian, lookahead or best (default: the config's `[coordinator] policy`).
+    #[arg(long, value_name = "NAME", value_parser = clap::builder::PossibleValuesParser::new(vinebank_config::POLICY_NAMES))]
+    pub policy: Option<String>,
     /// Pace the simulation to the wall clock (for watching it live).
     #[arg(long)]
     pub realtime: bool,

@@ -23,6 +23,9 @@ fn bank_for(args: &SimArgs, arm_config: Option<&Path>) -> Result<BankConfig> {
         ensure!(v.is_finite() && v > 0.0 && v <= 5.0, "--platform-speed-mps {v} must be in (0, 5]");
         bank.platform.speed_mps = v;
     }
+    if let Some(p) = &args.policy {
+        bank.coordinator.policy.clone_from(p);
+    }
     Ok(bank)
 }
 
@@ -137,19 +140,35 @@ fn estimate_duration_s(world: &World) -> f64 {
 }
 
 fn print_summary(r: &Report) {
-    println!("vinebank sim: {} ({} arms), seed {}", r.bank, r.arms, r.seed);
+    println!("vinebank sim: {} ({} arms), seed {}, policy {}", r.bank, r.arms, r.seed, r.policy);
     println!("  simulated {:.1} s in {:.2} s wall ({:.0}x real time)", r.sim_duration_s, r.wall_time_s, r.sim_speed_x);
     println!("  apples in the scene   {:>6}", r.apples_total);
     println!("  reachable             {:>6}   (some arm can hold it somewhere on the path)", r.apples_reachable);
     println!("  detected              {:>6}", r.apples_detected);
-    println!("  picked                {:>6}   ({:.1} % of reachable)", r.apples_picked, 100.0 * r.picked_share_of_reachable);
+    println!("  pickable              {:>6}   (reachable, graspable, detected)", r.apples_pickable);
+    println!(
+        "  picked                {:>6}   ({:.1} % of reachable, {:.1} % of pickable)",
+        r.apples_picked,
+        100.0 * r.picked_share_of_reachable,
+        100.0 * r.picked_share_of_pickable
+    );
+    println!("  upper bound           {:>6}   (gap to bound {:.1} %)", r.upper_bound_apples, 100.0 * r.gap_to_bound);
     println!("  missed                {:>6}", r.apples_missed);
     println!("  failed                {:>6}", r.apples_failed);
     println!("  unreachable           {:>6}   (detected, no arm can hold it)", r.apples_unreachable);
     println!("  never reached         {:>6}   (reach window passed with no arm free)", r.apples_never_reached);
     println!("  double picks          {:>6}", r.double_picks);
-    println!("  apples per hour       {:>8.0}", r.apples_per_hour);
-    println!("  mean cycle            {:>8.2} s", r.mean_cycle_s);
+    println!(
+        "  apples per hour       {:>8.0}   (bound {:.0}: every arm always busy at its physical pick time)",
+        r.apples_per_hour, r.upper_bound_apples_per_hour
+    );
+    println!("  mean cycle            {:>8.2} s   ({:.2}x the physical bound)", r.mean_cycle_s, r.mean_cycle_bound_ratio);
+    let phases: Vec<String> =
+        vinebank_msg::PHASE_NAMES.iter().map(|n| format!("{n} {:.2}", r.phase_means_s.get(*n).copied().unwrap_or(0.0))).collect();
+    println!("  phases (mean s)       {}", phases.join(", "));
+    println!("  grasp attempts        {:>6}", r.grasp_attempts);
+    println!("  interference          {:>6}   violations (closest bodies {:.2} m apart)", r.interference_violations, r.closest_bodies_m);
+    println!("  stops left early      {:>6}", r.stops_left_early);
     println!("  arm   picks   utilisation   mean cycle");
     for a in &r.per_arm {
         println!("  {:>3}   {:>5}   {:>10.1} %   {:>8.2} s", a.arm, a.picks, 100.0 * a.utilisation, a.mean_cycle_s);

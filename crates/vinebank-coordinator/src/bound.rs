@@ -1,0 +1,196 @@
+//! The upper bounds a run is measured against (relaxations: no policy can
+//! beat them, and they need not be reachable).
+//!
+//! * [`upper_bound_apples`]: the most pickable apples any policy could pick
+//!   with this run's platform motion. An apple counts for an arm only if
+//!   the platform spends at least that pick's physical bound inside the
+//!   arm's window on it; each arm picks at most as many apples as its
+//!   busiest possible time (the platform's time inside any of its windows)
+//!   allows at its quickest pick; shared apples count once.
+//! * [`upper_bound_apples_per_hour`]: every arm busy all the time, each pick
+//!   at its physical bound, averaged over the apples in the arm's reach.
+
+use crate::reach::{ArmReach, Window};
+use nalgebra::Vector3;
+use std::collections::BTreeSet;
+use vinebank_model::{ArmPose, PickTimeModel};
+
+/// How long the platform stood or drove at each x along the row: a
+/// histogram of time over 1 cm bins.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathTime {
+    start_x_m: f64,
+    bin_m: f64,
+    seconds: Vec<f64>,
+}
+
+impl PathTime {
+    /// An empty histogram from `start_x_m` to `end_x_m`.
+    #[must_use]
+    pub fn new(start_x_m: f64, end_x_m: f64) -> Self {
+        let bin_m = 0.01;
+        let n = (((end_x_m - start_x_m) / bin_m).ceil().max(0.0) as usize) + 1;
+        Self { start_x_m, bin_m, seconds: vec![0.0; n] }
+    }
+
+    fn bin(&self, x_m: f64) -> usize {
+        (((x_m - self.start_x_m) / self.bin_m).floor().max(0.0) as usize).min(self.seconds.len().saturating_sub(1))
+    }
+
+    /// The platform spent `dt_s` at `x_m`.
+    pub fn add(&mut self, x_m: f64, dt_s: f64) {
+        if x_m.is_finite() && dt_s.is_finite() && dt_s > 0.0 {
+            let i = self.bin(x_m);
+            self.seconds[i] += dt_s;
+        }
+    }
+
+    /// Time spent with the platform in `[from_x_m, to_x_m]`, s.
+    #[must_use]
+    pub fn seconds_within(&self, from_x_m: f64, to_x_m: f64) -> f64 {
+        if to_x_m < from_x_m {
+            return 0.0;
+        }
+        self.seconds[self.bin(from_x_m)..=self.bin(to_x_m)].iter().sum()
+    }
+
+    /// Time spent inside the union of `windows`, s (each bin counted once).
+    #[must_use]
+    pub fn seconds_within_any(&self, windows: &[(f64, f64)]) -> f64 {
+        let bins: BTreeSet<usize> = windows.iter().filter(|w| w.1 >= w.0).flat_map(|w| self.bin(w.0)..=self.bin(w.1)).collect();
+        bins.into_iter().map(|i| self.seconds[i]).sum()
+    }
+}
+
+/// One apple, as the bounds see it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundApple {
+    /// Row-frame position, m.
+    pub world_m: Vector3<f64>,
+    /// Its windows (per arm).
+    pub windows: Vec<Window>,
+}
+
+/// One arm, as the bounds see it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoundArm {
+    /// Its reach.
+    pub reach: ArmReach,
+    /// Its actuators.
+    pub pick_time: PickTimeModel,
+}
+
+/// The quickest physical pick of `apple` by `arm` anywhere in `window`, s.
+#[must_use]
+pub fn quickest_pick_s(arm: &BoundArm, apple: &BoundApple, window: &Window) -> f64 {
+    let abeam = arm.reach.abeam_x_m(&apple.world_m).clamp(window.from_x_m, window.to_x_m);
+    [window.from_x_m, abeam, window.to_x_m]
+        .iter()
+        .map(|&x| {
+            let target = ArmPose::from_cartesian(&arm.reach.to_arm(&apple.world_m, x));
+            arm.pick_time.bound(arm.pick_time.home_length_m, &target, 0.0).total_s
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The most apples any policy could pick from `apples` with the platform
+/// motion `path` (see the module doc).
+#[must_use]
+pub fn upper_bound_apples(arms: &[BoundArm], apples: &[BoundApple], path: &PathTime) -> usize {
+    let mut eligible_any = BTreeSet::new();
+    let mut total = 0usize;
+    for arm in arms {
+        let mut count = 0usize;
+        let mut quickest = f64::INFINITY;
+        let mut spans = Vec::new();
+        for (i, a) in apples.iter().enumerate() {
+            let fits = a.windows.iter().filter(|w| w.arm == arm.reach.arm).any(|w| {
+                let need = quickest_pick_s(arm, a, w);
+                let ok = path.seconds_within(w.from_x_m, w.to_x_m) >= need;
+                if ok {
+                    quickest = quickest.min(need);
+                    spans.push((w.from_x_m, w.to_x_m));
+                }
+                ok
+            });
+            if fits {
+                count += 1;
+                eligible_any.insert(i);
+            }
+        }
+        if count > 0 {
+            let capacity = (path.seconds_within_any(&spans) / quickest.max(1e-6)).floor() as usize;
+            total += count.min(capacity.max(1));
+        }
+    }
+    total.min(eligible_any.len())
+}
+
+/// Apples per hour with every arm busy all the time, each pick at its
+/// physical bound averaged over the apples in that arm's reach.
+#[must_use]
+pub fn upper_bound_apples_per_hour(arms: &[BoundArm], apples: &[BoundApple]) -> f64 {
+    arms.iter()
+        .map(|arm| {
+            let picks: Vec<f64> = apples
+                .iter()
+                .filter_map(|a| a.windows.iter().filter(|w| w.arm == arm.reach.arm).map(|w| quickest_pick_s(arm, a, w)).reduce(f64::min))
+                .collect();
+            if picks.is_empty() { 0.0 } else { 3600.0 / (picks.iter().sum::<f64>() / picks.len() as f64) }
+        })
+        .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vinebank_msg::ArmId;
+
+    fn arm() -> BoundArm {
+        let bank = vinebank_config::BankConfig::embedded_default();
+        let a = &bank.arms[0];
+        BoundArm { reach: ArmReach::for_bank_arm(a), pick_time: a.config.pick_time_model() }
+    }
+
+    fn apple(arm: &BoundArm, x: f64) -> BoundApple {
+        let world = Vector3::new(x, 1.4, 1.4);
+        BoundApple { world_m: world, windows: crate::reach::windows_for_all(&[arm.reach], &world) }
+    }
+
+    #[test]
+    fn path_time_sums_the_time_spent_in_a_stretch() {
+        let mut p = PathTime::new(0.0, 10.0);
+        p.add(1.0, 5.0);
+        p.add(2.0, 3.0);
+        p.add(2.005, 1.0);
+        assert_eq!(p.seconds_within(0.5, 1.5), 5.0);
+        assert_eq!(p.seconds_within(0.5, 2.5), 9.0);
+        assert_eq!(p.seconds_within_any(&[(0.5, 1.5), (1.0, 2.5)]), 9.0, "overlaps count once");
+        assert_eq!(p.seconds_within(3.0, 2.0), 0.0);
+    }
+
+    #[test]
+    fn the_bound_counts_apples_the_platform_gives_enough_time_and_no_more_than_an_arm_can_do() {
+        let a = arm();
+        let apples: Vec<BoundApple> = (0..10).map(|i| apple(&a, 1.0 + 0.05 * f64::from(i))).collect();
+        assert!(apples.iter().all(|x| !x.windows.is_empty()), "every apple in reach somewhere");
+        // The platform races past: no time in any window.
+        let racing = PathTime::new(-5.0, 10.0);
+        assert_eq!(upper_bound_apples(&[a], &apples, &racing), 0);
+        // A long stop abeam of each apple: all ten.
+        let mut long = PathTime::new(-5.0, 10.0);
+        for x in &apples {
+            long.add(a.reach.abeam_x_m(&x.world_m), 60.0);
+        }
+        assert_eq!(upper_bound_apples(&[a], &apples, &long), 10);
+        let centre = a.reach.abeam_x_m(&apples[5].world_m);
+        // A short stop: capacity limits the count to about time / quickest pick.
+        let mut short = PathTime::new(-5.0, 10.0);
+        short.add(centre, 12.0);
+        let n = upper_bound_apples(&[a], &apples, &short);
+        assert!((1..=5).contains(&n), "{n}");
+        let rate = upper_bound_apples_per_hour(&[a], &apples);
+        assert!(rate > 360.0 && rate < 3600.0, "{rate}");
+        let _ = ArmId(0);
+    }
+}

@@ -1,0 +1,186 @@
+//! The physical lower bound of one pick: how long the arm's actuators need,
+//! at the best pressure the limits allow, to grow to a fruit, close on it,
+//! and reel it back to the catcher.
+//!
+//! The bound is computed from the same speed laws as the simulated plant
+//! (eversion speed linear in pressure above a threshold, the central motor's
+//! torque-speed line with rope tension proportional to pressure, the
+//! buckling payload linear in pressure and inverse in length) and never from
+//! the pressure or timing a policy chose, so a slow policy cannot lower its
+//! own bound. Everything that is a choice (settling tolerances, how long the
+//! gripper stays open, how far the sequencer pulls) is left out.
+
+use crate::pose::ArmPose;
+use crate::units::pa_to_psi;
+use serde::{Deserialize, Serialize};
+
+/// The actuator figures a pick's duration depends on.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PickTimeModel {
+    /// Eversion speed gained per psi above the threshold, m/s/psi.
+    pub extension_speed_per_psi_mps: f64,
+    /// Pressure below which the arm does not grow, psi.
+    pub eversion_threshold_psi: f64,
+    /// Supply-limited top extension speed, m/s.
+    pub extension_speed_cap_mps: f64,
+    /// Central motor rope speed with no load, m/s.
+    pub rope_free_speed_mps: f64,
+    /// Pressure at which the central motor stalls, psi.
+    pub rope_stall_pressure_psi: f64,
+    /// The controller's rope speed limit, m/s.
+    pub max_rope_speed_mps: f64,
+    /// Highest pressure ever commanded, Pa.
+    pub operating_limit_pa: f64,
+    /// Steering motor speed limit, deg/s.
+    pub steer_motor_speed_dps: f64,
+    /// Arm pitch per motor degree (the cables' true gain).
+    pub cable_gain_deg_per_deg: f64,
+    /// Payload before buckling per psi at the reference length, kg/psi.
+    pub payload_limit_kg_per_psi: f64,
+    /// Length at which the payload limit was measured, m.
+    pub payload_reference_length_m: f64,
+    /// Gripper mass carried at the tip, kg (counts against the payload limit).
+    pub gripper_mass_kg: f64,
+    /// Gripper closing time, s.
+    pub gripper_close_time_s: f64,
+    /// Tip length over the catcher, m: the fruit must come back this far.
+    pub catcher_length_m: f64,
+    /// Length the arm waits at between picks, m.
+    pub home_length_m: f64,
+}
+
+/// One pick's bound, split by what takes the time, s.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PickBound {
+    /// Growing from the start length to the fruit at the top extension speed.
+    pub grow_s: f64,
+    /// Steering motor travel to the fruit's pitch (overlaps growing).
+    pub steer_s: f64,
+    /// Closing the gripper.
+    pub close_s: f64,
+    /// Reeling the fruit in to the catcher at the lowest pressure that still
+    /// carries gripper and fruit at each length.
+    pub reel_s: f64,
+    /// Going from the catcher back to the home length (0 when they coincide).
+    pub home_s: f64,
+    /// The whole pick: `max(grow, steer) + close + reel + home`.
+    pub total_s: f64,
+}
+
+impl PickTimeModel {
+    /// Top extension speed at `pressure_pa`, m/s (the plant's eversion law).
+    #[must_use]
+    pub fn extension_speed_mps(&self, pressure_pa: f64) -> f64 {
+        let over = pa_to_psi(pressure_pa) - self.eversion_threshold_psi;
+        (self.extension_speed_per_psi_mps * over).clamp(0.0, self.extension_speed_cap_mps).min(self.max_rope_speed_mps)
+    }
+
+    /// Top retraction speed at `pressure_pa`, m/s (the motor's torque-speed line).
+    #[must_use]
+    pub fn retraction_speed_mps(&self, pressure_pa: f64) -> f64 {
+        let load = (pa_to_psi(pressure_pa) / self.rope_stall_pressure_psi).clamp(0.0, 1.0);
+        (self.rope_free_speed_mps * (1.0 - load)).min(self.max_rope_speed_mps)
+    }
+
+    /// The pressure at which `payload_kg` would buckle the arm at `length_m`, psi.
+    #[must_use]
+    pub fn buckling_psi(&self, payload_kg: f64, length_m: f64) -> f64 {
+        let length = length_m.max(0.1 * self.payload_reference_length_m);
+        payload_kg.max(0.0) * length / (self.payload_limit_kg_per_psi * self.payload_reference_length_m)
+    }
+
+    /// The bound of picking a fruit of `fruit_mass_kg` at `target` (arm
+    /// frame) starting at `start_length_m`.
+    #[must_use]
+    pub fn bound(&self, start_length_m: f64, target: &ArmPose, fruit_mass_kg: f64) -> PickBound {
+        let grow_s = (target.length_m - start_length_m).max(0.0) / self.extension_speed_mps(self.operating_limit_pa).max(1e-9);
+        // A pitch needs at least pitch / gain of one motor's travel (two motors
+        // between their directions share it, each turning as far).
+        let steer_s = target.pitch_deg.abs() / self.cable_gain_deg_per_deg.max(1e-9) / self.steer_motor_speed_dps.max(1e-9);
+        let close_s = self.gripper_close_time_s.max(0.0);
+        let payload = self.gripper_mass_kg + fruit_mass_kg;
+        let reel_s = self.reel_time_s(target.length_m, self.catcher_length_m, payload);
+        let home_s = self.reel_time_s(self.catcher_length_m, self.home_length_m, self.gripper_mass_kg);
+        let total_s = grow_s.max(steer_s) + close_s + reel_s + home_s;
+        PickBound { grow_s, steer_s, close_s, reel_s, home_s, total_s }
+    }
+
+    /// Time to reel in from `from_m` to `to_m` carrying `payload_kg`, at the
+    /// lowest pressure that does not buckle at each length (pressure and
+    /// therefore speed change along the way: integrated in small steps).
+    fn reel_time_s(&self, from_m: f64, to_m: f64, payload_kg: f64) -> f64 {
+        let span = from_m - to_m;
+        if span <= 0.0 {
+            return 0.0;
+        }
+        const STEPS: usize = 32;
+        let dl = span / STEPS as f64;
+        (0..STEPS)
+            .map(|i| {
+                let length = from_m - (i as f64 + 0.5) * dl;
+                let psi = self.buckling_psi(payload_kg, length).min(pa_to_psi(self.operating_limit_pa));
+                dl / self.retraction_speed_mps(crate::units::psi_to_pa(psi)).max(1e-9)
+            })
+            .sum()
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::units::psi_to_pa;
+
+    pub(crate) fn model() -> PickTimeModel {
+        PickTimeModel {
+            extension_speed_per_psi_mps: 0.27 / 7.0,
+            eversion_threshold_psi: 1.0,
+            extension_speed_cap_mps: 0.4,
+            rope_free_speed_mps: 0.3,
+            rope_stall_pressure_psi: 18.0,
+            max_rope_speed_mps: 0.4,
+            operating_limit_pa: psi_to_pa(10.0),
+            steer_motor_speed_dps: 720.0,
+            cable_gain_deg_per_deg: 0.104,
+            payload_limit_kg_per_psi: 0.14,
+            payload_reference_length_m: 1.2,
+            gripper_mass_kg: 0.45,
+            gripper_close_time_s: 0.15,
+            catcher_length_m: 0.3,
+            home_length_m: 0.3,
+        }
+    }
+
+    #[test]
+    fn speeds_follow_the_plant_laws() {
+        let m = model();
+        assert!((m.extension_speed_mps(psi_to_pa(8.0)) - 0.27).abs() < 1e-9, "the calibration point");
+        assert_eq!(m.extension_speed_mps(psi_to_pa(0.5)), 0.0, "below the eversion threshold");
+        assert!((m.retraction_speed_mps(psi_to_pa(3.0)) - 0.25).abs() < 1e-9);
+        assert!(m.retraction_speed_mps(psi_to_pa(9.0)) < m.retraction_speed_mps(psi_to_pa(3.0)));
+    }
+
+    #[test]
+    fn the_bound_grows_with_reach_and_with_load() {
+        let m = model();
+        let near = m.bound(0.3, &ArmPose { length_m: 0.6, pitch_deg: 20.0, rotation_deg: 0.0 }, 0.2);
+        let far = m.bound(0.3, &ArmPose { length_m: 1.1, pitch_deg: 20.0, rotation_deg: 0.0 }, 0.2);
+        let heavy = m.bound(0.3, &ArmPose { length_m: 1.1, pitch_deg: 20.0, rotation_deg: 0.0 }, 0.4);
+        assert!(far.total_s > near.total_s + 2.0, "{near:?} {far:?}");
+        assert!(heavy.reel_s > far.reel_s, "a heavier fruit needs more pressure, so a slower reel");
+        assert!((far.total_s - (far.grow_s.max(far.steer_s) + far.close_s + far.reel_s + far.home_s)).abs() < 1e-12);
+        // 0.8 m of growth at the 10 psi top speed (0.347 m/s).
+        assert!((far.grow_s - 0.8 / (0.27 / 7.0 * 9.0)).abs() < 1e-9);
+        assert_eq!(far.home_s, 0.0, "the catcher is at the home length");
+    }
+
+    #[test]
+    fn the_reel_is_faster_than_at_any_fixed_pressure_that_carries_the_load() {
+        let m = model();
+        let target = ArmPose { length_m: 1.0, pitch_deg: 30.0, rotation_deg: 90.0 };
+        let b = m.bound(0.3, &target, 0.3);
+        let fixed_psi = m.buckling_psi(0.75, 1.0);
+        let at_fixed = 0.7 / m.retraction_speed_mps(psi_to_pa(fixed_psi));
+        assert!(b.reel_s < at_fixed, "{} vs {at_fixed}", b.reel_s);
+        assert!(b.reel_s > 0.7 / m.rope_free_speed_mps, "never faster than the free motor");
+    }
+}

@@ -1,0 +1,98 @@
+//! Planning across arms: every policy keeps the coordinator's rules, the
+//! pick-time bound is a bound for what the simulated arm does, the phases
+//! partition each pick, and the look-ahead policy drives the platform.
+
+use vinebank_config::BankConfig;
+use vinebank_sim::{Report, SimOptions, World};
+
+/// A short row so each run takes a few seconds.
+fn small_bank(policy: &str) -> BankConfig {
+    let mut b = BankConfig::embedded_default();
+    b.orchard.row_length_m = 2.7;
+    b.orchard.apples_per_tree = 14.0;
+    b.platform.end_x_m = 4.2;
+    b.platform.dwell_s = 20.0;
+    b.coordinator.policy = policy.to_owned();
+    b
+}
+
+/// Runs to the end, checking the apple book's invariants after every step.
+fn run(bank: BankConfig, seed: u64) -> (World, Report) {
+    let mut world = World::new(bank, SimOptions { seed, duration_s: None });
+    let mut broken: Option<String> = None;
+    let mut check = |w: &World| {
+        if broken.is_none()
+            && let Err(e) = w.coordinator.check_invariants()
+        {
+            broken = Some(format!("t = {:.3} s: {e}", w.time_s));
+        }
+    };
+    while !world.done() {
+        world.step(&mut check);
+    }
+    assert_eq!(broken, None, "the apple book broke a rule");
+    let r = world.report(0.0);
+    (world, r)
+}
+
+#[test]
+fn every_policy_keeps_the_rules_and_stays_under_its_bounds() {
+    for policy in ["greedy", "hungarian", "lookahead"] {
+        for seed in [11, 12] {
+            let (w, r) = run(small_bank(policy), seed);
+            let at = format!("{policy}, seed {seed}");
+            assert_eq!(r.policy, policy, "{at}");
+            assert!(r.apples_picked > 10, "{at}: {r:?}");
+            assert!(w.coordinator.apples().all(|a| a.state.is_final()), "{at}: an apple is not final");
+            assert_eq!(r.double_picks, 0, "{at}");
+            assert_eq!(r.picks_outside_workspace, 0, "{at}");
+            assert_eq!(r.interference_violations, 0, "{at}: arms touched (closest {:.3} m)", r.closest_bodies_m);
+            assert!(r.apples_pickable <= r.apples_reachable, "{at}");
+            assert!(r.apples_picked <= r.upper_bound_apples, "{at}: picked {} above the bound {}", r.apples_picked, r.upper_bound_apples);
+            assert!(r.upper_bound_apples <= r.apples_pickable, "{at}");
+            assert!(r.apples_per_hour <= r.upper_bound_apples_per_hour, "{at}: {} /h above the bound", r.apples_per_hour);
+            assert!(r.grasp_attempts as usize >= r.apples_picked, "{at}: every pick closed the gripper at least once");
+        }
+    }
+}
+
+#[test]
+fn the_physical_bound_is_never_beaten_and_the_phases_partition_each_pick() {
+    let (w, r) = run(small_bank("greedy"), 13);
+    let mut picks = 0;
+    for slot in w.coordinator.arms() {
+        if slot.bounded_picks == 0 {
+            continue;
+        }
+        picks += slot.bounded_picks;
+        // Every simulated pick took at least its bound (the plant's own speed laws at the best pressure).
+        assert!(slot.bound_ratio_min >= 1.0, "arm {}: a pick beat its physical bound ({:.3})", slot.reach.arm, slot.bound_ratio_min);
+        // The sum of the phase times is the whole cycle (timed picks are the picked ones).
+        assert_eq!(slot.timed_picks, slot.picks);
+        let phases: f64 = slot.phase_sum_s.iter().sum();
+        assert!(
+            (phases - slot.pick_cycle_sum_s).abs() < 1e-6 * slot.pick_cycle_sum_s.max(1.0),
+            "arm {}: {phases} vs {}",
+            slot.reach.arm,
+            slot.pick_cycle_sum_s
+        );
+    }
+    assert!(picks > 10, "{r:?}");
+    let means: f64 = r.phase_means_s.values().sum();
+    assert!((means - r.mean_cycle_s).abs() < 1e-6, "phase means {means} vs mean cycle {}", r.mean_cycle_s);
+    assert!(r.mean_cycle_bound_ratio >= 1.0 && r.mean_cycle_bound_ratio < 3.0, "{}", r.mean_cycle_bound_ratio);
+    for name in vinebank_msg::PHASE_NAMES {
+        assert!(r.phase_means_s.contains_key(name), "{name}");
+    }
+}
+
+#[test]
+fn the_look_ahead_policy_leaves_stops_early_and_picks_faster_without_losing_apples() {
+    let (_, greedy) = run(small_bank("greedy"), 14);
+    let (_, ahead) = run(small_bank("lookahead"), 14);
+    assert_eq!(greedy.stops_left_early, 0, "greedy keeps the configured dwell");
+    assert!(ahead.stops_left_early > 0, "{ahead:?}");
+    assert!(ahead.sim_duration_s < greedy.sim_duration_s, "{} vs {}", ahead.sim_duration_s, greedy.sim_duration_s);
+    assert!(ahead.apples_per_hour > 1.1 * greedy.apples_per_hour, "{} vs {}", ahead.apples_per_hour, greedy.apples_per_hour);
+    assert!(ahead.apples_picked + 2 >= greedy.apples_picked, "{} vs {}", ahead.apples_picked, greedy.apples_picked);
+}
