@@ -59,6 +59,7 @@ struct Current {
     grasp_at_arm_m: Option<[f64; 3]>,
     cancelled: bool,
     bound_s: f64,
+    start_length_m: f64,
 }
 
 /// One arm's agent.
@@ -283,8 +284,15 @@ impl Agent {
                 self.retargeted_at_x_m = self.platform_x_m(now_s);
                 // The agent does not weigh the fruit: the bound of the lightest (none).
                 let bound_s = self.params.pick_time.bound(self.length_m, &target, 0.0).total_s;
-                self.current =
-                    Some(Current { apple: a.apple, world_m: world, started_s: now_s, grasp_at_arm_m: None, cancelled: false, bound_s });
+                self.current = Some(Current {
+                    apple: a.apple,
+                    world_m: world,
+                    started_s: now_s,
+                    grasp_at_arm_m: None,
+                    cancelled: false,
+                    bound_s,
+                    start_length_m: self.length_m,
+                });
             }
             Err(e) => self.outbox.push(Message::PickReport(report(&e.to_string()))),
         }
@@ -357,6 +365,15 @@ impl Agent {
 
     fn finish(&mut self, now_s: f64, outcome: PickOutcome, record: PickRecord) {
         let Some(cur) = self.current.take() else { return };
+        // The platform may have moved the fruit during the pick: the bound of
+        // the target where the gripper closed on it, from the same start.
+        let bound_s = match cur.grasp_at_arm_m {
+            Some(g) => {
+                let at_grasp = ArmPose::from_cartesian(&Vector3::from(g));
+                self.params.pick_time.bound(cur.start_length_m, &at_grasp, 0.0).total_s
+            }
+            None => cur.bound_s,
+        };
         let result = match outcome {
             PickOutcome::Picked => {
                 self.picks += 1;
@@ -375,7 +392,7 @@ impl Agent {
             grasp_at_arm_m: cur.grasp_at_arm_m,
             phases_s: record.phases.to_array(),
             grasp_attempts: record.grasp_attempts,
-            bound_s: cur.bound_s,
+            bound_s,
         }));
     }
 

@@ -465,6 +465,7 @@ impl ArmConfig {
             payload_reference_length_m: t.payload_reference_length_m,
             gripper_mass_kg: t.gripper_mass_kg,
             gripper_close_time_s: t.gripper_close_time_s,
+            grasp_radius_m: t.grasp_radius_m,
             catcher_length_m: self.sequencer.release_length_m,
             home_length_m: self.sequencer.home_length_m,
         }

@@ -43,6 +43,9 @@ pub struct PickTimeModel {
     pub gripper_mass_kg: f64,
     /// Gripper closing time, s.
     pub gripper_close_time_s: f64,
+    /// A closing gripper catches a fruit this close to the tip, m: the arm
+    /// need grow only to the fruit's distance less this.
+    pub grasp_radius_m: f64,
     /// Tip length over the catcher, m: the fruit must come back this far.
     pub catcher_length_m: f64,
     /// Length the arm waits at between picks, m.
@@ -93,13 +96,14 @@ impl PickTimeModel {
     /// frame) starting at `start_length_m`.
     #[must_use]
     pub fn bound(&self, start_length_m: f64, target: &ArmPose, fruit_mass_kg: f64) -> PickBound {
-        let grow_s = (target.length_m - start_length_m).max(0.0) / self.extension_speed_mps(self.operating_limit_pa).max(1e-9);
+        let reach_m = (target.length_m - self.grasp_radius_m.max(0.0)).max(0.0);
+        let grow_s = (reach_m - start_length_m).max(0.0) / self.extension_speed_mps(self.operating_limit_pa).max(1e-9);
         // A pitch needs at least pitch / gain of one motor's travel (two motors
         // between their directions share it, each turning as far).
         let steer_s = target.pitch_deg.abs() / self.cable_gain_deg_per_deg.max(1e-9) / self.steer_motor_speed_dps.max(1e-9);
         let close_s = self.gripper_close_time_s.max(0.0);
         let payload = self.gripper_mass_kg + fruit_mass_kg;
-        let reel_s = self.reel_time_s(target.length_m, self.catcher_length_m, payload);
+        let reel_s = self.reel_time_s(reach_m, self.catcher_length_m, payload);
         let home_s = self.reel_time_s(self.catcher_length_m, self.home_length_m, self.gripper_mass_kg);
         let total_s = grow_s.max(steer_s) + close_s + reel_s + home_s;
         PickBound { grow_s, steer_s, close_s, reel_s, home_s, total_s }
@@ -145,6 +149,7 @@ pub(crate) mod tests {
             payload_reference_length_m: 1.2,
             gripper_mass_kg: 0.45,
             gripper_close_time_s: 0.15,
+            grasp_radius_m: 0.0,
             catcher_length_m: 0.3,
             home_length_m: 0.3,
         }
