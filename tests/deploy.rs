@@ -108,13 +108,12 @@ fn a_stopped_coordinator_holds_the_agents_and_a_restarted_one_finishes_without_d
     });
     d.kill("coordinator");
     d.spawn("coordinator", &["coordinator"]);
+    // Adopted, and the apple in the new book (vision re-announces it within a period).
     let adopted = d.wait_for_coordinator(Duration::from_secs(20), "the new coordinator to adopt the pick in flight", |s| {
-        (s.adopted >= 1).then(|| s.apples.iter().find(|a| a.apple == busy.1).cloned())
+        if s.adopted >= 1 { s.apples.iter().find(|a| a.apple == busy.1).cloned() } else { None }
     });
     println!("restart within the watchdog: arm {} kept apple {} ({adopted:?})", busy.0.0, busy.1.0);
-    if let Some(a) = &adopted {
-        assert!(a.arm == Some(busy.0) || a.state != "assigned", "the adopted apple went to another arm: {a:?}");
-    }
+    assert!(adopted.arm == Some(busy.0) || adopted.state != "assigned", "the adopted apple went to another arm: {adopted:?}");
     // 2. Stop it for longer than the watchdog: every agent holds retracted.
     d.wait_for_coordinator(Duration::from_secs(60), "a first pick and an arm busy", |s| {
         (s.apples_by_state["picked"] >= 1 && s.arms.iter().any(|a| !a.queue.is_empty())).then_some(())
@@ -275,6 +274,14 @@ impl Drop for Hosts {
     }
 }
 
+/// A missing prerequisite: a skip on a developer's machine, a failure under
+/// CI (where `.ci/run` installs everything), so a green CI run never hides a
+/// test that did not run.
+fn skip_unless_ci(why: &str) {
+    assert!(std::env::var_os("CI").is_none(), "prerequisite missing under CI: {why}");
+    println!("skipped: {why}");
+}
+
 fn is_root() -> bool {
     nix::unistd::geteuid().is_root()
 }
@@ -283,11 +290,11 @@ fn is_root() -> bool {
 fn agents_and_coordinator_on_separate_hosts_meet_through_a_router() {
     let _one = lock();
     if !is_root() {
-        println!("skipped: the multi-host test makes network namespaces, which needs root (CI runs as root)");
+        skip_unless_ci("the multi-host test makes network namespaces, which needs root (CI runs as root)");
         return;
     }
     if sh(&["ip", "netns", "list"]).is_err() {
-        println!("skipped: `ip netns` is not available here (install iproute2)");
+        skip_unless_ci("`ip netns` is not available here (install iproute2)");
         return;
     }
     let tag = format!("{}", std::process::id() % 10_000);
@@ -362,7 +369,7 @@ fn python_with_zenoh() -> bool {
 fn a_python_client_reads_both_statuses_and_its_json_detection_gets_picked() {
     let _one = lock();
     if !python_with_zenoh() {
-        println!("skipped: python3 with the eclipse-zenoh package is not installed (.ci/run installs it)");
+        skip_unless_ci("python3 with the eclipse-zenoh package is not installed (.ci/run installs it)");
         return;
     }
     let mut d = Deployment::new("bank-3-small.toml", "");
