@@ -1,36 +1,10 @@
 //! Whole harvests in one process: determinism and the apple book's rules.
 
-use vinebank_config::BankConfig;
 use vinebank_coordinator::AppleState;
 use vinebank_msg::{Topic, TopicKind};
 use vinebank_sim::{SimOptions, World};
 
-/// A short row so each run takes well under a second.
-fn small_bank() -> BankConfig {
-    let mut b = BankConfig::embedded_default();
-    b.orchard.row_length_m = 2.7;
-    b.orchard.apples_per_tree = 14.0;
-    b.platform.end_x_m = 4.2;
-    b.platform.dwell_s = 20.0;
-    b
-}
-
-fn run(bank: BankConfig, seed: u64) -> World {
-    let mut world = World::new(bank, SimOptions { seed, duration_s: None });
-    let mut broken: Option<String> = None;
-    let mut check = |w: &World| {
-        if broken.is_none()
-            && let Err(e) = w.coordinator.check_invariants()
-        {
-            broken = Some(format!("t = {:.3} s: {e}", w.time_s));
-        }
-    };
-    while !world.done() {
-        world.step(&mut check);
-    }
-    assert_eq!(broken, None, "the apple book broke a rule");
-    world
-}
+use vinebank_tests::sim::{run_checked as run, small_bank};
 
 #[test]
 fn the_same_seed_gives_an_identical_report_and_other_seeds_other_scenes() {

@@ -2,6 +2,7 @@
 
 pub mod deployment;
 pub mod rrd;
+pub mod sim;
 
 use std::path::PathBuf;
 use std::process::{Command, Output};

@@ -3,34 +3,18 @@
 //! partition each pick, and the look-ahead policy drives the platform.
 
 use vinebank_config::BankConfig;
-use vinebank_sim::{Report, SimOptions, World};
+use vinebank_sim::{Report, World};
 
-/// A short row so each run takes a few seconds.
+/// The tests' short row, planned by `policy`.
 fn small_bank(policy: &str) -> BankConfig {
-    let mut b = BankConfig::embedded_default();
-    b.orchard.row_length_m = 2.7;
-    b.orchard.apples_per_tree = 14.0;
-    b.platform.end_x_m = 4.2;
-    b.platform.dwell_s = 20.0;
+    let mut b = vinebank_tests::sim::small_bank();
     b.coordinator.policy = policy.to_owned();
     b
 }
 
-/// Runs to the end, checking the apple book's invariants after every step.
+/// Runs to the end (the apple book checked at every step) and reports.
 fn run(bank: BankConfig, seed: u64) -> (World, Report) {
-    let mut world = World::new(bank, SimOptions { seed, duration_s: None });
-    let mut broken: Option<String> = None;
-    let mut check = |w: &World| {
-        if broken.is_none()
-            && let Err(e) = w.coordinator.check_invariants()
-        {
-            broken = Some(format!("t = {:.3} s: {e}", w.time_s));
-        }
-    };
-    while !world.done() {
-        world.step(&mut check);
-    }
-    assert_eq!(broken, None, "the apple book broke a rule");
+    let world = vinebank_tests::sim::run_checked(bank, seed);
     let r = world.report(0.0);
     (world, r)
 }

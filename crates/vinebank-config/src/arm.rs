@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use vinebank_control::sequencer::{LoadedPressure, PhaseTimeouts};
 use vinebank_control::{ArmControllerParams, GravityFeedforward, PidGains, SequencerParams, SteeringParams};
 use vinebank_model::units::psi_to_pa;
-use vinebank_model::{ArmMount, MotorLayout, PaperModel, PickTimeModel, SagModel, Workspace};
+use vinebank_model::{ArmMount, LengthDriveLaws, MotorLayout, PaperModel, PayloadLimit, PickTimeModel, SagModel, Workspace};
 use vinebank_plant::PlantParams;
 
 /// One arm's configuration, as in `config/arm.toml`.
@@ -446,23 +446,30 @@ impl ArmConfig {
         ArmControllerParams { gravity, ..self.controller_params() }
     }
 
+    /// The buckling payload law of this arm.
+    #[must_use]
+    pub fn payload_limit(&self) -> PayloadLimit {
+        PayloadLimit { kg_per_psi: self.tip.payload_limit_kg_per_psi, reference_length_m: self.tip.payload_reference_length_m }
+    }
+
     /// The actuator figures of this arm's pick-time bound (the plant's own
     /// speed laws, the operating limit, the catcher's place).
     #[must_use]
     pub fn pick_time_model(&self) -> PickTimeModel {
         let (l, t) = (&self.length_drive, &self.tip);
         PickTimeModel {
-            extension_speed_per_psi_mps: l.extension_speed_per_psi_mps,
-            eversion_threshold_psi: l.eversion_threshold_psi,
-            extension_speed_cap_mps: l.extension_speed_cap_mps,
-            rope_free_speed_mps: l.rope_free_speed_mps,
-            rope_stall_pressure_psi: l.rope_stall_pressure_psi,
+            drive: LengthDriveLaws {
+                extension_speed_per_psi_mps: l.extension_speed_per_psi_mps,
+                eversion_threshold_psi: l.eversion_threshold_psi,
+                extension_speed_cap_mps: l.extension_speed_cap_mps,
+                rope_free_speed_mps: l.rope_free_speed_mps,
+                rope_stall_pressure_psi: l.rope_stall_pressure_psi,
+            },
             max_rope_speed_mps: self.control.max_rope_speed_mps,
             operating_limit_pa: psi_to_pa(self.pressure.operating_limit_psi),
             steer_motor_speed_dps: self.steering_motors.speed_max_dps,
             cable_gain_deg_per_deg: self.kinematics.cable_gain_deg_per_deg,
-            payload_limit_kg_per_psi: t.payload_limit_kg_per_psi,
-            payload_reference_length_m: t.payload_reference_length_m,
+            payload: self.payload_limit(),
             gripper_mass_kg: t.gripper_mass_kg,
             gripper_close_time_s: t.gripper_close_time_s,
             grasp_radius_m: t.grasp_radius_m,
@@ -482,8 +489,7 @@ impl ArmConfig {
             pressure_pa: psi_to_pa(self.pressure.grow_psi),
             retract_pressure_pa: psi_to_pa(self.pressure.retract_psi),
             loaded: LoadedPressure {
-                payload_limit_kg_per_pa: self.tip.payload_limit_kg_per_psi / psi_to_pa(1.0),
-                reference_length_m: self.tip.payload_reference_length_m,
+                limit: self.payload_limit(),
                 payload_kg: self.tip.gripper_mass_kg + self.tip.fruit_mass_max_kg,
                 margin: self.pressure.carry_margin,
                 floor_pa: psi_to_pa(self.pressure.carry_min_psi),

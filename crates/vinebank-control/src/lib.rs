@@ -20,7 +20,7 @@ pub use arm::{ArmController, ArmControllerParams, ArmSetpoint, GravityFeedforwar
 pub use length::LengthController;
 pub use pid::{Pid, PidGains};
 pub use sequencer::{
-    LoadedPressure, MissReason, PhaseDurations, PickFault, PickOutcome, PickPhase, PickRecord, PickSequencer, SequencerOutput,
-    SequencerParams,
+    LoadedPressure, MissReason, PhaseDurations, PhaseSeconds, PhaseTimeouts, PickFault, PickOutcome, PickPhase, PickRecord, PickSequencer,
+    SequencerOutput, SequencerParams,
 };
 pub use steering::{SteeringController, SteeringParams};

@@ -8,7 +8,7 @@
 
 use crate::arm::ArmSetpoint;
 use serde::{Deserialize, Serialize};
-use vinebank_model::{ArmFault, ArmPose, ArmSensors};
+use vinebank_model::{ArmFault, ArmPose, ArmSensors, PayloadLimit};
 
 /// A retreating arm keeps its direction until it is this close to its
 /// final length, then straightens, m.
@@ -137,10 +137,8 @@ pub struct SequencerParams {
 /// as low as that allows, since a lower pressure reels in faster.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LoadedPressure {
-    /// Payload before buckling per Pa at the reference length, kg/Pa.
-    pub payload_limit_kg_per_pa: f64,
-    /// Length at which the payload limit holds, m.
-    pub reference_length_m: f64,
+    /// The buckling payload law (the plant's).
+    pub limit: PayloadLimit,
     /// Gripper plus the heaviest fruit expected, kg.
     pub payload_kg: f64,
     /// Factor on the buckling pressure (at least 1).
@@ -155,35 +153,41 @@ impl LoadedPressure {
     /// The pressure to carry the payload at `length_m`, Pa.
     #[must_use]
     pub fn at_length_pa(&self, length_m: f64) -> f64 {
-        let length = length_m.max(0.1 * self.reference_length_m);
-        let buckle = self.payload_kg * length / (self.payload_limit_kg_per_pa.max(1e-12) * self.reference_length_m);
+        let buckle = self.limit.buckling_pa(self.payload_kg, length_m);
         (buckle * self.margin.max(1.0)).max(self.floor_pa).min(self.ceiling_pa)
     }
 }
 
-/// Time spent in each phase of one pick, s. The phases partition the pick:
-/// their sum is the time from the start to the outcome.
+/// A number of seconds for each phase of a pick (Idle has none): the
+/// sequencer's timeouts, and the time a pick spent in each phase.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct PhaseDurations {
-    /// Steering before growing.
+pub struct PhaseSeconds {
+    /// Aim: steering before growing.
     pub aim_s: f64,
-    /// Growing (and any steering that goes on meanwhile).
+    /// Extend: growing (and any steering that goes on meanwhile).
     pub extend_s: f64,
-    /// Closing the gripper (every attempt).
+    /// Grasp: closing the gripper (every attempt).
     pub grasp_s: f64,
-    /// Pulling the fruit off.
+    /// Detach: pulling the fruit off.
     pub detach_s: f64,
-    /// Reeling to the catcher and letting go.
+    /// Release: reeling to the catcher and letting go.
     pub release_s: f64,
-    /// Going home.
+    /// Retract: going home.
     pub retract_s: f64,
 }
 
-impl PhaseDurations {
-    /// The whole pick, s.
+/// Per-phase timeouts, s.
+pub type PhaseTimeouts = PhaseSeconds;
+
+/// Time spent in each phase of one pick, s. The phases partition the pick:
+/// their sum is the time from the start to the outcome.
+pub type PhaseDurations = PhaseSeconds;
+
+impl PhaseSeconds {
+    /// The sum over the phases, s.
     #[must_use]
     pub fn total_s(&self) -> f64 {
-        self.aim_s + self.extend_s + self.grasp_s + self.detach_s + self.release_s + self.retract_s
+        self.to_array().iter().sum()
     }
 
     /// In wire order: aim, extend, grasp, detach, release, retract.
@@ -192,17 +196,29 @@ impl PhaseDurations {
         [self.aim_s, self.extend_s, self.grasp_s, self.detach_s, self.release_s, self.retract_s]
     }
 
+    /// The seconds of `phase` (`None` for Idle).
+    #[must_use]
+    pub fn get(&self, phase: PickPhase) -> Option<f64> {
+        let mut copy = *self;
+        copy.slot(phase).map(|s| *s)
+    }
+
+    fn slot(&mut self, phase: PickPhase) -> Option<&mut f64> {
+        match phase {
+            PickPhase::Idle => None,
+            PickPhase::Aim => Some(&mut self.aim_s),
+            PickPhase::Extend => Some(&mut self.extend_s),
+            PickPhase::Grasp => Some(&mut self.grasp_s),
+            PickPhase::Detach => Some(&mut self.detach_s),
+            PickPhase::Release => Some(&mut self.release_s),
+            PickPhase::Retract => Some(&mut self.retract_s),
+        }
+    }
+
     fn add(&mut self, phase: PickPhase, seconds: f64) {
-        let slot = match phase {
-            PickPhase::Idle => return,
-            PickPhase::Aim => &mut self.aim_s,
-            PickPhase::Extend => &mut self.extend_s,
-            PickPhase::Grasp => &mut self.grasp_s,
-            PickPhase::Detach => &mut self.detach_s,
-            PickPhase::Release => &mut self.release_s,
-            PickPhase::Retract => &mut self.retract_s,
-        };
-        *slot += seconds.max(0.0);
+        if let Some(slot) = self.slot(phase) {
+            *slot += seconds.max(0.0);
+        }
     }
 }
 
@@ -213,23 +229,6 @@ pub struct PickRecord {
     pub phases: PhaseDurations,
     /// Grasp attempts made (0 when the arm never reached the fruit).
     pub grasp_attempts: u32,
-}
-
-/// Per-phase timeouts, s.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct PhaseTimeouts {
-    /// Aim.
-    pub aim_s: f64,
-    /// Extend.
-    pub extend_s: f64,
-    /// Grasp.
-    pub grasp_s: f64,
-    /// Detach.
-    pub detach_s: f64,
-    /// Release.
-    pub release_s: f64,
-    /// Retract.
-    pub retract_s: f64,
 }
 
 /// The sequencer refused a request.
@@ -385,16 +384,7 @@ impl PickSequencer {
     }
 
     fn timeout_s(&self, phase: PickPhase) -> f64 {
-        let t = &self.params.timeouts;
-        match phase {
-            PickPhase::Idle => f64::INFINITY,
-            PickPhase::Aim => t.aim_s,
-            PickPhase::Extend => t.extend_s,
-            PickPhase::Grasp => t.grasp_s,
-            PickPhase::Detach => t.detach_s,
-            PickPhase::Release => t.release_s,
-            PickPhase::Retract => t.retract_s,
-        }
+        self.params.timeouts.get(phase).unwrap_or(f64::INFINITY)
     }
 
     fn home(&self) -> ArmPose {
@@ -413,7 +403,9 @@ impl PickSequencer {
             self.enter(PickPhase::Idle, now_s);
             outcome = Some(PickOutcome::Fault { reason: PickFault::Arm(fault) });
         }
-        let aim_error_deg = measured_tip.map(|m| self.aim_error_deg(m));
+        // Only aiming and growing look at the aim (an arm at rest computes nothing).
+        let aim_error_deg =
+            measured_tip.filter(|_| matches!(self.phase, PickPhase::Aim | PickPhase::Extend)).map(|m| self.aim_error_deg(m));
         if sensors.length_m.is_finite() {
             self.length_m = sensors.length_m;
         }
@@ -553,8 +545,7 @@ mod tests {
             pressure_pa: 55_000.0,
             retract_pressure_pa: 40_000.0,
             loaded: LoadedPressure {
-                payload_limit_kg_per_pa: 0.14 / 6894.76,
-                reference_length_m: 1.2,
+                limit: PayloadLimit { kg_per_psi: 0.14, reference_length_m: 1.2 },
                 payload_kg: 0.75,
                 margin: 1.2,
                 floor_pa: 10_000.0,
@@ -743,7 +734,7 @@ mod tests {
         let l = params().loaded;
         let (near, far) = (l.at_length_pa(0.4), l.at_length_pa(1.2));
         assert!(near < far, "shorter arms carry more per Pa");
-        let buckle_far = l.payload_kg / l.payload_limit_kg_per_pa;
+        let buckle_far = l.limit.buckling_pa(l.payload_kg, 1.2);
         assert!(far >= buckle_far && far <= l.ceiling_pa, "{far} vs buckling at {buckle_far}");
         let heavy = LoadedPressure { payload_kg: 5.0, ..l };
         assert_eq!(heavy.at_length_pa(1.2), l.ceiling_pa);

@@ -16,6 +16,7 @@ use crate::reach::{ArmReach, Window, windows_for_all};
 use nalgebra::Vector3;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
+use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
 use vinebank_msg::{
     AppleEntry, AppleId, ArmEvent, ArmId, ArmPhase, ArmQueue, Assignment, Cancel, CoordinatorStatusReport, Detections, Heartbeat, Message,
     PHASE_NAMES, PickReport, PickResult, PlatformCommand,
@@ -189,8 +190,6 @@ pub struct CoordinatorStats {
     /// Stops the policy ordered the platform to leave before its dwell ran out.
     pub stops_left_early: u64,
 }
-
-use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
 
 /// Arm events kept for the status report.
 const MAX_ARM_EVENTS: usize = 256;
@@ -564,7 +563,6 @@ impl Coordinator {
                     apple: a.id,
                     window_closes_x_m: w.to_x_m,
                     last_window_closes_x_m: last,
-                    time_left_s: if speed > 1e-9 { left_m / speed } else { f64::INFINITY },
                     distance_m: reach.to_arm(&a.world_m, x).norm(),
                     pick_estimate_s: estimate_s,
                 });

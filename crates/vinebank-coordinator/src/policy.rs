@@ -32,8 +32,6 @@ pub struct Candidate {
     pub window_closes_x_m: f64,
     /// Platform x at which the last window of any working arm on the apple closes, m.
     pub last_window_closes_x_m: f64,
-    /// Seconds until this arm's window closes at the current speed (infinite when stopped).
-    pub time_left_s: f64,
     /// Distance from the arm's collar to the apple now, m.
     pub distance_m: f64,
     /// The arm's current estimate of how long this pick takes, s.
@@ -224,7 +222,6 @@ mod tests {
             apple: AppleId(id),
             window_closes_x_m: closes,
             last_window_closes_x_m: last,
-            time_left_s: 10.0,
             distance_m: d,
             pick_estimate_s: 6.0,
         }

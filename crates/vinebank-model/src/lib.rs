@@ -7,6 +7,8 @@
 //! * [`sag`]: how gravity bends the arm (shared by the simulated plant and the
 //!   workspace check, so both agree on what is reachable).
 //! * [`workspace`]: cone workspace membership that says why a point is out.
+//! * [`drive`]: the length drive's speed laws and the buckling payload (one
+//!   definition for the plant, the pressure schedule and the pick bound).
 //! * [`pick_time`]: the physical lower bound of one pick (actuator travel at
 //!   the best pressure the limits allow), the yardstick of every pick cycle.
 //! * [`arm_io`]: the command and sensor records that cross the arm boundary.
@@ -16,6 +18,7 @@
 
 pub mod angles;
 pub mod arm_io;
+pub mod drive;
 pub mod mount;
 pub mod paper;
 pub mod pick_time;
@@ -25,6 +28,7 @@ pub mod units;
 pub mod workspace;
 
 pub use arm_io::{ArmCommand, ArmFault, ArmSensors};
+pub use drive::{LengthDriveLaws, PayloadLimit};
 pub use mount::ArmMount;
 pub use paper::{ModelError, MotorLayout, PaperModel, Sector};
 pub use pick_time::{PickBound, PickTimeModel};

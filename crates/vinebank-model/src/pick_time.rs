@@ -10,23 +10,15 @@
 //! own bound. Everything that is a choice (settling tolerances, how long the
 //! gripper stays open, how far the sequencer pulls) is left out.
 
+use crate::drive::{LengthDriveLaws, PayloadLimit};
 use crate::pose::ArmPose;
-use crate::units::pa_to_psi;
 use serde::{Deserialize, Serialize};
 
 /// The actuator figures a pick's duration depends on.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PickTimeModel {
-    /// Eversion speed gained per psi above the threshold, m/s/psi.
-    pub extension_speed_per_psi_mps: f64,
-    /// Pressure below which the arm does not grow, psi.
-    pub eversion_threshold_psi: f64,
-    /// Supply-limited top extension speed, m/s.
-    pub extension_speed_cap_mps: f64,
-    /// Central motor rope speed with no load, m/s.
-    pub rope_free_speed_mps: f64,
-    /// Pressure at which the central motor stalls, psi.
-    pub rope_stall_pressure_psi: f64,
+    /// The length drive's speed laws (the plant's).
+    pub drive: LengthDriveLaws,
     /// The controller's rope speed limit, m/s.
     pub max_rope_speed_mps: f64,
     /// Highest pressure ever commanded, Pa.
@@ -35,10 +27,8 @@ pub struct PickTimeModel {
     pub steer_motor_speed_dps: f64,
     /// Arm pitch per motor degree (the cables' true gain).
     pub cable_gain_deg_per_deg: f64,
-    /// Payload before buckling per psi at the reference length, kg/psi.
-    pub payload_limit_kg_per_psi: f64,
-    /// Length at which the payload limit was measured, m.
-    pub payload_reference_length_m: f64,
+    /// The buckling payload law (the plant's).
+    pub payload: PayloadLimit,
     /// Gripper mass carried at the tip, kg (counts against the payload limit).
     pub gripper_mass_kg: f64,
     /// Gripper closing time, s.
@@ -74,22 +64,13 @@ impl PickTimeModel {
     /// Top extension speed at `pressure_pa`, m/s (the plant's eversion law).
     #[must_use]
     pub fn extension_speed_mps(&self, pressure_pa: f64) -> f64 {
-        let over = pa_to_psi(pressure_pa) - self.eversion_threshold_psi;
-        (self.extension_speed_per_psi_mps * over).clamp(0.0, self.extension_speed_cap_mps).min(self.max_rope_speed_mps)
+        self.drive.extension_speed_limit_mps(pressure_pa).min(self.max_rope_speed_mps)
     }
 
     /// Top retraction speed at `pressure_pa`, m/s (the motor's torque-speed line).
     #[must_use]
     pub fn retraction_speed_mps(&self, pressure_pa: f64) -> f64 {
-        let load = (pa_to_psi(pressure_pa) / self.rope_stall_pressure_psi).clamp(0.0, 1.0);
-        (self.rope_free_speed_mps * (1.0 - load)).min(self.max_rope_speed_mps)
-    }
-
-    /// The pressure at which `payload_kg` would buckle the arm at `length_m`, psi.
-    #[must_use]
-    pub fn buckling_psi(&self, payload_kg: f64, length_m: f64) -> f64 {
-        let length = length_m.max(0.1 * self.payload_reference_length_m);
-        payload_kg.max(0.0) * length / (self.payload_limit_kg_per_psi * self.payload_reference_length_m)
+        self.drive.retraction_speed_limit_mps(pressure_pa).min(self.max_rope_speed_mps)
     }
 
     /// The bound of picking a fruit of `fruit_mass_kg` at `target` (arm
@@ -122,8 +103,8 @@ impl PickTimeModel {
         (0..STEPS)
             .map(|i| {
                 let length = from_m - (i as f64 + 0.5) * dl;
-                let psi = self.buckling_psi(payload_kg, length).min(pa_to_psi(self.operating_limit_pa));
-                dl / self.retraction_speed_mps(crate::units::psi_to_pa(psi)).max(1e-9)
+                let pa = self.payload.buckling_pa(payload_kg, length).min(self.operating_limit_pa);
+                dl / self.retraction_speed_mps(pa).max(1e-9)
             })
             .sum()
     }
@@ -136,17 +117,18 @@ pub(crate) mod tests {
 
     pub(crate) fn model() -> PickTimeModel {
         PickTimeModel {
-            extension_speed_per_psi_mps: 0.27 / 7.0,
-            eversion_threshold_psi: 1.0,
-            extension_speed_cap_mps: 0.4,
-            rope_free_speed_mps: 0.3,
-            rope_stall_pressure_psi: 18.0,
+            drive: LengthDriveLaws {
+                extension_speed_per_psi_mps: 0.27 / 7.0,
+                eversion_threshold_psi: 1.0,
+                extension_speed_cap_mps: 0.4,
+                rope_free_speed_mps: 0.3,
+                rope_stall_pressure_psi: 18.0,
+            },
             max_rope_speed_mps: 0.4,
             operating_limit_pa: psi_to_pa(10.0),
             steer_motor_speed_dps: 720.0,
             cable_gain_deg_per_deg: 0.104,
-            payload_limit_kg_per_psi: 0.14,
-            payload_reference_length_m: 1.2,
+            payload: PayloadLimit { kg_per_psi: 0.14, reference_length_m: 1.2 },
             gripper_mass_kg: 0.45,
             gripper_close_time_s: 0.15,
             grasp_radius_m: 0.0,
@@ -183,9 +165,9 @@ pub(crate) mod tests {
         let m = model();
         let target = ArmPose { length_m: 1.0, pitch_deg: 30.0, rotation_deg: 90.0 };
         let b = m.bound(0.3, &target, 0.3);
-        let fixed_psi = m.buckling_psi(0.75, 1.0);
-        let at_fixed = 0.7 / m.retraction_speed_mps(psi_to_pa(fixed_psi));
+        let fixed_pa = m.payload.buckling_pa(0.45 + 0.3, 1.0 - m.grasp_radius_m);
+        let at_fixed = 0.7 / m.retraction_speed_mps(fixed_pa);
         assert!(b.reel_s < at_fixed, "{} vs {at_fixed}", b.reel_s);
-        assert!(b.reel_s > 0.7 / m.rope_free_speed_mps, "never faster than the free motor");
+        assert!(b.reel_s > 0.7 / m.drive.rope_free_speed_mps, "never faster than the free motor");
     }
 }

@@ -2,8 +2,8 @@
 
 use nalgebra::{Unit, Vector3};
 use serde::{Deserialize, Serialize};
-use vinebank_model::units::pa_to_psi;
-use vinebank_model::{MotorLayout, SagModel};
+
+use vinebank_model::{LengthDriveLaws, MotorLayout, PayloadLimit, SagModel};
 
 /// Everything the plant needs. Built from `config/arm.toml` by `vinebank-config`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -73,27 +73,40 @@ pub struct PlantParams {
 }
 
 impl PlantParams {
-    /// Extension speed limit at a pressure: eversion speed grows linearly
-    /// with the pressure above the eversion threshold, capped by the supply.
+    /// The length drive's speed laws, from these parameters.
+    #[must_use]
+    pub fn drive(&self) -> LengthDriveLaws {
+        LengthDriveLaws {
+            extension_speed_per_psi_mps: self.extension_speed_per_psi_mps,
+            eversion_threshold_psi: self.eversion_threshold_psi,
+            extension_speed_cap_mps: self.extension_speed_cap_mps,
+            rope_free_speed_mps: self.rope_free_speed_mps,
+            rope_stall_pressure_psi: self.rope_stall_pressure_psi,
+        }
+    }
+
+    /// The buckling payload law, from these parameters.
+    #[must_use]
+    pub fn payload(&self) -> PayloadLimit {
+        PayloadLimit { kg_per_psi: self.payload_limit_kg_per_psi, reference_length_m: self.payload_reference_length_m }
+    }
+
+    /// Extension speed limit at a pressure (see [`LengthDriveLaws`]), m/s.
     #[must_use]
     pub fn extension_speed_limit_mps(&self, pressure_pa: f64) -> f64 {
-        let over = pa_to_psi(pressure_pa) - self.eversion_threshold_psi;
-        (self.extension_speed_per_psi_mps * over).clamp(0.0, self.extension_speed_cap_mps)
+        self.drive().extension_speed_limit_mps(pressure_pa)
     }
 
-    /// Retraction speed limit at a pressure: the central motor's linear
-    /// torque-speed line, with rope tension proportional to pressure.
+    /// Retraction speed limit at a pressure (see [`LengthDriveLaws`]), m/s.
     #[must_use]
     pub fn retraction_speed_limit_mps(&self, pressure_pa: f64) -> f64 {
-        let load = (pa_to_psi(pressure_pa) / self.rope_stall_pressure_psi).clamp(0.0, 1.0);
-        self.rope_free_speed_mps * (1.0 - load)
+        self.drive().retraction_speed_limit_mps(pressure_pa)
     }
 
-    /// Largest payload before buckling, kg: linear in pressure, inverse in length.
+    /// Largest payload before buckling, kg (see [`PayloadLimit`]).
     #[must_use]
     pub fn payload_limit_kg(&self, pressure_pa: f64, length_m: f64) -> f64 {
-        let length = length_m.max(0.1 * self.payload_reference_length_m);
-        self.payload_limit_kg_per_psi * pa_to_psi(pressure_pa).max(0.0) * self.payload_reference_length_m / length
+        self.payload().limit_kg(pressure_pa, length_m)
     }
 }
 

@@ -8,7 +8,7 @@ use vinebank_agent::{Agent, AgentParams, ArmDriver};
 use vinebank_config::BankConfig;
 use vinebank_control::PickPhase;
 use vinebank_coordinator::bound::{BoundApple, BoundArm, PathTime, upper_bound_apples, upper_bound_apples_per_hour};
-use vinebank_coordinator::{AppleState, ArmReach, Coordinator, CoordinatorParams, policy_by_name};
+use vinebank_coordinator::{AppleState, ArmReach, Coordinator};
 use vinebank_model::{ArmCommand, ArmMount, ArmSensors, Workspace};
 use vinebank_msg::{AppleId, ArmId, Message, PlatformOdometry, Topic, TopicFilter, TopicKind, decode, encode};
 use vinebank_plant::{Fruit, FruitState, Plant};
@@ -133,12 +133,10 @@ impl World {
         let dt_s = bank.arms.first().map_or(0.001, |a| a.config.control_period_s());
         let bus = InProcBus::new();
 
-        let params = CoordinatorParams::for_bank(&bank);
-        let reaches: Vec<ArmReach> = params.arms.clone();
-        // The config was checked: its policy is one this build knows.
+        // A checked config names a policy this build knows.
+        let coordinator = Coordinator::for_bank(&bank).expect("BankConfig checks [coordinator] policy");
+        let reaches: Vec<ArmReach> = coordinator.arms().map(|s| s.reach).collect();
         let co = &bank.coordinator;
-        let policy = policy_by_name(&co.policy).unwrap_or_else(|_| Box::new(vinebank_coordinator::LookAhead));
-        let coordinator = Coordinator::new(params, policy);
         let mut coord = bus.endpoint();
         let coord_subs = [TopicKind::ArmState, TopicKind::ArmOutcome, TopicKind::Detections, TopicKind::Platform]
             .into_iter()
@@ -392,7 +390,8 @@ impl World {
         }
         let period_s = self.coordinator_every as f64 * self.dt_s;
         let diameter_m = self.bank.arms.iter().map(|a| a.config.geometry.diameter_m).fold(0.0, f64::max);
-        let limit_m = diameter_m + 2.0 * 0.4 * period_s;
+        let rope_mps = self.bank.arms.iter().map(|a| a.config.control.max_rope_speed_mps).fold(0.0, f64::max);
+        let limit_m = diameter_m + 2.0 * rope_mps * period_s;
         let bodies: Vec<(Vector3<f64>, Vector3<f64>)> = self
             .arms
             .iter()
