@@ -31,6 +31,8 @@ pub struct Recording {
     pub chunks: Vec<Chunk>,
     /// Blueprint chunks seen.
     pub blueprint_chunks: usize,
+    /// Blueprint entity path (without the leading `/`) -> component identifiers.
+    pub blueprint_entities: BTreeMap<String, BTreeSet<String>>,
     /// The decoder's error at the end, if the file stops inside a message
     /// (what a killed writer leaves); everything before it was decoded.
     pub tail_error: Option<String>,
@@ -44,7 +46,13 @@ pub struct Recording {
 #[must_use]
 pub fn load(path: &Path) -> Recording {
     let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("open {}: {e}", path.display()));
-    let mut rec = Recording { entities: BTreeMap::new(), chunks: Vec::new(), blueprint_chunks: 0, tail_error: None };
+    let mut rec = Recording {
+        entities: BTreeMap::new(),
+        chunks: Vec::new(),
+        blueprint_chunks: 0,
+        blueprint_entities: BTreeMap::new(),
+        tail_error: None,
+    };
     for (i, msg) in re_log_encoding::DecoderApp::decode_lazy(BufReader::new(file)).enumerate() {
         let msg = match msg {
             Ok(m) => m,
@@ -58,6 +66,9 @@ pub fn load(path: &Path) -> Recording {
         let chunk = Chunk::from_arrow_msg(&arrow).unwrap_or_else(|e| panic!("a chunk of {} does not load: {e}", path.display()));
         if store.kind() == re_log_types::StoreKind::Blueprint {
             rec.blueprint_chunks += 1;
+            let name = chunk.entity_path().to_string().trim_start_matches('/').to_owned();
+            let e = rec.blueprint_entities.entry(name).or_default();
+            e.extend(chunk.component_descriptors().map(|d| d.component.to_string()));
             continue;
         }
         let name = chunk.entity_path().to_string().trim_start_matches('/').to_owned();
@@ -178,5 +189,91 @@ impl Recording {
                     .collect::<Vec<_>>()
             })
             .collect()
+    }
+}
+
+/// One time series read back: (time in ns on its time line, value), in time order.
+pub type Series = Vec<(i64, f64)>;
+
+impl Recording {
+    /// Paths of every entity holding `Scalars` on `timeline`.
+    #[must_use]
+    pub fn scalar_paths(&self, timeline: &'static str) -> Vec<String> {
+        self.entities
+            .iter()
+            .filter(|(_, e)| e.archetypes.contains("Scalars") && e.timelines.contains(timeline))
+            .map(|(p, _)| p.clone())
+            .collect()
+    }
+
+    /// The first scalar of every `Scalars` row of `path` on `timeline`, in
+    /// time order (rows at one time keep their logged order); a row
+    /// without a value (a cleared one) is NaN.
+    #[must_use]
+    pub fn scalar_series(&self, path: &str, timeline: &'static str) -> Series {
+        let component = re_chunk::ComponentIdentifier::from("Scalars:scalars");
+        let name = re_log_types::TimelineName::from(timeline);
+        let mut out: Series = Vec::new();
+        for c in self.chunks.iter().filter(|c| c.entity_path().to_string().trim_start_matches('/') == path) {
+            if !c.timelines().contains_key(&name) {
+                continue;
+            }
+            // Both iterators skip null rows, so they stay aligned.
+            let rows = c.iter_component_indices(name, component).zip(c.iter_component::<rerun::components::Scalar>(component));
+            for ((t, _), v) in rows {
+                out.push((t.as_i64(), v.first().map_or(f64::NAN, |s| s.0.0)));
+            }
+        }
+        out.sort_by_key(|(t, _)| *t);
+        out
+    }
+}
+
+impl Recording {
+    /// Every value of the static component `component` (`SeriesLines:interpolation_mode`, ...) of `path`.
+    #[must_use]
+    pub fn static_values<C: rerun::Component + Clone>(&self, path: &str, component: &'static str) -> Vec<C> {
+        let component = re_chunk::ComponentIdentifier::from(component);
+        self.chunks
+            .iter()
+            .filter(|c| c.is_static() && c.entity_path().to_string().trim_start_matches('/') == path)
+            .flat_map(|c| c.iter_component::<C>(component).flat_map(|v| v.to_vec()).collect::<Vec<_>>())
+            .collect()
+    }
+
+    /// Every `TextDocument:text` value of `path` (static or not), in file order.
+    #[must_use]
+    pub fn documents(&self, path: &str) -> Vec<String> {
+        let component = re_chunk::ComponentIdentifier::from("TextDocument:text");
+        self.chunks
+            .iter()
+            .filter(|c| c.entity_path().to_string().trim_start_matches('/') == path)
+            .flat_map(|c| {
+                c.iter_component::<rerun::components::Text>(component)
+                    .flat_map(|t| t.iter().map(|x| x.as_str().to_owned()).collect::<Vec<_>>())
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    }
+}
+
+impl Recording {
+    /// Every `Scalars` row of `path` on `timeline` with all its values, in time order.
+    #[must_use]
+    pub fn scalar_rows(&self, path: &str, timeline: &'static str) -> Vec<(i64, Vec<f64>)> {
+        let component = re_chunk::ComponentIdentifier::from("Scalars:scalars");
+        let name = re_log_types::TimelineName::from(timeline);
+        let mut out = Vec::new();
+        for c in self.chunks.iter().filter(|c| c.entity_path().to_string().trim_start_matches('/') == path) {
+            if !c.timelines().contains_key(&name) {
+                continue;
+            }
+            let rows = c.iter_component_indices(name, component).zip(c.iter_component::<rerun::components::Scalar>(component));
+            for ((t, _), v) in rows {
+                out.push((t.as_i64(), v.iter().map(|s| s.0.0).collect()));
+            }
+        }
+        out.sort_by_key(|(t, _)| *t);
+        out
     }
 }

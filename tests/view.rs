@@ -91,6 +91,7 @@ fn final_states(r: &Recording, timeline: &'static str) -> BTreeMap<&'static str,
 fn a_simulations_recording_holds_the_documented_view_and_the_final_apple_states() {
     let dir = tempfile::tempdir().unwrap();
     let (rrd_path, report_path) = (dir.path().join("sim.rrd"), dir.path().join("report.json"));
+    let log_path = dir.path().join("harvest.csv");
     let out = Command::new(vinebank_bin())
         .args(["sim", "--quiet", "--config"])
         .arg(fixture("bank-3-small.toml"))
@@ -98,6 +99,8 @@ fn a_simulations_recording_holds_the_documented_view_and_the_final_apple_states(
         .arg(&rrd_path)
         .arg("--report")
         .arg(&report_path)
+        .arg("--harvest-log")
+        .arg(&log_path)
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -124,6 +127,19 @@ fn a_simulations_recording_holds_the_documented_view_and_the_final_apple_states(
     let sim_s = report["sim_duration_s"].as_f64().unwrap();
     let frames = r.distinct_times("sim_time") as f64;
     assert!(frames <= sim_s * 30.0 + 3.0 && frames >= sim_s * 15.0, "{frames} distinct frame times for {sim_s} s");
+
+    check_series_tell_the_truth(&r, "sim_time", DISPLAY_FRAME_NS);
+    assert_eq!(check_apple_stories(&r, "sim_time"), n["picked"]);
+    let picks = check_pick_phases(&r, "sim_time", &[0, 1, 2]);
+    assert!(picks >= n["picked"] + n["missed"], "every pick that ended an apple is plotted: {picks}");
+    check_harvest_log(&log_path, &report);
+    // The pick-phase timeline follows the recording's whole time range (live too).
+    let linked = r.blueprint_entities.iter().filter(|(p, c)| p.ends_with("/TimeAxis") && c.contains("TimeAxis:link")).count();
+    assert!(
+        linked >= 1,
+        "the state timeline's time axis is linked to the global range: {:?}",
+        r.blueprint_entities.keys().collect::<Vec<_>>()
+    );
 }
 
 fn spawn_record(d: &mut Deployment, name: &str, rrd_path: &Path, extra: &[&str]) {
@@ -157,6 +173,9 @@ fn record_of_a_bank_of_processes_holds_the_same_view() {
     }
     assert_eq!(n, want, "the recording's last apples vs the coordinator's book\n{}", d.log("record"));
     assert!(n["picked"] > 0);
+    check_series_tell_the_truth(&r, "time", DISPLAY_FRAME_NS);
+    assert_eq!(check_apple_stories(&r, "time"), n["picked"]);
+    check_pick_phases(&r, "time", &[0, 1, 2]);
     assert!(r.texts("events").iter().any(|t| t.contains(" picked apple ")), "pick outcomes are text events");
 }
 
@@ -240,4 +259,184 @@ fn a_stalled_sink_drops_frames_and_loses_no_traffic() {
     let s = recorder.join().unwrap().unwrap();
     assert_eq!(s.messages, u64::from(sent), "no message lost while the sink was stalled: {s:?}");
     assert!(s.frames_dropped > 10, "a stalled sink drops frames instead of blocking the listener: {s:?}");
+}
+
+/// A display frame of the recordings (30 Hz), ns.
+const DISPLAY_FRAME_NS: i64 = 1_000_000_000 / 30;
+
+/// Where `series` draws a line across a stretch with no samples: two
+/// consecutive samples more than three display frames apart whose values
+/// differ, with no break (a NaN) between them. Returns (from s, value, to s, value).
+fn unsampled_ramps(series: &[(i64, f64)], frame_ns: i64) -> Vec<(f64, f64, f64, f64)> {
+    series
+        .windows(2)
+        .filter(|w| {
+            let ((t0, v0), (t1, v1)) = (w[0], w[1]);
+            t1 - t0 > 3 * frame_ns && v0.is_finite() && v1.is_finite() && v0 != v1
+        })
+        .map(|w| (w[0].0 as f64 * 1e-9, w[0].1, w[1].0 as f64 * 1e-9, w[1].1))
+        .collect()
+}
+
+#[test]
+fn the_gap_rule_finds_a_ramp_and_accepts_runs_and_breaks() {
+    let f = DISPLAY_FRAME_NS;
+    assert_eq!(unsampled_ramps(&[(0, 1.0), (f, 1.0), (10 * f, 1.0), (11 * f, 2.0)], f).len(), 0, "a held run, then a step");
+    assert_eq!(unsampled_ramps(&[(0, 1.0), (10 * f, 2.0)], f).len(), 1, "a line across ten unsampled frames");
+    assert_eq!(unsampled_ramps(&[(0, 1.0), (5 * f, f64::NAN), (10 * f, 2.0)], f).len(), 0, "a break");
+}
+
+/// Series lines that draw no line across an unsampled stretch, set points
+/// and counts drawn as steps and never averaged (a jump averaged over a
+/// pixel with its neighbours turns into a slope when zoomed out).
+fn check_series_tell_the_truth(r: &Recording, timeline: &'static str, frame_ns: i64) {
+    use rerun::components::{AggregationPolicy, InterpolationMode};
+    let lines: Vec<String> = r.scalar_paths(timeline).into_iter().filter(|p| r.entity(p).archetypes.contains("SeriesLines")).collect();
+    assert!(lines.len() > 10, "{lines:?}");
+    let mut bad = Vec::new();
+    for p in &lines {
+        let ramps = unsampled_ramps(&r.scalar_series(p, timeline), frame_ns);
+        if !ramps.is_empty() {
+            bad.push(format!("{p}: {} lines across unsampled stretches, first {:?}", ramps.len(), &ramps[..ramps.len().min(3)]));
+        }
+        if p.ends_with("/setpoint") || p.starts_with("coordinator/apples/") {
+            let modes: Vec<InterpolationMode> = r.static_values(p, "SeriesLines:interpolation_mode");
+            let policies: Vec<AggregationPolicy> = r.static_values(p, "SeriesLines:aggregation_policy");
+            if modes != [InterpolationMode::StepAfter] || policies != [AggregationPolicy::Off] {
+                bad.push(format!("{p}: drawn {modes:?} with aggregation {policies:?}, not as steps"));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+/// Every apple has its own entity whose story ends in the state the
+/// batch shows, with exactly one outcome.
+fn check_apple_stories(r: &Recording, timeline: &'static str) -> usize {
+    let batch = r.latest_class_ids("orchard/apples", timeline);
+    let apples: Vec<&String> = r.entities.keys().filter(|p| p.starts_with("orchard/apple/")).collect();
+    assert_eq!(apples.len(), batch.len(), "one entity per apple drawn");
+    let mut final_states: BTreeMap<&'static str, usize> = BTreeMap::new();
+    for p in apples {
+        let ids = r.latest_class_ids(p, timeline);
+        assert_eq!(ids.len(), 1, "{p} is one point");
+        let state = STATES[usize::from(ids[0])];
+        *final_states.entry(state).or_default() += 1;
+        let lines = r.texts(p);
+        let outcomes: Vec<&String> = lines.iter().filter(|t| t.starts_with(vinebank_view::OUTCOME_PREFIX)).collect();
+        assert_eq!(outcomes.len(), 1, "{p}: one outcome in {lines:#?}");
+        assert!(
+            outcomes[0][vinebank_view::OUTCOME_PREFIX.len()..].starts_with(if state == "failed" { "given up" } else { state }),
+            "{p}: {outcomes:?} vs {state}"
+        );
+        assert_eq!(lines.last(), Some(outcomes[0]), "{p}: the outcome ends the story: {lines:#?}");
+        assert!(lines[0].starts_with("detected at "), "{p}: the story starts at the detection: {lines:#?}");
+        if state == "picked" {
+            assert!(lines.iter().any(|t| t.starts_with("assigned to arm ")), "{p}: {lines:#?}");
+            assert!(
+                lines.iter().any(|t| t.contains(" reports picked after ") && t.contains("extend ")),
+                "{p}: the pick's phases: {lines:#?}"
+            );
+        }
+        let docs = r.documents(p);
+        let last = docs.last().unwrap_or_else(|| panic!("{p} has no story document"));
+        assert!(last.contains(outcomes[0].as_str()), "{p}: the document holds the whole story: {last}");
+    }
+    final_states.get("picked").copied().unwrap_or(0)
+}
+
+/// Each arm's per-pick phases sum to that pick's cycle, which its
+/// physical bound never exceeds; returns the picks seen.
+fn check_pick_phases(r: &Recording, timeline: &'static str, arms: &[u16]) -> usize {
+    let mut picks = 0;
+    for a in arms {
+        for (t, row) in r.scalar_rows(&format!("bank/arm/{a}/pick_s"), timeline) {
+            // aim, extend, grasp, detach, release, retract, cycle, bound (README: "Entity paths").
+            assert_eq!(row.len(), 8, "arm {a} at {t} ns: {row:?}");
+            let sum: f64 = row[..6].iter().sum();
+            assert!((sum - row[6]).abs() < 1e-6, "arm {a} pick at {t} ns: phases sum to {sum}, cycle {}", row[6]);
+            assert!(row[7].is_nan() || row[7] <= row[6] + 1e-9, "arm {a} at {t} ns: bound {} above the cycle {}", row[7], row[6]);
+            picks += 1;
+        }
+    }
+    picks
+}
+
+/// The harvest log and its per-tree summary agree with the report.
+fn check_harvest_log(path: &Path, report: &serde_json::Value) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    for col in ["apple", "tree", "x_m", "y_m", "z_m", "outcome", "arm", "attempts", "detected_s", "finished_s", "reason"] {
+        assert!(header.contains(&col), "{col} missing from {header:?}");
+    }
+    let outcome_col = header.iter().position(|c| *c == "outcome").unwrap();
+    let attempts_col = header.iter().position(|c| *c == "attempts").unwrap();
+    let mut n: BTreeMap<String, usize> = BTreeMap::new();
+    let mut rows = 0;
+    for l in lines {
+        // No field before `reason` (the last) is quoted.
+        let f: Vec<&str> = l.split(',').collect();
+        *n.entry(f[outcome_col].to_owned()).or_default() += 1;
+        if f[outcome_col] == "picked" {
+            assert!(f[attempts_col].parse::<u32>().unwrap() >= 1, "{l}");
+        }
+        rows += 1;
+    }
+    let want = |k: &str| usize::try_from(report[k].as_u64().unwrap()).unwrap();
+    assert_eq!(rows, want("apples_detected"), "one row per detected apple");
+    assert_eq!(n.get("picked").copied().unwrap_or(0), want("apples_picked"), "{n:?}");
+    assert_eq!(n.get("missed").copied().unwrap_or(0), want("apples_missed"), "{n:?}");
+    assert_eq!(n.get("unreachable").copied().unwrap_or(0), want("apples_unreachable"), "{n:?}");
+    assert_eq!(n.get("expired").copied().unwrap_or(0), want("apples_never_reached"), "{n:?}");
+    let trees = std::fs::read_to_string(path.with_file_name(format!("{}-trees.csv", path.file_stem().unwrap().to_string_lossy()))).unwrap();
+    let mut t = trees.lines();
+    let th: Vec<&str> = t.next().unwrap().split(',').collect();
+    let picked_col = th.iter().position(|c| *c == "picked").unwrap();
+    let picked: usize = t.map(|l| l.split(',').nth(picked_col).unwrap().parse::<usize>().unwrap()).sum();
+    assert!(
+        picked <= want("apples_picked") && picked + 5 >= want("apples_picked"),
+        "trees hold the picks ({picked} of {})",
+        want("apples_picked")
+    );
+}
+
+/// `plan-bench --rrd`: every run of every policy in one recording, each
+/// under its own root with its summary, which agrees with what was drawn.
+#[test]
+fn plan_bench_records_the_runs_side_by_side_with_their_summaries() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd_path = dir.path().join("runs.rrd");
+    let out = Command::new(vinebank_bin())
+        .args(["plan-bench", "--scenes", "2", "--rrd-scenes", "1", "--rrd-rate-hz", "5", "--config"])
+        .arg(fixture("bank-3-small.toml"))
+        .arg("--rrd")
+        .arg(&rrd_path)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r = rrd::load(&rrd_path);
+    assert_eq!(r.tail_error, None);
+    let roots: std::collections::BTreeSet<&str> =
+        r.entities.keys().filter_map(|p| p.strip_prefix("runs/")).filter_map(|p| p.split('/').next()).collect();
+    assert_eq!(roots.into_iter().collect::<Vec<_>>(), ["greedy-100", "hungarian-100", "lookahead-100"], "one scene per policy recorded");
+    for policy in ["greedy", "hungarian", "lookahead"] {
+        let root = format!("runs/{policy}-100");
+        r.expect(&format!("{root}/orchard/apples"), "Points3D");
+        r.expect(&format!("{root}/bank/arm/0/body"), "LineStrips3D");
+        r.expect(&format!("{root}/coordinator/apples/picked"), "Scalars");
+        r.expect(&format!("{root}/bank/arm/0/utilisation_pct"), "Scalars");
+        let picked = r.latest_class_ids(&format!("{root}/orchard/apples"), "sim_time").iter().filter(|c| **c == 2).count();
+        let docs = r.documents(&format!("{root}/summary"));
+        assert_eq!(docs.len(), 1, "{root}: one summary");
+        assert!(docs[0].contains(&format!("**{policy}**, seed 100")), "{}", docs[0]);
+        assert!(docs[0].contains(&format!("picked **{picked}** of ")), "{root}: the summary counts what was drawn ({picked}): {}", docs[0]);
+        for key in ["apples per hour", "gap to bound"] {
+            assert!(docs[0].contains(key), "{}", docs[0]);
+        }
+    }
+    // Three 3D views, each following its own platform.
+    let eyes =
+        r.blueprint_entities.iter().filter(|(p, c)| p.ends_with("/EyeControls3D") && c.contains("EyeControls3D:tracking_entity")).count();
+    assert_eq!(eyes, 3, "{:?}", r.blueprint_entities.keys().collect::<Vec<_>>());
 }

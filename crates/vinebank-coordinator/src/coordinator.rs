@@ -60,6 +60,40 @@ pub enum AppleState {
 }
 
 impl AppleState {
+    /// The state's name, as the status report and the harvest log spell it.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Unassigned => "unassigned",
+            Self::Assigned { .. } => "assigned",
+            Self::Picked { .. } => "picked",
+            Self::Missed { .. } => "missed",
+            Self::Failed { .. } => "failed",
+            Self::Unreachable { .. } => "unreachable",
+            Self::Expired => "expired",
+        }
+    }
+
+    /// The arm it is assigned to, or that picked or missed it.
+    #[must_use]
+    pub fn arm(&self) -> Option<ArmId> {
+        match self {
+            Self::Assigned { arm } | Self::Picked { arm } | Self::Missed { arm, .. } => Some(*arm),
+            _ => None,
+        }
+    }
+
+    /// Why, for missed, failed and unreachable apples.
+    #[must_use]
+    pub fn reason(&self) -> Option<&str> {
+        match self {
+            Self::Missed { reason, .. } | Self::Failed { reason } | Self::Unreachable { reason } => Some(reason),
+            _ => None,
+        }
+    }
+}
+
+impl AppleState {
     /// Whether the apple's story is over.
     #[must_use]
     pub fn is_final(&self) -> bool {
@@ -82,6 +116,23 @@ pub struct AppleRecord {
     pub windows: Vec<Window>,
     /// Failed attempts so far.
     pub failures: u32,
+    /// The harvest's record of it (times and attempts).
+    pub history: AppleHistory,
+}
+
+/// When things happened to an apple: what a grower's harvest log keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AppleHistory {
+    /// When it was first detected, s (the coordinator's clock).
+    pub detected_s: f64,
+    /// Times an arm was given it (or was found on it).
+    pub assignments: u32,
+    /// When an arm was last given it, s.
+    pub last_assigned_s: Option<f64>,
+    /// When it reached its final state, s.
+    pub finished_s: Option<f64>,
+    /// The cycle of the pick that ended it, s (picked or missed).
+    pub cycle_s: Option<f64>,
 }
 
 /// The coordinator's view of one arm.
@@ -325,7 +376,7 @@ impl Coordinator {
     /// Takes one incoming message.
     pub fn handle(&mut self, now_s: f64, msg: &Message) {
         match msg {
-            Message::Detections(d) => self.detections(d),
+            Message::Detections(d) => self.detections(now_s, d),
             Message::PickReport(r) => self.report(now_s, r),
             Message::ArmStatus(s) => {
                 if let Some(slot) = self.arms.get_mut(&s.arm) {
@@ -377,6 +428,8 @@ impl Coordinator {
             Some(_) => {
                 if let Some(rec) = self.apples.get_mut(&apple) {
                     rec.state = AppleState::Assigned { arm };
+                    rec.history.assignments += 1;
+                    rec.history.last_assigned_s = Some(now_s);
                 }
                 self.waiting.remove(&apple);
             }
@@ -415,7 +468,7 @@ impl Coordinator {
         self.dirty = true;
     }
 
-    fn detections(&mut self, d: &Detections) {
+    fn detections(&mut self, now_s: f64, d: &Detections) {
         for a in &d.apples {
             if !a.position_platform_m.iter().all(|v| v.is_finite()) {
                 self.stats.malformed += 1;
@@ -437,7 +490,17 @@ impl Coordinator {
                 self.waiting.insert(a.apple);
                 AppleState::Unassigned
             };
-            self.apples.insert(a.apple, AppleRecord { id: a.apple, world_m: world, diameter_m: a.diameter_m, state, windows, failures: 0 });
+            let history = AppleHistory {
+                detected_s: now_s,
+                assignments: u32::from(matches!(state, AppleState::Assigned { .. })),
+                last_assigned_s: matches!(state, AppleState::Assigned { .. }).then_some(now_s),
+                finished_s: state.is_final().then_some(now_s),
+                cycle_s: None,
+            };
+            self.apples.insert(
+                a.apple,
+                AppleRecord { id: a.apple, world_m: world, diameter_m: a.diameter_m, state, windows, failures: 0, history },
+            );
         }
         self.dirty = true;
     }
@@ -511,6 +574,12 @@ impl Coordinator {
                 }
             }
         };
+        if rec.state.is_final() {
+            rec.history.finished_s = Some(now_s);
+        }
+        if !matches!(r.result, PickResult::Failed(_)) {
+            rec.history.cycle_s = Some(r.cycle_s);
+        }
         self.dirty = true;
     }
 
@@ -536,7 +605,7 @@ impl Coordinator {
         self.dirty = false;
         self.planned_at_x_m = x;
         self.stats.replans += 1;
-        self.expire(x);
+        self.expire(now_s, x);
         let speed = self.platform_speed_mps;
         let stop_left = (self.stop_left_s - (now_s - self.odometry_time_s).max(0.0)).max(0.0);
         let free: Vec<ArmId> =
@@ -601,6 +670,8 @@ impl Coordinator {
         }
         let Some(rec) = self.apples.get_mut(&apple) else { return };
         rec.state = AppleState::Assigned { arm };
+        rec.history.assignments += 1;
+        rec.history.last_assigned_s = Some(now_s);
         self.waiting.remove(&apple);
         let world = rec.world_m;
         if let Some(slot) = self.arms.get_mut(&arm) {
@@ -667,12 +738,13 @@ impl Coordinator {
         }
     }
 
-    fn expire(&mut self, x: f64) {
+    fn expire(&mut self, now_s: f64, x: f64) {
         let apples = &mut self.apples;
         self.waiting.retain(|id| {
             let Some(a) = apples.get_mut(id) else { return false };
             if a.windows.iter().all(|w| w.to_x_m < x) {
                 a.state = AppleState::Expired;
+                a.history.finished_s = Some(now_s);
                 false
             } else {
                 true
@@ -694,6 +766,7 @@ impl Coordinator {
         for a in self.apples.values_mut() {
             if !a.state.is_final() {
                 a.state = AppleState::Expired;
+                a.history.finished_s = Some(now_s);
             }
         }
         self.waiting.clear();
@@ -736,15 +809,7 @@ impl Coordinator {
             .apples
             .values()
             .map(|a| {
-                let (state, arm, reason) = match &a.state {
-                    AppleState::Unassigned => ("unassigned", None, None),
-                    AppleState::Assigned { arm } => ("assigned", Some(*arm), None),
-                    AppleState::Picked { arm } => ("picked", Some(*arm), None),
-                    AppleState::Missed { arm, reason } => ("missed", Some(*arm), Some(reason.clone())),
-                    AppleState::Failed { reason } => ("failed", None, Some(reason.clone())),
-                    AppleState::Unreachable { reason } => ("unreachable", None, Some(reason.clone())),
-                    AppleState::Expired => ("expired", None, None),
-                };
+                let (state, arm, reason) = (a.state.name(), a.state.arm(), a.state.reason().map(str::to_owned));
                 *by_state.entry(state.to_owned()).or_insert(0) += 1;
                 AppleEntry { apple: a.id, state: state.to_owned(), arm, reason, world_m: a.world_m.into(), diameter_m: Some(a.diameter_m) }
             })

@@ -11,11 +11,12 @@
 
 pub mod bound;
 pub mod coordinator;
+pub mod harvest_log;
 pub mod interference;
 pub mod policy;
 pub mod reach;
 
-pub use coordinator::{AppleRecord, AppleState, ArmSlot, Coordinator, CoordinatorParams, CoordinatorStats};
+pub use coordinator::{AppleHistory, AppleRecord, AppleState, ArmSlot, Coordinator, CoordinatorParams, CoordinatorStats};
 pub use policy::{
     AssignmentPolicy, Candidate, GreedySoonest, LookAhead, OptimalAssignment, POLICY_NAMES, PlanInput, StopInput, UnknownPolicy,
     policy_by_name,

@@ -22,6 +22,8 @@ pub struct CoordinatorSummary {
     pub status: CoordinatorStatusReport,
     /// Re-plan latency samples (the last few thousand), us.
     pub replan_us: Vec<f64>,
+    /// The harvest log: one row per apple in the book.
+    pub harvest: Vec<vinebank_coordinator::harvest_log::HarvestRow>,
 }
 
 /// Runs the coordinator of `bank` until `stop` is set.
@@ -105,5 +107,6 @@ pub fn run_coordinator<T: Transport>(mut transport: T, bank: &BankConfig, stop: 
     }
     let now_s = wall_now_s();
     let _ = transport.undeclare_alive(Peer::Coordinator);
-    Ok(CoordinatorSummary { status: status(&core, &replan_us, now_s), replan_us: replan_us.window().to_vec() })
+    let harvest = vinebank_coordinator::harvest_log::harvest_rows(&core, &bank.orchard.trunks_x_m(), bank.orchard.tree_spacing_m);
+    Ok(CoordinatorSummary { status: status(&core, &replan_us, now_s), replan_us: replan_us.window().to_vec(), harvest })
 }

@@ -10,7 +10,7 @@ use vinebank_control::PickPhase;
 use vinebank_coordinator::bound::{BoundApple, BoundArm, PathTime, upper_bound_apples, upper_bound_apples_per_hour};
 use vinebank_coordinator::{AppleState, ArmReach, Coordinator};
 use vinebank_model::{ArmCommand, ArmMount, ArmSensors, Workspace};
-use vinebank_msg::{AppleId, ArmId, Message, PlatformOdometry, Topic, TopicFilter, TopicKind, decode, encode};
+use vinebank_msg::{AppleId, ArmId, Message, PickReport, PlatformOdometry, Topic, TopicFilter, TopicKind, decode, encode};
 use vinebank_plant::{Fruit, FruitState, Plant};
 use vinebank_scene::{Orchard, Platform, Vision};
 use vinebank_transport::{InProcBus, InProcEndpoint, LivelinessEvent, Peer, Received, SubscriptionId, Transport};
@@ -95,6 +95,9 @@ pub struct World {
     pub grasps: Vec<GraspRecord>,
     /// Apples that reached a catcher, with how many times (must be 1).
     pub catcher: BTreeMap<AppleId, u32>,
+    /// Every pick report the coordinator received, in order (the view and
+    /// the harvest log read the phases of each pick from them).
+    pub pick_reports: Vec<PickReport>,
     vision: Vision,
     reaches: Vec<ArmReach>,
     /// Ground truth, computed once: which real apples some arm can hold on the path.
@@ -193,6 +196,7 @@ impl World {
             arms,
             grasps: Vec::new(),
             catcher: BTreeMap::new(),
+            pick_reports: Vec::new(),
             vision,
             reaches,
             reachable_truth,
@@ -267,7 +271,12 @@ impl World {
                 let _ = self.coord.poll(sub, &mut self.rx);
                 for r in &self.rx {
                     match decode(&r.payload) {
-                        Ok(m) => self.coordinator.handle(now, &m),
+                        Ok(m) => {
+                            self.coordinator.handle(now, &m);
+                            if let Message::PickReport(r) = m {
+                                self.pick_reports.push(r);
+                            }
+                        }
                         Err(_) => {
                             self.malformed += 1;
                             self.coordinator.note_malformed();

@@ -8,6 +8,7 @@
 //! feed only sees as the apple going back to waiting).
 
 use std::collections::BTreeMap;
+pub use vinebank_msg::PHASE_NAMES;
 use vinebank_msg::{AppleId, ArmId, ArmPhase, ArmStatus, Assignment, Cancel, CoordinatorStatusReport, Detections, PickReport, PickResult};
 
 /// An apple's state as drawn (one colour each).
@@ -133,6 +134,41 @@ pub struct ViewEvent {
     pub text: String,
 }
 
+/// One line of an apple's story (`orchard/apple/<id>`): what happened to it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoryLine {
+    /// The apple.
+    pub apple: AppleId,
+    /// Severity, as its text event has it.
+    pub level: EventLevel,
+    /// What happened, for people.
+    pub text: String,
+    /// Whether this is the apple's outcome (its final state: one per apple).
+    pub outcome: bool,
+}
+
+/// The text that starts every outcome line of a story.
+pub const OUTCOME_PREFIX: &str = "outcome: ";
+
+/// One pick as its arm reported it: the phases partition the cycle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PickTiming {
+    /// The arm.
+    pub arm: ArmId,
+    /// The apple.
+    pub apple: AppleId,
+    /// `picked`, `missed` or `failed`.
+    pub result: &'static str,
+    /// Whole cycle, s.
+    pub cycle_s: f64,
+    /// Seconds in each phase, in [`PHASE_NAMES`] order.
+    pub phases_s: [f64; 6],
+    /// The pick's physical lower bound, s (0 when unknown).
+    pub bound_s: f64,
+    /// Times the gripper closed.
+    pub grasp_attempts: u32,
+}
+
 /// The diameter drawn for an apple heard of without one, m.
 const PLACEHOLDER_DIAMETER_M: f64 = 0.08;
 
@@ -143,7 +179,25 @@ pub struct ArmSeen {
     pub status: Option<ArmStatus>,
     /// Whether it is there (liveliness); None until first heard of.
     pub alive: Option<bool>,
+    /// Seconds of its own clock it spent on a pick (not idle, not halted).
+    pub busy_s: f64,
+    /// Its clock at its first state, s.
+    pub first_s: Option<f64>,
 }
+
+impl ArmSeen {
+    /// The share of the time since its first state that it spent on picks
+    /// (None before two states).
+    #[must_use]
+    pub fn utilisation(&self) -> Option<f64> {
+        let (first, last) = (self.first_s?, self.status.as_ref()?.time_s);
+        (last > first).then(|| (self.busy_s / (last - first)).clamp(0.0, 1.0))
+    }
+}
+
+/// The longest stretch between two states of an arm that counts towards
+/// its utilisation, s (a longer silence is a gap, not work).
+const MAX_BUSY_STEP_S: f64 = 1.0;
 
 /// The view's book: apples, arms, platform and pending events.
 #[derive(Debug, Clone, Default)]
@@ -152,6 +206,8 @@ pub struct ViewBook {
     apples_changed: bool,
     arms: BTreeMap<ArmId, ArmSeen>,
     events: Vec<ViewEvent>,
+    stories: Vec<StoryLine>,
+    picks: Vec<PickTiming>,
     platform_x_m: f64,
     replan_samples_us: Vec<f64>,
     replans_seen: u64,
@@ -211,6 +267,20 @@ impl ViewBook {
     /// The events since the last call.
     pub fn take_events(&mut self) -> Vec<ViewEvent> {
         std::mem::take(&mut self.events)
+    }
+
+    /// The apples' story lines since the last call.
+    pub fn take_stories(&mut self) -> Vec<StoryLine> {
+        std::mem::take(&mut self.stories)
+    }
+
+    /// The picks reported since the last call.
+    pub fn take_picks(&mut self) -> Vec<PickTiming> {
+        std::mem::take(&mut self.picks)
+    }
+
+    fn story(&mut self, apple: AppleId, level: EventLevel, text: String, outcome: bool) {
+        self.stories.push(StoryLine { apple, level, text, outcome });
     }
 
     /// The re-plan latencies (us) seen since the last call.
@@ -274,18 +344,43 @@ impl ViewBook {
         }
         let id = apple.0;
         let why = reason.unwrap_or("no reason given");
-        match (look, arm) {
-            (AppleLook::Assigned, Some(a)) => self.note(EventLevel::Debug, format!("apple {id} assigned to arm {}", a.0)),
-            (AppleLook::Picked, Some(a)) => self.note(EventLevel::Info, format!("arm {} picked apple {id}", a.0)),
-            (AppleLook::Missed, Some(a)) => self.note(EventLevel::Warn, format!("arm {} missed apple {id}: {why}", a.0)),
-            (AppleLook::Failed, _) => self.note(EventLevel::Error, format!("apple {id} given up: {why}")),
-            (AppleLook::Unreachable, _) => self.note(EventLevel::Warn, format!("apple {id} unreachable: {why}")),
-            (AppleLook::Expired, _) => {
-                self.note(EventLevel::Info, format!("apple {id} expired: its reach windows passed with no arm free"))
-            }
-            _ => {}
-        }
         let diameter_m = diameter_m.or(before.map(|b| b.2)).unwrap_or(PLACEHOLDER_DIAMETER_M);
+        if before.is_none() {
+            let [x, y, z] = world_m;
+            let text = format!("detected at ({x:.3}, {y:.3}, {z:.3}) m in the row frame, {:.1} cm across", diameter_m * 100.0);
+            self.story(apple, EventLevel::Debug, text, false);
+        }
+        let outcome = look.is_final();
+        let (level, event, story) = match (look, arm) {
+            (AppleLook::Assigned, Some(a)) => {
+                (EventLevel::Debug, format!("apple {id} assigned to arm {}", a.0), format!("assigned to arm {}", a.0))
+            }
+            (AppleLook::Picked, Some(a)) => (EventLevel::Info, format!("arm {} picked apple {id}", a.0), format!("picked by arm {}", a.0)),
+            (AppleLook::Missed, Some(a)) => {
+                (EventLevel::Warn, format!("arm {} missed apple {id}: {why}", a.0), format!("missed by arm {}: {why}", a.0))
+            }
+            (AppleLook::Failed, _) => (EventLevel::Error, format!("apple {id} given up: {why}"), format!("given up: {why}")),
+            (AppleLook::Unreachable, _) => (EventLevel::Warn, format!("apple {id} unreachable: {why}"), format!("unreachable: {why}")),
+            (AppleLook::Expired, _) => (
+                EventLevel::Info,
+                format!("apple {id} expired: its reach windows passed with no arm free"),
+                "expired: its reach windows passed with no arm free".to_owned(),
+            ),
+            (AppleLook::Unassigned, _) => {
+                let text = match before {
+                    Some((AppleLook::Assigned, Some(a), _)) => format!("back to waiting: arm {} no longer has it", a.0),
+                    Some(_) => "back to waiting".to_owned(),
+                    None => "waiting for an arm".to_owned(),
+                };
+                (EventLevel::Debug, String::new(), text)
+            }
+            (look, None) => (EventLevel::Debug, String::new(), look.name().to_owned()),
+        };
+        if !event.is_empty() {
+            self.note(level, event);
+        }
+        let story = if outcome { format!("{OUTCOME_PREFIX}{story}") } else { story };
+        self.story(apple, level, story, outcome);
         self.apples.insert(apple, AppleMark { apple, world_m, diameter_m, look, arm, reason: reason.map(str::to_owned) });
         self.apples_changed = true;
     }
@@ -323,6 +418,33 @@ impl ViewBook {
         let Some(m) = self.apples.get(&r.apple).filter(|m| m.look == AppleLook::Assigned && m.arm == Some(r.arm)).cloned() else {
             return;
         };
+        let result = match &r.result {
+            PickResult::Picked => "picked",
+            PickResult::Missed(_) => "missed",
+            PickResult::Failed(_) => "failed",
+        };
+        let phases: Vec<String> = PHASE_NAMES.iter().zip(r.phases_s).map(|(n, s)| format!("{n} {s:.2}")).collect();
+        let bound = if r.bound_s > 0.0 { format!(", physical bound {:.2} s", r.bound_s) } else { String::new() };
+        let text = format!(
+            "arm {} reports {result} after {:.2} s ({} s), {} grasp attempt{}{bound}",
+            r.arm.0,
+            r.cycle_s,
+            phases.join(", "),
+            r.grasp_attempts,
+            if r.grasp_attempts == 1 { "" } else { "s" }
+        );
+        self.story(r.apple, EventLevel::Debug, text, false);
+        if r.cycle_s.is_finite() && r.phases_s.iter().all(|s| s.is_finite()) {
+            self.picks.push(PickTiming {
+                arm: r.arm,
+                apple: r.apple,
+                result,
+                cycle_s: r.cycle_s,
+                phases_s: r.phases_s,
+                bound_s: r.bound_s,
+                grasp_attempts: r.grasp_attempts,
+            });
+        }
         match &r.result {
             PickResult::Picked => self.set_apple(m.apple, m.world_m, None, AppleLook::Picked, Some(r.arm), None),
             PickResult::Missed(why) => self.set_apple(m.apple, m.world_m, None, AppleLook::Missed, Some(r.arm), Some(why)),
@@ -368,6 +490,15 @@ impl ViewBook {
     pub fn arm_status(&mut self, s: &ArmStatus) {
         let seen = self.arms.entry(s.arm).or_default();
         let (old_fault, old_phase) = seen.status.as_ref().map_or((None, None), |o| (o.fault.clone(), Some(o.phase)));
+        if let Some(o) = &seen.status {
+            let step_s = s.time_s - o.time_s;
+            if step_s > 0.0 && step_s <= MAX_BUSY_STEP_S && !matches!(o.phase, ArmPhase::Idle | ArmPhase::Halted) {
+                seen.busy_s += step_s;
+            }
+        }
+        if s.time_s.is_finite() && seen.first_s.is_none() {
+            seen.first_s = Some(s.time_s);
+        }
         seen.status = Some(s.clone());
         let arm = s.arm.0;
         if s.fault != old_fault {
@@ -571,6 +702,62 @@ mod tests {
         assert_eq!(b.apple(AppleId(9)).unwrap().diameter_m, 0.08);
         b.set_platform_x_m(f64::INFINITY);
         assert_eq!(b.platform_x_m(), 0.0);
+    }
+
+    #[test]
+    fn an_apples_story_runs_from_detection_to_one_outcome_with_the_picks_phases() {
+        let mut b = ViewBook::new([ArmId(0)]);
+        b.detections(&detections());
+        b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(1), apple_world_m: [2.5, 1.2, 1.5] });
+        b.pick_report(&PickReport {
+            arm: ArmId(0),
+            apple: AppleId(1),
+            result: PickResult::Picked,
+            time_s: 9.0,
+            cycle_s: 7.0,
+            grasp_at_arm_m: None,
+            phases_s: [0.5, 3.0, 0.5, 0.5, 2.0, 0.5],
+            grasp_attempts: 2,
+            bound_s: 4.5,
+        });
+        // The coordinator's book says the same again: no second outcome.
+        b.set_apple(AppleId(1), [2.5, 1.2, 1.5], None, AppleLook::Picked, Some(ArmId(0)), None);
+        let story: Vec<StoryLine> = b.take_stories().into_iter().filter(|l| l.apple == AppleId(1)).collect();
+        let texts: Vec<&str> = story.iter().map(|l| l.text.as_str()).collect();
+        assert!(texts[0].starts_with("detected at (2.500, 1.200, 1.500) m"), "{texts:?}");
+        assert_eq!(texts[1], "waiting for an arm");
+        assert_eq!(texts[2], "assigned to arm 0");
+        assert!(
+            texts[3].contains("reports picked after 7.00 s (aim 0.50, extend 3.00") && texts[3].contains("2 grasp attempts"),
+            "{texts:?}"
+        );
+        assert_eq!(texts[4], "outcome: picked by arm 0");
+        assert_eq!(story.iter().filter(|l| l.outcome).count(), 1, "{texts:?}");
+        let picks = b.take_picks();
+        assert_eq!(picks.len(), 1);
+        assert_eq!((picks[0].result, picks[0].cycle_s, picks[0].grasp_attempts), ("picked", 7.0, 2));
+        assert!(b.take_stories().is_empty() && b.take_picks().is_empty(), "taken once");
+    }
+
+    #[test]
+    fn utilisation_counts_the_time_on_picks_and_not_a_silence() {
+        let mut b = ViewBook::new([ArmId(0)]);
+        let mut s = ArmStatus::synthetic(ArmId(0), 0.0, ArmPhase::Idle, None);
+        b.arm_status(&s);
+        assert_eq!(b.arm(ArmId(0)).unwrap().utilisation(), None, "one state is no time");
+        for (t, phase) in [(1.0, ArmPhase::Extend), (2.0, ArmPhase::Release), (3.0, ArmPhase::Idle), (4.0, ArmPhase::Idle)] {
+            s.time_s = t;
+            s.phase = phase;
+            b.arm_status(&s);
+        }
+        // Idle 0-1, busy 1-3 (extend, release), idle 3-4.
+        assert!((b.arm(ArmId(0)).unwrap().utilisation().unwrap() - 0.5).abs() < 1e-9);
+        s.time_s = 5.0;
+        s.phase = ArmPhase::Extend;
+        b.arm_status(&s);
+        s.time_s = 15.0;
+        b.arm_status(&s);
+        assert!((b.arm(ArmId(0)).unwrap().utilisation().unwrap() - 2.0 / 15.0).abs() < 1e-9, "a 10 s silence is not work");
     }
 
     #[test]

@@ -16,11 +16,14 @@ pub mod geometry;
 pub mod paths;
 pub mod record;
 pub mod recorder;
+pub mod runs;
 pub mod sim_feed;
 pub mod traffic_feed;
 
-pub use book::{AppleLook, AppleMark, EventLevel, ViewBook, ViewEvent};
+pub use blueprint::RunTab;
+pub use book::{AppleLook, AppleMark, EventLevel, OUTCOME_PREFIX, PickTiming, StoryLine, ViewBook, ViewEvent};
 pub use record::{FlushNote, RecordError, RecordOptions, RecordSummary, run_recorder};
 pub use recorder::{BankView, RERUN_VERSION, ViewClock, ViewError, ViewSink, ViewStats};
+pub use runs::RunsRecording;
 pub use sim_feed::SimRecorder;
 pub use traffic_feed::TrafficFeed;

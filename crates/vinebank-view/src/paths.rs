@@ -15,6 +15,8 @@ pub const TRUNKS: &str = "orchard/canopy/trunks";
 pub const PATH: &str = "orchard/path";
 /// Every detected apple as a point: radius, state colour, class id, label.
 pub const APPLES: &str = "orchard/apples";
+/// Every apple's own entity (`orchard/apple/<id>`), under its annotation context.
+pub const APPLE_STORIES: &str = "orchard/apple";
 /// Pick outcomes, faults and arms coming and going, as text log entries.
 pub const EVENTS: &str = "events";
 /// Latency of each coordinator re-plan, us.
@@ -30,6 +32,34 @@ pub const WALL_TIME: &str = "time";
 pub fn apples_in_state(state: &str) -> String {
     format!("coordinator/apples/{state}")
 }
+
+/// `orchard/apple/<id>`: one apple and its story: a point (drawn in the 3D
+/// view, state colour), a text log entry per event (detection, each
+/// assignment, each pick's report with its phases, the outcome) and the
+/// whole story so far as a markdown text document.
+#[must_use]
+pub fn apple(id: vinebank_msg::AppleId) -> String {
+    format!("{APPLE_STORIES}/{}", id.0)
+}
+
+/// `runs/<policy>-<seed>`: one run among several in one recording.
+#[must_use]
+pub fn run(policy: &str, seed: u64) -> String {
+    format!("runs/{policy}-{seed}")
+}
+
+/// A run's summary (policy, seed, apples picked, apples per hour, gap to
+/// bound), a markdown text document.
+pub const RUN_SUMMARY: &str = "summary";
+
+/// `bank/arm/<id>/pick_s`: one row per reported pick at the time of its
+/// report, holding [`PICK_SERIES`] in order: seconds in each phase, the
+/// whole cycle and its physical bound (NaN when unknown); the phases sum
+/// to the cycle.
+pub const PICK_S: &str = "pick_s";
+
+/// The values of each `pick_s` row, in order.
+pub const PICK_SERIES: [&str; 8] = ["aim", "extend", "grasp", "detach", "release", "retract", "cycle", "bound"];
 
 /// `bank/arm/<id>`: one arm's subtree.
 #[must_use]
@@ -68,3 +98,12 @@ pub const ARM_PARTS: [(&str, &str, &str); 6] = [
     ("target", "LineStrips3D", "from the tip to the assigned apple, cleared when idle"),
     ("phase", "StateChange", "the pick phase, on change"),
 ];
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_pick_series_are_the_wire_phases_then_cycle_and_bound() {
+        assert_eq!(super::PICK_SERIES[..6], vinebank_msg::PHASE_NAMES);
+        assert_eq!(super::PICK_SERIES[6..], ["cycle", "bound"]);
+    }
+}

@@ -9,8 +9,8 @@
 //! and flushes the sink. A slow viewer or disk fills the queue and frames
 //! are dropped (counted), the listener never waits for the sink; a dropped
 //! frame's events and apple changes stay in the book and go out with the
-//! next frame that is sent. A writer that failed ends the recording with
-//! its error.
+//! next frame that is sent (so do its apples' story lines and pick
+//! timings). A writer that failed ends the recording with its error.
 
 use crate::book::ViewBook;
 use crate::recorder::{BankView, ViewError, ViewStats};
@@ -235,6 +235,8 @@ pub fn run_recorder<T: Transport>(
                     // The copy carries them: take them from the book.
                     let book = feed.book_mut();
                     book.take_events();
+                    book.take_stories();
+                    book.take_picks();
                     book.take_apples_changed();
                     book.take_replan_samples_us();
                 } else {

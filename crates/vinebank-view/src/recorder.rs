@@ -1,6 +1,6 @@
 //! The bank drawn into a Rerun recording: the scenery once, then frames.
 
-use crate::book::{AppleLook, EventLevel, ViewBook};
+use crate::book::{AppleLook, EventLevel, PickTiming, StoryLine, ViewBook};
 use crate::geometry::{self, P3};
 use crate::paths;
 use rerun::{RecordingStream, RecordingStreamBuilder, TimeColumn};
@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use vinebank_config::BankConfig;
 use vinebank_coordinator::ArmReach;
-use vinebank_msg::{ArmId, ArmPhase, ArmStatus};
+use vinebank_msg::{AppleId, ArmId, ArmPhase, ArmStatus};
 
 /// Where a recording goes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -70,8 +70,10 @@ const FILE_SERIES_BATCH_FRAMES: u64 = 600;
 /// How long a flush to a live viewer may take.
 pub const LIVE_FLUSH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
 
-/// Tip movement below which an arm's body is not redrawn, m.
-const BODY_REDRAW_M: f64 = 0.0005;
+/// Tip movement below which an arm's body is not redrawn, m (above the
+/// tracker's noise, so a resting arm is not redrawn every frame; well under
+/// the body's drawn radius).
+const BODY_REDRAW_M: f64 = 0.002;
 
 /// Per-arm colours (the body and its `actual` series).
 const ARM_COLOURS: [[u8; 4]; 8] = [
@@ -102,13 +104,29 @@ struct Pending {
     values: Vec<f64>,
     last_value: Option<f64>,
     held: Option<(f64, f64)>,
+    /// When the last sample came (held or stored).
+    last_t: Option<f64>,
 }
 
+/// Display frames without a sample after which a line series is broken
+/// (a NaN between its ends) instead of drawn across the stretch.
+pub const GAP_FRAMES: f64 = 3.0;
+
 /// Time series waiting to be sent as columns, by path. A run of equal
-/// values is stored as its first and last sample (the plot is the same line).
-#[derive(Debug, Default)]
+/// values is stored as its first and last sample (the plot is the same
+/// line); a line with no sample for more than [`GAP_FRAMES`] display frames
+/// is broken by a NaN, which the viewer draws as a gap.
+#[derive(Debug)]
 struct SeriesBuffer {
     series: BTreeMap<String, Pending>,
+    /// Longest stretch a line is drawn across, s.
+    gap_s: f64,
+}
+
+impl Default for SeriesBuffer {
+    fn default() -> Self {
+        Self { series: BTreeMap::new(), gap_s: GAP_FRAMES / 30.0 }
+    }
 }
 
 impl SeriesBuffer {
@@ -124,7 +142,16 @@ impl SeriesBuffer {
     }
 
     fn push(&mut self, path: &str, t: f64, v: f64) {
+        let gap_s = self.gap_s;
         let Some(p) = self.pending(path, t, v) else { return };
+        if let Some(last_t) = p.last_t
+            && t - last_t > gap_s
+        {
+            // Nothing was sampled in between: a gap, not a line across it.
+            Self::append(p, 0.5 * (last_t + t), f64::NAN);
+            p.last_value = None;
+        }
+        p.last_t = Some(t);
         if p.last_value == Some(v) {
             p.held = Some((t, v));
             return;
@@ -200,6 +227,12 @@ pub struct BankView {
     wedged: bool,
     series_paths: BTreeMap<ArmId, Vec<String>>,
     count_paths: Vec<String>,
+    /// Prepended to every entity path (`runs/<name>/` for a run among others).
+    prefix: String,
+    /// Each apple's entity as last drawn: state, owner, diameter.
+    apples_drawn: BTreeMap<AppleId, (AppleLook, Option<ArmId>, u64)>,
+    /// Each apple's story so far, as markdown lines.
+    stories: BTreeMap<AppleId, String>,
     stats: ViewStats,
 }
 
@@ -232,6 +265,35 @@ impl BankView {
     /// Draws into an existing stream (a memory sink in tests).
     pub fn with_stream(rec: RecordingStream, bank: &BankConfig, clock: ViewClock) -> Result<Self, ViewError> {
         crate::blueprint::send(&rec, bank)?;
+        Self::under(rec, bank, clock, "")
+    }
+
+    /// Draws one run among several into `rec`, every entity under `prefix`
+    /// (`runs/<name>`; the caller sends the blueprint), series sent in
+    /// file-sized batches.
+    pub fn run_among_others(rec: RecordingStream, bank: &BankConfig, clock: ViewClock, prefix: &str) -> Result<Self, ViewError> {
+        let mut v = Self::under(rec, bank, clock, prefix)?;
+        v.series_batch_frames = FILE_SERIES_BATCH_FRAMES;
+        Ok(v)
+    }
+
+    /// Sets the display period the gap rule counts frames of (1/30 s by default).
+    pub fn set_display_period_s(&mut self, period_s: f64) {
+        if period_s.is_finite() && period_s > 0.0 {
+            self.series.gap_s = GAP_FRAMES * period_s;
+        }
+    }
+
+    /// `path` under this view's prefix.
+    fn at(&self, path: &str) -> String {
+        format!("{}{}", self.prefix, path.trim_start_matches('/'))
+    }
+
+    fn under(rec: RecordingStream, bank: &BankConfig, clock: ViewClock, prefix: &str) -> Result<Self, ViewError> {
+        let prefix = match prefix.trim_matches('/') {
+            "" => String::new(),
+            p => format!("{p}/"),
+        };
         let reaches = bank.arms.iter().map(ArmReach::for_bank_arm).collect();
         let mut v = Self {
             rec,
@@ -248,7 +310,10 @@ impl BankView {
             live: None,
             wedged: false,
             series_paths: BTreeMap::new(),
-            count_paths: AppleLook::ALL.iter().map(|l| paths::apples_in_state(l.name())).collect(),
+            count_paths: AppleLook::ALL.iter().map(|l| format!("{prefix}{}", paths::apples_in_state(l.name()))).collect(),
+            prefix,
+            apples_drawn: BTreeMap::new(),
+            stories: BTreeMap::new(),
             stats: ViewStats::default(),
         };
         v.scenery(bank)?;
@@ -270,17 +335,10 @@ impl BankView {
     fn scenery(&mut self, bank: &BankConfig) -> Result<(), ViewError> {
         let rec = &self.rec;
         rec.log_static("/", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(log_err)?;
-        let classes: Vec<(u16, &str, rerun::Rgba32)> = AppleLook::ALL
-            .iter()
-            .map(|l| {
-                let [r, g, b, a] = l.rgba();
-                (l.class_id(), l.name(), rerun::Rgba32::from_unmultiplied_rgba(r, g, b, a))
-            })
-            .collect();
-        rec.log_static(paths::APPLES, &rerun::AnnotationContext::new(classes)).map_err(log_err)?;
+        rec.log_static(self.at(paths::APPLES), &rerun::AnnotationContext::new(apple_classes())).map_err(log_err)?;
         let (centre, half) = geometry::canopy_wall(&bank.orchard);
         rec.log_static(
-            paths::CANOPY,
+            self.at(paths::CANOPY),
             &rerun::Boxes3D::from_centers_and_half_sizes([centre], [half])
                 .with_colors([rgba([60, 140, 60, 60])])
                 .with_fill_mode(rerun::FillMode::Solid)
@@ -289,27 +347,27 @@ impl BankView {
         )
         .map_err(log_err)?;
         rec.log_static(
-            paths::TRUNKS,
+            self.at(paths::TRUNKS),
             &rerun::LineStrips3D::new(geometry::trunks(&bank.orchard)).with_radii([0.05]).with_colors([rgba([110, 75, 40, 255])]),
         )
         .map_err(log_err)?;
         let (line, stops) = geometry::path(&bank.platform);
-        rec.log_static(paths::PATH, &rerun::LineStrips3D::new([line]).with_radii([0.01]).with_colors([rgba([90, 90, 90, 255])]))
+        rec.log_static(self.at(paths::PATH), &rerun::LineStrips3D::new([line]).with_radii([0.01]).with_colors([rgba([90, 90, 90, 255])]))
             .map_err(log_err)?;
         if !stops.is_empty() {
-            rec.log_static(paths::PATH, &rerun::Points3D::new(stops).with_radii([0.03]).with_colors([rgba([90, 90, 90, 255])]))
+            rec.log_static(self.at(paths::PATH), &rerun::Points3D::new(stops).with_radii([0.03]).with_colors([rgba([90, 90, 90, 255])]))
                 .map_err(log_err)?;
         }
         let (deck_c, deck_h) = geometry::deck(&self.reaches);
         rec.log_static(
-            paths::PLATFORM,
+            self.at(paths::PLATFORM),
             &rerun::Boxes3D::from_centers_and_half_sizes([deck_c], [deck_h])
                 .with_colors([rgba([120, 120, 130, 255])])
                 .with_fill_mode(rerun::FillMode::Solid),
         )
         .map_err(log_err)?;
         rec.log_static(
-            paths::PLATFORM,
+            self.at(paths::PLATFORM),
             &rerun::LineStrips3D::new(geometry::masts(&self.reaches)).with_radii([0.03]).with_colors([rgba([150, 150, 160, 255])]),
         )
         .map_err(log_err)?;
@@ -318,7 +376,7 @@ impl BankView {
             let colour = arm_colour(id);
             let (origin, axes) = geometry::base_axes(reach);
             rec.log_static(
-                paths::arm_part(id, "base"),
+                self.at(&paths::arm_part(id, "base")),
                 &rerun::Arrows3D::from_vectors(axes).with_origins([origin; 3]).with_colors([
                     rgba([230, 50, 50, 255]),
                     rgba([50, 200, 50, 255]),
@@ -327,7 +385,7 @@ impl BankView {
             )
             .map_err(log_err)?;
             rec.log_static(
-                paths::arm_part(id, "body"),
+                self.at(&paths::arm_part(id, "body")),
                 &rerun::LineStrips3D::update_fields()
                     .with_radii([0.025, 0.003])
                     .with_colors([rgba(colour), rgba([160, 160, 160, 180])])
@@ -337,12 +395,12 @@ impl BankView {
             .map_err(log_err)?;
             let [r, g, b, _] = colour;
             rec.log_static(
-                paths::arm_part(id, "cone"),
+                self.at(&paths::arm_part(id, "cone")),
                 &rerun::LineStrips3D::new(geometry::cone_wireframe(reach)).with_radii([0.002]).with_colors([rgba([r, g, b, 110])]),
             )
             .map_err(log_err)?;
             rec.log_static(
-                paths::arm_part(id, "cone/gravity_band"),
+                self.at(&paths::arm_part(id, "cone/gravity_band")),
                 &rerun::LineStrips3D::new(geometry::gravity_band_arcs(reach)).with_radii([0.008]).with_colors([rgba([230, 30, 30, 220])]),
             )
             .map_err(log_err)?;
@@ -357,22 +415,80 @@ impl BankView {
                     "motor_deg/m3" => [70, 110, 250, 255],
                     _ => colour,
                 };
-                rec.log_static(
-                    paths::arm_part(id, part),
-                    &rerun::SeriesLines::new().with_names([format!("arm {} {what}", id.0)]).with_colors([rgba(c)]).with_widths([1.5]),
-                )
-                .map_err(log_err)?;
+                let line = rerun::SeriesLines::new().with_names([format!("arm {} {what}", id.0)]).with_colors([rgba(c)]).with_widths([1.5]);
+                // A set point jumps: drawn as steps, never averaged into a slope.
+                let line = if part.ends_with("setpoint") { stepped(line) } else { line };
+                rec.log_static(self.at(&paths::arm_part(id, part)), &line).map_err(log_err)?;
             }
-        }
-        for look in AppleLook::ALL {
             rec.log_static(
-                paths::apples_in_state(look.name()),
-                &rerun::SeriesLines::new().with_names([look.name()]).with_colors([rgba(look.rgba())]).with_widths([2.0]),
+                self.at(&paths::arm_part(id, paths::PICK_S)),
+                &rerun::SeriesPoints::new()
+                    .with_names(paths::PICK_SERIES.iter().map(|n| format!("arm {} {n} s", id.0)))
+                    .with_colors(PICK_SERIES_COLOURS.map(rgba))
+                    .with_marker_sizes([2.5; 8]),
+            )
+            .map_err(log_err)?;
+            rec.log_static(
+                self.at(&paths::arm_part(id, "utilisation_pct")),
+                &rerun::SeriesLines::new()
+                    .with_names([format!("arm {} utilisation %", id.0)])
+                    .with_colors([rgba(colour)])
+                    .with_widths([1.5]),
             )
             .map_err(log_err)?;
         }
-        rec.log_static(paths::REPLAN_US, &rerun::SeriesPoints::new().with_names(["re-plan latency, us"]).with_marker_sizes([2.0]))
+        for look in AppleLook::ALL {
+            rec.log_static(
+                self.at(&paths::apples_in_state(look.name())),
+                &stepped(rerun::SeriesLines::new().with_names([look.name()]).with_colors([rgba(look.rgba())]).with_widths([2.0])),
+            )
             .map_err(log_err)?;
+        }
+        rec.log_static(self.at(paths::APPLE_STORIES), &rerun::AnnotationContext::new(apple_classes())).map_err(log_err)?;
+        rec.log_static(self.at(paths::REPLAN_US), &rerun::SeriesPoints::new().with_names(["re-plan latency, us"]).with_marker_sizes([2.0]))
+            .map_err(log_err)?;
+        Ok(())
+    }
+
+    /// A time stamp for people: simulated seconds, or UTC time of day.
+    fn clock_text(&self, t: f64) -> String {
+        match self.clock {
+            ViewClock::Sim => format!("{t:.2} s"),
+            ViewClock::Wall => {
+                let day_s = t.rem_euclid(86_400.0);
+                let (h, m) = ((day_s / 3600.0).floor(), ((day_s % 3600.0) / 60.0).floor());
+                format!("{h:02}:{m:02}:{:06.3} UTC", day_s % 60.0)
+            }
+        }
+    }
+
+    /// Logs the apples' new story lines: each as a text log entry on its
+    /// apple's entity, and the whole story so far as its text document.
+    fn stories(&mut self, t: f64, lines: Vec<StoryLine>) -> Result<(), ViewError> {
+        let when = self.clock_text(t);
+        let mut touched = std::collections::BTreeSet::new();
+        for line in lines {
+            let path = self.at(&paths::apple(line.apple));
+            self.rec.log(path, &rerun::TextLog::new(line.text.clone()).with_level(text_level(line.level))).map_err(log_err)?;
+            let story = self.stories.entry(line.apple).or_insert_with(|| format!("# apple {}\n\n", line.apple.0));
+            story.push_str(&format!("- **{when}** {}\n", line.text));
+            touched.insert(line.apple);
+        }
+        for apple in touched {
+            let doc = rerun::TextDocument::from_markdown(self.stories[&apple].clone());
+            self.rec.log(self.at(&paths::apple(apple)), &doc).map_err(log_err)?;
+        }
+        Ok(())
+    }
+
+    /// Plots each reported pick's phases, cycle and bound on its arm: one
+    /// row of [`paths::PICK_SERIES`] values per pick (an unknown bound is NaN).
+    fn picks(&mut self, picks: Vec<PickTiming>) -> Result<(), ViewError> {
+        for p in picks {
+            let bound = if p.bound_s > 0.0 { p.bound_s } else { f64::NAN };
+            let values: Vec<f64> = p.phases_s.into_iter().chain([p.cycle_s, bound]).collect();
+            self.rec.log(self.at(&paths::arm_part(p.arm, paths::PICK_S)), &rerun::Scalars::new(values)).map_err(log_err)?;
+        }
         Ok(())
     }
 
@@ -395,8 +511,8 @@ impl BankView {
         if self.platform_x_m.is_none_or(|last| (last - x).abs() > 1e-6) {
             self.platform_x_m = Some(x);
             let tf = rerun::Transform3D::from_translation([x as f32, 0.0, 0.0]);
-            self.rec.log(paths::PLATFORM, &tf).map_err(log_err)?;
-            self.rec.log(paths::BANK, &tf).map_err(log_err)?;
+            self.rec.log(self.at(paths::PLATFORM), &tf).map_err(log_err)?;
+            self.rec.log(self.at(paths::BANK), &tf).map_err(log_err)?;
         }
         for i in 0..self.reaches.len() {
             let reach = self.reaches[i];
@@ -408,21 +524,20 @@ impl BankView {
         if book.take_apples_changed() {
             self.apples(book)?;
         }
+        let stories = book.take_stories();
+        self.stories(t, stories)?;
+        let picks = book.take_picks();
+        self.picks(picks)?;
+        let replan_path = self.at(paths::REPLAN_US);
         let counts = book.apples_by_look();
         for (path, n) in self.count_paths.iter().zip(counts) {
             self.series.push(path, t, n as f64);
         }
         for us in book.take_replan_samples_us() {
-            self.series.push_event(paths::REPLAN_US, t, us);
+            self.series.push_event(&replan_path, t, us);
         }
         for e in book.take_events() {
-            let level = match e.level {
-                EventLevel::Debug => rerun::TextLogLevel::DEBUG,
-                EventLevel::Info => rerun::TextLogLevel::INFO,
-                EventLevel::Warn => rerun::TextLogLevel::WARN,
-                EventLevel::Error => rerun::TextLogLevel::ERROR,
-            };
-            self.rec.log(paths::EVENTS, &rerun::TextLog::new(e.text).with_level(level)).map_err(log_err)?;
+            self.rec.log(self.at(paths::EVENTS), &rerun::TextLog::new(e.text).with_level(text_level(e.level))).map_err(log_err)?;
             self.stats.events += 1;
         }
         self.stats.frames += 1;
@@ -450,7 +565,7 @@ impl BankView {
             self.tip_drawn.insert(id, shape.tip);
             self.rec
                 .log(
-                    paths::arm_part(id, "body"),
+                    self.at(&paths::arm_part(id, "body")),
                     &rerun::LineStrips3D::update_fields().with_strips([shape.body.clone(), shape.collar_line.to_vec()]),
                 )
                 .map_err(log_err)?;
@@ -468,21 +583,21 @@ impl BankView {
             Some(line) if self.targeting.get(&id) != Some(&Some(line)) => {
                 self.rec
                     .log(
-                        paths::arm_part(id, "target"),
+                        self.at(&paths::arm_part(id, "target")),
                         &rerun::LineStrips3D::new([line.to_vec()]).with_radii([0.006]).with_colors([rgba(AppleLook::Assigned.rgba())]),
                     )
                     .map_err(log_err)?;
                 self.targeting.insert(id, Some(line));
             }
             None if self.targeting.get(&id).is_some_and(Option::is_some) => {
-                self.rec.log(paths::arm_part(id, "target"), &rerun::Clear::flat()).map_err(log_err)?;
+                self.rec.log(self.at(&paths::arm_part(id, "target")), &rerun::Clear::flat()).map_err(log_err)?;
                 self.targeting.insert(id, None);
             }
             _ => {}
         }
         if self.phases.get(&id) != Some(&s.phase) {
             self.phases.insert(id, s.phase);
-            self.rec.log(paths::arm_part(id, "phase"), &rerun::StateChange::single(phase_name(s.phase))).map_err(log_err)?;
+            self.rec.log(self.at(&paths::arm_part(id, "phase")), &rerun::StateChange::single(phase_name(s.phase))).map_err(log_err)?;
         }
         let sp = s.setpoint;
         // In the order of `paths::ARM_SERIES`.
@@ -498,10 +613,18 @@ impl BankView {
             s.motor_deg[2],
             s.pressure_pa / 1000.0,
         ];
-        let names =
-            self.series_paths.entry(id).or_insert_with(|| paths::ARM_SERIES.iter().map(|(part, _)| paths::arm_part(id, part)).collect());
+        let prefix = &self.prefix;
+        let names = self
+            .series_paths
+            .entry(id)
+            .or_insert_with(|| paths::ARM_SERIES.iter().map(|(part, _)| format!("{prefix}{}", paths::arm_part(id, part))).collect());
         for (path, v) in names.iter().zip(samples) {
             self.series.push(path, t, v);
+        }
+        if let Some(u) = book.arm(id).and_then(crate::book::ArmSeen::utilisation) {
+            let path = format!("{}{}", self.prefix, paths::arm_part(id, "utilisation_pct"));
+            // In steps of 0.1 %: a share that creeps every frame would otherwise make every sample new.
+            self.series.push(&path, t, (u * 1000.0).round() / 10.0);
         }
         Ok(())
     }
@@ -515,9 +638,29 @@ impl BankView {
             .with_class_ids(marks.iter().map(|m| m.look.class_id()))
             .with_labels(marks.iter().map(|m| m.label()))
             .with_show_labels(false);
-        self.rec.log(paths::APPLES, &points).map_err(log_err)?;
+        self.rec.log(self.at(paths::APPLES), &points).map_err(log_err)?;
+        for m in marks {
+            let drawn = (m.look, m.arm, m.diameter_m.to_bits());
+            if self.apples_drawn.get(&m.apple) == Some(&drawn) {
+                continue;
+            }
+            self.apples_drawn.insert(m.apple, drawn);
+            let w = m.world_m;
+            let point = rerun::Points3D::new([[w[0] as f32, w[1] as f32, w[2] as f32]])
+                .with_radii([(m.diameter_m / 2.0) as f32])
+                .with_colors([rgba(m.look.rgba())])
+                .with_class_ids([m.look.class_id()])
+                .with_labels([m.label()])
+                .with_show_labels(false);
+            self.rec.log(self.at(&paths::apple(m.apple)), &point).map_err(log_err)?;
+        }
         self.stats.apple_updates += 1;
         Ok(())
+    }
+
+    /// Logs the run's summary (markdown) at `<prefix>summary`, static.
+    pub fn summary(&mut self, markdown: &str) -> Result<(), ViewError> {
+        self.rec.log_static(self.at(paths::RUN_SUMMARY), &rerun::TextDocument::from_markdown(markdown)).map_err(log_err)
     }
 
     /// Sends the buffered series and waits until the sink has everything
@@ -567,6 +710,45 @@ fn check_viewer_listens(url: &str) -> Result<(), ViewError> {
     }
 }
 
+/// A line series drawn as steps and never averaged (a value that jumps:
+/// set points, counts), so a jump is not drawn as a slope when zoomed out.
+fn stepped(line: rerun::SeriesLines) -> rerun::SeriesLines {
+    line.with_interpolation_mode(rerun::components::InterpolationMode::StepAfter)
+        .with_aggregation_policy(rerun::components::AggregationPolicy::Off)
+}
+
+/// The apple looks as annotation classes (id, name, colour).
+fn apple_classes() -> Vec<(u16, &'static str, rerun::Rgba32)> {
+    AppleLook::ALL
+        .iter()
+        .map(|l| {
+            let [r, g, b, a] = l.rgba();
+            (l.class_id(), l.name(), rerun::Rgba32::from_unmultiplied_rgba(r, g, b, a))
+        })
+        .collect()
+}
+
+fn text_level(level: EventLevel) -> &'static str {
+    match level {
+        EventLevel::Debug => rerun::TextLogLevel::DEBUG,
+        EventLevel::Info => rerun::TextLogLevel::INFO,
+        EventLevel::Warn => rerun::TextLogLevel::WARN,
+        EventLevel::Error => rerun::TextLogLevel::ERROR,
+    }
+}
+
+/// Colours of the per-pick series, in [`paths::PICK_SERIES`] order.
+const PICK_SERIES_COLOURS: [[u8; 4]; 8] = [
+    [255, 200, 0, 255],
+    [44, 160, 44, 255],
+    [214, 39, 40, 255],
+    [148, 103, 189, 255],
+    [23, 190, 207, 255],
+    [255, 127, 14, 255],
+    [240, 240, 240, 255],
+    [120, 120, 120, 255],
+];
+
 /// The wire name of a phase, as drawn in the state timeline.
 #[must_use]
 pub fn phase_name(p: ArmPhase) -> &'static str {
@@ -589,7 +771,8 @@ mod tests {
 
     #[test]
     fn a_run_of_equal_values_is_stored_as_its_ends() {
-        let mut b = SeriesBuffer::default();
+        // One sample per display frame.
+        let mut b = SeriesBuffer { gap_s: 3.0, ..SeriesBuffer::default() };
         for (t, v) in [(0.0, 1.0), (1.0, 1.0), (2.0, 1.0), (3.0, 2.0), (4.0, 2.0)] {
             b.push("x", t, v);
         }
@@ -598,6 +781,25 @@ mod tests {
         assert_eq!(p.times, [0.0, 2.0, 3.0], "the first and last of the run of ones, then the two");
         assert_eq!(p.values, [1.0, 1.0, 2.0]);
         assert_eq!(p.held, Some((4.0, 2.0)), "the last sample waits for the next change or the send");
+    }
+
+    #[test]
+    fn a_line_with_no_sample_for_more_than_three_frames_is_broken() {
+        let mut b = SeriesBuffer::default();
+        let frame = 1.0 / 30.0;
+        b.push("x", 0.0, 1.0);
+        b.push("x", frame, 2.0);
+        b.push("x", 2.0 * frame, 2.0);
+        b.push("x", 10.0 * frame, 3.0);
+        let p = &b.series["x"];
+        assert_eq!(p.times.len(), 5, "{:?} {:?}", p.times, p.values);
+        assert_eq!(p.values[..3], [1.0, 2.0, 2.0], "the held 2 goes out before the break");
+        assert!(p.values[3].is_nan() && p.times[3] > 2.0 * frame && p.times[3] < 10.0 * frame, "a NaN inside the gap");
+        assert_eq!(p.values[4], 3.0);
+        // Points are events: never broken.
+        b.push_event("e", 0.0, 1.0);
+        b.push_event("e", 10.0, 2.0);
+        assert_eq!(b.series["e"].values, [1.0, 2.0]);
     }
 
     fn memory_view() -> (BankView, rerun::sink::MemorySinkStorage, BankConfig) {

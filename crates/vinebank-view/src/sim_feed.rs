@@ -18,6 +18,8 @@ pub struct SimRecorder {
     last_tick_us: f64,
     error: Option<ViewError>,
     liveliness_heard: bool,
+    /// Pick reports of the world already folded in.
+    reports_seen: usize,
 }
 
 /// The look, owner and reason of a coordinator state.
@@ -38,10 +40,20 @@ impl SimRecorder {
     /// 0.1..=1000). Call [`Self::finish`] at the end: dropping it instead
     /// loses the series not yet sent.
     #[must_use]
-    pub fn new(view: BankView, world: &World, display_rate_hz: f64) -> Self {
+    pub fn new(mut view: BankView, world: &World, display_rate_hz: f64) -> Self {
         let rate = if display_rate_hz.is_finite() { display_rate_hz.clamp(0.1, 1000.0) } else { 30.0 };
+        view.set_display_period_s(1.0 / rate);
         let book = ViewBook::new(world.arms.iter().map(|a| a.agent.arm()));
-        Self { view, book, period_s: 1.0 / rate, next_frame_s: 0.0, last_tick_us: 0.0, error: None, liveliness_heard: false }
+        Self {
+            view,
+            book,
+            period_s: 1.0 / rate,
+            next_frame_s: 0.0,
+            last_tick_us: 0.0,
+            error: None,
+            liveliness_heard: false,
+            reports_seen: world.pick_reports.len(),
+        }
     }
 
     /// The book as last filled.
@@ -57,6 +69,11 @@ impl SimRecorder {
                 self.book.arm_status(s);
             }
         }
+        // The reports first: the book still has their apples assigned (a pick outlasts a frame).
+        for r in world.pick_reports.iter().skip(self.reports_seen) {
+            self.book.pick_report(r);
+        }
+        self.reports_seen = world.pick_reports.len();
         // Until the coordinator has heard of some arm, "not alive" means "not heard yet".
         self.liveliness_heard |= world.coordinator.arms().any(|s| s.alive);
         if self.liveliness_heard {
@@ -78,6 +95,11 @@ impl SimRecorder {
         if let Err(e) = self.view.frame(world.time_s, &mut self.book) {
             self.error = Some(e);
         }
+    }
+
+    /// Sets the run's summary (markdown, static): see [`BankView::summary`].
+    pub fn summary(&mut self, markdown: &str) -> Result<(), ViewError> {
+        self.view.summary(markdown)
     }
 
     /// Draws the last frame and flushes: call once the run is over.

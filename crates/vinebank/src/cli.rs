@@ -40,7 +40,7 @@ pub enum Command {
     /// One arm's agent over Zenoh: control loop, state, liveliness, watchdog.
     Agent(AgentArgs),
     /// The coordinator over Zenoh: assigns apples, re-plans on liveliness.
-    Coordinator(DeployArgs),
+    Coordinator(CoordinatorArgs),
     /// The scene over Zenoh: row, platform and vision of the simulation.
     Scene(SceneArgs),
     /// The bank's Zenoh router (listens where `[zenoh] connect.endpoints` point).
@@ -77,6 +77,27 @@ pub struct PlanBenchArgs {
     /// The table as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Also write one Rerun recording holding the first `--rrd-scenes`
+    /// scenes of every policy, each under `runs/<policy>-<seed>/`, side by side.
+    #[arg(long, value_name = "FILE")]
+    pub rrd: Option<PathBuf>,
+    /// Scenes per policy that go into the recording (the others still run).
+    #[arg(long, default_value_t = 2, value_name = "N")]
+    pub rrd_scenes: usize,
+    /// Frames per simulated second in the recording.
+    #[arg(long, default_value_t = 10.0, value_name = "HZ")]
+    pub rrd_rate_hz: f64,
+}
+
+/// `vinebank coordinator ...`
+#[derive(Debug, Args)]
+pub struct CoordinatorArgs {
+    /// The bank.
+    #[command(flatten)]
+    pub deploy: DeployArgs,
+    /// At exit, write the harvest log (CSV, one row per detected apple) here, and a per-tree summary beside it.
+    #[arg(long, value_name = "FILE")]
+    pub harvest_log: Option<PathBuf>,
 }
 
 /// The bank config every deployment command reads.
@@ -143,6 +164,9 @@ pub struct UpArgs {
     /// Pass to the scene: write its report here at exit.
     #[arg(long, value_name = "FILE")]
     pub scene_report: Option<PathBuf>,
+    /// Pass to the coordinator: write the harvest log (CSV) here at exit, and a per-tree summary beside it.
+    #[arg(long, value_name = "FILE")]
+    pub harvest_log: Option<PathBuf>,
 }
 
 /// `vinebank status ...`
@@ -249,6 +273,9 @@ pub struct SimArgs {
     /// Write the report as JSON.
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
+    /// Write the harvest log (CSV, one row per detected apple) here, and a per-tree summary beside it (`<stem>-trees.csv`).
+    #[arg(long, value_name = "FILE")]
+    pub harvest_log: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,

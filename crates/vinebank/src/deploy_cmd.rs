@@ -88,8 +88,8 @@ fn control_rate_hz(bank: &BankConfig, arm: u16) -> f64 {
 }
 
 /// `vinebank coordinator`
-pub fn coordinator(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
-    let bank = load_bank(args.config.as_deref(), arm_config)?;
+pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>) -> Result<()> {
+    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
     let stop = stop_on_signals()?;
     let transport = open_transport(&bank)?;
     eprintln!("coordinator {}: bank {} with {} arms up", std::process::id(), bank.name, bank.arms.len());
@@ -104,6 +104,10 @@ pub fn coordinator(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
         st.replan_max_us,
         st.malformed_messages
     );
+    if let Some(path) = &args.harvest_log {
+        let trees = crate::harvest_log::write(path, &s.harvest, &bank)?;
+        eprintln!("coordinator {}: harvest log {} (per tree: {})", std::process::id(), path.display(), trees.display());
+    }
     Ok(())
 }
 
@@ -210,7 +214,12 @@ pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
             nodes.push(spawn("router".into(), &["router".into()])?);
             wait_for_router(&bank)?;
         }
-        nodes.push(spawn("coordinator".into(), &["coordinator".into()])?);
+        let mut coordinator = vec!["coordinator".to_owned()];
+        if let Some(h) = &args.harvest_log {
+            coordinator.push("--harvest-log".into());
+            coordinator.push(h.display().to_string());
+        }
+        nodes.push(spawn("coordinator".into(), &coordinator)?);
         let mut scene = vec!["scene".to_owned(), "--seed".to_owned(), args.seed.to_string()];
         if let Some(r) = &args.scene_report {
             scene.push("--report".into());

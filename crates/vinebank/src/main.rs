@@ -5,6 +5,7 @@ mod bench_net;
 mod cli;
 mod commands;
 mod deploy_cmd;
+mod harvest_log;
 mod plan_bench;
 mod record_cmd;
 mod sim_cmd;

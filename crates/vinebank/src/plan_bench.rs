@@ -2,10 +2,12 @@
 //! policy, each run measured against its own upper bounds.
 
 use crate::cli::PlanBenchArgs;
-use anyhow::{Result, ensure};
+use anyhow::{Context, Result, ensure};
 use serde::Serialize;
 use std::time::Instant;
 use vinebank_sim::{Observer, Report, SimOptions, World};
+use vinebank_view::blueprint::RunTab;
+use vinebank_view::{RunsRecording, SimRecorder, paths};
 
 /// Times every coordinator tick that re-planned (the world reads no clock).
 #[derive(Default)]
@@ -21,6 +23,58 @@ impl Observer for ReplanTimer {
         tick();
         self.samples_us.push(t.elapsed().as_secs_f64() * 1e6);
     }
+}
+
+/// Both observers of a recorded run: the tick timer and the recorder.
+struct TimedRecorder<'a> {
+    timer: &'a mut ReplanTimer,
+    recorder: SimRecorder,
+}
+
+impl Observer for TimedRecorder<'_> {
+    fn on_step(&mut self, world: &World) {
+        self.recorder.on_step(world);
+    }
+
+    fn around_coordinator_tick(&mut self, tick: &mut dyn FnMut()) {
+        let t = Instant::now();
+        self.recorder.around_coordinator_tick(tick);
+        self.timer.samples_us.push(t.elapsed().as_secs_f64() * 1e6);
+    }
+}
+
+/// Runs `world` drawn into `rec` under `runs/<policy>-<seed>/`, with its summary.
+fn record_run(runs: &RunsRecording, world: &mut World, timer: &mut ReplanTimer, rate_hz: f64) -> Result<Report> {
+    let view = runs.view(&paths::run(&world.bank.coordinator.policy, world.seed))?;
+    let mut observer = TimedRecorder { timer, recorder: SimRecorder::new(view, world, rate_hz) };
+    let report = world.run(&mut observer);
+    let mut recorder = observer.recorder;
+    recorder.summary(&run_summary(&report))?;
+    recorder.finish(world)?;
+    Ok(report)
+}
+
+/// A run's summary as markdown: what a reader compares first.
+fn run_summary(r: &Report) -> String {
+    format!(
+        "**{}**, seed {}\n\n\
+         - picked **{}** of {} pickable apples ({:.1} %)\n\
+         - **{:.0} apples per hour** (bound {:.0})\n\
+         - gap to bound {:.1} % (at most {} apples)\n\
+         - mean cycle {:.2} s ({:.2}x its physical bound), {:.0} s simulated\n",
+        r.policy,
+        r.seed,
+        r.apples_picked,
+        r.apples_pickable,
+        100.0 * r.picked_share_of_pickable,
+        r.apples_per_hour,
+        r.upper_bound_apples_per_hour,
+        100.0 * r.gap_to_bound,
+        r.upper_bound_apples,
+        r.mean_cycle_s,
+        r.mean_cycle_bound_ratio,
+        r.sim_duration_s,
+    )
 }
 
 /// One policy's figures over the scenes.
@@ -87,15 +141,33 @@ pub fn plan_bench(args: &PlanBenchArgs, arm_config: Option<&std::path::Path>) ->
         vec![args.policy.clone()]
     };
     let seeds: Vec<u64> = (0..args.scenes as u64).map(|i| args.first_seed + i).collect();
+    let recorded = seeds.len().min(args.rrd_scenes);
+    let runs_rrd = match &args.rrd {
+        Some(path) => {
+            ensure!(args.rrd_rate_hz.is_finite() && args.rrd_rate_hz > 0.0, "--rrd-rate-hz {} must be a positive number", args.rrd_rate_hz);
+            let runs: Vec<RunTab> = seeds[..recorded]
+                .iter()
+                .flat_map(|seed| {
+                    policies.iter().map(move |p| RunTab { tab: format!("seed {seed}"), title: p.clone(), root: paths::run(p, *seed) })
+                })
+                .collect();
+            Some(RunsRecording::create(path, &bank, &runs)?)
+        }
+        None => None,
+    };
     let mut rows = Vec::new();
     for policy in &policies {
         let mut reports: Vec<Report> = Vec::new();
         let mut timer = ReplanTimer::default();
-        for &seed in &seeds {
+        for (i, &seed) in seeds.iter().enumerate() {
             let mut b = bank.clone();
             b.coordinator.policy.clone_from(policy);
             let mut world = World::new(b, SimOptions { seed, duration_s: None });
-            reports.push(world.run(&mut timer));
+            let report = match runs_rrd.as_ref().filter(|_| i < recorded) {
+                Some(runs) => record_run(runs, &mut world, &mut timer, args.rrd_rate_hz)?,
+                None => world.run(&mut timer),
+            };
+            reports.push(report);
             if !args.json {
                 eprint!(".");
             }
@@ -124,6 +196,16 @@ pub fn plan_bench(args: &PlanBenchArgs, arm_config: Option<&std::path::Path>) ->
             interference_violations: reports.iter().map(|r| r.interference_violations).sum(),
             double_picks: reports.iter().map(|r| r.double_picks).sum(),
         });
+    }
+    if let (Some(runs), Some(path)) = (runs_rrd, &args.rrd) {
+        runs.finish().context("cannot finish the recording")?;
+        let mb = std::fs::metadata(path).map_or(0.0, |m| m.len() as f64 / 1e6);
+        eprintln!(
+            "\nrecording {} ({mb:.1} MB): {} runs under runs/<policy>-<seed>/, one tab per scene; view it with `rerun {}`",
+            path.display(),
+            recorded * policies.len(),
+            path.display()
+        );
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);

@@ -78,6 +78,10 @@ pub fn sim(args: &SimArgs, arm_config: Option<&Path>) -> Result<()> {
         let text = serde_json::to_string_pretty(&report)?;
         std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
     }
+    if let Some(path) = &args.harvest_log {
+        let trees = crate::harvest_log::write(path, &crate::harvest_log::rows_of(&world.coordinator, &world.bank), &world.bank)?;
+        println!("  harvest log           {} (per tree: {})", path.display(), trees.display());
+    }
     if let Some(v) = view {
         print_view_summary(&args.view, &v.context("recording the view")?, report.sim_duration_s);
     }
