@@ -105,10 +105,12 @@ impl Deployment {
         wait_until(Duration::from_secs(20), "the router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
     }
 
-    /// Router, coordinator, scene (report to `scene.json`) and every arm's agent.
+    /// Router, coordinator (harvest log to `harvest.csv` at exit), scene
+    /// (report to `scene.json`) and every arm's agent.
     pub fn start_all(&mut self, arms: &[u16]) {
         self.start_router();
-        self.spawn("coordinator", &["coordinator"]);
+        let log = self.file("harvest.csv").display().to_string();
+        self.spawn("coordinator", &["coordinator", "--harvest-log", &log]);
         let report = self.file("scene.json").display().to_string();
         self.spawn("scene", &["scene", "--report", &report]);
         for a in arms {

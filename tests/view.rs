@@ -176,6 +176,18 @@ fn record_of_a_bank_of_processes_holds_the_same_view() {
     check_series_tell_the_truth(&r, "time", DISPLAY_FRAME_NS);
     assert_eq!(check_apple_stories(&r, "time"), n["picked"]);
     check_pick_phases(&r, "time", &[0, 1, 2]);
+    // The deployed coordinator's harvest log, written at exit, holds the same book.
+    assert!(d.terminate("coordinator"), "{}", d.log("coordinator"));
+    let log = std::fs::read_to_string(d.file("harvest.csv")).unwrap_or_else(|e| panic!("{e}\n{}", d.log("coordinator")));
+    let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|c| *c == "outcome").unwrap();
+    let mut logged: BTreeMap<&str, usize> = STATES.iter().map(|k| (*k, 0)).collect();
+    for l in log.lines().skip(1) {
+        let outcome = l.split(',').nth(col).unwrap();
+        *logged.get_mut(outcome).unwrap_or_else(|| panic!("unknown outcome in {l}")) += 1;
+    }
+    assert_eq!(logged, want, "the harvest log vs the coordinator's book");
+    assert!(d.file("harvest-trees.csv").exists(), "the per-tree summary sits beside it");
     assert!(r.texts("events").iter().any(|t| t.contains(" picked apple ")), "pick outcomes are text events");
 }
 
