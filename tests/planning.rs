@@ -32,7 +32,13 @@ fn every_policy_keeps_the_rules_and_stays_under_its_bounds() {
             assert_eq!(r.picks_outside_workspace, 0, "{at}");
             assert_eq!(r.interference_violations, 0, "{at}: arms touched (closest {:.3} m)", r.closest_bodies_m);
             assert!(r.apples_pickable <= r.apples_reachable, "{at}");
-            assert!(r.apples_picked <= r.upper_bound_apples, "{at}: picked {} above the bound {}", r.apples_picked, r.upper_bound_apples);
+            assert!(
+                r.apples_picked_pickable <= r.upper_bound_apples,
+                "{at}: picked {} pickable apples, above the bound {}",
+                r.apples_picked_pickable,
+                r.upper_bound_apples
+            );
+            assert!(r.apples_picked_pickable <= r.apples_picked && r.gap_to_bound >= 0.0, "{at}");
             assert!(r.upper_bound_apples <= r.apples_pickable, "{at}");
             assert!(r.apples_per_hour <= r.upper_bound_apples_per_hour, "{at}: {} /h above the bound", r.apples_per_hour);
             assert!(r.grasp_attempts as usize >= r.apples_picked, "{at}: every pick closed the gripper at least once");

@@ -442,7 +442,11 @@ fn plan_bench_records_the_runs_side_by_side_with_their_summaries() {
         let docs = r.documents(&format!("{root}/summary"));
         assert_eq!(docs.len(), 1, "{root}: one summary");
         assert!(docs[0].contains(&format!("**{policy}**, seed 100")), "{}", docs[0]);
-        assert!(docs[0].contains(&format!("picked **{picked}** of ")), "{root}: the summary counts what was drawn ({picked}): {}", docs[0]);
+        assert!(
+            docs[0].contains(&format!("picked **{picked}** apples, ")),
+            "{root}: the summary counts what was drawn ({picked}): {}",
+            docs[0]
+        );
         for key in ["apples per hour", "gap to bound"] {
             assert!(docs[0].contains(key), "{}", docs[0]);
         }

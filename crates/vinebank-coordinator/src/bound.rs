@@ -3,8 +3,11 @@
 //!
 //! * [`upper_bound_apples`]: the most pickable apples any policy could pick
 //!   with this run's platform motion. An apple counts for an arm only if
-//!   the platform spends at least that pick's physical bound inside the
-//!   arm's window on it; each arm picks at most as many apples as its
+//!   the platform spends at least the gripper's closing time inside the
+//!   arm's window on it, widened by the grasp radius (growing and steering
+//!   may start before the window, while the platform brings the fruit in;
+//!   reeling in happens wherever the platform is by then); each arm grasps
+//!   at most one more apple than its
 //!   busiest possible time (the platform's time inside any of its windows)
 //!   allows at its quickest pick; shared apples count once.
 //! * [`upper_bound_apples_per_hour`]: every arm busy all the time, each pick
@@ -80,17 +83,26 @@ pub struct BoundArm {
     pub pick_time: PickTimeModel,
 }
 
-/// The quickest physical pick of `apple` by `arm` anywhere in `window`, s.
+/// The quickest physical pick of `apple` by `arm` anywhere in `window`:
+/// (until the gripper holds it, the whole pick), s, each the least over
+/// the window's ends and the point abeam.
 #[must_use]
-pub fn quickest_pick_s(arm: &BoundArm, apple: &BoundApple, window: &Window) -> f64 {
+pub fn quickest_pick(arm: &BoundArm, apple: &BoundApple, window: &Window) -> (f64, f64) {
     let abeam = arm.reach.abeam_x_m(&apple.world_m).clamp(window.from_x_m, window.to_x_m);
     [window.from_x_m, abeam, window.to_x_m]
         .iter()
         .map(|&x| {
             let target = ArmPose::from_cartesian(&arm.reach.to_arm(&apple.world_m, x));
-            arm.pick_time.bound(arm.pick_time.home_length_m, &target, 0.0).total_s
+            let b = arm.pick_time.bound(arm.pick_time.home_length_m, &target, 0.0);
+            (b.total_s - b.reel_s - b.home_s, b.total_s)
         })
-        .fold(f64::INFINITY, f64::min)
+        .fold((f64::INFINITY, f64::INFINITY), |a, b| (a.0.min(b.0), a.1.min(b.1)))
+}
+
+/// The quickest whole physical pick of `apple` by `arm` anywhere in `window`, s.
+#[must_use]
+pub fn quickest_pick_s(arm: &BoundArm, apple: &BoundApple, window: &Window) -> f64 {
+    quickest_pick(arm, apple, window).1
 }
 
 /// The most apples any policy could pick from `apples` with the platform
@@ -105,10 +117,11 @@ pub fn upper_bound_apples(arms: &[BoundArm], apples: &[BoundApple], path: &PathT
         let mut spans = Vec::new();
         for (i, a) in apples.iter().enumerate() {
             let fits = a.windows.iter().filter(|w| w.arm == arm.reach.arm).any(|w| {
-                let need = quickest_pick_s(arm, a, w);
-                let ok = path.seconds_within(w.from_x_m, w.to_x_m) >= need;
+                let whole_s = quickest_pick_s(arm, a, w);
+                let r = arm.pick_time.grasp_radius_m;
+                let ok = path.seconds_within(w.from_x_m - r, w.to_x_m + r) >= arm.pick_time.gripper_close_time_s;
                 if ok {
-                    quickest = quickest.min(need);
+                    quickest = quickest.min(whole_s);
                     spans.push((w.from_x_m, w.to_x_m));
                 }
                 ok
@@ -119,8 +132,9 @@ pub fn upper_bound_apples(arms: &[BoundArm], apples: &[BoundApple], path: &PathT
             }
         }
         if count > 0 {
-            let capacity = (path.seconds_within_any(&spans) / quickest.max(1e-6)).floor() as usize;
-            total += count.min(capacity.max(1));
+            // Grasps at least a whole quickest pick apart, all inside the windows' time (the last one's reel-in may end after it).
+            let capacity = (path.seconds_within_any(&spans) / quickest.max(1e-6)).floor() as usize + 1;
+            total += count.min(capacity);
         }
     }
     total.min(eligible_any.len())
@@ -155,6 +169,22 @@ mod tests {
     fn apple(arm: &BoundArm, x: f64) -> BoundApple {
         let world = Vector3::new(x, 1.4, 1.4);
         BoundApple { world_m: world, windows: crate::reach::windows_for_all(&[arm.reach], &world) }
+    }
+
+    #[test]
+    fn an_apple_counts_when_the_window_holds_the_gripper_closing_not_the_whole_pick() {
+        let a = arm();
+        let apple = apple(&a, 1.2);
+        let (until_held_s, whole_s) = quickest_pick(&a, &apple, &apple.windows[0]);
+        assert!(until_held_s > a.pick_time.gripper_close_time_s && whole_s > until_held_s + 1.0, "{until_held_s} {whole_s}");
+        // The platform stands abeam a little longer than the gripper takes to close, much less than the whole pick
+        // (the arm may have grown towards the fruit while the platform brought it in).
+        let mut p = PathTime::new(-5.0, 10.0);
+        p.add(a.reach.abeam_x_m(&apple.world_m), a.pick_time.gripper_close_time_s + 0.01);
+        assert_eq!(upper_bound_apples(&[a], std::slice::from_ref(&apple), &p), 1, "a fruit held in time is a pick");
+        let mut brief = PathTime::new(-5.0, 10.0);
+        brief.add(a.reach.abeam_x_m(&apple.world_m), 0.5 * a.pick_time.gripper_close_time_s);
+        assert_eq!(upper_bound_apples(&[a], std::slice::from_ref(&apple), &brief), 0, "too brief to close the gripper");
     }
 
     #[test]

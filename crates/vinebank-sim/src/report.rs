@@ -67,12 +67,17 @@ pub struct Report {
     pub policy: String,
     /// Apples reachable and graspable as they really are, and detected at least once.
     pub apples_pickable: usize,
-    /// Picked share of the pickable apples.
+    /// Pickable apples that were picked (an apple just outside every cone
+    /// that the gripper still caught within its grasp radius is picked but
+    /// not pickable, so this can be less than `apples_picked`).
+    pub apples_picked_pickable: usize,
+    /// `apples_picked_pickable / apples_pickable`.
     pub picked_share_of_pickable: f64,
     /// The most pickable apples any policy could pick with this run's
     /// platform motion (a relaxation, see the coordinator's `bound` module).
     pub upper_bound_apples: usize,
-    /// `1 - picked / upper_bound_apples`.
+    /// `1 - apples_picked_pickable / upper_bound_apples` (never below 0: the
+    /// bound counts pickable apples only).
     pub gap_to_bound: f64,
     /// Every arm busy all the time at its physical per-pick bound.
     pub upper_bound_apples_per_hour: f64,

@@ -487,6 +487,7 @@ impl World {
             })
             .collect();
         let upper_bound = upper_bound_apples(&bound_arms, &bound_apples, &self.path_time);
+        let picked_pickable = pickable.iter().filter(|a| is_picked(a.id)).count();
         let attempts: u32 = self.coordinator.arms().map(|s| s.grasp_attempts).sum();
         Report {
             seed: self.seed,
@@ -513,9 +514,10 @@ impl World {
             per_arm,
             policy: self.coordinator.policy_name().to_owned(),
             apples_pickable: pickable.len(),
-            picked_share_of_pickable: if pickable.is_empty() { 0.0 } else { picked as f64 / pickable.len() as f64 },
+            apples_picked_pickable: picked_pickable,
+            picked_share_of_pickable: if pickable.is_empty() { 0.0 } else { picked_pickable as f64 / pickable.len() as f64 },
             upper_bound_apples: upper_bound,
-            gap_to_bound: if upper_bound > 0 { 1.0 - picked as f64 / upper_bound as f64 } else { 0.0 },
+            gap_to_bound: if upper_bound > 0 { 1.0 - picked_pickable as f64 / upper_bound as f64 } else { 0.0 },
             upper_bound_apples_per_hour: upper_bound_apples_per_hour(&bound_arms, &bound_apples),
             phase_means_s: self.coordinator.phase_means_s(),
             mean_cycle_bound_ratio: self.coordinator.mean_cycle_bound_ratio(),

@@ -58,13 +58,14 @@ fn record_run(runs: &RunsRecording, world: &mut World, timer: &mut ReplanTimer, 
 fn run_summary(r: &Report) -> String {
     format!(
         "**{}**, seed {}\n\n\
-         - picked **{}** of {} pickable apples ({:.1} %)\n\
+         - picked **{}** apples, {} of the {} pickable ({:.1} %)\n\
          - **{:.0} apples per hour** (bound {:.0})\n\
          - gap to bound {:.1} % (at most {} apples)\n\
          - mean cycle {:.2} s ({:.2}x its physical bound), {:.0} s simulated\n",
         r.policy,
         r.seed,
         r.apples_picked,
+        r.apples_picked_pickable,
         r.apples_pickable,
         100.0 * r.picked_share_of_pickable,
         r.apples_per_hour,

@@ -156,7 +156,12 @@ fn print_summary(r: &Report) {
         100.0 * r.picked_share_of_reachable,
         100.0 * r.picked_share_of_pickable
     );
-    println!("  upper bound           {:>6}   (gap to bound {:.1} %)", r.upper_bound_apples, 100.0 * r.gap_to_bound);
+    println!(
+        "  upper bound           {:>6}   (pickable apples; {} of them picked, gap to bound {:.1} %)",
+        r.upper_bound_apples,
+        r.apples_picked_pickable,
+        100.0 * r.gap_to_bound
+    );
     println!("  missed                {:>6}", r.apples_missed);
     println!("  failed                {:>6}", r.apples_failed);
     println!("  unreachable           {:>6}   (detected, no arm can hold it)", r.apples_unreachable);
