@@ -176,7 +176,9 @@ fn record_of_a_bank_of_processes_holds_the_same_view() {
     check_series_tell_the_truth(&r, "time", DISPLAY_FRAME_NS);
     assert_eq!(check_apple_stories(&r, "time"), n["picked"]);
     check_pick_phases(&r, "time", &[0, 1, 2]);
-    // The deployed coordinator's harvest log, written at exit, holds the same book.
+    // The deployed coordinator wrote its harvest log when the harvest finished (before the recorder saw the closed
+    // book), and again at exit; it holds the same book.
+    assert!(d.file("harvest.csv").exists(), "written when the harvest finished\n{}", d.log("coordinator"));
     assert!(d.terminate("coordinator"), "{}", d.log("coordinator"));
     let log = std::fs::read_to_string(d.file("harvest.csv")).unwrap_or_else(|e| panic!("{e}\n{}", d.log("coordinator")));
     let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();

@@ -12,6 +12,7 @@ use crate::timing::Samples;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
 use vinebank_coordinator::Coordinator;
+use vinebank_coordinator::harvest_log::HarvestRow;
 use vinebank_msg::{CoordinatorStatusReport, Detections, Message, TopicFilter, TopicKind, encode, status_to_json};
 use vinebank_transport::{LivelinessEvent, Peer, Received, Transport};
 
@@ -23,11 +24,28 @@ pub struct CoordinatorSummary {
     /// Re-plan latency samples (the last few thousand), us.
     pub replan_us: Vec<f64>,
     /// The harvest log: one row per apple in the book.
-    pub harvest: Vec<vinebank_coordinator::harvest_log::HarvestRow>,
+    pub harvest: Vec<HarvestRow>,
 }
 
 /// Runs the coordinator of `bank` until `stop` is set.
-pub fn run_coordinator<T: Transport>(mut transport: T, bank: &BankConfig, stop: &StopFlag) -> Result<CoordinatorSummary, NodeError> {
+pub fn run_coordinator<T: Transport>(transport: T, bank: &BankConfig, stop: &StopFlag) -> Result<CoordinatorSummary, NodeError> {
+    run_coordinator_with(transport, bank, stop, &mut |_| {})
+}
+
+/// The harvest log of `core` for `bank`'s row.
+fn harvest_rows(core: &Coordinator, bank: &BankConfig) -> Vec<HarvestRow> {
+    vinebank_coordinator::harvest_log::harvest_rows(core, &bank.orchard.trunks_x_m(), bank.orchard.tree_spacing_m)
+}
+
+/// [`run_coordinator`], handing the harvest log to `on_finished` each time
+/// the harvest finishes and the book is closed (so that a grower's record
+/// exists before the process is stopped, or killed).
+pub fn run_coordinator_with<T: Transport>(
+    mut transport: T,
+    bank: &BankConfig,
+    stop: &StopFlag,
+    on_finished: &mut dyn FnMut(&[HarvestRow]),
+) -> Result<CoordinatorSummary, NodeError> {
     let mut core = Coordinator::for_bank(bank)?;
     let subs = [
         transport.subscribe(TopicFilter::all(TopicKind::ArmState))?,
@@ -94,6 +112,7 @@ pub fn run_coordinator<T: Transport>(mut transport: T, bank: &BankConfig, stop: 
             let finished = core.harvest_finished(now_s);
             if finished && !closed {
                 core.close(now_s);
+                on_finished(&harvest_rows(&core, bank));
             }
             closed = finished;
         }
@@ -107,6 +126,6 @@ pub fn run_coordinator<T: Transport>(mut transport: T, bank: &BankConfig, stop: 
     }
     let now_s = wall_now_s();
     let _ = transport.undeclare_alive(Peer::Coordinator);
-    let harvest = vinebank_coordinator::harvest_log::harvest_rows(&core, &bank.orchard.trunks_x_m(), bank.orchard.tree_spacing_m);
+    let harvest = harvest_rows(&core, bank);
     Ok(CoordinatorSummary { status: status(&core, &replan_us, now_s), replan_us: replan_us.window().to_vec(), harvest })
 }

@@ -26,7 +26,7 @@ pub mod timing;
 
 pub use agent_node::{AgentSummary, run_agent};
 pub use clock::{StopFlag, wall_now_s};
-pub use coordinator_node::{CoordinatorSummary, run_coordinator};
+pub use coordinator_node::{CoordinatorSummary, run_coordinator, run_coordinator_with};
 pub use scene_node::{SceneReport, run_scene};
 
 /// What stops a node.

@@ -93,7 +93,16 @@ pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>
     let stop = stop_on_signals()?;
     let transport = open_transport(&bank)?;
     eprintln!("coordinator {}: bank {} with {} arms up", std::process::id(), bank.name, bank.arms.len());
-    let s = vinebank_node::run_coordinator(transport, &bank, &stop)?;
+    let pid = std::process::id();
+    let mut on_finished = |rows: &[vinebank_coordinator::harvest_log::HarvestRow]| {
+        if let Some(path) = &args.harvest_log {
+            match crate::harvest_log::write(path, rows, &bank) {
+                Ok(_) => eprintln!("coordinator {pid}: harvest finished: log written to {}", path.display()),
+                Err(e) => eprintln!("coordinator {pid}: harvest finished, but the log could not be written: {e:#}"),
+            }
+        }
+    };
+    let s = vinebank_node::run_coordinator_with(transport, &bank, &stop, &mut on_finished)?;
     let st = &s.status;
     eprintln!(
         "coordinator {}: stopped: apples {}; {} re-plans (p50 {:.0} us, max {:.0} us); {} malformed messages",
