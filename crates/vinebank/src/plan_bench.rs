@@ -9,19 +9,35 @@ use vinebank_sim::{Observer, Report, SimOptions, World};
 use vinebank_view::blueprint::RunTab;
 use vinebank_view::{RunsRecording, SimRecorder, paths};
 
-/// Times every coordinator tick that re-planned (the world reads no clock).
+/// Times every coordinator tick that re-planned (the world reads no clock;
+/// a tick with nothing new to plan is not a sample).
 #[derive(Default)]
 struct ReplanTimer {
     samples_us: Vec<f64>,
+    /// The last tick's duration, until the step's end tells whether it re-planned.
+    last_tick_us: Option<f64>,
+    replans_seen: u64,
 }
 
 impl Observer for ReplanTimer {
-    fn on_step(&mut self, _world: &World) {}
+    fn on_step(&mut self, world: &World) {
+        let replans = world.coordinator.stats().replans;
+        if replans < self.replans_seen {
+            // A new scene's world.
+            self.replans_seen = 0;
+        }
+        if let Some(us) = self.last_tick_us.take()
+            && replans > self.replans_seen
+        {
+            self.samples_us.push(us);
+        }
+        self.replans_seen = replans;
+    }
 
     fn around_coordinator_tick(&mut self, tick: &mut dyn FnMut()) {
         let t = Instant::now();
         tick();
-        self.samples_us.push(t.elapsed().as_secs_f64() * 1e6);
+        self.last_tick_us = Some(t.elapsed().as_secs_f64() * 1e6);
     }
 }
 
@@ -33,13 +49,14 @@ struct TimedRecorder<'a> {
 
 impl Observer for TimedRecorder<'_> {
     fn on_step(&mut self, world: &World) {
+        self.timer.on_step(world);
         self.recorder.on_step(world);
     }
 
     fn around_coordinator_tick(&mut self, tick: &mut dyn FnMut()) {
         let t = Instant::now();
         self.recorder.around_coordinator_tick(tick);
-        self.timer.samples_us.push(t.elapsed().as_secs_f64() * 1e6);
+        self.timer.last_tick_us = Some(t.elapsed().as_secs_f64() * 1e6);
     }
 }
 
@@ -107,7 +124,7 @@ pub struct PolicyRow {
     pub gap_to_bound_max: f64,
     /// ... median scene.
     pub gap_to_bound_median: f64,
-    /// Coordinator tick latency over every scene, median, us.
+    /// Latency of the coordinator ticks that re-planned, over every scene, median, us.
     pub replan_p50_us: f64,
     /// ... 99th percentile, us.
     pub replan_p99_us: f64,
@@ -233,7 +250,7 @@ pub fn plan_bench(args: &PlanBenchArgs, arm_config: Option<&std::path::Path>) ->
         "cycle s",
         "cycle/bound",
         "gap max/med %",
-        "tick p50/p99 us",
+        "replan p50/p99 us",
         "interf"
     );
     for r in &rows {
