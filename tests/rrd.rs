@@ -179,7 +179,12 @@ impl Recording {
     /// Text of every `TextLog` row of `path`.
     #[must_use]
     pub fn texts(&self, path: &str) -> Vec<String> {
-        let component = re_chunk::ComponentIdentifier::from("TextLog:text");
+        self.strings(path, "TextLog:text")
+    }
+
+    /// Every value of the text component `component` of `path` (static or not), in file order.
+    fn strings(&self, path: &str, component: &'static str) -> Vec<String> {
+        let component = re_chunk::ComponentIdentifier::from(component);
         self.chunks
             .iter()
             .filter(|c| c.entity_path().to_string().trim_start_matches('/') == path)
@@ -207,25 +212,11 @@ impl Recording {
     }
 
     /// The first scalar of every `Scalars` row of `path` on `timeline`, in
-    /// time order (rows at one time keep their logged order); a row
-    /// without a value (a cleared one) is NaN.
+    /// time order (rows at one time keep their logged order); an empty
+    /// row is NaN, a null one (a clear) is left out.
     #[must_use]
     pub fn scalar_series(&self, path: &str, timeline: &'static str) -> Series {
-        let component = re_chunk::ComponentIdentifier::from("Scalars:scalars");
-        let name = re_log_types::TimelineName::from(timeline);
-        let mut out: Series = Vec::new();
-        for c in self.chunks.iter().filter(|c| c.entity_path().to_string().trim_start_matches('/') == path) {
-            if !c.timelines().contains_key(&name) {
-                continue;
-            }
-            // Both iterators skip null rows, so they stay aligned.
-            let rows = c.iter_component_indices(name, component).zip(c.iter_component::<rerun::components::Scalar>(component));
-            for ((t, _), v) in rows {
-                out.push((t.as_i64(), v.first().map_or(f64::NAN, |s| s.0.0)));
-            }
-        }
-        out.sort_by_key(|(t, _)| *t);
-        out
+        self.scalar_rows(path, timeline).into_iter().map(|(t, v)| (t, v.first().copied().unwrap_or(f64::NAN))).collect()
     }
 }
 
@@ -244,21 +235,13 @@ impl Recording {
     /// Every `TextDocument:text` value of `path` (static or not), in file order.
     #[must_use]
     pub fn documents(&self, path: &str) -> Vec<String> {
-        let component = re_chunk::ComponentIdentifier::from("TextDocument:text");
-        self.chunks
-            .iter()
-            .filter(|c| c.entity_path().to_string().trim_start_matches('/') == path)
-            .flat_map(|c| {
-                c.iter_component::<rerun::components::Text>(component)
-                    .flat_map(|t| t.iter().map(|x| x.as_str().to_owned()).collect::<Vec<_>>())
-                    .collect::<Vec<_>>()
-            })
-            .collect()
+        self.strings(path, "TextDocument:text")
     }
 }
 
 impl Recording {
-    /// Every `Scalars` row of `path` on `timeline` with all its values, in time order.
+    /// Every `Scalars` row of `path` on `timeline` with all its values, in
+    /// time order (rows at one time keep their logged order; null rows, clears, left out).
     #[must_use]
     pub fn scalar_rows(&self, path: &str, timeline: &'static str) -> Vec<(i64, Vec<f64>)> {
         let component = re_chunk::ComponentIdentifier::from("Scalars:scalars");

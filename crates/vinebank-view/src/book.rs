@@ -279,6 +279,17 @@ impl ViewBook {
         std::mem::take(&mut self.picks)
     }
 
+    /// Forgets everything a drawn frame takes (events, story lines, pick
+    /// timings, the apples-changed flag, re-plan samples): for a caller that
+    /// drew a copy of the book, so that the next frame does not draw them again.
+    pub fn clear_pending(&mut self) {
+        self.events.clear();
+        self.stories.clear();
+        self.picks.clear();
+        self.apples_changed = false;
+        self.replan_samples_us.clear();
+    }
+
     fn story(&mut self, apple: AppleId, level: EventLevel, text: String, outcome: bool) {
         self.stories.push(StoryLine { apple, level, text, outcome });
     }

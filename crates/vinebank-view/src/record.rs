@@ -233,12 +233,7 @@ pub fn run_recorder<T: Transport>(
                 }
                 if sent.is_ok() {
                     // The copy carries them: take them from the book.
-                    let book = feed.book_mut();
-                    book.take_events();
-                    book.take_stories();
-                    book.take_picks();
-                    book.take_apples_changed();
-                    book.take_replan_samples_us();
+                    feed.book_mut().clear_pending();
                 } else {
                     dropped.fetch_add(1, Ordering::Relaxed);
                 }
