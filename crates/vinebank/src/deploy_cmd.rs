@@ -65,9 +65,9 @@ pub fn agent(args: &AgentArgs, arm_config: Option<&Path>) -> Result<()> {
     }
     let stop = stop_on_signals()?;
     let transport = open_transport(&bank)?;
-    eprintln!("agent {}: arm {} of bank {} up ({} Hz control)", std::process::id(), args.arm, bank.name, control_rate_hz(&bank, args.arm));
+    say!("agent {}: arm {} of bank {} up ({} Hz control)", std::process::id(), args.arm, bank.name, control_rate_hz(&bank, args.arm));
     let s = vinebank_node::run_agent(transport, &bank, args.arm, args.seed, &stop)?;
-    eprintln!(
+    say!(
         "agent {}: arm {} stopped: {} picks; control period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us over {} periods ({} scheduling); {} overruns; {} malformed",
         std::process::id(),
         args.arm,
@@ -92,19 +92,19 @@ pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>
     let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
     let stop = stop_on_signals()?;
     let transport = open_transport(&bank)?;
-    eprintln!("coordinator {}: bank {} with {} arms up", std::process::id(), bank.name, bank.arms.len());
+    say!("coordinator {}: bank {} with {} arms up", std::process::id(), bank.name, bank.arms.len());
     let pid = std::process::id();
     let mut on_finished = |rows: &[vinebank_coordinator::harvest_log::HarvestRow]| {
         if let Some(path) = &args.harvest_log {
             match crate::harvest_log::write(path, rows, &bank) {
-                Ok(_) => eprintln!("coordinator {pid}: harvest finished: log written to {}", path.display()),
-                Err(e) => eprintln!("coordinator {pid}: harvest finished, but the log could not be written: {e:#}"),
+                Ok(_) => say!("coordinator {pid}: harvest finished: log written to {}", path.display()),
+                Err(e) => say!("coordinator {pid}: harvest finished, but the log could not be written: {e:#}"),
             }
         }
     };
     let s = vinebank_node::run_coordinator_with(transport, &bank, &stop, &mut on_finished)?;
     let st = &s.status;
-    eprintln!(
+    say!(
         "coordinator {}: stopped: apples {}; {} re-plans (p50 {:.0} us, max {:.0} us); {} malformed messages",
         std::process::id(),
         serde_json::to_string(&st.apples_by_state)?,
@@ -115,7 +115,7 @@ pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>
     );
     if let Some(path) = &args.harvest_log {
         let trees = crate::harvest_log::write(path, &s.harvest, &bank)?;
-        eprintln!("coordinator {}: harvest log {} (per tree: {})", std::process::id(), path.display(), trees.display());
+        say!("coordinator {}: harvest log {} (per tree: {})", std::process::id(), path.display(), trees.display());
     }
     Ok(())
 }
@@ -125,9 +125,9 @@ pub fn scene(args: &SceneArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
     let stop = stop_on_signals()?;
     let transport = open_transport(&bank)?;
-    eprintln!("scene {}: bank {} row (seed {}) up", std::process::id(), bank.name, args.seed);
+    say!("scene {}: bank {} row (seed {}) up", std::process::id(), bank.name, args.seed);
     let r = vinebank_node::run_scene(transport, &bank, args.seed, &stop)?;
-    eprintln!(
+    say!(
         "scene {}: stopped at x {:.2} m: {} apples picked, {} double picks, {} external apples",
         std::process::id(),
         r.platform_x_m,
@@ -146,12 +146,12 @@ pub fn router(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_bank(args.config.as_deref(), arm_config)?;
     let stop = stop_on_signals()?;
     let router = vinebank_zenoh::Router::start(&bank.zenoh)?;
-    eprintln!("router {}: bank {} routing as {}", std::process::id(), bank.name, router.zid());
+    say!("router {}: bank {} routing as {}", std::process::id(), bank.name, router.zid());
     while !stop.is_set() {
         std::thread::sleep(Duration::from_millis(50));
     }
     drop(router);
-    eprintln!("router {}: stopped", std::process::id());
+    say!("router {}: stopped", std::process::id());
     Ok(())
 }
 
@@ -186,7 +186,7 @@ pub fn estop(args: &EstopArgs, arm_config: Option<&Path>) -> Result<()> {
         std::thread::sleep(Duration::from_millis(5));
     }
     t.publish(&m.topic(), &encode(&m))?;
-    eprintln!("emergency stop {}", if args.release { "released" } else { "engaged" });
+    say!("emergency stop {}", if args.release { "released" } else { "engaged" });
     Ok(())
 }
 
@@ -239,7 +239,7 @@ pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
             let sub = ["agent".to_owned(), "--arm".to_owned(), a.id.to_string(), "--seed".to_owned(), args.seed.to_string()];
             nodes.push(spawn(format!("agent {}", a.id), &sub)?);
         }
-        eprintln!("up: {} processes for bank {}; Ctrl-C stops them all", nodes.len(), bank.name);
+        say!("up: {} processes for bank {}; Ctrl-C stops them all", nodes.len(), bank.name);
         watch(&bank, &stop, &mut nodes, args.exit_when_done)
     })();
     // Agents first (they send their last words), then scene and
@@ -249,7 +249,7 @@ pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
     for group in [agents, middle, router] {
         stop_group(group);
     }
-    eprintln!("up: stopped");
+    say!("up: stopped");
     result
 }
 
@@ -296,7 +296,7 @@ fn watch(bank: &BankConfig, stop: &StopFlag, nodes: &mut [Node], exit_when_done:
                 if last_print.elapsed() >= Duration::from_secs(5) {
                     last_print = Instant::now();
                     let alive = s.arms.iter().filter(|a| a.alive).count();
-                    eprintln!(
+                    say!(
                         "up: x {:.2} m, arms alive {alive}/{}, apples {}",
                         s.platform_x_m,
                         s.arms.len(),
@@ -304,7 +304,7 @@ fn watch(bank: &BankConfig, stop: &StopFlag, nodes: &mut [Node], exit_when_done:
                     );
                 }
                 if exit_when_done && s.finished {
-                    eprintln!("up: the harvest is finished: apples {}", serde_json::to_string(&s.apples_by_state)?);
+                    say!("up: the harvest is finished: apples {}", serde_json::to_string(&s.apples_by_state)?);
                     return Ok(());
                 }
             }
@@ -331,7 +331,7 @@ fn stop_group(mut group: Vec<&mut Node>) {
             std::thread::sleep(Duration::from_millis(20));
         }
         if matches!(n.child.try_wait(), Ok(None)) {
-            eprintln!("up: {} did not stop within {} s: killed", n.name, STOP_GRACE.as_secs());
+            say!("up: {} did not stop within {} s: killed", n.name, STOP_GRACE.as_secs());
             let _ = n.child.kill();
             let _ = n.child.wait();
         }

@@ -1,6 +1,19 @@
 //! `vinebank`: the command-line edge of the project. Only this crate knows
 //! clap and anyhow; everything it runs lives in the pure crates.
 
+/// Writes one line to stderr in a single `write` call, so that the lines of
+/// the processes `vinebank up` starts on one shared stderr never interleave
+/// (`eprintln!` writes a line in pieces, and two agents stopping together
+/// mixed theirs).
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let mut line = format!($($arg)*);
+        line.push('\n');
+        let _ = std::io::stderr().lock().write_all(line.as_bytes());
+    }};
+}
+
 mod bench_net;
 mod cli;
 mod commands;
@@ -26,7 +39,7 @@ fn main() -> ExitCode {
             // One clear line: clap's first line, without the usage block.
             let rendered = e.render().to_string();
             let first = rendered.lines().find(|l| !l.trim().is_empty()).unwrap_or("error: bad arguments");
-            eprintln!("{first} (see `vinebank --help`)");
+            say!("{first} (see `vinebank --help`)");
             return ExitCode::from(2);
         }
     };
@@ -34,7 +47,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // anyhow's alternate form puts the whole cause chain on one line.
-            eprintln!("error: {e:#}");
+            say!("error: {e:#}");
             ExitCode::FAILURE
         }
     }

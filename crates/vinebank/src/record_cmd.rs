@@ -17,7 +17,7 @@ pub fn record(args: &RecordArgs, arm_config: Option<&Path>) -> Result<()> {
     };
     let stop = stop_on_signals()?;
     let mut transport = open_transport(&bank)?;
-    eprintln!("record {}: recording bank {} ({} arms); Ctrl-C stops", std::process::id(), bank.name, bank.arms.len());
+    say!("record {}: recording bank {} ({} arms); Ctrl-C stops", std::process::id(), bank.name, bank.arms.len());
     let opts = RecordOptions {
         frame_period_s: 1.0 / args.view.view_rate_hz,
         flush_period_s: args.flush_s,
@@ -25,10 +25,10 @@ pub fn record(args: &RecordArgs, arm_config: Option<&Path>) -> Result<()> {
         ..RecordOptions::default()
     };
     let on_flush = Box::new(|n: vinebank_view::FlushNote| {
-        eprintln!("record: flushed {} frames up to t={:.3} ({} dropped)", n.frames, n.last_frame_s, n.dropped);
+        say!("record: flushed {} frames up to t={:.3} ({} dropped)", n.frames, n.last_frame_s, n.dropped);
     });
     let s = run_recorder(&mut transport, &bank, view, &opts, &stop, on_flush)?;
-    eprintln!(
+    say!(
         "vinebank record: bank {}, {:.1} s; {} messages, {} malformed, {} coordinator books; {} frames dropped (writer behind)\n{}",
         bank.name,
         s.duration_s,
