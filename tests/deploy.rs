@@ -72,12 +72,22 @@ fn a_killed_agent_is_seen_gone_and_its_apple_goes_to_another_arm() {
     let _one = lock();
     let mut d = Deployment::new("bank-3-small.toml", "");
     d.start_all(&ARMS);
-    // Wait until some arm is well into a pick (its apple assigned, arm extending or grasping).
-    let (victim, apple) = d.wait_for_coordinator(Duration::from_secs(60), "an arm mid-pick", |s| {
+    // The arms' reach, to pick a victim whose apple another arm can take
+    // over (the top arm alone reaches the top of the canopy).
+    let bank = vinebank_config::BankConfig::load(d.config()).expect("the test's bank");
+    let reaches: Vec<vinebank_coordinator::ArmReach> = bank.arms.iter().map(vinebank_coordinator::ArmReach::for_bank_arm).collect();
+    let another_arm_holds = |victim: vinebank_msg::ArmId, apple: &vinebank_msg::AppleEntry, x: f64| {
+        let world = nalgebra::Vector3::from(apple.world_m);
+        vinebank_coordinator::windows_for_all(&reaches, &world).iter().any(|w| w.arm != victim && w.from_x_m <= x && w.to_x_m > x + 0.05)
+    };
+    // Wait until such an arm is well into a pick (its apple assigned, arm extending or grasping).
+    let (victim, apple) = d.wait_for_coordinator(Duration::from_secs(120), "an arm mid-pick on an apple another arm reaches", |s| {
         s.arms
             .iter()
-            .find(|a| a.alive && matches!(a.phase, ArmPhase::Extend | ArmPhase::Grasp) && !a.queue.is_empty())
+            .filter(|a| a.alive && matches!(a.phase, ArmPhase::Extend | ArmPhase::Grasp) && !a.queue.is_empty())
+            .filter(|a| s.apples.iter().any(|e| e.apple == a.queue[0] && another_arm_holds(a.arm, e, s.platform_x_m)))
             .map(|a| (a.arm, a.queue[0]))
+            .next()
     });
     let killed_at = vinebank_node::wall_now_s();
     d.kill(&format!("agent {}", victim.0));
@@ -190,6 +200,62 @@ fn bad_messages_are_counted_and_a_detection_out_of_reach_says_why() {
     let near = s.apples.iter().find(|a| a.apple.0 == 901).expect("apple 901");
     assert_eq!(near.state, "unassigned", "in reach, no arm alive yet: {near:?}");
     assert!(d.terminate("coordinator"), "still alive after the bad messages\n{}", d.logs());
+}
+
+#[test]
+fn a_burst_of_ten_thousand_detections_does_not_delay_the_heartbeats() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_router();
+    d.spawn("coordinator", &["coordinator"]);
+    let first = d.wait_for_coordinator(Duration::from_secs(20), "the coordinator", |s| Some(s.clone()));
+    let period_s = 0.5; // bank-3-small's heartbeat_period_s
+    let detections = Topic::bank(TopicKind::Detections);
+    let t = d.transport();
+    let beats = t.subscribe(vinebank_msg::TopicFilter::all(TopicKind::CoordinatorHeartbeat)).expect("subscribe");
+    wait_until(Duration::from_secs(10), "the coordinator's subscriptions", || t.has_subscribers(&detections).ok()?.then_some(()));
+    // A canopy's worth of apples at once: a lattice in front of the bank, most in reach.
+    let apples: Vec<vinebank_msg::DetectedApple> = (0..10_000u32)
+        .map(|i| vinebank_msg::DetectedApple {
+            apple: vinebank_msg::AppleId(10_000 + i),
+            position_platform_m: [
+                -1.5 + 0.03 * f64::from(i % 100),
+                1.0 + 0.06 * f64::from((i / 100) % 10),
+                0.8 + 0.12 * f64::from(i / 1000),
+            ],
+            diameter_m: 0.08,
+        })
+        .collect();
+    let burst = vinebank_msg::Message::Detections(vinebank_msg::Detections { time_s: first.time_s, platform_x_m: 0.0, apples });
+    // Heartbeats before the burst set the baseline the burst must keep.
+    let mut arrivals: Vec<Instant> = Vec::new();
+    let mut rx = Vec::new();
+    let mut collect = |t: &mut vinebank_zenoh::ZenohTransport, arrivals: &mut Vec<Instant>, n: usize| {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while arrivals.len() < n && Instant::now() < deadline {
+            let _ = t.wait(Duration::from_millis(50));
+            rx.clear();
+            t.poll(beats, &mut rx).expect("poll");
+            arrivals.extend(rx.iter().map(|_| Instant::now()));
+        }
+    };
+    collect(t, &mut arrivals, 2);
+    let before = arrivals.len();
+    let sent = Instant::now();
+    t.publish(&detections, &vinebank_msg::encode(&burst)).expect("publish the burst");
+    // Eight heartbeat periods while the burst is being taken in.
+    collect(t, &mut arrivals, before + 8);
+    assert!(arrivals.len() >= before + 8, "heartbeats stopped during the burst\n{}", d.logs());
+    let gaps_s: Vec<f64> = arrivals.windows(2).map(|w| (w[1] - w[0]).as_secs_f64()).collect();
+    let worst = gaps_s.iter().copied().fold(0.0, f64::max);
+    assert!(worst <= period_s + 0.05, "a heartbeat came {worst:.3} s after the one before (period {period_s} s): gaps {gaps_s:?}");
+    // The burst really was there and is being taken in: every apple is in the book or queued, none lost.
+    let s = d.wait_for_coordinator(Duration::from_secs(20), "the burst in the book", |s| {
+        (s.apples.len() + s.apples_pending == 10_000 && !s.apples.is_empty()).then(|| s.clone())
+    });
+    assert!(sent.elapsed() > Duration::from_secs_f64(7.0 * period_s), "the heartbeats were watched over the burst");
+    assert_eq!(s.malformed_messages, 0, "{s:?}");
+    assert!(d.terminate("coordinator"), "still alive after the burst\n{}", d.logs());
 }
 
 #[test]

@@ -13,9 +13,10 @@
 use crate::interference;
 use crate::policy::{AssignmentPolicy, Candidate, PlanInput, StopInput};
 use crate::reach::{ArmReach, Window, windows_for_all};
+use crate::waiting::WaitingIndex;
 use nalgebra::Vector3;
 use serde::Serialize;
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
 use vinebank_msg::{
     AppleEntry, AppleId, ArmEvent, ArmId, ArmPhase, ArmQueue, Assignment, Cancel, CoordinatorStatusReport, Detections, Heartbeat, Message,
@@ -170,6 +171,15 @@ pub struct ArmSlot {
     busy_since_s: Option<f64>,
 }
 
+/// A detection waiting for its windows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PendingApple {
+    id: AppleId,
+    world_m: Vector3<f64>,
+    diameter_m: f64,
+    detected_s: f64,
+}
+
 /// Weight of a new report in the learned cycle estimate.
 const CYCLE_LEARNING_RATE: f64 = 0.2;
 
@@ -197,7 +207,20 @@ pub struct CoordinatorParams {
     /// Interference rule: concurrent targets at least this far apart, reaches
     /// half of it (`None`: no rule), m.
     pub interference_clearance_m: Option<f64>,
+    /// Detected apples whose reach windows one tick computes at most, before
+    /// it plans: a burst of detections enters the book over several ticks
+    /// (and the runner's idle time), so that the heartbeat and the plan of
+    /// each tick never wait for thousands of window searches.
+    pub detections_per_tick: usize,
 }
+
+/// Default [`CoordinatorParams::detections_per_tick`], the simulation's
+/// (which has no clock to budget by): one apple's windows take about
+/// 0.2 ms for an 8- or 16-arm bank in a release build (`vinebank
+/// bench-replan`), so a tick spends at most ~15 ms on them, and 6,400
+/// apples enter per second at a 10 ms tick, more than a camera detects.
+/// The coordinator process sets 0 and takes detections in by its clock.
+pub const DETECTIONS_PER_TICK: usize = 64;
 
 impl CoordinatorParams {
     /// The coordinator of a bank, as both the simulation and the coordinator
@@ -215,6 +238,7 @@ impl CoordinatorParams {
             replan_distance_m: co.replan_distance_m,
             stop_spacing_m: (bank.platform.mode == vinebank_config::PlatformMode::StopAndGo).then_some(bank.platform.stop_spacing_m),
             interference_clearance_m: Some(co.interference_clearance_m),
+            detections_per_tick: DETECTIONS_PER_TICK,
         }
     }
 }
@@ -250,8 +274,13 @@ pub struct Coordinator {
     params: CoordinatorParams,
     policy: Box<dyn AssignmentPolicy>,
     apples: BTreeMap<AppleId, AppleRecord>,
-    /// The apples in `Unassigned`: the only ones a re-plan looks at.
-    waiting: BTreeSet<AppleId>,
+    /// The apples in `Unassigned`, by row x: the only ones a re-plan looks at.
+    waiting: WaitingIndex,
+    /// Detected apples not yet in the book: their windows are still to be
+    /// searched (at most `detections_per_tick` per tick), oldest first.
+    pending: VecDeque<PendingApple>,
+    /// The ids in `pending`, so a second detection is a duplicate.
+    pending_ids: BTreeSet<AppleId>,
     arms: BTreeMap<ArmId, ArmSlot>,
     platform_x_m: f64,
     platform_speed_mps: f64,
@@ -305,7 +334,9 @@ impl Coordinator {
             params,
             policy,
             apples: BTreeMap::new(),
-            waiting: BTreeSet::new(),
+            waiting: WaitingIndex::default(),
+            pending: VecDeque::new(),
+            pending_ids: BTreeSet::new(),
             arms,
             platform_x_m: 0.0,
             platform_speed_mps: 0.0,
@@ -431,7 +462,7 @@ impl Coordinator {
                     rec.history.assignments += 1;
                     rec.history.last_assigned_s = Some(now_s);
                 }
-                self.waiting.remove(&apple);
+                self.waiting.remove(apple);
             }
             None => {
                 self.adopted.insert(apple, arm);
@@ -462,47 +493,75 @@ impl Coordinator {
             }
             if let Some(rec) = self.apples.get_mut(&apple) {
                 rec.state = AppleState::Unassigned;
-                self.waiting.insert(apple);
+                self.waiting.insert(apple, rec.world_m.x);
             }
         }
         self.dirty = true;
     }
 
+    /// Queues new detections; their windows are searched by
+    /// [`Coordinator::take_in_detections`], a bounded number per tick.
     fn detections(&mut self, now_s: f64, d: &Detections) {
         for a in &d.apples {
-            if !a.position_platform_m.iter().all(|v| v.is_finite()) {
+            if !a.position_platform_m.iter().all(|v| v.is_finite()) || !d.platform_x_m.is_finite() || !a.diameter_m.is_finite() {
                 self.stats.malformed += 1;
                 continue;
             }
-            if self.apples.contains_key(&a.apple) {
+            if self.apples.contains_key(&a.apple) || !self.pending_ids.insert(a.apple) {
                 self.stats.duplicate_detections += 1;
                 continue;
             }
             let p = a.position_platform_m;
-            let world = Vector3::new(p[0] + d.platform_x_m, p[1], p[2]);
-            let windows: Vec<Window> = windows_for_all(&self.params.arms, &world);
-            let adopted_by = self.adopted.remove(&a.apple).filter(|arm| self.arms.get(arm).is_some_and(|s| s.apple == Some(a.apple)));
-            let state = if let Some(arm) = adopted_by {
-                AppleState::Assigned { arm }
-            } else if windows.is_empty() {
-                AppleState::Unreachable { reason: self.why_unreachable(&world) }
-            } else {
-                self.waiting.insert(a.apple);
-                AppleState::Unassigned
-            };
-            let history = AppleHistory {
-                detected_s: now_s,
-                assignments: u32::from(matches!(state, AppleState::Assigned { .. })),
-                last_assigned_s: matches!(state, AppleState::Assigned { .. }).then_some(now_s),
-                finished_s: state.is_final().then_some(now_s),
-                cycle_s: None,
-            };
-            self.apples.insert(
-                a.apple,
-                AppleRecord { id: a.apple, world_m: world, diameter_m: a.diameter_m, state, windows, failures: 0, history },
-            );
+            let world_m = Vector3::new(p[0] + d.platform_x_m, p[1], p[2]);
+            self.pending.push_back(PendingApple { id: a.apple, world_m, diameter_m: a.diameter_m, detected_s: now_s });
         }
-        self.dirty = true;
+    }
+
+    /// Detected apples whose windows are not searched yet.
+    #[must_use]
+    pub fn pending_detections(&self) -> usize {
+        self.pending.len()
+    }
+
+    /// Searches the windows of up to `max_apples` queued detections, oldest
+    /// first, and enters them in the book; returns how many. `tick` takes in
+    /// [`CoordinatorParams::detections_per_tick`] itself; a runner with time
+    /// to spare before its next tick calls this for more.
+    pub fn take_in_detections(&mut self, max_apples: usize) -> usize {
+        let mut n = 0;
+        while n < max_apples {
+            let Some(p) = self.pending.pop_front() else { break };
+            self.pending_ids.remove(&p.id);
+            self.enter(p);
+            n += 1;
+        }
+        if n > 0 {
+            self.dirty = true;
+        }
+        n
+    }
+
+    /// Enters one detected apple in the book with its windows.
+    fn enter(&mut self, p: PendingApple) {
+        let PendingApple { id, world_m: world, diameter_m, detected_s } = p;
+        let windows: Vec<Window> = windows_for_all(&self.params.arms, &world);
+        let adopted_by = self.adopted.remove(&id).filter(|arm| self.arms.get(arm).is_some_and(|s| s.apple == Some(id)));
+        let state = if let Some(arm) = adopted_by {
+            AppleState::Assigned { arm }
+        } else if windows.is_empty() {
+            AppleState::Unreachable { reason: self.why_unreachable(&world) }
+        } else {
+            self.waiting.insert(id, world.x);
+            AppleState::Unassigned
+        };
+        let history = AppleHistory {
+            detected_s,
+            assignments: u32::from(matches!(state, AppleState::Assigned { .. })),
+            last_assigned_s: matches!(state, AppleState::Assigned { .. }).then_some(detected_s),
+            finished_s: state.is_final().then_some(detected_s),
+            cycle_s: None,
+        };
+        self.apples.insert(id, AppleRecord { id, world_m: world, diameter_m, state, windows, failures: 0, history });
     }
 
     /// The nearest arm's verdict when the apple is abeam of it.
@@ -569,7 +628,7 @@ impl Coordinator {
                 if rec.failures >= self.params.max_failures {
                     AppleState::Failed { reason: reason.clone() }
                 } else {
-                    self.waiting.insert(r.apple);
+                    self.waiting.insert(r.apple, rec.world_m.x);
                     AppleState::Unassigned
                 }
             }
@@ -598,6 +657,7 @@ impl Coordinator {
                 self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, leave_stop_at_x_m: stop_x }));
             }
         }
+        self.take_in_detections(self.params.detections_per_tick);
         let x = self.platform_x_m(now_s);
         if !self.dirty && (x - self.planned_at_x_m).abs() < self.params.replan_distance_m {
             return;
@@ -620,7 +680,8 @@ impl Coordinator {
             // Travel during one pick: none while the stop lasts, cruise speed after.
             let moving_s = if speed > 1e-9 { estimate_s } else { (estimate_s - stop_left).max(0.0) };
             let margin = self.params.min_window_left_m.max(moving_s * self.params.cruise_speed_mps);
-            for a in self.waiting.iter().filter_map(|id| self.apples.get(id)) {
+            let (lo, hi) = reach.apple_x_range_m(x);
+            for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
                 let Some(w) = a.windows.iter().find(|w| w.arm == arm && w.contains(x)) else { continue };
                 let left_m = w.to_x_m - x;
                 if left_m < margin {
@@ -672,7 +733,7 @@ impl Coordinator {
         rec.state = AppleState::Assigned { arm };
         rec.history.assignments += 1;
         rec.history.last_assigned_s = Some(now_s);
-        self.waiting.remove(&apple);
+        self.waiting.remove(apple);
         let world = rec.world_m;
         if let Some(slot) = self.arms.get_mut(&arm) {
             slot.apple = Some(apple);
@@ -711,23 +772,23 @@ impl Coordinator {
         let margin = self.params.min_window_left_m;
         let lost_after_move = |last_close: f64| last_close < next + margin;
         let mut at_risk = 0;
-        for a in self.apples.values() {
-            match a.state {
-                AppleState::Unassigned => {
-                    let startable = a.windows.iter().any(|w| workable.contains(&w.arm) && w.contains(x) && w.to_x_m - x >= margin);
-                    let last = a.windows.iter().filter(|w| workable.contains(&w.arm)).map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
-                    if startable && lost_after_move(last) {
-                        at_risk += 1;
-                    }
-                }
-                AppleState::Assigned { arm } => {
-                    let closes =
-                        a.windows.iter().filter(|w| w.arm == arm && w.contains(x)).map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
-                    if lost_after_move(closes) {
-                        at_risk += 1;
-                    }
-                }
-                _ => {}
+        // Waiting apples that a working arm could start on here: only those near the bank.
+        let (lo, hi) = self.bank_apple_x_range_m(x);
+        for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
+            let startable = a.windows.iter().any(|w| workable.contains(&w.arm) && w.contains(x) && w.to_x_m - x >= margin);
+            let last = a.windows.iter().filter(|w| workable.contains(&w.arm)).map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
+            if startable && lost_after_move(last) {
+                at_risk += 1;
+            }
+        }
+        // Apples being picked: at most one per arm.
+        for (arm, a) in self.arms.values().filter_map(|s| Some((s.reach.arm, self.apples.get(&s.apple?)?))) {
+            if a.state != (AppleState::Assigned { arm }) {
+                continue;
+            }
+            let closes = a.windows.iter().filter(|w| w.arm == arm && w.contains(x)).map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
+            if lost_after_move(closes) {
+                at_risk += 1;
             }
         }
         let stop = StopInput { stop_x_m: x, next_stop_x_m: next, at_risk };
@@ -738,23 +799,37 @@ impl Coordinator {
         }
     }
 
+    /// Expires the waiting apples whose every window closed before `x`.
+    /// Only apples behind the bank's far edge can have (a window opens
+    /// at most a reach ahead of the apple's abeam position), so the scan
+    /// reads the index up to there.
     fn expire(&mut self, now_s: f64, x: f64) {
-        let apples = &mut self.apples;
-        self.waiting.retain(|id| {
-            let Some(a) = apples.get_mut(id) else { return false };
-            if a.windows.iter().all(|w| w.to_x_m < x) {
+        let (_, hi) = self.bank_apple_x_range_m(x);
+        let gone: Vec<AppleId> =
+            self.waiting.below(hi).filter(|id| self.apples.get(id).is_some_and(|a| a.windows.iter().all(|w| w.to_x_m < x))).collect();
+        for id in gone {
+            self.waiting.remove(id);
+            if let Some(a) = self.apples.get_mut(&id) {
                 a.state = AppleState::Expired;
                 a.history.finished_s = Some(now_s);
-                false
-            } else {
-                true
             }
-        });
+        }
+    }
+
+    /// The row-frame x of every apple any arm could hold with the platform at `x`, m.
+    fn bank_apple_x_range_m(&self, x: f64) -> (f64, f64) {
+        self.params
+            .arms
+            .iter()
+            .map(|r| r.apple_x_range_m(x))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (l, h)| (lo.min(l), hi.max(h)))
     }
 
     /// Ends the run: apples still waiting become `Expired`, assigned ones are
     /// cancelled and become `Expired` too, so every apple ends final.
     pub fn close(&mut self, now_s: f64) {
+        // Every detection gets a state, however late.
+        self.take_in_detections(usize::MAX);
         for slot in self.arms.values_mut() {
             if let Some(apple) = slot.apple.take() {
                 if let Some(since) = slot.busy_since_s.take() {
@@ -778,17 +853,18 @@ impl Coordinator {
     #[must_use]
     pub fn harvest_finished(&self, now_s: f64) -> bool {
         let parked = self.stop_left_s.is_infinite() && self.platform_speed_mps.abs() < 1e-9;
-        if !parked || self.arms.values().any(|s| s.apple.is_some()) {
+        if !parked || !self.pending.is_empty() || self.arms.values().any(|s| s.apple.is_some()) {
             return false;
         }
         let x = self.platform_x_m(now_s);
         let workable = |arm: ArmId| self.arms.get(&arm).is_some_and(|s| s.alive && s.phase != ArmPhase::Halted);
         // The same test `tick` applies when parked: in the window, with the margin left.
         let margin = self.params.min_window_left_m;
+        let (lo, hi) = self.bank_apple_x_range_m(x);
         !self
             .waiting
-            .iter()
-            .filter_map(|id| self.apples.get(id))
+            .between(lo, hi)
+            .filter_map(|id| self.apples.get(&id))
             .any(|a| a.windows.iter().any(|w| w.contains(x) && w.to_x_m - x >= margin && workable(w.arm)))
     }
 
@@ -841,6 +917,7 @@ impl Coordinator {
             policy: self.policy.name().to_owned(),
             phase_means_s: self.phase_means_s(),
             mean_cycle_bound_ratio: self.mean_cycle_bound_ratio(),
+            apples_pending: self.pending.len(),
         }
     }
 
@@ -869,8 +946,18 @@ impl Coordinator {
     /// Checks the book's invariants; `Err` names the first broken one.
     pub fn check_invariants(&self) -> Result<(), String> {
         let unassigned: BTreeSet<AppleId> = self.apples.values().filter(|a| a.state == AppleState::Unassigned).map(|a| a.id).collect();
-        if unassigned != self.waiting {
-            return Err(format!("the waiting index {:?} differs from the unassigned apples {unassigned:?}", self.waiting));
+        let waiting: BTreeSet<AppleId> = self.waiting.ids().collect();
+        if unassigned != waiting || self.waiting.len() != waiting.len() {
+            return Err(format!("the waiting index {waiting:?} differs from the unassigned apples {unassigned:?}"));
+        }
+        for id in &waiting {
+            let Some(a) = self.apples.get(id) else { continue };
+            if self.waiting.between(a.world_m.x, a.world_m.x).all(|w| w != *id) {
+                return Err(format!("waiting apple {id} is not indexed at its x {}", a.world_m.x));
+            }
+        }
+        if self.pending.iter().any(|p| self.apples.contains_key(&p.id)) || self.pending.len() != self.pending_ids.len() {
+            return Err("a pending detection is also in the book, or the pending ids are out of step".to_owned());
         }
         for slot in self.arms.values() {
             if let Some(apple) = slot.apple {
@@ -914,6 +1001,7 @@ mod tests {
             replan_distance_m: 0.01,
             stop_spacing_m: Some(0.45),
             interference_clearance_m: None,
+            detections_per_tick: DETECTIONS_PER_TICK,
         };
         let mut c = Coordinator::new(params, Box::new(GreedySoonest));
         for &(id, _) in arms {
@@ -930,6 +1018,7 @@ mod tests {
             apples: vec![DetectedApple { apple: AppleId(id), position_platform_m: p, diameter_m: 0.08 }],
         };
         c.handle(0.0, &Message::Detections(d));
+        c.take_in_detections(usize::MAX);
     }
 
     fn assignments(c: &mut Coordinator) -> Vec<Assignment> {

@@ -5,6 +5,8 @@
 //! * [`policy`]: the planning policies (greedy baseline, optimal assignment,
 //!   look-ahead with platform motion) behind one trait.
 //! * [`interference`]: the rule that keeps neighbouring arms apart.
+//! * `waiting`: the waiting apples indexed along the row, so a re-plan
+//!   reads only those near each free arm.
 //! * [`bound`]: the upper bounds a run is measured against.
 //! * [`coordinator`]: the apple book (one state per apple, never lost, never
 //!   on two arms) and the re-planning around it.
@@ -15,8 +17,11 @@ pub mod harvest_log;
 pub mod interference;
 pub mod policy;
 pub mod reach;
+mod waiting;
 
-pub use coordinator::{AppleHistory, AppleRecord, AppleState, ArmSlot, Coordinator, CoordinatorParams, CoordinatorStats};
+pub use coordinator::{
+    AppleHistory, AppleRecord, AppleState, ArmSlot, Coordinator, CoordinatorParams, CoordinatorStats, DETECTIONS_PER_TICK,
+};
 pub use policy::{
     AssignmentPolicy, Candidate, GreedySoonest, LookAhead, OptimalAssignment, POLICY_NAMES, PlanInput, StopInput, UnknownPolicy,
     policy_by_name,

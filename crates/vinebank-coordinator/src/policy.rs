@@ -123,12 +123,17 @@ fn pair_cost_s(c: &Candidate, input: &PlanInput<'_>) -> f64 {
 pub struct OptimalAssignment;
 
 /// Solves one epoch's assignment (shared by the optimal and look-ahead policies).
+///
+/// Only each arm's `n` cheapest candidates enter the matrix, `n` the number
+/// of arms with any: an optimal assignment never needs another (if an arm
+/// took an apple outside its `n` cheapest, one of those is left free by the
+/// other `n - 1` arms and is at least as good), so the matrix stays
+/// arms x a few arms however many apples are in view.
 fn assign_optimally(input: &PlanInput<'_>) -> Vec<(ArmId, AppleId)> {
-    let mut apples: Vec<AppleId> = input.candidates.iter().map(|c| c.apple).collect();
-    apples.sort_unstable();
-    apples.dedup();
-    let arms: Vec<ArmId> = input.free_arms.iter().copied().filter(|a| input.candidates.iter().any(|c| c.arm == *a)).collect();
-    if arms.is_empty() || apples.is_empty() {
+    let mut arms: Vec<ArmId> = input.free_arms.iter().copied().filter(|a| input.candidates.iter().any(|c| c.arm == *a)).collect();
+    arms.sort_unstable();
+    arms.dedup();
+    if arms.is_empty() {
         return Vec::new();
     }
     // Weights to maximise: a feasible pair is worth far more than any cost
@@ -136,22 +141,27 @@ fn assign_optimally(input: &PlanInput<'_>) -> Vec<(ArmId, AppleId)> {
     const SCALE: f64 = 1_000.0;
     const FEASIBLE: i64 = 10_000_000_000;
     const INFEASIBLE: i64 = -1_000_000_000_000;
-    let weight = |arm: ArmId, apple: AppleId| -> i64 {
-        input
-            .candidates
-            .iter()
-            .find(|c| c.arm == arm && c.apple == apple)
-            .map_or(INFEASIBLE, |c| FEASIBLE - (pair_cost_s(c, input) * SCALE).round() as i64)
-    };
+    let weight = |c: &Candidate| FEASIBLE - (pair_cost_s(c, input) * SCALE).round() as i64;
+    let mut kept: Vec<(ArmId, AppleId, i64)> = Vec::new();
+    for &arm in &arms {
+        let mut mine: Vec<(ArmId, AppleId, i64)> =
+            input.candidates.iter().filter(|c| c.arm == arm).map(|c| (arm, c.apple, weight(c))).collect();
+        mine.sort_unstable_by(|a, b| b.2.cmp(&a.2).then(a.1.cmp(&b.1)));
+        mine.dedup_by_key(|p| p.1);
+        mine.truncate(arms.len());
+        kept.extend(mine);
+    }
+    let mut apples: Vec<AppleId> = kept.iter().map(|p| p.1).collect();
+    apples.sort_unstable();
+    apples.dedup();
     // Kuhn-Munkres wants no more rows than columns: rows are the smaller side.
     let arms_are_rows = arms.len() <= apples.len();
     let (rows, cols) = if arms_are_rows { (arms.len(), apples.len()) } else { (apples.len(), arms.len()) };
-    let mut data = Vec::with_capacity(rows * cols);
-    for r in 0..rows {
-        for c in 0..cols {
-            let (arm, apple) = if arms_are_rows { (arms[r], apples[c]) } else { (arms[c], apples[r]) };
-            data.push(weight(arm, apple));
-        }
+    let mut data = vec![INFEASIBLE; rows * cols];
+    for &(arm, apple, w) in &kept {
+        let (Ok(i), Ok(j)) = (arms.binary_search(&arm), apples.binary_search(&apple)) else { continue };
+        let (r, c) = if arms_are_rows { (i, j) } else { (j, i) };
+        data[r * cols + c] = data[r * cols + c].max(w);
     }
     let Ok(matrix) = Matrix::from_vec(rows, cols, data) else { return Vec::new() };
     let (_, by_row) = kuhn_munkres(&matrix);
@@ -259,6 +269,62 @@ mod tests {
         let arms = [ArmId(0), ArmId(1), ArmId(2)];
         let cands = [c(2, 7, 1.0, 1.0, 0.5)];
         assert_eq!(OptimalAssignment.plan(&input(&arms, &cands)), vec![(ArmId(2), AppleId(7))]);
+    }
+
+    /// The full matrix, every candidate in it: the reference the pruned solve must match.
+    fn full_assignment_cost(input: &PlanInput<'_>) -> (usize, f64) {
+        // Exhaustive over arms (at most 4 here): the most pairs, then the least cost.
+        fn go(arms: &[ArmId], used: &mut Vec<AppleId>, cands: &[Candidate], input: &PlanInput<'_>) -> (usize, f64) {
+            let Some((&arm, rest)) = arms.split_first() else { return (0, 0.0) };
+            let mut best = go(rest, used, cands, input);
+            for c in cands.iter().filter(|c| c.arm == arm) {
+                if used.contains(&c.apple) {
+                    continue;
+                }
+                used.push(c.apple);
+                let (n, cost) = go(rest, used, cands, input);
+                used.pop();
+                let cand = (n + 1, cost + pair_cost_s(c, input));
+                if cand.0 > best.0 || (cand.0 == best.0 && cand.1 < best.1 - 1e-9) {
+                    best = cand;
+                }
+            }
+            best
+        }
+        go(input.free_arms, &mut Vec::new(), input.candidates, input)
+    }
+
+    #[test]
+    fn keeping_each_arms_cheapest_candidates_loses_no_optimal_plan() {
+        // Random epochs: many apples, few arms, overlapping reach.
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed % 10_000) as f64 / 10_000.0
+        };
+        for _ in 0..200 {
+            let arms: Vec<ArmId> = (0..4).map(ArmId).collect();
+            let mut cands = Vec::new();
+            for apple in 0..12 {
+                for &arm in &arms {
+                    if next() < 0.5 {
+                        let closes = 1.0 + 5.0 * next();
+                        cands.push(c(arm.0, apple, closes, closes + 2.0 * next(), 0.5));
+                    }
+                }
+            }
+            let inp = input(&arms, &cands);
+            let plan = OptimalAssignment.plan(&inp);
+            let cost: f64 = plan
+                .iter()
+                .map(|(a, p)| pair_cost_s(cands.iter().find(|c| c.arm == *a && c.apple == *p).expect("a candidate"), &inp))
+                .sum();
+            let (n, best) = full_assignment_cost(&inp);
+            assert_eq!(plan.len(), n, "as many arms busy as the full solve");
+            assert!((cost - best).abs() < 1e-2, "cost {cost} vs optimal {best}");
+        }
     }
 
     #[test]

@@ -77,6 +77,18 @@ impl ArmReach {
         apple_world_m.x - self.mount.arm_to_platform.translation.vector.x
     }
 
+    /// The row-frame x of every apple this arm could hold with the platform
+    /// at `platform_x_m`, m (low, high): each of an apple's windows lies
+    /// within the scan [`ArmReach::windows`] makes around its abeam
+    /// position, so an apple outside this range has no window containing
+    /// `platform_x_m`. The coordinator's index reads only this slice.
+    #[must_use]
+    pub fn apple_x_range_m(&self, platform_x_m: f64) -> (f64, f64) {
+        let collar_x = self.mount.arm_to_platform.translation.vector.x;
+        let half = self.workspace.max_reach_m + 4.0 * WINDOW_STEP_M;
+        (platform_x_m + collar_x - half, platform_x_m + collar_x + half)
+    }
+
     /// Whether the arm holds the apple with the platform at `x`: the cheap
     /// cone test first (no trigonometry), the gravity test only inside it.
     fn holds_at(&self, apple_world_m: &Vector3<f64>, x: f64) -> bool {
@@ -187,6 +199,25 @@ pub(crate) mod tests {
                 layout: MotorLayout::default(),
             },
         }
+    }
+
+    #[test]
+    fn every_window_lies_inside_the_arms_apple_range() {
+        let arms = [reach(0, -0.55, 1.25), reach(1, 0.55, 1.25), reach(2, 1.1, 2.45)];
+        let mut n = 0;
+        for i in 0..400 {
+            // A lattice of apples across the canopy, near and far.
+            let apple = Vector3::new(0.37 * f64::from(i % 20) - 2.0, 0.6 + 0.07 * f64::from(i % 17), 0.5 + 0.11 * f64::from(i % 23));
+            for w in windows_for_all(&arms, &apple) {
+                let arm = arms.iter().find(|a| a.arm == w.arm).expect("arm");
+                for x in [w.from_x_m, 0.5 * (w.from_x_m + w.to_x_m), w.to_x_m] {
+                    let (lo, hi) = arm.apple_x_range_m(x);
+                    assert!(apple.x >= lo && apple.x <= hi, "apple {apple:?} in {w:?} at x {x}, range {lo}..{hi}");
+                }
+                n += 1;
+            }
+        }
+        assert!(n > 100, "the lattice must give windows to check: {n}");
     }
 
     #[test]

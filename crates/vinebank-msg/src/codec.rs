@@ -186,6 +186,7 @@ mod tests {
             policy: "lookahead".into(),
             phase_means_s: std::collections::BTreeMap::from([("aim".to_owned(), 0.4)]),
             mean_cycle_bound_ratio: 1.3,
+            apples_pending: 0,
         }
     }
 

@@ -136,4 +136,8 @@ pub struct CoordinatorStatusReport {
     /// Mean `cycle / bound` over the picks so far (0 before the first).
     #[serde(default)]
     pub mean_cycle_bound_ratio: f64,
+    /// Detected apples not in `apples` yet: their reach windows are still
+    /// being searched (a burst of detections enters the book over a while).
+    #[serde(default)]
+    pub apples_pending: usize,
 }

@@ -2,8 +2,13 @@
 //!
 //! One thread: it sleeps in `Transport::wait` until traffic arrives or the
 //! next planning tick is due, hands every message to the core, turns
-//! liveliness into `arm_alive`, times each re-plan, and serves the book as
-//! JSON status.
+//! liveliness into `arm_alive`, times each re-plan, and answers status
+//! queries with the book as JSON, built only when someone asks.
+//!
+//! A burst of detections does not hold up a tick: the core only queues
+//! them, and this runner searches their windows one apple at a time in the
+//! time left before the next tick, so heartbeats and plans keep their period
+//! (a tick is late by one apple's search at most).
 
 use crate::NodeError;
 use crate::clock::{StopFlag, wall_now_s};
@@ -11,8 +16,8 @@ use crate::inbound::{Incoming, decode_received};
 use crate::timing::Samples;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
-use vinebank_coordinator::Coordinator;
 use vinebank_coordinator::harvest_log::HarvestRow;
+use vinebank_coordinator::{Coordinator, CoordinatorParams};
 use vinebank_msg::{CoordinatorStatusReport, Detections, Message, TopicFilter, TopicKind, encode, status_to_json};
 use vinebank_transport::{LivelinessEvent, Peer, Received, Transport};
 
@@ -46,7 +51,10 @@ pub fn run_coordinator_with<T: Transport>(
     stop: &StopFlag,
     on_finished: &mut dyn FnMut(&[HarvestRow]),
 ) -> Result<CoordinatorSummary, NodeError> {
-    let mut core = Coordinator::for_bank(bank)?;
+    // Detections enter the book in this runner's spare time, by its clock,
+    // not a fixed number per tick as in the simulation (which has no clock).
+    let params = CoordinatorParams { detections_per_tick: 0, ..CoordinatorParams::for_bank(bank) };
+    let mut core = Coordinator::new(params, vinebank_coordinator::policy_by_name(&bank.coordinator.policy)?);
     let subs = [
         transport.subscribe(TopicFilter::all(TopicKind::ArmState))?,
         transport.subscribe(TopicFilter::all(TopicKind::ArmOutcome))?,
@@ -57,12 +65,10 @@ pub fn run_coordinator_with<T: Transport>(
     transport.declare_alive(Peer::Coordinator)?;
 
     let period = Duration::from_secs_f64(bank.coordinator.period_s);
-    let status_period_s = bank.deploy.status_period_s;
     let mut replan_us = Samples::new(4096);
     let mut rx: Vec<Received> = Vec::new();
     let mut events: Vec<LivelinessEvent> = Vec::new();
     let mut next_tick = Instant::now();
-    let mut next_status_s = 0.0;
     let mut closed = false;
     let status = |core: &Coordinator, replan: &Samples, now_s: f64| {
         let mut s = core.status_report(now_s);
@@ -72,7 +78,7 @@ pub fn run_coordinator_with<T: Transport>(
         s
     };
     while !stop.is_set() {
-        let left = next_tick.saturating_duration_since(Instant::now());
+        let left = if core.pending_detections() > 0 { Duration::ZERO } else { next_tick.saturating_duration_since(Instant::now()) };
         transport.wait(left)?;
         let now_s = wall_now_s();
         for &sub in &subs {
@@ -119,9 +125,10 @@ pub fn run_coordinator_with<T: Transport>(
         for m in core.drain_outbox() {
             transport.publish(&m.topic(), &encode(&m))?;
         }
-        if now_s >= next_status_s {
-            next_status_s = now_s + status_period_s;
-            transport.serve_status(Peer::Coordinator, status_to_json(&status(&core, &replan_us, now_s)))?;
+        transport.answer_status_queries(Peer::Coordinator, &mut || status_to_json(&status(&core, &replan_us, wall_now_s())))?;
+        // Spare time before the next tick: windows of queued detections.
+        while core.pending_detections() > 0 && Instant::now() < next_tick {
+            core.take_in_detections(1);
         }
     }
     let now_s = wall_now_s();

@@ -19,6 +19,8 @@ struct Bus {
     watchers: BTreeMap<u32, VecDeque<LivelinessEvent>>,
     /// Status answers: peer -> (serving endpoint, JSON).
     status: BTreeMap<Peer, (u32, Vec<u8>)>,
+    /// Queries of a peer's status since its server last built an answer.
+    asked: BTreeMap<Peer, usize>,
 }
 
 impl Bus {
@@ -161,9 +163,25 @@ impl Transport for InProcEndpoint {
         Ok(())
     }
 
+    fn answer_status_queries(&mut self, peer: Peer, build: &mut dyn FnMut() -> Vec<u8>) -> Result<usize, TransportError> {
+        let bus = self.bus()?;
+        let mut bus = bus.borrow_mut();
+        let first = !bus.status.contains_key(&peer);
+        let asked = bus.asked.remove(&peer).unwrap_or(0);
+        if first || asked > 0 {
+            bus.status.insert(peer, (self.id, build()));
+        }
+        Ok(asked)
+    }
+
     fn query_status(&mut self, peer: Peer, _timeout: Duration) -> Result<Option<Vec<u8>>, TransportError> {
         let bus = self.bus()?;
-        Ok(bus.borrow().status.get(&peer).map(|(_, json)| json.clone()))
+        let mut bus = bus.borrow_mut();
+        let answer = bus.status.get(&peer).map(|(_, json)| json.clone());
+        if answer.is_some() {
+            *bus.asked.entry(peer).or_insert(0) += 1;
+        }
+        Ok(answer)
     }
 }
 
@@ -200,6 +218,26 @@ mod tests {
         fn settle(&mut self, _endpoints: &mut [&mut InProcEndpoint]) {
             // Delivery is synchronous: nothing to wait for.
         }
+    }
+
+    #[test]
+    fn a_status_built_on_demand_is_built_again_only_after_a_query() {
+        let bus = InProcBus::default();
+        let mut server = bus.endpoint();
+        let mut asker = bus.endpoint();
+        let peer = Peer::Coordinator;
+        let mut builds = 0;
+        let mut build = |n: &mut i32| {
+            *n += 1;
+            format!("{n}").into_bytes()
+        };
+        assert_eq!(server.answer_status_queries(peer, &mut || build(&mut builds)).expect("serve"), 0);
+        assert_eq!(builds, 1, "the first call builds, so that a query finds an answer");
+        assert_eq!(server.answer_status_queries(peer, &mut || build(&mut builds)).expect("serve"), 0);
+        assert_eq!(builds, 1, "nobody asked: no build");
+        assert_eq!(asker.query_status(peer, Duration::ZERO).expect("query").as_deref(), Some(&b"1"[..]));
+        assert_eq!(server.answer_status_queries(peer, &mut || build(&mut builds)).expect("serve"), 1);
+        assert_eq!(asker.query_status(peer, Duration::ZERO).expect("query").as_deref(), Some(&b"2"[..]), "asked: built again");
     }
 
     #[test]

@@ -123,6 +123,13 @@ pub trait Transport {
     /// Sets the JSON that queries of `peer`'s status get as answer from now
     /// on (`.../arm/<id>/status` or `.../coordinator/status`).
     fn serve_status(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError>;
+    /// Answers the queries of `peer`'s status that arrived since the last
+    /// call, all with one `build()`; returns how many were answered. The
+    /// first call starts serving. A runner that calls this every turn builds
+    /// its status only when someone asks, never on a timer. (Transports that
+    /// answer on the asker's thread, like the in-process bus, answer from the
+    /// last build and build again for the next query.)
+    fn answer_status_queries(&mut self, peer: Peer, build: &mut dyn FnMut() -> Vec<u8>) -> Result<usize, TransportError>;
     /// Asks for `peer`'s status; `None` if nobody answered within `timeout`.
     fn query_status(&mut self, peer: Peer, timeout: Duration) -> Result<Option<Vec<u8>>, TransportError>;
 }

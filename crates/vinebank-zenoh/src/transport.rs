@@ -40,6 +40,8 @@ enum Inbound {
     Data(SubscriptionId, Received),
     Live(LivelinessEvent),
     Wake,
+    /// A status query for a peer served on demand, held until its runner answers.
+    Asked(Peer, zenoh::query::Query),
 }
 
 /// Counters of what the transport dropped before any decoding.
@@ -68,6 +70,10 @@ pub struct ZenohTransport {
     liveliness: Option<Subscriber<()>>,
     events: VecDeque<LivelinessEvent>,
     status: BTreeMap<Peer, StatusServer>,
+    /// Queryables of the peers whose status is built when asked.
+    on_demand: BTreeMap<Peer, Queryable<()>>,
+    /// Queries waiting for their runner's answer.
+    asked: Vec<(Peer, zenoh::query::Query)>,
     _sync: Queryable<()>,
     counters: Arc<ZenohCounters>,
     woken: bool,
@@ -113,6 +119,8 @@ impl ZenohTransport {
             liveliness: None,
             events: VecDeque::new(),
             status: BTreeMap::new(),
+            on_demand: BTreeMap::new(),
+            asked: Vec::new(),
             _sync: sync,
             counters: Arc::default(),
             woken: false,
@@ -218,6 +226,7 @@ impl ZenohTransport {
             }
             Inbound::Live(e) => self.events.push_back(e),
             Inbound::Wake => self.woken = true,
+            Inbound::Asked(peer, q) => self.asked.push((peer, q)),
         }
     }
 
@@ -228,7 +237,7 @@ impl ZenohTransport {
     }
 
     fn anything_waiting(&self) -> bool {
-        !self.events.is_empty() || self.subs.values().any(|(_, q)| !q.is_empty())
+        !self.events.is_empty() || !self.asked.is_empty() || self.subs.values().any(|(_, q)| !q.is_empty())
     }
 
     fn status_key(&self, peer: Peer) -> String {
@@ -402,6 +411,36 @@ impl Transport for ZenohTransport {
         Ok(())
     }
 
+    fn answer_status_queries(&mut self, peer: Peer, build: &mut dyn FnMut() -> Vec<u8>) -> Result<usize, TransportError> {
+        if !self.on_demand.contains_key(&peer) {
+            let tx = self.inbox_tx.clone();
+            let queryable = self
+                .session
+                .declare_queryable(self.status_key(peer))
+                .callback(move |q| {
+                    // The query waits in the inbox (which wakes the runner's
+                    // `wait`) until the runner builds its answer.
+                    let _ = tx.send(Inbound::Asked(peer, q));
+                })
+                .wait()
+                .map_err(other)?;
+            self.on_demand.insert(peer, queryable);
+        }
+        self.drain_inbox();
+        let (mine, others): (Vec<_>, Vec<_>) = std::mem::take(&mut self.asked).into_iter().partition(|(p, _)| *p == peer);
+        self.asked = others;
+        if mine.is_empty() {
+            return Ok(0);
+        }
+        let body = build();
+        for (_, q) in &mine {
+            // An asker that gave up already is no error of ours.
+            let _ = q.reply(q.key_expr().clone(), body.clone()).encoding(Encoding::APPLICATION_JSON).wait();
+        }
+        // Dropping a query ends its reply stream.
+        Ok(mine.len())
+    }
+
     fn query_status(&mut self, peer: Peer, timeout: Duration) -> Result<Option<Vec<u8>>, TransportError> {
         let replies = self.session.get(self.status_key(peer)).timeout(timeout).wait().map_err(other)?;
         while let Ok(reply) = replies.recv() {
@@ -465,6 +504,39 @@ mod tests {
             n += 1;
             Loopback { ports: Vec::new(), bank: format!("conformance-{}-{n}", std::process::id()) }
         });
+    }
+
+    #[test]
+    fn a_status_served_on_demand_is_built_once_per_turn_with_queries() {
+        let mut h = Loopback { ports: Vec::new(), bank: format!("on-demand-{}", std::process::id()) };
+        let mut server = h.endpoint();
+        let mut asker = h.endpoint();
+        let peer = Peer::Coordinator;
+        let mut builds = 0;
+        assert_eq!(server.answer_status_queries(peer, &mut || -> Vec<u8> { panic!("built though nobody asked") }).expect("serve"), 0);
+        h.settle(&mut [&mut server, &mut asker]);
+        std::thread::scope(|scope| {
+            let asking = scope.spawn(move || {
+                let a = asker.query_status(peer, Duration::from_secs(10)).expect("query");
+                let b = asker.query_status(peer, Duration::from_secs(10)).expect("query");
+                (a, b)
+            });
+            let mut answered = 0;
+            while answered < 2 {
+                // The runner's turn: it sleeps until the query arrives.
+                server.wait(Duration::from_secs(10)).expect("wait");
+                answered += server
+                    .answer_status_queries(peer, &mut || {
+                        builds += 1;
+                        format!("{{\"build\":{builds}}}").into_bytes()
+                    })
+                    .expect("answer");
+            }
+            let (a, b) = asking.join().expect("asker");
+            assert_eq!(a.as_deref(), Some(&b"{\"build\":1}"[..]), "built when asked");
+            assert_eq!(b.as_deref(), Some(&b"{\"build\":2}"[..]), "a later query gets a later build");
+        });
+        assert_eq!(builds, 2, "one build per turn with queries, none without");
     }
 
     #[test]

@@ -57,6 +57,31 @@ pub enum Command {
     Record(RecordArgs),
     /// The same seeded scenes through every planning policy, against each run's upper bounds.
     PlanBench(PlanBenchArgs),
+    /// Re-plan latency of one coordinator core with many apples in view, and a detection burst's intake.
+    BenchReplan(BenchReplanArgs),
+}
+
+/// `vinebank bench-replan ...`
+#[derive(Debug, Args)]
+pub struct BenchReplanArgs {
+    /// Apples in view (one burst of detections, then kept at this number).
+    #[arg(long, default_value_t = 500)]
+    pub apples: usize,
+    /// Arms (the default bank's arm, laid out in two rows like `sim --arms`).
+    #[arg(long, default_value_t = 8)]
+    pub arms: usize,
+    /// The policy to measure (`greedy` always runs beside it as the baseline).
+    #[arg(long, default_value = "best")]
+    pub policy: String,
+    /// Re-plans to time per policy.
+    #[arg(long, default_value_t = 2000)]
+    pub rounds: usize,
+    /// Seed of the apples' positions.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The figures as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `vinebank plan-bench ...`

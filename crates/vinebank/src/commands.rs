@@ -32,6 +32,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::BenchNet(args) => crate::bench_net::bench_net(&args),
         Command::Record(args) => crate::record_cmd::record(&args, cli.arm_config.as_deref()),
         Command::PlanBench(args) => crate::plan_bench::plan_bench(&args, cli.arm_config.as_deref()),
+        Command::BenchReplan(args) => crate::bench_replan::bench_replan(&args),
     }
 }
 

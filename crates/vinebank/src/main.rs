@@ -15,6 +15,7 @@ macro_rules! say {
 }
 
 mod bench_net;
+mod bench_replan;
 mod cli;
 mod commands;
 mod deploy_cmd;
