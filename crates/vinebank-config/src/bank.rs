@@ -37,7 +37,8 @@ pub struct DeploySettings {
     /// With no coordinator heartbeat for this long an agent aborts its pick
     /// and holds retracted, s.
     pub coordinator_watchdog_s: f64,
-    /// How often agents and the coordinator refresh their status answers, s.
+    /// How often agents refresh their status answers, s (the coordinator
+    /// builds its answer when a query waits).
     pub status_period_s: f64,
     /// How often the scene republishes where the apples really are, s.
     pub apple_truth_period_s: f64,

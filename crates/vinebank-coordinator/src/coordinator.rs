@@ -6,6 +6,9 @@
 //! * an outcome re-plans at once; an arm that goes away (liveliness) gives
 //!   its apple back to the pool; an arm that comes back gets work again;
 //! * an apple no arm can ever hold is `Unreachable` with the reason why;
+//! * a detection is queued until its windows are searched
+//!   (`take_in_detections`, never inside `tick`): a queued apple is counted,
+//!   never lost or doubled, and keeps the harvest from finishing;
 //! * an arm that reports working on an apple this coordinator did not give
 //!   it (a coordinator restarted mid-pick) keeps it: the apple is adopted,
 //!   never handed to a second arm.
@@ -207,19 +210,14 @@ pub struct CoordinatorParams {
     /// Interference rule: concurrent targets at least this far apart, reaches
     /// half of it (`None`: no rule), m.
     pub interference_clearance_m: Option<f64>,
-    /// Detected apples whose reach windows one tick computes at most, before
-    /// it plans: a burst of detections enters the book over several ticks
-    /// (and the runner's idle time), so that the heartbeat and the plan of
-    /// each tick never wait for thousands of window searches.
-    pub detections_per_tick: usize,
 }
 
-/// Default [`CoordinatorParams::detections_per_tick`], the simulation's
-/// (which has no clock to budget by): one apple's windows take about
-/// 0.2 ms for an 8- or 16-arm bank in a release build (`vinebank
-/// bench-replan`), so a tick spends at most ~15 ms on them, and 6,400
-/// apples enter per second at a 10 ms tick, more than a camera detects.
-/// The coordinator process sets 0 and takes detections in by its clock.
+/// How many queued detections the simulation takes in before each tick
+/// (it has no clock to budget by; the coordinator process takes them in
+/// one at a time in its spare time instead): one apple's windows take about
+/// 0.2-0.3 ms for an 8- or 16-arm bank in a release build (`vinebank
+/// bench-replan`), so at most ~20 ms per tick, and 6,400 apples enter per
+/// second at a 10 ms tick, more than a camera detects.
 pub const DETECTIONS_PER_TICK: usize = 64;
 
 impl CoordinatorParams {
@@ -238,7 +236,6 @@ impl CoordinatorParams {
             replan_distance_m: co.replan_distance_m,
             stop_spacing_m: (bank.platform.mode == vinebank_config::PlatformMode::StopAndGo).then_some(bank.platform.stop_spacing_m),
             interference_clearance_m: Some(co.interference_clearance_m),
-            detections_per_tick: DETECTIONS_PER_TICK,
         }
     }
 }
@@ -277,7 +274,7 @@ pub struct Coordinator {
     /// The apples in `Unassigned`, by row x: the only ones a re-plan looks at.
     waiting: WaitingIndex,
     /// Detected apples not yet in the book: their windows are still to be
-    /// searched (at most `detections_per_tick` per tick), oldest first.
+    /// searched ([`Coordinator::take_in_detections`]), oldest first.
     pending: VecDeque<PendingApple>,
     /// The ids in `pending`, so a second detection is a duplicate.
     pending_ids: BTreeSet<AppleId>,
@@ -524,9 +521,9 @@ impl Coordinator {
     }
 
     /// Searches the windows of up to `max_apples` queued detections, oldest
-    /// first, and enters them in the book; returns how many. `tick` takes in
-    /// [`CoordinatorParams::detections_per_tick`] itself; a runner with time
-    /// to spare before its next tick calls this for more.
+    /// first, and enters them in the book; returns how many. The runner
+    /// decides how much per turn (`tick` never searches windows, so a burst
+    /// cannot hold up a heartbeat or a plan).
     pub fn take_in_detections(&mut self, max_apples: usize) -> usize {
         let mut n = 0;
         while n < max_apples {
@@ -657,7 +654,6 @@ impl Coordinator {
                 self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, leave_stop_at_x_m: stop_x }));
             }
         }
-        self.take_in_detections(self.params.detections_per_tick);
         let x = self.platform_x_m(now_s);
         if !self.dirty && (x - self.planned_at_x_m).abs() < self.params.replan_distance_m {
             return;
@@ -1001,7 +997,6 @@ mod tests {
             replan_distance_m: 0.01,
             stop_spacing_m: Some(0.45),
             interference_clearance_m: None,
-            detections_per_tick: DETECTIONS_PER_TICK,
         };
         let mut c = Coordinator::new(params, Box::new(GreedySoonest));
         for &(id, _) in arms {
@@ -1037,6 +1032,34 @@ mod tests {
             grasp_attempts: 1,
             bound_s: 0.0,
         })
+    }
+
+    #[test]
+    fn queued_detections_wait_outside_the_book_and_are_never_lost_or_doubled() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        let apples = (1..=5).map(|i| DetectedApple { apple: AppleId(i), position_platform_m: [0.0, 1.3, 1.6], diameter_m: 0.08 }).collect();
+        c.handle(0.0, &Message::Detections(Detections { time_s: 0.0, platform_x_m: 0.0, apples }));
+        c.handle(0.0, &Message::Detections(Detections {
+            time_s: 0.0,
+            platform_x_m: 0.0,
+            apples: vec![DetectedApple { apple: AppleId(3), position_platform_m: [0.0, 1.3, 1.6], diameter_m: 0.08 }],
+        }));
+        assert_eq!((c.pending_detections(), c.apples().count()), (5, 0), "queued, not in the book yet");
+        assert_eq!(c.stats().duplicate_detections, 1, "a queued apple detected again is a duplicate");
+        c.tick(0.01);
+        assert_eq!(c.pending_detections(), 5, "a tick searches no windows");
+        assert!(assignments(&mut c).is_empty());
+        c.handle(0.0, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: f64::INFINITY }));
+        assert!(!c.harvest_finished(0.02), "not finished while detections wait");
+        assert_eq!(c.take_in_detections(2), 2);
+        assert_eq!((c.pending_detections(), c.apples().count()), (3, 2));
+        c.check_invariants().expect("invariants while half taken in");
+        c.tick(0.03);
+        assert_eq!(assignments(&mut c).len(), 1, "taken-in apples are planned");
+        c.close(0.04);
+        assert_eq!((c.pending_detections(), c.apples().count()), (0, 5), "closing takes every queued apple in");
+        assert!(c.apples().all(|a| a.state.is_final()));
+        c.check_invariants().expect("invariants after close");
     }
 
     #[test]

@@ -168,6 +168,7 @@ mod tests {
             ],
         };
         c.handle(1.0, &Message::Detections(d));
+        c.take_in_detections(usize::MAX);
         c.tick(1.5);
         let assigned = c.apples().find(|a| a.id == AppleId(1)).map(|a| a.state.arm());
         let rows = harvest_rows(&c, &bank.orchard.trunks_x_m(), bank.orchard.tree_spacing_m);

@@ -17,7 +17,7 @@ use crate::timing::Samples;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
 use vinebank_coordinator::harvest_log::HarvestRow;
-use vinebank_coordinator::{Coordinator, CoordinatorParams};
+use vinebank_coordinator::Coordinator;
 use vinebank_msg::{CoordinatorStatusReport, Detections, Message, TopicFilter, TopicKind, encode, status_to_json};
 use vinebank_transport::{LivelinessEvent, Peer, Received, Transport};
 
@@ -51,10 +51,7 @@ pub fn run_coordinator_with<T: Transport>(
     stop: &StopFlag,
     on_finished: &mut dyn FnMut(&[HarvestRow]),
 ) -> Result<CoordinatorSummary, NodeError> {
-    // Detections enter the book in this runner's spare time, by its clock,
-    // not a fixed number per tick as in the simulation (which has no clock).
-    let params = CoordinatorParams { detections_per_tick: 0, ..CoordinatorParams::for_bank(bank) };
-    let mut core = Coordinator::new(params, vinebank_coordinator::policy_by_name(&bank.coordinator.policy)?);
+    let mut core = Coordinator::for_bank(bank)?;
     let subs = [
         transport.subscribe(TopicFilter::all(TopicKind::ArmState))?,
         transport.subscribe(TopicFilter::all(TopicKind::ArmOutcome))?,

@@ -293,6 +293,9 @@ impl World {
                     _ => {}
                 }
             }
+            // New detections enter the book before the tick (a budget per
+            // tick: the world has no clock; the coordinator process uses its spare time).
+            self.coordinator.take_in_detections(vinebank_coordinator::DETECTIONS_PER_TICK);
             let coordinator = &mut self.coordinator;
             observer.around_coordinator_tick(&mut || coordinator.tick(now));
             let out: Vec<Message> = self.coordinator.drain_outbox().collect();

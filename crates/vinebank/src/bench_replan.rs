@@ -38,9 +38,9 @@ struct BenchReplan {
     burst_handle_ms: f64,
     /// Searching every window of the burst (all ticks together), ms.
     burst_take_in_ms: f64,
-    /// Ticks the burst took in at the default per-tick budget.
+    /// Ticks the burst took to enter at the simulation's per-tick budget.
     burst_ticks: usize,
-    /// The longest of those ticks (heartbeat, take-in, plan), ms.
+    /// The longest of those ticks (heartbeat and plan, the windows apart), ms.
     burst_tick_max_ms: f64,
     /// The policy measured, then `greedy` as the same run's baseline.
     rows: Vec<PolicyRow>,
@@ -94,15 +94,17 @@ fn loaded_core(bank: &BankConfig, policy: &str, burst: &[DetectedApple]) -> Resu
     let t = Instant::now();
     core.handle(0.0, &Message::Detections(Detections { time_s: 0.0, platform_x_m: 0.0, apples: burst.to_vec() }));
     let handle_ms = t.elapsed().as_secs_f64() * 1e3;
+    // As the simulation does it: a batch of windows, then a tick, each timed on its own.
     let (mut take_in_ms, mut tick_max_ms, mut ticks) = (0.0, 0.0_f64, 0);
     let mut now = 0.0;
     while core.pending_detections() > 0 {
         now += b.coordinator.period_s;
         let t = Instant::now();
+        core.take_in_detections(vinebank_coordinator::DETECTIONS_PER_TICK);
+        take_in_ms += t.elapsed().as_secs_f64() * 1e3;
+        let t = Instant::now();
         core.tick(now);
-        let ms = t.elapsed().as_secs_f64() * 1e3;
-        take_in_ms += ms;
-        tick_max_ms = tick_max_ms.max(ms);
+        tick_max_ms = tick_max_ms.max(t.elapsed().as_secs_f64() * 1e3);
         ticks += 1;
         core.drain_outbox().for_each(drop);
     }
