@@ -1039,11 +1039,14 @@ mod tests {
         let mut c = coordinator(&[(0, 0.0)]);
         let apples = (1..=5).map(|i| DetectedApple { apple: AppleId(i), position_platform_m: [0.0, 1.3, 1.6], diameter_m: 0.08 }).collect();
         c.handle(0.0, &Message::Detections(Detections { time_s: 0.0, platform_x_m: 0.0, apples }));
-        c.handle(0.0, &Message::Detections(Detections {
-            time_s: 0.0,
-            platform_x_m: 0.0,
-            apples: vec![DetectedApple { apple: AppleId(3), position_platform_m: [0.0, 1.3, 1.6], diameter_m: 0.08 }],
-        }));
+        c.handle(
+            0.0,
+            &Message::Detections(Detections {
+                time_s: 0.0,
+                platform_x_m: 0.0,
+                apples: vec![DetectedApple { apple: AppleId(3), position_platform_m: [0.0, 1.3, 1.6], diameter_m: 0.08 }],
+            }),
+        );
         assert_eq!((c.pending_detections(), c.apples().count()), (5, 0), "queued, not in the book yet");
         assert_eq!(c.stats().duplicate_detections, 1, "a queued apple detected again is a duplicate");
         c.tick(0.01);

@@ -16,8 +16,8 @@ use crate::inbound::{Incoming, decode_received};
 use crate::timing::Samples;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
-use vinebank_coordinator::harvest_log::HarvestRow;
 use vinebank_coordinator::Coordinator;
+use vinebank_coordinator::harvest_log::HarvestRow;
 use vinebank_msg::{CoordinatorStatusReport, Detections, Message, TopicFilter, TopicKind, encode, status_to_json};
 use vinebank_transport::{LivelinessEvent, Peer, Received, Transport};
 
