@@ -227,7 +227,7 @@ mod tests {
         let mut asker = bus.endpoint();
         let peer = Peer::Coordinator;
         let mut builds = 0;
-        let mut build = |n: &mut i32| {
+        let build = |n: &mut i32| {
             *n += 1;
             format!("{n}").into_bytes()
         };
