@@ -259,6 +259,10 @@ pub struct CoordinatorStats {
     pub plan_rejected: u64,
     /// Planned pairs put off by the interference rule.
     pub interference_deferred: u64,
+    /// Planned pairs put off because the arm cannot hold the apple at this
+    /// very platform position (a hole in its window narrower than the
+    /// window search's resolution, such as the gravity band near the collar).
+    pub not_holdable_deferred: u64,
     /// Stops the policy ordered the platform to leave before its dwell ran out.
     pub stops_left_early: u64,
 }
@@ -294,6 +298,10 @@ pub struct Coordinator {
     arm_events: Vec<ArmEvent>,
     /// The stop the platform was last told to leave.
     leave_ordered_at_x_m: Option<f64>,
+    /// Pairs found not holdable with the platform at `not_holdable_at_x_m`:
+    /// left out of the candidates until the platform moves on.
+    not_holdable: BTreeSet<(ArmId, AppleId)>,
+    not_holdable_at_x_m: f64,
 }
 
 impl Coordinator {
@@ -348,6 +356,8 @@ impl Coordinator {
             adopted: BTreeMap::new(),
             arm_events: Vec::new(),
             leave_ordered_at_x_m: None,
+            not_holdable: BTreeSet::new(),
+            not_holdable_at_x_m: f64::NAN,
         }
     }
 
@@ -662,6 +672,9 @@ impl Coordinator {
         self.planned_at_x_m = x;
         self.stats.replans += 1;
         self.expire(now_s, x);
+        if !((x - self.not_holdable_at_x_m).abs() < self.params.replan_distance_m) {
+            self.not_holdable.clear();
+        }
         let speed = self.platform_speed_mps;
         let stop_left = (self.stop_left_s - (now_s - self.odometry_time_s).max(0.0)).max(0.0);
         let free: Vec<ArmId> =
@@ -678,6 +691,9 @@ impl Coordinator {
             let margin = self.params.min_window_left_m.max(moving_s * self.params.cruise_speed_mps);
             let (lo, hi) = reach.apple_x_range_m(x);
             for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
+                if self.not_holdable.contains(&(arm, a.id)) {
+                    continue;
+                }
                 let Some(w) = a.windows.iter().find(|w| w.arm == arm && w.contains(x)) else { continue };
                 let left_m = w.to_x_m - x;
                 if left_m < margin {
@@ -698,8 +714,9 @@ impl Coordinator {
             PlanInput { now_s, platform_x_m: x, cruise_speed_mps: self.params.cruise_speed_mps, free_arms: &free, candidates: &candidates };
         let plan = self.policy.plan(&input);
         // How far the platform may carry running picks before the next
-        // decision: to the next stop while standing, a pick's travel while driving.
-        let sweep_m = if speed > 1e-9 {
+        // decision: to the next stop while standing, a pick's travel while
+        // driving or when the policy may order it on at any moment.
+        let sweep_m = if speed > 1e-9 || self.policy.drives_platform() {
             self.params.cruise_speed_mps * self.params.cycle_estimate_s
         } else {
             self.params.stop_spacing_m.unwrap_or(0.0)
@@ -718,6 +735,17 @@ impl Coordinator {
         let waiting = self.apples.get(&apple).is_some_and(|r| r.state == AppleState::Unassigned);
         if busy || !waiting || !candidates.iter().any(|c| c.arm == arm && c.apple == apple) {
             self.stats.plan_rejected += 1;
+            return;
+        }
+        // The windows are searched at a few centimetres' resolution: the
+        // exact workspace test, here and now, for the pairs actually started.
+        let holds = self.arms.get(&arm).zip(self.apples.get(&apple)).is_some_and(|(s, r)| s.reach.check(&r.world_m, x).is_ok());
+        if !holds {
+            self.stats.not_holdable_deferred += 1;
+            self.not_holdable.insert((arm, apple));
+            self.not_holdable_at_x_m = x;
+            // Plan again at once without the pair.
+            self.dirty = true;
             return;
         }
         let sweep = [x, x + 0.25 * sweep_m, x + 0.5 * sweep_m, x + 0.75 * sweep_m, x + sweep_m];

@@ -19,6 +19,9 @@ pub mod policy;
 pub mod reach;
 mod waiting;
 
+#[cfg(test)]
+mod properties;
+
 pub use coordinator::{
     AppleHistory, AppleRecord, AppleState, ArmSlot, Coordinator, CoordinatorParams, CoordinatorStats, DETECTIONS_PER_TICK,
 };

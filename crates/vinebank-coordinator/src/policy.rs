@@ -78,6 +78,14 @@ pub trait AssignmentPolicy {
     fn leave_stop(&mut self, _stop: &StopInput) -> Option<bool> {
         None
     }
+
+    /// Whether this policy may order the platform away from a stop at any
+    /// moment: then a pick started at a stop may see the platform drive on
+    /// at cruise speed for its whole duration, and the interference rule is
+    /// checked along that stretch, not just to the next stop.
+    fn drives_platform(&self) -> bool {
+        false
+    }
 }
 
 /// The baseline: arm by arm in id order, the free arm takes the candidate
@@ -201,6 +209,10 @@ impl AssignmentPolicy for LookAhead {
 
     fn leave_stop(&mut self, stop: &StopInput) -> Option<bool> {
         Some(stop.at_risk == 0)
+    }
+
+    fn drives_platform(&self) -> bool {
+        true
     }
 }
 
