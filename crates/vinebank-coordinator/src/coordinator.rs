@@ -672,7 +672,9 @@ impl Coordinator {
         self.planned_at_x_m = x;
         self.stats.replans += 1;
         self.expire(now_s, x);
-        if !((x - self.not_holdable_at_x_m).abs() < self.params.replan_distance_m) {
+        // (A NaN position, before the first rejection, clears too.)
+        let moved = (x - self.not_holdable_at_x_m).abs();
+        if moved.is_nan() || moved >= self.params.replan_distance_m {
             self.not_holdable.clear();
         }
         let speed = self.platform_speed_mps;

@@ -225,15 +225,13 @@ fn play(s: &Scene) -> Result<usize, String> {
                     pick_n += 1;
                     running.insert(a.arm, Running { apple: a.apple, ends_s: t + duration_s, result_draw, duration_s });
                 }
-                Message::Cancel(k) => {
-                    if running.get(&k.arm).is_some_and(|r| r.apple == k.apple) {
-                        running.remove(&k.arm);
-                    }
+                Message::Cancel(k) if running.get(&k.arm).is_some_and(|r| r.apple == k.apple) => {
+                    running.remove(&k.arm);
                 }
-                Message::PlatformCommand(p) => {
-                    if s.stop_and_go && (p.leave_stop_at_x_m - x).abs() < vinebank_msg::coordinator_to_platform::STOP_MATCH_M {
-                        stop_until_s = t;
-                    }
+                Message::PlatformCommand(p)
+                    if s.stop_and_go && (p.leave_stop_at_x_m - x).abs() < vinebank_msg::coordinator_to_platform::STOP_MATCH_M =>
+                {
+                    stop_until_s = t;
                 }
                 _ => {}
             }
