@@ -126,6 +126,18 @@ fn spec_json_is_a_list_of_rows_with_measured_figures() {
         }
         assert!(!r["simulated"].is_null(), "a figure was not measured: {r}");
     }
+    // Each figure says whether it is a calibrated input read back or emerges.
+    let kinds: Vec<&str> = rows.iter().map(|r| r["kind"].as_str().expect("a kind")).collect();
+    assert!(kinds.iter().all(|k| *k == "calibrated" || *k == "emergent"), "{kinds:?}");
+    assert!(kinds.contains(&"calibrated") && kinds.contains(&"emergent"), "{kinds:?}");
+    let by_name = |start: &str| rows.iter().find(|r| r["name"].as_str().unwrap().starts_with(start)).unwrap_or_else(|| panic!("{start}"));
+    assert_eq!(by_name("extension speed at 8 psi")["kind"], "calibrated");
+    assert_eq!(by_name("whole pick cycle")["kind"], "emergent");
+    assert_eq!(by_name("whole pick cycle")["paper"], 2.0, "the paper's 2 s is a whole-pick target");
+    // Emergent speeds: a lower pressure grows slower, a heavier tip does not reel in faster.
+    let speed = |start: &str| by_name(start)["simulated"].as_f64().unwrap_or_else(|| panic!("{start}"));
+    assert!(speed("extension speed at 5 psi") < speed("extension speed at 8 psi"));
+    assert!(speed("retraction speed at 8 psi, 0.45 kg gripper") <= speed("retraction speed at 8 psi") + 1e-9);
     let band = rows.iter().find(|r| r["name"].as_str().unwrap().starts_with("rotation band")).expect("band row");
     let b = band["simulated"].as_array().expect("[low, high]");
     assert_eq!(b.len(), 2);

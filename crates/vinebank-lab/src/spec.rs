@@ -1,5 +1,8 @@
 //! The paper's specification (SPEC.md section 1) beside what the simulated
-//! arm measures. Every `simulated` figure comes from running the plant.
+//! arm measures. Every `simulated` figure comes from running the plant, but
+//! not every one is a finding: some are a calibrated input read back (the
+//! plant was fitted to give exactly that figure), and only the others
+//! emerge from the model. Each row says which ([`FigureKind`]).
 
 use crate::fit;
 use crate::rig::ArmRig;
@@ -29,11 +32,25 @@ pub enum Figure {
     Missing,
 }
 
+/// Whether a simulated figure can tell anything about the model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FigureKind {
+    /// A calibrated input read back: the plant's parameters were fitted to
+    /// this very figure, so agreeing with the paper proves only that the
+    /// measurement reads the parameter right.
+    Calibrated,
+    /// Emerges from the simulation: nothing was fitted to it.
+    Emergent,
+}
+
 /// One row of `vinebank spec`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SpecRow {
     /// What is measured.
     pub name: String,
+    /// Calibrated input read back, or emergent.
+    pub kind: FigureKind,
     /// The paper's figure.
     pub paper: Figure,
     /// The simulated arm's figure.
@@ -43,7 +60,12 @@ pub struct SpecRow {
 }
 
 fn row(name: &str, paper: Figure, simulated: Figure, unit: &str) -> SpecRow {
-    SpecRow { name: name.into(), paper, simulated, unit: unit.into() }
+    SpecRow { name: name.into(), kind: FigureKind::Emergent, paper, simulated, unit: unit.into() }
+}
+
+/// A row whose figure is a calibrated input read back.
+fn calibrated(name: &str, paper: Figure, simulated: Figure, unit: &str) -> SpecRow {
+    SpecRow { kind: FigureKind::Calibrated, ..row(name, paper, simulated, unit) }
 }
 
 fn num(v: Option<f64>) -> Figure {
@@ -295,6 +317,7 @@ pub fn feedforward_comparison(config: &ArmConfig) -> (ControllerSummary, Control
     let targets = step_response::comparison_targets();
     let summarise = |ff: bool| {
         let mut settle = Vec::new();
+        let mut settled = 0;
         let mut sse = 0.0;
         for t in &targets {
             let mut o = StepResponseOptions::new(config, t.to_cartesian());
@@ -302,10 +325,12 @@ pub fn feedforward_comparison(config: &ArmConfig) -> (ControllerSummary, Control
             o.sample_every = 0;
             let r = step_response::run(config, &o);
             // A target that never settles counts as the whole run.
+            if r.settling_time_s.is_some() {
+                settled += 1;
+            }
             settle.push(r.settling_time_s.unwrap_or(o.duration_s));
             sse += r.steady_state_error_m;
         }
-        let settled = targets.len();
         ControllerSummary {
             mean_settling_time_s: settle.iter().sum::<f64>() / settle.len().max(1) as f64,
             settled,
@@ -343,23 +368,34 @@ pub fn pick_times_s(config: &ArmConfig, target: ArmPose) -> (Option<f64>, Option
 pub fn spec_table(config: &ArmConfig) -> Vec<SpecRow> {
     use Figure::{Number, Range, Text};
     let mut rows = vec![
-        row("arm length (max)", Number(1.2), Number(max_length_m(config, 8.0)), "m"),
-        row("steering limit (pitch)", Number(60.0), Number(max_pitch_deg(config)), "deg"),
-        row("extension speed at 8 psi", Number(0.27), num(extension_speed_mps(config, 8.0)), "m/s"),
-        row("retraction speed at 3 psi", Number(0.25), num(retraction_speed_mps(config, 3.0)), "m/s"),
+        calibrated("arm length (max)", Number(1.2), Number(max_length_m(config, 8.0)), "m"),
+        calibrated("steering limit (pitch)", Number(60.0), Number(max_pitch_deg(config)), "deg"),
+        calibrated("extension speed at 8 psi", Number(0.27), num(extension_speed_mps(config, 8.0)), "m/s"),
+        calibrated("retraction speed at 3 psi", Number(0.25), num(retraction_speed_mps(config, 3.0)), "m/s"),
+        row("extension speed at 5 psi", Text("not reported".into()), num(extension_speed_mps(config, 5.0)), "m/s"),
+        row("retraction speed at 8 psi", Text("not reported".into()), num(retraction_speed_mps(config, 8.0)), "m/s"),
     ];
+    let mut loaded = config.clone();
+    loaded.tip.gripper_mass_kg = HARVEST_GRIPPER_KG;
+    rows.push(row("extension speed at 8 psi, 0.45 kg gripper", Text("not reported".into()), num(extension_speed_mps(&loaded, 8.0)), "m/s"));
+    rows.push(row(
+        "retraction speed at 8 psi, 0.45 kg gripper",
+        Text("not reported".into()),
+        num(retraction_speed_mps(&loaded, 8.0)),
+        "m/s",
+    ));
 
     let grid = k_grid(config, &K_PRESSURES_PSI, &K_LENGTHS_M);
     let ks: Vec<f64> = grid.iter().filter_map(|g| g.2).collect();
     let k_mean = (!ks.is_empty()).then(|| ks.iter().sum::<f64>() / ks.len() as f64);
-    rows.push(row("model coefficient k (mean of 3..9 psi x 0.4..1.2 m)", Number(0.104), num(k_mean), "deg/deg"));
+    rows.push(calibrated("model coefficient k (mean of 3..9 psi x 0.4..1.2 m)", Number(0.104), num(k_mean), "deg/deg"));
     let spread = k_mean.map(|m| {
         let (lo, hi) = ks.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), k| (a.min(*k), b.max(*k)));
         100.0 * (hi - lo) / m
     });
     rows.push(row("k spread over 3..9 psi and 0.4..1.2 m", Text("independent of pressure and length".into()), num(spread), "%"));
 
-    rows.push(row("payload at 1.2 m and 10 psi", Number(1.4), num(payload_limit_kg(config, 10.0, 1.2)), "kg"));
+    rows.push(calibrated("payload at 1.2 m and 10 psi", Number(1.4), num(payload_limit_kg(config, 10.0, 1.2)), "kg"));
     let payload_points: Vec<(f64, f64)> =
         [4.0, 6.0, 8.0, 10.0].iter().filter_map(|&psi| payload_limit_kg(config, psi, 1.2).map(|kg| (psi, kg))).collect();
     let linear = fit::line(&payload_points);
@@ -369,10 +405,11 @@ pub fn spec_table(config: &ArmConfig) -> Vec<SpecRow> {
         linear.map_or(Figure::Missing, |(a, _, r2)| Text(format!("{a:.4} kg/psi, R^2 = {r2:.4}"))),
         "kg/psi",
     ));
-    rows.push(row("fabric safe limit (burst)", Number(18.0), num(burst_pressure_psi(config)), "psi"));
+    rows.push(calibrated("fabric safe limit (burst)", Number(18.0), num(burst_pressure_psi(config)), "psi"));
 
     let sweep = rotation_sweep(config, 1.12, 3.0, BAND_PITCH_DEG, 2.0, 2.5);
-    rows.push(row(
+    // The sag stiffness was fitted to this band.
+    rows.push(calibrated(
         "rotation band not reached at 1.12 m, 3 psi (30 deg pitch)",
         Range([-33.0, 0.0]),
         sweep.widest().map_or(Figure::Missing, |(lo, hi)| Range([lo, hi])),
@@ -390,12 +427,17 @@ pub fn spec_table(config: &ArmConfig) -> Vec<SpecRow> {
 
     let (with_ff, without_ff) = feedforward_comparison(config);
     rows.push(row(
-        &format!("settling time, PID + feedforward (mean of {} targets)", with_ff.targets),
+        &format!("settling time, PID + feedforward (mean of {} targets, {} settled)", with_ff.targets, with_ff.settled),
         Text("shorter than PID alone".into()),
         Number(with_ff.mean_settling_time_s),
         "s",
     ));
-    rows.push(row("settling time, PID alone (same gains)", Text("longer".into()), Number(without_ff.mean_settling_time_s), "s"));
+    rows.push(row(
+        &format!("settling time, PID alone (same gains, {} settled)", without_ff.settled),
+        Text("longer".into()),
+        Number(without_ff.mean_settling_time_s),
+        "s",
+    ));
     rows.push(row(
         "steady-state error, PID + feedforward",
         Text("smaller than PID alone".into()),
@@ -406,10 +448,14 @@ pub fn spec_table(config: &ArmConfig) -> Vec<SpecRow> {
 
     let target = ArmPose { length_m: 0.9, pitch_deg: 25.0, rotation_deg: 60.0 };
     let (reach, cycle) = pick_times_s(config, target);
-    rows.push(row("time to reach a fruit 0.9 m out (from home)", Number(2.0), num(reach), "s"));
-    rows.push(row("whole pick cycle (reach, grasp, detach, release, home)", Text("-".into()), num(cycle), "s"));
+    rows.push(row("time to reach a fruit 0.9 m out (from home)", Text("-".into()), num(reach), "s"));
+    // The paper's 2 s is a whole-pick target.
+    rows.push(row("whole pick cycle (reach, grasp, detach, release, home)", Number(2.0), num(cycle), "s"));
     rows
 }
+
+/// The harvest's soft gripper (the banks' `arm_overrides`), kg.
+pub const HARVEST_GRIPPER_KG: f64 = 0.45;
 
 /// Pressures of the k sweep, psi.
 pub const K_PRESSURES_PSI: [f64; 3] = [3.0, 6.0, 9.0];

@@ -145,9 +145,15 @@ fn spec_table(config: &ArmConfig, as_json: bool) -> Result<()> {
         return Ok(());
     }
     let w = rows.iter().map(|r| r.name.len()).max().unwrap_or(10);
-    println!("{:w$}  {:>34}  {:>34}  unit", "figure", "paper", "simulated (measured)");
+    let kind = |k: spec::FigureKind| match k {
+        spec::FigureKind::Calibrated => "calibrated",
+        spec::FigureKind::Emergent => "emergent",
+    };
+    println!("{:w$}  {:>10}  {:>34}  {:>34}  unit", "figure", "kind", "paper", "simulated (measured)");
     for r in &rows {
-        println!("{:w$}  {:>34}  {:>34}  {}", r.name, fmt_figure(&r.paper), fmt_figure(&r.simulated), r.unit);
+        println!("{:w$}  {:>10}  {:>34}  {:>34}  {}", r.name, kind(r.kind), fmt_figure(&r.paper), fmt_figure(&r.simulated), r.unit);
     }
+    println!("calibrated: an input the plant was fitted to, read back (agreement proves the measurement, not the model);");
+    println!("emergent: nothing was fitted to it.");
     Ok(())
 }
