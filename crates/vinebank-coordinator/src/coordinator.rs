@@ -750,8 +750,12 @@ impl Coordinator {
             self.dirty = true;
             return;
         }
-        let sweep = [x, x + 0.25 * sweep_m, x + 0.5 * sweep_m, x + 0.75 * sweep_m, x + sweep_m];
-        if !sweep.iter().all(|&at| self.clear_of_running_picks(at, arm, apple)) {
+        // Checked along the stretch at a quarter of the clearance, so that two
+        // reaches cannot cross between two checks.
+        let step_m = self.params.interference_clearance_m.filter(|c| *c > 0.0).map_or(f64::INFINITY, |c| c / 4.0);
+        let samples = if sweep_m > 0.0 && step_m.is_finite() { (sweep_m / step_m).ceil().clamp(1.0, 200.0) as usize } else { 1 };
+        let mut sweep = (0..=samples).map(|i| x + sweep_m * i as f64 / samples as f64);
+        if !sweep.all(|at| self.clear_of_running_picks(at, arm, apple)) {
             self.stats.interference_deferred += 1;
             return;
         }
