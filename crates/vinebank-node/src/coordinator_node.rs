@@ -112,13 +112,15 @@ pub fn run_coordinator_with<T: Transport>(
             if core.stats().replans > before {
                 replan_us.push(t0.elapsed().as_secs_f64() * 1e6);
             }
-            let finished = core.harvest_finished(now_s);
-            if finished && !closed {
-                core.close(now_s);
-                on_finished(&harvest_rows(&core, bank));
-            }
-            closed = finished;
         }
+        // Every turn, not only on ticks: a status query answered in this
+        // turn must never see a finished harvest whose book is still open.
+        let finished = core.harvest_finished(now_s);
+        if finished && !closed {
+            core.close(now_s);
+            on_finished(&harvest_rows(&core, bank));
+        }
+        closed = finished;
         for m in core.drain_outbox() {
             transport.publish(&m.topic(), &encode(&m))?;
         }
