@@ -173,9 +173,7 @@ fn scene_picks_so_far(d: &mut Deployment) -> usize {
 fn bad_messages_are_counted_and_a_detection_out_of_reach_says_why() {
     let _one = lock();
     let mut d = Deployment::new("bank-3-small.toml", "");
-    d.start_router();
-    d.spawn("coordinator", &["coordinator"]);
-    d.wait_for_coordinator(Duration::from_secs(20), "the coordinator", |_| Some(()));
+    d.start_coordinator_alone();
     let detections = Topic::bank(TopicKind::Detections);
     let state = Topic::arm(TopicKind::ArmState, vinebank_msg::ArmId(1));
     let t = d.transport();
@@ -206,10 +204,8 @@ fn bad_messages_are_counted_and_a_detection_out_of_reach_says_why() {
 fn a_burst_of_ten_thousand_detections_does_not_delay_the_heartbeats() {
     let _one = lock();
     let mut d = Deployment::new("bank-3-small.toml", "");
-    d.start_router();
-    d.spawn("coordinator", &["coordinator"]);
-    let first = d.wait_for_coordinator(Duration::from_secs(20), "the coordinator", |s| Some(s.clone()));
-    let period_s = 0.5; // bank-3-small's heartbeat_period_s
+    let first = d.start_coordinator_alone();
+    let period_s = vinebank_config::BankConfig::load(d.config()).expect("the test's bank").heartbeat_period_s;
     let detections = Topic::bank(TopicKind::Detections);
     let t = d.transport();
     let beats = t.subscribe(vinebank_msg::TopicFilter::all(TopicKind::CoordinatorHeartbeat)).expect("subscribe");

@@ -105,6 +105,13 @@ impl Deployment {
         wait_until(Duration::from_secs(20), "the router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
     }
 
+    /// Router and a coordinator with no scene or agents; returns its first status.
+    pub fn start_coordinator_alone(&mut self) -> CoordinatorStatusReport {
+        self.start_router();
+        self.spawn("coordinator", &["coordinator"]);
+        self.wait_for_coordinator(Duration::from_secs(20), "the coordinator", |s| Some(s.clone()))
+    }
+
     /// Router, coordinator (harvest log to `harvest.csv` at exit), scene
     /// (report to `scene.json`) and every arm's agent.
     pub fn start_all(&mut self, arms: &[u16]) {

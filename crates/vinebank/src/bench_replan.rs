@@ -11,11 +11,18 @@
 
 use crate::cli::BenchReplanArgs;
 use anyhow::{Result, ensure};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
 use serde::Serialize;
 use std::time::Instant;
 use vinebank_config::BankConfig;
 use vinebank_coordinator::{AppleState, Coordinator};
 use vinebank_msg::{AppleId, ArmId, DetectedApple, Detections, Message, PickReport, PickResult, PlatformOdometry};
+use vinebank_node::timing::Samples;
+
+/// Mixed into the seed of the apples detected during the rounds, so they
+/// are not the burst's own sequence again.
+const ROUNDS_SEED: u64 = 0x5eed_0f7e_9a11_u64;
 
 /// One policy's figures.
 #[derive(Debug, Clone, Serialize)]
@@ -48,36 +55,17 @@ struct BenchReplan {
     p99_ratio_to_greedy: f64,
 }
 
-/// A small deterministic generator (the bench needs no statistics crate).
-struct XorShift(u64);
-
-impl XorShift {
-    fn unit(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// An apple somewhere in the canopy facing the bank (platform frame, at x = 0).
-fn canopy_apple(bank: &BankConfig, rng: &mut XorShift, id: u32) -> DetectedApple {
+fn canopy_apple(bank: &BankConfig, rng: &mut Pcg64Mcg, id: u32) -> DetectedApple {
     let xs = bank.arms.iter().map(|a| a.mount.arm_to_platform.translation.vector.x);
     let zs = bank.arms.iter().map(|a| a.mount.arm_to_platform.translation.vector.z);
     let (x_lo, x_hi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| (l.min(x), h.max(x)));
     let (z_lo, z_hi) = zs.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), z| (l.min(z), h.max(z)));
     let y0 = bank.arms.first().map_or(0.45, |a| a.mount.arm_to_platform.translation.vector.y);
-    let x = x_lo - 0.9 + (x_hi - x_lo + 1.8) * rng.unit();
-    let y = y0 + 0.35 + 0.8 * rng.unit();
-    let z = (z_lo - 0.8 + (z_hi - z_lo + 1.6) * rng.unit()).max(0.2);
+    let x = x_lo - 0.9 + (x_hi - x_lo + 1.8) * rng.random::<f64>();
+    let y = y0 + 0.35 + 0.8 * rng.random::<f64>();
+    let z = (z_lo - 0.8 + (z_hi - z_lo + 1.6) * rng.random::<f64>()).max(0.2);
     DetectedApple { apple: AppleId(id), position_platform_m: [x, y, z], diameter_m: 0.08 }
-}
-
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
 /// A core with `bank`'s arms, all alive and busy, the platform at a long stop,
@@ -114,10 +102,10 @@ fn loaded_core(bank: &BankConfig, policy: &str, burst: &[DetectedApple]) -> Resu
 /// Frees one busy arm per round and times the re-plan that follows.
 fn replan_rounds(bank: &BankConfig, policy: &str, burst: &[DetectedApple], rounds: usize, seed: u64) -> Result<(PolicyRow, Coordinator)> {
     let (mut core, _, _) = loaded_core(bank, policy, burst)?;
-    let mut rng = XorShift(seed | 1);
+    let mut rng = Pcg64Mcg::seed_from_u64(seed ^ ROUNDS_SEED);
     let first_new_id = u32::try_from(burst.len()).unwrap_or(u32::MAX - 1_000_000) + 1;
     let mut now = 100.0;
-    let mut samples = Vec::with_capacity(rounds);
+    let mut samples = Samples::new(rounds);
     // Fill every arm first.
     core.tick(now);
     core.drain_outbox().for_each(drop);
@@ -150,13 +138,12 @@ fn replan_rounds(bank: &BankConfig, policy: &str, burst: &[DetectedApple], round
         }
         core.drain_outbox().for_each(drop);
     }
-    samples.sort_by(f64::total_cmp);
     let row = PolicyRow {
         policy: core.policy_name().to_owned(),
-        replans: samples.len(),
-        replan_p50_us: quantile(&samples, 0.5),
-        replan_p99_us: quantile(&samples, 0.99),
-        replan_max_us: samples.last().copied().unwrap_or(f64::NAN),
+        replans: samples.window().len(),
+        replan_p50_us: samples.quantile(0.5),
+        replan_p99_us: samples.quantile(0.99),
+        replan_max_us: samples.max(),
     };
     Ok((row, core))
 }
@@ -167,7 +154,7 @@ pub fn bench_replan(args: &BenchReplanArgs) -> Result<()> {
     ensure!(args.apples >= 1 && args.apples <= 1_000_000, "--apples {} must be 1..=1000000", args.apples);
     ensure!(args.rounds >= 1, "--rounds must be at least 1");
     let bank = BankConfig::embedded_default().with_generated_arms(args.arms);
-    let mut rng = XorShift(args.seed | 1);
+    let mut rng = Pcg64Mcg::seed_from_u64(args.seed);
     let burst: Vec<DetectedApple> =
         (1..=args.apples).map(|i| canopy_apple(&bank, &mut rng, u32::try_from(i).unwrap_or(u32::MAX))).collect();
     let (core, [burst_handle_ms, burst_take_in_ms, burst_tick_max_ms], burst_ticks) = loaded_core(&bank, &args.policy, &burst)?;
