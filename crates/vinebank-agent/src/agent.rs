@@ -6,8 +6,12 @@ use vinebank_control::{ArmController, ArmControllerParams, PickOutcome, PickPhas
 use vinebank_model::{ArmCommand, ArmMount, ArmPose, PickTimeModel};
 use vinebank_msg::{
     AppleId, ArmId, ArmPhase, ArmStatus, ArmStatusReport, Assignment, Heartbeat, LoopTiming, Message, PickReport, PickResult,
-    PlatformOdometry,
+    PlatformOdometry, StateFrame, fault_bits,
 };
+
+/// Radius of the central pulley that reels the tip rope, m. Assumed: the
+/// paper gives no size. Only the state frame's `length_motor_deg` uses it.
+pub const CENTRAL_PULLEY_RADIUS_M: f64 = 0.02;
 
 /// Everything an agent needs to know about its arm and its duties.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -82,6 +86,9 @@ pub struct Agent {
     last_coordinator_s: Option<f64>,
     watchdog_tripped: bool,
     last_status: Option<ArmStatus>,
+    /// What the last period read and aimed at, for the state frame.
+    last_period: Option<(vinebank_model::ArmSensors, ArmPose)>,
+    frame_seq: u64,
     estop_since_s: Option<f64>,
     /// The measured length of the last step, m (a new pick's bound starts there).
     length_m: f64,
@@ -112,6 +119,8 @@ impl Agent {
             last_coordinator_s: None,
             watchdog_tripped: false,
             last_status: None,
+            last_period: None,
+            frame_seq: 0,
             estop_since_s: None,
             length_m: params.sequencer.home_length_m,
         }
@@ -322,6 +331,7 @@ impl Agent {
         }
         driver.command(&cmd);
         self.last_command = cmd;
+        self.last_period = Some((sensors, out.setpoint.pose));
 
         if out.phase == PickPhase::Detach
             && self.last_phase == PickPhase::Grasp
@@ -394,6 +404,42 @@ impl Agent {
             grasp_attempts: record.grasp_attempts,
             bound_s,
         }));
+    }
+
+    /// The full-rate state of the last period (`None` before the first
+    /// step); each call numbers its frame one higher.
+    pub fn state_frame(&mut self, now_s: f64) -> Option<StateFrame> {
+        let (sensors, set) = self.last_period.as_ref()?;
+        self.frame_seq += 1;
+        let mut faults = 0;
+        match sensors.fault {
+            Some(vinebank_model::ArmFault::Burst { .. }) => faults |= fault_bits::BURST,
+            Some(vinebank_model::ArmFault::Buckled { .. }) => faults |= fault_bits::BUCKLED,
+            None => {}
+        }
+        if self.estop {
+            faults |= fault_bits::ESTOP;
+        }
+        if self.watchdog_tripped {
+            faults |= fault_bits::COORDINATOR_LOST;
+        }
+        if !sensors.tip_sample_fresh {
+            faults |= fault_bits::TIP_STALE;
+        }
+        let tip = self.controller.measured_tip();
+        Some(StateFrame {
+            arm: self.params.arm,
+            seq: self.frame_seq,
+            time_s: now_s,
+            phase: if self.estop || sensors.fault.is_some() { ArmPhase::Halted } else { wire_phase(self.sequencer.phase()) },
+            faults,
+            target_apple: self.current_apple(),
+            measured: tip.map_or([f64::NAN; 3], |t| [t.length_m, t.pitch_deg, t.rotation_deg]),
+            set_point: [set.length_m, set.pitch_deg, set.rotation_deg],
+            motor_deg: sensors.steer_motor_deg,
+            length_motor_deg: (sensors.length_m / CENTRAL_PULLEY_RADIUS_M).to_degrees(),
+            pressure_pa: sensors.pressure_pa,
+        })
     }
 
     fn status(&self, now_s: f64, setpoint: &ArmPose, sensors: &vinebank_model::ArmSensors) -> ArmStatus {

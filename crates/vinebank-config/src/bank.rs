@@ -26,7 +26,38 @@ struct BankFile {
     coordinator: CoordinatorSettings,
     deploy: DeploySettings,
     #[serde(default)]
+    transport: TransportSettings,
+    #[serde(default)]
     zenoh: Option<toml::Table>,
+}
+
+/// Which transport carries the traffic between processes of one host.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LocalTransport {
+    /// iceoryx2 shared memory; one gateway per host alone speaks Zenoh.
+    Iceoryx2,
+    /// Zenoh for everything (every process a Zenoh client of the router).
+    #[default]
+    Zenoh,
+}
+
+/// `[transport]`: how processes reach each other.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TransportSettings {
+    /// Same-host traffic: `"iceoryx2"` or `"zenoh"` (the default for now).
+    pub local: LocalTransport,
+    /// iceoryx2's file prefix: the processes of one host share it, two
+    /// hosts (or tests) on one machine take two. The environment variable
+    /// `VINEBANK_ICEORYX2_PREFIX` overrides it for one process.
+    pub iceoryx2_prefix: String,
+}
+
+impl Default for TransportSettings {
+    fn default() -> Self {
+        Self { local: LocalTransport::default(), iceoryx2_prefix: "vinebank_".into() }
+    }
 }
 
 /// `[deploy]`: settings of the distributed deployment (agent, coordinator
@@ -145,6 +176,8 @@ pub struct BankConfig {
     pub coordinator: CoordinatorSettings,
     /// Deployment settings.
     pub deploy: DeploySettings,
+    /// Transport settings.
+    pub transport: TransportSettings,
     /// Zenoh settings (an empty section when the file has none).
     pub zenoh: ZenohSection,
 }
@@ -256,6 +289,12 @@ impl BankConfig {
         c.within("deploy.coordinator_watchdog_s", d.coordinator_watchdog_s, 0.05, 3600.0);
         c.within("deploy.status_period_s", d.status_period_s, 0.001, 60.0);
         c.within("deploy.apple_truth_period_s", d.apple_truth_period_s, 0.01, 600.0);
+        let prefix = &raw.transport.iceoryx2_prefix;
+        c.rule(
+            "transport.iceoryx2_prefix",
+            !prefix.is_empty() && prefix.len() <= 32 && prefix.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-'),
+            || format!("{prefix:?} must be 1-32 letters, digits, '_' or '-' (it starts file names)"),
+        );
         if let Some(z) = &raw.zenoh {
             c.rule("zenoh.file", z.get("file").is_none_or(toml::Value::is_str), || "must be a path string".into());
         }
@@ -306,6 +345,7 @@ impl BankConfig {
             odometry_rate_hz: p.odometry_rate_hz,
             coordinator: raw.coordinator,
             deploy: raw.deploy,
+            transport: raw.transport,
             zenoh: zenoh_section(raw.zenoh.unwrap_or_default(), file),
         })
     }
@@ -400,6 +440,20 @@ mod tests {
         let text = crate::EMBEDDED_BANK_TOML.replacen("[vision]\n", "[vision]\nzoom = 2\n", 1);
         let msg = BankConfig::from_toml_str(&text, Path::new("b.toml")).unwrap_err().to_string();
         assert!(msg.contains("zoom"), "{msg}");
+    }
+
+    #[test]
+    fn the_transport_section_is_read_and_checked() {
+        let b = BankConfig::embedded_default();
+        assert_eq!(b.transport, TransportSettings::default());
+        let text = format!("{}\n[transport]\nlocal = \"iceoryx2\"\niceoryx2_prefix = \"host_a\"\n", crate::EMBEDDED_BANK_TOML);
+        let b = BankConfig::from_toml_str(&text, Path::new("b.toml")).unwrap();
+        assert_eq!(b.transport.local, LocalTransport::Iceoryx2);
+        assert_eq!(b.transport.iceoryx2_prefix, "host_a");
+        let bad = format!("{}\n[transport]\niceoryx2_prefix = \"a/b\"\n", crate::EMBEDDED_BANK_TOML);
+        assert_eq!(BankConfig::from_toml_str(&bad, Path::new("b.toml")).unwrap_err().key(), Some("transport.iceoryx2_prefix"));
+        let unknown = format!("{}\n[transport]\nlocal = \"carrier-pigeon\"\n", crate::EMBEDDED_BANK_TOML);
+        assert!(BankConfig::from_toml_str(&unknown, Path::new("b.toml")).is_err());
     }
 
     #[test]

@@ -6,7 +6,8 @@
 //! * [`coordinator_to_platform`]: when to leave a stop;
 //! * [`scene_to_coordinator`]: apple detections and platform odometry;
 //! * [`scene_to_agent`]: where the apples really are (simulated drivers only);
-//! * [`status`]: the JSON status reports answered to queries.
+//! * [`status`]: the JSON status reports answered to queries;
+//! * [`agent_to_local`]: the full-rate state frame for readers on the same host.
 //!
 //! [`codec`] is the only place a message becomes bytes or bytes a message:
 //! a version field first, postcard after, and decoding rejects trailing
@@ -14,6 +15,7 @@
 //! [`topic`] names where each message goes.
 
 pub mod agent_to_coordinator;
+pub mod agent_to_local;
 pub mod codec;
 pub mod coordinator_to_agent;
 pub mod coordinator_to_platform;
@@ -24,6 +26,7 @@ pub mod status;
 pub mod topic;
 
 pub use agent_to_coordinator::{ArmPhase, ArmStatus, Heartbeat, PHASE_NAMES, PickReport, PickResult};
+pub use agent_to_local::{STATE_FRAME_VERSION, StateFrame, fault_bits, phase_number, phase_of_number};
 pub use codec::{DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, encode, schema_of, status_from_json, status_to_json};
 pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop};
 pub use coordinator_to_platform::PlatformCommand;

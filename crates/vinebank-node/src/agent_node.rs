@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use vinebank_agent::{Agent, AgentParams};
 use vinebank_config::BankConfig;
 use vinebank_msg::{ArmId, LoopTiming, Message, TopicFilter, TopicKind, encode, status_to_json};
-use vinebank_transport::{Peer, Received, Transport};
+use vinebank_transport::{Peer, Received, StateFrameSink, Transport};
 
 /// How an agent run ended.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,6 +75,9 @@ pub fn run_agent<T: Transport>(
     let (to_control, control_rx) = channel::<ToControl>();
     let (control_tx, from_control) = channel::<FromControl>();
     let waker = transport.waker();
+    // Full-rate frames go from the control thread straight to the transport
+    // (on iceoryx2: into shared memory), never through the network thread.
+    let frames = transport.state_frame_sink(id)?;
     let control_stop = stop.clone();
     let driver_seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(u64::from(arm) + 1);
     let driver = SimArmDriver::new(&entry, driver_seed);
@@ -90,6 +93,7 @@ pub fn run_agent<T: Transport>(
                 &control_rx,
                 &control_tx,
                 waker.as_deref(),
+                frames,
                 &control_stop,
             );
             (agent, stats, realtime)
@@ -163,6 +167,7 @@ fn control_loop(
     inbox: &Receiver<ToControl>,
     outbox: &Sender<FromControl>,
     wake: Option<&(dyn Fn() + Send + Sync)>,
+    mut frames: Option<Box<dyn StateFrameSink>>,
     stop: &StopFlag,
 ) -> (Agent, PeriodStats) {
     let period = Duration::from_secs_f64(period_s);
@@ -202,6 +207,12 @@ fn control_loop(
             driver.sync_fruit(agent.current_apple(), agent.platform_x_m(t));
             agent.step(t, period_s, &mut driver);
             driver.advance(period_s);
+        }
+        if let Some(sink) = frames.as_mut()
+            && let Some(frame) = agent.state_frame(now_s)
+            && sink.send(&frame).is_err()
+        {
+            frames = None; // the frame stream is best effort: never stall the loop on it
         }
 
         let mut sent = false;

@@ -10,6 +10,7 @@
 //! * [`agent_node`]: the control loop on its own thread at the arm's rate,
 //!   never blocked by networking; a network thread feeds it.
 //! * [`coordinator_node`]: the coordinator core fed by the transport.
+//! * [`gateway_node`]: a host's one Zenoh speaker for its iceoryx2 processes.
 //! * [`scene_node`]: the simulated row and platform as a process.
 //! * [`sim_driver`]: the simulated arm behind the driver trait.
 //! * [`timing`]: control-period jitter and re-plan latency statistics.
@@ -19,6 +20,7 @@
 pub mod agent_node;
 pub mod clock;
 pub mod coordinator_node;
+pub mod gateway_node;
 pub mod inbound;
 pub mod scene_node;
 pub mod sim_driver;
@@ -27,6 +29,7 @@ pub mod timing;
 pub use agent_node::{AgentSummary, run_agent};
 pub use clock::{StopFlag, wall_now_s};
 pub use coordinator_node::{CoordinatorSummary, run_coordinator, run_coordinator_with};
+pub use gateway_node::{GatewaySummary, run_gateway};
 pub use scene_node::{SceneReport, run_scene};
 
 /// What stops a node.

@@ -31,6 +31,7 @@ pub fn run_all<H: Harness>(make: &mut dyn FnMut() -> H) {
     json_payloads_arrive_marked_as_json(&mut make());
     wait_reports_waiting_traffic(&mut make());
     status_queries_get_the_latest_answer(&mut make());
+    an_endpoint_that_hears_only_others_misses_its_own(&mut make());
 }
 
 fn state(arm: u16) -> Topic {
@@ -231,4 +232,28 @@ pub fn status_queries_get_the_latest_answer<H: Harness>(h: &mut H) {
     drop(arm);
     h.settle(&mut [&mut asker]);
     assert_eq!(asker.query_status(peer, Duration::from_millis(200)).expect("query"), None, "the server is gone");
+}
+
+/// After `hear_only_others`, an endpoint hears others but not itself.
+pub fn an_endpoint_that_hears_only_others_misses_its_own<H: Harness>(h: &mut H) {
+    let mut gateway = h.endpoint();
+    let mut other = h.endpoint();
+    gateway.hear_only_others().expect("hear only others");
+    let s = gateway.subscribe(TopicFilter::all(TopicKind::ArmOutcome)).expect("subscribe");
+    h.settle(&mut [&mut gateway, &mut other]);
+    let topic = Topic::arm(TopicKind::ArmOutcome, ArmId(2));
+    gateway.publish(&topic, b"mine").expect("publish");
+    other.publish(&topic, b"theirs").expect("publish");
+    let mut got = Vec::new();
+    for _ in 0..50 {
+        h.settle(&mut [&mut gateway, &mut other]);
+        got.extend(drain(&mut gateway, s));
+        if !got.is_empty() {
+            break;
+        }
+    }
+    h.settle(&mut [&mut gateway, &mut other]);
+    got.extend(drain(&mut gateway, s));
+    let payloads: Vec<&[u8]> = got.iter().map(|r| r.payload.as_slice()).collect();
+    assert_eq!(payloads, vec![&b"theirs"[..]], "only the other's");
 }

@@ -11,6 +11,8 @@ use vinebank_msg::{Topic, TopicFilter};
 #[derive(Debug, Default)]
 struct Bus {
     next_endpoint: u32,
+    /// Endpoints that must not hear their own publications.
+    deaf_to_self: BTreeSet<u32>,
     /// endpoint -> (subscription -> (filter, queue))
     subscriptions: BTreeMap<u32, BTreeMap<SubscriptionId, (TopicFilter, VecDeque<Received>)>>,
     /// Which endpoint declared which peers.
@@ -78,13 +80,22 @@ impl Transport for InProcEndpoint {
     fn publish_as(&mut self, topic: &Topic, payload: &[u8], format: PayloadFormat) -> Result<(), TransportError> {
         let bus = self.bus()?;
         let mut bus = bus.borrow_mut();
-        for subs in bus.subscriptions.values_mut() {
+        let skip = bus.deaf_to_self.contains(&self.id).then_some(self.id);
+        for (endpoint, subs) in &mut bus.subscriptions {
+            if Some(*endpoint) == skip {
+                continue;
+            }
             for (filter, queue) in subs.values_mut() {
                 if filter.matches(topic) {
                     queue.push_back(Received { topic: *topic, payload: payload.to_vec(), format });
                 }
             }
         }
+        Ok(())
+    }
+
+    fn hear_only_others(&mut self) -> Result<(), TransportError> {
+        self.bus()?.borrow_mut().deaf_to_self.insert(self.id);
         Ok(())
     }
 

@@ -87,14 +87,38 @@ pub enum TransportError {
     Other(String),
 }
 
+/// Where an agent's control loop puts its full-rate state frames: on the
+/// control thread, every period. A sink never blocks and never allocates
+/// per frame (a slow reader loses old frames instead).
+pub trait StateFrameSink: Send {
+    /// Publishes one frame.
+    ///
+    /// # Errors
+    /// [`TransportError`] if the frame could not be handed over.
+    fn send(&mut self, frame: &vinebank_msg::StateFrame) -> Result<(), TransportError>;
+}
+
 /// Publish, subscribe, liveliness and status queries: all the cores' runners need.
 pub trait Transport {
+    /// A sink for `arm`'s full-rate state frames, if this transport carries
+    /// them (only same-host transports do; the default is none).
+    ///
+    /// # Errors
+    /// [`TransportError`] if the transport should carry them but cannot.
+    fn state_frame_sink(&mut self, arm: ArmId) -> Result<Option<Box<dyn StateFrameSink>>, TransportError> {
+        let _ = arm;
+        Ok(None)
+    }
+
     /// Publishes a codec-encoded `payload` on `topic`.
     fn publish(&mut self, topic: &Topic, payload: &[u8]) -> Result<(), TransportError> {
         self.publish_as(topic, payload, PayloadFormat::Postcard)
     }
     /// Publishes `payload`, encoded as `format`, on `topic`.
     fn publish_as(&mut self, topic: &Topic, payload: &[u8], format: PayloadFormat) -> Result<(), TransportError>;
+    /// From now on this endpoint does not hear its own publications (a
+    /// gateway, which republishes what it hears, must not hear itself).
+    fn hear_only_others(&mut self) -> Result<(), TransportError>;
     /// Starts receiving every topic that `filter` matches.
     fn subscribe(&mut self, filter: TopicFilter) -> Result<SubscriptionId, TransportError>;
     /// Stops a subscription; messages not yet polled are dropped.

@@ -77,6 +77,8 @@ pub struct ZenohTransport {
     _sync: Queryable<()>,
     counters: Arc<ZenohCounters>,
     woken: bool,
+    /// Subscriptions hear only other sessions (a gateway must not hear itself).
+    others_only: bool,
 }
 
 impl std::fmt::Debug for ZenohTransport {
@@ -124,6 +126,7 @@ impl ZenohTransport {
             _sync: sync,
             counters: Arc::default(),
             woken: false,
+            others_only: false,
         })
     }
 
@@ -280,6 +283,12 @@ impl Transport for ZenohTransport {
         publisher.put(payload.to_vec()).encoding(encoding).wait().map_err(other)
     }
 
+    fn hear_only_others(&mut self) -> Result<(), TransportError> {
+        // Subscriptions made from now on; the gateway calls this first.
+        self.others_only = true;
+        Ok(())
+    }
+
     fn subscribe(&mut self, filter: TopicFilter) -> Result<SubscriptionId, TransportError> {
         let id = SubscriptionId(self.next_sub);
         self.next_sub += 1;
@@ -289,6 +298,7 @@ impl Transport for ZenohTransport {
         let sub = self
             .session
             .declare_subscriber(filter.key_expr(&self.bank))
+            .allowed_origin(if self.others_only { zenoh::sample::Locality::Remote } else { zenoh::sample::Locality::Any })
             .callback(move |sample| {
                 let Some(topic) = Topic::from_key_expr(&bank, sample.key_expr().as_str()) else {
                     counters.foreign_keys.fetch_add(1, Ordering::Relaxed);

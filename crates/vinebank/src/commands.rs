@@ -26,6 +26,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Coordinator(args) => crate::deploy_cmd::coordinator(&args, cli.arm_config.as_deref()),
         Command::Scene(args) => crate::deploy_cmd::scene(&args, cli.arm_config.as_deref()),
         Command::Router(args) => crate::deploy_cmd::router(&args, cli.arm_config.as_deref()),
+        Command::Gateway(args) => crate::deploy_cmd::gateway(&args, cli.arm_config.as_deref()),
         Command::Up(args) => crate::deploy_cmd::up(&args, cli.arm_config.as_deref()),
         Command::Status(args) => crate::deploy_cmd::status(&args, cli.arm_config.as_deref()),
         Command::Estop(args) => crate::deploy_cmd::estop(&args, cli.arm_config.as_deref()),

@@ -29,6 +29,47 @@ pub fn open_transport(bank: &BankConfig) -> Result<ZenohTransport> {
     ZenohTransport::open(config, &bank.name).with_context(|| format!("bank {}", bank.name))
 }
 
+/// The environment variable that overrides `[transport] iceoryx2_prefix`
+/// for one process (two simulated hosts on one machine, tests).
+pub const ICEORYX2_PREFIX_ENV: &str = "VINEBANK_ICEORYX2_PREFIX";
+
+/// The bank's iceoryx2 bus settings on this host.
+pub fn bus_settings(bank: &BankConfig) -> vinebank_iceoryx2::BusSettings {
+    let prefix = std::env::var(ICEORYX2_PREFIX_ENV).unwrap_or_else(|_| bank.transport.iceoryx2_prefix.clone());
+    vinebank_iceoryx2::BusSettings::new(&bank.name).with_prefix(&prefix)
+}
+
+/// Opens the bank's iceoryx2 bus on this host.
+pub fn open_local_bus(bank: &BankConfig) -> Result<vinebank_iceoryx2::IpcTransport> {
+    let settings = bus_settings(bank);
+    vinebank_iceoryx2::IpcTransport::open(&settings).with_context(|| format!("bank {} on iceoryx2 prefix {}", bank.name, settings.prefix))
+}
+
+/// Runs `$run` with the transport a bank process uses on this host:
+/// iceoryx2 or Zenoh, as `[transport] local` says.
+macro_rules! with_local_transport {
+    ($bank:expr, |$t:ident| $run:expr) => {
+        match $bank.transport.local {
+            vinebank_config::LocalTransport::Zenoh => {
+                let $t = open_transport($bank)?;
+                $run
+            }
+            vinebank_config::LocalTransport::Iceoryx2 => {
+                let $t = open_local_bus($bank)?;
+                $run
+            }
+        }
+    };
+}
+
+/// What a process calls its transport in its log lines.
+fn transport_name(bank: &BankConfig) -> &'static str {
+    match bank.transport.local {
+        vinebank_config::LocalTransport::Zenoh => "Zenoh",
+        vinebank_config::LocalTransport::Iceoryx2 => "iceoryx2",
+    }
+}
+
 /// A stop flag set by SIGINT or SIGTERM (a tokio runtime on its own thread).
 pub fn stop_on_signals() -> Result<StopFlag> {
     let stop = StopFlag::new();
@@ -64,9 +105,15 @@ pub fn agent(args: &AgentArgs, arm_config: Option<&Path>) -> Result<()> {
         bail!("bank {} has no arm {} (its arms: {ids:?})", bank.name, args.arm);
     }
     let stop = stop_on_signals()?;
-    let transport = open_transport(&bank)?;
-    say!("agent {}: arm {} of bank {} up ({} Hz control)", std::process::id(), args.arm, bank.name, control_rate_hz(&bank, args.arm));
-    let s = vinebank_node::run_agent(transport, &bank, args.arm, args.seed, &stop)?;
+    say!(
+        "agent {}: arm {} of bank {} up ({} Hz control, {})",
+        std::process::id(),
+        args.arm,
+        bank.name,
+        control_rate_hz(&bank, args.arm),
+        transport_name(&bank)
+    );
+    let s = with_local_transport!(&bank, |t| vinebank_node::run_agent(t, &bank, args.arm, args.seed, &stop)?);
     say!(
         "agent {}: arm {} stopped: {} picks; control period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us over {} periods ({} scheduling); {} overruns; {} malformed",
         std::process::id(),
@@ -91,8 +138,7 @@ fn control_rate_hz(bank: &BankConfig, arm: u16) -> f64 {
 pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
     let stop = stop_on_signals()?;
-    let transport = open_transport(&bank)?;
-    say!("coordinator {}: bank {} with {} arms up", std::process::id(), bank.name, bank.arms.len());
+    say!("coordinator {}: bank {} with {} arms up ({})", std::process::id(), bank.name, bank.arms.len(), transport_name(&bank));
     let pid = std::process::id();
     let mut on_finished = |rows: &[vinebank_coordinator::harvest_log::HarvestRow]| {
         if let Some(path) = &args.harvest_log {
@@ -102,7 +148,7 @@ pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>
             }
         }
     };
-    let s = vinebank_node::run_coordinator_with(transport, &bank, &stop, &mut on_finished)?;
+    let s = with_local_transport!(&bank, |t| vinebank_node::run_coordinator_with(t, &bank, &stop, &mut on_finished)?);
     let st = &s.status;
     say!(
         "coordinator {}: stopped: apples {}; {} re-plans (p50 {:.0} us, max {:.0} us); {} malformed messages",
@@ -124,9 +170,8 @@ pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>
 pub fn scene(args: &SceneArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
     let stop = stop_on_signals()?;
-    let transport = open_transport(&bank)?;
-    say!("scene {}: bank {} row (seed {}) up", std::process::id(), bank.name, args.seed);
-    let r = vinebank_node::run_scene(transport, &bank, args.seed, &stop)?;
+    say!("scene {}: bank {} row (seed {}) up ({})", std::process::id(), bank.name, args.seed, transport_name(&bank));
+    let r = with_local_transport!(&bank, |t| vinebank_node::run_scene(t, &bank, args.seed, &stop)?);
     say!(
         "scene {}: stopped at x {:.2} m: {} apples picked, {} double picks, {} external apples",
         std::process::id(),
@@ -152,6 +197,24 @@ pub fn router(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
     }
     drop(router);
     say!("router {}: stopped", std::process::id());
+    Ok(())
+}
+
+/// `vinebank gateway`
+pub fn gateway(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
+    let bank = load_bank(args.config.as_deref(), arm_config)?;
+    let stop = stop_on_signals()?;
+    let local = open_local_bus(&bank)?;
+    let remote = open_transport(&bank)?;
+    say!("gateway {}: bank {} iceoryx2 prefix {} <-> Zenoh", std::process::id(), bank.name, bus_settings(&bank).prefix);
+    let s = vinebank_node::run_gateway(local, remote, &stop)?;
+    say!(
+        "gateway {}: stopped: {} messages to Zenoh, {} from Zenoh, {} status answers",
+        std::process::id(),
+        s.to_remote,
+        s.to_local,
+        s.status_answers
+    );
     Ok(())
 }
 
@@ -223,6 +286,9 @@ pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
             nodes.push(spawn("router".into(), &["router".into()])?);
             wait_for_router(&bank)?;
         }
+        if bank.transport.local == vinebank_config::LocalTransport::Iceoryx2 {
+            nodes.push(spawn("gateway".into(), &["gateway".into()])?);
+        }
         let mut coordinator = vec!["coordinator".to_owned()];
         if let Some(h) = &args.harvest_log {
             coordinator.push("--harvest-log".into());
@@ -245,8 +311,9 @@ pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
     // Agents first (they send their last words), then scene and
     // coordinator, the router last; whoever does not stop in time is killed.
     let (agents, rest): (Vec<&mut Node>, Vec<&mut Node>) = nodes.iter_mut().partition(|n| n.name.starts_with("agent"));
-    let (router, middle): (Vec<&mut Node>, Vec<&mut Node>) = rest.into_iter().partition(|n| n.name == "router");
-    for group in [agents, middle, router] {
+    let (router, rest): (Vec<&mut Node>, Vec<&mut Node>) = rest.into_iter().partition(|n| n.name == "router");
+    let (gateway, middle): (Vec<&mut Node>, Vec<&mut Node>) = rest.into_iter().partition(|n| n.name == "gateway");
+    for group in [agents, middle, gateway, router] {
         stop_group(group);
     }
     say!("up: stopped");

@@ -1,0 +1,99 @@
+//! vinebank's iceoryx2 transport: zero-copy traffic between the processes
+//! of one host. The only crate that knows iceoryx2.
+//!
+//! * [`transport`]: [`Iceoryx2Transport`], the transport trait over an
+//!   iceoryx2 bus of codec-encoded messages (everything the Zenoh transport
+//!   carries, with the same topics).
+//! * [`frame`]: the full-rate [`ArmStateFrame`] stream, a fixed `#[repr(C)]`
+//!   frame that travels without serialisation, one service per arm.
+//! * [`envelope`]: the header of every bus sample.
+//!
+//! Every bank's services live under `vinebank/<bank>/`; a host's processes
+//! meet under one iceoryx2 `global.prefix` ([`BusSettings::prefix`]), so two
+//! simulated hosts on one machine (network namespaces share `/dev/shm`)
+//! stay apart by taking two prefixes.
+
+pub mod envelope;
+pub mod frame;
+pub mod transport;
+
+pub use frame::{ArmStateFrame, FramePublisher, FrameSubscriber};
+pub use transport::{BACKPRESSURE_LIMIT, BusCounters, Iceoryx2Transport, LIVENESS_CHECK};
+
+use iceoryx2::prelude::*;
+
+/// The transport between processes of one host.
+pub type IpcTransport = Iceoryx2Transport<ipc_threadsafe::Service>;
+/// The transport inside one process (tests).
+pub type LocalTransport = Iceoryx2Transport<local_threadsafe::Service>;
+
+/// The iceoryx2 prefix vinebank uses unless told otherwise.
+pub const DEFAULT_PREFIX: &str = "vinebank_";
+
+/// Where a bank's bus lives and how big it is. Every process of a host must
+/// open the bus with the same limits (the first one creates the services;
+/// an opener with other limits fails with an error naming the service).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BusSettings {
+    /// The bank's name: services live under `vinebank/<bank>/`.
+    pub bank: String,
+    /// iceoryx2's `global.prefix` (a file-name prefix in `/dev/shm` and
+    /// `/tmp/iceoryx2`): one per host, or per test.
+    pub prefix: String,
+    /// Endpoints (processes, or transports in one process) per bank and host.
+    pub max_endpoints: usize,
+    /// Samples a reader of the latest-value bus holds before the oldest goes.
+    pub latest_buffer: usize,
+    /// Samples a reader of the reliable bus holds before publishers wait.
+    pub reliable_buffer: usize,
+    /// Largest message on the latest-value bus (larger ones go reliable).
+    pub latest_sample_bytes: usize,
+    /// Bytes per reliable sample; larger messages travel in fragments.
+    pub reliable_sample_bytes: usize,
+}
+
+impl BusSettings {
+    /// The defaults for bank `bank`: 32 endpoints, latest buffer 256 samples
+    /// of 1 KiB, reliable buffer 64 samples of 4 KiB.
+    #[must_use]
+    pub fn new(bank: &str) -> Self {
+        Self {
+            bank: bank.to_owned(),
+            prefix: DEFAULT_PREFIX.to_owned(),
+            max_endpoints: 32,
+            latest_buffer: 256,
+            reliable_buffer: 64,
+            latest_sample_bytes: 1024,
+            reliable_sample_bytes: 4096,
+        }
+    }
+
+    /// The same settings under another prefix.
+    #[must_use]
+    pub fn with_prefix(mut self, prefix: &str) -> Self {
+        prefix.clone_into(&mut self.prefix);
+        self
+    }
+
+    /// The iceoryx2 config these settings name.
+    ///
+    /// # Errors
+    /// [`Iceoryx2Error::Name`] if the prefix is not a valid file name.
+    pub fn iceoryx2_config(&self) -> Result<Config, Iceoryx2Error> {
+        let mut config = Config::default();
+        config.global.prefix =
+            FileName::new(self.prefix.as_bytes()).map_err(|e| Iceoryx2Error::Name(format!("prefix {:?}: {e:?}", self.prefix)))?;
+        Ok(config)
+    }
+}
+
+/// What can go wrong opening the bus.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Iceoryx2Error {
+    /// A service, node or prefix name iceoryx2 does not accept.
+    #[error("iceoryx2 name: {0}")]
+    Name(String),
+    /// A node, service or port could not be created or opened.
+    #[error("iceoryx2 open: {0}")]
+    Open(String),
+}
