@@ -273,6 +273,7 @@ fn up_starts_the_bank_and_ctrl_c_stops_every_process() {
     let up = std::process::Command::new(vinebank_bin())
         .args(["up", "--config"])
         .arg(d.config())
+        .env(vinebank_tests::deployment::PREFIX_ENV, d.prefix())
         .stderr(std::fs::File::create(d.file("up.log")).expect("log"))
         .process_group(0)
         .spawn()
@@ -287,7 +288,7 @@ fn up_starts_the_bank_and_ctrl_c_stops_every_process() {
     let status = wait_until(Duration::from_secs(30), "up to exit", || up.0.try_wait().ok().flatten());
     assert!(status.success(), "{}", std::fs::read_to_string(d.file("up.log")).unwrap_or_default());
     let log = std::fs::read_to_string(d.file("up.log")).unwrap_or_default();
-    for who in ["router", "coordinator", "scene", "arm 0", "arm 1", "arm 2"] {
+    for who in ["router", "gateway", "coordinator", "scene", "arm 0", "arm 1", "arm 2"] {
         assert!(log.lines().any(|l| l.contains(who) && l.contains("stopped")), "{who} did not stop cleanly:\n{log}");
     }
     // Nothing answers any more: the router is gone with the rest.
@@ -377,8 +378,14 @@ fn agents_and_coordinator_on_separate_hosts_meet_through_a_router() {
     // No route between the arm host and the coordinator host: only the router joins them.
     assert!(sh(&["ip", "-n", &a, "route", "get", "10.231.2.2"]).is_err(), "the arm host must have no route to the coordinator host");
 
+    // Network namespaces share /dev/shm: each host gets an iceoryx2 prefix
+    // of its own, so its processes meet over shared memory only with each
+    // other and reach the other host through their gateways and the router.
+    let base = d.prefix().to_owned();
+    let prefix_of = |host: &str| format!("{base}{host}_");
     let run = |d: &mut Deployment, name: &str, args: &[&str], host: &str, cfg: &std::path::Path| {
-        d.spawn_with(name, args, &["ip", "netns", "exec", host], cfg);
+        let prefix = prefix_of(host);
+        d.spawn_on(name, args, &["ip", "netns", "exec", host], cfg, &prefix);
     };
     run(&mut d, "router", &["router"], &r, &router_cfg);
     wait_until(Duration::from_secs(20), "the router listens on both links", || {
@@ -386,6 +393,8 @@ fn agents_and_coordinator_on_separate_hosts_meet_through_a_router() {
             |host: &str, addr: &str| sh(&["ip", "netns", "exec", host, "bash", "-c", &format!("exec 3<>/dev/tcp/{addr}/{port}")]).is_ok();
         (ok(&a, "10.231.1.1") && ok(&c, "10.231.2.1")).then_some(())
     });
+    run(&mut d, "gateway c", &["gateway"], &c, &coord_cfg);
+    run(&mut d, "gateway a", &["gateway"], &a, &arm_cfg);
     run(&mut d, "coordinator", &["coordinator"], &c, &coord_cfg);
     let report = d.file("scene.json").display().to_string();
     run(&mut d, "scene", &["scene", "--report", &report], &c, &coord_cfg);

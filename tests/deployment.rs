@@ -1,6 +1,8 @@
 //! A bank of `vinebank` processes for tests: its own router on a free
-//! loopback port, a config copied from a fixture with that port, children
-//! killed when the test ends, and a Zenoh client to ask them for status.
+//! loopback port, a config copied from a fixture with that port, its own
+//! iceoryx2 prefix (the processes of one "host" meet there; a gateway joins
+//! them to Zenoh), children killed and their files removed when the test
+//! ends, and a Zenoh client to ask them for status.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -18,7 +20,14 @@ pub struct Deployment {
     port: u16,
     children: BTreeMap<String, Child>,
     client: Option<ZenohTransport>,
+    /// The iceoryx2 prefix of the test's one host (others get their own).
+    prefix: String,
+    /// Every prefix a child was given: their files go when the test ends.
+    prefixes: Vec<String>,
 }
+
+/// The environment variable that gives a process its iceoryx2 prefix.
+pub const PREFIX_ENV: &str = "VINEBANK_ICEORYX2_PREFIX";
 
 impl Deployment {
     /// A bank from `tests/fixtures/<fixture>` on a router port of its own,
@@ -39,7 +48,20 @@ impl Deployment {
         let dir = tempfile::tempdir().expect("temp dir");
         let config = dir.path().join("bank.toml");
         std::fs::write(&config, format!("{text}\n{patch}\n")).expect("write config");
-        Self { dir, config, bank, port, children: BTreeMap::new(), client: None }
+        let prefix = format!("vbt{}_{port}_", std::process::id());
+        Self { dir, config, bank, port, children: BTreeMap::new(), client: None, prefix: prefix.clone(), prefixes: vec![prefix] }
+    }
+
+    /// The iceoryx2 prefix of the deployment's (first) host.
+    #[must_use]
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// Whether the bank's processes talk over iceoryx2 (and need a gateway).
+    #[must_use]
+    pub fn local_is_iceoryx2(&self) -> bool {
+        vinebank_config::BankConfig::load(&self.config).is_ok_and(|b| b.transport.local == vinebank_config::LocalTransport::Iceoryx2)
     }
 
     /// The config file the processes read.
@@ -81,6 +103,18 @@ impl Deployment {
     /// # Panics
     /// If the process cannot start.
     pub fn spawn_with(&mut self, name: &str, args: &[&str], wrapper: &[&str], config: &Path) {
+        let prefix = self.prefix.clone();
+        self.spawn_on(name, args, wrapper, config, &prefix);
+    }
+
+    /// As [`Self::spawn_with`], on a host of its own: iceoryx2 prefix `prefix`.
+    ///
+    /// # Panics
+    /// If the process cannot start.
+    pub fn spawn_on(&mut self, name: &str, args: &[&str], wrapper: &[&str], config: &Path, prefix: &str) {
+        if !self.prefixes.iter().any(|p| p == prefix) {
+            self.prefixes.push(prefix.to_owned());
+        }
         let log = std::fs::File::create(self.file(&format!("{}.log", name.replace(' ', "-")))).expect("log file");
         let bin = crate::vinebank_bin();
         let mut cmd = if let Some((first, rest)) = wrapper.split_first() {
@@ -90,7 +124,7 @@ impl Deployment {
         } else {
             Command::new(&bin)
         };
-        cmd.args(args).arg("--config").arg(config).stdout(Stdio::null()).stderr(log);
+        cmd.args(args).arg("--config").arg(config).env(PREFIX_ENV, prefix).stdout(Stdio::null()).stderr(log);
         let child = cmd.spawn().unwrap_or_else(|e| panic!("start {name}: {e}"));
         self.children.insert(name.to_owned(), child);
     }
@@ -103,6 +137,9 @@ impl Deployment {
         self.spawn("router", &["router"]);
         let addr: std::net::SocketAddr = format!("127.0.0.1:{}", self.port).parse().expect("address");
         wait_until(Duration::from_secs(20), "the router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
+        if self.local_is_iceoryx2() {
+            self.spawn("gateway", &["gateway"]);
+        }
     }
 
     /// Router and a coordinator with no scene or agents; returns its first status.
@@ -240,6 +277,10 @@ impl Drop for Deployment {
         for c in self.children.values_mut() {
             let _ = c.kill();
             let _ = c.wait();
+        }
+        // Killed processes leave their shared memory behind.
+        for p in &self.prefixes {
+            let _ = vinebank_iceoryx2::remove_prefix_files(p);
         }
     }
 }

@@ -36,9 +36,9 @@ struct BankFile {
 #[serde(rename_all = "lowercase")]
 pub enum LocalTransport {
     /// iceoryx2 shared memory; one gateway per host alone speaks Zenoh.
+    #[default]
     Iceoryx2,
     /// Zenoh for everything (every process a Zenoh client of the router).
-    #[default]
     Zenoh,
 }
 
@@ -46,7 +46,7 @@ pub enum LocalTransport {
 #[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TransportSettings {
-    /// Same-host traffic: `"iceoryx2"` or `"zenoh"` (the default for now).
+    /// Same-host traffic: `"iceoryx2"` (the default) or `"zenoh"`.
     pub local: LocalTransport,
     /// iceoryx2's file prefix: the processes of one host share it, two
     /// hosts (or tests) on one machine take two. The environment variable

@@ -97,3 +97,30 @@ pub enum Iceoryx2Error {
     #[error("iceoryx2 open: {0}")]
     Open(String),
 }
+
+/// Removes every file iceoryx2 made under `prefix` (in `/dev/shm` and
+/// `/tmp/iceoryx2`), whether its owner stopped cleanly or was killed;
+/// returns how many. For tests and for a host whose bank is down: never
+/// call it while a process of that prefix runs.
+#[must_use = "the count says whether anything was left behind"]
+pub fn remove_prefix_files(prefix: &str) -> usize {
+    fn walk(dir: &std::path::Path, prefix: &str, removed: &mut usize) {
+        let Ok(entries) = std::fs::read_dir(dir) else { return };
+        for e in entries.flatten() {
+            let path = e.path();
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                walk(&path, prefix, removed);
+                let _ = std::fs::remove_dir(&path); // only if now empty
+            } else if e.file_name().to_string_lossy().starts_with(prefix) && std::fs::remove_file(&path).is_ok() {
+                *removed += 1;
+            }
+        }
+    }
+    if prefix.is_empty() {
+        return 0;
+    }
+    let mut removed = 0;
+    walk(std::path::Path::new("/dev/shm"), prefix, &mut removed);
+    walk(std::path::Path::new("/tmp/iceoryx2"), prefix, &mut removed);
+    removed
+}

@@ -824,15 +824,36 @@ pub(crate) mod tests {
 
     static N: AtomicU32 = AtomicU32::new(0);
 
-    /// Settings of a bus no other test meets.
-    pub(crate) fn isolated(name: &str) -> BusSettings {
+    /// Settings of a bus no other test meets; its files go with it.
+    pub(crate) struct Isolated(BusSettings);
+
+    impl std::ops::Deref for Isolated {
+        type Target = BusSettings;
+        fn deref(&self) -> &BusSettings {
+            &self.0
+        }
+    }
+
+    impl Drop for Isolated {
+        fn drop(&mut self) {
+            let _ = crate::remove_prefix_files(&self.0.prefix);
+        }
+    }
+
+    pub(crate) fn isolated(name: &str) -> Isolated {
         let n = N.fetch_add(1, Ordering::Relaxed);
-        BusSettings::new(&format!("{name}-{n}")).with_prefix(&format!("vbt{}_{n}_", std::process::id()))
+        Isolated(BusSettings::new(&format!("{name}-{n}")).with_prefix(&format!("vbt{}_{n}_", std::process::id())))
     }
 
     struct Bank<S> {
         settings: BusSettings,
         _s: std::marker::PhantomData<S>,
+    }
+
+    impl<S> Drop for Bank<S> {
+        fn drop(&mut self) {
+            let _ = crate::remove_prefix_files(&self.settings.prefix);
+        }
     }
 
     impl<S: Service + 'static> Harness for Bank<S>
@@ -855,12 +876,12 @@ pub(crate) mod tests {
 
     #[test]
     fn the_local_service_passes_the_conformance_suite() {
-        conformance::run_all(&mut || Bank::<local_threadsafe::Service> { settings: isolated("conf-local"), _s: std::marker::PhantomData });
+        conformance::run_all(&mut || Bank::<local_threadsafe::Service> { settings: isolated("conf-local").0.clone(), _s: std::marker::PhantomData });
     }
 
     #[test]
     fn the_ipc_service_passes_the_conformance_suite() {
-        conformance::run_all(&mut || Bank::<ipc_threadsafe::Service> { settings: isolated("conf-ipc"), _s: std::marker::PhantomData });
+        conformance::run_all(&mut || Bank::<ipc_threadsafe::Service> { settings: isolated("conf-ipc").0.clone(), _s: std::marker::PhantomData });
     }
 
     #[test]

@@ -83,4 +83,7 @@ fn the_frame_path_allocates_nothing_beyond_raw_iceoryx2() {
     let raw = raw_iceoryx2_allocations_per_frame();
     assert_eq!(info.count_total, raw * FRAMES, "vinebank's path: {info:?}; raw iceoryx2: {raw} per frame");
     assert_eq!(info.count_current, 0, "nothing kept");
+    drop((publisher, reader));
+    let _ = vinebank_iceoryx2::remove_prefix_files(&settings.prefix);
+    let _ = vinebank_iceoryx2::remove_prefix_files(&format!("vbt{}_raw_", std::process::id()));
 }
