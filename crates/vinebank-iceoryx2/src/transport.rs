@@ -47,9 +47,35 @@ use vinebank_transport::{LivelinessEvent, PayloadFormat, Peer, Received, Subscri
 /// How long a publisher of must-not-lose traffic waits for a full reader
 /// before it gives that reader up (counted in [`BusCounters::undelivered`]).
 pub const BACKPRESSURE_LIMIT: Duration = Duration::from_secs(2);
-/// How often a watcher lists the nodes to see who died: the bound on how
-/// late a SIGKILLed peer is reported gone (plus one runner turn).
+/// How often a watcher looks at the processes of the peers it saw alive:
+/// the bound on how late a SIGKILLed peer is reported gone (plus one
+/// runner turn). Cheap: one `/proc` read per peer.
 pub const LIVENESS_CHECK: Duration = Duration::from_millis(20);
+/// How often a watcher lists every node (new peers, and the resources of
+/// dead processes to remove). A declaration or withdrawal wakes watchers
+/// for a listing at once; this catches the rest. A listing of a bank's
+/// nodes costs milliseconds.
+pub const FULL_LIST_PERIOD: Duration = Duration::from_millis(500);
+
+/// A peer seen alive: its process and node.
+struct Watched {
+    pid: u32,
+    node: u128,
+}
+
+/// Whether process `pid` runs (exists, and is not a zombie).
+fn process_alive(pid: u32) -> bool {
+    if pid == 0 {
+        return true; // unknown: leave it to the node listing
+    }
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        // "pid (comm) S ...": the state follows the last ')'.
+        Ok(stat) => {
+            stat.rsplit_once(')').and_then(|(_, rest)| rest.trim_start().chars().next()).is_none_or(|state| state != 'Z' && state != 'X')
+        }
+        Err(_) => !std::path::Path::new("/proc/self").exists(), // no /proc: cannot tell here
+    }
+}
 /// The wake event of traffic.
 const TRAFFIC_EVENT: EventId = EventId::new(0);
 /// The wake event of a peer declared or withdrawn: watchers list the nodes
@@ -144,8 +170,12 @@ pub struct Iceoryx2Transport<S: Service> {
     partials: HashMap<u64, Partial>,
     alive_nodes: BTreeMap<Peer, Node<S>>,
     watching: bool,
-    seen_alive: BTreeSet<Peer>,
+    seen_alive: BTreeMap<Peer, Watched>,
+    /// Nodes of processes seen dead that iceoryx2 may still call alive (zombies).
+    dead_nodes: BTreeSet<u128>,
     last_liveness: Option<Instant>,
+    last_full_list: Option<Instant>,
+    full_list_due: bool,
     events: VecDeque<LivelinessEvent>,
     status_ports: BTreeMap<Peer, StatusPort<S>>,
     /// The thread that gives the answers set with `serve_status`.
@@ -209,8 +239,11 @@ impl<S: Service> Iceoryx2Transport<S> {
             partials: HashMap::new(),
             alive_nodes: BTreeMap::new(),
             watching: false,
-            seen_alive: BTreeSet::new(),
+            seen_alive: BTreeMap::new(),
+            dead_nodes: BTreeSet::new(),
             last_liveness: None,
+            last_full_list: None,
+            full_list_due: false,
             events: VecDeque::new(),
             status_ports: BTreeMap::new(),
             fixed: None,
@@ -412,18 +445,53 @@ impl<S: Service> Iceoryx2Transport<S> {
         if !self.watching {
             return Ok(());
         }
-        if !force && self.last_liveness.is_some_and(|t| t.elapsed() < LIVENESS_CHECK) {
+        let now = Instant::now();
+        let full_due = force || self.full_list_due || self.last_full_list.is_none_or(|t| now.duration_since(t) >= FULL_LIST_PERIOD);
+        if full_due {
+            return self.list_nodes();
+        }
+        if self.last_liveness.is_some_and(|t| now.duration_since(t) < LIVENESS_CHECK) {
             return Ok(());
         }
+        // Between full listings (which cost milliseconds for a bank's
+        // nodes), look only at the processes of the peers seen alive: a
+        // SIGKILLed process is gone from /proc (or a zombie) at once.
+        let mut died = Vec::new();
+        for (peer, w) in &self.seen_alive {
+            if !process_alive(w.pid) {
+                died.push(*peer);
+            }
+        }
+        for peer in died {
+            if let Some(w) = self.seen_alive.remove(&peer) {
+                self.dead_nodes.insert(w.node);
+                self.events.push_back(LivelinessEvent::Gone(peer));
+                self.full_list_due = true; // clean up after it at the next turn
+            }
+        }
         self.last_liveness = Some(Instant::now());
+        Ok(())
+    }
+
+    /// Lists the nodes: who is alive, who is new, and what the dead left behind.
+    fn list_nodes(&mut self) -> Result<(), TransportError> {
         let prefix = format!("vinebank/{}/alive/", self.settings.bank);
-        let mut alive = BTreeSet::new();
+        let mut alive: BTreeMap<Peer, Watched> = BTreeMap::new();
         let mut dead = Vec::new();
+        let dead_nodes = &self.dead_nodes;
         Node::<S>::list(self.node.config(), |state| {
             match state {
                 NodeState::Alive(view) => {
-                    if let Some(peer) = view.details().as_ref().and_then(|d| peer_of_name(d.name().as_str(), &prefix)) {
-                        alive.insert(peer);
+                    let node = view.id().value();
+                    if let Some(d) = view.details().as_ref()
+                        && let Some(peer) = peer_of_name(d.name().as_str(), &prefix)
+                        && !dead_nodes.contains(&node)
+                    {
+                        let pid = u32::try_from(d.process_id().value()).unwrap_or(0);
+                        // A zombie still holds its node's locks: iceoryx2 calls it alive.
+                        if process_alive(pid) {
+                            alive.insert(peer, Watched { pid, node });
+                        }
                     }
                 }
                 NodeState::Dead(view) => dead.push(view),
@@ -432,18 +500,22 @@ impl<S: Service> Iceoryx2Transport<S> {
             CallbackProgression::Continue
         })
         .map_err(|e| err("node list", e))?;
-        for view in dead {
-            // A dead process's ports stay in the services until someone
-            // removes them; a reader that died must not hold back publishers.
-            let _ = view.try_remove_stale_resources();
-        }
-        for gone in self.seen_alive.difference(&alive) {
+        for gone in self.seen_alive.keys().filter(|p| !alive.contains_key(p)) {
             self.events.push_back(LivelinessEvent::Gone(*gone));
         }
-        for new in alive.difference(&self.seen_alive) {
+        for new in alive.keys().filter(|p| !self.seen_alive.contains_key(p)) {
             self.events.push_back(LivelinessEvent::Alive(*new));
         }
         self.seen_alive = alive;
+        for view in dead {
+            // A dead process's ports stay in the services until someone
+            // removes them; a reader that died must not hold back publishers.
+            self.dead_nodes.remove(&view.id().value());
+            let _ = view.try_remove_stale_resources();
+        }
+        self.full_list_due = false;
+        self.last_full_list = Some(Instant::now());
+        self.last_liveness = self.last_full_list;
         Ok(())
     }
 
@@ -876,12 +948,34 @@ pub(crate) mod tests {
 
     #[test]
     fn the_local_service_passes_the_conformance_suite() {
-        conformance::run_all(&mut || Bank::<local_threadsafe::Service> { settings: isolated("conf-local").0.clone(), _s: std::marker::PhantomData });
+        conformance::run_all(&mut || Bank::<local_threadsafe::Service> {
+            settings: isolated("conf-local").0.clone(),
+            _s: std::marker::PhantomData,
+        });
     }
 
     #[test]
     fn the_ipc_service_passes_the_conformance_suite() {
-        conformance::run_all(&mut || Bank::<ipc_threadsafe::Service> { settings: isolated("conf-ipc").0.clone(), _s: std::marker::PhantomData });
+        conformance::run_all(&mut || Bank::<ipc_threadsafe::Service> {
+            settings: isolated("conf-ipc").0.clone(),
+            _s: std::marker::PhantomData,
+        });
+    }
+
+    #[test]
+    fn a_process_is_alive_until_it_exits_and_a_zombie_counts_as_dead() {
+        assert!(process_alive(std::process::id()));
+        let mut child = std::process::Command::new("true").spawn().expect("spawn true");
+        let pid = child.id();
+        // Not reaped yet: once it has exited it is a zombie, which holds its
+        // iceoryx2 locks but is dead.
+        let t0 = Instant::now();
+        while process_alive(pid) {
+            assert!(t0.elapsed() < Duration::from_secs(5), "the child never exited");
+            std::thread::yield_now();
+        }
+        child.wait().expect("reap");
+        assert!(!process_alive(pid), "reaped: gone");
     }
 
     #[test]
