@@ -182,6 +182,8 @@ pub struct Iceoryx2Transport<S: Service> {
     fixed: Option<FixedStatusServer>,
     /// Status queries waiting for their runner: (peer, query id).
     asked: Vec<(Peer, u64)>,
+    /// Wakes the threads that give fixed status answers (made by the first query).
+    status_notifier: Option<Notifier<S>>,
     counters: Arc<BusCounters>,
 }
 
@@ -205,6 +207,14 @@ impl<S: Service> Iceoryx2Transport<S> {
     /// [`Iceoryx2Error`] if a name is invalid or a service cannot be opened
     /// (for example a service of the same name with other limits).
     pub fn open(settings: &BusSettings) -> Result<Self, Iceoryx2Error> {
+        Self::open_with(settings, "bus/wake")
+    }
+
+    /// Opens an endpoint whose `wait` wakes on the event service `wake`
+    /// (`bus/wake`: all traffic; `status/wake`: status queries only, for
+    /// the thread that gives fixed answers, which must not wake on every
+    /// publication of the bank).
+    fn open_with(settings: &BusSettings, wake: &str) -> Result<Self, Iceoryx2Error> {
         let config = settings.iceoryx2_config()?;
         let node = NodeBuilder::new()
             .name(&node_name(&format!("vinebank/{}/endpoint", settings.bank))?)
@@ -215,15 +225,9 @@ impl<S: Service> Iceoryx2Transport<S> {
         let id = random_id();
         let latest = open_bus(&node, settings, BusClass::Latest)?;
         let reliable = open_bus(&node, settings, BusClass::Reliable)?;
-        let wake_factory = node
-            .service_builder(&service_name(&format!("vinebank/{}/bus/wake", settings.bank))?)
-            .event()
-            .max_notifiers(settings.max_endpoints * 2)
-            .max_listeners(settings.max_endpoints)
-            .max_nodes(settings.max_endpoints * 2)
-            .open_or_create()
-            .map_err(|e| Iceoryx2Error::Open(format!("bus/wake: {e:?}")))?;
-        let notifier = wake_factory.notifier_builder().create().map_err(|e| Iceoryx2Error::Open(format!("notifier: {e:?}")))?;
+        let bus_wake = open_event(&node, settings, "bus/wake")?;
+        let notifier = bus_wake.notifier_builder().create().map_err(|e| Iceoryx2Error::Open(format!("notifier: {e:?}")))?;
+        let wake_factory = if wake == "bus/wake" { bus_wake } else { open_event(&node, settings, wake)? };
         let listener = wake_factory.listener_builder().create().map_err(|e| Iceoryx2Error::Open(format!("listener: {e:?}")))?;
         Ok(Self {
             node,
@@ -248,6 +252,7 @@ impl<S: Service> Iceoryx2Transport<S> {
             status_ports: BTreeMap::new(),
             fixed: None,
             asked: Vec::new(),
+            status_notifier: None,
             counters: Arc::new(BusCounters::default()),
         })
     }
@@ -567,6 +572,21 @@ pub(crate) fn node_name(name: &str) -> Result<NodeName, Iceoryx2Error> {
     NodeName::new(name).map_err(|e| Iceoryx2Error::Name(format!("{name}: {e:?}")))
 }
 
+fn open_event<S: Service>(
+    node: &Node<S>,
+    settings: &BusSettings,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, Iceoryx2Error> {
+    let full = format!("vinebank/{}/{name}", settings.bank);
+    node.service_builder(&service_name(&full)?)
+        .event()
+        .max_notifiers(settings.max_endpoints * 2)
+        .max_listeners(settings.max_endpoints * 2)
+        .max_nodes(settings.max_endpoints * 2)
+        .open_or_create()
+        .map_err(|e| Iceoryx2Error::Open(format!("{full}: {e:?}")))
+}
+
 fn open_bus<S: Service>(node: &Node<S>, settings: &BusSettings, class: BusClass) -> Result<Bus<S>, Iceoryx2Error> {
     let (name, overflow, buffer, sample_len) = match class {
         BusClass::Latest => ("latest", true, settings.latest_buffer, settings.latest_sample_bytes),
@@ -776,6 +796,13 @@ where
         let e = Envelope::status_query(peer, query);
         debug_assert_eq!(e.arm, peer_code(peer));
         self.send(BusClass::Reliable, e, &[])?;
+        if self.status_notifier.is_none() {
+            let factory = open_event(&self.node, &self.settings, "status/wake").map_err(|e| err("status/wake", e))?;
+            self.status_notifier = Some(factory.notifier_builder().create().map_err(|e| err("status notifier", e))?);
+        }
+        if let Some(n) = &self.status_notifier {
+            let _ = n.notify_with_custom_event_id(TRAFFIC_EVENT);
+        }
         let status_listener_slice = Duration::from_millis(2);
         loop {
             while let Some(sample) = subscriber.receive().map_err(|e| err("status receive", e))? {
@@ -821,7 +848,7 @@ impl FixedStatusServer {
         let thread = std::thread::Builder::new()
             .name("iceoryx2-status".into())
             .spawn(move || {
-                let mut endpoint = match Iceoryx2Transport::<S>::open(&settings) {
+                let mut endpoint = match Iceoryx2Transport::<S>::open_with(&settings, "status/wake") {
                     Ok(e) => e,
                     Err(e) => {
                         let _ = waker_tx.send(None);

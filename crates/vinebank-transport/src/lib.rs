@@ -9,11 +9,14 @@
 //!
 //! * [`inproc`]: the in-process bus of the one-process simulation.
 //! * [`conformance`]: the suite, written once, that every transport passes.
+//! * [`latency`]: the figures every transport benchmark reports.
 
 pub mod conformance;
 pub mod inproc;
+pub mod latency;
 
 pub use inproc::{InProcBus, InProcEndpoint};
+pub use latency::LatencyStats;
 
 use std::time::Duration;
 use vinebank_msg::{ArmId, Topic, TopicFilter};

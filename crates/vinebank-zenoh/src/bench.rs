@@ -12,18 +12,7 @@ use vinebank_msg::{AppleId, ArmId, ArmPhase, ArmStatus, Message, Topic, TopicFil
 use vinebank_transport::Transport;
 use zenoh::Wait;
 
-/// Latency figures of one path, us.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LatencyStats {
-    /// Samples.
-    pub samples: usize,
-    /// Median.
-    pub p50_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-    /// Largest.
-    pub max_us: f64,
-}
+pub use vinebank_transport::LatencyStats;
 
 /// The paths of one run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,10 +39,8 @@ impl LatencyComparison {
     }
 }
 
-fn stats(mut us: Vec<f64>) -> LatencyStats {
-    us.sort_by(f64::total_cmp);
-    let at = |q: f64| us.get(((us.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
-    LatencyStats { samples: us.len(), p50_us: at(0.5), p99_us: at(0.99), max_us: us.last().copied().unwrap_or(f64::NAN) }
+fn stats(us: Vec<f64>) -> LatencyStats {
+    LatencyStats::from_us(us)
 }
 
 fn status(seq: u32) -> Message {

@@ -8,6 +8,14 @@
 //!   Zenoh put/subscribe of the same bytes;
 //! * coordinator capacity: N synthetic arms publishing state at 50 Hz (and
 //!   reporting picks) against one coordinator; its re-plan latency.
+//! * full-rate frame latency over iceoryx2 against raw iceoryx2 with the
+//!   same wake-up;
+//! * message latency on the same-host iceoryx2 bus, over Zenoh through the
+//!   router (the deployment's cross-host path), and from the bus through a
+//!   gateway and the router to a remote Zenoh subscriber;
+//! * a bank's load on one host: N agents at 1 kHz with full-rate frames
+//!   over iceoryx2 against the same bank over Zenoh, the process's CPU
+//!   share and the loops' jitter against a bare sleeping thread.
 
 use crate::cli::BenchNetArgs;
 use anyhow::{Result, anyhow};
@@ -63,6 +71,62 @@ pub fn bench_net(args: &BenchNetArgs) -> Result<()> {
         }
         println!("ratio (median, transport / raw): {:.2} (target 1.1 or less)", c.ratio_p50());
         println!("ratio (median, transport / raw with the same encoding tag): {:.2}", c.ratio_tagged_p50());
+    }
+    if wants("frames") {
+        let f = vinebank_iceoryx2::bench::frame_latency(args.latency_samples, Duration::from_micros(500))?;
+        println!(
+            "full-rate state frame latency, control thread -> reader thread, iceoryx2 ({} samples each, interleaved):",
+            f.vinebank.samples
+        );
+        println!("{:>30} {:>10} {:>10} {:>10}", "path", "p50 us", "p99 us", "max us");
+        for (name, s) in [("vinebank frame path", f.vinebank), ("raw iceoryx2 loan/send+notify", f.raw)] {
+            println!("{name:>30} {:>10.1} {:>10.1} {:>10.1}", s.p50_us, s.p99_us, s.max_us);
+        }
+        println!("ratio (median, vinebank / raw): {:.2} (target 1.5 or less)", f.ratio_p50());
+    }
+    if wants("bus") {
+        let b = bus_latency(args.latency_samples.min(1000))?;
+        println!("message latency, one way, an ArmStatus ({} samples each):", b.iceoryx2.samples);
+        println!("{:>36} {:>10} {:>10} {:>10}", "path", "p50 us", "p99 us", "max us");
+        for (name, s) in [
+            ("iceoryx2 bus, same host", b.iceoryx2),
+            ("Zenoh client -> router -> client", b.zenoh_router),
+            ("bus -> gateway -> router -> client", b.gateway),
+        ] {
+            println!("{name:>36} {:>10.1} {:>10.1} {:>10.1}", s.p50_us, s.p99_us, s.max_us);
+        }
+        println!(
+            "ratio (median, Zenoh through the router / iceoryx2 bus): {:.1}; the gateway adds {:.0} us (median) for a remote subscriber",
+            b.zenoh_router.p50_us / b.iceoryx2.p50_us,
+            b.gateway.p50_us - b.zenoh_router.p50_us
+        );
+    }
+    if wants("load") {
+        let n = args.load_arms;
+        println!("a bank on one host: {n} agents at 1 kHz, coordinator, scene, {} s per transport:", args.loop_s);
+        println!("{:>30} {:>8} {:>10} {:>10} {:>10} {:>10}", "transport", "CPU %", "periods", "p50 us", "p99 us", "max us");
+        let bare = bare_loop(args.loop_s);
+        println!(
+            "{:>30} {:>8} {:>10} {:>10.0} {:>10.0} {:>10.0}",
+            "(bare sleeping thread)",
+            "-",
+            bare.count(),
+            bare.quantile(0.5),
+            bare.quantile(0.99),
+            bare.max()
+        );
+        for (name, local) in [("iceoryx2 (with 1 kHz frames)", true), ("Zenoh through the router", false)] {
+            let r = bank_load(n, args.loop_s, local)?;
+            println!(
+                "{name:>30} {:>8.1} {:>10} {:>10.0} {:>10.0} {:>10.0}",
+                r.cpu_percent,
+                r.jitter.count(),
+                r.jitter.quantile(0.5),
+                r.jitter.quantile(0.99),
+                r.jitter.max()
+            );
+        }
+        println!("(CPU % of one core for the whole process: the simulated arms and the controllers are the same in both rows)");
     }
     if wants("coordinator") {
         println!("coordinator capacity: N arms at 50 Hz state, one coordinator, {} s each:", args.coordinator_s);
@@ -237,4 +301,166 @@ fn coordinator_capacity(n: usize, seconds: f64) -> Result<Capacity> {
         replans.push(*v);
     }
     Ok(Capacity { states_per_s: states as f64 / elapsed, replans })
+}
+
+/// The bus paths of one run.
+struct BusLatency {
+    iceoryx2: vinebank_transport::LatencyStats,
+    zenoh_router: vinebank_transport::LatencyStats,
+    gateway: vinebank_transport::LatencyStats,
+}
+
+/// An ArmStatus stamped with its send time (s since `base`).
+fn stamped(base: Instant, seq: u32) -> Vec<u8> {
+    encode(&Message::ArmStatus(ArmStatus {
+        picks: seq,
+        ..ArmStatus::synthetic(ArmId(1), base.elapsed().as_secs_f64(), ArmPhase::Extend, Some(AppleId(seq)))
+    }))
+}
+
+/// One way latency from `publisher` (this thread) to `subscriber` (a
+/// thread of its own that blocks in `wait`), `samples` ArmStatus messages
+/// 500 us apart, after a warm-up that waits until the path carries.
+fn path_latency<P: Transport, S: Transport + Send + 'static>(
+    mut publisher: P,
+    mut subscriber: S,
+    samples: usize,
+) -> Result<vinebank_transport::LatencyStats> {
+    let base = Instant::now();
+    let sub = subscriber.subscribe(TopicFilter::all(TopicKind::ArmState))?;
+    let (tx, rx) = std::sync::mpsc::channel::<f64>();
+    let stop = StopFlag::new();
+    let s = stop.clone();
+    let reader = std::thread::spawn(move || {
+        let mut got = Vec::new();
+        while !s.is_set() {
+            if subscriber.wait(Duration::from_millis(50)).unwrap_or(false) {
+                got.clear();
+                let _ = subscriber.poll(sub, &mut got);
+                for r in &got {
+                    if let Ok(Message::ArmStatus(st)) = decode(&r.payload) {
+                        let _ = tx.send(base.elapsed().as_secs_f64() - st.time_s);
+                    }
+                }
+            }
+        }
+    });
+    let topic = vinebank_msg::Topic::arm(TopicKind::ArmState, ArmId(1));
+    let warm = Instant::now() + Duration::from_secs(20);
+    loop {
+        publisher.publish(&topic, &stamped(base, 0))?;
+        if rx.recv_timeout(Duration::from_millis(50)).is_ok() {
+            break;
+        }
+        if Instant::now() > warm {
+            stop.stop();
+            return Err(anyhow!("the bench path carried nothing within 20 s"));
+        }
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let mut us = Vec::with_capacity(samples);
+    for i in 0..samples {
+        while rx.try_recv().is_ok() {}
+        publisher.publish(&topic, &stamped(base, u32::try_from(i).unwrap_or(u32::MAX)))?;
+        if let Ok(s) = rx.recv_timeout(Duration::from_secs(2)) {
+            us.push(s * 1e6);
+        }
+        std::thread::sleep(Duration::from_micros(500));
+    }
+    stop.stop();
+    let _ = reader.join();
+    Ok(vinebank_transport::LatencyStats::from_us(us))
+}
+
+fn bench_bus(tag: &str) -> vinebank_iceoryx2::BusSettings {
+    vinebank_iceoryx2::BusSettings::new(&format!("bench-{tag}")).with_prefix(&format!("vbb{}{tag}_", std::process::id()))
+}
+
+fn bus_latency(samples: usize) -> Result<BusLatency> {
+    let settings = bench_bus("bus");
+    let iceoryx2 =
+        path_latency(vinebank_iceoryx2::IpcTransport::open(&settings)?, vinebank_iceoryx2::IpcTransport::open(&settings)?, samples)?;
+    let _ = vinebank_iceoryx2::remove_prefix_files(&settings.prefix);
+
+    let port = free_port()?;
+    let bank = local_bank(1, port, "bus");
+    let _router = Router::start(&bank.zenoh)?;
+    let zenoh_router = path_latency(open(&bank)?, open(&bank)?, samples)?;
+
+    // The agent on the bus; a gateway joins the bus to the router; the
+    // subscriber is a Zenoh client on "another host".
+    let mut settings = bench_bus("gw");
+    settings.bank.clone_from(&bank.name);
+    let stop = StopFlag::new();
+    let gateway = {
+        let (local, remote, s) = (vinebank_iceoryx2::IpcTransport::open(&settings)?, open(&bank)?, stop.clone());
+        std::thread::spawn(move || vinebank_node::run_gateway(local, remote, &s))
+    };
+    let gateway_path = path_latency(vinebank_iceoryx2::IpcTransport::open(&settings)?, open(&bank)?, samples);
+    stop.stop();
+    gateway.join().map_err(|_| anyhow!("the gateway thread panicked"))??;
+    let _ = vinebank_iceoryx2::remove_prefix_files(&settings.prefix);
+    Ok(BusLatency { iceoryx2, zenoh_router, gateway: gateway_path? })
+}
+
+struct BankLoad {
+    cpu_percent: f64,
+    jitter: Histogram,
+}
+
+/// This process's CPU time so far, s (user + system, from /proc).
+fn process_cpu_s() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let fields: Vec<&str> = stat.rsplit_once(')').map(|(_, r)| r.split_whitespace().collect()).unwrap_or_default();
+    // utime and stime are fields 14 and 15 of the line; 12 and 13 after the comm.
+    let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+/// Runs a whole bank of `n` agents in this process for `seconds`, every
+/// participant on its own endpoint of the chosen transport.
+fn bank_load(n: usize, seconds: f64, iceoryx2: bool) -> Result<BankLoad> {
+    let port = free_port()?;
+    let mut bank = local_bank(n, port, if iceoryx2 { "load-iox" } else { "load-zenoh" });
+    bank.deploy.realtime_control = false;
+    let _router = Router::start(&bank.zenoh)?;
+    let mut settings = bench_bus(if iceoryx2 { "loadiox" } else { "loadz" });
+    settings.bank.clone_from(&bank.name);
+    let stop = StopFlag::new();
+    let mut others: Vec<std::thread::JoinHandle<Result<()>>> = Vec::new();
+    let mut agents: Vec<std::thread::JoinHandle<Result<vinebank_node::AgentSummary, vinebank_node::NodeError>>> = Vec::new();
+    macro_rules! start {
+        ($open:expr) => {{
+            let (t, b, s) = ($open, bank.clone(), stop.clone());
+            others.push(std::thread::spawn(move || run_coordinator(t, &b, &s).map(|_| ()).map_err(Into::into)));
+            let (t, b, s) = ($open, bank.clone(), stop.clone());
+            others.push(std::thread::spawn(move || run_scene(t, &b, 1, &s).map(|_| ()).map_err(Into::into)));
+            for a in &bank.arms {
+                let (t, b, s, id) = ($open, bank.clone(), stop.clone(), a.id);
+                agents.push(std::thread::spawn(move || run_agent(t, &b, id, 1, &s)));
+            }
+        }};
+    }
+    if iceoryx2 {
+        start!(vinebank_iceoryx2::IpcTransport::open(&settings)?);
+    } else {
+        start!(open(&bank)?);
+    }
+    // Let every participant settle, then measure the CPU over the window.
+    std::thread::sleep(Duration::from_secs(1));
+    let cpu0 = process_cpu_s();
+    let t0 = Instant::now();
+    std::thread::sleep(Duration::from_secs_f64(seconds));
+    let cpu_percent = (process_cpu_s() - cpu0) / t0.elapsed().as_secs_f64() * 100.0;
+    stop.stop();
+    let mut jitter = Histogram::default();
+    for a in agents {
+        let s = a.join().map_err(|_| anyhow!("an agent thread panicked"))??;
+        jitter.merge(&s.jitter);
+    }
+    for o in others {
+        o.join().map_err(|_| anyhow!("a thread panicked"))??;
+    }
+    let _ = vinebank_iceoryx2::remove_prefix_files(&settings.prefix);
+    Ok(BankLoad { cpu_percent, jitter })
 }

@@ -242,8 +242,12 @@ pub struct BenchNetArgs {
     /// Seconds per coordinator run.
     #[arg(long, default_value_t = 5.0)]
     pub coordinator_s: f64,
-    /// Only these parts: loop, latency, coordinator.
-    #[arg(long, value_delimiter = ',', default_values_t = ["loop".to_owned(), "latency".to_owned(), "coordinator".to_owned()])]
+    /// Agents for the same-host load run (full-rate frames over iceoryx2 against Zenoh).
+    #[arg(long, default_value_t = 8)]
+    pub load_arms: usize,
+    /// Only these parts: loop, latency, coordinator, frames (iceoryx2 frame latency),
+    /// bus (iceoryx2 bus, Zenoh through the router, the gateway), load (a bank's CPU and jitter per transport).
+    #[arg(long, value_delimiter = ',', default_values_t = ["loop".to_owned(), "latency".to_owned(), "coordinator".to_owned(), "frames".to_owned(), "bus".to_owned(), "load".to_owned()])]
     pub only: Vec<String>,
 }
 
