@@ -23,8 +23,12 @@ use vinebank_msg::{TopicFilter, TopicKind};
 use vinebank_transport::{LivelinessEvent, Peer, Received, SubscriptionId, Transport, TransportError};
 
 /// How long the gateway waits on the local side before it looks at the
-/// remote one: the bound on the latency it adds to remote-to-local traffic.
+/// remote one when the remote side cannot wake it: the bound on the latency
+/// it adds to remote-to-local traffic then. (The binary's gateway is woken
+/// by Zenoh's arrivals and waits up to [`GATEWAY_IDLE`].)
 pub const GATEWAY_TURN: Duration = Duration::from_millis(2);
+/// How long a gateway whose remote side wakes it waits when nothing comes.
+pub const GATEWAY_IDLE: Duration = Duration::from_millis(100);
 /// How long a remote status query waits for the local peer's answer.
 pub const LOCAL_STATUS_TIMEOUT: Duration = Duration::from_millis(300);
 
@@ -141,14 +145,22 @@ impl Gateway {
     }
 }
 
-/// Runs a gateway between `local` and `remote` until `stop` is set.
+/// Runs a gateway between `local` and `remote` until `stop` is set, each
+/// turn after waiting on the local side at most `turn` ([`GATEWAY_TURN`]
+/// if nothing wakes it for remote arrivals, [`GATEWAY_IDLE`] if the
+/// remote side calls the local side's waker on arrival).
 ///
 /// # Errors
 /// [`TransportError`] from either side.
-pub fn run_gateway<L: Transport, R: Transport>(mut local: L, mut remote: R, stop: &StopFlag) -> Result<GatewaySummary, TransportError> {
+pub fn run_gateway<L: Transport, R: Transport>(
+    mut local: L,
+    mut remote: R,
+    stop: &StopFlag,
+    turn: Duration,
+) -> Result<GatewaySummary, TransportError> {
     let mut g = Gateway::start(&mut local, &mut remote)?;
     while !stop.is_set() {
-        local.wait(GATEWAY_TURN)?;
+        local.wait(turn)?;
         g.turn(&mut local, &mut remote)?;
     }
     // Withdraw the proxies: remote peers learn at once that this host's arms go.

@@ -79,6 +79,8 @@ pub struct ZenohTransport {
     woken: bool,
     /// Subscriptions hear only other sessions (a gateway must not hear itself).
     others_only: bool,
+    /// Called on Zenoh's thread after anything arrives (see `on_arrival`).
+    arrival: Arc<std::sync::OnceLock<vinebank_transport::Waker>>,
 }
 
 impl std::fmt::Debug for ZenohTransport {
@@ -127,7 +129,16 @@ impl ZenohTransport {
             counters: Arc::default(),
             woken: false,
             others_only: false,
+            arrival: Arc::default(),
         })
+    }
+
+    /// From now on, everything that arrives (a sample, a token change, a
+    /// status query) also calls `waker` on Zenoh's thread: a runner that
+    /// blocks on another transport (the gateway, on its iceoryx2 bus) wakes
+    /// for Zenoh traffic too, instead of polling. Set once; later calls are ignored.
+    pub fn on_arrival(&mut self, waker: vinebank_transport::Waker) {
+        let _ = self.arrival.set(waker);
     }
 
     /// This session's Zenoh id.
@@ -295,6 +306,7 @@ impl Transport for ZenohTransport {
         let tx = self.inbox_tx.clone();
         let bank = self.bank.clone();
         let counters = Arc::clone(&self.counters);
+        let arrival = Arc::clone(&self.arrival);
         let sub = self
             .session
             .declare_subscriber(filter.key_expr(&self.bank))
@@ -306,6 +318,9 @@ impl Transport for ZenohTransport {
                 };
                 let received = Received { topic, payload: sample.payload().to_bytes().into_owned(), format: format_of(sample.encoding()) };
                 let _ = tx.send(Inbound::Data(id, received));
+                if let Some(w) = arrival.get() {
+                    w();
+                }
             })
             .wait()
             .map_err(other)?;
@@ -347,6 +362,7 @@ impl Transport for ZenohTransport {
         let tx = self.inbox_tx.clone();
         let bank = self.bank.clone();
         let counters = Arc::clone(&self.counters);
+        let arrival = Arc::clone(&self.arrival);
         let sub = self
             .session
             .liveliness()
@@ -362,6 +378,9 @@ impl Transport for ZenohTransport {
                     SampleKind::Delete => LivelinessEvent::Gone(peer),
                 };
                 let _ = tx.send(Inbound::Live(event));
+                if let Some(w) = arrival.get() {
+                    w();
+                }
             })
             .wait()
             .map_err(other)?;
@@ -424,6 +443,7 @@ impl Transport for ZenohTransport {
     fn answer_status_queries(&mut self, peer: Peer, build: &mut dyn FnMut() -> Vec<u8>) -> Result<usize, TransportError> {
         if !self.on_demand.contains_key(&peer) {
             let tx = self.inbox_tx.clone();
+            let arrival = Arc::clone(&self.arrival);
             let queryable = self
                 .session
                 .declare_queryable(self.status_key(peer))
@@ -431,6 +451,9 @@ impl Transport for ZenohTransport {
                     // The query waits in the inbox (which wakes the runner's
                     // `wait`) until the runner builds its answer.
                     let _ = tx.send(Inbound::Asked(peer, q));
+                    if let Some(w) = arrival.get() {
+                        w();
+                    }
                 })
                 .wait()
                 .map_err(other)?;

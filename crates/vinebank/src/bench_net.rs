@@ -92,13 +92,15 @@ pub fn bench_net(args: &BenchNetArgs) -> Result<()> {
             ("iceoryx2 bus, same host", b.iceoryx2),
             ("Zenoh client -> router -> client", b.zenoh_router),
             ("bus -> gateway -> router -> client", b.gateway),
+            ("client -> router -> gateway -> bus", b.gateway_in),
         ] {
             println!("{name:>36} {:>10.1} {:>10.1} {:>10.1}", s.p50_us, s.p99_us, s.max_us);
         }
         println!(
-            "ratio (median, Zenoh through the router / iceoryx2 bus): {:.1}; the gateway adds {:.0} us (median) for a remote subscriber",
+            "ratio (median, Zenoh through the router / iceoryx2 bus): {:.1}; the gateway adds {:.0} us (median) for a remote subscriber, {:.0} us for a remote publisher",
             b.zenoh_router.p50_us / b.iceoryx2.p50_us,
-            b.gateway.p50_us - b.zenoh_router.p50_us
+            b.gateway.p50_us - b.zenoh_router.p50_us,
+            b.gateway_in.p50_us - b.zenoh_router.p50_us
         );
     }
     if wants("load") {
@@ -308,6 +310,7 @@ struct BusLatency {
     iceoryx2: vinebank_transport::LatencyStats,
     zenoh_router: vinebank_transport::LatencyStats,
     gateway: vinebank_transport::LatencyStats,
+    gateway_in: vinebank_transport::LatencyStats,
 }
 
 /// An ArmStatus stamped with its send time (s since `base`).
@@ -393,14 +396,17 @@ fn bus_latency(samples: usize) -> Result<BusLatency> {
     settings.bank.clone_from(&bank.name);
     let stop = StopFlag::new();
     let gateway = {
-        let (local, remote, s) = (vinebank_iceoryx2::IpcTransport::open(&settings)?, open(&bank)?, stop.clone());
-        std::thread::spawn(move || vinebank_node::run_gateway(local, remote, &s))
+        let (mut local, mut remote, s) = (vinebank_iceoryx2::IpcTransport::open(&settings)?, open(&bank)?, stop.clone());
+        let waker = local.waker().ok_or_else(|| anyhow!("the iceoryx2 bus has a waker"))?;
+        remote.on_arrival(waker);
+        std::thread::spawn(move || vinebank_node::run_gateway(local, remote, &s, vinebank_node::gateway_node::GATEWAY_IDLE))
     };
     let gateway_path = path_latency(vinebank_iceoryx2::IpcTransport::open(&settings)?, open(&bank)?, samples);
+    let gateway_in = path_latency(open(&bank)?, vinebank_iceoryx2::IpcTransport::open(&settings)?, samples);
     stop.stop();
     gateway.join().map_err(|_| anyhow!("the gateway thread panicked"))??;
     let _ = vinebank_iceoryx2::remove_prefix_files(&settings.prefix);
-    Ok(BusLatency { iceoryx2, zenoh_router, gateway: gateway_path? })
+    Ok(BusLatency { iceoryx2, zenoh_router, gateway: gateway_path?, gateway_in: gateway_in? })
 }
 
 struct BankLoad {

@@ -204,10 +204,18 @@ pub fn router(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
 pub fn gateway(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_bank(args.config.as_deref(), arm_config)?;
     let stop = stop_on_signals()?;
-    let local = open_local_bus(&bank)?;
-    let remote = open_transport(&bank)?;
+    let mut local = open_local_bus(&bank)?;
+    let mut remote = open_transport(&bank)?;
+    // Zenoh's arrivals wake the gateway's wait on the bus: it never polls.
+    let turn = match local.waker() {
+        Some(w) => {
+            remote.on_arrival(w);
+            vinebank_node::gateway_node::GATEWAY_IDLE
+        }
+        None => vinebank_node::gateway_node::GATEWAY_TURN,
+    };
     say!("gateway {}: bank {} iceoryx2 prefix {} <-> Zenoh", std::process::id(), bank.name, bus_settings(&bank).prefix);
-    let s = vinebank_node::run_gateway(local, remote, &stop)?;
+    let s = vinebank_node::run_gateway(local, remote, &stop, turn)?;
     say!(
         "gateway {}: stopped: {} messages to Zenoh, {} from Zenoh, {} status answers",
         std::process::id(),
@@ -280,6 +288,7 @@ pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
         let child = cmd.spawn().with_context(|| format!("starting {name}"))?;
         Ok(Node { name, child })
     };
+    let children = child_exits()?;
     let mut nodes: Vec<Node> = Vec::new();
     let result = (|| -> Result<()> {
         if !args.no_router {
@@ -306,7 +315,7 @@ pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
             nodes.push(spawn(format!("agent {}", a.id), &sub)?);
         }
         say!("up: {} processes for bank {}; Ctrl-C stops them all", nodes.len(), bank.name);
-        watch(&bank, &stop, &mut nodes, args.exit_when_done)
+        watch(&bank, &stop, &mut nodes, args.exit_when_done, &children)
     })();
     // Agents first (they send their last words), then scene and
     // coordinator, the router last; whoever does not stop in time is killed.
@@ -345,7 +354,32 @@ fn router_addresses(bank: &BankConfig) -> Vec<std::net::SocketAddr> {
         .collect()
 }
 
-fn watch(bank: &BankConfig, stop: &StopFlag, nodes: &mut [Node], exit_when_done: bool) -> Result<()> {
+/// A message per SIGCHLD (a tokio runtime on its own thread): `up` reaps a
+/// child the moment it exits, since an unreaped zombie keeps its iceoryx2
+/// resources locked.
+fn child_exits() -> Result<std::sync::mpsc::Receiver<()>> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().context("SIGCHLD runtime")?;
+    let mut sigchld = rt.block_on(async { tokio::signal::unix::signal(tokio::signal::unix::SignalKind::child()) }).context("SIGCHLD")?;
+    std::thread::Builder::new().name("sigchld".into()).spawn(move || {
+        rt.block_on(async move {
+            while sigchld.recv().await.is_some() {
+                if tx.send(()).is_err() {
+                    return;
+                }
+            }
+        });
+    })?;
+    Ok(rx)
+}
+
+fn watch(
+    bank: &BankConfig,
+    stop: &StopFlag,
+    nodes: &mut [Node],
+    exit_when_done: bool,
+    children: &std::sync::mpsc::Receiver<()>,
+) -> Result<()> {
     let mut t = open_transport(bank)?;
     let mut next_query = Instant::now();
     let mut last_print = Instant::now();
@@ -376,7 +410,8 @@ fn watch(bank: &BankConfig, stop: &StopFlag, nodes: &mut [Node], exit_when_done:
                 }
             }
         }
-        std::thread::sleep(Duration::from_millis(100));
+        // Woken by a child's exit (reaped by try_wait above), or every 100 ms.
+        let _ = children.recv_timeout(Duration::from_millis(100));
     }
     Ok(())
 }
