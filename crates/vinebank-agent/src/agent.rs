@@ -237,8 +237,7 @@ impl Agent {
     /// Where a row-frame point is in this arm's frame at `now_s`.
     #[must_use]
     pub fn world_to_arm(&self, world_m: &Vector3<f64>, now_s: f64) -> Vector3<f64> {
-        let platform = world_m - Vector3::new(self.platform_x_m(now_s), 0.0, 0.0);
-        self.params.mount.to_arm(&platform)
+        self.params.mount.row_to_arm(world_m, self.platform_x_m(now_s))
     }
 
     /// Takes one incoming message. Messages for other arms are ignored.

@@ -63,7 +63,7 @@ impl ArmReach {
     /// The apple (row frame) in this arm's frame with the platform at `platform_x_m`.
     #[must_use]
     pub fn to_arm(&self, apple_world_m: &Vector3<f64>, platform_x_m: f64) -> Vector3<f64> {
-        self.mount.to_arm(&(apple_world_m - Vector3::new(platform_x_m, 0.0, 0.0)))
+        self.mount.row_to_arm(apple_world_m, platform_x_m)
     }
 
     /// Checks the apple with the platform at `platform_x_m`.

@@ -49,6 +49,14 @@ impl ArmMount {
         (self.arm_to_platform.inverse_transform_point(&Point3::from(*p_platform))).coords
     }
 
+    /// A row-frame point (the orchard's frame: x along the row) in the arm
+    /// frame, with the platform at `platform_x_m` along the row. The one
+    /// definition every participant uses (agent, coordinator, simulated drivers).
+    #[must_use]
+    pub fn row_to_arm(&self, row_m: &Vector3<f64>, platform_x_m: f64) -> Vector3<f64> {
+        self.to_arm(&(row_m - Vector3::new(platform_x_m, 0.0, 0.0)))
+    }
+
     /// The direction of gravity (platform -z) seen in the arm frame.
     #[must_use]
     pub fn gravity_in_arm_frame(&self) -> Unit<Vector3<f64>> {

@@ -9,13 +9,13 @@
 use crate::NodeError;
 use crate::clock::{StopFlag, wall_now_s};
 use crate::inbound::{Incoming, decode_received};
-use crate::sim_driver::SimArmDriver;
 use crate::timing::{Histogram, PeriodStats};
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::{Duration, Instant};
 use vinebank_agent::{Agent, AgentParams};
 use vinebank_config::BankConfig;
 use vinebank_msg::{ArmId, LoopTiming, Message, TopicFilter, TopicKind, encode, status_to_json};
+use vinebank_sim::SimArmDriver;
 use vinebank_transport::{Peer, Received, StateFrameSink, Transport};
 
 /// How an agent run ended.

@@ -12,7 +12,6 @@
 //! * [`coordinator_node`]: the coordinator core fed by the transport.
 //! * [`gateway_node`]: a host's one Zenoh speaker for its iceoryx2 processes.
 //! * [`scene_node`]: the simulated row and platform as a process.
-//! * [`sim_driver`]: the simulated arm behind the driver trait.
 //! * [`timing`]: control-period jitter and re-plan latency statistics.
 //!
 //! [`Transport`]: vinebank_transport::Transport
@@ -23,7 +22,6 @@ pub mod coordinator_node;
 pub mod gateway_node;
 pub mod inbound;
 pub mod scene_node;
-pub mod sim_driver;
 pub mod timing;
 
 pub use agent_node::{AgentSummary, run_agent};

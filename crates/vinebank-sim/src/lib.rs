@@ -8,8 +8,10 @@
 
 mod observer;
 mod report;
+mod sim_driver;
 mod world;
 
 pub use observer::{NoObserver, Observer};
 pub use report::{ArmReport, Report};
-pub use world::{GraspRecord, PlantDriver, SimArm, SimOptions, World};
+pub use sim_driver::SimArmDriver;
+pub use world::{GraspRecord, SimArm, SimOptions, World};

@@ -2,16 +2,17 @@
 
 use crate::observer::Observer;
 use crate::report::{ArmReport, Report};
+use crate::sim_driver::SimArmDriver;
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
-use vinebank_agent::{Agent, AgentParams, ArmDriver};
+use vinebank_agent::{Agent, AgentParams};
 use vinebank_config::BankConfig;
 use vinebank_control::PickPhase;
 use vinebank_coordinator::bound::{BoundApple, BoundArm, PathTime, upper_bound_apples, upper_bound_apples_per_hour};
 use vinebank_coordinator::{AppleState, ArmReach, Coordinator};
-use vinebank_model::{ArmCommand, ArmMount, ArmSensors, Workspace};
-use vinebank_msg::{AppleId, ArmId, Message, PickReport, PlatformOdometry, Topic, TopicFilter, TopicKind, decode, encode};
-use vinebank_plant::{Fruit, FruitState, Plant};
+use vinebank_model::{ArmMount, Workspace};
+use vinebank_msg::{AppleId, ArmId, Message, PickReport, PlatformOdometry, Topic, TopicFilter, TopicKind, TrueApple, decode, encode};
+use vinebank_plant::FruitState;
 use vinebank_scene::{Orchard, Platform, Vision};
 use vinebank_transport::{InProcBus, InProcEndpoint, LivelinessEvent, Peer, Received, SubscriptionId, Transport};
 
@@ -24,38 +25,19 @@ pub struct SimOptions {
     pub duration_s: Option<f64>,
 }
 
-/// The simulated plant as an agent's driver.
-#[derive(Debug, Clone)]
-pub struct PlantDriver {
-    /// The arm.
-    pub plant: Plant,
-    /// The command of the current period.
-    pub command: ArmCommand,
-}
-
-impl ArmDriver for PlantDriver {
-    fn sensors(&mut self) -> ArmSensors {
-        self.plant.sensors()
-    }
-    fn command(&mut self, cmd: &ArmCommand) {
-        self.command = *cmd;
-    }
-}
-
 /// One arm in the world: its agent, its plant and its transport endpoint.
 #[derive(Debug)]
 pub struct SimArm {
     /// The agent core.
     pub agent: Agent,
-    /// Its plant.
-    pub driver: PlantDriver,
+    /// Its simulated arm (the same driver `vinebank agent --driver sim` runs).
+    pub driver: SimArmDriver,
     /// Where it sits.
     pub mount: ArmMount,
     /// Its cone.
     pub workspace: Workspace,
     endpoint: InProcEndpoint,
     subs: Vec<SubscriptionId>,
-    fruit_apple: Option<AppleId>,
 }
 
 /// A grasp the plant saw: the real apple, in the arm's frame, when the gripper caught it.
@@ -154,7 +136,14 @@ impl World {
             .map(|a| {
                 let c = &a.config;
                 let plant_seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(u64::from(a.id) + 1);
-                let plant = Plant::new(c.plant_params(&a.mount), c.length_drive.initial_length_m, c.operating_pressure_pa(), plant_seed);
+                let mut driver = SimArmDriver::new(a, plant_seed);
+                // The world holds the orchard: the driver knows every apple from the start.
+                driver.know_apples(orchard.apples.iter().map(|ap| TrueApple {
+                    apple: ap.id,
+                    world_m: ap.position_m,
+                    mass_kg: ap.mass_kg,
+                    graspable: ap.graspable,
+                }));
                 let agent = Agent::new(AgentParams::for_bank_arm(&bank, a));
                 let mut endpoint = bus.endpoint();
                 let subs = vec![
@@ -163,15 +152,7 @@ impl World {
                     endpoint.subscribe(TopicFilter::all(TopicKind::Platform)).expect("subscribe"),
                 ];
                 endpoint.declare_alive(Peer::Arm(ArmId(a.id))).expect("declare");
-                SimArm {
-                    agent,
-                    driver: PlantDriver { plant, command: ArmCommand::relaxed(c.operating_pressure_pa()) },
-                    mount: a.mount,
-                    workspace: c.workspace(),
-                    endpoint,
-                    subs,
-                    fruit_apple: None,
-                }
+                SimArm { agent, driver, mount: a.mount, workspace: c.workspace(), endpoint, subs }
             })
             .collect();
         let reachable_truth = orchard.apples.iter().map(|a| reachable_on_path(&reaches, &bank, &a.position_m)).collect();
@@ -323,27 +304,12 @@ impl World {
                 }
             }
             // The plant knows where the assigned apple really is.
-            let current = arm.agent.current_apple();
-            if current != arm.fruit_apple {
-                arm.driver.plant.remove_fruit();
-                if let Some(apple) = current.and_then(|id| self.orchard.apple(id)) {
-                    let p = real_in_arm(&arm.mount, &apple.position_m, platform_x);
-                    arm.driver.plant.place_fruit(Fruit { graspable: apple.graspable, ..Fruit::on_tree(p, apple.mass_kg) });
-                }
-                arm.fruit_apple = current;
-            } else if self.platform.speed_mps() > 0.0
-                && let Some(apple) = current.and_then(|id| self.orchard.apple(id))
-                && let Some(f) = arm.driver.plant.fruit_mut()
-                && f.state == FruitState::OnTree
-            {
-                f.position_m = real_in_arm(&arm.mount, &apple.position_m, platform_x);
-            }
-            let before = arm.driver.plant.fruit().map(|f| f.state);
+            arm.driver.sync_fruit(arm.agent.current_apple(), platform_x);
+            let before = arm.driver.plant().fruit().map(|f| f.state);
             arm.agent.step(now, self.dt_s, &mut arm.driver);
-            let cmd = arm.driver.command;
-            arm.driver.plant.step(self.dt_s, &cmd);
-            let after = arm.driver.plant.fruit().map(|f| (f.state, f.position_m));
-            if let (Some(b), Some((a, pos)), Some(apple)) = (before, after, arm.fruit_apple) {
+            arm.driver.advance(self.dt_s);
+            let after = arm.driver.plant().fruit().map(|f| (f.state, f.position_m));
+            if let (Some(b), Some((a, pos)), Some(apple)) = (before, after, arm.driver.fruit_apple()) {
                 if b == FruitState::OnTree && a == FruitState::GraspedOnStem {
                     self.grasps.push(GraspRecord {
                         arm: arm.agent.arm(),
@@ -408,7 +374,7 @@ impl World {
             .arms
             .iter()
             .filter(|a| a.agent.phase() != PickPhase::Idle)
-            .map(|a| (a.mount.to_platform(&Vector3::zeros()), a.mount.to_platform(&a.driver.plant.state().tip_position_m)))
+            .map(|a| (a.mount.to_platform(&Vector3::zeros()), a.mount.to_platform(&a.driver.plant().state().tip_position_m)))
             .collect();
         for (i, a) in bodies.iter().enumerate() {
             for b in &bodies[i + 1..] {
@@ -530,10 +496,6 @@ impl World {
             stops_left_early: self.coordinator.stats().stops_left_early,
         }
     }
-}
-
-fn real_in_arm(mount: &ArmMount, world: &[f64; 3], platform_x_m: f64) -> Vector3<f64> {
-    mount.to_arm(&(Vector3::from(*world) - Vector3::new(platform_x_m, 0.0, 0.0)))
 }
 
 fn reachable_on_path(reaches: &[ArmReach], bank: &BankConfig, apple_world_m: &[f64; 3]) -> bool {

@@ -1,5 +1,6 @@
-//! The simulated arm (`--driver sim`): the plant behind the driver trait,
-//! with the scene's ground truth, so a grasp succeeds only at the real apple.
+//! The simulated arm: the plant behind the driver trait, with the scene's
+//! ground truth, so a grasp succeeds only at the real apple. One driver for
+//! the one-process simulation and `vinebank agent --driver sim`.
 
 use nalgebra::Vector3;
 use std::collections::HashMap;
@@ -33,6 +34,11 @@ impl SimArmDriver {
         self.truth = truth.apples.iter().map(|a| (a.apple, a.clone())).collect();
     }
 
+    /// Knows every apple of a row at once (the one-process simulation holds the orchard).
+    pub fn know_apples(&mut self, apples: impl IntoIterator<Item = TrueApple>) {
+        self.truth = apples.into_iter().map(|a| (a.apple, a)).collect();
+    }
+
     /// Hangs the apple the agent is after in front of the arm (where it
     /// really is), or takes it away when the agent moves on.
     pub fn sync_fruit(&mut self, current: Option<AppleId>, platform_x_m: f64) {
@@ -53,7 +59,7 @@ impl SimArmDriver {
     }
 
     fn in_arm(&self, world_m: [f64; 3], platform_x_m: f64) -> Vector3<f64> {
-        self.mount.to_arm(&(Vector3::from(world_m) - Vector3::new(platform_x_m, 0.0, 0.0)))
+        self.mount.row_to_arm(&Vector3::from(world_m), platform_x_m)
     }
 
     /// Advances the plant by one period under the last command.
@@ -62,10 +68,16 @@ impl SimArmDriver {
         self.plant.step(dt_s, &cmd);
     }
 
-    /// The plant (for tests and status).
+    /// The plant (for tests, status and the simulation's checks).
     #[must_use]
     pub fn plant(&self) -> &Plant {
         &self.plant
+    }
+
+    /// The apple hung in front of the arm, if any.
+    #[must_use]
+    pub fn fruit_apple(&self) -> Option<AppleId> {
+        self.fruit_apple
     }
 }
 
