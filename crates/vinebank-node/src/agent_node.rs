@@ -8,15 +8,15 @@
 
 use crate::NodeError;
 use crate::clock::{StopFlag, wall_now_s};
-use crate::inbound::{Incoming, decode_received};
 use crate::timing::{Histogram, PeriodStats};
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::{Duration, Instant};
 use vinebank_agent::{Agent, AgentParams};
 use vinebank_config::BankConfig;
-use vinebank_msg::{ArmId, LoopTiming, Message, TopicFilter, TopicKind, encode, status_to_json};
+use vinebank_msg::{ArmId, LoopTiming, Message, status_to_json};
+use vinebank_pump::{AgentPump, publish_all};
 use vinebank_sim::SimArmDriver;
-use vinebank_transport::{Peer, Received, StateFrameSink, Transport};
+use vinebank_transport::{Peer, StateFrameSink, Transport};
 
 /// How an agent run ended.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,14 +63,7 @@ pub fn run_agent<T: Transport>(
     let want_realtime = bank.deploy.realtime_control;
     let id = ArmId(arm);
 
-    let subs = [
-        transport.subscribe(TopicFilter::arm(TopicKind::ArmAssignment, id))?,
-        transport.subscribe(TopicFilter::all(TopicKind::Estop))?,
-        transport.subscribe(TopicFilter::all(TopicKind::Platform))?,
-        transport.subscribe(TopicFilter::all(TopicKind::CoordinatorHeartbeat))?,
-        transport.subscribe(TopicFilter::all(TopicKind::SceneApples))?,
-    ];
-    transport.declare_alive(Peer::Arm(id))?;
+    let mut pump = AgentPump::open(&mut transport, id)?;
 
     let (to_control, control_rx) = channel::<ToControl>();
     let (control_tx, from_control) = channel::<FromControl>();
@@ -101,27 +94,17 @@ pub fn run_agent<T: Transport>(
         .map_err(|e| NodeError::ControlThread(e.to_string()))?;
 
     let mut malformed = 0u64;
-    let mut rx: Vec<Received> = Vec::new();
     // Any network error ends the loop, but the control thread is always
     // stopped and joined, and its last words always go out.
     let mut net = || -> Result<(), vinebank_transport::TransportError> {
         while !stop.is_set() && !control.is_finished() {
             transport.wait(Duration::from_millis(50))?;
-            for &sub in &subs {
-                rx.clear();
-                transport.poll(sub, &mut rx)?;
-                for r in &rx {
-                    match decode_received(r) {
-                        Ok(Incoming::Message(m)) => {
-                            let _ = to_control.send(ToControl::Message(m));
-                        }
-                        Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
-                    }
-                }
-            }
+            malformed += pump.intake(&mut transport, &mut |m| {
+                let _ = to_control.send(ToControl::Message(m));
+            })?;
             while let Ok(out) = from_control.try_recv() {
                 match out {
-                    FromControl::Publish(m) => transport.publish(&m.topic(), &encode(&m))?,
+                    FromControl::Publish(m) => publish_all(&mut transport, [m])?,
                     FromControl::Status(json) => transport.serve_status(Peer::Arm(id), json)?,
                 }
             }
@@ -134,7 +117,7 @@ pub fn run_agent<T: Transport>(
     // Last words (a final report, the last state) go out before the token goes.
     while let Ok(out) = from_control.try_recv() {
         if let FromControl::Publish(m) = out {
-            let _ = transport.publish(&m.topic(), &encode(&m));
+            let _ = publish_all(&mut transport, [m]);
         }
     }
     let _ = transport.undeclare_alive(Peer::Arm(id));

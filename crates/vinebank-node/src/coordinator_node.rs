@@ -12,14 +12,14 @@
 
 use crate::NodeError;
 use crate::clock::{StopFlag, wall_now_s};
-use crate::inbound::{Incoming, decode_received};
 use crate::timing::Samples;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
 use vinebank_coordinator::Coordinator;
 use vinebank_coordinator::harvest_log::HarvestRow;
-use vinebank_msg::{CoordinatorStatusReport, Detections, Message, TopicFilter, TopicKind, encode, status_to_json};
-use vinebank_transport::{LivelinessEvent, Peer, Received, Transport};
+use vinebank_msg::{CoordinatorStatusReport, status_to_json};
+use vinebank_pump::CoordinatorPump;
+use vinebank_transport::{Peer, Transport};
 
 /// How a coordinator run ended.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,19 +52,10 @@ pub fn run_coordinator_with<T: Transport>(
     on_finished: &mut dyn FnMut(&[HarvestRow]),
 ) -> Result<CoordinatorSummary, NodeError> {
     let mut core = Coordinator::for_bank(bank)?;
-    let subs = [
-        transport.subscribe(TopicFilter::all(TopicKind::ArmState))?,
-        transport.subscribe(TopicFilter::all(TopicKind::ArmOutcome))?,
-        transport.subscribe(TopicFilter::all(TopicKind::Detections))?,
-        transport.subscribe(TopicFilter::all(TopicKind::Platform))?,
-    ];
-    transport.watch_liveliness()?;
-    transport.declare_alive(Peer::Coordinator)?;
+    let mut pump = CoordinatorPump::open(&mut transport)?;
 
     let period = Duration::from_secs_f64(bank.coordinator.period_s);
     let mut replan_us = Samples::new(4096);
-    let mut rx: Vec<Received> = Vec::new();
-    let mut events: Vec<LivelinessEvent> = Vec::new();
     let mut next_tick = Instant::now();
     let mut closed = false;
     let status = |core: &Coordinator, replan: &Samples, now_s: f64| {
@@ -78,29 +69,7 @@ pub fn run_coordinator_with<T: Transport>(
         let left = if core.pending_detections() > 0 { Duration::ZERO } else { next_tick.saturating_duration_since(Instant::now()) };
         transport.wait(left)?;
         let now_s = wall_now_s();
-        for &sub in &subs {
-            rx.clear();
-            transport.poll(sub, &mut rx)?;
-            for r in &rx {
-                match decode_received(r) {
-                    Ok(Incoming::Message(m)) => core.handle(now_s, &m),
-                    Ok(Incoming::JsonDetections(apples)) => {
-                        let d = Detections { time_s: now_s, platform_x_m: core.platform_x_m(now_s), apples };
-                        core.handle(now_s, &Message::Detections(d));
-                    }
-                    Err(_) => core.note_malformed(),
-                }
-            }
-        }
-        events.clear();
-        transport.poll_liveliness(&mut events)?;
-        for e in &events {
-            match *e {
-                LivelinessEvent::Alive(Peer::Arm(a)) => core.arm_alive(now_s, a, true),
-                LivelinessEvent::Gone(Peer::Arm(a)) => core.arm_alive(now_s, a, false),
-                _ => {}
-            }
-        }
+        pump.intake(&mut transport, &mut core, now_s, &mut |_| {})?;
         if Instant::now() >= next_tick {
             next_tick += period;
             if next_tick < Instant::now() {
@@ -121,9 +90,7 @@ pub fn run_coordinator_with<T: Transport>(
             on_finished(&harvest_rows(&core, bank));
         }
         closed = finished;
-        for m in core.drain_outbox() {
-            transport.publish(&m.topic(), &encode(&m))?;
-        }
+        pump.publish_outbox(&mut transport, &mut core)?;
         transport.answer_status_queries(Peer::Coordinator, &mut || status_to_json(&status(&core, &replan_us, wall_now_s())))?;
         // Spare time before the next tick: windows of queued detections.
         while core.pending_detections() > 0 && Instant::now() < next_tick {

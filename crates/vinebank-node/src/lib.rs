@@ -20,9 +20,11 @@ pub mod agent_node;
 pub mod clock;
 pub mod coordinator_node;
 pub mod gateway_node;
-pub mod inbound;
 pub mod scene_node;
 pub mod timing;
+
+/// Received bytes to messages (the pumps' decoding, re-exported for the view's recorder).
+pub use vinebank_pump::inbound;
 
 pub use agent_node::{AgentSummary, run_agent};
 pub use clock::{StopFlag, wall_now_s};

@@ -9,12 +9,12 @@
 
 use crate::NodeError;
 use crate::clock::{StopFlag, wall_now_s};
-use crate::inbound::{Incoming, decode_received};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
 use vinebank_msg::{AppleId, AppleTruth, DetectedApple, Message, PickResult, PlatformOdometry, TopicFilter, TopicKind, TrueApple, encode};
+use vinebank_pump::{Incoming, decode_received};
 use vinebank_scene::{Orchard, Platform, Vision};
 use vinebank_transport::{Received, Transport};
 

@@ -13,8 +13,9 @@ use vinebank_coordinator::{AppleState, ArmReach, Coordinator};
 use vinebank_model::{ArmMount, Workspace};
 use vinebank_msg::{AppleId, ArmId, Message, PickReport, PlatformOdometry, Topic, TopicFilter, TopicKind, TrueApple, decode, encode};
 use vinebank_plant::FruitState;
+use vinebank_pump::{AgentPump, CoordinatorPump};
 use vinebank_scene::{Orchard, Platform, Vision};
-use vinebank_transport::{InProcBus, InProcEndpoint, LivelinessEvent, Peer, Received, SubscriptionId, Transport};
+use vinebank_transport::{InProcBus, InProcEndpoint, Received, SubscriptionId, Transport};
 
 /// Run options on top of the bank config.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,7 +38,7 @@ pub struct SimArm {
     /// Its cone.
     pub workspace: Workspace,
     endpoint: InProcEndpoint,
-    subs: Vec<SubscriptionId>,
+    pump: AgentPump,
 }
 
 /// A grasp the plant saw: the real apple, in the arm's frame, when the gripper caught it.
@@ -87,7 +88,7 @@ pub struct World {
     _bus: InProcBus,
     scene: InProcEndpoint,
     coord: InProcEndpoint,
-    coord_subs: Vec<SubscriptionId>,
+    coord_pump: CoordinatorPump,
     malformed: u64,
     steps: u64,
     network_every: u64,
@@ -123,12 +124,8 @@ impl World {
         let reaches: Vec<ArmReach> = coordinator.arms().map(|s| s.reach).collect();
         let co = &bank.coordinator;
         let mut coord = bus.endpoint();
-        let coord_subs = [TopicKind::ArmState, TopicKind::ArmOutcome, TopicKind::Detections, TopicKind::Platform]
-            .into_iter()
-            .map(|k| coord.subscribe(TopicFilter::all(k)).expect("in-process subscribe"))
-            .collect();
-        coord.watch_liveliness().expect("in-process watch");
-        coord.declare_alive(Peer::Coordinator).expect("in-process declare");
+        // The deployment's pumps: the same subscriptions, decoding and hand-over.
+        let coord_pump = CoordinatorPump::open(&mut coord).expect("in-process bus");
 
         let arms = bank
             .arms
@@ -146,13 +143,8 @@ impl World {
                 }));
                 let agent = Agent::new(AgentParams::for_bank_arm(&bank, a));
                 let mut endpoint = bus.endpoint();
-                let subs = vec![
-                    endpoint.subscribe(TopicFilter::arm(TopicKind::ArmAssignment, ArmId(a.id))).expect("subscribe"),
-                    endpoint.subscribe(TopicFilter::all(TopicKind::Estop)).expect("subscribe"),
-                    endpoint.subscribe(TopicFilter::all(TopicKind::Platform)).expect("subscribe"),
-                ];
-                endpoint.declare_alive(Peer::Arm(ArmId(a.id))).expect("declare");
-                SimArm { agent, driver, mount: a.mount, workspace: c.workspace(), endpoint, subs }
+                let pump = AgentPump::open(&mut endpoint, ArmId(a.id)).expect("in-process bus");
+                SimArm { agent, driver, mount: a.mount, workspace: c.workspace(), endpoint, pump }
             })
             .collect();
         let reachable_truth = orchard.apples.iter().map(|a| reachable_on_path(&reaches, &bank, &a.position_m)).collect();
@@ -183,7 +175,7 @@ impl World {
             reachable_truth,
             _bus: bus,
             coord,
-            coord_subs,
+            coord_pump,
             malformed: 0,
             steps: 0,
             network_every,
@@ -247,42 +239,20 @@ impl World {
 
         // Coordinator.
         if self.steps.is_multiple_of(self.coordinator_every) {
-            for &sub in &self.coord_subs {
-                self.rx.clear();
-                let _ = self.coord.poll(sub, &mut self.rx);
-                for r in &self.rx {
-                    match decode(&r.payload) {
-                        Ok(m) => {
-                            self.coordinator.handle(now, &m);
-                            if let Message::PickReport(r) = m {
-                                self.pick_reports.push(r);
-                            }
-                        }
-                        Err(_) => {
-                            self.malformed += 1;
-                            self.coordinator.note_malformed();
-                        }
-                    }
+            let reports = &mut self.pick_reports;
+            let bad = self.coord_pump.intake(&mut self.coord, &mut self.coordinator, now, &mut |m| {
+                if let Message::PickReport(r) = m {
+                    reports.push(r.clone());
                 }
-            }
-            let mut events = Vec::new();
-            let _ = self.coord.poll_liveliness(&mut events);
-            for e in events {
-                match e {
-                    LivelinessEvent::Alive(Peer::Arm(a)) => self.coordinator.arm_alive(now, a, true),
-                    LivelinessEvent::Gone(Peer::Arm(a)) => self.coordinator.arm_alive(now, a, false),
-                    _ => {}
-                }
-            }
+            });
+            self.malformed += bad.unwrap_or(0);
             // New detections enter the book before the tick (a budget per
             // tick: the world has no clock; the coordinator process uses its spare time).
             self.coordinator.take_in_detections(vinebank_coordinator::DETECTIONS_PER_TICK);
             let coordinator = &mut self.coordinator;
             observer.around_coordinator_tick(&mut || coordinator.tick(now));
-            let out: Vec<Message> = self.coordinator.drain_outbox().collect();
-            for m in &out {
-                Self::publish(&mut self.coord, m);
-            }
+            // The in-process bus cannot fail while the world holds it.
+            let _ = self.coord_pump.publish_outbox(&mut self.coord, &mut self.coordinator);
             self.obey_platform_commands();
             self.check_interference();
         }
@@ -292,16 +262,8 @@ impl World {
         let platform_x = self.platform.x_m();
         for arm in &mut self.arms {
             if poll {
-                for &sub in &arm.subs {
-                    self.rx.clear();
-                    let _ = arm.endpoint.poll(sub, &mut self.rx);
-                    for r in &self.rx {
-                        match decode(&r.payload) {
-                            Ok(m) => arm.agent.handle(now, &m),
-                            Err(_) => self.malformed += 1,
-                        }
-                    }
-                }
+                let agent = &mut arm.agent;
+                self.malformed += arm.pump.intake(&mut arm.endpoint, &mut |m| agent.handle(now, &m)).unwrap_or(0);
             }
             // The plant knows where the assigned apple really is.
             arm.driver.sync_fruit(arm.agent.current_apple(), platform_x);
@@ -323,9 +285,7 @@ impl World {
                     *self.catcher.entry(apple).or_insert(0) += 1;
                 }
             }
-            for m in arm.agent.drain_outbox() {
-                Self::publish(&mut arm.endpoint, &m);
-            }
+            let _ = arm.pump.publish_outbox(&mut arm.endpoint, &mut arm.agent);
         }
 
         observer.on_step(self);

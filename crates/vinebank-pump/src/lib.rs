@@ -1,0 +1,207 @@
+//! One pump per participant: what a participant does with its transport,
+//! written once and used both by the one-process simulation's world
+//! (`vinebank-sim`) and by the processes' runners (`vinebank-node`), so the
+//! simulation runs the deployment's code path: the same subscriptions, the
+//! same decoding (JSON detections included), the same hand-over to the
+//! sans-IO core and the same publication of what it returns.
+//!
+//! A pump has no clock and no threads: time comes in as `now_s`, and when
+//! to pump is the caller's (the world: every so many control periods; a
+//! process: when its transport wakes it).
+//!
+//! * [`inbound`]: received bytes to messages through the one codec.
+//! * [`CoordinatorPump`]: the coordinator's subscriptions, liveliness and outbox.
+//! * [`AgentPump`]: an agent's subscriptions, token and outbox.
+
+pub mod inbound;
+
+pub use inbound::{Incoming, decode_received};
+
+use vinebank_agent::Agent;
+use vinebank_coordinator::Coordinator;
+use vinebank_msg::{ArmId, Detections, Message, TopicFilter, TopicKind, encode};
+use vinebank_transport::{LivelinessEvent, Peer, Received, SubscriptionId, Transport, TransportError};
+
+/// Publishes every message through the codec.
+///
+/// # Errors
+/// The first [`TransportError`].
+pub fn publish_all(transport: &mut dyn Transport, messages: impl IntoIterator<Item = Message>) -> Result<(), TransportError> {
+    for m in messages {
+        transport.publish(&m.topic(), &encode(&m))?;
+    }
+    Ok(())
+}
+
+/// The coordinator's side of its transport.
+#[derive(Debug)]
+pub struct CoordinatorPump {
+    subs: Vec<SubscriptionId>,
+    rx: Vec<Received>,
+    events: Vec<LivelinessEvent>,
+}
+
+impl CoordinatorPump {
+    /// Subscribes to what a coordinator hears (arm state, outcomes,
+    /// detections, odometry), watches liveliness and declares the coordinator alive.
+    ///
+    /// # Errors
+    /// [`TransportError`] from the transport.
+    pub fn open(transport: &mut dyn Transport) -> Result<Self, TransportError> {
+        let subs = [TopicKind::ArmState, TopicKind::ArmOutcome, TopicKind::Detections, TopicKind::Platform]
+            .into_iter()
+            .map(|k| transport.subscribe(TopicFilter::all(k)))
+            .collect::<Result<_, _>>()?;
+        transport.watch_liveliness()?;
+        transport.declare_alive(Peer::Coordinator)?;
+        Ok(Self { subs, rx: Vec::new(), events: Vec::new() })
+    }
+
+    /// Hands everything waiting to the core at `now_s`: messages (JSON
+    /// detections stamped with the arrival time and the platform's
+    /// position), then arms that came or went. `seen` sees every decoded
+    /// message first. Returns how many arrivals failed to decode (counted
+    /// by the core too).
+    ///
+    /// # Errors
+    /// [`TransportError`] from the transport.
+    pub fn intake(
+        &mut self,
+        transport: &mut dyn Transport,
+        core: &mut Coordinator,
+        now_s: f64,
+        seen: &mut dyn FnMut(&Message),
+    ) -> Result<u64, TransportError> {
+        let mut malformed = 0;
+        for &sub in &self.subs {
+            self.rx.clear();
+            transport.poll(sub, &mut self.rx)?;
+            for r in &self.rx {
+                match decode_received(r) {
+                    Ok(Incoming::Message(m)) => {
+                        seen(&m);
+                        core.handle(now_s, &m);
+                    }
+                    Ok(Incoming::JsonDetections(apples)) => {
+                        let m = Message::Detections(Detections { time_s: now_s, platform_x_m: core.platform_x_m(now_s), apples });
+                        seen(&m);
+                        core.handle(now_s, &m);
+                    }
+                    Err(_) => {
+                        malformed += 1;
+                        core.note_malformed();
+                    }
+                }
+            }
+        }
+        self.events.clear();
+        transport.poll_liveliness(&mut self.events)?;
+        for e in &self.events {
+            match *e {
+                LivelinessEvent::Alive(Peer::Arm(a)) => core.arm_alive(now_s, a, true),
+                LivelinessEvent::Gone(Peer::Arm(a)) => core.arm_alive(now_s, a, false),
+                _ => {}
+            }
+        }
+        Ok(malformed)
+    }
+
+    /// Publishes what the core queued (assignments, cancels, heartbeats, platform orders).
+    ///
+    /// # Errors
+    /// [`TransportError`] from the transport.
+    pub fn publish_outbox(&self, transport: &mut dyn Transport, core: &mut Coordinator) -> Result<(), TransportError> {
+        publish_all(transport, core.drain_outbox())
+    }
+}
+
+/// An agent's side of its transport.
+#[derive(Debug)]
+pub struct AgentPump {
+    arm: ArmId,
+    subs: Vec<SubscriptionId>,
+    rx: Vec<Received>,
+}
+
+impl AgentPump {
+    /// Subscribes to what arm `arm`'s agent hears (its assignments, the
+    /// emergency stop, odometry, the coordinator's heartbeat, the scene's
+    /// ground truth for simulated drivers) and declares the arm alive.
+    ///
+    /// # Errors
+    /// [`TransportError`] from the transport.
+    pub fn open(transport: &mut dyn Transport, arm: ArmId) -> Result<Self, TransportError> {
+        let subs = [
+            TopicFilter::arm(TopicKind::ArmAssignment, arm),
+            TopicFilter::all(TopicKind::Estop),
+            TopicFilter::all(TopicKind::Platform),
+            TopicFilter::all(TopicKind::CoordinatorHeartbeat),
+            TopicFilter::all(TopicKind::SceneApples),
+        ]
+        .into_iter()
+        .map(|f| transport.subscribe(f))
+        .collect::<Result<_, _>>()?;
+        transport.declare_alive(Peer::Arm(arm))?;
+        Ok(Self { arm, subs, rx: Vec::new() })
+    }
+
+    /// The arm.
+    #[must_use]
+    pub fn arm(&self) -> ArmId {
+        self.arm
+    }
+
+    /// Hands every decoded arrival to `deliver` (the agent core, or the
+    /// channel to a control thread); returns how many failed to decode
+    /// (an agent takes no JSON).
+    ///
+    /// # Errors
+    /// [`TransportError`] from the transport.
+    pub fn intake(&mut self, transport: &mut dyn Transport, deliver: &mut dyn FnMut(Message)) -> Result<u64, TransportError> {
+        let mut malformed = 0;
+        for &sub in &self.subs {
+            self.rx.clear();
+            transport.poll(sub, &mut self.rx)?;
+            for r in &self.rx {
+                match decode_received(r) {
+                    Ok(Incoming::Message(m)) => deliver(m),
+                    Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
+                }
+            }
+        }
+        Ok(malformed)
+    }
+
+    /// Publishes what the agent core queued (state, heartbeats, pick reports).
+    ///
+    /// # Errors
+    /// [`TransportError`] from the transport.
+    pub fn publish_outbox(&self, transport: &mut dyn Transport, agent: &mut Agent) -> Result<(), TransportError> {
+        publish_all(transport, agent.drain_outbox())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vinebank_msg::{EmergencyStop, Topic};
+    use vinebank_transport::{InProcBus, PayloadFormat};
+
+    #[test]
+    fn the_agent_pump_delivers_its_topics_and_counts_what_does_not_decode() {
+        let bus = InProcBus::new();
+        let mut agent_end = bus.endpoint();
+        let mut other = bus.endpoint();
+        let mut pump = AgentPump::open(&mut agent_end, ArmId(2)).unwrap();
+        let stop = Message::EmergencyStop(EmergencyStop { engaged: true, reason: "test".into() });
+        publish_all(&mut other, [stop.clone()]).unwrap();
+        other.publish(&Topic::arm(TopicKind::ArmAssignment, ArmId(2)), &[1, 2, 3]).unwrap();
+        // Another arm's assignment is not for this pump.
+        other.publish(&Topic::arm(TopicKind::ArmAssignment, ArmId(3)), &[1, 2, 3]).unwrap();
+        other.publish_as(&Topic::bank(TopicKind::Estop), b"{}", PayloadFormat::Json).unwrap();
+        let mut got = Vec::new();
+        let malformed = pump.intake(&mut agent_end, &mut |m| got.push(m)).unwrap();
+        assert_eq!(got, vec![stop]);
+        assert_eq!(malformed, 2, "garbage on its assignment key and JSON on the stop");
+    }
+}
