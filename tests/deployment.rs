@@ -27,7 +27,7 @@ pub struct Deployment {
 }
 
 /// The environment variable that gives a process its iceoryx2 prefix.
-pub const PREFIX_ENV: &str = "VINEBANK_ICEORYX2_PREFIX";
+pub use vinebank_iceoryx2::PREFIX_ENV;
 
 impl Deployment {
     /// A bank from `tests/fixtures/<fixture>` on a router port of its own,

@@ -97,6 +97,16 @@ pub fn frame_service_name(bank: &str, arm: ArmId) -> String {
     format!("vinebank/{bank}/arm/{}/state", arm.0)
 }
 
+/// A node of the bank's frame services, named `vinebank/<bank>/<what>`.
+fn frame_node<S: Service>(settings: &BusSettings, what: &str) -> Result<Node<S>, Iceoryx2Error> {
+    NodeBuilder::new()
+        .name(&node_name(&format!("vinebank/{}/{what}", settings.bank))?)
+        .config(&settings.iceoryx2_config()?)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<S>()
+        .map_err(|e| Iceoryx2Error::Open(format!("frame node: {e:?}")))
+}
+
 type FrameFactory<S> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, ArmStateFrame, ()>;
 
 fn open_frames<S: Service>(
@@ -140,12 +150,7 @@ impl<S: Service> FramePublisher<S> {
     /// # Errors
     /// [`Iceoryx2Error`] if the service cannot be opened or already has a publisher.
     pub fn open(settings: &BusSettings, arm: ArmId) -> Result<Self, Iceoryx2Error> {
-        let node = NodeBuilder::new()
-            .name(&node_name(&format!("vinebank/{}/frames/arm/{}", settings.bank, arm.0))?)
-            .config(&settings.iceoryx2_config()?)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<S>()
-            .map_err(|e| Iceoryx2Error::Open(format!("frame node: {e:?}")))?;
+        let node = frame_node(settings, &format!("frames/arm/{}", arm.0))?;
         let (data, event) = open_frames(&node, &settings.bank, arm)?;
         let publisher = match data.publisher_builder().create() {
             Ok(p) => p,
@@ -197,12 +202,7 @@ impl<S: Service> FrameSubscriber<S> {
     /// # Errors
     /// [`Iceoryx2Error`] if the service cannot be opened.
     pub fn open(settings: &BusSettings, arm: ArmId) -> Result<Self, Iceoryx2Error> {
-        let node = NodeBuilder::new()
-            .name(&node_name(&format!("vinebank/{}/frames/reader", settings.bank))?)
-            .config(&settings.iceoryx2_config()?)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<S>()
-            .map_err(|e| Iceoryx2Error::Open(format!("frame node: {e:?}")))?;
+        let node = frame_node(settings, "frames/reader")?;
         let (data, event) = open_frames(&node, &settings.bank, arm)?;
         let subscriber = data.subscriber_builder().create().map_err(|e| Iceoryx2Error::Open(format!("frame subscriber: {e:?}")))?;
         let listener = event.listener_builder().create().map_err(|e| Iceoryx2Error::Open(format!("frame listener: {e:?}")))?;

@@ -31,6 +31,9 @@ pub type LocalTransport = Iceoryx2Transport<local_threadsafe::Service>;
 
 /// The iceoryx2 prefix vinebank uses unless told otherwise.
 pub const DEFAULT_PREFIX: &str = "vinebank_";
+/// The environment variable that overrides a bank's `[transport]
+/// iceoryx2_prefix` for one process (two simulated hosts on one machine, tests).
+pub const PREFIX_ENV: &str = "VINEBANK_ICEORYX2_PREFIX";
 
 /// Where a bank's bus lives and how big it is. Every process of a host must
 /// open the bus with the same limits (the first one creates the services;

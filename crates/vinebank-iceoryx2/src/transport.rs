@@ -27,7 +27,7 @@
 //! Messages larger than one sample are cut into fragments on the reliable
 //! bus and joined on receipt (the reliable bus delivers in order, without loss).
 
-use crate::envelope::{BusClass, Envelope, EnvelopeKind, class_of, peer_code};
+use crate::envelope::{BusClass, Envelope, EnvelopeKind, class_of};
 use crate::{BusSettings, Iceoryx2Error};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
@@ -257,28 +257,10 @@ impl<S: Service> Iceoryx2Transport<S> {
         })
     }
 
-    /// This endpoint's publisher id, as envelopes carry it.
-    #[must_use]
-    pub fn publisher_id(&self) -> u64 {
-        self.id
-    }
-
     /// What this endpoint counted.
     #[must_use]
     pub fn counters(&self) -> Arc<BusCounters> {
         Arc::clone(&self.counters)
-    }
-
-    /// The bus settings this endpoint was opened with.
-    #[must_use]
-    pub fn settings(&self) -> &BusSettings {
-        &self.settings
-    }
-
-    /// The iceoryx2 node of this endpoint (for the typed frame services).
-    #[must_use]
-    pub fn node(&self) -> &Node<S> {
-        &self.node
     }
 
     fn bus(&mut self, class: BusClass) -> &mut Bus<S> {
@@ -439,11 +421,6 @@ impl<S: Service> Iceoryx2Transport<S> {
         *sample.user_header_mut() = query;
         sample.write_from_slice(json).send().map_err(|e| err("status send", e))?;
         Ok(())
-    }
-
-    /// Removes the resources of dead processes under this endpoint's prefix.
-    pub fn remove_dead_nodes(&self) {
-        remove_dead_nodes::<S>(self.node.config());
     }
 
     fn check_liveness(&mut self, force: bool) -> Result<(), TransportError> {
@@ -794,7 +771,6 @@ where
         let subscriber = factory.subscriber_builder().create().map_err(|e| err("status subscriber", e))?;
         let query = random_id();
         let e = Envelope::status_query(peer, query);
-        debug_assert_eq!(e.arm, peer_code(peer));
         self.send(BusClass::Reliable, e, &[])?;
         if self.status_notifier.is_none() {
             let factory = open_event(&self.node, &self.settings, "status/wake").map_err(|e| err("status/wake", e))?;

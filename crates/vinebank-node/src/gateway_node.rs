@@ -16,9 +16,8 @@
 //! buses and run in the binary with iceoryx2 and Zenoh.
 
 use crate::StopFlag;
-use crate::timing::Samples;
 use std::collections::BTreeSet;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use vinebank_msg::{TopicFilter, TopicKind};
 use vinebank_transport::{LivelinessEvent, Peer, Received, SubscriptionId, Transport, TransportError};
 
@@ -57,8 +56,6 @@ pub struct Gateway {
     summary: GatewaySummary,
     local_subs: Vec<SubscriptionId>,
     remote_subs: Vec<SubscriptionId>,
-    /// Local-side latency of forwarded status queries, us.
-    pub status_latency_us: Option<Samples>,
 }
 
 impl Gateway {
@@ -85,53 +82,21 @@ impl Gateway {
     /// # Errors
     /// [`TransportError`] from either side.
     pub fn turn(&mut self, local: &mut dyn Transport, remote: &mut dyn Transport) -> Result<(), TransportError> {
-        let mut rx: Vec<Received> = Vec::new();
-        for &sub in &self.local_subs {
-            rx.clear();
-            local.poll(sub, &mut rx)?;
-            for r in &rx {
-                remote.publish_as(&r.topic, &r.payload, r.format)?;
-                self.summary.to_remote += 1;
-            }
-        }
-        for &sub in &self.remote_subs {
-            rx.clear();
-            remote.poll(sub, &mut rx)?;
-            for r in &rx {
-                local.publish_as(&r.topic, &r.payload, r.format)?;
-                self.summary.to_local += 1;
-            }
-        }
-        let mut events = Vec::new();
-        local.poll_liveliness(&mut events)?;
-        for e in events.drain(..) {
-            match e {
-                LivelinessEvent::Alive(p) if !self.remote_peers.contains(&p) && self.local_peers.insert(p) => remote.declare_alive(p)?,
-                LivelinessEvent::Gone(p) if self.local_peers.remove(&p) => remote.undeclare_alive(p)?,
-                _ => {}
-            }
-        }
-        remote.poll_liveliness(&mut events)?;
-        for e in events.drain(..) {
-            match e {
-                LivelinessEvent::Alive(p) if !self.local_peers.contains(&p) && self.remote_peers.insert(p) => local.declare_alive(p)?,
-                LivelinessEvent::Gone(p) if self.remote_peers.remove(&p) => local.undeclare_alive(p)?,
-                _ => {}
-            }
-        }
+        self.summary.to_remote += forward(local, remote, &self.local_subs)?;
+        self.summary.to_local += forward(remote, local, &self.remote_subs)?;
+        // A peer alive on one side is declared on the other, unless it is
+        // the other side's own proxy coming back.
+        follow(local, remote, &mut self.local_peers, &self.remote_peers)?;
+        follow(remote, local, &mut self.remote_peers, &self.local_peers)?;
         for peer in self.local_peers.clone() {
             let mut answer: Option<Vec<u8>> = None;
-            let t0 = Instant::now();
             let n = remote.answer_status_queries(peer, &mut || {
                 if answer.is_none() {
                     answer = local.query_status(peer, LOCAL_STATUS_TIMEOUT).ok().flatten();
                 }
                 answer.clone().unwrap_or_else(|| b"{\"error\":\"no answer on the local bus\"}".to_vec())
             })?;
-            if n > 0 {
-                self.summary.status_answers += n as u64;
-                self.status_latency_us.get_or_insert_with(|| Samples::new(1024)).push(t0.elapsed().as_secs_f64() * 1e6);
-            }
+            self.summary.status_answers += n as u64;
         }
         self.summary.local_peers = self.local_peers.len();
         self.summary.remote_peers = self.remote_peers.len();
@@ -143,6 +108,42 @@ impl Gateway {
     pub fn summary(&self) -> &GatewaySummary {
         &self.summary
     }
+}
+
+/// Republishes on `to` everything waiting on `from`'s subscriptions; how many.
+fn forward(from: &mut dyn Transport, to: &mut dyn Transport, subs: &[SubscriptionId]) -> Result<u64, TransportError> {
+    let mut rx: Vec<Received> = Vec::new();
+    let mut n = 0;
+    for &sub in subs {
+        rx.clear();
+        from.poll(sub, &mut rx)?;
+        for r in &rx {
+            to.publish_as(&r.topic, &r.payload, r.format)?;
+            n += 1;
+        }
+    }
+    Ok(n)
+}
+
+/// Declares on `to` the peers that came alive on `from` (`proxied`: the
+/// ones declared so far), and withdraws those that went; `to`'s own proxies
+/// (`theirs`) seen on `from` are left alone.
+fn follow(
+    from: &mut dyn Transport,
+    to: &mut dyn Transport,
+    proxied: &mut BTreeSet<Peer>,
+    theirs: &BTreeSet<Peer>,
+) -> Result<(), TransportError> {
+    let mut events = Vec::new();
+    from.poll_liveliness(&mut events)?;
+    for e in events {
+        match e {
+            LivelinessEvent::Alive(p) if !theirs.contains(&p) && proxied.insert(p) => to.declare_alive(p)?,
+            LivelinessEvent::Gone(p) if proxied.remove(&p) => to.undeclare_alive(p)?,
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 /// Runs a gateway between `local` and `remote` until `stop` is set, each

@@ -33,6 +33,23 @@ pub fn publish_all(transport: &mut dyn Transport, messages: impl IntoIterator<It
     Ok(())
 }
 
+/// Polls every subscription and hands each arrival, decoded, to `take`.
+fn drain(
+    transport: &mut dyn Transport,
+    subs: &[SubscriptionId],
+    rx: &mut Vec<Received>,
+    take: &mut dyn FnMut(Result<Incoming, vinebank_msg::DecodeError>),
+) -> Result<(), TransportError> {
+    for &sub in subs {
+        rx.clear();
+        transport.poll(sub, rx)?;
+        for r in rx.iter() {
+            take(decode_received(r));
+        }
+    }
+    Ok(())
+}
+
 /// The coordinator's side of its transport.
 #[derive(Debug)]
 pub struct CoordinatorPump {
@@ -73,27 +90,21 @@ impl CoordinatorPump {
         seen: &mut dyn FnMut(&Message),
     ) -> Result<u64, TransportError> {
         let mut malformed = 0;
-        for &sub in &self.subs {
-            self.rx.clear();
-            transport.poll(sub, &mut self.rx)?;
-            for r in &self.rx {
-                match decode_received(r) {
-                    Ok(Incoming::Message(m)) => {
-                        seen(&m);
-                        core.handle(now_s, &m);
-                    }
-                    Ok(Incoming::JsonDetections(apples)) => {
-                        let m = Message::Detections(Detections { time_s: now_s, platform_x_m: core.platform_x_m(now_s), apples });
-                        seen(&m);
-                        core.handle(now_s, &m);
-                    }
-                    Err(_) => {
-                        malformed += 1;
-                        core.note_malformed();
-                    }
-                }
+        drain(transport, &self.subs, &mut self.rx, &mut |arrival| match arrival {
+            Ok(Incoming::Message(m)) => {
+                seen(&m);
+                core.handle(now_s, &m);
             }
-        }
+            Ok(Incoming::JsonDetections(apples)) => {
+                let m = Message::Detections(Detections { time_s: now_s, platform_x_m: core.platform_x_m(now_s), apples });
+                seen(&m);
+                core.handle(now_s, &m);
+            }
+            Err(_) => {
+                malformed += 1;
+                core.note_malformed();
+            }
+        })?;
         self.events.clear();
         transport.poll_liveliness(&mut self.events)?;
         for e in &self.events {
@@ -159,16 +170,10 @@ impl AgentPump {
     /// [`TransportError`] from the transport.
     pub fn intake(&mut self, transport: &mut dyn Transport, deliver: &mut dyn FnMut(Message)) -> Result<u64, TransportError> {
         let mut malformed = 0;
-        for &sub in &self.subs {
-            self.rx.clear();
-            transport.poll(sub, &mut self.rx)?;
-            for r in &self.rx {
-                match decode_received(r) {
-                    Ok(Incoming::Message(m)) => deliver(m),
-                    Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
-                }
-            }
-        }
+        drain(transport, &self.subs, &mut self.rx, &mut |arrival| match arrival {
+            Ok(Incoming::Message(m)) => deliver(m),
+            Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
+        })?;
         Ok(malformed)
     }
 

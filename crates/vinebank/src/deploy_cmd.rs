@@ -29,13 +29,9 @@ pub fn open_transport(bank: &BankConfig) -> Result<ZenohTransport> {
     ZenohTransport::open(config, &bank.name).with_context(|| format!("bank {}", bank.name))
 }
 
-/// The environment variable that overrides `[transport] iceoryx2_prefix`
-/// for one process (two simulated hosts on one machine, tests).
-pub const ICEORYX2_PREFIX_ENV: &str = "VINEBANK_ICEORYX2_PREFIX";
-
 /// The bank's iceoryx2 bus settings on this host.
 pub fn bus_settings(bank: &BankConfig) -> vinebank_iceoryx2::BusSettings {
-    let prefix = std::env::var(ICEORYX2_PREFIX_ENV).unwrap_or_else(|_| bank.transport.iceoryx2_prefix.clone());
+    let prefix = std::env::var(vinebank_iceoryx2::PREFIX_ENV).unwrap_or_else(|_| bank.transport.iceoryx2_prefix.clone());
     vinebank_iceoryx2::BusSettings::new(&bank.name).with_prefix(&prefix)
 }
 
