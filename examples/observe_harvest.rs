@@ -16,7 +16,7 @@ fn main() {
             let phase = arm.agent.phase();
             if phase != *seen {
                 let apple = arm.agent.current_apple().map_or("-".to_owned(), |a| a.to_string());
-                println!("{:7.3} s  platform x {:6.3} m  arm {} {phase:?} (apple {apple})", w.time_s, w.platform.x_m(), arm.agent.arm());
+                println!("{:7.3} s  platform x {:6.3} m  arm {} {phase:?} (apple {apple})", w.time_s, w.platform().x_m(), arm.agent.arm());
                 *seen = phase;
             }
         }

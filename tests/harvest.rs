@@ -12,7 +12,7 @@ fn the_same_seed_gives_an_identical_report_and_other_seeds_other_scenes() {
     let b = run(small_bank(), 7);
     assert_eq!(a.report(0.0).deterministic(), b.report(0.0).deterministic());
     let c = run(small_bank(), 8);
-    assert_ne!(a.orchard.apples, c.orchard.apples, "a different seed must grow a different row");
+    assert_ne!(a.orchard().apples, c.orchard().apples, "a different seed must grow a different row");
 }
 
 #[test]
@@ -57,9 +57,10 @@ fn garbage_on_the_wire_is_counted_and_dropped() {
         world.step(&mut |_: &vinebank_sim::World| {});
     }
     let r = world.report(0.0);
-    // Each copy is dropped where it arrives: detections at the coordinator,
-    // odometry at the coordinator and every agent, the assignment at arm 0.
-    assert_eq!(r.malformed_messages, 1 + (1 + r.arms as u64) + 1, "{r:?}");
+    // Each copy is dropped where it arrives: detections at the coordinator
+    // and the scene (which takes others' detections), odometry at the
+    // coordinator and every agent, the assignment at arm 0.
+    assert_eq!(r.malformed_messages, 2 + (1 + r.arms as u64) + 1, "{r:?}");
     assert!(r.apples_picked > 0);
     assert!(world.coordinator.apples().all(|a| a.state.is_final()));
 }

@@ -23,7 +23,6 @@ pub fn vinebank_bin() -> PathBuf {
             .package("vinebank")
             .bin("vinebank")
             .current_release()
-            .current_target()
             .run()
             .unwrap_or_else(|e| panic!("cannot build the vinebank binary: {e}"));
         run.path().to_path_buf()

@@ -78,6 +78,8 @@ fn process_alive(pid: u32) -> bool {
 }
 /// The wake event of traffic.
 const TRAFFIC_EVENT: EventId = EventId::new(0);
+/// The longest a status query waits for its answer without draining its own bus readers.
+const STATUS_WAIT_SLICE: Duration = Duration::from_millis(10);
 /// The wake event of a peer declared or withdrawn: watchers list the nodes
 /// at once instead of at their next check.
 const LIVENESS_EVENT: EventId = EventId::new(1);
@@ -184,6 +186,10 @@ pub struct Iceoryx2Transport<S: Service> {
     asked: Vec<(Peer, u64)>,
     /// Wakes the threads that give fixed status answers (made by the first query).
     status_notifier: Option<Notifier<S>>,
+    /// Tells askers that a status answer went out (`status/answered`; made by the first answer).
+    answered_notifier: Option<Notifier<S>>,
+    /// Where an asker waits for its answer (made by the first query).
+    answered_listener: Option<Listener<S>>,
     counters: Arc<BusCounters>,
 }
 
@@ -253,6 +259,8 @@ impl<S: Service> Iceoryx2Transport<S> {
             fixed: None,
             asked: Vec::new(),
             status_notifier: None,
+            answered_notifier: None,
+            answered_listener: None,
             counters: Arc::new(BusCounters::default()),
         })
     }
@@ -420,6 +428,13 @@ impl<S: Service> Iceoryx2Transport<S> {
         let mut sample = port.publisher.loan_slice_uninit(json.len()).map_err(|e| err("status loan", e))?;
         *sample.user_header_mut() = query;
         sample.write_from_slice(json).send().map_err(|e| err("status send", e))?;
+        if self.answered_notifier.is_none() {
+            let factory = open_event(&self.node, &self.settings, "status/answered").map_err(|e| err("status/answered", e))?;
+            self.answered_notifier = Some(factory.notifier_builder().create().map_err(|e| err("answer notifier", e))?);
+        }
+        if let Some(n) = &self.answered_notifier {
+            let _ = n.notify_with_custom_event_id(TRAFFIC_EVENT);
+        }
         Ok(())
     }
 
@@ -769,6 +784,11 @@ where
             return Ok(None); // nobody serves it
         }
         let subscriber = factory.subscriber_builder().create().map_err(|e| err("status subscriber", e))?;
+        if self.answered_listener.is_none() {
+            // Before the query goes out, so its answer's notification cannot be missed.
+            let factory = open_event(&self.node, &self.settings, "status/answered").map_err(|e| err("status/answered", e))?;
+            self.answered_listener = Some(factory.listener_builder().create().map_err(|e| err("answer listener", e))?);
+        }
         let query = random_id();
         let e = Envelope::status_query(peer, query);
         self.send(BusClass::Reliable, e, &[])?;
@@ -779,7 +799,6 @@ where
         if let Some(n) = &self.status_notifier {
             let _ = n.notify_with_custom_event_id(TRAFFIC_EVENT);
         }
-        let status_listener_slice = Duration::from_millis(2);
         loop {
             while let Some(sample) = subscriber.receive().map_err(|e| err("status receive", e))? {
                 let answers = *sample.user_header();
@@ -787,13 +806,22 @@ where
                     return Ok(Some(sample.payload().to_vec()));
                 }
             }
-            if Instant::now() >= deadline {
+            let now = Instant::now();
+            if now >= deadline {
                 return Ok(None);
             }
-            // The answer comes on a status service, not the bus: no event
-            // names it, so look again shortly (queries are rare, tools' only).
+            // Wait for an answer's notification (anyone's: the loop checks
+            // the query id), in slices, so that this endpoint's own bus
+            // readers stay drained meanwhile (a full reliable reader would
+            // hold its publishers back).
+            let slice = (deadline - now).min(STATUS_WAIT_SLICE);
+            if let Some(listener) = &self.answered_listener {
+                match listener.timed_wait(|_| {}, slice) {
+                    Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                    Err(e) => return Err(err("status wait", e)),
+                }
+            }
             self.pump()?;
-            std::thread::sleep(status_listener_slice);
         }
     }
 }

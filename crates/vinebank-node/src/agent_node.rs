@@ -15,7 +15,7 @@ use vinebank_agent::{Agent, AgentParams};
 use vinebank_config::BankConfig;
 use vinebank_msg::{ArmId, LoopTiming, Message, status_to_json};
 use vinebank_pump::{AgentPump, publish_all};
-use vinebank_sim::SimArmDriver;
+use vinebank_sim::{SimArmDriver, deliver_to_arm};
 use vinebank_transport::{Peer, StateFrameSink, Transport};
 
 /// How an agent run ended.
@@ -180,10 +180,7 @@ fn control_loop(
         let now_s = wall_start_s + tick.duration_since(start).as_secs_f64();
 
         while let Ok(ToControl::Message(m)) = inbox.try_recv() {
-            match &m {
-                Message::AppleTruth(t) => driver.set_truth(t),
-                other => agent.handle(now_s, other),
-            }
+            deliver_to_arm(&mut agent, &mut driver, now_s, &m);
         }
         for i in (0..periods).rev() {
             let t = now_s - i as f64 * period_s;

@@ -12,6 +12,8 @@
 //! * [`inbound`]: received bytes to messages through the one codec.
 //! * [`CoordinatorPump`]: the coordinator's subscriptions, liveliness and outbox.
 //! * [`AgentPump`]: an agent's subscriptions, token and outbox.
+//! * [`ScenePump`]: the scene's subscriptions (its core, `vinebank_sim::Scene`,
+//!   sits above this crate, so the pump hands arrivals to a closure).
 
 pub mod inbound;
 
@@ -183,6 +185,41 @@ impl AgentPump {
     /// [`TransportError`] from the transport.
     pub fn publish_outbox(&self, transport: &mut dyn Transport, agent: &mut Agent) -> Result<(), TransportError> {
         publish_all(transport, agent.drain_outbox())
+    }
+}
+
+/// The scene's side of its transport: what the simulated row and platform
+/// hear (pick reports, the coordinator's platform orders, detections from
+/// others, JSON included).
+#[derive(Debug)]
+pub struct ScenePump {
+    subs: Vec<SubscriptionId>,
+    rx: Vec<Received>,
+}
+
+impl ScenePump {
+    /// Subscribes to what the scene hears.
+    ///
+    /// # Errors
+    /// [`TransportError`] from the transport.
+    pub fn open(transport: &mut dyn Transport) -> Result<Self, TransportError> {
+        let subs = [TopicKind::ArmOutcome, TopicKind::PlatformCommand, TopicKind::Detections]
+            .into_iter()
+            .map(|k| transport.subscribe(TopicFilter::all(k)))
+            .collect::<Result<_, _>>()?;
+        Ok(Self { subs, rx: Vec::new() })
+    }
+
+    /// Hands every arrival, decoded (or the error), to `deliver`.
+    ///
+    /// # Errors
+    /// [`TransportError`] from the transport.
+    pub fn intake(
+        &mut self,
+        transport: &mut dyn Transport,
+        deliver: &mut dyn FnMut(Result<Incoming, vinebank_msg::DecodeError>),
+    ) -> Result<(), TransportError> {
+        drain(transport, &self.subs, &mut self.rx, deliver)
     }
 }
 

@@ -2,16 +2,19 @@
 //!
 //! The same agent and coordinator cores as the distributed deployment run
 //! here, exchanging encoded messages over the in-process transport; the
-//! scene plays vision and odometry; each arm's driver is a simulated plant.
+//! scene ([`Scene`], the core `vinebank scene` runs too) plays vision,
+//! odometry and the ground truth; each arm's driver is a simulated plant.
 //! An [`Observer`] sees the world after every step (read only), which is
 //! where a visualisation plugs in without touching the core.
 
 mod observer;
 mod report;
+mod scene;
 mod sim_driver;
 mod world;
 
 pub use observer::{NoObserver, Observer};
 pub use report::{ArmReport, Report};
-pub use sim_driver::SimArmDriver;
+pub use scene::{REANNOUNCE_PERIOD_S, Scene, SceneReport};
+pub use sim_driver::{SimArmDriver, deliver_to_arm};
 pub use world::{GraspRecord, SimArm, SimOptions, World};

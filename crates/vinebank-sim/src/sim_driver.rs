@@ -4,11 +4,22 @@
 
 use nalgebra::Vector3;
 use std::collections::HashMap;
-use vinebank_agent::ArmDriver;
+use vinebank_agent::{Agent, ArmDriver};
 use vinebank_config::BankArm;
 use vinebank_model::{ArmCommand, ArmMount, ArmSensors};
-use vinebank_msg::{AppleId, AppleTruth, TrueApple};
+use vinebank_msg::{AppleId, AppleTruth, Message, TrueApple};
 use vinebank_plant::{Fruit, FruitState, Plant};
+
+/// Hands one arrival to a simulated arm: the scene's ground truth to the
+/// driver (the agent never sees it), everything else to the agent core at
+/// `now_s`. The one-process world and `vinebank agent --driver sim` both
+/// deliver through here.
+pub fn deliver_to_arm(agent: &mut Agent, driver: &mut SimArmDriver, now_s: f64, msg: &Message) {
+    match msg {
+        Message::AppleTruth(t) => driver.set_truth(t),
+        other => agent.handle(now_s, other),
+    }
+}
 
 /// A simulated arm and the apples it could meet.
 #[derive(Debug, Clone)]
@@ -32,11 +43,6 @@ impl SimArmDriver {
     /// Takes the scene's latest word on where the apples are.
     pub fn set_truth(&mut self, truth: &AppleTruth) {
         self.truth = truth.apples.iter().map(|a| (a.apple, a.clone())).collect();
-    }
-
-    /// Knows every apple of a row at once (the one-process simulation holds the orchard).
-    pub fn know_apples(&mut self, apples: impl IntoIterator<Item = TrueApple>) {
-        self.truth = apples.into_iter().map(|a| (a.apple, a)).collect();
     }
 
     /// Hangs the apple the agent is after in front of the arm (where it

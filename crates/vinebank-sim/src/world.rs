@@ -2,7 +2,8 @@
 
 use crate::observer::Observer;
 use crate::report::{ArmReport, Report};
-use crate::sim_driver::SimArmDriver;
+use crate::scene::{Scene, SceneReport};
+use crate::sim_driver::{SimArmDriver, deliver_to_arm};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use vinebank_agent::{Agent, AgentParams};
@@ -11,11 +12,11 @@ use vinebank_control::PickPhase;
 use vinebank_coordinator::bound::{BoundApple, BoundArm, PathTime, upper_bound_apples, upper_bound_apples_per_hour};
 use vinebank_coordinator::{AppleState, ArmReach, Coordinator};
 use vinebank_model::{ArmMount, Workspace};
-use vinebank_msg::{AppleId, ArmId, Message, PickReport, PlatformOdometry, Topic, TopicFilter, TopicKind, TrueApple, decode, encode};
+use vinebank_msg::{AppleId, ArmId, Message, PickReport, Topic};
 use vinebank_plant::FruitState;
-use vinebank_pump::{AgentPump, CoordinatorPump};
-use vinebank_scene::{Orchard, Platform, Vision};
-use vinebank_transport::{InProcBus, InProcEndpoint, Received, SubscriptionId, Transport};
+use vinebank_pump::{AgentPump, CoordinatorPump, Incoming, ScenePump, publish_all};
+use vinebank_scene::{Orchard, Platform};
+use vinebank_transport::{InProcBus, InProcEndpoint, Transport};
 
 /// Run options on top of the bank config.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,10 +67,9 @@ pub struct World {
     pub time_s: f64,
     /// Control period, s.
     pub dt_s: f64,
-    /// The row as it really is.
-    pub orchard: Orchard,
-    /// The platform.
-    pub platform: Platform,
+    /// The scene: the row as it really is, the platform, vision (the core
+    /// `vinebank scene` runs).
+    pub scene: Scene,
     /// The coordinator core.
     pub coordinator: Coordinator,
     /// The arms.
@@ -81,23 +81,20 @@ pub struct World {
     /// Every pick report the coordinator received, in order (the view and
     /// the harvest log read the phases of each pick from them).
     pub pick_reports: Vec<PickReport>,
-    vision: Vision,
     reaches: Vec<ArmReach>,
     /// Ground truth, computed once: which real apples some arm can hold on the path.
     reachable_truth: Vec<bool>,
     _bus: InProcBus,
-    scene: InProcEndpoint,
+    scene_end: InProcEndpoint,
+    scene_pump: ScenePump,
     coord: InProcEndpoint,
     coord_pump: CoordinatorPump,
     malformed: u64,
     steps: u64,
     network_every: u64,
     coordinator_every: u64,
-    next_odometry_s: f64,
     duration_s: Option<f64>,
-    rx: Vec<Received>,
     done: bool,
-    scene_subs: Vec<SubscriptionId>,
     path_time: PathTime,
     /// Times two working arms' tips came closer than the interference rule allows.
     interference_violations: u64,
@@ -113,9 +110,7 @@ impl World {
     #[must_use]
     pub fn new(bank: BankConfig, opts: SimOptions) -> Self {
         let seed = opts.seed;
-        let orchard = Orchard::generate(&bank.orchard, seed);
-        let vision = Vision::new(bank.vision, &orchard, seed);
-        let platform = Platform::new(bank.platform);
+        let scene = Scene::for_bank(&bank, seed);
         let dt_s = bank.arms.first().map_or(0.001, |a| a.config.control_period_s());
         let bus = InProcBus::new();
 
@@ -133,29 +128,24 @@ impl World {
             .map(|a| {
                 let c = &a.config;
                 let plant_seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(u64::from(a.id) + 1);
-                let mut driver = SimArmDriver::new(a, plant_seed);
-                // The world holds the orchard: the driver knows every apple from the start.
-                driver.know_apples(orchard.apples.iter().map(|ap| TrueApple {
-                    apple: ap.id,
-                    world_m: ap.position_m,
-                    mass_kg: ap.mass_kg,
-                    graspable: ap.graspable,
-                }));
+                // It learns where the apples are from the scene's ground truth, over the bus.
+                let driver = SimArmDriver::new(a, plant_seed);
                 let agent = Agent::new(AgentParams::for_bank_arm(&bank, a));
                 let mut endpoint = bus.endpoint();
                 let pump = AgentPump::open(&mut endpoint, ArmId(a.id)).expect("in-process bus");
                 SimArm { agent, driver, mount: a.mount, workspace: c.workspace(), endpoint, pump }
             })
             .collect();
-        let reachable_truth = orchard.apples.iter().map(|a| reachable_on_path(&reaches, &bank, &a.position_m)).collect();
+        let reachable_truth = scene.orchard().apples.iter().map(|a| reachable_on_path(&reaches, &bank, &a.position_m)).collect();
         let network_every = ((NETWORK_PERIOD_S / dt_s).round() as u64).max(1);
-        let mut scene = bus.endpoint();
-        let scene_subs = vec![scene.subscribe(TopicFilter::all(TopicKind::PlatformCommand)).expect("in-process subscribe")];
+        let mut scene_end = bus.endpoint();
+        let scene_pump = ScenePump::open(&mut scene_end).expect("in-process bus");
         let path_time = PathTime::new(bank.platform.start_x_m, bank.platform.end_x_m);
         let coordinator_every = ((co.period_s / dt_s).round() as u64).max(1);
         Self {
             scene,
-            scene_subs,
+            scene_end,
+            scene_pump,
             path_time,
             interference_violations: 0,
             closest_bodies_m: f64::INFINITY,
@@ -163,14 +153,11 @@ impl World {
             seed,
             time_s: 0.0,
             dt_s,
-            orchard,
-            platform,
             coordinator,
             arms,
             grasps: Vec::new(),
             catcher: BTreeMap::new(),
             pick_reports: Vec::new(),
-            vision,
             reaches,
             reachable_truth,
             _bus: bus,
@@ -180,9 +167,7 @@ impl World {
             steps: 0,
             network_every,
             coordinator_every,
-            next_odometry_s: 0.0,
             duration_s: opts.duration_s,
-            rx: Vec::new(),
             done: false,
         }
     }
@@ -196,17 +181,30 @@ impl World {
     /// Messages that failed to decode so far.
     #[must_use]
     pub fn malformed_messages(&self) -> u64 {
-        self.malformed
+        self.malformed + self.scene.malformed()
+    }
+
+    /// The row as it really is.
+    #[must_use]
+    pub fn orchard(&self) -> &Orchard {
+        self.scene.orchard()
+    }
+
+    /// The platform.
+    #[must_use]
+    pub fn platform(&self) -> &Platform {
+        self.scene.platform()
+    }
+
+    /// The scene's record: every pick report by apple, double picks among them.
+    #[must_use]
+    pub fn scene_report(&self) -> SceneReport {
+        self.scene.report()
     }
 
     /// Publishes raw bytes on a topic from the scene's endpoint (for fault tests).
     pub fn inject_raw(&mut self, topic: &Topic, bytes: &[u8]) {
-        let _ = self.scene.publish(topic, bytes);
-    }
-
-    fn publish(endpoint: &mut InProcEndpoint, msg: &Message) {
-        // The in-process bus cannot fail while the world holds it.
-        let _ = endpoint.publish(&msg.topic(), &encode(msg));
+        let _ = self.scene_end.publish(topic, bytes);
     }
 
     /// Advances every participant by one control period.
@@ -217,25 +215,20 @@ impl World {
         self.steps += 1;
         self.time_s = self.steps as f64 * self.dt_s;
         let now = self.time_s;
-        self.path_time.add(self.platform.x_m(), self.dt_s);
-        self.platform.step(self.dt_s);
+        self.path_time.add(self.scene.platform().x_m(), self.dt_s);
+        self.scene.drive(self.dt_s);
 
-        // Scene: odometry and vision.
-        if now >= self.next_odometry_s {
-            self.next_odometry_s = now + 1.0 / self.bank.odometry_rate_hz;
-            let o = Message::PlatformOdometry(PlatformOdometry {
-                time_s: now,
-                x_m: self.platform.x_m(),
-                speed_mps: self.platform.speed_mps(),
-                stop_left_s: self.platform.stop_left_s(),
-            });
-            Self::publish(&mut self.scene, &o);
-        }
-        if let Some(d) = self.vision.step(now, self.platform.x_m(), &self.orchard)
-            && !d.apples.is_empty()
-        {
-            Self::publish(&mut self.scene, &Message::Detections(d));
-        }
+        // Scene: the deployment's scene pump and core (odometry, vision,
+        // the ground truth; it obeys the coordinator's platform orders).
+        let scene = &mut self.scene;
+        let _ = self.scene_pump.intake(&mut self.scene_end, &mut |arrival| match arrival {
+            Ok(Incoming::Message(m)) => scene.handle(&m),
+            Ok(Incoming::JsonDetections(apples)) => scene.handle_json_detections(&apples),
+            Err(_) => scene.note_malformed(),
+        });
+        self.scene.step(now, now);
+        // The in-process bus cannot fail while the world holds it.
+        let _ = publish_all(&mut self.scene_end, self.scene.drain_outbox());
 
         // Coordinator.
         if self.steps.is_multiple_of(self.coordinator_every) {
@@ -253,19 +246,20 @@ impl World {
             observer.around_coordinator_tick(&mut || coordinator.tick(now));
             // The in-process bus cannot fail while the world holds it.
             let _ = self.coord_pump.publish_outbox(&mut self.coord, &mut self.coordinator);
-            self.obey_platform_commands();
             self.check_interference();
         }
 
         // Arms.
         let poll = self.steps.is_multiple_of(self.network_every);
-        let platform_x = self.platform.x_m();
+        let platform_x = self.scene.platform().x_m();
         for arm in &mut self.arms {
             if poll {
-                let agent = &mut arm.agent;
-                self.malformed += arm.pump.intake(&mut arm.endpoint, &mut |m| agent.handle(now, &m)).unwrap_or(0);
+                let (agent, driver) = (&mut arm.agent, &mut arm.driver);
+                self.malformed += arm.pump.intake(&mut arm.endpoint, &mut |m| deliver_to_arm(agent, driver, now, &m)).unwrap_or(0);
             }
-            // The plant knows where the assigned apple really is.
+            // The plant knows where the assigned apple really is (the world
+            // knows where the platform really is; a process's driver goes by
+            // the agent's odometry).
             arm.driver.sync_fruit(arm.agent.current_apple(), platform_x);
             let before = arm.driver.plant().fruit().map(|f| f.state);
             arm.agent.step(now, self.dt_s, &mut arm.driver);
@@ -291,29 +285,13 @@ impl World {
         observer.on_step(self);
 
         let out_of_time = self.duration_s.is_some_and(|d| now >= d);
-        let row_done = self.platform.finished()
-            && self.arms.iter().all(|a| a.agent.phase() == PickPhase::Idle && a.agent.current_apple().is_none())
-            && self.coordinator.apples().all(|a| !matches!(a.state, AppleState::Assigned { .. }));
+        // The deployment's test (the coordinator's book says the harvest is
+        // over), and the arms really back at rest.
+        let row_done = self.coordinator.harvest_finished(now)
+            && self.arms.iter().all(|a| a.agent.phase() == PickPhase::Idle && a.agent.current_apple().is_none());
         if out_of_time || row_done {
             self.coordinator.close(now);
             self.done = true;
-        }
-    }
-
-    /// The platform's drive obeys the coordinator's orders (as the scene process does).
-    fn obey_platform_commands(&mut self) {
-        for &sub in &self.scene_subs {
-            self.rx.clear();
-            let _ = self.scene.poll(sub, &mut self.rx);
-            for r in &self.rx {
-                match decode(&r.payload) {
-                    Ok(Message::PlatformCommand(c)) => {
-                        self.platform.leave_stop_at(c.leave_stop_at_x_m, vinebank_msg::coordinator_to_platform::STOP_MATCH_M);
-                    }
-                    Ok(_) => {}
-                    Err(_) => self.malformed += 1,
-                }
-            }
         }
     }
 
@@ -399,7 +377,7 @@ impl World {
         let outside = self.grasps.iter().filter(|g| !g.inside_workspace && is_picked(g.apple)).count();
         // Pickable: reachable and graspable as it really is, and detected at least once.
         let pickable: Vec<&vinebank_scene::Apple> = self
-            .orchard
+            .orchard()
             .apples
             .iter()
             .zip(&self.reachable_truth)
@@ -425,7 +403,7 @@ impl World {
             sim_duration_s: self.time_s,
             wall_time_s,
             sim_speed_x: if wall_time_s > 0.0 { self.time_s / wall_time_s } else { 0.0 },
-            apples_total: self.orchard.apples.len(),
+            apples_total: self.scene.orchard().apples.len(),
             apples_reachable: reachable,
             apples_detected: self.coordinator.apples().count(),
             apples_picked: picked,
@@ -438,7 +416,7 @@ impl World {
             mean_cycle_s: if total_picks > 0 { cycle_sum / f64::from(total_picks) } else { 0.0 },
             double_picks: self.catcher.values().filter(|n| **n > 1).count(),
             picks_outside_workspace: outside,
-            malformed_messages: self.malformed,
+            malformed_messages: self.malformed_messages(),
             replans: self.coordinator.stats().replans,
             per_arm,
             policy: self.coordinator.policy_name().to_owned(),

@@ -63,7 +63,7 @@ impl SimRecorder {
     }
 
     fn fill(&mut self, world: &World) {
-        self.book.set_platform_x_m(world.platform.x_m());
+        self.book.set_platform_x_m(world.platform().x_m());
         for arm in &world.arms {
             if let Some(s) = arm.agent.last_status() {
                 self.book.arm_status(s);

@@ -133,7 +133,7 @@ pub fn view_summary(view: &ViewArgs, v: &ViewStats, covered_s: f64) -> String {
 
 /// Simulated time the platform needs to pass the row (for the progress bar).
 fn estimate_duration_s(world: &World) -> f64 {
-    let p = world.platform.params();
+    let p = world.platform().params();
     let distance = p.end_x_m - p.start_x_m;
     let drive = distance / p.speed_mps;
     let stops = match p.mode {

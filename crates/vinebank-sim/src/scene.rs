@@ -1,0 +1,299 @@
+//! The scene as one participant: the row as it really is, the platform
+//! driving along it and the vision system looking at it, plus the ground
+//! truth that simulated arm drivers need to make a grasp succeed only at a
+//! real apple.
+//!
+//! One core for the one-process simulation's world and for `vinebank
+//! scene`: both feed it what arrived (pick reports, the coordinator's
+//! platform orders, detections from others) and publish what it queues
+//! (odometry, detections, re-announcements, the ground truth). Sans-IO:
+//! time comes in as arguments. It also keeps a record of every pick report,
+//! so that the scene (a process beside the bank) can see that no apple was
+//! picked twice. Apples that others detect (a Python vision client
+//! publishing JSON, say) become real apples of the simulated row where they
+//! were reported, so they can be picked.
+
+use serde::Serialize;
+use std::collections::{BTreeMap, BTreeSet};
+use vinebank_config::BankConfig;
+use vinebank_msg::{AppleId, AppleTruth, DetectedApple, Detections, Message, PickResult, PlatformOdometry, TrueApple};
+use vinebank_scene::{Orchard, Platform, Vision};
+
+/// How often apples still in view are announced again, s: a coordinator
+/// that started (or restarted) after vision first saw them learns of them.
+pub const REANNOUNCE_PERIOD_S: f64 = 1.0;
+/// Mass given to apples that others detected, kg.
+const EXTERNAL_APPLE_MASS_KG: f64 = 0.2;
+
+/// What the scene saw, written at the end of a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct SceneReport {
+    /// Apples on the row at the start.
+    pub apples_total: usize,
+    /// Apples added from others' detections.
+    pub apples_external: usize,
+    /// Every `Picked` report: apple -> the arms that reported it (one, always).
+    pub picked_by: BTreeMap<u32, Vec<u16>>,
+    /// Apples with more than one `Picked` report.
+    pub double_picks: usize,
+    /// Pick reports of every result.
+    pub reports: usize,
+    /// Messages that did not decode.
+    pub malformed: u64,
+    /// Platform position at the end, m.
+    pub platform_x_m: f64,
+    /// Whether the platform had finished the row.
+    pub platform_finished: bool,
+    /// Stops left early on the coordinator's order.
+    pub stops_left_early: u64,
+}
+
+/// The scene's core: row, platform, vision and the record of picks.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    orchard: Orchard,
+    vision: Vision,
+    platform: Platform,
+    odometry_period_s: f64,
+    truth_period_s: f64,
+    view_x_m: [f64; 2],
+    truth: BTreeMap<AppleId, TrueApple>,
+    picked: BTreeSet<AppleId>,
+    /// Everything vision reported, row frame, for re-announcing.
+    seen: BTreeMap<AppleId, DetectedApple>,
+    report: SceneReport,
+    next_odometry_s: f64,
+    next_truth_s: f64,
+    truth_changed: bool,
+    next_reannounce_s: f64,
+    outbox: Vec<Message>,
+}
+
+impl Scene {
+    /// The scene of `bank`, its row grown (and its vision noise drawn) from `seed`.
+    #[must_use]
+    pub fn for_bank(bank: &BankConfig, seed: u64) -> Self {
+        let orchard = Orchard::generate(&bank.orchard, seed);
+        let vision = Vision::new(bank.vision, &orchard, seed);
+        let truth = orchard
+            .apples
+            .iter()
+            .map(|a| (a.id, TrueApple { apple: a.id, world_m: a.position_m, mass_kg: a.mass_kg, graspable: a.graspable }))
+            .collect();
+        let report = SceneReport { apples_total: orchard.apples.len(), ..SceneReport::default() };
+        Self {
+            vision,
+            platform: Platform::new(bank.platform),
+            odometry_period_s: 1.0 / bank.odometry_rate_hz,
+            truth_period_s: bank.deploy.apple_truth_period_s,
+            view_x_m: bank.vision.view_x_m,
+            truth,
+            picked: BTreeSet::new(),
+            seen: BTreeMap::new(),
+            report,
+            next_odometry_s: f64::NEG_INFINITY,
+            next_truth_s: f64::NEG_INFINITY,
+            truth_changed: true,
+            next_reannounce_s: f64::NEG_INFINITY,
+            outbox: Vec::new(),
+            orchard,
+        }
+    }
+
+    /// The row as it really is.
+    #[must_use]
+    pub fn orchard(&self) -> &Orchard {
+        &self.orchard
+    }
+
+    /// The platform.
+    #[must_use]
+    pub fn platform(&self) -> &Platform {
+        &self.platform
+    }
+
+    /// Takes one arrival: pick reports go on the record (a picked apple
+    /// leaves the truth and is no longer reported), the coordinator's order
+    /// to leave a stop early reaches the drive, and apples others detected
+    /// join the row (its own detections come back too: known ids are skipped).
+    pub fn handle(&mut self, msg: &Message) {
+        match msg {
+            Message::PickReport(p) => {
+                self.report.reports += 1;
+                if p.result == PickResult::Picked {
+                    self.report.picked_by.entry(p.apple.0).or_default().push(p.arm.0);
+                    self.picked.insert(p.apple);
+                    self.truth.remove(&p.apple);
+                    self.truth_changed = true;
+                }
+            }
+            Message::PlatformCommand(c)
+                if self.platform.leave_stop_at(c.leave_stop_at_x_m, vinebank_msg::coordinator_to_platform::STOP_MATCH_M) =>
+            {
+                self.report.stops_left_early += 1;
+            }
+            Message::Detections(d) => self.add_external(&d.apples, d.platform_x_m),
+            _ => {}
+        }
+    }
+
+    /// Takes detections that came as JSON (no platform position of their
+    /// own: the platform's position now is taken).
+    pub fn handle_json_detections(&mut self, apples: &[DetectedApple]) {
+        self.add_external(apples, self.platform.x_m());
+    }
+
+    /// Arrivals that did not decode so far.
+    #[must_use]
+    pub fn malformed(&self) -> u64 {
+        self.report.malformed
+    }
+
+    /// Counts an arrival that did not decode.
+    pub fn note_malformed(&mut self) {
+        self.report.malformed += 1;
+    }
+
+    /// Drives the platform on by `dt_s`.
+    pub fn drive(&mut self, dt_s: f64) {
+        self.platform.step(dt_s);
+    }
+
+    /// Queues what is due at `now_s` (the stamp on messages) and `scene_s`
+    /// (time since the scene started, which paces vision): odometry at its
+    /// rate, new detections, apples still in view again every
+    /// [`REANNOUNCE_PERIOD_S`], the ground truth when it changed or its period passed.
+    pub fn step(&mut self, now_s: f64, scene_s: f64) {
+        let x = self.platform.x_m();
+        if now_s >= self.next_odometry_s {
+            self.next_odometry_s = now_s + self.odometry_period_s;
+            self.outbox.push(Message::PlatformOdometry(PlatformOdometry {
+                time_s: now_s,
+                x_m: x,
+                speed_mps: self.platform.speed_mps(),
+                stop_left_s: self.platform.stop_left_s(),
+            }));
+        }
+        if let Some(mut d) = self.vision.step(scene_s, x, &self.orchard) {
+            d.time_s = now_s;
+            d.apples.retain(|a| !self.picked.contains(&a.apple));
+            for a in &d.apples {
+                let p = a.position_platform_m;
+                self.seen.insert(a.apple, DetectedApple { position_platform_m: [p[0] + x, p[1], p[2]], ..a.clone() });
+            }
+            if !d.apples.is_empty() {
+                self.outbox.push(Message::Detections(d));
+            }
+        }
+        if now_s >= self.next_reannounce_s {
+            self.next_reannounce_s = now_s + REANNOUNCE_PERIOD_S;
+            let [lo, hi] = self.view_x_m;
+            let apples: Vec<DetectedApple> = self
+                .seen
+                .values()
+                .filter(|a| !self.picked.contains(&a.apple))
+                .map(|a| {
+                    let w = a.position_platform_m;
+                    DetectedApple { position_platform_m: [w[0] - x, w[1], w[2]], ..a.clone() }
+                })
+                .filter(|a| (lo..=hi).contains(&a.position_platform_m[0]))
+                .collect();
+            if !apples.is_empty() {
+                self.outbox.push(Message::Detections(Detections { time_s: now_s, platform_x_m: x, apples }));
+            }
+        }
+        if self.truth_changed || now_s >= self.next_truth_s {
+            self.next_truth_s = now_s + self.truth_period_s;
+            self.truth_changed = false;
+            self.outbox.push(Message::AppleTruth(AppleTruth { time_s: now_s, apples: self.truth.values().cloned().collect() }));
+        }
+    }
+
+    /// What the scene queued, oldest first.
+    pub fn drain_outbox(&mut self) -> std::vec::Drain<'_, Message> {
+        self.outbox.drain(..)
+    }
+
+    /// The record so far.
+    #[must_use]
+    pub fn report(&self) -> SceneReport {
+        SceneReport {
+            double_picks: self.report.picked_by.values().filter(|arms| arms.len() > 1).count(),
+            platform_x_m: self.platform.x_m(),
+            platform_finished: self.platform.finished(),
+            ..self.report.clone()
+        }
+    }
+
+    fn add_external(&mut self, apples: &[DetectedApple], platform_x_m: f64) {
+        let grown = u32::try_from(self.report.apples_total).unwrap_or(u32::MAX);
+        for a in apples {
+            if a.apple.0 < grown || self.truth.contains_key(&a.apple) || self.picked.contains(&a.apple) {
+                continue;
+            }
+            let p = a.position_platform_m;
+            self.truth.insert(
+                a.apple,
+                TrueApple { apple: a.apple, world_m: [p[0] + platform_x_m, p[1], p[2]], mass_kg: EXTERNAL_APPLE_MASS_KG, graspable: true },
+            );
+            self.report.apples_external += 1;
+            self.truth_changed = true;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vinebank_msg::{ArmId, PickReport};
+
+    fn scene() -> Scene {
+        Scene::for_bank(&BankConfig::embedded_default(), 1)
+    }
+
+    fn truth_of(s: &mut Scene) -> Option<AppleTruth> {
+        s.drain_outbox().filter_map(|m| if let Message::AppleTruth(t) = m { Some(t) } else { None }).next_back()
+    }
+
+    fn picked(arm: u16, apple: AppleId) -> Message {
+        Message::PickReport(PickReport {
+            arm: ArmId(arm),
+            apple,
+            result: PickResult::Picked,
+            time_s: 1.0,
+            cycle_s: 8.0,
+            grasp_at_arm_m: None,
+            phases_s: [0.0; 6],
+            grasp_attempts: 1,
+            bound_s: 0.0,
+        })
+    }
+
+    #[test]
+    fn a_picked_apple_leaves_the_truth_at_once_and_a_second_report_is_a_double_pick() {
+        let mut s = scene();
+        s.step(0.0, 0.0);
+        let first = truth_of(&mut s).expect("the truth goes out at the start");
+        assert_eq!(first.apples.len(), s.orchard().apples.len());
+        let apple = first.apples[0].apple;
+        s.handle(&picked(0, apple));
+        s.step(0.001, 0.001);
+        let after = truth_of(&mut s).expect("a pick changes the truth: sent at once, not at the period");
+        assert_eq!(after.apples.len(), first.apples.len() - 1);
+        assert!(after.apples.iter().all(|a| a.apple != apple));
+        assert_eq!(s.report().double_picks, 0);
+        s.handle(&picked(1, apple));
+        assert_eq!(s.report().double_picks, 1);
+        assert_eq!(s.report().picked_by[&apple.0], vec![0, 1]);
+    }
+
+    #[test]
+    fn others_detections_become_apples_and_known_ones_are_skipped() {
+        let mut s = scene();
+        let total = s.orchard().apples.len() as u32;
+        let own = DetectedApple { apple: AppleId(0), position_platform_m: [0.0, 1.3, 1.6], diameter_m: 0.08 };
+        let new = DetectedApple { apple: AppleId(total + 7), ..own.clone() };
+        s.handle_json_detections(&[own, new.clone(), new]);
+        assert_eq!(s.report().apples_external, 1, "its own id and a repeat add nothing");
+    }
+}
