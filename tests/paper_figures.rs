@@ -121,3 +121,23 @@ fn a_whole_pick_of_a_reachable_fruit_succeeds() {
     let (reach, cycle) = (reach.expect("reached"), cycle.expect("picked"));
     assert!(reach < cycle && cycle < 20.0, "reach {reach} s, cycle {cycle} s");
 }
+
+#[test]
+fn the_harvest_steering_grows_to_a_fruit_about_as_fast_as_the_arm_can_grow() {
+    // Emergent: nothing was fitted to the time in Extend. The harvest
+    // steering (vector-sum inverse, integral band) reaches every target
+    // within a quarter of the growth time alone (plus the steering's last
+    // tenth of a second); the paper's PID with the gravity feedforward alone
+    // winds its integrators up while aiming and works them off at the end.
+    let c = config();
+    let targets = spec::extend_targets();
+    let growth: f64 = targets.iter().map(|t| spec::growth_time_s(&c, *t)).sum();
+    let time = |s: spec::Steering| -> Vec<f64> {
+        targets.iter().map(|t| spec::extend_time_s(&c, *t, s).unwrap_or_else(|| panic!("{s:?} never reached {t:?}"))).collect()
+    };
+    let working: f64 = time(spec::Steering::Working).iter().sum();
+    let paper: f64 = time(spec::Steering::PaperWithGravity).iter().sum();
+    let n = targets.len() as f64;
+    assert!(working / n <= 1.25 * growth / n + 0.1, "harvest steering {:.2} s, growth alone {:.2} s", working / n, growth / n);
+    assert!(paper >= 1.3 * working, "paper's PID {:.2} s vs harvest steering {:.2} s", paper / n, working / n);
+}

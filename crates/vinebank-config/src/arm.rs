@@ -160,6 +160,12 @@ pub struct Control {
     pub rate_hz: f64,
     pub feedforward: bool,
     pub gravity_feedforward: bool,
+    /// Absent: the paper's eq. 2 (as before this key existed).
+    #[serde(default)]
+    pub vector_sum_feedforward: bool,
+    /// Absent: the steering PIDs always integrate (the paper's PID).
+    #[serde(default)]
+    pub integral_band_deg: Option<f64>,
     pub max_rope_speed_mps: f64,
     pub length_deadband_m: f64,
     pub min_pitch_for_rotation_deg: f64,
@@ -417,6 +423,8 @@ impl ArmConfig {
             steering: SteeringParams {
                 model: self.model(),
                 feedforward: co.feedforward,
+                vector_sum_inverse: false,
+                integral_band_deg: None,
                 pitch: co.pitch_pid.into(),
                 rotation: co.rotation_pid.into(),
                 max_pitch_command_deg: self.geometry.max_pitch_deg,
@@ -433,17 +441,23 @@ impl ArmConfig {
         }
     }
 
-    /// Controller parameters of this arm on `mount`: with gravity-aware
+    /// Controller parameters of a working arm on `mount`: with gravity-aware
     /// feedforward when `control.gravity_feedforward` is on (it needs the
-    /// mount to know where down is).
+    /// mount to know where down is) and the cables' exact vector-sum inverse
+    /// when `control.vector_sum_feedforward` is on. (`controller_params`,
+    /// which `spec` and the step responses run, is the paper's scheme.)
     #[must_use]
     pub fn controller_params_on(&self, mount: &ArmMount) -> ArmControllerParams {
-        let gravity = (self.control.feedforward && self.control.gravity_feedforward).then(|| GravityFeedforward {
+        let co = &self.control;
+        let gravity = (co.feedforward && co.gravity_feedforward).then(|| GravityFeedforward {
             sag: self.sag(),
             tip_mass_kg: self.tip.mount_mass_kg + self.tip.gripper_mass_kg,
             gravity_arm: mount.gravity_in_arm_frame(),
         });
-        ArmControllerParams { gravity, ..self.controller_params() }
+        let mut params = ArmControllerParams { gravity, ..self.controller_params() };
+        params.steering.vector_sum_inverse = co.feedforward && co.vector_sum_feedforward;
+        params.steering.integral_band_deg = co.integral_band_deg;
+        params
     }
 
     /// The buckling payload law of this arm.

@@ -186,7 +186,9 @@ impl ArmController {
         };
 
         // With gravity feedforward the collar aims above the target by the
-        // sag (computed once per new set point: a solve of the sag model).
+        // sag (computed once per new set point: a solve of the sag model;
+        // solving it again for the length of a growing arm was tried and
+        // made no difference to the time to reach).
         if self.feedforward_for.as_ref() != Some(&sp.pose) {
             self.feedforward_for = Some(sp.pose);
             self.feedforward_pose = match p.gravity {
@@ -234,6 +236,8 @@ mod tests {
             steering: SteeringParams {
                 model: PaperModel::default(),
                 feedforward: true,
+                vector_sum_inverse: false,
+                integral_band_deg: None,
                 pitch: PidGains { kp: 0.6, ki: 2.5, kd: 0.01 },
                 rotation: PidGains { kp: 0.6, ki: 2.5, kd: 0.01 },
                 max_pitch_command_deg: 60.0,

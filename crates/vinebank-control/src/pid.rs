@@ -27,6 +27,7 @@ pub struct Pid {
     out_min: f64,
     out_max: f64,
     derivative_filter_s: f64,
+    integral_band: f64,
     integral: f64,
     prev_measurement: Option<f64>,
     derivative: f64,
@@ -42,6 +43,7 @@ impl Pid {
             out_min: 0.0,
             out_max: 0.0,
             derivative_filter_s: 0.0,
+            integral_band: f64::INFINITY,
             integral: 0.0,
             prev_measurement: None,
             derivative: 0.0,
@@ -55,6 +57,16 @@ impl Pid {
     #[must_use]
     pub fn with_derivative_filter(mut self, tau_s: f64) -> Self {
         self.derivative_filter_s = if tau_s.is_finite() { tau_s.max(0.0) } else { 0.0 };
+        self
+    }
+
+    /// Integrates only while `|error| <= band` (integral separation): with
+    /// a good feedforward the integral is there for small residuals, and a
+    /// large transient would only wind it up, to be unwound later as a slow
+    /// overshoot. A non-finite or negative band means always.
+    #[must_use]
+    pub fn with_integral_band(mut self, band: f64) -> Self {
+        self.integral_band = if band.is_finite() && band >= 0.0 { band } else { f64::INFINITY };
         self
     }
 
@@ -109,7 +121,7 @@ impl Pid {
         let candidate = self.integral + g.ki * error * dt_s;
         let unsaturated = p + candidate + d;
         let winding_up = (unsaturated > self.out_max && error > 0.0) || (unsaturated < self.out_min && error < 0.0);
-        if !winding_up {
+        if !winding_up && error.abs() <= self.integral_band {
             self.integral = candidate.clamp(self.out_min, self.out_max);
         }
         let out = (p + self.integral + d).clamp(self.out_min, self.out_max);
@@ -159,6 +171,21 @@ mod tests {
         // Once the error reverses, the output leaves saturation at once.
         let u = c.update(-1.0, 0.0, 0.01);
         assert!(u < 10.0, "windup kept the output saturated: {u}");
+    }
+
+    #[test]
+    fn outside_its_band_the_integral_holds_and_inside_it_integrates() {
+        let mut c = pid(0.0, 1.0, 0.0).with_integral_band(2.0);
+        c.update(5.0, 0.0, 0.1);
+        assert_eq!(c.integral(), 0.0, "a large error must not wind the integral up");
+        c.update(1.0, 0.0, 0.1);
+        assert!((c.integral() - 0.1).abs() < 1e-12);
+        c.update(-5.0, 0.0, 0.1);
+        assert!((c.integral() - 0.1).abs() < 1e-12, "held, not reset, outside the band");
+        // No band (or a meaningless one) integrates everything.
+        let mut always = pid(0.0, 1.0, 0.0).with_integral_band(f64::NAN);
+        always.update(5.0, 0.0, 0.1);
+        assert!((always.integral() - 0.5).abs() < 1e-12);
     }
 
     #[test]

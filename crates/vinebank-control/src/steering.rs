@@ -24,6 +24,16 @@ pub struct SteeringParams {
     pub model: PaperModel,
     /// Use the paper's inverse model as feedforward.
     pub feedforward: bool,
+    /// Map pitch and rotation onto the motors with the exact inverse of
+    /// the cables' vector sum instead of eq. 2's linear blend in rotation
+    /// (same k, same layout; eq. 2 is up to ~11 deg off between a sector's
+    /// edges and its middle, which the rotation PID must then integrate away).
+    #[serde(default)]
+    pub vector_sum_inverse: bool,
+    /// Both PIDs integrate only while their error is within this, degrees
+    /// (`None`: always, the paper's PID).
+    #[serde(default)]
+    pub integral_band_deg: Option<f64>,
     /// Pitch PID: degrees of pitch error -> degrees of pitch command.
     pub pitch: PidGains,
     /// Rotation PID: degrees of rotation error -> degrees of rotation command.
@@ -65,10 +75,11 @@ impl SteeringController {
     #[must_use]
     pub fn new(params: SteeringParams) -> Self {
         let f = params.derivative_filter_s;
+        let band = params.integral_band_deg.unwrap_or(f64::INFINITY);
         Self {
             params,
-            pitch_pid: Pid::new(params.pitch, 0.0, 0.0).with_derivative_filter(f),
-            rotation_pid: Pid::new(params.rotation, 0.0, 0.0).with_derivative_filter(f),
+            pitch_pid: Pid::new(params.pitch, 0.0, 0.0).with_derivative_filter(f).with_integral_band(band),
+            rotation_pid: Pid::new(params.rotation, 0.0, 0.0).with_derivative_filter(f).with_integral_band(band),
             target: None,
             last_request: None,
             last_feedforward: None,
@@ -206,8 +217,12 @@ impl SteeringController {
             return [0.0; 3];
         };
         let pitch = (t.base_pitch_deg + u_pitch).clamp(0.0, self.params.max_pitch_command_deg);
-        let frac = (t.base_rotation_rel_deg + u_rot - t.sector.lower_deg()) / 120.0;
-        let phi = self.params.model.inverse_in_sector(pitch, t.sector, frac);
+        let offset_deg = t.base_rotation_rel_deg + u_rot - t.sector.lower_deg();
+        let phi = if self.params.vector_sum_inverse {
+            self.params.model.vector_sum_inverse_in_sector(pitch, t.sector, offset_deg)
+        } else {
+            self.params.model.inverse_in_sector(pitch, t.sector, offset_deg / 120.0)
+        };
         if phi.iter().all(|p| p.is_finite()) { phi } else { self.command }
     }
 }
@@ -220,6 +235,8 @@ mod tests {
         SteeringParams {
             model: PaperModel::default(),
             feedforward,
+            vector_sum_inverse: false,
+            integral_band_deg: None,
             pitch: PidGains { kp: 0.5, ki: 2.0, kd: 0.0 },
             rotation: PidGains { kp: 0.5, ki: 2.0, kd: 0.0 },
             max_pitch_command_deg: 60.0,
@@ -235,6 +252,17 @@ mod tests {
         let expected = PaperModel::default().inverse(30.0, 60.0).unwrap().phi_deg;
         assert_eq!(c.command(), expected);
         assert_eq!(c.command()[2], 0.0, "the third motor is released");
+    }
+
+    #[test]
+    fn the_vector_sum_inverse_is_the_feedforward_when_asked() {
+        let mut c = SteeringController::new(SteeringParams { vector_sum_inverse: true, ..params(true) });
+        c.set_target(30.0, 30.0);
+        let expected = PaperModel::default().vector_sum_inverse_in_sector(30.0, Sector::S1, 30.0);
+        assert_eq!(c.command(), expected);
+        // A quarter of the way through the sector the two inverses differ.
+        let paper = PaperModel::default().inverse(30.0, 30.0).unwrap().phi_deg;
+        assert!((c.command()[1] - paper[1]).abs() > 1.0, "{:?} vs {paper:?}", c.command());
     }
 
     #[test]

@@ -363,6 +363,62 @@ pub fn pick_times_s(config: &ArmConfig, target: ArmPose) -> (Option<f64>, Option
     (reached, None)
 }
 
+/// Targets over the three sectors, the canopy's lengths and pitches, for
+/// the time a pick spends growing to its fruit.
+#[must_use]
+pub fn extend_targets() -> Vec<ArmPose> {
+    [(0.8, 25.0, 40.0), (0.7, 15.0, 200.0), (0.9, 35.0, 300.0), (0.75, 30.0, 100.0), (0.85, 20.0, 160.0), (0.65, 40.0, 260.0)]
+        .into_iter()
+        .map(|(length_m, pitch_deg, rotation_deg)| ArmPose { length_m, pitch_deg, rotation_deg })
+        .collect()
+}
+
+/// How the steering of [`extend_time_s`] is fed forward.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Steering {
+    /// The paper's PID and eq. 2, with the gravity feedforward only.
+    PaperWithGravity,
+    /// What a harvest arm runs (`controller_params_on`): as configured.
+    Working,
+}
+
+/// Seconds a pick of a fruit at `target` spends in Extend (from the end of
+/// aiming until the tip is within the reach tolerance), carrying the harvest
+/// gripper (0.45 kg) on a level mount; `None` if it never gets there.
+#[must_use]
+pub fn extend_time_s(config: &ArmConfig, target: ArmPose, steering: Steering) -> Option<f64> {
+    let mut config = config.clone();
+    config.tip.gripper_mass_kg = config.tip.gripper_mass_kg.max(HARVEST_GRIPPER_KG);
+    if steering == Steering::PaperWithGravity {
+        config.control.vector_sum_feedforward = false;
+        config.control.integral_band_deg = None;
+    }
+    let mut rig = ArmRig::new(&config, 3);
+    rig.controller = vinebank_control::ArmController::new(config.controller_params_on(&ArmMount::default()));
+    rig.plant.place_fruit(Fruit::on_tree(target.to_cartesian(), 0.2));
+    rig.start_pick(target).ok()?;
+    let mut started = None;
+    for _ in 0..20_000 {
+        let (phase, _) = rig.step_pick();
+        let now = rig.plant.state().time_s;
+        match phase {
+            vinebank_control::PickPhase::Extend if started.is_none() => started = Some(now),
+            vinebank_control::PickPhase::Grasp => return started.map(|t| now - t),
+            vinebank_control::PickPhase::Retract => return None,
+            _ => {}
+        }
+    }
+    None
+}
+
+/// The growth alone of [`extend_time_s`]: from home to the target's length
+/// at the extension speed of the operating limit, s.
+#[must_use]
+pub fn growth_time_s(config: &ArmConfig, target: ArmPose) -> f64 {
+    let speed = extension_speed_mps(config, config.pressure.operating_limit_psi).unwrap_or(f64::NAN).min(config.control.max_rope_speed_mps);
+    (target.length_m - config.sequencer.home_length_m).max(0.0) / speed
+}
+
 /// The whole table.
 #[must_use]
 pub fn spec_table(config: &ArmConfig) -> Vec<SpecRow> {
@@ -445,6 +501,25 @@ pub fn spec_table(config: &ArmConfig) -> Vec<SpecRow> {
         "m",
     ));
     rows.push(row("steady-state error, PID alone", Text("larger".into()), Number(without_ff.mean_steady_state_error_m), "m"));
+
+    let targets = extend_targets();
+    let mean = |steering: Steering| {
+        let t: Option<Vec<f64>> = targets.iter().map(|t| extend_time_s(config, *t, steering)).collect();
+        t.map(|t| t.iter().sum::<f64>() / t.len() as f64)
+    };
+    let growth = targets.iter().map(|t| growth_time_s(config, *t)).sum::<f64>() / targets.len() as f64;
+    rows.push(row(
+        &format!("time growing to a fruit, harvest steering (mean of {}; growth alone {growth:.2} s)", targets.len()),
+        Text("not reported".into()),
+        num(mean(Steering::Working)),
+        "s",
+    ));
+    rows.push(row(
+        "time growing to a fruit, paper's PID with gravity feedforward only",
+        Text("not reported".into()),
+        num(mean(Steering::PaperWithGravity)),
+        "s",
+    ));
 
     let target = ArmPose { length_m: 0.9, pitch_deg: 25.0, rotation_deg: 60.0 };
     let (reach, cycle) = pick_times_s(config, target);

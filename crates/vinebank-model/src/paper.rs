@@ -252,6 +252,27 @@ impl PaperModel {
         phi[hi] = t * s;
         phi
     }
+
+    /// The exact inverse of the cables' vector sum (eq. 1's pitch, with
+    /// the direction of `k * (phi_lo * u_lo + phi_hi * u_hi)` instead of
+    /// eq. 2's linear blend): `offset_deg` is the rotation past the
+    /// sector's lower motor (clamped to 0..120). Eq. 1 is the magnitude of
+    /// that sum, so both inverses agree on pitch and at the sector's edges
+    /// and middle; between them eq. 2 is up to about 11 degrees off.
+    #[must_use]
+    pub fn vector_sum_inverse_in_sector(&self, pitch_deg: f64, sector: Sector, offset_deg: f64) -> [f64; 3] {
+        let theta = offset_deg.clamp(0.0, 120.0).to_radians();
+        let mut phi = [0.0; 3];
+        if pitch_deg <= 0.0 {
+            return phi;
+        }
+        // Law of sines in the triangle of the two pulls (60 deg between them head to tail).
+        let s = pitch_deg / self.k / 60f64.to_radians().sin();
+        let (lo, hi) = sector.motors();
+        phi[lo] = s * (120f64.to_radians() - theta).sin();
+        phi[hi] = s * theta.sin();
+        phi
+    }
 }
 
 #[cfg(test)]
@@ -320,8 +341,39 @@ mod tests {
         assert!(inv.phi_deg[0] > 0.0 && inv.phi_deg[1] == 0.0 && inv.phi_deg[2] == 0.0);
     }
 
+    #[test]
+    fn the_paper_blend_is_off_between_the_edges_and_the_middle_of_a_sector() {
+        let m = model();
+        // A quarter of the way through S1: eq. 2 says 30 deg, the pulls point at about 19.
+        let phi = m.inverse(20.0, 30.0).unwrap().phi_deg;
+        let (x, y) = (phi[0] + phi[1] * 120f64.to_radians().cos(), phi[1] * 120f64.to_radians().sin());
+        let actual = y.atan2(x).to_degrees();
+        assert!((actual - 19.1).abs() < 0.1, "{actual}");
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(4000))]
+
+        #[test]
+        fn the_vector_sum_inverse_points_the_pulls_where_asked(pitch in 1e-3f64..=60.0, rotation in 0.0f64..360.0, k in 0.05f64..0.2, offset in -180.0f64..180.0) {
+            let m = PaperModel { k, layout: MotorLayout { offset_deg: offset } };
+            let rel = wrap_360(rotation - offset);
+            let sector = Sector::of_relative_rotation(rel);
+            let phi = m.vector_sum_inverse_in_sector(pitch, sector, rel - sector.lower_deg());
+            prop_assert!(phi.iter().all(|p| *p >= 0.0 && p.is_finite()));
+            prop_assert!(phi.iter().filter(|p| **p > 0.0).count() <= 2);
+            // The pulls' vector sum, as the plant's collar takes it.
+            let (mut x, mut y) = (0.0, 0.0);
+            for (i, p) in phi.iter().enumerate() {
+                let d = m.layout.motor_direction_deg(i).to_radians();
+                x += k * p * d.cos();
+                y += k * p * d.sin();
+            }
+            prop_assert!(((x * x + y * y).sqrt() - pitch).abs() < 1e-9 * (1.0 + pitch));
+            prop_assert!(short_way_deg(rotation, y.atan2(x).to_degrees()).abs() < 1e-6);
+            // Eq. 1 is the magnitude of the same sum: the paper's forward model agrees on pitch.
+            prop_assert!((m.forward(phi).unwrap().pitch_deg - pitch).abs() < 1e-9 * (1.0 + pitch));
+        }
 
         #[test]
         fn forward_inverts_inverse(pitch in 1e-6f64..=60.0, rotation in 0.0f64..360.0, k in 0.05f64..0.2, offset in -180.0f64..180.0) {

@@ -102,7 +102,7 @@ pub struct World {
     closest_bodies_m: f64,
 }
 
-/// Steps between transport polls of the agents (10 ms at 1 kHz).
+/// Steps between transport polls of the agents and steps of the scene (10 ms at 1 kHz).
 const NETWORK_PERIOD_S: f64 = 0.01;
 
 impl World {
@@ -219,16 +219,20 @@ impl World {
         self.scene.drive(self.dt_s);
 
         // Scene: the deployment's scene pump and core (odometry, vision,
-        // the ground truth; it obeys the coordinator's platform orders).
-        let scene = &mut self.scene;
-        let _ = self.scene_pump.intake(&mut self.scene_end, &mut |arrival| match arrival {
-            Ok(Incoming::Message(m)) => scene.handle(&m),
-            Ok(Incoming::JsonDetections(apples)) => scene.handle_json_detections(&apples),
-            Err(_) => scene.note_malformed(),
-        });
-        self.scene.step(now, now);
-        // The in-process bus cannot fail while the world holds it.
-        let _ = publish_all(&mut self.scene_end, self.scene.drain_outbox());
+        // the ground truth; it obeys the coordinator's platform orders),
+        // every 10 ms as the scene process steps.
+        let poll = self.steps.is_multiple_of(self.network_every);
+        if poll {
+            let scene = &mut self.scene;
+            let _ = self.scene_pump.intake(&mut self.scene_end, &mut |arrival| match arrival {
+                Ok(Incoming::Message(m)) => scene.handle(&m),
+                Ok(Incoming::JsonDetections(apples)) => scene.handle_json_detections(&apples),
+                Err(_) => scene.note_malformed(),
+            });
+            self.scene.step(now, now);
+            // The in-process bus cannot fail while the world holds it.
+            let _ = publish_all(&mut self.scene_end, self.scene.drain_outbox());
+        }
 
         // Coordinator.
         if self.steps.is_multiple_of(self.coordinator_every) {
@@ -250,7 +254,6 @@ impl World {
         }
 
         // Arms.
-        let poll = self.steps.is_multiple_of(self.network_every);
         let platform_x = self.scene.platform().x_m();
         for arm in &mut self.arms {
             if poll {
