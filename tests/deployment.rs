@@ -153,6 +153,12 @@ impl Deployment {
     /// (report to `scene.json`) and every arm's agent.
     pub fn start_all(&mut self, arms: &[u16]) {
         self.start_router();
+        self.start_bank(arms);
+    }
+
+    /// Starts the coordinator, the scene and the agents of `arms` (the
+    /// router, and the gateway where one is needed, must be running).
+    pub fn start_bank(&mut self, arms: &[u16]) {
         let log = self.file("harvest.csv").display().to_string();
         self.spawn("coordinator", &["coordinator", "--harvest-log", &log]);
         let report = self.file("scene.json").display().to_string();

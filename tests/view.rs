@@ -152,9 +152,13 @@ fn spawn_record(d: &mut Deployment, name: &str, rrd_path: &Path, extra: &[&str])
 fn record_of_a_bank_of_processes_holds_the_same_view() {
     let _one = lock();
     let mut d = Deployment::new("bank-3-small.toml", "");
-    d.start_all(&[0, 1, 2]);
+    d.start_router();
     let rrd_path = d.file("live.rrd");
     spawn_record(&mut d, "record", &rrd_path, &["--exit-when-done"]);
+    // The recorder hears the bank from its first message: a pick finished
+    // before it joined would be in the book but not in the recording.
+    wait_until(Duration::from_secs(60), "the recorder to join", || d.log("record").contains("recording bank").then_some(()));
+    d.start_bank(&[0, 1, 2]);
     let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     // The recorder stops by itself once the coordinator says the harvest is over.
     let status = d.wait_exit("record", Duration::from_secs(30));
