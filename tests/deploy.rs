@@ -134,15 +134,18 @@ fn a_stopped_coordinator_holds_the_agents_and_a_restarted_one_finishes_without_d
     let watchdog_s = 2.0;
     let mut tripped_after = BTreeMap::new();
     wait_until(Duration::from_secs(30), "every agent to hold retracted", || {
+        // One status answer per arm and turn, for both questions (an answer
+        // that times out in one query must not hide a trip seen in the next).
+        let mut all_idle = true;
         for a in ARMS {
-            if let Some(st) = d.arm_status(a)
+            let st = d.arm_status(a);
+            if let Some(st) = &st
                 && st.watchdog_tripped
             {
                 tripped_after.entry(a).or_insert_with(|| stopped_at.elapsed().as_secs_f64());
             }
+            all_idle &= st.is_some_and(|s| s.watchdog_tripped && s.phase == ArmPhase::Idle && s.pose[0] < 0.4);
         }
-        let all_idle =
-            ARMS.iter().all(|&a| d.arm_status(a).is_some_and(|s| s.watchdog_tripped && s.phase == ArmPhase::Idle && s.pose[0] < 0.4));
         all_idle.then_some(())
     });
     for (a, t) in &tripped_after {

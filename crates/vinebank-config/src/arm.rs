@@ -302,6 +302,9 @@ impl ArmConfig {
         c.within("control.length_deadband_m", co.length_deadband_m, 0.0, 0.05);
         c.within("control.min_pitch_for_rotation_deg", co.min_pitch_for_rotation_deg, 0.0, 30.0);
         c.non_negative("control.derivative_filter_s", co.derivative_filter_s);
+        if let Some(band) = co.integral_band_deg {
+            c.within("control.integral_band_deg", band, 0.1, 90.0);
+        }
         for (name, gains) in [("length_pid", co.length_pid), ("pitch_pid", co.pitch_pid), ("rotation_pid", co.rotation_pid)] {
             c.non_negative(&format!("control.{name}.kp"), gains.kp);
             c.non_negative(&format!("control.{name}.ki"), gains.ki);
@@ -578,6 +581,17 @@ mod tests {
         let e = ArmConfig::from_toml_str(&text, Path::new("arm.toml")).unwrap_err();
         assert_eq!(e.key(), Some("pressure.operating_limit_psi"));
         assert!(e.to_string().contains("out of range"), "{e}");
+    }
+
+    #[test]
+    fn a_negative_integral_band_names_its_key_and_an_absent_one_is_the_papers_pid() {
+        let text = with("integral_band_deg = 3.0", "integral_band_deg = -1.0");
+        let e = ArmConfig::from_toml_str(&text, Path::new("arm.toml")).unwrap_err();
+        assert_eq!(e.key(), Some("control.integral_band_deg"), "{e}");
+        let text = with("integral_band_deg = 3.0", "");
+        let c = ArmConfig::from_toml_str(&text, Path::new("arm.toml")).unwrap();
+        assert_eq!(c.controller_params_on(&ArmMount::default()).steering.integral_band_deg, None);
+        assert_eq!(ArmConfig::embedded_default().controller_params_on(&ArmMount::default()).steering.integral_band_deg, Some(3.0));
     }
 
     #[test]
