@@ -15,6 +15,6 @@ mod world;
 
 pub use observer::{NoObserver, Observer};
 pub use report::{ArmReport, Report};
-pub use scene::{REANNOUNCE_PERIOD_S, Scene, SceneReport};
+pub use scene::{Scene, SceneReport};
 pub use sim_driver::{SimArmDriver, deliver_to_arm};
 pub use world::{GraspRecord, SimArm, SimOptions, World};

@@ -21,7 +21,7 @@ use vinebank_scene::{Orchard, Platform, Vision};
 
 /// How often apples still in view are announced again, s: a coordinator
 /// that started (or restarted) after vision first saw them learns of them.
-pub const REANNOUNCE_PERIOD_S: f64 = 1.0;
+const REANNOUNCE_PERIOD_S: f64 = 1.0;
 /// Mass given to apples that others detected, kg.
 const EXTERNAL_APPLE_MASS_KG: f64 = 0.2;
 
@@ -162,7 +162,7 @@ impl Scene {
     /// Queues what is due at `now_s` (the stamp on messages) and `scene_s`
     /// (time since the scene started, which paces vision): odometry at its
     /// rate, new detections, apples still in view again every
-    /// [`REANNOUNCE_PERIOD_S`], the ground truth when it changed or its period passed.
+    /// second, the ground truth when it changed or its period passed.
     pub fn step(&mut self, now_s: f64, scene_s: f64) {
         let x = self.platform.x_m();
         if now_s >= self.next_odometry_s {

@@ -2,7 +2,7 @@
 
 use crate::observer::Observer;
 use crate::report::{ArmReport, Report};
-use crate::scene::{Scene, SceneReport};
+use crate::scene::Scene;
 use crate::sim_driver::{SimArmDriver, deliver_to_arm};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
@@ -194,12 +194,6 @@ impl World {
     #[must_use]
     pub fn platform(&self) -> &Platform {
         self.scene.platform()
-    }
-
-    /// The scene's record: every pick report by apple, double picks among them.
-    #[must_use]
-    pub fn scene_report(&self) -> SceneReport {
-        self.scene.report()
     }
 
     /// Publishes raw bytes on a topic from the scene's endpoint (for fault tests).
