@@ -596,7 +596,7 @@ mod tests {
 
     #[test]
     fn a_wrong_type_names_the_key() {
-        let text = with("kp = 6.0", "kp = \"fast\"");
+        let text = with("kp = 10.0", "kp = \"fast\"");
         let e = ArmConfig::from_toml_str(&text, Path::new("arm.toml")).unwrap_err();
         assert_eq!(e.key(), Some("control.length_pid.kp"), "{e}");
     }

@@ -17,6 +17,10 @@ use nalgebra::{Unit, Vector3};
 use serde::{Deserialize, Serialize};
 use vinebank_model::{ArmCommand, ArmPose, ArmSensors, SagModel};
 
+/// A retreating arm's feedforward is solved again each time it has reeled
+/// in this far, m.
+const FEEDFORWARD_STEP_M: f64 = 0.02;
+
 /// Gravity-aware feedforward beside the paper's model: the steering
 /// feedforward aims the collar where the shared sag model says the tip
 /// will hang on the target, instead of at the target itself, so the
@@ -188,11 +192,22 @@ impl ArmController {
         // With gravity feedforward the collar aims above the target by the
         // sag (computed once per new set point: a solve of the sag model;
         // solving it again for the length of a growing arm was tried and
-        // made no difference to the time to reach).
-        if self.feedforward_for.as_ref() != Some(&sp.pose) {
-            self.feedforward_for = Some(sp.pose);
+        // made no difference to the time to reach). A retreating arm (the
+        // set point shorter than the arm) sags by its present length, not
+        // the one it is reeling in to: solved again every
+        // `FEEDFORWARD_STEP_M` of reel-in, or the collar would drop at once
+        // and the tip hang below the line it came in on.
+        let ff_pose = match sensors.length_m {
+            l if l.is_finite() && l > sp.pose.length_m => {
+                let stepped = (l / FEEDFORWARD_STEP_M).ceil() * FEEDFORWARD_STEP_M;
+                ArmPose { length_m: stepped.min(p.length_range_m[1]), ..sp.pose }
+            }
+            _ => sp.pose,
+        };
+        if self.feedforward_for.as_ref() != Some(&ff_pose) {
+            self.feedforward_for = Some(ff_pose);
             self.feedforward_pose = match p.gravity {
-                Some(g) if sp.pose.pitch_deg >= 1.0 => Some(g.collar_pose(&sp.pose, self.clamp_pressure(sp.pressure_pa))),
+                Some(g) if ff_pose.pitch_deg >= 1.0 => Some(g.collar_pose(&ff_pose, self.clamp_pressure(sp.pressure_pa))),
                 _ => None,
             };
         }
@@ -268,6 +283,32 @@ mod tests {
 
     fn setpoint() -> ArmSetpoint {
         ArmSetpoint { pose: ArmPose { length_m: 1.0, pitch_deg: 20.0, rotation_deg: 45.0 }, pressure_pa: 55_000.0, gripper_closed: false }
+    }
+
+    #[test]
+    fn a_retreating_arm_is_held_up_against_the_sag_of_its_present_length() {
+        // The arm points along x; gravity pulls along -z.
+        let gravity = GravityFeedforward {
+            sag: SagModel { bending_stiffness_nm_per_rad_per_psi: 0.4, arm_linear_density_kg_per_m: 0.1 },
+            tip_mass_kg: 0.45,
+            gravity_arm: Unit::new_normalize(Vector3::new(0.0, 0.0, -1.0)),
+        };
+        let steer = |target_length_m: f64, arm_length_m: f64| {
+            let mut c = ArmController::new(ArmControllerParams { gravity: Some(gravity), ..params() });
+            let sp = ArmSetpoint {
+                pose: ArmPose { length_m: target_length_m, pitch_deg: 40.0, rotation_deg: 90.0 },
+                pressure_pa: 55_000.0,
+                gripper_closed: true,
+            };
+            let s = ArmSensors { length_m: arm_length_m, tip_sample_fresh: false, ..sensors() };
+            c.update(&sp, &s, 0.001).steer_motor_deg
+        };
+        let out_at_1m = steer(1.0, 1.0);
+        let reeling_in_from_1m = steer(0.3, 1.0);
+        let home = steer(0.3, 0.3);
+        let differ = |a: [f64; 3], b: [f64; 3]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        assert!(differ(out_at_1m, home) > 1.0, "the sag differs with length: {out_at_1m:?} {home:?}");
+        assert!(differ(reeling_in_from_1m, out_at_1m) < 1e-9, "reeling in from 1 m: held up as at 1 m, {reeling_in_from_1m:?}");
     }
 
     #[test]

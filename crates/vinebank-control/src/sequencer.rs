@@ -273,7 +273,7 @@ pub struct PickSequencer {
     attempt_started_s: f64,
     /// The length measured at the last step, m.
     length_m: f64,
-    /// The length at which the current retreat (release or retract) began, m.
+    /// The length at which the current retreat (detach, release or retract) began, m.
     retreat_from_m: f64,
 }
 
@@ -330,9 +330,13 @@ impl PickSequencer {
     }
 
     /// Moves the target of a running pick (the platform moves under a fixed
-    /// apple). Ignored when idle or when `target` is not finite.
+    /// apple). Ignored when idle, when `target` is not finite, and once the
+    /// gripper holds the fruit (Detach on): the fruit then leaves the tree
+    /// with the arm, which backs out along the line it came in on however
+    /// far the platform drives meanwhile.
     pub fn retarget(&mut self, target: ArmPose) {
-        if self.phase != PickPhase::Idle && self.target.is_some() && target.is_finite() {
+        let on_the_tree = matches!(self.phase, PickPhase::Aim | PickPhase::Extend | PickPhase::Grasp);
+        if on_the_tree && self.target.is_some() && target.is_finite() {
             self.target = Some(target);
             self.target_m = target.to_cartesian().into();
         }
@@ -357,7 +361,7 @@ impl PickSequencer {
             self.grasp_attempts += 1;
             self.attempt_started_s = now_s;
         }
-        if matches!(phase, PickPhase::Release | PickPhase::Retract) {
+        if matches!(phase, PickPhase::Detach | PickPhase::Release | PickPhase::Retract) {
             self.retreat_from_m = self.length_m;
         }
     }
@@ -479,8 +483,10 @@ impl PickSequencer {
                 }
             }
             PickPhase::Retract => {
-                let home = (sensors.length_m - p.home_length_m).abs() <= p.length_tolerance_m
-                    && measured_tip.is_none_or(|m| m.pitch_deg <= p.aim_tolerance_deg * 2.0);
+                // Home is a length: the arm may still be straightening (a
+                // short arm sweeps nothing), and the next pick's aim starts
+                // from wherever the steering is.
+                let home = (sensors.length_m - p.home_length_m).abs() <= p.length_tolerance_m;
                 if home {
                     outcome = self.pending.take().or(Some(PickOutcome::Fault { reason: PickFault::Aborted }));
                     self.target = None;
@@ -494,7 +500,6 @@ impl PickSequencer {
             }
         }
 
-        let detach_pose = ArmPose { length_m: (self.detach_from_m - p.detach_pull_m).max(p.release_length_m), ..target };
         // Until aimed, grow no further than is safe short of the canopy.
         let aimed = aim_error_deg.is_some_and(|e| e <= p.aim_tolerance_deg);
         let extend_pose =
@@ -514,7 +519,9 @@ impl PickSequencer {
             PickPhase::Aim => (aim_pose, false),
             PickPhase::Extend => (extend_pose, false),
             PickPhase::Grasp => (target, !regrasping),
-            PickPhase::Detach => (detach_pose, true),
+            // The pull that breaks the stem runs on into the reel-in (no stop
+            // at the pull's length); Detach ends when pulled far enough.
+            PickPhase::Detach => (retreat(p.release_length_m), true),
             PickPhase::Release => (retreat(p.release_length_m), self.release_opened_s.is_none()),
         };
         let carrying = sensors.gripper_holding && matches!(self.phase, PickPhase::Detach | PickPhase::Release);
@@ -727,6 +734,46 @@ mod tests {
         let mut strict = PickSequencer::new(params());
         strict.start(0.0, TARGET).unwrap();
         assert_eq!(strict.step(0.01, &sensors(0.3, false), Some(&off)).phase, PickPhase::Aim);
+    }
+
+    #[test]
+    fn the_detach_pull_runs_on_into_the_reel_in_and_home_is_a_length() {
+        let mut s = PickSequencer::new(params());
+        s.start(0.0, TARGET).unwrap();
+        let at = |l: f64| ArmPose { length_m: l, ..TARGET };
+        // Aimed and grown: grasp, then hold.
+        let mut now = 0.0;
+        for (l, holding) in [(0.3, false), (1.0, false), (1.0, true)] {
+            now += 0.01;
+            s.step(now, &sensors(l, holding), Some(&at(l)));
+        }
+        assert_eq!(s.phase(), PickPhase::Detach);
+        let out = s.step(now + 0.01, &sensors(1.0, true), Some(&at(1.0)));
+        assert_eq!(out.setpoint.pose.length_m, params().release_length_m, "the pull aims at the catcher, not at the pull's end");
+        assert_eq!(out.setpoint.pose.pitch_deg, TARGET.pitch_deg, "along the approach line");
+        // Released, and back at the home length while still bent: done.
+        s.abort(now + 0.02);
+        let bent = ArmPose { length_m: 0.3, pitch_deg: 30.0, rotation_deg: 90.0 };
+        let out = s.step(now + 0.03, &sensors(0.3, false), Some(&bent));
+        assert_eq!(out.phase, PickPhase::Idle, "home is a length: the next aim starts from the bend");
+    }
+
+    #[test]
+    fn a_held_fruit_is_not_chased_when_the_platform_drives_on() {
+        let mut s = PickSequencer::new(params());
+        s.start(0.0, TARGET).unwrap();
+        let moved = ArmPose { rotation_deg: TARGET.rotation_deg + 20.0, ..TARGET };
+        s.retarget(moved);
+        assert_eq!(s.target(), Some(moved), "on the tree the fruit moves with the row");
+        let at = |l: f64| ArmPose { length_m: l, ..moved };
+        let mut now = 0.0;
+        for (l, holding) in [(0.3, false), (1.0, false), (1.0, true)] {
+            now += 0.01;
+            s.step(now, &sensors(l, holding), Some(&at(l)));
+        }
+        assert_eq!(s.phase(), PickPhase::Detach);
+        s.retarget(TARGET);
+        assert_eq!(s.target(), Some(moved), "held: the way back is the way in");
     }
 
     #[test]

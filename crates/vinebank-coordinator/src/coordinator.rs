@@ -150,6 +150,9 @@ pub struct ArmSlot {
     pub apple: Option<AppleId>,
     /// Last reported phase.
     pub phase: ArmPhase,
+    /// The apple its gripper holds off the tree (it last reported it in
+    /// Detach or Release): that pick no longer needs the platform to wait.
+    pub holding: Option<AppleId>,
     /// Picks reported.
     pub picks: u32,
     /// Sum of the cycle times of its picks, s.
@@ -265,10 +268,17 @@ pub struct CoordinatorStats {
     pub not_holdable_deferred: u64,
     /// Stops the policy ordered the platform to leave before its dwell ran out.
     pub stops_left_early: u64,
+    /// Stops the coordinator added short of the configured next stop (an
+    /// apple's only windows lay between two stops).
+    pub stops_added: u64,
 }
 
 /// Arm events kept for the status report.
 const MAX_ARM_EVENTS: usize = 256;
+
+/// An added stop lies this far inside the window it is for, m (less when
+/// the window is short).
+const STOP_INSIDE_WINDOW_M: f64 = 0.02;
 
 /// The coordinator core.
 pub struct Coordinator {
@@ -298,6 +308,8 @@ pub struct Coordinator {
     arm_events: Vec<ArmEvent>,
     /// The stop the platform was last told to leave.
     leave_ordered_at_x_m: Option<f64>,
+    /// And where it was told to stop next (`None`: the configured stop).
+    stop_next_ordered_x_m: Option<f64>,
     /// Pairs found not holdable with the platform at `not_holdable_at_x_m`:
     /// left out of the candidates until the platform moves on.
     not_holdable: BTreeSet<(ArmId, AppleId)>,
@@ -320,6 +332,7 @@ impl Coordinator {
                         alive: false,
                         apple: None,
                         phase: ArmPhase::Idle,
+                        holding: None,
                         picks: 0,
                         pick_cycle_sum_s: 0.0,
                         busy_s: 0.0,
@@ -356,6 +369,7 @@ impl Coordinator {
             adopted: BTreeMap::new(),
             arm_events: Vec::new(),
             leave_ordered_at_x_m: None,
+            stop_next_ordered_x_m: None,
             not_holdable: BTreeSet::new(),
             not_holdable_at_x_m: f64::NAN,
         }
@@ -418,6 +432,15 @@ impl Coordinator {
             Message::PickReport(r) => self.report(now_s, r),
             Message::ArmStatus(s) => {
                 if let Some(slot) = self.arms.get_mut(&s.arm) {
+                    // A pick that now holds its fruit no longer keeps the
+                    // platform at its stop: decide again.
+                    // (The apple is matched: a status from the arm's last
+                    // pick must not release the platform from its next.)
+                    let holding = s.apple.filter(|_| matches!(s.phase, ArmPhase::Detach | ArmPhase::Release));
+                    if holding.is_some() && holding != slot.holding && holding == slot.apple {
+                        self.dirty = true;
+                    }
+                    slot.holding = holding;
                     slot.phase = s.phase;
                     // A dead arm's late state must not take an apple back.
                     if let Some(apple) = s.apple
@@ -661,7 +684,8 @@ impl Coordinator {
                 && self.platform_speed_mps.abs() < 1e-9
                 && (self.platform_x_m - stop_x).abs() < STOP_MATCH_M
             {
-                self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, leave_stop_at_x_m: stop_x }));
+                let stop_next_at_x_m = self.stop_next_ordered_x_m;
+                self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, leave_stop_at_x_m: stop_x, stop_next_at_x_m }));
             }
         }
         let x = self.platform_x_m(now_s);
@@ -678,7 +702,10 @@ impl Coordinator {
             self.not_holdable.clear();
         }
         let speed = self.platform_speed_mps;
-        let stop_left = (self.stop_left_s - (now_s - self.odometry_time_s).max(0.0)).max(0.0);
+        // (None left once this stop has been ordered left: the odometry may
+        // not say so yet.)
+        let leaving = self.leave_ordered_at_x_m.is_some_and(|stop| (stop - x).abs() < STOP_MATCH_M);
+        let stop_left = if leaving { 0.0 } else { (self.stop_left_s - (now_s - self.odometry_time_s).max(0.0)).max(0.0) };
         let free: Vec<ArmId> =
             self.arms.values().filter(|s| s.alive && s.apple.is_none() && s.phase != ArmPhase::Halted).map(|s| s.reach.arm).collect();
         let workable: BTreeSet<ArmId> =
@@ -805,15 +832,22 @@ impl Coordinator {
         // Waiting apples that a working arm could start on here: only those near the bank.
         let (lo, hi) = self.bank_apple_x_range_m(x);
         for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
-            let startable = a.windows.iter().any(|w| workable.contains(&w.arm) && w.contains(x) && w.to_x_m - x >= margin);
-            let last = a.windows.iter().filter(|w| workable.contains(&w.arm)).map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
-            if startable && lost_after_move(last) {
+            // (Not a pair found not holdable right here: waiting for it would
+            // only run the dwell out.)
+            let startable = a.windows.iter().any(|w| {
+                workable.contains(&w.arm) && w.contains(x) && w.to_x_m - x >= margin && !self.not_holdable.contains(&(w.arm, a.id))
+            });
+            // Lost by moving on unless a working arm can start on it at a
+            // later stop (a window that falls between stops is passed by).
+            let later = a.windows.iter().any(|w| workable.contains(&w.arm) && w.holds_a_later_stop(x, spacing, margin));
+            if startable && !later {
                 at_risk += 1;
             }
         }
-        // Apples being picked: at most one per arm.
-        for (arm, a) in self.arms.values().filter_map(|s| Some((s.reach.arm, self.apples.get(&s.apple?)?))) {
-            if a.state != (AppleState::Assigned { arm }) {
+        // Apples being picked: at most one per arm. One the gripper holds
+        // (Detach on) has left the tree with the arm: moving on loses nothing.
+        for (arm, a, holding) in self.arms.values().filter_map(|s| Some((s.reach.arm, self.apples.get(&s.apple?)?, s.holding))) {
+            if holding == Some(a.id) || a.state != (AppleState::Assigned { arm }) {
                 continue;
             }
             let closes = a.windows.iter().filter(|w| w.arm == arm && w.contains(x)).map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
@@ -821,11 +855,36 @@ impl Coordinator {
                 at_risk += 1;
             }
         }
-        let stop = StopInput { stop_x_m: x, next_stop_x_m: next, at_risk };
+        // Where to stop next: short of the configured next stop if some
+        // apple's only chances lie between the two (inside a window ahead
+        // that holds no later stop), at the first such chance.
+        let stop_next_at_x_m = if self.policy.drives_platform() {
+            let mut first: Option<f64> = None;
+            for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
+                let windows = || a.windows.iter().filter(|w| workable.contains(&w.arm));
+                if windows().any(|w| w.holds_a_later_stop(x, spacing, margin)) {
+                    continue;
+                }
+                for w in windows().filter(|w| w.from_x_m > x + STOP_MATCH_M && w.from_x_m < next) {
+                    let at = (w.from_x_m + STOP_INSIDE_WINDOW_M).min(w.to_x_m - margin);
+                    if at >= w.from_x_m && first.is_none_or(|f| at < f) {
+                        first = Some(at);
+                    }
+                }
+            }
+            first
+        } else {
+            None
+        };
+        let stop = StopInput { stop_x_m: x, next_stop_x_m: stop_next_at_x_m.unwrap_or(next), at_risk };
         if self.policy.leave_stop(&stop) == Some(true) {
             self.leave_ordered_at_x_m = Some(x);
+            self.stop_next_ordered_x_m = stop_next_at_x_m;
             self.stats.stops_left_early += 1;
-            self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, leave_stop_at_x_m: x }));
+            if stop_next_at_x_m.is_some() {
+                self.stats.stops_added += 1;
+            }
+            self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, leave_stop_at_x_m: x, stop_next_at_x_m }));
         }
     }
 
@@ -1014,7 +1073,7 @@ impl Coordinator {
 mod tests {
     use super::*;
     use crate::policy::GreedySoonest;
-    use vinebank_msg::{DetectedApple, PlatformOdometry};
+    use vinebank_msg::{ArmStatus, DetectedApple, PlatformOdometry};
 
     fn reach(id: u16, x: f64) -> ArmReach {
         crate::reach::tests::reach(id, x, 1.5)
@@ -1221,6 +1280,81 @@ mod tests {
     fn working_on(arm: u16, apple: Option<u32>) -> Message {
         let phase = if apple.is_some() { ArmPhase::Extend } else { ArmPhase::Idle };
         Message::ArmStatus(vinebank_msg::ArmStatus::synthetic(ArmId(arm), 1.0, phase, apple.map(AppleId)))
+    }
+
+    #[test]
+    fn a_fruit_in_the_gripper_does_not_keep_the_platform_at_its_stop() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        c.policy = Box::new(crate::policy::LookAhead);
+        detect(&mut c, 1, [-0.6, 1.3, 1.6]);
+        let closes = c.apple(AppleId(1)).unwrap().windows.iter().map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
+        assert!(closes > 0.05 && closes < 0.45, "the apple is lost by moving to the next stop: {closes}");
+        let leave_orders = |c: &mut Coordinator| c.drain_outbox().filter(|m| matches!(m, Message::PlatformCommand(_))).count();
+        c.tick(0.01);
+        assert_eq!(assignments(&mut c).len(), 1);
+        let status = |phase| Message::ArmStatus(ArmStatus::synthetic(ArmId(0), 0.1, phase, Some(AppleId(1))));
+        // The arm's last status from its previous pick (fruit in the gripper)
+        // says nothing of this one.
+        c.handle(0.05, &Message::ArmStatus(ArmStatus::synthetic(ArmId(0), 0.05, ArmPhase::Release, Some(AppleId(99)))));
+        c.tick(0.06);
+        assert_eq!(leave_orders(&mut c), 0, "a stale status of the last pick: stay");
+        c.handle(0.1, &status(ArmPhase::Extend));
+        c.tick(0.11);
+        assert_eq!(leave_orders(&mut c), 0, "growing to an apple the next stop would lose: stay");
+        c.handle(0.2, &status(ArmPhase::Grasp));
+        c.tick(0.21);
+        assert_eq!(leave_orders(&mut c), 0, "still on the tree");
+        c.handle(0.3, &status(ArmPhase::Detach));
+        c.tick(0.31);
+        assert_eq!(leave_orders(&mut c), 1, "held: moving on loses nothing");
+    }
+
+    #[test]
+    fn no_pick_starts_at_a_stop_the_platform_was_just_told_to_leave_that_its_window_would_not_outlast() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        c.policy = Box::new(crate::policy::LookAhead);
+        c.tick(0.01);
+        let leave = c.drain_outbox().filter(|m| matches!(m, Message::PlatformCommand(_))).count();
+        assert_eq!(leave, 1, "nothing to pick here: leave");
+        // An apple seen before the odometry says the platform has started.
+        detect(&mut c, 1, [-0.6, 1.3, 1.6]);
+        let closes = c.apple(AppleId(1)).unwrap().windows.iter().map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
+        assert!(closes > 0.05 && closes < 0.45, "its window closes short of the next stop: {closes}");
+        c.tick(0.02);
+        assert!(assignments(&mut c).is_empty(), "the platform is leaving: the pick would be carried out of reach");
+        // Had the platform stayed, it would have been started.
+        let mut stay = coordinator(&[(0, 0.0)]);
+        detect(&mut stay, 1, [-0.6, 1.3, 1.6]);
+        stay.tick(0.02);
+        assert_eq!(assignments(&mut stay).len(), 1);
+    }
+
+    #[test]
+    fn an_apple_whose_only_window_lies_between_two_stops_gets_a_stop_of_its_own() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        c.policy = Box::new(crate::policy::LookAhead);
+        c.params.stop_spacing_m = Some(2.0);
+        // Where the window of an apple at x = 0 lies, to shift it between the stops at 0 and 2 m.
+        let probe = windows_for_all(&c.params.arms, &Vector3::new(0.0, 1.3, 1.6));
+        let (from, to) = (probe[0].from_x_m, probe[0].to_x_m);
+        assert!(to - from < 1.6, "the window must fit between two stops: {from}..{to}");
+        let shift = 0.3 - from;
+        detect(&mut c, 1, [shift, 1.3, 1.6]);
+        let w = c.apple(AppleId(1)).unwrap().windows[0];
+        assert!(w.from_x_m > 0.0 && !w.holds_a_later_stop(0.0, 2.0, 0.05), "{w:?}");
+        c.tick(0.01);
+        let orders: Vec<PlatformCommand> =
+            c.drain_outbox().filter_map(|m| if let Message::PlatformCommand(p) = m { Some(p) } else { None }).collect();
+        assert_eq!(orders.len(), 1, "nothing to do here: leave");
+        let at = orders[0].stop_next_at_x_m.expect("a stop inside the window");
+        assert!(at > w.from_x_m && at <= w.from_x_m + STOP_INSIDE_WINDOW_M + 1e-12 && at < 2.0, "{at} for {w:?}");
+        assert_eq!(c.stats().stops_added, 1);
+        // Greedy keeps the configured motion: no order at all.
+        let mut g = coordinator(&[(0, 0.0)]);
+        g.params.stop_spacing_m = Some(2.0);
+        detect(&mut g, 1, [shift, 1.3, 1.6]);
+        g.tick(0.01);
+        assert!(!g.drain_outbox().any(|m| matches!(m, Message::PlatformCommand(_))));
     }
 
     #[test]

@@ -232,6 +232,9 @@ fn play(s: &Scene) -> Result<usize, String> {
                     if s.stop_and_go && (p.leave_stop_at_x_m - x).abs() < vinebank_msg::coordinator_to_platform::STOP_MATCH_M =>
                 {
                     stop_until_s = t;
+                    if let Some(n) = p.stop_next_at_x_m.filter(|n| *n > x && *n < next_stop_x) {
+                        next_stop_x = n;
+                    }
                 }
                 _ => {}
             }

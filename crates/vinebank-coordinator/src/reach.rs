@@ -35,6 +35,19 @@ impl Window {
     pub fn contains(&self, x_m: f64) -> bool {
         x_m >= self.from_x_m && x_m <= self.to_x_m
     }
+
+    /// Whether a stop-and-go platform standing at `stop_x_m` (stops every
+    /// `spacing_m`) will stand inside this window at a later stop with at
+    /// least `margin_m` of it left: if not, the window is only ever
+    /// startable in passing.
+    #[must_use]
+    pub fn holds_a_later_stop(&self, stop_x_m: f64, spacing_m: f64, margin_m: f64) -> bool {
+        if spacing_m.is_nan() || spacing_m <= 0.0 {
+            return false;
+        }
+        let k = ((self.from_x_m - stop_x_m) / spacing_m).ceil().max(1.0);
+        stop_x_m + k * spacing_m <= self.to_x_m - margin_m
+    }
 }
 
 /// Resolution of the window search along the path, m.
@@ -199,6 +212,18 @@ pub(crate) mod tests {
                 layout: MotorLayout::default(),
             },
         }
+    }
+
+    #[test]
+    fn a_window_between_two_stops_holds_no_later_stop() {
+        let w = |from_x_m: f64, to_x_m: f64| Window { arm: ArmId(0), from_x_m, to_x_m };
+        // Stops at 0, 0.45, 0.9, ... and 5 cm of window needed to start.
+        assert!(w(-0.2, 0.6).holds_a_later_stop(0.0, 0.45, 0.05), "holds the next stop");
+        assert!(!w(-0.2, 0.48).holds_a_later_stop(0.0, 0.45, 0.05), "the next stop with too little left");
+        assert!(!w(0.5, 0.85).holds_a_later_stop(0.0, 0.45, 0.05), "between the next two stops");
+        assert!(w(0.5, 1.0).holds_a_later_stop(0.0, 0.45, 0.05), "the stop after next");
+        assert!(!w(-1.0, -0.1).holds_a_later_stop(0.0, 0.45, 0.05), "behind");
+        assert!(!w(-0.2, 0.6).holds_a_later_stop(0.0, 0.0, 0.05), "no stops");
     }
 
     #[test]

@@ -11,7 +11,8 @@ use serde::Serialize;
 
 /// The wire version this build speaks.
 /// Version 2: `PickReport` carries phase durations, grasp attempts and the pick's bound.
-pub const WIRE_VERSION: u16 = 2;
+/// Version 3: `PlatformCommand` says where to stop next.
+pub const WIRE_VERSION: u16 = 3;
 
 /// Why bytes did not decode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -232,7 +233,7 @@ mod tests {
                 time_s: 3.0,
                 apples: vec![TrueApple { apple: AppleId(9), world_m: [4.0, 1.3, 2.2], mass_kg: 0.2, graspable: true }],
             }),
-            Message::PlatformCommand(PlatformCommand { time_s: 4.0, leave_stop_at_x_m: 2.25 }),
+            Message::PlatformCommand(PlatformCommand { time_s: 4.0, leave_stop_at_x_m: 2.25, stop_next_at_x_m: Some(2.5) }),
         ]
     }
 

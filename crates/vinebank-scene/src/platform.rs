@@ -83,13 +83,18 @@ impl Platform {
     }
 
     /// An order to leave the stop at `stop_x_m` now (the coordinator's
-    /// platform command). Obeyed only while dwelling at that stop (within
+    /// platform command), and to stop next at `stop_next_at_x_m` if that
+    /// lies ahead and short of the configured next stop (the spacing then
+    /// runs from there). Obeyed only while dwelling at that stop (within
     /// `match_m`); anything else (driving, another stop, continuous motion)
     /// ignores it. Returns whether it was obeyed.
-    pub fn leave_stop_at(&mut self, stop_x_m: f64, match_m: f64) -> bool {
+    pub fn leave_stop_at(&mut self, stop_x_m: f64, stop_next_at_x_m: Option<f64>, match_m: f64) -> bool {
         let dwelling = self.params.mode == PlatformMode::StopAndGo && self.dwell_left_s > 0.0 && !self.finished();
         if dwelling && stop_x_m.is_finite() && (self.x_m - stop_x_m).abs() <= match_m {
             self.dwell_left_s = 0.0;
+            if let Some(next) = stop_next_at_x_m.filter(|n| *n > self.x_m + match_m && *n < self.next_stop_x_m) {
+                self.next_stop_x_m = next;
+            }
             true
         } else {
             false
@@ -168,12 +173,35 @@ mod tests {
     #[test]
     fn an_order_to_leave_ends_the_dwell_at_that_stop_only() {
         let mut p = Platform::new(params(PlatformMode::StopAndGo));
-        assert!(!p.leave_stop_at(1.0, 0.005), "not at that stop");
-        assert!(p.leave_stop_at(0.0, 0.005));
+        assert!(!p.leave_stop_at(1.0, None, 0.005), "not at that stop");
+        assert!(p.leave_stop_at(0.0, None, 0.005));
         p.step(0.01);
         assert!(p.speed_mps() > 0.0, "drives on at once");
-        assert!(!p.leave_stop_at(p.x_m(), 0.005), "driving: nothing to leave");
+        assert!(!p.leave_stop_at(p.x_m(), None, 0.005), "driving: nothing to leave");
         let mut c = Platform::new(params(PlatformMode::Continuous));
-        assert!(!c.leave_stop_at(0.0, 0.005));
+        assert!(!c.leave_stop_at(0.0, None, 0.005));
+    }
+
+    /// Drives until the platform stands still again; its x then.
+    fn next_stand(p: &mut Platform) -> f64 {
+        p.step(0.01);
+        while p.speed_mps() > 0.0 {
+            p.step(0.01);
+        }
+        p.x_m()
+    }
+
+    #[test]
+    fn an_order_may_stop_the_platform_short_of_the_next_stop_and_the_spacing_runs_on_from_there() {
+        let mut p = Platform::new(params(PlatformMode::StopAndGo));
+        assert!(p.leave_stop_at(0.0, Some(0.4), 0.005));
+        assert!((next_stand(&mut p) - 0.4).abs() < 1e-9, "stopped where told");
+        assert!(p.leave_stop_at(0.4, None, 0.005));
+        assert!((next_stand(&mut p) - 1.4).abs() < 1e-9, "then the configured spacing");
+        // Beyond the configured next stop, or behind: ignored.
+        assert!(p.leave_stop_at(1.4, Some(3.0), 0.005));
+        assert!((next_stand(&mut p) - 2.4).abs() < 1e-9);
+        assert!(p.leave_stop_at(2.4, Some(1.0), 0.005));
+        assert!((next_stand(&mut p) - 3.0).abs() < 1e-9, "the row's end");
     }
 }

@@ -94,6 +94,10 @@ pub struct Report {
     pub closest_bodies_m: f64,
     /// Stops the coordinator told the platform to leave before the dwell ran out.
     pub stops_left_early: u64,
+    /// Stops the coordinator added between the configured ones (an apple's
+    /// only windows lay between two stops).
+    #[serde(default)]
+    pub stops_added: u64,
 }
 
 impl Report {

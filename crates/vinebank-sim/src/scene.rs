@@ -128,7 +128,11 @@ impl Scene {
                 }
             }
             Message::PlatformCommand(c)
-                if self.platform.leave_stop_at(c.leave_stop_at_x_m, vinebank_msg::coordinator_to_platform::STOP_MATCH_M) =>
+                if self.platform.leave_stop_at(
+                    c.leave_stop_at_x_m,
+                    c.stop_next_at_x_m,
+                    vinebank_msg::coordinator_to_platform::STOP_MATCH_M,
+                ) =>
             {
                 self.report.stops_left_early += 1;
             }

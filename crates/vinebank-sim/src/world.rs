@@ -51,7 +51,8 @@ pub struct GraspRecord {
     pub apple: AppleId,
     /// The apple in the arm frame, m.
     pub arm_frame_m: [f64; 3],
-    /// Whether that point is inside the arm's cone workspace.
+    /// Whether the arm's tip was inside its cone workspace then (the
+    /// fruit itself may lie up to the grasp radius beyond it).
     pub inside_workspace: bool,
     /// When, s.
     pub time_s: f64,
@@ -268,7 +269,8 @@ impl World {
                         arm: arm.agent.arm(),
                         apple,
                         arm_frame_m: pos.into(),
-                        inside_workspace: arm.workspace.check(&pos, None).is_ok(),
+                        // The arm's tip, where it picks (the fruit is within the grasp radius of it).
+                        inside_workspace: arm.workspace.check(&arm.driver.plant().state().tip_position_m, None).is_ok(),
                         time_s: now,
                     });
                 }
@@ -429,6 +431,7 @@ impl World {
             interference_violations: self.interference_violations,
             closest_bodies_m: if self.closest_bodies_m.is_finite() { self.closest_bodies_m } else { 0.0 },
             stops_left_early: self.coordinator.stats().stops_left_early,
+            stops_added: self.coordinator.stats().stops_added,
         }
     }
 }

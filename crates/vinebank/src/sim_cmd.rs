@@ -178,6 +178,7 @@ fn print_summary(r: &Report) {
     println!("  grasp attempts        {:>6}", r.grasp_attempts);
     println!("  interference          {:>6}   violations (closest bodies {:.2} m apart)", r.interference_violations, r.closest_bodies_m);
     println!("  stops left early      {:>6}", r.stops_left_early);
+    println!("  stops added           {:>6}   (an apple's only windows lay between two stops)", r.stops_added);
     println!("  arm   picks   utilisation   mean cycle");
     for a in &r.per_arm {
         println!("  {:>3}   {:>5}   {:>10.1} %   {:>8.2} s", a.arm, a.picks, 100.0 * a.utilisation, a.mean_cycle_s);
