@@ -108,8 +108,13 @@ fn a_sigkilled_agent_is_seen_gone_on_the_bus_within_100_ms_and_on_zenoh_after() 
     assert!(events.contains(&LivelinessEvent::Alive(Peer::Arm(ArmId(1)))), "{events:?}");
     let mut remote_events = Vec::new();
     d.transport().poll_liveliness(&mut remote_events).expect("poll");
-    let killed = Instant::now();
+    // The clock starts once the process is dead and reaped: the kernel's
+    // teardown of a big process (its shared memory, its threads) is not the
+    // bus's detection time, and on a loaded 2-core CI machine it took tens
+    // of milliseconds (a run measured from the signal saw 115 ms).
+    let signalled = Instant::now();
     d.kill("agent 1");
+    let killed = Instant::now();
 
     let gone = |e: &Vec<LivelinessEvent>| e.contains(&LivelinessEvent::Gone(Peer::Arm(ArmId(1))));
     let mut events = Vec::new();
@@ -127,9 +132,10 @@ fn a_sigkilled_agent_is_seen_gone_on_the_bus_within_100_ms_and_on_zenoh_after() 
     }
     let on_zenoh = killed.elapsed();
     println!(
-        "SIGKILL seen on the iceoryx2 bus after {:.1} ms, on Zenoh after {:.1} ms",
+        "SIGKILL seen on the iceoryx2 bus after {:.1} ms, on Zenoh after {:.1} ms (from the process's death; the kill and reap took {:.1} ms)",
         on_bus.as_secs_f64() * 1e3,
-        on_zenoh.as_secs_f64() * 1e3
+        on_zenoh.as_secs_f64() * 1e3,
+        (killed - signalled).as_secs_f64() * 1e3
     );
     assert!(on_bus <= Duration::from_millis(100), "seen gone on the bus after {on_bus:?}");
     // A restarted agent opens its services again (the dead one's are cleaned up) and is alive on both sides.

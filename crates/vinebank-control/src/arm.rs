@@ -100,9 +100,10 @@ pub struct ArmController {
     measured_tip: Option<ArmPose>,
     /// Length reading of the last full update.
     last_length_m: f64,
-    /// The set point pose the gravity feedforward was solved for (at the
-    /// pressure of that moment: a carried fruit's falling pressure does not
-    /// re-solve it every period).
+    /// The pose the gravity feedforward was solved for: the set point's, or
+    /// for a retreating arm the set point at its present length, in 2 cm
+    /// steps (at the pressure of that moment: a carried fruit's falling
+    /// pressure does not re-solve it every period).
     feedforward_for: Option<ArmPose>,
     /// The collar pose the gravity feedforward aims at, if any.
     feedforward_pose: Option<(f64, f64)>,
