@@ -115,7 +115,14 @@ pub fn remove_prefix_files(prefix: &str) -> usize {
             let path = e.path();
             if e.file_type().is_ok_and(|t| t.is_dir()) {
                 walk(&path, prefix, removed);
-                let _ = std::fs::remove_dir(&path); // only if now empty
+                // Only a directory of this prefix's own, and only if now
+                // empty: iceoryx2's shared directories stay, or another
+                // participant creating a file in one at this moment fails
+                // (seen as `PublishSubscribeCreateError(InternalFailure)`
+                // in a test beside one that was cleaning up).
+                if e.file_name().to_string_lossy().starts_with(prefix) {
+                    let _ = std::fs::remove_dir(&path);
+                }
             } else if e.file_name().to_string_lossy().starts_with(prefix) && std::fs::remove_file(&path).is_ok() {
                 *removed += 1;
             }
