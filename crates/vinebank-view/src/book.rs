@@ -475,10 +475,15 @@ impl ViewBook {
     pub fn coordinator_book(&mut self, s: &CoordinatorStatusReport) {
         for e in &s.apples {
             let Some(look) = AppleLook::from_name(&e.state) else { continue };
-            let applies = match self.apples.get(&e.apple).map(|m| m.look) {
+            let applies = match self.apples.get(&e.apple).map(|m| (m.look, m.arm)) {
                 None => true,
-                Some(known) if known.is_final() => false,
-                Some(AppleLook::Assigned) => look.is_final() || look == AppleLook::Assigned,
+                Some((known, _)) if known.is_final() => false,
+                // Picked or missed by the arm it is assigned to: that arm's
+                // own report (on its way, it made this state) brings the
+                // outcome with the pick's phases; a status that overtook
+                // it must not end the story first.
+                Some((AppleLook::Assigned, arm)) if matches!(look, AppleLook::Picked | AppleLook::Missed) && e.arm == arm => false,
+                Some((AppleLook::Assigned, _)) => look.is_final() || look == AppleLook::Assigned,
                 Some(_) => true,
             };
             if applies {
@@ -655,6 +660,15 @@ mod tests {
         assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Assigned, "the status does not take an apple back");
         assert_eq!(b.apple(AppleId(2)).unwrap().diameter_m, 0.09, "a known diameter stays");
         assert_eq!(b.apple(AppleId(7)).unwrap().look, AppleLook::Unreachable, "an apple the traffic never showed comes in");
+        // A status that overtook arm 0's report of apple 2 leaves the outcome to the report (it brings the phases).
+        s.apples = vec![entry(2, "picked", Some(ArmId(0)))];
+        b.take_stories();
+        b.coordinator_book(&s);
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Assigned, "the report is on its way");
+        b.pick_report(&PickReport { arm: ArmId(0), apple: AppleId(2), result: PickResult::Picked, ..late });
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Picked);
+        let stories: Vec<String> = b.take_stories().into_iter().map(|l| l.text).collect();
+        assert!(stories.iter().any(|t| t.contains("reports picked after")), "{stories:?}");
     }
 
     #[test]
