@@ -486,7 +486,11 @@ fn the_emergency_stop_halts_an_agent_and_releases_it() {
     // Engage from the test's own session, to time it: published -> in force in the agent's control loop.
     let estop = Topic::bank(TopicKind::Estop);
     wait_until(Duration::from_secs(10), "the agent's estop subscription", || d.transport().has_subscribers(&estop).ok()?.then_some(()));
-    let m = vinebank_msg::Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged: true, reason: "test".into() });
+    let m = vinebank_msg::Message::EmergencyStop(vinebank_msg::EmergencyStop {
+        engaged: true,
+        reason: "test".into(),
+        issued_s: vinebank_node::wall_now_s(),
+    });
     let published_at = vinebank_node::wall_now_s();
     d.transport().publish(&estop, &vinebank_msg::encode(&m)).expect("publish estop");
     let st = wait_until(Duration::from_secs(5), "the arm halted", || d.arm_status(1).filter(|s| s.phase == ArmPhase::Halted));

@@ -112,6 +112,19 @@ impl Deployment {
     /// # Panics
     /// If the process cannot start.
     pub fn spawn_on(&mut self, name: &str, args: &[&str], wrapper: &[&str], config: &Path, prefix: &str) {
+        self.spawn_full(name, args, wrapper, config, prefix, &[]);
+    }
+
+    /// As [`Self::spawn`], with extra environment variables (a skewed clock, say).
+    ///
+    /// # Panics
+    /// If the process cannot start.
+    pub fn spawn_env(&mut self, name: &str, args: &[&str], env: &[(&str, &str)]) {
+        let (config, prefix) = (self.config.clone(), self.prefix.clone());
+        self.spawn_full(name, args, &[], &config, &prefix, env);
+    }
+
+    fn spawn_full(&mut self, name: &str, args: &[&str], wrapper: &[&str], config: &Path, prefix: &str, env: &[(&str, &str)]) {
         if !self.prefixes.iter().any(|p| p == prefix) {
             self.prefixes.push(prefix.to_owned());
         }
@@ -124,7 +137,9 @@ impl Deployment {
         } else {
             Command::new(&bin)
         };
-        cmd.args(args).arg("--config").arg(config).env(PREFIX_ENV, prefix).stdout(Stdio::null()).stderr(log);
+        // Start counts in the test's own directory, not the machine's.
+        cmd.args(args).arg("--config").arg(config).env(PREFIX_ENV, prefix).env(vinebank_node::process::STATE_DIR_ENV, self.dir.path());
+        cmd.envs(env.iter().copied()).stdout(Stdio::null()).stderr(log);
         let child = cmd.spawn().unwrap_or_else(|e| panic!("start {name}: {e}"));
         self.children.insert(name.to_owned(), child);
     }

@@ -1,12 +1,15 @@
 //! The agent state machine.
 
 use crate::driver::ArmDriver;
+use crate::limits::{LimitBreach, SafetyLimits};
 use nalgebra::Vector3;
-use vinebank_control::{ArmController, ArmControllerParams, PickOutcome, PickPhase, PickRecord, PickSequencer, SequencerParams};
+use vinebank_control::{
+    ArmController, ArmControllerParams, PickOutcome, PickPhase, PickRecord, PickSequencer, SequencerOutput, SequencerParams,
+};
 use vinebank_model::{ArmCommand, ArmMount, ArmPose, PickTimeModel};
 use vinebank_msg::{
     AppleId, ArmId, ArmPhase, ArmStatus, ArmStatusReport, Assignment, Heartbeat, LoopTiming, Message, PickReport, PickResult,
-    PlatformOdometry, StateFrame, fault_bits,
+    PlatformOdometry, StateFrame, StopLatch, fault_bits,
 };
 
 /// Radius of the central pulley that reels the tip rope, m. Assumed: the
@@ -34,6 +37,13 @@ pub struct AgentParams {
     /// agent aborts a pick that holds no apple yet, lets one that holds an
     /// apple finish, and takes no new work until heartbeats return, s.
     pub coordinator_watchdog_s: f64,
+    /// What every command is checked against before it reaches the arm.
+    pub limits: SafetyLimits,
+    /// This process's epoch: its start time, us since the Unix epoch (0 in
+    /// the simulation). Sent in every heartbeat.
+    pub epoch_us: u64,
+    /// How many times this agent's process has started (1 the first time).
+    pub starts: u32,
 }
 
 impl AgentParams {
@@ -51,7 +61,25 @@ impl AgentParams {
             state_period_s: 1.0 / bank.state_rate_hz,
             heartbeat_period_s: bank.heartbeat_period_s,
             coordinator_watchdog_s: bank.deploy.coordinator_watchdog_s,
+            limits: safety_limits(c),
+            epoch_us: 0,
+            starts: 1,
         }
+    }
+}
+
+/// The limits of an arm of this configuration.
+#[must_use]
+pub fn safety_limits(c: &vinebank_config::ArmConfig) -> SafetyLimits {
+    let controller = c.controller_params();
+    let loaded = c.sequencer_params().loaded;
+    SafetyLimits {
+        operating_limit_pa: controller.operating_pressure_max_pa,
+        buckling: c.payload_limit(),
+        empty_payload_kg: c.tip.gripper_mass_kg,
+        holding_payload_kg: loaded.payload_kg,
+        steer_motor_range_deg: controller.steer_motor_range_deg,
+        rope_speed_max_mps: controller.max_rope_speed_mps,
     }
 }
 
@@ -74,7 +102,20 @@ pub struct Agent {
     sequencer: PickSequencer,
     current: Option<Current>,
     odometry: PlatformOdometry,
-    estop: bool,
+    /// The emergency-stop latch this agent knows (`None`: it has not learnt
+    /// it yet, and takes no work).
+    stop: Option<StopLatch>,
+    /// When the stop in force began, agent time, s.
+    stopped_at_s: Option<f64>,
+    /// The newest coordinator epoch heard: older assignments are refused.
+    coordinator_epoch: u64,
+    /// Commands the limits corrected, and the last breach.
+    limit_faults: u64,
+    last_breach: Option<LimitBreach>,
+    /// Assignments refused as nonsense (not finite, older epoch).
+    refused_assignments: u64,
+    /// The set point of the last period (what a frozen arm keeps).
+    last_setpoint: Option<vinebank_control::ArmSetpoint>,
     outbox: Vec<Message>,
     next_state_s: f64,
     next_heartbeat_s: f64,
@@ -89,10 +130,13 @@ pub struct Agent {
     /// What the last period read and aimed at, for the state frame.
     last_period: Option<(vinebank_model::ArmSensors, ArmPose)>,
     frame_seq: u64,
-    estop_since_s: Option<f64>,
     /// The measured length of the last step, m (a new pick's bound starts there).
     length_m: f64,
 }
+
+/// An assigned apple farther than this from the row's origin on any axis
+/// is nonsense (a row is at most a few hundred metres), m.
+const MAX_ROW_COORDINATE_M: f64 = 1.0e4;
 
 /// Platform travel after which a running pick's target is moved, m.
 const RETARGET_STEP_M: f64 = 0.0005;
@@ -107,7 +151,13 @@ impl Agent {
             sequencer: PickSequencer::new(params.sequencer),
             current: None,
             odometry: PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: 0.0 },
-            estop: false,
+            stop: None,
+            stopped_at_s: None,
+            coordinator_epoch: 0,
+            limit_faults: 0,
+            last_breach: None,
+            refused_assignments: 0,
+            last_setpoint: None,
             outbox: Vec::new(),
             next_state_s: 0.0,
             next_heartbeat_s: 0.0,
@@ -121,7 +171,6 @@ impl Agent {
             last_status: None,
             last_period: None,
             frame_seq: 0,
-            estop_since_s: None,
             length_m: params.sequencer.home_length_m,
         }
     }
@@ -140,8 +189,13 @@ impl Agent {
         if let Some(f) = s.and_then(|s| s.fault.clone()) {
             faults.push(f);
         }
-        if self.estop {
-            faults.push("emergency stop engaged".to_owned());
+        match self.stop {
+            Some(l) if l.engaged => faults.push("emergency stop engaged".to_owned()),
+            None => faults.push("emergency stop state not known yet: taking no work".to_owned()),
+            Some(_) => {}
+        }
+        if let Some(b) = &self.last_breach {
+            faults.push(format!("{} commands corrected by the limits, last: {b}", self.limit_faults));
         }
         if self.watchdog_tripped {
             faults.push("no coordinator heartbeat: holding retracted".to_owned());
@@ -157,8 +211,17 @@ impl Agent {
             picks: self.picks,
             faults,
             watchdog_tripped: self.watchdog_tripped,
-            estop_since_s: self.estop_since_s,
+            estop_since_s: self.stopped_at_s,
             timing,
+            stop: self.stop,
+            limit_faults: self.limit_faults,
+            refused_assignments: self.refused_assignments,
+            starts: self.params.starts,
+            epoch_us: self.params.epoch_us,
+            wire_version: vinebank_msg::WIRE_VERSION,
+            malformed_messages: 0,
+            foreign_versions: std::collections::BTreeMap::new(),
+            pid: 0,
         }
     }
 
@@ -195,7 +258,44 @@ impl Agent {
     /// Whether an emergency stop holds the arm.
     #[must_use]
     pub fn halted(&self) -> bool {
-        self.estop
+        self.stop.is_some_and(|l| l.engaged)
+    }
+
+    /// The emergency-stop latch this agent knows (`None` before it learnt one).
+    #[must_use]
+    pub fn stop_latch(&self) -> Option<StopLatch> {
+        self.stop
+    }
+
+    /// Commands the limits had to correct.
+    #[must_use]
+    pub fn limit_faults(&self) -> u64 {
+        self.limit_faults
+    }
+
+    /// Takes the newest stop command heard (directly, or passed on by the
+    /// coordinator). Engaging freezes the pick where it is: the arm holds
+    /// position, pressure and gripper (a held fruit is neither vented nor
+    /// dropped). Releasing resumes a pick that holds its fruit (its phase
+    /// clocks do not count the stop) and aborts one that does not (the
+    /// platform may have moved the apple meanwhile: the coordinator plans it again).
+    fn learn_stop(&mut self, now_s: f64, heard: StopLatch) {
+        let was = self.halted();
+        let latch = self.stop.map_or(heard, |l| l.merge(heard));
+        self.stop = Some(latch);
+        if latch.engaged && !was {
+            self.stopped_at_s = Some(now_s);
+        } else if !latch.engaged && was {
+            let paused_s = self.stopped_at_s.map_or(0.0, |t| (now_s - t).max(0.0));
+            self.stopped_at_s = None;
+            self.sequencer.resume_after(paused_s);
+            if let Some(cur) = self.current.as_mut() {
+                cur.started_s += paused_s;
+            }
+            if matches!(self.sequencer.phase(), PickPhase::Aim | PickPhase::Extend | PickPhase::Grasp) {
+                self.sequencer.abort(now_s);
+            }
+        }
     }
 
     /// Picks completed.
@@ -250,22 +350,20 @@ impl Agent {
                     self.sequencer.abort(now_s);
                 }
             }
-            Message::EmergencyStop(e) => {
-                if e.engaged && !self.estop {
-                    self.sequencer.abort(now_s);
-                    self.estop_since_s = Some(now_s);
-                }
-                if !e.engaged {
-                    self.estop_since_s = None;
-                }
-                self.estop = e.engaged;
-            }
+            Message::EmergencyStop(e) => self.learn_stop(now_s, e.latch()),
             Message::PlatformOdometry(o) if o.time_s.is_finite() && o.x_m.is_finite() && o.speed_mps.is_finite() => {
                 self.odometry = o.clone();
             }
             Message::Heartbeat(h) if h.arm.is_none() => {
+                if h.epoch < self.coordinator_epoch {
+                    return; // a coordinator older than one already heard: a late heartbeat of a dead process
+                }
+                self.coordinator_epoch = h.epoch;
                 self.last_coordinator_s = Some(now_s);
                 self.watchdog_tripped = false;
+                if let Some(l) = h.stop {
+                    self.learn_stop(now_s, l);
+                }
             }
             _ => {}
         }
@@ -273,8 +371,22 @@ impl Agent {
 
     fn assign(&mut self, now_s: f64, a: &Assignment) {
         let world = Vector3::from(a.apple_world_m);
-        let report = |result: &str| PickReport::refused(self.params.arm, a.apple, now_s, result);
-        if self.estop {
+        let arm = self.params.arm;
+        let report = |result: &str| PickReport::refused(arm, a.apple, now_s, result);
+        if !a.apple_world_m.iter().all(|v| v.is_finite() && v.abs() < MAX_ROW_COORDINATE_M) {
+            self.refused_assignments += 1;
+            self.outbox.push(Message::PickReport(report("assignment refused: apple position not finite or out of range")));
+            return;
+        }
+        if a.epoch < self.coordinator_epoch {
+            self.refused_assignments += 1;
+            let why = format!("assignment refused: from coordinator epoch {}, older than {}", a.epoch, self.coordinator_epoch);
+            self.outbox.push(Message::PickReport(report(&why)));
+            return;
+        }
+        self.coordinator_epoch = a.epoch;
+        self.learn_stop(now_s, a.stop);
+        if self.halted() {
             self.outbox.push(Message::PickReport(report("emergency stop engaged")));
             return;
         }
@@ -321,12 +433,25 @@ impl Agent {
             }
         }
         let tip = self.controller.measured_tip();
-        let out = self.sequencer.step(now_s, &sensors, tip.as_ref());
+        let halted = self.halted();
+        let out = match self.last_setpoint {
+            // Frozen: the sequencer does not run, so no phase moves on and no timeout counts.
+            Some(setpoint) if halted => SequencerOutput { setpoint, phase: self.sequencer.phase(), outcome: None, record: None },
+            _ => self.sequencer.step(now_s, &sensors, tip.as_ref()),
+        };
+        self.last_setpoint = Some(out.setpoint);
         let mut cmd = self.controller.update(&out.setpoint, &sensors, dt_s);
-        if self.estop {
-            // Hold where the arm is: cables at their encoder angles, rope still.
+        if halted {
+            // Hold where the arm is: cables at their encoder angles, rope
+            // still, pressure and gripper as they were (no vent, no drop).
             cmd.steer_motor_deg = sensors.steer_motor_deg.map(|a| if a.is_finite() { a } else { 0.0 });
             cmd.rope_speed_mps = 0.0;
+            cmd.pressure_setpoint_pa = self.last_command.pressure_setpoint_pa;
+            cmd.gripper_closed = self.last_command.gripper_closed;
+        }
+        if let Some(b) = self.params.limits.enforce(&mut cmd, &sensors, self.last_command.pressure_setpoint_pa) {
+            self.limit_faults += 1;
+            self.last_breach = Some(b);
         }
         driver.command(&cmd);
         self.last_command = cmd;
@@ -354,7 +479,14 @@ impl Agent {
         if now_s >= self.next_heartbeat_s {
             self.next_heartbeat_s = next_slot(self.next_heartbeat_s, self.params.heartbeat_period_s, now_s);
             self.heartbeat_seq += 1;
-            self.outbox.push(Message::Heartbeat(Heartbeat { arm: Some(self.params.arm), seq: self.heartbeat_seq, time_s: now_s }));
+            self.outbox.push(Message::Heartbeat(Heartbeat {
+                arm: Some(self.params.arm),
+                seq: self.heartbeat_seq,
+                time_s: now_s,
+                epoch: self.params.epoch_us,
+                starts: self.params.starts,
+                stop: self.stop,
+            }));
         }
     }
 
@@ -416,7 +548,7 @@ impl Agent {
             Some(vinebank_model::ArmFault::Buckled { .. }) => faults |= fault_bits::BUCKLED,
             None => {}
         }
-        if self.estop {
+        if self.halted() {
             faults |= fault_bits::ESTOP;
         }
         if self.watchdog_tripped {
@@ -430,7 +562,7 @@ impl Agent {
             arm: self.params.arm,
             seq: self.frame_seq,
             time_s: now_s,
-            phase: if self.estop || sensors.fault.is_some() { ArmPhase::Halted } else { wire_phase(self.sequencer.phase()) },
+            phase: if self.halted() || sensors.fault.is_some() { ArmPhase::Halted } else { wire_phase(self.sequencer.phase()) },
             faults,
             target_apple: self.current_apple(),
             measured: tip.map_or([f64::NAN; 3], |t| [t.length_m, t.pitch_deg, t.rotation_deg]),
@@ -443,7 +575,7 @@ impl Agent {
 
     fn status(&self, now_s: f64, setpoint: &ArmPose, sensors: &vinebank_model::ArmSensors) -> ArmStatus {
         let tip = self.controller.measured_tip().unwrap_or(ArmPose::straight(sensors.length_m));
-        let phase = if self.estop || sensors.fault.is_some() { ArmPhase::Halted } else { wire_phase(self.sequencer.phase()) };
+        let phase = if self.halted() || sensors.fault.is_some() { ArmPhase::Halted } else { wire_phase(self.sequencer.phase()) };
         ArmStatus {
             arm: self.params.arm,
             time_s: now_s,
@@ -517,6 +649,9 @@ mod tests {
             state_period_s: 0.02,
             heartbeat_period_s: 0.5,
             coordinator_watchdog_s: 2.0,
+            limits: safety_limits(&c),
+            epoch_us: 0,
+            starts: 1,
         });
         let plant = Plant::new(c.plant_params(&mount), 0.3, c.operating_pressure_pa(), 9);
         (agent, PlantDriver(plant, ArmCommand::relaxed(c.operating_pressure_pa())))
@@ -543,7 +678,15 @@ mod tests {
     const APPLE_WORLD: [f64; 3] = [0.1, 1.35, 1.75];
 
     fn assignment(apple: u32) -> Message {
-        Message::Assignment(Assignment { arm: ARM, apple: AppleId(apple), apple_world_m: APPLE_WORLD })
+        assignment_from(apple, 1, StopLatch::NEVER)
+    }
+
+    fn assignment_from(apple: u32, epoch: u64, stop: StopLatch) -> Message {
+        Message::Assignment(Assignment { arm: ARM, apple: AppleId(apple), apple_world_m: APPLE_WORLD, epoch, stop })
+    }
+
+    fn estop(engaged: bool, issued_s: f64) -> Message {
+        Message::EmergencyStop(EmergencyStop { engaged, reason: "test".into(), issued_s })
     }
 
     #[test]
@@ -598,7 +741,7 @@ mod tests {
         let mut t = 0.0;
         agent.handle(t, &assignment(1));
         run(&mut agent, &mut d, &mut t, 1.0);
-        agent.handle(t, &Message::EmergencyStop(EmergencyStop { engaged: true, reason: "test".into() }));
+        agent.handle(t, &estop(true, 1.0));
         let msgs = run(&mut agent, &mut d, &mut t, 0.05);
         assert_eq!(agent.last_command().rope_speed_mps, 0.0);
         assert!(msgs.iter().any(|m| matches!(m, Message::ArmStatus(s) if s.phase == ArmPhase::Halted)));
@@ -610,18 +753,112 @@ mod tests {
         agent.handle(t, &assignment(2));
         let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
         assert_eq!(r[0].result, PickResult::Failed("emergency stop engaged".into()));
+        // A release issued before the stop (late, or from a skewed tool) changes nothing.
+        agent.handle(t, &estop(false, 0.5));
+        assert!(agent.halted(), "the stop latched");
+        // The release: the pick, not holding its fruit yet, is given up (the
+        // apple may have moved meanwhile) and reported; the arm works again.
+        agent.handle(t, &estop(false, 3.0));
+        assert!(!agent.halted());
+        let r = reports(&run(&mut agent, &mut d, &mut t, 15.0));
+        assert_eq!(r.len(), 1, "{r:?}");
+        assert_eq!((r[0].apple, r[0].result.clone()), (AppleId(1), PickResult::Failed("aborted".into())), "{r:?}");
+        assert_eq!(agent.phase(), PickPhase::Idle);
+    }
+
+    #[test]
+    fn a_stopped_arm_holding_its_fruit_keeps_pressure_and_grip_and_finishes_the_pick_after_release() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &assignment(7));
+        let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
+        d.0.place_fruit(Fruit::on_tree(target, 0.2));
+        while agent.phase() != PickPhase::Detach && t < 20.0 {
+            run(&mut agent, &mut d, &mut t, 0.01);
+        }
+        assert_eq!(agent.phase(), PickPhase::Detach);
+        let before = *agent.last_command();
+        agent.handle(t, &estop(true, 100.0));
+        let (length, msgs) = (d.0.state().length_m, run(&mut agent, &mut d, &mut t, 30.0));
+        let held = *agent.last_command();
+        assert!(held.gripper_closed && before.gripper_closed, "the gripper stays closed: no drop");
+        assert_eq!(held.pressure_setpoint_pa, before.pressure_setpoint_pa, "the pressure is kept: no vent");
+        assert_eq!(held.rope_speed_mps, 0.0);
+        assert!((d.0.state().length_m - length).abs() < 0.01, "it held position for 30 s");
+        assert!(reports(&msgs).is_empty(), "no phase timed out during the stop: {:?}", reports(&msgs));
+        assert_eq!(agent.phase(), PickPhase::Detach);
+        agent.handle(t, &estop(false, 101.0));
+        let r = reports(&run(&mut agent, &mut d, &mut t, 20.0));
+        assert_eq!(r.len(), 1, "{r:?}");
+        assert_eq!(r[0].result, PickResult::Picked, "the held fruit reaches the catcher after the release");
+        assert!(r[0].cycle_s < 20.0, "the stop is not counted in the cycle: {}", r[0].cycle_s);
+    }
+
+    #[test]
+    fn an_agent_learns_a_stop_in_force_from_the_coordinator_and_never_starts_under_it() {
+        // Started after the stop was engaged: it never heard the stop message itself.
+        let (mut agent, mut d) = setup();
+        assert_eq!(agent.stop_latch(), None);
+        let report = agent.status_report(0.0, LoopTiming::default());
+        assert!(report.faults.iter().any(|f| f.contains("not known")), "{report:?}");
+        let engaged = StopLatch { engaged: true, issued_s: 5.0 };
+        agent.handle(0.0, &assignment_from(1, 1, engaged));
+        let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
+        assert_eq!(r[0].result, PickResult::Failed("emergency stop engaged".into()));
+        assert!(agent.halted() && agent.current_apple().is_none());
+        // A coordinator heartbeat carries the latch too; an older latch does not release it.
+        let mut t = 0.0;
+        agent.handle(t, &Message::Heartbeat(Heartbeat { stop: Some(StopLatch::NEVER), ..heartbeat_of_epoch(t, 1) }));
+        assert!(agent.halted());
+        let msgs = run(&mut agent, &mut d, &mut t, 0.6);
+        let beat = msgs.into_iter().find_map(|m| if let Message::Heartbeat(h) = m { Some(h) } else { None });
+        assert_eq!(beat.and_then(|h| h.stop), Some(engaged), "its own heartbeats pass the latch on");
+    }
+
+    #[test]
+    fn an_assignment_from_an_older_coordinator_or_with_a_nonsense_apple_is_refused_and_counted() {
+        let (mut agent, _) = setup();
+        agent.handle(0.0, &Message::Heartbeat(heartbeat_of_epoch(0.0, 20)));
+        agent.handle(0.0, &assignment_from(1, 19, StopLatch::NEVER));
+        let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
+        assert!(matches!(&r[0].result, PickResult::Failed(why) if why.contains("epoch 19")), "{r:?}");
+        let nan = Assignment { arm: ARM, apple: AppleId(2), apple_world_m: [f64::NAN, 1.0, 1.0], epoch: 20, stop: StopLatch::NEVER };
+        agent.handle(0.0, &Message::Assignment(nan));
+        let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
+        assert!(matches!(&r[0].result, PickResult::Failed(why) if why.contains("not finite")), "{r:?}");
+        assert_eq!(agent.current_apple(), None);
+        assert_eq!(agent.status_report(0.0, LoopTiming::default()).refused_assignments, 2);
+        agent.handle(0.0, &assignment_from(3, 20, StopLatch::NEVER));
+        assert_eq!(agent.current_apple(), Some(AppleId(3)), "the current coordinator's work is taken");
+    }
+
+    #[test]
+    fn a_normal_pick_needs_no_correction_from_the_limits() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &assignment(7));
+        let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
+        d.0.place_fruit(Fruit::on_tree(target, 0.2));
+        let r = reports(&run(&mut agent, &mut d, &mut t, 20.0));
+        assert_eq!(r[0].result, PickResult::Picked);
+        assert_eq!(agent.limit_faults(), 0, "{:?}", agent.status_report(t, LoopTiming::default()).faults);
     }
 
     #[test]
     fn messages_for_other_arms_are_ignored() {
         let (mut agent, _) = setup();
-        agent.handle(0.0, &Message::Assignment(Assignment { arm: ArmId(9), apple: AppleId(1), apple_world_m: APPLE_WORLD }));
+        let other = Assignment { arm: ArmId(9), apple: AppleId(1), apple_world_m: APPLE_WORLD, epoch: 1, stop: StopLatch::NEVER };
+        agent.handle(0.0, &Message::Assignment(other));
         assert_eq!(agent.current_apple(), None);
         assert_eq!(agent.drain_outbox().count(), 0);
     }
 
     fn coordinator_heartbeat(t: f64) -> Message {
-        Message::Heartbeat(Heartbeat { arm: None, seq: 1, time_s: t })
+        Message::Heartbeat(heartbeat_of_epoch(t, 1))
+    }
+
+    fn heartbeat_of_epoch(t: f64, epoch: u64) -> Heartbeat {
+        Heartbeat { arm: None, seq: 1, time_s: t, epoch, starts: 1, stop: Some(StopLatch::NEVER) }
     }
 
     #[test]

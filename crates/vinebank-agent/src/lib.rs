@@ -6,6 +6,8 @@
 
 mod agent;
 mod driver;
+pub mod limits;
 
-pub use agent::{Agent, AgentParams};
+pub use agent::{Agent, AgentParams, safety_limits};
 pub use driver::ArmDriver;
+pub use limits::{LimitBreach, SafetyLimits};

@@ -136,6 +136,15 @@ pub struct CoordinatorSettings {
     /// Interference rule: two picks at once need targets this far apart
     /// (and straight reaches half of it), m; 0 turns the rule off.
     pub interference_clearance_m: f64,
+    /// An arm whose clock is further than this from the coordinator's (as
+    /// its heartbeats show) is not planned with, ms. Absent: 50 ms (2.5 cm
+    /// of platform travel at 0.5 m/s, half the grasp radius).
+    #[serde(default = "default_max_clock_offset_ms")]
+    pub max_clock_offset_ms: f64,
+}
+
+fn default_max_clock_offset_ms() -> f64 {
+    50.0
 }
 
 /// The planning policies `[coordinator] policy` and `--policy` accept
@@ -285,6 +294,7 @@ impl BankConfig {
             format!("unknown policy {:?}: one of {}", co.policy, POLICY_NAMES.join(", "))
         });
         c.within("coordinator.interference_clearance_m", co.interference_clearance_m, 0.0, 5.0);
+        c.positive("coordinator.max_clock_offset_ms", co.max_clock_offset_ms);
         let d = &raw.deploy;
         c.within("deploy.coordinator_watchdog_s", d.coordinator_watchdog_s, 0.05, 3600.0);
         c.within("deploy.status_period_s", d.status_period_s, 0.001, 60.0);

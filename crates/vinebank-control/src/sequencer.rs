@@ -351,6 +351,23 @@ impl PickSequencer {
         }
     }
 
+    /// Takes up again after standing still for `paused_s` (an emergency
+    /// stop froze it): every phase clock moves on by the pause, so no
+    /// timeout counts it and the phase times leave it out.
+    pub fn resume_after(&mut self, paused_s: f64) {
+        if !paused_s.is_finite() || paused_s <= 0.0 {
+            return;
+        }
+        self.phase_started_s += paused_s;
+        self.attempt_started_s += paused_s;
+        if let Some(t) = self.release_opened_s.as_mut() {
+            *t += paused_s;
+        }
+        if let Some(t) = self.regrasp_until_s.as_mut() {
+            *t += paused_s;
+        }
+    }
+
     fn enter(&mut self, phase: PickPhase, now_s: f64) {
         self.phases.add(self.phase, now_s - self.phase_started_s);
         self.phase = phase;

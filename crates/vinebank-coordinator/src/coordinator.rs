@@ -23,7 +23,7 @@ use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
 use vinebank_msg::{
     AppleEntry, AppleId, ArmEvent, ArmId, ArmPhase, ArmQueue, Assignment, Cancel, CoordinatorStatusReport, Detections, Heartbeat, Message,
-    PHASE_NAMES, PickReport, PickResult, PlatformCommand,
+    PHASE_NAMES, PickReport, PickResult, PlatformCommand, StopLatch,
 };
 
 /// Where an apple is in its life.
@@ -174,7 +174,37 @@ pub struct ArmSlot {
     pub bound_ratio_min: f64,
     /// Grasp attempts over all its picks.
     pub grasp_attempts: u32,
+    /// How many times its agent's process has started, as its heartbeats
+    /// say (0 before the first heartbeat).
+    pub starts: u32,
+    /// Its heartbeats' stamps against their arrival, newest last, s: the
+    /// clock offset plus each one's delay.
+    offset_samples_s: VecDeque<f64>,
+    /// Why the planner leaves it out (`None`: it does not).
+    pub excluded: Option<String>,
     busy_since_s: Option<f64>,
+}
+
+/// Heartbeats the clock-offset estimate looks back over.
+const OFFSET_SAMPLES: usize = 16;
+
+impl ArmSlot {
+    /// Its clock's offset from the coordinator's, s: the smallest of its
+    /// recent heartbeats' `stamp - arrival` against the coordinator clock
+    /// (the least delayed heartbeat bounds the offset best), negated so that
+    /// a positive offset is an agent clock ahead. `None` before a heartbeat.
+    #[must_use]
+    pub fn clock_offset_s(&self) -> Option<f64> {
+        // arrival - stamp = delay - offset, smallest at the least delay.
+        self.offset_samples_s.iter().copied().reduce(f64::min).map(|d| -d)
+    }
+
+    /// Alive, not halted and not left out: it may be given work and counts
+    /// for the windows it can reach.
+    #[must_use]
+    pub fn workable(&self) -> bool {
+        self.alive && self.phase != ArmPhase::Halted && self.excluded.is_none()
+    }
 }
 
 /// A detection waiting for its windows.
@@ -213,6 +243,18 @@ pub struct CoordinatorParams {
     /// Interference rule: concurrent targets at least this far apart, reaches
     /// half of it (`None`: no rule), m.
     pub interference_clearance_m: Option<f64>,
+    /// This coordinator's epoch: its start, us since the Unix epoch. Every
+    /// assignment carries it; agents refuse older ones.
+    pub epoch_us: u64,
+    /// How many times the coordinator's process has started.
+    pub starts: u32,
+    /// How long after its first tick the coordinator waits for the arms'
+    /// heartbeats (and the emergency-stop latch they carry) before it plans
+    /// without the silent ones, s.
+    pub stop_learn_s: f64,
+    /// An arm whose clock is further than this from the coordinator's is
+    /// not planned with (reach windows hang on odometry time), s.
+    pub max_clock_offset_s: f64,
 }
 
 /// How many queued detections the simulation takes in before each tick
@@ -239,6 +281,10 @@ impl CoordinatorParams {
             replan_distance_m: co.replan_distance_m,
             stop_spacing_m: (bank.platform.mode == vinebank_config::PlatformMode::StopAndGo).then_some(bank.platform.stop_spacing_m),
             interference_clearance_m: Some(co.interference_clearance_m),
+            epoch_us: 0,
+            starts: 1,
+            stop_learn_s: 2.5 * bank.heartbeat_period_s,
+            max_clock_offset_s: co.max_clock_offset_ms * 1e-3,
         }
     }
 }
@@ -314,6 +360,12 @@ pub struct Coordinator {
     /// left out of the candidates until the platform moves on.
     not_holdable: BTreeSet<(ArmId, AppleId)>,
     not_holdable_at_x_m: f64,
+    /// The newest emergency-stop latch heard (stop messages, the arms' heartbeats).
+    stop_heard: Option<StopLatch>,
+    /// Whether the latch is known: every arm was heard, or `stop_learn_s` passed.
+    stop_known: bool,
+    /// The first tick, s.
+    started_s: Option<f64>,
 }
 
 impl Coordinator {
@@ -343,6 +395,9 @@ impl Coordinator {
                         bound_ratio_sum: 0.0,
                         bound_ratio_min: f64::INFINITY,
                         grasp_attempts: 0,
+                        starts: 0,
+                        offset_samples_s: VecDeque::new(),
+                        excluded: None,
                         busy_since_s: None,
                     },
                 )
@@ -372,6 +427,9 @@ impl Coordinator {
             stop_next_ordered_x_m: None,
             not_holdable: BTreeSet::new(),
             not_holdable_at_x_m: f64::NAN,
+            stop_heard: None,
+            stop_known: false,
+            started_s: None,
         }
     }
 
@@ -465,12 +523,13 @@ impl Coordinator {
                     self.stats.malformed += 1;
                 }
             }
-            Message::Heartbeat(_)
-            | Message::Assignment(_)
-            | Message::Cancel(_)
-            | Message::EmergencyStop(_)
-            | Message::AppleTruth(_)
-            | Message::PlatformCommand(_) => {}
+            Message::Heartbeat(h) => {
+                if let Some(arm) = h.arm {
+                    self.arm_heartbeat(now_s, arm, h);
+                }
+            }
+            Message::EmergencyStop(e) => self.learn_stop(e.latch()),
+            Message::Assignment(_) | Message::Cancel(_) | Message::AppleTruth(_) | Message::PlatformCommand(_) => {}
         }
     }
 
@@ -504,6 +563,61 @@ impl Coordinator {
         }
         self.stats.adopted += 1;
         self.dirty = true;
+    }
+
+    /// The emergency-stop latch the coordinator knows: `None` while it is
+    /// still learning it from the arms' heartbeats.
+    #[must_use]
+    pub fn stop_latch(&self) -> Option<StopLatch> {
+        self.stop_known.then(|| self.stop_heard.unwrap_or(StopLatch::NEVER))
+    }
+
+    /// Whether a stop is in force, or not known yet: no work is given out.
+    fn stop_holds(&self) -> bool {
+        self.stop_latch().is_none_or(|l| l.engaged)
+    }
+
+    fn learn_stop(&mut self, heard: StopLatch) {
+        let was = self.stop_holds();
+        self.stop_heard = Some(self.stop_heard.map_or(heard, |l| l.merge(heard)));
+        if was != self.stop_holds() {
+            self.dirty = true;
+        }
+    }
+
+    /// An arm's heartbeat: its start count, its clock offset, the stop latch it knows.
+    fn arm_heartbeat(&mut self, now_s: f64, arm: ArmId, h: &vinebank_msg::Heartbeat) {
+        let limit_s = self.params.max_clock_offset_s;
+        let Some(slot) = self.arms.get_mut(&arm) else {
+            self.stats.malformed += 1;
+            return;
+        };
+        slot.starts = h.starts;
+        if h.time_s.is_finite() {
+            if slot.offset_samples_s.len() >= OFFSET_SAMPLES {
+                slot.offset_samples_s.pop_front();
+            }
+            slot.offset_samples_s.push_back(now_s - h.time_s);
+        }
+        let excluded = match slot.clock_offset_s() {
+            Some(off) if off.abs() > limit_s => Some(format!(
+                "clock offset {:+.0} ms from the coordinator's exceeds the {:.0} ms limit (reach windows depend on shared time): fix the host's clock sync",
+                off * 1e3,
+                limit_s * 1e3
+            )),
+            _ => None,
+        };
+        if excluded != slot.excluded {
+            slot.excluded = excluded;
+            self.dirty = true;
+        }
+        if let Some(l) = h.stop {
+            self.learn_stop(l);
+        }
+        if !self.stop_known && self.arms.values().all(|s| s.starts > 0) {
+            self.stop_known = true;
+            self.dirty = true;
+        }
     }
 
     /// An arm's liveliness changed.
@@ -675,10 +789,22 @@ impl Coordinator {
     /// Re-plans if anything changed, expires apples whose windows passed,
     /// and queues assignments, platform commands and heartbeats.
     pub fn tick(&mut self, now_s: f64) {
+        let started_s = *self.started_s.get_or_insert(now_s);
+        if !self.stop_known && now_s - started_s >= self.params.stop_learn_s {
+            self.stop_known = true;
+            self.dirty = true;
+        }
         if now_s >= self.next_heartbeat_s {
             self.next_heartbeat_s = now_s + self.params.heartbeat_period_s;
             self.heartbeat_seq += 1;
-            self.outbox.push(Message::Heartbeat(Heartbeat { arm: None, seq: self.heartbeat_seq, time_s: now_s }));
+            self.outbox.push(Message::Heartbeat(Heartbeat {
+                arm: None,
+                seq: self.heartbeat_seq,
+                time_s: now_s,
+                epoch: self.params.epoch_us,
+                starts: self.params.starts,
+                stop: self.stop_latch(),
+            }));
             // Repeat a standing leave order (a lost message must not strand the platform).
             if let Some(stop_x) = self.leave_ordered_at_x_m
                 && self.platform_speed_mps.abs() < 1e-9
@@ -689,7 +815,8 @@ impl Coordinator {
             }
         }
         let x = self.platform_x_m(now_s);
-        if !self.dirty && (x - self.planned_at_x_m).abs() < self.params.replan_distance_m {
+        if self.stop_holds() || (!self.dirty && (x - self.planned_at_x_m).abs() < self.params.replan_distance_m) {
+            // (Under a stop, or before its latch is known, no work is given out.)
             return;
         }
         self.dirty = false;
@@ -706,10 +833,8 @@ impl Coordinator {
         // not say so yet.)
         let leaving = self.leave_ordered_at_x_m.is_some_and(|stop| (stop - x).abs() < STOP_MATCH_M);
         let stop_left = if leaving { 0.0 } else { (self.stop_left_s - (now_s - self.odometry_time_s).max(0.0)).max(0.0) };
-        let free: Vec<ArmId> =
-            self.arms.values().filter(|s| s.alive && s.apple.is_none() && s.phase != ArmPhase::Halted).map(|s| s.reach.arm).collect();
-        let workable: BTreeSet<ArmId> =
-            self.arms.values().filter(|s| s.alive && s.phase != ArmPhase::Halted).map(|s| s.reach.arm).collect();
+        let free: Vec<ArmId> = self.arms.values().filter(|s| s.workable() && s.apple.is_none()).map(|s| s.reach.arm).collect();
+        let workable: BTreeSet<ArmId> = self.arms.values().filter(|s| s.workable()).map(|s| s.reach.arm).collect();
         let mut candidates = Vec::new();
         for &arm in &free {
             let Some(slot) = self.arms.get(&arm) else { continue };
@@ -797,7 +922,8 @@ impl Coordinator {
             slot.busy_since_s = Some(now_s);
         }
         self.stats.assignments += 1;
-        self.outbox.push(Message::Assignment(Assignment { arm, apple, apple_world_m: world.into() }));
+        let stop = self.stop_latch().unwrap_or(StopLatch::NEVER);
+        self.outbox.push(Message::Assignment(Assignment { arm, apple, apple_world_m: world.into(), epoch: self.params.epoch_us, stop }));
     }
 
     /// The interference rule against every pick running now, with the
@@ -946,7 +1072,10 @@ impl Coordinator {
             return false;
         }
         let x = self.platform_x_m(now_s);
-        let workable = |arm: ArmId| self.arms.get(&arm).is_some_and(|s| s.alive && s.phase != ArmPhase::Halted);
+        if self.stop_holds() {
+            return false; // stopped, not finished
+        }
+        let workable = |arm: ArmId| self.arms.get(&arm).is_some_and(ArmSlot::workable);
         // The same test `tick` applies when parked: in the window, with the margin left.
         let margin = self.params.min_window_left_m;
         let (lo, hi) = self.bank_apple_x_range_m(x);
@@ -991,6 +1120,9 @@ impl Coordinator {
                     phase: s.phase,
                     queue: s.apple.into_iter().collect(),
                     picks: s.picks,
+                    starts: s.starts,
+                    clock_offset_ms: s.clock_offset_s().map(|o| o * 1e3),
+                    excluded: s.excluded.clone(),
                 })
                 .collect(),
             arm_events: self.arm_events.clone(),
@@ -1007,6 +1139,11 @@ impl Coordinator {
             phase_means_s: self.phase_means_s(),
             mean_cycle_bound_ratio: self.mean_cycle_bound_ratio(),
             apples_pending: self.pending.len(),
+            stop: self.stop_latch(),
+            epoch_us: self.params.epoch_us,
+            starts: self.params.starts,
+            wire_version: vinebank_msg::WIRE_VERSION,
+            foreign_versions: BTreeMap::new(),
         }
     }
 
@@ -1090,6 +1227,10 @@ mod tests {
             replan_distance_m: 0.01,
             stop_spacing_m: Some(0.45),
             interference_clearance_m: None,
+            epoch_us: 7,
+            starts: 1,
+            stop_learn_s: 0.0,
+            max_clock_offset_s: 0.05,
         };
         let mut c = Coordinator::new(params, Box::new(GreedySoonest));
         for &(id, _) in arms {
@@ -1431,5 +1572,103 @@ mod tests {
         c.arm_alive(4.0, ArmId(0), true);
         let ev: Vec<(bool, f64)> = c.arm_events().iter().map(|e| (e.alive, e.time_s)).collect();
         assert_eq!(ev, vec![(true, 0.0), (false, 3.0), (true, 4.0)], "one event per change");
+    }
+
+    fn arm_beat(arm: u16, time_s: f64, stop: Option<StopLatch>) -> Message {
+        Message::Heartbeat(Heartbeat { arm: Some(ArmId(arm)), seq: 1, time_s, epoch: 3, starts: 2, stop })
+    }
+
+    fn stop_message(engaged: bool, issued_s: f64) -> Message {
+        Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged, reason: "test".into(), issued_s })
+    }
+
+    fn beats(c: &mut Coordinator) -> Vec<Heartbeat> {
+        c.drain_outbox().filter_map(|m| if let Message::Heartbeat(h) = m { Some(h) } else { None }).collect()
+    }
+
+    #[test]
+    fn under_an_emergency_stop_no_work_is_given_out_and_the_harvest_is_not_finished() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        c.handle(0.0, &stop_message(true, 10.0));
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.1);
+        let out: Vec<Message> = c.drain_outbox().collect();
+        assert!(!out.iter().any(|m| matches!(m, Message::Assignment(_))), "{out:?}");
+        let beat = out.iter().find_map(|m| if let Message::Heartbeat(h) = m { Some(h.clone()) } else { None }).expect("a heartbeat");
+        assert_eq!(beat.stop, Some(StopLatch { engaged: true, issued_s: 10.0 }), "the latch goes out with every heartbeat");
+        assert_eq!((beat.epoch, beat.starts), (7, 1));
+        c.handle(0.1, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.1, x_m: 0.0, speed_mps: 0.0, stop_left_s: f64::INFINITY }));
+        assert!(!c.harvest_finished(0.2), "stopped is not finished");
+        // An arm that missed the release and still reports the old stop does not re-engage it.
+        c.handle(0.3, &stop_message(false, 11.0));
+        c.handle(0.3, &arm_beat(0, 0.3, Some(StopLatch { engaged: true, issued_s: 10.0 })));
+        c.tick(0.4);
+        let a = assignments(&mut c);
+        assert_eq!(a.len(), 1, "work again after the release");
+        assert_eq!((a[0].epoch, a[0].stop), (7, StopLatch { engaged: false, issued_s: 11.0 }), "assignments carry epoch and latch");
+    }
+
+    #[test]
+    fn a_new_coordinator_learns_a_stop_in_force_from_the_arms_before_it_gives_out_work() {
+        let params = CoordinatorParams { stop_learn_s: 1.25, ..coordinator(&[(0, 0.0), (1, 1.1)]).params.clone() };
+        let mut c = Coordinator::new(params, Box::new(GreedySoonest));
+        c.arm_alive(0.0, ArmId(0), true);
+        c.arm_alive(0.0, ArmId(1), true);
+        c.handle(0.0, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: 60.0 }));
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.0);
+        assert_eq!(beats(&mut c)[0].stop, None, "it does not claim to know the latch before it heard the arms");
+        assert_eq!(c.status_report(0.0).stop, None);
+        // Arm 0 (started before the coordinator) knows the stop that is in force.
+        c.handle(0.2, &arm_beat(0, 0.2, Some(StopLatch { engaged: true, issued_s: 5.0 })));
+        c.tick(0.3);
+        assert!(assignments(&mut c).is_empty(), "still learning: arm 1 not heard");
+        // Arm 1 was restarted after the stop and knows nothing: the bank is still stopped.
+        c.handle(0.6, &arm_beat(1, 0.6, None));
+        c.tick(0.6);
+        assert_eq!(c.stop_latch(), Some(StopLatch { engaged: true, issued_s: 5.0 }));
+        assert!(assignments(&mut c).is_empty(), "no work under the stop it learnt");
+        c.handle(0.7, &stop_message(false, 6.0));
+        c.tick(0.7);
+        assert_eq!(assignments(&mut c).len(), 1);
+    }
+
+    #[test]
+    fn without_the_arms_the_latch_is_taken_as_never_stopped_once_the_learning_time_passed() {
+        let params = CoordinatorParams { stop_learn_s: 1.25, ..coordinator(&[(0, 0.0)]).params.clone() };
+        let mut c = Coordinator::new(params, Box::new(GreedySoonest));
+        c.tick(0.0);
+        c.tick(1.0);
+        assert_eq!(c.stop_latch(), None);
+        c.tick(1.3);
+        assert_eq!(c.stop_latch(), Some(StopLatch::NEVER));
+    }
+
+    #[test]
+    fn an_arm_whose_clock_is_off_gets_no_work_and_the_status_says_why() {
+        let mut c = coordinator(&[(0, 0.0), (1, 0.3)]);
+        // Arm 0's clock runs 200 ms ahead; arm 1's 3 ms (its heartbeats 1-4 ms late).
+        for (k, delay) in [0.004, 0.001, 0.003].iter().enumerate() {
+            let sent = 0.5 * k as f64;
+            c.handle(sent + delay, &arm_beat(0, sent + 0.2, Some(StopLatch::NEVER)));
+            c.handle(sent + delay, &arm_beat(1, sent + 0.003, Some(StopLatch::NEVER)));
+        }
+        let r = c.status_report(1.1);
+        let arm = |id: u16| r.arms.iter().find(|a| a.arm == ArmId(id)).cloned().expect("arm");
+        let off0 = arm(0).clock_offset_ms.expect("estimated");
+        assert!((off0 - 199.0).abs() < 0.5, "offset less the smallest delay: {off0}");
+        assert!(arm(0).excluded.as_deref().is_some_and(|w| w.contains("clock offset") && w.contains("50 ms")), "{:?}", arm(0));
+        assert!(arm(1).excluded.is_none() && arm(1).clock_offset_ms.is_some_and(|o| o.abs() < 5.0), "{:?}", arm(1));
+        assert_eq!(arm(0).starts, 2, "the start count its heartbeats carry");
+        detect(&mut c, 1, [0.15, 1.3, 1.6]);
+        c.tick(1.2);
+        let a = assignments(&mut c);
+        assert_eq!(a.iter().map(|a| a.arm).collect::<Vec<_>>(), vec![ArmId(1)], "only the arm with a good clock: {a:?}");
+        // Its clock is fixed: the next heartbeats bring it back (the window forgets the old stamps).
+        for k in 0..OFFSET_SAMPLES {
+            let t = 2.0 + 0.5 * k as f64;
+            c.handle(t + 0.001, &arm_beat(0, t, Some(StopLatch::NEVER)));
+        }
+        assert!(c.arms().find(|s| s.reach.arm == ArmId(0)).is_some_and(|s| s.excluded.is_none()));
     }
 }

@@ -167,6 +167,8 @@ mod tests {
                 DetectedApple { apple: AppleId(2), position_platform_m: [40.0, 9.0, 9.0], diameter_m: 0.08 },
             ],
         };
+        // (Started at 0: by 1.5 s it has waited out the arms' stop latch.)
+        c.tick(0.0);
         c.handle(1.0, &Message::Detections(d));
         c.take_in_detections(usize::MAX);
         c.tick(1.5);

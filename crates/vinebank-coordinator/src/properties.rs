@@ -95,6 +95,10 @@ fn play(s: &Scene) -> Result<usize, String> {
         replan_distance_m: 0.01,
         stop_spacing_m: s.stop_and_go.then_some(STOP_SPACING_M),
         interference_clearance_m: s.clearance_m,
+        epoch_us: 1,
+        starts: 1,
+        stop_learn_s: 0.0,
+        max_clock_offset_s: 0.05,
     };
     let policy = policy_by_name(s.policy).map_err(|e| e.to_string())?;
     let mut c = Coordinator::new(params, policy);

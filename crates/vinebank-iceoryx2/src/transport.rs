@@ -610,11 +610,39 @@ fn open_bus<S: Service>(node: &Node<S>, settings: &BusSettings, class: BusClass)
     Ok(Bus { factory, publisher, subscriber: None, buffer, seq: 0, check: SeqCheck::default(), sample_len })
 }
 
+/// Emergency stops for the control loop: an endpoint of its own on the
+/// bus, subscribed to the stop alone, polled by the control thread every
+/// period (iceoryx2 has no callbacks; the runner's endpoint is not touched).
+struct Iceoryx2EstopTap<S: Service> {
+    endpoint: Iceoryx2Transport<S>,
+    sub: SubscriptionId,
+    rx: Vec<vinebank_transport::Received>,
+}
+
+impl<S: Service + 'static> vinebank_transport::EstopTap for Iceoryx2EstopTap<S>
+where
+    Iceoryx2Transport<S>: Send + Transport,
+{
+    fn poll(&mut self, out: &mut Vec<Vec<u8>>) -> Result<(), TransportError> {
+        self.rx.clear();
+        self.endpoint.poll(self.sub, &mut self.rx)?;
+        out.extend(self.rx.drain(..).map(|r| r.payload));
+        Ok(())
+    }
+}
+
 impl<S: Service + 'static> Transport for Iceoryx2Transport<S>
 where
     Notifier<S>: Send,
     crate::FramePublisher<S>: Send,
+    Self: Send,
 {
+    fn estop_tap(&mut self) -> Result<Option<Box<dyn vinebank_transport::EstopTap>>, TransportError> {
+        let mut endpoint = Self::open(&self.settings).map_err(|e| err("estop tap", e))?;
+        let sub = endpoint.subscribe(TopicFilter::all(vinebank_msg::TopicKind::Estop))?;
+        Ok(Some(Box::new(Iceoryx2EstopTap { endpoint, sub, rx: Vec::new() })))
+    }
+
     fn state_frame_sink(
         &mut self,
         arm: vinebank_msg::ArmId,
@@ -842,6 +870,7 @@ impl FixedStatusServer {
     where
         Notifier<S>: Send,
         crate::FramePublisher<S>: Send,
+        Iceoryx2Transport<S>: Send,
     {
         let answers: Arc<Mutex<BTreeMap<Peer, Vec<u8>>>> = Arc::default();
         let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));

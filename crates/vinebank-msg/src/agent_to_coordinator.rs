@@ -135,6 +135,11 @@ impl PickReport {
 }
 
 /// Alive signal, from an agent (`arm` set) or the coordinator (`arm` empty).
+///
+/// It also carries what every participant must agree on: the sender's
+/// epoch (a new one per start) and start count, and the emergency-stop
+/// latch it knows. Its `time_s` against its arrival is how the coordinator
+/// estimates an agent's clock offset.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Heartbeat {
     /// The arm, or `None` for the coordinator.
@@ -143,4 +148,10 @@ pub struct Heartbeat {
     pub seq: u64,
     /// Sender's time, s.
     pub time_s: f64,
+    /// The sender's epoch: its start time, us since the Unix epoch.
+    pub epoch: u64,
+    /// How many times this process has started (1 on the first start).
+    pub starts: u32,
+    /// The emergency-stop latch the sender knows (`None`: it does not know yet).
+    pub stop: Option<crate::coordinator_to_agent::StopLatch>,
 }

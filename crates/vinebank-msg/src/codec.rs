@@ -12,7 +12,9 @@ use serde::Serialize;
 /// The wire version this build speaks.
 /// Version 2: `PickReport` carries phase durations, grasp attempts and the pick's bound.
 /// Version 3: `PlatformCommand` says where to stop next.
-pub const WIRE_VERSION: u16 = 3;
+/// Version 4: heartbeats carry epoch, start count and the stop latch;
+/// assignments the coordinator's epoch; stops the time they were issued.
+pub const WIRE_VERSION: u16 = 4;
 
 /// Why bytes did not decode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -188,6 +190,11 @@ mod tests {
             phase_means_s: std::collections::BTreeMap::from([("aim".to_owned(), 0.4)]),
             mean_cycle_bound_ratio: 1.3,
             apples_pending: 0,
+            stop: Some(crate::StopLatch { engaged: true, issued_s: 3.5 }),
+            epoch_us: 1_700_000_000_000_000,
+            starts: 2,
+            wire_version: WIRE_VERSION,
+            foreign_versions: std::collections::BTreeMap::from([(2, 5)]),
         }
     }
 
@@ -219,10 +226,16 @@ mod tests {
                 grasp_attempts: 2,
                 bound_s: 4.2,
             }),
-            Message::Heartbeat(Heartbeat { arm: None, seq: 7, time_s: 0.2 }),
-            Message::Assignment(Assignment { arm: ArmId(0), apple: AppleId(9), apple_world_m: [3.0, 1.2, 1.7] }),
+            Message::Heartbeat(Heartbeat { arm: None, seq: 7, time_s: 0.2, epoch: 12, starts: 2, stop: Some(crate::StopLatch::NEVER) }),
+            Message::Assignment(Assignment {
+                arm: ArmId(0),
+                apple: AppleId(9),
+                apple_world_m: [3.0, 1.2, 1.7],
+                epoch: 12,
+                stop: crate::StopLatch::NEVER,
+            }),
             Message::Cancel(Cancel { arm: ArmId(0), apple: AppleId(9) }),
-            Message::EmergencyStop(EmergencyStop { engaged: true, reason: "operator".into() }),
+            Message::EmergencyStop(EmergencyStop { engaged: true, reason: "operator".into(), issued_s: 1.5 }),
             Message::Detections(Detections {
                 time_s: 2.0,
                 platform_x_m: 1.0,

@@ -28,7 +28,7 @@ pub mod topic;
 pub use agent_to_coordinator::{ArmPhase, ArmStatus, Heartbeat, PHASE_NAMES, PickReport, PickResult};
 pub use agent_to_local::{STATE_FRAME_VERSION, StateFrame, fault_bits, phase_number, phase_of_number};
 pub use codec::{DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, encode, schema_of, status_from_json, status_to_json};
-pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop};
+pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop, StopLatch};
 pub use coordinator_to_platform::PlatformCommand;
 pub use ids::{AppleId, ArmId};
 pub use scene_to_agent::{AppleTruth, TrueApple};

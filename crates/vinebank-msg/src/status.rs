@@ -4,6 +4,7 @@
 //! They are plain serde types; [`crate::codec`] turns them into JSON.
 
 use crate::agent_to_coordinator::ArmPhase;
+use crate::coordinator_to_agent::StopLatch;
 use crate::ids::{AppleId, ArmId};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -51,6 +52,33 @@ pub struct ArmStatusReport {
     pub estop_since_s: Option<f64>,
     /// Control-loop timing.
     pub timing: LoopTiming,
+    /// The emergency-stop latch the agent knows (`None`: not learnt yet, no work taken).
+    #[serde(default)]
+    pub stop: Option<StopLatch>,
+    /// Commands its limits corrected before they reached the arm.
+    #[serde(default)]
+    pub limit_faults: u64,
+    /// Assignments refused as nonsense (not finite, from an older coordinator).
+    #[serde(default)]
+    pub refused_assignments: u64,
+    /// How many times this agent's process has started.
+    #[serde(default)]
+    pub starts: u32,
+    /// Its epoch: its start, us since the Unix epoch.
+    #[serde(default)]
+    pub epoch_us: u64,
+    /// The wire version it speaks.
+    #[serde(default)]
+    pub wire_version: u16,
+    /// Messages that did not decode (counted and dropped).
+    #[serde(default)]
+    pub malformed_messages: u64,
+    /// Messages heard in other wire versions, by version.
+    #[serde(default)]
+    pub foreign_versions: BTreeMap<u16, u64>,
+    /// The agent's process id (0 in the simulation).
+    #[serde(default)]
+    pub pid: u32,
 }
 
 /// One apple in the coordinator's book.
@@ -84,6 +112,17 @@ pub struct ArmQueue {
     pub queue: Vec<AppleId>,
     /// Picks it reported.
     pub picks: u32,
+    /// How many times its agent's process has started, as its heartbeats say (0: none heard).
+    #[serde(default)]
+    pub starts: u32,
+    /// Its clock's offset from the coordinator's, estimated from its
+    /// heartbeats (their stamp against their arrival: the offset plus the
+    /// smallest delay seen), ms; `None` before the first heartbeat.
+    #[serde(default)]
+    pub clock_offset_ms: Option<f64>,
+    /// Why the planner leaves it out, if it does (clock skew, ...).
+    #[serde(default)]
+    pub excluded: Option<String>,
 }
 
 /// An arm appearing or going away, as the coordinator saw it.
@@ -140,4 +179,20 @@ pub struct CoordinatorStatusReport {
     /// being searched (a burst of detections enters the book over a while).
     #[serde(default)]
     pub apples_pending: usize,
+    /// The emergency-stop latch the coordinator knows (`None` while it
+    /// is still learning it from the arms).
+    #[serde(default)]
+    pub stop: Option<StopLatch>,
+    /// Its epoch: its start, us since the Unix epoch (assignments carry it).
+    #[serde(default)]
+    pub epoch_us: u64,
+    /// How many times the coordinator's process has started.
+    #[serde(default)]
+    pub starts: u32,
+    /// The wire version it speaks.
+    #[serde(default)]
+    pub wire_version: u16,
+    /// Messages heard in other wire versions, by version.
+    #[serde(default)]
+    pub foreign_versions: BTreeMap<u16, u64>,
 }

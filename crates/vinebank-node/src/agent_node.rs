@@ -4,16 +4,23 @@
 //! The control thread touches nothing but two channels, the agent core and
 //! the driver: a slow or blocked network never delays a control period.
 //! Incoming messages are drained at the start of every period, so an
-//! emergency stop that reached the process is obeyed in the next period.
+//! emergency stop that reached the process is obeyed in the next period;
+//! the control thread also reads the stop itself, every period, from the
+//! transport's [`EstopTap`] (straight from Zenoh's callback, or its own
+//! iceoryx2 subscriber), so a stop never waits behind the network thread.
+//! The status JSON is built on the network thread, not the control thread.
+//!
+//! [`EstopTap`]: vinebank_transport::EstopTap
 
 use crate::NodeError;
 use crate::clock::{StopFlag, wall_now_s};
+use crate::process::ProcessInfo;
 use crate::timing::{Histogram, PeriodStats};
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::{Duration, Instant};
 use vinebank_agent::{Agent, AgentParams};
 use vinebank_config::BankConfig;
-use vinebank_msg::{ArmId, LoopTiming, Message, status_to_json};
+use vinebank_msg::{ArmId, ArmStatusReport, LoopTiming, Message, status_to_json};
 use vinebank_pump::{AgentPump, publish_all};
 use vinebank_sim::{SimArmDriver, deliver_to_arm};
 use vinebank_transport::{Peer, StateFrameSink, Transport};
@@ -44,20 +51,28 @@ enum ToControl {
 
 enum FromControl {
     Publish(Message),
-    Status(Vec<u8>),
+    Status(Box<ArmStatusReport>),
 }
 
 /// Runs arm `arm` of `bank` with the simulated driver until `stop` is set.
 /// The caller's thread runs the network; the control loop gets its own.
-pub fn run_agent<T: Transport>(
+pub fn run_agent<T: Transport>(transport: T, bank: &BankConfig, arm: u16, seed: u64, stop: &StopFlag) -> Result<AgentSummary, NodeError> {
+    run_agent_as(transport, bank, arm, seed, stop, &ProcessInfo::default())
+}
+
+/// [`run_agent`] as the process `info` names (epoch, start count, notices).
+pub fn run_agent_as<T: Transport>(
     mut transport: T,
     bank: &BankConfig,
     arm: u16,
     seed: u64,
     stop: &StopFlag,
+    info: &ProcessInfo,
 ) -> Result<AgentSummary, NodeError> {
     let entry = bank.arm(arm).ok_or(NodeError::NoSuchArm(arm))?.clone();
-    let params = AgentParams::for_bank_arm(bank, &entry);
+    let mut params = AgentParams::for_bank_arm(bank, &entry);
+    params.epoch_us = info.epoch_us;
+    params.starts = info.starts;
     let period_s = entry.config.control_period_s();
     let status_period_s = bank.deploy.status_period_s;
     let want_realtime = bank.deploy.realtime_control;
@@ -71,6 +86,7 @@ pub fn run_agent<T: Transport>(
     // Full-rate frames go from the control thread straight to the transport
     // (on iceoryx2: into shared memory), never through the network thread.
     let frames = transport.state_frame_sink(id)?;
+    let estops = transport.estop_tap()?;
     let control_stop = stop.clone();
     let driver_seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(u64::from(arm) + 1);
     let driver = SimArmDriver::new(&entry, driver_seed);
@@ -87,6 +103,7 @@ pub fn run_agent<T: Transport>(
                 &control_tx,
                 waker.as_deref(),
                 frames,
+                estops,
                 &control_stop,
             );
             (agent, stats, realtime)
@@ -102,10 +119,18 @@ pub fn run_agent<T: Transport>(
             malformed += pump.intake(&mut transport, &mut |m| {
                 let _ = to_control.send(ToControl::Message(m));
             })?;
+            for notice in pump.versions().take_notices() {
+                (info.say)(&format!("agent {}: arm {arm}: {notice}", std::process::id()));
+            }
             while let Ok(out) = from_control.try_recv() {
                 match out {
                     FromControl::Publish(m) => publish_all(&mut transport, [m])?,
-                    FromControl::Status(json) => transport.serve_status(Peer::Arm(id), json)?,
+                    FromControl::Status(mut report) => {
+                        report.malformed_messages = malformed;
+                        report.pid = std::process::id();
+                        report.foreign_versions.clone_from(pump.versions().counts());
+                        transport.serve_status(Peer::Arm(id), status_to_json(&report))?;
+                    }
                 }
             }
         }
@@ -151,8 +176,10 @@ fn control_loop(
     outbox: &Sender<FromControl>,
     wake: Option<&(dyn Fn() + Send + Sync)>,
     mut frames: Option<Box<dyn StateFrameSink>>,
+    mut estops: Option<Box<dyn vinebank_transport::EstopTap>>,
     stop: &StopFlag,
 ) -> (Agent, PeriodStats) {
+    let mut stop_payloads: Vec<Vec<u8>> = Vec::new();
     let period = Duration::from_secs_f64(period_s);
     let mut stats = PeriodStats::new(period_s);
     let start = Instant::now();
@@ -179,6 +206,19 @@ fn control_loop(
         stats.tick(tick);
         let now_s = wall_start_s + tick.duration_since(start).as_secs_f64();
 
+        // The stop first, straight from the transport; a broken tap leaves
+        // the network thread's copy of every stop, one hop later.
+        if let Some(tap) = estops.as_mut() {
+            stop_payloads.clear();
+            if tap.poll(&mut stop_payloads).is_err() {
+                estops = None;
+            }
+            for bytes in &stop_payloads {
+                if let Ok(m @ Message::EmergencyStop(_)) = vinebank_msg::decode(bytes) {
+                    agent.handle(now_s, &m);
+                }
+            }
+        }
         while let Ok(ToControl::Message(m)) = inbox.try_recv() {
             deliver_to_arm(&mut agent, &mut driver, now_s, &m);
         }
@@ -203,7 +243,7 @@ fn control_loop(
         if now_s >= next_status_s {
             next_status_s = now_s + status_period_s;
             sent = true;
-            let _ = outbox.send(FromControl::Status(status_to_json(&agent.status_report(now_s, stats.snapshot()))));
+            let _ = outbox.send(FromControl::Status(Box::new(agent.status_report(now_s, stats.snapshot()))));
         }
         if sent && let Some(w) = wake {
             w();

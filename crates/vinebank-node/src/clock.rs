@@ -8,10 +8,18 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
-/// Seconds since the Unix epoch.
+/// The environment variable that shifts this process's clock by so many
+/// seconds: how the fault tests give a process a skewed clock (as a host
+/// without clock sync would have). Unset or not a number: no shift.
+pub const CLOCK_OFFSET_ENV: &str = "VINEBANK_CLOCK_OFFSET_S";
+
+/// Seconds since the Unix epoch (shifted by [`CLOCK_OFFSET_ENV`] if set).
 #[must_use]
 pub fn wall_now_s() -> f64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
+    static OFFSET_S: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+    let offset = *OFFSET_S
+        .get_or_init(|| std::env::var(CLOCK_OFFSET_ENV).ok().and_then(|v| v.parse::<f64>().ok()).filter(|v| v.is_finite()).unwrap_or(0.0));
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64()) + offset
 }
 
 /// Set once to stop a node (by a signal handler, a test, or `vinebank up`).

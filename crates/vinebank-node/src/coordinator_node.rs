@@ -12,6 +12,7 @@
 
 use crate::NodeError;
 use crate::clock::{StopFlag, wall_now_s};
+use crate::process::ProcessInfo;
 use crate::timing::Samples;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
@@ -34,7 +35,7 @@ pub struct CoordinatorSummary {
 
 /// Runs the coordinator of `bank` until `stop` is set.
 pub fn run_coordinator<T: Transport>(transport: T, bank: &BankConfig, stop: &StopFlag) -> Result<CoordinatorSummary, NodeError> {
-    run_coordinator_with(transport, bank, stop, &mut |_| {})
+    run_coordinator_with(transport, bank, stop, &ProcessInfo::default(), &mut |_| {})
 }
 
 /// The harvest log of `core` for `bank`'s row.
@@ -42,24 +43,30 @@ fn harvest_rows(core: &Coordinator, bank: &BankConfig) -> Vec<HarvestRow> {
     vinebank_coordinator::harvest_log::harvest_rows(core, &bank.orchard.trunks_x_m(), bank.orchard.tree_spacing_m)
 }
 
-/// [`run_coordinator`], handing the harvest log to `on_finished` each time
+/// [`run_coordinator`] as the process `info` names (its epoch goes into
+/// every assignment), handing the harvest log to `on_finished` each time
 /// the harvest finishes and the book is closed (so that a grower's record
 /// exists before the process is stopped, or killed).
 pub fn run_coordinator_with<T: Transport>(
     mut transport: T,
     bank: &BankConfig,
     stop: &StopFlag,
+    info: &ProcessInfo,
     on_finished: &mut dyn FnMut(&[HarvestRow]),
 ) -> Result<CoordinatorSummary, NodeError> {
-    let mut core = Coordinator::for_bank(bank)?;
+    let mut params = vinebank_coordinator::CoordinatorParams::for_bank(bank);
+    params.epoch_us = info.epoch_us;
+    params.starts = info.starts;
+    let mut core = Coordinator::new(params, vinebank_coordinator::policy::policy_by_name(&bank.coordinator.policy)?);
     let mut pump = CoordinatorPump::open(&mut transport)?;
 
     let period = Duration::from_secs_f64(bank.coordinator.period_s);
     let mut replan_us = Samples::new(4096);
     let mut next_tick = Instant::now();
     let mut closed = false;
-    let status = |core: &Coordinator, replan: &Samples, now_s: f64| {
+    let status = |core: &Coordinator, replan: &Samples, versions: &vinebank_pump::ForeignVersions, now_s: f64| {
         let mut s = core.status_report(now_s);
+        s.foreign_versions.clone_from(versions.counts());
         s.replan_p50_us = replan.quantile(0.5);
         s.replan_max_us = replan.max();
         s.replan_last_us = replan.last();
@@ -70,6 +77,9 @@ pub fn run_coordinator_with<T: Transport>(
         transport.wait(left)?;
         let now_s = wall_now_s();
         pump.intake(&mut transport, &mut core, now_s, &mut |_| {})?;
+        for notice in pump.versions().take_notices() {
+            (info.say)(&format!("coordinator {}: {notice}", std::process::id()));
+        }
         if Instant::now() >= next_tick {
             next_tick += period;
             if next_tick < Instant::now() {
@@ -91,7 +101,8 @@ pub fn run_coordinator_with<T: Transport>(
         }
         closed = finished;
         pump.publish_outbox(&mut transport, &mut core)?;
-        transport.answer_status_queries(Peer::Coordinator, &mut || status_to_json(&status(&core, &replan_us, wall_now_s())))?;
+        let versions = pump.versions().clone();
+        transport.answer_status_queries(Peer::Coordinator, &mut || status_to_json(&status(&core, &replan_us, &versions, wall_now_s())))?;
         // Spare time before the next tick: windows of queued detections.
         while core.pending_detections() > 0 && Instant::now() < next_tick {
             core.take_in_detections(1);
@@ -100,5 +111,6 @@ pub fn run_coordinator_with<T: Transport>(
     let now_s = wall_now_s();
     let _ = transport.undeclare_alive(Peer::Coordinator);
     let harvest = harvest_rows(&core, bank);
-    Ok(CoordinatorSummary { status: status(&core, &replan_us, now_s), replan_us: replan_us.window().to_vec(), harvest })
+    let versions = pump.versions().clone();
+    Ok(CoordinatorSummary { status: status(&core, &replan_us, &versions, now_s), replan_us: replan_us.window().to_vec(), harvest })
 }

@@ -20,16 +20,18 @@ pub mod agent_node;
 pub mod clock;
 pub mod coordinator_node;
 pub mod gateway_node;
+pub mod process;
 pub mod scene_node;
 pub mod timing;
 
 /// Received bytes to messages (the pumps' decoding, re-exported for the view's recorder).
 pub use vinebank_pump::inbound;
 
-pub use agent_node::{AgentSummary, run_agent};
+pub use agent_node::{AgentSummary, run_agent, run_agent_as};
 pub use clock::{StopFlag, wall_now_s};
 pub use coordinator_node::{CoordinatorSummary, run_coordinator, run_coordinator_with};
 pub use gateway_node::{GatewaySummary, run_gateway};
+pub use process::ProcessInfo;
 pub use scene_node::{SceneReport, run_scene};
 
 /// What stops a node.

@@ -32,7 +32,7 @@ mod tests {
         let on = |kind| Received { topic: Topic::bank(kind), payload: json.clone(), format: PayloadFormat::Json };
         assert!(matches!(decode_received(&on(TopicKind::Detections)), Ok(Incoming::JsonDetections(a)) if a.len() == 1));
         assert!(decode_received(&on(TopicKind::Estop)).is_err());
-        let stop = Message::EmergencyStop(EmergencyStop { engaged: true, reason: "x".into() });
+        let stop = Message::EmergencyStop(EmergencyStop { engaged: true, reason: "x".into(), issued_s: 1.0 });
         let r = Received::postcard(Topic::bank(TopicKind::Estop), encode(&stop));
         assert_eq!(decode_received(&r), Ok(Incoming::Message(stop)));
         assert!(decode_received(&Received::postcard(Topic::bank(TopicKind::Estop), vec![9, 9, 9])).is_err());

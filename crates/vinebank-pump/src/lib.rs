@@ -16,8 +16,10 @@
 //!   sits above this crate, so the pump hands arrivals to a closure).
 
 pub mod inbound;
+pub mod versions;
 
 pub use inbound::{Incoming, decode_received};
+pub use versions::ForeignVersions;
 
 use vinebank_agent::Agent;
 use vinebank_coordinator::Coordinator;
@@ -35,18 +37,24 @@ pub fn publish_all(transport: &mut dyn Transport, messages: impl IntoIterator<It
     Ok(())
 }
 
-/// Polls every subscription and hands each arrival, decoded, to `take`.
+/// Polls every subscription and hands each arrival, decoded, to `take`;
+/// a message in another wire version goes to `versions` instead (it is
+/// not malformed: its sender speaks another version, which is said once).
 fn drain(
     transport: &mut dyn Transport,
     subs: &[SubscriptionId],
     rx: &mut Vec<Received>,
+    versions: &mut ForeignVersions,
     take: &mut dyn FnMut(Result<Incoming, vinebank_msg::DecodeError>),
 ) -> Result<(), TransportError> {
     for &sub in subs {
         rx.clear();
         transport.poll(sub, rx)?;
         for r in rx.iter() {
-            take(decode_received(r));
+            match decode_received(r) {
+                Err(vinebank_msg::DecodeError::UnknownVersion { found }) => versions.note(found),
+                decoded => take(decoded),
+            }
         }
     }
     Ok(())
@@ -58,22 +66,34 @@ pub struct CoordinatorPump {
     subs: Vec<SubscriptionId>,
     rx: Vec<Received>,
     events: Vec<LivelinessEvent>,
+    versions: ForeignVersions,
 }
 
 impl CoordinatorPump {
-    /// Subscribes to what a coordinator hears (arm state, outcomes,
-    /// detections, odometry), watches liveliness and declares the coordinator alive.
+    /// Subscribes to what a coordinator hears (arm state, outcomes and
+    /// heartbeats, detections, odometry, the emergency stop), watches
+    /// liveliness and declares the coordinator alive.
     ///
     /// # Errors
     /// [`TransportError`] from the transport.
     pub fn open(transport: &mut dyn Transport) -> Result<Self, TransportError> {
-        let subs = [TopicKind::ArmState, TopicKind::ArmOutcome, TopicKind::Detections, TopicKind::Platform]
-            .into_iter()
-            .map(|k| transport.subscribe(TopicFilter::all(k)))
-            .collect::<Result<_, _>>()?;
+        let kinds = [
+            TopicKind::ArmState,
+            TopicKind::ArmOutcome,
+            TopicKind::ArmHeartbeat,
+            TopicKind::Detections,
+            TopicKind::Platform,
+            TopicKind::Estop,
+        ];
+        let subs = kinds.into_iter().map(|k| transport.subscribe(TopicFilter::all(k))).collect::<Result<_, _>>()?;
         transport.watch_liveliness()?;
         transport.declare_alive(Peer::Coordinator)?;
-        Ok(Self { subs, rx: Vec::new(), events: Vec::new() })
+        Ok(Self { subs, rx: Vec::new(), events: Vec::new(), versions: ForeignVersions::default() })
+    }
+
+    /// Messages heard in other wire versions.
+    pub fn versions(&mut self) -> &mut ForeignVersions {
+        &mut self.versions
     }
 
     /// Hands everything waiting to the core at `now_s`: messages (JSON
@@ -92,7 +112,7 @@ impl CoordinatorPump {
         seen: &mut dyn FnMut(&Message),
     ) -> Result<u64, TransportError> {
         let mut malformed = 0;
-        drain(transport, &self.subs, &mut self.rx, &mut |arrival| match arrival {
+        drain(transport, &self.subs, &mut self.rx, &mut self.versions, &mut |arrival| match arrival {
             Ok(Incoming::Message(m)) => {
                 seen(&m);
                 core.handle(now_s, &m);
@@ -134,6 +154,7 @@ pub struct AgentPump {
     arm: ArmId,
     subs: Vec<SubscriptionId>,
     rx: Vec<Received>,
+    versions: ForeignVersions,
 }
 
 impl AgentPump {
@@ -155,7 +176,12 @@ impl AgentPump {
         .map(|f| transport.subscribe(f))
         .collect::<Result<_, _>>()?;
         transport.declare_alive(Peer::Arm(arm))?;
-        Ok(Self { arm, subs, rx: Vec::new() })
+        Ok(Self { arm, subs, rx: Vec::new(), versions: ForeignVersions::default() })
+    }
+
+    /// Messages heard in other wire versions.
+    pub fn versions(&mut self) -> &mut ForeignVersions {
+        &mut self.versions
     }
 
     /// The arm.
@@ -172,7 +198,7 @@ impl AgentPump {
     /// [`TransportError`] from the transport.
     pub fn intake(&mut self, transport: &mut dyn Transport, deliver: &mut dyn FnMut(Message)) -> Result<u64, TransportError> {
         let mut malformed = 0;
-        drain(transport, &self.subs, &mut self.rx, &mut |arrival| match arrival {
+        drain(transport, &self.subs, &mut self.rx, &mut self.versions, &mut |arrival| match arrival {
             Ok(Incoming::Message(m)) => deliver(m),
             Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
         })?;
@@ -195,6 +221,7 @@ impl AgentPump {
 pub struct ScenePump {
     subs: Vec<SubscriptionId>,
     rx: Vec<Received>,
+    versions: ForeignVersions,
 }
 
 impl ScenePump {
@@ -207,7 +234,12 @@ impl ScenePump {
             .into_iter()
             .map(|k| transport.subscribe(TopicFilter::all(k)))
             .collect::<Result<_, _>>()?;
-        Ok(Self { subs, rx: Vec::new() })
+        Ok(Self { subs, rx: Vec::new(), versions: ForeignVersions::default() })
+    }
+
+    /// Messages heard in other wire versions.
+    pub fn versions(&mut self) -> &mut ForeignVersions {
+        &mut self.versions
     }
 
     /// Hands every arrival, decoded (or the error), to `deliver`.
@@ -219,7 +251,7 @@ impl ScenePump {
         transport: &mut dyn Transport,
         deliver: &mut dyn FnMut(Result<Incoming, vinebank_msg::DecodeError>),
     ) -> Result<(), TransportError> {
-        drain(transport, &self.subs, &mut self.rx, deliver)
+        drain(transport, &self.subs, &mut self.rx, &mut self.versions, deliver)
     }
 }
 
@@ -235,9 +267,12 @@ mod tests {
         let mut agent_end = bus.endpoint();
         let mut other = bus.endpoint();
         let mut pump = AgentPump::open(&mut agent_end, ArmId(2)).unwrap();
-        let stop = Message::EmergencyStop(EmergencyStop { engaged: true, reason: "test".into() });
+        let stop = Message::EmergencyStop(EmergencyStop { engaged: true, reason: "test".into(), issued_s: 1.0 });
         publish_all(&mut other, [stop.clone()]).unwrap();
-        other.publish(&Topic::arm(TopicKind::ArmAssignment, ArmId(2)), &[1, 2, 3]).unwrap();
+        let garbage = [u8::try_from(vinebank_msg::WIRE_VERSION).unwrap(), 0xff, 0xff, 0xff];
+        other.publish(&Topic::arm(TopicKind::ArmAssignment, ArmId(2)), &garbage).unwrap();
+        // A message of another release: not malformed, counted by version.
+        other.publish(&Topic::arm(TopicKind::ArmAssignment, ArmId(2)), &[2, 3, 0]).unwrap();
         // Another arm's assignment is not for this pump.
         other.publish(&Topic::arm(TopicKind::ArmAssignment, ArmId(3)), &[1, 2, 3]).unwrap();
         other.publish_as(&Topic::bank(TopicKind::Estop), b"{}", PayloadFormat::Json).unwrap();
@@ -245,5 +280,7 @@ mod tests {
         let malformed = pump.intake(&mut agent_end, &mut |m| got.push(m)).unwrap();
         assert_eq!(got, vec![stop]);
         assert_eq!(malformed, 2, "garbage on its assignment key and JSON on the stop");
+        assert_eq!(pump.versions().counts().get(&2), Some(&1), "the version-2 message");
+        assert_eq!(pump.versions().take_notices().len(), 1);
     }
 }

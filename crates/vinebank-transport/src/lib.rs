@@ -101,8 +101,31 @@ pub trait StateFrameSink: Send {
     fn send(&mut self, frame: &vinebank_msg::StateFrame) -> Result<(), TransportError>;
 }
 
+/// Emergency stops for an agent's control loop itself: it reads them on
+/// the control thread every period, so a stop never waits behind the
+/// runner's network thread (Zenoh: fed straight from the subscriber's
+/// callback; iceoryx2: a subscriber of the control thread's own).
+pub trait EstopTap: Send {
+    /// Moves the codec-encoded stop messages that arrived since the last
+    /// call into `out`; never blocks.
+    ///
+    /// # Errors
+    /// [`TransportError`] if the tap broke.
+    fn poll(&mut self, out: &mut Vec<Vec<u8>>) -> Result<(), TransportError>;
+}
+
 /// Publish, subscribe, liveliness and status queries: all the cores' runners need.
 pub trait Transport {
+    /// A second way in for emergency stops, for a control loop to read
+    /// itself (see [`EstopTap`]); the default is none (the in-process bus
+    /// delivers on the caller's thread anyway).
+    ///
+    /// # Errors
+    /// [`TransportError`] if the transport should give one but cannot.
+    fn estop_tap(&mut self) -> Result<Option<Box<dyn EstopTap>>, TransportError> {
+        Ok(None)
+    }
+
     /// A sink for `arm`'s full-rate state frames, if this transport carries
     /// them (only same-host transports do; the default is none).
     ///

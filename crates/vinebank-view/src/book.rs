@@ -578,7 +578,13 @@ mod tests {
         assert_eq!(a.world_m, [2.5, 1.2, 1.5]);
         assert_eq!(a.look, AppleLook::Unassigned);
         assert!(b.take_apples_changed());
-        b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(1), apple_world_m: [2.5, 1.2, 1.5] });
+        b.assignment(&Assignment {
+            arm: ArmId(0),
+            apple: AppleId(1),
+            apple_world_m: [2.5, 1.2, 1.5],
+            epoch: 1,
+            stop: vinebank_msg::StopLatch::NEVER,
+        });
         b.detections(&detections());
         assert_eq!(b.apple(AppleId(1)).unwrap().look, AppleLook::Assigned, "a re-announcement must not reset a state");
         assert_eq!(b.apples_by_look()[..2], [1, 1]);
@@ -589,7 +595,13 @@ mod tests {
         let mut b = ViewBook::new([ArmId(0), ArmId(1)]);
         b.detections(&detections());
         b.take_apples_changed();
-        b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(1), apple_world_m: [2.5, 1.2, 1.5] });
+        b.assignment(&Assignment {
+            arm: ArmId(0),
+            apple: AppleId(1),
+            apple_world_m: [2.5, 1.2, 1.5],
+            epoch: 1,
+            stop: vinebank_msg::StopLatch::NEVER,
+        });
         let report = |apple, result| PickReport {
             arm: ArmId(0),
             apple: AppleId(apple),
@@ -602,7 +614,13 @@ mod tests {
             bound_s: 0.0,
         };
         b.pick_report(&report(1, PickResult::Picked));
-        b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(2), apple_world_m: [1.5, 1.3, 2.0] });
+        b.assignment(&Assignment {
+            arm: ArmId(0),
+            apple: AppleId(2),
+            apple_world_m: [1.5, 1.3, 2.0],
+            epoch: 1,
+            stop: vinebank_msg::StopLatch::NEVER,
+        });
         b.pick_report(&report(2, PickResult::Missed("grasp failed".into())));
         let a = b.apple(AppleId(1)).unwrap();
         assert_eq!((a.look, a.arm), (AppleLook::Picked, Some(ArmId(0))));
@@ -622,7 +640,13 @@ mod tests {
     fn reports_count_only_from_the_assigned_arm_and_a_stale_status_never_reverts() {
         let mut b = ViewBook::new([ArmId(0), ArmId(1)]);
         b.detections(&detections());
-        b.assignment(&Assignment { arm: ArmId(1), apple: AppleId(1), apple_world_m: [2.5, 1.2, 1.5] });
+        b.assignment(&Assignment {
+            arm: ArmId(1),
+            apple: AppleId(1),
+            apple_world_m: [2.5, 1.2, 1.5],
+            epoch: 1,
+            stop: vinebank_msg::StopLatch::NEVER,
+        });
         let late = PickReport {
             arm: ArmId(0),
             apple: AppleId(1),
@@ -640,7 +664,13 @@ mod tests {
         assert!(b.take_events().is_empty());
         b.pick_report(&PickReport { arm: ArmId(1), result: PickResult::Picked, ..late });
         // A status taken before the pick (apple 1 still assigned, apple 2 unassigned but known assigned here) changes nothing.
-        b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(2), apple_world_m: [1.5, 1.3, 2.0] });
+        b.assignment(&Assignment {
+            arm: ArmId(0),
+            apple: AppleId(2),
+            apple_world_m: [1.5, 1.3, 2.0],
+            epoch: 1,
+            stop: vinebank_msg::StopLatch::NEVER,
+        });
         let mut s = vinebank_coordinator::Coordinator::new(
             vinebank_coordinator::CoordinatorParams::for_bank(&vinebank_config::BankConfig::embedded_default()),
             Box::new(vinebank_coordinator::GreedySoonest),
@@ -675,12 +705,24 @@ mod tests {
     fn a_failed_pick_returns_the_apple_and_a_cancel_only_frees_its_own_arm() {
         let mut b = ViewBook::new([ArmId(0), ArmId(1)]);
         b.detections(&detections());
-        b.assignment(&Assignment { arm: ArmId(1), apple: AppleId(2), apple_world_m: [1.5, 1.3, 2.0] });
+        b.assignment(&Assignment {
+            arm: ArmId(1),
+            apple: AppleId(2),
+            apple_world_m: [1.5, 1.3, 2.0],
+            epoch: 1,
+            stop: vinebank_msg::StopLatch::NEVER,
+        });
         b.cancel(&Cancel { arm: ArmId(0), apple: AppleId(2) });
         assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Assigned);
         b.cancel(&Cancel { arm: ArmId(1), apple: AppleId(2) });
         assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Unassigned);
-        b.assignment(&Assignment { arm: ArmId(1), apple: AppleId(2), apple_world_m: [1.5, 1.3, 2.0] });
+        b.assignment(&Assignment {
+            arm: ArmId(1),
+            apple: AppleId(2),
+            apple_world_m: [1.5, 1.3, 2.0],
+            epoch: 1,
+            stop: vinebank_msg::StopLatch::NEVER,
+        });
         b.pick_report(&PickReport {
             arm: ArmId(1),
             apple: AppleId(2),
@@ -733,7 +775,13 @@ mod tests {
     fn an_apples_story_runs_from_detection_to_one_outcome_with_the_picks_phases() {
         let mut b = ViewBook::new([ArmId(0)]);
         b.detections(&detections());
-        b.assignment(&Assignment { arm: ArmId(0), apple: AppleId(1), apple_world_m: [2.5, 1.2, 1.5] });
+        b.assignment(&Assignment {
+            arm: ArmId(0),
+            apple: AppleId(1),
+            apple_world_m: [2.5, 1.2, 1.5],
+            epoch: 1,
+            stop: vinebank_msg::StopLatch::NEVER,
+        });
         b.pick_report(&PickReport {
             arm: ArmId(0),
             apple: AppleId(1),

@@ -838,7 +838,13 @@ mod tests {
         book.arm_status(&s);
         view.frame(0.2, &mut book).unwrap();
         assert_eq!(view.stats().bodies, 1, "an arm that did not move is not redrawn");
-        book.assignment(&Assignment { arm, apple: AppleId(5), apple_world_m: [-0.5, 1.3, 1.4] });
+        book.assignment(&Assignment {
+            arm,
+            apple: AppleId(5),
+            apple_world_m: [-0.5, 1.3, 1.4],
+            epoch: 1,
+            stop: vinebank_msg::StopLatch::NEVER,
+        });
         s.time_s = 0.3;
         s.phase = ArmPhase::Extend;
         s.apple = Some(AppleId(5));

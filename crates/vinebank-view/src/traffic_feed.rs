@@ -108,7 +108,13 @@ mod tests {
             platform_x_m: 1.0,
             apples: vec![DetectedApple { apple: AppleId(4), position_platform_m: [0.2, 1.2, 1.4], diameter_m: 0.075 }],
         }));
-        f.message(&Message::Assignment(Assignment { arm: ArmId(1), apple: AppleId(4), apple_world_m: [1.2, 1.2, 1.4] }));
+        f.message(&Message::Assignment(Assignment {
+            arm: ArmId(1),
+            apple: AppleId(4),
+            apple_world_m: [1.2, 1.2, 1.4],
+            epoch: 1,
+            stop: vinebank_msg::StopLatch::NEVER,
+        }));
         f.message(&Message::PickReport(PickReport {
             arm: ArmId(1),
             apple: AppleId(4),

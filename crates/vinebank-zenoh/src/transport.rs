@@ -287,7 +287,35 @@ fn format_of(encoding: &Encoding) -> PayloadFormat {
     if text.starts_with("application/json") { PayloadFormat::Json } else { PayloadFormat::Postcard }
 }
 
+/// Emergency stops straight from Zenoh's callback to the control loop: the
+/// callback copies the payload into a channel the control thread drains
+/// every period; the runner's inbox and thread are not on the way.
+struct ZenohEstopTap {
+    rx: std::sync::mpsc::Receiver<Vec<u8>>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl vinebank_transport::EstopTap for ZenohEstopTap {
+    fn poll(&mut self, out: &mut Vec<Vec<u8>>) -> Result<(), TransportError> {
+        out.extend(self.rx.try_iter());
+        Ok(())
+    }
+}
+
 impl Transport for ZenohTransport {
+    fn estop_tap(&mut self) -> Result<Option<Box<dyn vinebank_transport::EstopTap>>, TransportError> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let sub = self
+            .session
+            .declare_subscriber(Topic::bank(TopicKind::Estop).key_expr(&self.bank))
+            .callback(move |sample| {
+                let _ = tx.send(sample.payload().to_bytes().into_owned());
+            })
+            .wait()
+            .map_err(other)?;
+        Ok(Some(Box::new(ZenohEstopTap { rx, _sub: sub })))
+    }
+
     fn publish_as(&mut self, topic: &Topic, payload: &[u8], format: PayloadFormat) -> Result<(), TransportError> {
         let encoding = self.encoding(payload, format);
         let publisher = self.publisher(topic)?;

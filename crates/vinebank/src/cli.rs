@@ -194,6 +194,13 @@ pub struct UpArgs {
     /// Pass to the coordinator: write the harvest log (CSV) here at exit, and a per-tree summary beside it.
     #[arg(long, value_name = "FILE")]
     pub harvest_log: Option<PathBuf>,
+    /// Stop every process when one dies (without it, a dead process is restarted).
+    #[arg(long)]
+    pub no_restart: bool,
+    /// Restarts of one process before `up` gives it up (an agent then stays
+    /// down and the other arms go on; any other process then stops the bank).
+    #[arg(long, default_value_t = 5)]
+    pub restart_limit: u32,
 }
 
 /// `vinebank status ...`

@@ -101,15 +101,18 @@ pub fn agent(args: &AgentArgs, arm_config: Option<&Path>) -> Result<()> {
         bail!("bank {} has no arm {} (its arms: {ids:?})", bank.name, args.arm);
     }
     let stop = stop_on_signals()?;
+    let info = vinebank_node::ProcessInfo::started(&bank.name, &format!("agent-{}", args.arm));
     say!(
-        "agent {}: arm {} of bank {} up ({} Hz control, {})",
+        "agent {}: arm {} of bank {} up ({} Hz control, {}; start {}, wire version {})",
         std::process::id(),
         args.arm,
         bank.name,
         control_rate_hz(&bank, args.arm),
-        transport_name(&bank)
+        transport_name(&bank),
+        info.starts,
+        vinebank_msg::WIRE_VERSION
     );
-    let s = with_local_transport!(&bank, |t| vinebank_node::run_agent(t, &bank, args.arm, args.seed, &stop)?);
+    let s = with_local_transport!(&bank, |t| vinebank_node::run_agent_as(t, &bank, args.arm, args.seed, &stop, &info)?);
     say!(
         "agent {}: arm {} stopped: {} picks; control period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us over {} periods ({} scheduling); {} overruns; {} malformed",
         std::process::id(),
@@ -134,7 +137,17 @@ fn control_rate_hz(bank: &BankConfig, arm: u16) -> f64 {
 pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
     let stop = stop_on_signals()?;
-    say!("coordinator {}: bank {} with {} arms up ({})", std::process::id(), bank.name, bank.arms.len(), transport_name(&bank));
+    let info = vinebank_node::ProcessInfo::started(&bank.name, "coordinator");
+    say!(
+        "coordinator {}: bank {} with {} arms up ({}; start {}, epoch {}, wire version {})",
+        std::process::id(),
+        bank.name,
+        bank.arms.len(),
+        transport_name(&bank),
+        info.starts,
+        info.epoch_us,
+        vinebank_msg::WIRE_VERSION
+    );
     let pid = std::process::id();
     let mut on_finished = |rows: &[vinebank_coordinator::harvest_log::HarvestRow]| {
         if let Some(path) = &args.harvest_log {
@@ -144,7 +157,7 @@ pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>
             }
         }
     };
-    let s = with_local_transport!(&bank, |t| vinebank_node::run_coordinator_with(t, &bank, &stop, &mut on_finished)?);
+    let s = with_local_transport!(&bank, |t| vinebank_node::run_coordinator_with(t, &bank, &stop, &info, &mut on_finished)?);
     let st = &s.status;
     say!(
         "coordinator {}: stopped: apples {}; {} re-plans (p50 {:.0} us, max {:.0} us); {} malformed messages",
@@ -243,7 +256,8 @@ pub fn status(args: &StatusArgs, arm_config: Option<&Path>) -> Result<()> {
 pub fn estop(args: &EstopArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
     let mut t = open_transport(&bank)?;
-    let m = Message::EmergencyStop(EmergencyStop { engaged: !args.release, reason: args.reason.clone() });
+    let issued_s = vinebank_node::wall_now_s();
+    let m = Message::EmergencyStop(EmergencyStop { engaged: !args.release, reason: args.reason.clone(), issued_s });
     // A put before the arms' subscriptions are known here would be lost.
     let deadline = Instant::now() + Duration::from_secs(3);
     while !t.has_subscribers(&m.topic())? {
@@ -261,6 +275,24 @@ pub fn estop(args: &EstopArgs, arm_config: Option<&Path>) -> Result<()> {
 struct Node {
     name: String,
     child: Child,
+    /// Its subcommand and arguments, to start it again.
+    args: Vec<String>,
+    /// Restarts so far.
+    restarts: u32,
+    /// When it is due to be started again (it died; `None` while it runs).
+    restart_at: Option<Instant>,
+    /// Given up on: it died more often than the restart limit allows.
+    given_up: bool,
+}
+
+/// The first restart's delay; each further one doubles it, up to [`RESTART_BACKOFF_MAX`].
+const RESTART_BACKOFF: Duration = Duration::from_millis(500);
+/// The longest delay before a restart.
+const RESTART_BACKOFF_MAX: Duration = Duration::from_secs(10);
+
+/// How long `up` waits before the `n`-th restart (1-based) of a process.
+fn restart_delay(n: u32) -> Duration {
+    RESTART_BACKOFF.saturating_mul(1u32 << n.saturating_sub(1).min(10)).min(RESTART_BACKOFF_MAX)
 }
 
 /// `vinebank up`
@@ -274,15 +306,18 @@ pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
         }
     };
     let config_args: Vec<PathBuf> = args.deploy.config.iter().cloned().collect();
-    let spawn = |name: String, sub: &[String]| -> Result<Node> {
+    let start = |name: &str, sub: &[String]| -> Result<Child> {
         let mut cmd = Command::new(&exe);
         common(&mut cmd);
         cmd.args(sub);
         for c in &config_args {
             cmd.arg("--config").arg(c);
         }
-        let child = cmd.spawn().with_context(|| format!("starting {name}"))?;
-        Ok(Node { name, child })
+        cmd.spawn().with_context(|| format!("starting {name}"))
+    };
+    let spawn = |name: String, sub: &[String]| -> Result<Node> {
+        let child = start(&name, sub)?;
+        Ok(Node { name, child, args: sub.to_vec(), restarts: 0, restart_at: None, given_up: false })
     };
     let children = child_exits()?;
     let mut nodes: Vec<Node> = Vec::new();
@@ -311,7 +346,8 @@ pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
             nodes.push(spawn(format!("agent {}", a.id), &sub)?);
         }
         say!("up: {} processes for bank {}; Ctrl-C stops them all", nodes.len(), bank.name);
-        watch(&bank, &stop, &mut nodes, args.exit_when_done, &children)
+        let supervision = Supervision { restart: !args.no_restart, limit: args.restart_limit, start: &start };
+        watch(&bank, &stop, &mut nodes, args.exit_when_done, &children, &supervision)
     })();
     // Agents first (they send their last words), then scene and
     // coordinator, the router last; whoever does not stop in time is killed.
@@ -369,20 +405,65 @@ fn child_exits() -> Result<std::sync::mpsc::Receiver<()>> {
     Ok(rx)
 }
 
+/// How `up` treats a child that dies.
+struct Supervision<'a> {
+    /// Restart it (false: stop the bank, as `--no-restart` asks).
+    restart: bool,
+    /// Restarts of one process before it is given up.
+    limit: u32,
+    /// Starts a process again: its name and arguments.
+    start: &'a dyn Fn(&str, &[String]) -> Result<Child>,
+}
+
+/// A child exited: schedule its restart, or say why not.
+fn child_exited(n: &mut Node, status: std::process::ExitStatus, sup: &Supervision<'_>) -> Result<()> {
+    if !sup.restart {
+        bail!("{} exited ({status}); stopping the others", n.name);
+    }
+    if n.restarts >= sup.limit {
+        n.given_up = true;
+        if n.name.starts_with("agent") {
+            say!("up: {} exited ({status}) after {} restarts, the limit: left down; the other arms go on", n.name, n.restarts);
+            return Ok(());
+        }
+        bail!("{} exited ({status}) after {} restarts, the limit; stopping the others", n.name, n.restarts);
+    }
+    let delay = restart_delay(n.restarts + 1);
+    say!("up: {} exited ({status}); restart {} of {} in {:.1} s", n.name, n.restarts + 1, sup.limit, delay.as_secs_f64());
+    n.restart_at = Some(Instant::now() + delay);
+    Ok(())
+}
+
 fn watch(
     bank: &BankConfig,
     stop: &StopFlag,
     nodes: &mut [Node],
     exit_when_done: bool,
     children: &std::sync::mpsc::Receiver<()>,
+    sup: &Supervision<'_>,
 ) -> Result<()> {
     let mut t = open_transport(bank)?;
     let mut next_query = Instant::now();
     let mut last_print = Instant::now();
     while !stop.is_set() {
         for n in nodes.iter_mut() {
+            if n.given_up {
+                continue;
+            }
+            if let Some(at) = n.restart_at {
+                if Instant::now() >= at {
+                    n.child = (sup.start)(&n.name, &n.args)?;
+                    n.restarts += 1;
+                    n.restart_at = None;
+                    say!("up: {} restarted (pid {}, restart {} of {})", n.name, n.child.id(), n.restarts, sup.limit);
+                }
+                continue;
+            }
             if let Ok(Some(status)) = n.child.try_wait() {
-                bail!("{} exited ({status}); stopping the others", n.name);
+                if stop.is_set() {
+                    break; // a Ctrl-C reached the children too: they stop, not die
+                }
+                child_exited(n, status, sup)?;
             }
         }
         if Instant::now() >= next_query {
@@ -393,8 +474,9 @@ fn watch(
                 if last_print.elapsed() >= Duration::from_secs(5) {
                     last_print = Instant::now();
                     let alive = s.arms.iter().filter(|a| a.alive).count();
+                    let restarts: u32 = nodes.iter().map(|n| n.restarts).sum();
                     say!(
-                        "up: x {:.2} m, arms alive {alive}/{}, apples {}",
+                        "up: x {:.2} m, arms alive {alive}/{}, apples {}, restarts {restarts}",
                         s.platform_x_m,
                         s.arms.len(),
                         serde_json::to_string(&s.apples_by_state)?
@@ -418,8 +500,11 @@ const STOP_GRACE: Duration = Duration::from_secs(5);
 fn stop_group(mut group: Vec<&mut Node>) {
     use nix::sys::signal::{Signal, kill};
     use nix::unistd::Pid;
-    for n in &group {
-        if let Ok(pid) = i32::try_from(n.child.id()) {
+    for n in &mut group {
+        // (Not a child already reaped: its pid may be another process's now.)
+        if matches!(n.child.try_wait(), Ok(None))
+            && let Ok(pid) = i32::try_from(n.child.id())
+        {
             let _ = kill(Pid::from_raw(pid), Signal::SIGTERM);
         }
     }

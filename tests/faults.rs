@@ -1,0 +1,195 @@
+//! Faults, safety and mixed versions, as processes over Zenoh on loopback
+//! (each test its own router on a free port, multicast scouting off):
+//! the emergency stop's latch, a restarted agent under `vinebank up`, a
+//! skewed clock, a stale assignment, another wire version.
+//!
+//! These tests run one at a time (each is a bank on two cores).
+
+use std::os::unix::process::CommandExt;
+use std::sync::Mutex;
+use std::time::Duration;
+use vinebank_msg::{AppleId, ArmId, ArmPhase, Assignment, Message, StopLatch, Topic, TopicKind, WIRE_VERSION, encode};
+use vinebank_tests::deployment::{Deployment, signal, stop_within, wait_until};
+use vinebank_tests::vinebank_bin;
+use vinebank_transport::Transport;
+
+static ONE_BANK_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    ONE_BANK_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+const FINAL: [&str; 5] = ["picked", "missed", "failed", "unreachable", "expired"];
+
+/// `vinebank estop [--release]` against the test's bank.
+fn estop(d: &Deployment, release: bool) {
+    let mut cmd = std::process::Command::new(vinebank_bin());
+    cmd.arg("estop");
+    if release {
+        cmd.arg("--release");
+    }
+    let out = cmd.arg("--config").arg(d.config()).output().expect("run estop");
+    assert!(out.status.success(), "estop: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn the_stop_latches_an_agent_started_after_it_until_the_release() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_router();
+    d.spawn("coordinator", &["coordinator"]);
+    d.spawn("agent 0", &["agent", "--arm", "0"]);
+    wait_until(Duration::from_secs(30), "arm 0 knows the stop state", || d.arm_status(0).filter(|s| s.stop.is_some()));
+    estop(&d, false);
+    wait_until(Duration::from_secs(10), "arm 0 halted", || d.arm_status(0).filter(|s| s.phase == ArmPhase::Halted));
+    let s = wait_until(Duration::from_secs(10), "the coordinator holds the latch", || {
+        d.coordinator_status().filter(|s| s.stop.is_some_and(|l| l.engaged))
+    });
+    assert!(!s.finished, "a stopped harvest is not finished");
+    // Arm 1 starts now: it never heard the stop message, and must still not move.
+    d.spawn("agent 1", &["agent", "--arm", "1"]);
+    let st = wait_until(Duration::from_secs(30), "arm 1 learns the stop in force", || {
+        d.arm_status(1).filter(|s| s.stop.is_some_and(|l: StopLatch| l.engaged))
+    });
+    assert_eq!(st.phase, ArmPhase::Halted, "{st:?}");
+    assert!(st.faults.iter().any(|f| f.contains("emergency stop engaged")), "{st:?}");
+    estop(&d, true);
+    for arm in [0, 1] {
+        let st = wait_until(Duration::from_secs(10), "released", || d.arm_status(arm).filter(|s| s.stop.is_some_and(|l| !l.engaged)));
+        assert_ne!(st.phase, ArmPhase::Halted, "arm {arm}: {st:?}");
+        assert!(st.faults.is_empty(), "arm {arm}: {st:?}");
+    }
+    for who in ["agent 0", "agent 1", "coordinator"] {
+        assert!(d.terminate(who), "{who}\n{}", d.logs());
+    }
+}
+
+#[test]
+fn an_arm_with_a_skewed_clock_gets_no_work_and_the_coordinator_says_why() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_router();
+    d.spawn("coordinator", &["coordinator"]);
+    d.spawn("agent 0", &["agent", "--arm", "0"]);
+    d.spawn_env("agent 1", &["agent", "--arm", "1"], &[(vinebank_node::clock::CLOCK_OFFSET_ENV, "0.5")]);
+    let s = wait_until(Duration::from_secs(30), "both arms' clocks estimated", || {
+        d.coordinator_status().filter(|s| s.arms.iter().filter(|a| a.clock_offset_ms.is_some()).count() == 2)
+    });
+    let arm = |id: u16| s.arms.iter().find(|a| a.arm == ArmId(id)).cloned().expect("arm");
+    let (good, skewed) = (arm(0), arm(1));
+    println!("clock offsets: arm 0 {:?} ms, arm 1 {:?} ms", good.clock_offset_ms, skewed.clock_offset_ms);
+    let off = skewed.clock_offset_ms.expect("estimated");
+    assert!((off - 500.0).abs() < 30.0, "arm 1's 500 ms, less the loopback delay: {off} ms");
+    assert!(skewed.excluded.as_deref().is_some_and(|w| w.contains("clock offset") && w.contains("limit")), "{skewed:?}");
+    assert!(good.clock_offset_ms.is_some_and(|o| o.abs() < 20.0) && good.excluded.is_none(), "{good:?}");
+    assert!(d.terminate("coordinator"));
+}
+
+#[test]
+fn an_assignment_from_an_older_coordinator_is_never_started() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_router();
+    d.spawn("coordinator", &["coordinator"]);
+    d.spawn("agent 0", &["agent", "--arm", "0"]);
+    let epoch = wait_until(Duration::from_secs(30), "the coordinator's epoch", || d.coordinator_status().map(|s| s.epoch_us));
+    wait_until(Duration::from_secs(30), "arm 0 heard the coordinator", || d.arm_status(0).filter(|s| s.stop.is_some()));
+    // A late assignment of the coordinator before this one (a smaller epoch).
+    let topic = Topic::arm(TopicKind::ArmAssignment, ArmId(0));
+    let stale = Message::Assignment(Assignment {
+        arm: ArmId(0),
+        apple: AppleId(999),
+        apple_world_m: [0.0, 1.2, 1.6],
+        epoch: epoch - 1,
+        stop: StopLatch::NEVER,
+    });
+    wait_until(Duration::from_secs(10), "the agent's subscription", || d.transport().has_subscribers(&topic).ok()?.then_some(()));
+    d.transport().publish(&topic, &encode(&stale)).expect("publish");
+    let st = wait_until(Duration::from_secs(10), "the refusal", || d.arm_status(0).filter(|s| s.refused_assignments == 1));
+    assert_eq!(st.target_apple, None, "{st:?}");
+    assert_eq!(st.phase, ArmPhase::Idle, "{st:?}");
+    assert!(d.terminate("agent 0"));
+}
+
+#[test]
+fn a_process_of_another_wire_version_is_named_once_and_not_counted_as_malformed() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_router();
+    d.spawn("agent 0", &["agent", "--arm", "0"]);
+    wait_until(Duration::from_secs(30), "the agent answers", || d.arm_status(0));
+    let topic = Topic::arm(TopicKind::ArmAssignment, ArmId(0));
+    wait_until(Duration::from_secs(10), "the agent's subscription", || d.transport().has_subscribers(&topic).ok()?.then_some(()));
+    // What an older release (wire version 3) would send: its version, then a body.
+    let older = WIRE_VERSION - 1;
+    for _ in 0..3 {
+        d.transport().publish(&topic, &[u8::try_from(older).expect("small"), 3, 0, 7]).expect("publish");
+    }
+    let st = wait_until(Duration::from_secs(10), "the foreign messages counted", || {
+        d.arm_status(0).filter(|s| s.foreign_versions.get(&older) == Some(&3))
+    });
+    assert_eq!(st.malformed_messages, 0, "{st:?}");
+    assert_eq!(st.wire_version, WIRE_VERSION);
+    assert!(d.terminate("agent 0"));
+    let log = d.log("agent 0");
+    let said: Vec<&str> = log.lines().filter(|l| l.contains(&format!("wire version {older}"))).collect();
+    assert_eq!(said.len(), 1, "said once: {log}");
+    assert!(said[0].contains(&format!("speaks wire version {WIRE_VERSION}")), "{}", said[0]);
+}
+
+#[test]
+fn up_restarts_a_killed_agent_and_the_harvest_ends_with_every_apple_final() {
+    let _one = lock();
+    /// Stops `up` and its children if the test fails half-way.
+    struct Up(std::process::Child);
+    impl Drop for Up {
+        fn drop(&mut self) {
+            signal(&self.0, nix::sys::signal::Signal::SIGINT);
+            stop_within(&mut self.0, Duration::from_secs(20));
+            if let Ok(pid) = i32::try_from(self.0.id()) {
+                let _ = nix::sys::signal::killpg(nix::unistd::Pid::from_raw(pid), nix::sys::signal::Signal::SIGKILL);
+            }
+        }
+    }
+    let d = Deployment::new("bank-3-small.toml", "");
+    let up_log = d.file("up.log");
+    let up = std::process::Command::new(vinebank_bin())
+        .args(["up", "--scene-report"])
+        .arg(d.file("scene.json"))
+        .arg("--config")
+        .arg(d.config())
+        .env(vinebank_tests::deployment::PREFIX_ENV, d.prefix())
+        .env(vinebank_node::process::STATE_DIR_ENV, d.file("state"))
+        .stderr(std::fs::File::create(&up_log).expect("log"))
+        .process_group(0)
+        .spawn()
+        .expect("start up");
+    let mut up = Up(up);
+    let mut d = d;
+    let addr: std::net::SocketAddr = format!("127.0.0.1:{}", d.port()).parse().expect("address");
+    wait_until(Duration::from_secs(20), "up's router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
+    d.wait_for_coordinator(Duration::from_secs(60), "a first pick", |s| (s.apples_by_state["picked"] >= 1).then_some(()));
+    let victim = wait_until(Duration::from_secs(30), "arm 1's pid", || d.arm_status(1).map(|s| s.pid).filter(|&p| p > 0));
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(victim).expect("pid"));
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGKILL).expect("kill arm 1");
+    let picked_at_kill = d.coordinator_status().map_or(0, |s| s.apples_by_state["picked"]);
+    let s = d.wait_for_coordinator(Duration::from_secs(60), "arm 1 back, in its second start", |s| {
+        s.arms.iter().find(|a| a.arm == ArmId(1) && a.alive && a.starts == 2).map(|_| s.clone())
+    });
+    println!("arm 1 restarted; picks {picked_at_kill} at the kill, {} now", s.apples_by_state["picked"]);
+    let st = d.arm_status(1).expect("the new arm 1 answers");
+    assert!(st.pid != victim && st.starts == 2, "{st:?}");
+    let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
+    for a in &s.apples {
+        assert!(FINAL.contains(&a.state.as_str()), "apple {} ends {}", a.apple.0, a.state);
+    }
+    assert!(s.apples_by_state["picked"] > picked_at_kill, "picking went on: {:?}", s.apples_by_state);
+    let log = std::fs::read_to_string(&up_log).unwrap_or_default();
+    assert!(log.contains("agent 1 exited") && log.contains("restart 1 of 5"), "{log}");
+    signal(&up.0, nix::sys::signal::Signal::SIGINT);
+    let status = wait_until(Duration::from_secs(30), "up to exit", || up.0.try_wait().ok().flatten());
+    assert!(status.success(), "{}", std::fs::read_to_string(&up_log).unwrap_or_default());
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
+    assert_eq!(report["double_picks"], 0, "{report}");
+}
