@@ -992,6 +992,7 @@ pub(crate) mod tests {
     where
         Notifier<S>: Send,
         crate::FramePublisher<S>: Send,
+        Iceoryx2Transport<S>: Send,
     {
         type Endpoint = Iceoryx2Transport<S>;
         fn endpoint(&mut self) -> Self::Endpoint {
