@@ -24,6 +24,8 @@ pub struct Deployment {
     prefix: String,
     /// Every prefix a child was given: their files go when the test ends.
     prefixes: Vec<String>,
+    /// Credentials of the test's own client (a secure bank's), if any.
+    credentials: Option<PathBuf>,
 }
 
 /// The environment variable that gives a process its iceoryx2 prefix.
@@ -49,7 +51,17 @@ impl Deployment {
         let config = dir.path().join("bank.toml");
         std::fs::write(&config, format!("{text}\n{patch}\n")).expect("write config");
         let prefix = format!("vbt{}_{port}_", std::process::id());
-        Self { dir, config, bank, port, children: BTreeMap::new(), client: None, prefix: prefix.clone(), prefixes: vec![prefix] }
+        Self {
+            dir,
+            config,
+            bank,
+            port,
+            children: BTreeMap::new(),
+            client: None,
+            prefix: prefix.clone(),
+            prefixes: vec![prefix],
+            credentials: None,
+        }
     }
 
     /// The iceoryx2 prefix of the deployment's (first) host.
@@ -242,10 +254,29 @@ impl Deployment {
 
     fn client(&mut self) -> &mut ZenohTransport {
         if self.client.is_none() {
-            let config = zenoh_config(&loopback_section(self.port), vinebank_zenoh::Role::AsConfigured).expect("config");
-            self.client = Some(ZenohTransport::open(config, &self.bank).expect("open a client session"));
+            let credentials = self.credentials.clone();
+            self.client = Some(self.open_client(credentials.as_deref()).expect("open a client session"));
         }
         self.client.as_mut().expect("just opened")
+    }
+
+    /// From now on the test's own client (status queries, test traffic)
+    /// logs in with the Zenoh credentials file `file` (call before the first query).
+    pub fn use_credentials(&mut self, file: &Path) {
+        self.credentials = Some(file.to_owned());
+        self.client = None;
+    }
+
+    /// Another client session of this bank, with the credentials file
+    /// `credentials` laid over the loopback section (none: no credentials).
+    ///
+    /// # Errors
+    /// Zenoh's, as text, if the session cannot be opened (refused, say).
+    pub fn open_client(&self, credentials: Option<&Path>) -> Result<ZenohTransport, String> {
+        let mut section = loopback_section(self.port);
+        section.overlay = credentials.map(Path::to_owned);
+        let config = zenoh_config(&section, vinebank_zenoh::Role::AsConfigured).map_err(|e| e.to_string())?;
+        ZenohTransport::open(config, &self.bank).map_err(|e| e.to_string())
     }
 
     /// A Zenoh client of this bank (for publishing test traffic).

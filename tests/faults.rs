@@ -193,3 +193,137 @@ fn up_restarts_a_killed_agent_and_the_harvest_ends_with_every_apple_final() {
         serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
     assert_eq!(report["double_picks"], 0, "{report}");
 }
+
+/// Watches for `secs` that something that must not happen does not: the
+/// only way to see a message the router dropped (the positive controls
+/// beside each use show the same path carries what is allowed).
+fn never_within(secs: f64, what: &str, mut happened: impl FnMut() -> bool) {
+    let until = std::time::Instant::now() + Duration::from_secs_f64(secs);
+    while std::time::Instant::now() < until {
+        assert!(!happened(), "{what}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+#[test]
+fn a_secure_bank_refuses_strangers_and_lets_each_credential_do_only_its_part() {
+    let _one = lock();
+    // Agents speak Zenoh themselves here, each with its own credential.
+    let mut d = Deployment::new("bank-3-small.toml", "[transport]\nlocal = \"zenoh\"\n");
+    let secure = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/secure");
+    let file = |name: &str| secure.join(name).canonicalize().expect("config/secure file");
+    // The example's router, for this test's bank, its credentials file by absolute path.
+    let router = d.file("router.json5");
+    let text = std::fs::read_to_string(file("router.json5")).expect("router.json5");
+    let text = text
+        .replace("vinebank/secure/", &format!("vinebank/{}/", d.bank()))
+        .replace("\"config/secure/credentials.txt\"", &format!("{:?}", file("credentials.txt").display().to_string()));
+    std::fs::write(&router, text).expect("write router.json5");
+    let arg = |p: &std::path::Path| p.display().to_string();
+    d.spawn("router", &["router", "--zenoh-file", &arg(&router)]);
+    let addr: std::net::SocketAddr = format!("127.0.0.1:{}", d.port()).parse().expect("address");
+    wait_until(Duration::from_secs(20), "the router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
+    d.spawn("coordinator", &["coordinator", "--zenoh-file", &arg(&file("coordinator.json5"))]);
+    d.spawn("agent 1", &["agent", "--arm", "1", "--zenoh-file", &arg(&file("agent-1.json5"))]);
+    d.use_credentials(&file("operator.json5"));
+    d.wait_for_coordinator(Duration::from_secs(30), "arm 1 alive and heard", |s| {
+        s.arms.iter().any(|a| a.arm == ArmId(1) && a.alive && a.starts == 1).then_some(())
+    });
+    wait_until(Duration::from_secs(10), "arm 1 answers the operator", || d.arm_status(1));
+
+    // Strangers cannot even open a session.
+    assert!(d.open_client(None).is_err(), "a client without credentials was let in");
+    let wrong = d.file("wrong.json5");
+    std::fs::write(&wrong, r#"{ transport: { auth: { usrpwd: { user: "vision", password: "guess" } } } }"#).expect("write");
+    assert!(d.open_client(Some(&wrong)).is_err(), "a wrong password was let in");
+
+    // Vision may publish detections...
+    let mut vision = d.open_client(Some(&file("vision.json5"))).expect("vision logs in");
+    let detections = Topic::bank(TopicKind::Detections);
+    wait_until(Duration::from_secs(10), "the coordinator's detections subscription", || {
+        vision.has_subscribers(&detections).ok()?.then_some(())
+    });
+    let json = br#"[{"id": 4242, "x": 0.0, "y": 1.2, "z": 1.55}]"#;
+    vision.publish_as(&detections, json, vinebank_transport::PayloadFormat::Json).expect("publish detections");
+    d.wait_for_coordinator(Duration::from_secs(10), "vision's apple in the book", |s| {
+        s.apples.iter().any(|a| a.apple == AppleId(4242)).then_some(())
+    });
+    // ...but not assign: its assignment never reaches the agent; the coordinator's credential's does.
+    let assignment = Topic::arm(TopicKind::ArmAssignment, ArmId(1));
+    let stale = |apple: u32| {
+        encode(&Message::Assignment(Assignment {
+            arm: ArmId(1),
+            apple: AppleId(apple),
+            apple_world_m: [0.0, 1.2, 1.6],
+            epoch: 1, // older than any coordinator's: refused and counted if it arrives
+            stop: StopLatch::NEVER,
+        }))
+    };
+    // (Each put more than once: a put right after a session's start can be
+    // lost to Zenoh's start-up race, and absence must not be that.)
+    const VISION_PUTS: u64 = 10;
+    for k in 0..VISION_PUTS {
+        vision.publish(&assignment, &stale(100 + u32::try_from(k).unwrap_or(0))).expect("vision's put returns (the router drops it)");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let mut as_coordinator = d.open_client(Some(&file("coordinator.json5"))).expect("coordinator logs in");
+    wait_until(Duration::from_secs(10), "agent 1's assignment subscription", || {
+        as_coordinator.has_subscribers(&assignment).ok()?.then_some(())
+    });
+    let (mut sent, mut polls) = (0u64, 0u64);
+    wait_until(Duration::from_secs(10), "the coordinator credential's assignment arrives", || {
+        if d.arm_status(1).is_some_and(|s| s.refused_assignments >= 1) {
+            return Some(());
+        }
+        // Again every half second or so, until one arrives.
+        if polls % 10 == 0 {
+            sent += 1;
+            as_coordinator.publish(&assignment, &stale(200)).expect("publish");
+        }
+        polls += 1;
+        None
+    });
+    assert!(sent < VISION_PUTS, "{sent} puts before one arrived");
+    never_within(1.0, "vision's assignments reached the agent", || d.arm_status(1).is_some_and(|s| s.refused_assignments > sent));
+
+    // An agent may publish only its own arm's keys.
+    let mut as_agent_1 = d.open_client(Some(&file("agent-1.json5"))).expect("agent-1 logs in");
+    let beat = |arm: u16| {
+        encode(&Message::Heartbeat(vinebank_msg::Heartbeat {
+            arm: Some(ArmId(arm)),
+            seq: 1,
+            time_s: 0.0,
+            epoch: 1,
+            starts: 99,
+            stop: None,
+        }))
+    };
+    for _ in 0..5 {
+        as_agent_1.publish(&Topic::arm(TopicKind::ArmHeartbeat, ArmId(2)), &beat(2)).expect("put returns");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    never_within(1.0, "agent-1's credential spoke for arm 2", || {
+        d.coordinator_status().is_some_and(|s| s.arms.iter().any(|a| a.arm == ArmId(2) && a.starts == 99))
+    });
+
+    // Anyone may engage the stop; only the operator may release it.
+    let engage = Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged: true, reason: "vision".into(), issued_s: 10.0 });
+    wait_until(Duration::from_secs(10), "the stop's subscribers", || vision.has_subscribers(&engage.topic()).ok()?.then_some(()));
+    vision.publish(&engage.topic(), &encode(&engage)).expect("engage");
+    wait_until(Duration::from_secs(10), "arm 1 halted by vision's stop", || d.arm_status(1).filter(|s| s.phase == ArmPhase::Halted));
+    let release = Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged: false, reason: "vision".into(), issued_s: 11.0 });
+    for _ in 0..3 {
+        vision.publish(&release.topic(), &encode(&release)).expect("put returns");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    never_within(1.0, "vision released the stop", || d.arm_status(1).is_some_and(|s| s.stop.is_some_and(|l| !l.engaged)));
+    let out = std::process::Command::new(vinebank_bin())
+        .args(["estop", "--release", "--zenoh-file", &arg(&file("operator.json5")), "--config"])
+        .arg(d.config())
+        .output()
+        .expect("run estop");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    wait_until(Duration::from_secs(10), "the operator's release", || d.arm_status(1).filter(|s| s.stop.is_some_and(|l| !l.engaged)));
+    assert!(d.terminate("agent 1"), "{}", d.logs());
+    assert!(d.terminate("coordinator"), "{}", d.logs());
+}

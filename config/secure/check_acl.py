@@ -46,7 +46,10 @@ def free_port():
 
 
 def router_config(port, acl_edit=None):
+    # What the bank's [zenoh] section gives a router; the file adds auth and ACL.
     conf = zenoh.Config.from_file(os.path.join(HERE, "router.json5"))
+    conf.insert_json5("mode", '"router"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
     conf.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(os.path.join(HERE, "credentials.txt")))
     if acl_edit is not None:
@@ -62,7 +65,10 @@ def client_config(port, kind=None, user=None, password=None):
         conf.insert_json5("mode", '"client"')
         conf.insert_json5("scouting/multicast/enabled", "false")
     else:
+        # What the bank's [zenoh] section gives a client; the file adds its credentials.
         conf = zenoh.Config.from_file(os.path.join(HERE, f"{kind}.json5"))
+        conf.insert_json5("mode", '"client"')
+        conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
     if user is not None:
         conf.insert_json5("transport/auth/usrpwd/user", json.dumps(user))

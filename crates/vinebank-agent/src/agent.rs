@@ -222,6 +222,7 @@ impl Agent {
             malformed_messages: 0,
             foreign_versions: std::collections::BTreeMap::new(),
             pid: 0,
+            coordinator_epoch_us: self.coordinator_epoch,
         }
     }
 

@@ -89,6 +89,10 @@ pub struct ZenohSection {
     pub file: Option<PathBuf>,
     /// The other keys, as written.
     pub settings: toml::Table,
+    /// A Zenoh JSON5 file laid over the result, key by key: this process's
+    /// own credentials, or the router's access control (`--zenoh-file`;
+    /// never read from the bank file, whose section all processes share).
+    pub overlay: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -407,7 +411,7 @@ fn zenoh_section(mut settings: toml::Table, origin: &Path) -> ZenohSection {
         .remove("file")
         .and_then(|v| v.as_str().map(PathBuf::from))
         .map(|rel| if rel.is_absolute() { rel } else { origin.parent().map_or_else(|| rel.clone(), |d| d.join(&rel)) });
-    ZenohSection { origin: origin.to_owned(), file, settings }
+    ZenohSection { origin: origin.to_owned(), file, settings, overlay: None }
 }
 
 #[cfg(test)]

@@ -154,6 +154,7 @@ pub fn class_of(kind: TopicKind) -> BusClass {
         | TopicKind::ArmAssignment
         | TopicKind::Detections
         | TopicKind::Estop
+        | TopicKind::EstopRelease
         | TopicKind::SceneApples
         | TopicKind::PlatformCommand => BusClass::Reliable,
     }

@@ -79,6 +79,10 @@ pub struct ArmStatusReport {
     /// The agent's process id (0 in the simulation).
     #[serde(default)]
     pub pid: u32,
+    /// The epoch of the newest coordinator it heard (0: none yet): older
+    /// coordinators' assignments are refused.
+    #[serde(default)]
+    pub coordinator_epoch_us: u64,
 }
 
 /// One apple in the coordinator's book.

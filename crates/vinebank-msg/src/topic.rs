@@ -27,11 +27,15 @@ pub enum TopicKind {
     SceneApples,
     /// `platform/command` (the coordinator's orders to the platform's drive)
     PlatformCommand,
+    /// `estop/release`: releases of the emergency stop, on a key of their
+    /// own so that access control can let anyone engage and only an
+    /// operator release.
+    EstopRelease,
 }
 
 impl TopicKind {
     /// Every kind.
-    pub const ALL: [Self; 10] = [
+    pub const ALL: [Self; 11] = [
         Self::ArmState,
         Self::ArmOutcome,
         Self::ArmAssignment,
@@ -42,6 +46,7 @@ impl TopicKind {
         Self::Estop,
         Self::SceneApples,
         Self::PlatformCommand,
+        Self::EstopRelease,
     ];
 
     /// Whether topics of this kind belong to one arm.
@@ -86,6 +91,7 @@ impl Topic {
             TopicKind::Detections => format!("vinebank/{bank}/detections"),
             TopicKind::Platform => format!("vinebank/{bank}/platform"),
             TopicKind::Estop => format!("vinebank/{bank}/estop"),
+            TopicKind::EstopRelease => format!("vinebank/{bank}/estop/release"),
             TopicKind::SceneApples => format!("vinebank/{bank}/scene/apples"),
             TopicKind::PlatformCommand => format!("vinebank/{bank}/platform/command"),
         }
@@ -114,6 +120,7 @@ impl Topic {
             ["platform"] => kind(TopicKind::Platform),
             ["platform", "command"] => kind(TopicKind::PlatformCommand),
             ["estop"] => kind(TopicKind::Estop),
+            ["estop", "release"] => kind(TopicKind::EstopRelease),
             ["scene", "apples"] => kind(TopicKind::SceneApples),
             _ => None,
         }

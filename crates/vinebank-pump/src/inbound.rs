@@ -12,10 +12,19 @@ pub enum Incoming {
     JsonDetections(Vec<DetectedApple>),
 }
 
-/// Decodes one arrival. JSON is accepted on the detections topic only.
+/// Decodes one arrival. JSON is accepted on the detections topic only,
+/// and a message only on its own topic: a release published on the
+/// engage key (where access control lets anyone publish), or one arm's
+/// assignment on another arm's key, is refused.
 pub fn decode_received(r: &Received) -> Result<Incoming, DecodeError> {
     match r.format {
-        PayloadFormat::Postcard => decode(&r.payload).map(Incoming::Message),
+        PayloadFormat::Postcard => {
+            let m = decode(&r.payload)?;
+            if m.topic() != r.topic {
+                return Err(DecodeError::Malformed(format!("a {} message on the {:?} topic of another", m.type_name(), r.topic)));
+            }
+            Ok(Incoming::Message(m))
+        }
         PayloadFormat::Json if r.topic.kind == TopicKind::Detections => decode_json_detections(&r.payload).map(Incoming::JsonDetections),
         PayloadFormat::Json => Err(DecodeError::Json(format!("JSON is accepted on detections only, not on {:?}", r.topic.kind))),
     }
@@ -36,5 +45,15 @@ mod tests {
         let r = Received::postcard(Topic::bank(TopicKind::Estop), encode(&stop));
         assert_eq!(decode_received(&r), Ok(Incoming::Message(stop)));
         assert!(decode_received(&Received::postcard(Topic::bank(TopicKind::Estop), vec![9, 9, 9])).is_err());
+    }
+
+    #[test]
+    fn a_message_is_taken_on_its_own_topic_only() {
+        let release = Message::EmergencyStop(EmergencyStop { engaged: false, reason: "x".into(), issued_s: 1.0 });
+        assert_eq!(release.topic(), Topic::bank(TopicKind::EstopRelease));
+        let on_engage_key = Received::postcard(Topic::bank(TopicKind::Estop), encode(&release));
+        assert!(decode_received(&on_engage_key).is_err(), "a release where anyone may publish");
+        let on_its_key = Received::postcard(Topic::bank(TopicKind::EstopRelease), encode(&release));
+        assert_eq!(decode_received(&on_its_key), Ok(Incoming::Message(release)));
     }
 }

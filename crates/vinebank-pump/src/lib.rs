@@ -84,6 +84,7 @@ impl CoordinatorPump {
             TopicKind::Detections,
             TopicKind::Platform,
             TopicKind::Estop,
+            TopicKind::EstopRelease,
         ];
         let subs = kinds.into_iter().map(|k| transport.subscribe(TopicFilter::all(k))).collect::<Result<_, _>>()?;
         transport.watch_liveliness()?;
@@ -168,6 +169,7 @@ impl AgentPump {
         let subs = [
             TopicFilter::arm(TopicKind::ArmAssignment, arm),
             TopicFilter::all(TopicKind::Estop),
+            TopicFilter::all(TopicKind::EstopRelease),
             TopicFilter::all(TopicKind::Platform),
             TopicFilter::all(TopicKind::CoordinatorHeartbeat),
             TopicFilter::all(TopicKind::SceneApples),

@@ -60,7 +60,42 @@ pub fn zenoh_config(section: &ZenohSection, role: Role) -> Result<zenoh::Config,
         set(&mut config, "listen/endpoints", serde_json::Value::Array(connect).to_string())?;
         set(&mut config, "connect/endpoints", "[]".into())?;
     }
+    if let Some(path) = &section.overlay {
+        lay_over(&mut config, path)?;
+    }
     Ok(config)
+}
+
+/// Lays the JSON5 file at `path` over `config`: each leaf (a value that is
+/// not an object; lists whole) is inserted at its slash path, so the file
+/// says only what it changes (credentials, access control) and the bank's
+/// endpoints stay the bank's.
+fn lay_over(config: &mut zenoh::Config, path: &std::path::Path) -> Result<(), ZenohError> {
+    let file = path.display().to_string();
+    let fail = |key: &str, reason: String| ZenohError::Config { file: file.clone(), key: key.to_owned(), reason };
+    let text = std::fs::read_to_string(path).map_err(|e| fail("(file)", e.to_string()))?;
+    let value: serde_json::Value = json5::from_str(&text).map_err(|e| fail("(file)", e.to_string()))?;
+    if !value.is_object() {
+        return Err(fail("(file)", "a Zenoh configuration file is one JSON5 object".into()));
+    }
+    let mut leaves = Vec::new();
+    flatten_json("", &value, &mut leaves);
+    for (key, leaf) in leaves {
+        config.insert_json5(&key, &leaf.to_string()).map_err(|e| fail(&key.replace('/', "."), e.to_string()))?;
+    }
+    Ok(())
+}
+
+fn flatten_json(prefix: &str, value: &serde_json::Value, out: &mut Vec<(String, serde_json::Value)>) {
+    match value {
+        serde_json::Value::Object(m) if !m.is_empty() || prefix.is_empty() => {
+            for (k, v) in m {
+                let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}/{k}") };
+                flatten_json(&path, v, out);
+            }
+        }
+        other => out.push((prefix.to_owned(), other.clone())),
+    }
 }
 
 /// The endpoints a configuration connects to (a plain list, or every list of
@@ -111,7 +146,7 @@ pub fn loopback_section(router_port: u16) -> ZenohSection {
     let text = format!("mode = \"client\"\nconnect.endpoints = [\"tcp/127.0.0.1:{router_port}\"]\nscouting.multicast.enabled = false\n");
     // The text above is valid TOML by construction.
     let settings: toml::Table = toml::from_str(&text).unwrap_or_default();
-    ZenohSection { origin: "<loopback section>".into(), file: None, settings }
+    ZenohSection { origin: "<loopback section>".into(), file: None, settings, overlay: None }
 }
 
 /// A free TCP port on 127.0.0.1 (bound, read, released).
@@ -136,7 +171,7 @@ mod tests {
     use super::*;
 
     fn section(toml_text: &str) -> ZenohSection {
-        ZenohSection { origin: "bank.toml".into(), file: None, settings: toml::from_str(toml_text).expect("toml") }
+        ZenohSection { origin: "bank.toml".into(), file: None, settings: toml::from_str(toml_text).expect("toml"), overlay: None }
     }
 
     #[test]
@@ -157,7 +192,7 @@ mod tests {
         std::fs::create_dir_all(&dir).expect("dir");
         let file = dir.join("z.json5");
         std::fs::write(&file, r#"{ mode: "client", connect: { endpoints: ["tcp/127.0.0.1:7123"] } }"#).expect("write");
-        let s = ZenohSection { origin: "bank.toml".into(), file: Some(file.clone()), settings: toml::Table::new() };
+        let s = ZenohSection { origin: "bank.toml".into(), file: Some(file.clone()), settings: toml::Table::new(), overlay: None };
         assert_eq!(connect_endpoints(&s).expect("valid"), vec!["tcp/127.0.0.1:7123".to_owned()]);
         assert!(zenoh_config(&s, Role::Router).expect("the router listens there").to_string().contains("7123"));
         let _ = std::fs::remove_dir_all(&dir);
@@ -187,5 +222,23 @@ mod tests {
         assert!(text.contains("router"), "{text}");
         let err = zenoh_config(&section("mode = \"peer\""), Role::Router).expect_err("nowhere to listen");
         assert!(err.to_string().contains("connect.endpoints"), "{err}");
+    }
+
+    #[test]
+    fn an_overlay_adds_credentials_and_keeps_the_banks_endpoints_and_names_its_bad_keys() {
+        let dir = std::env::temp_dir().join(format!("vinebank-zenoh-overlay-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let file = dir.join("agent-1.json5");
+        std::fs::write(&file, "// credentials\n{ transport: { auth: { usrpwd: { user: \"agent-1\", password: \"pw\" } } } }")
+            .expect("write");
+        let mut s = section("mode = \"client\"\nconnect.endpoints = [\"tcp/127.0.0.1:7997\"]");
+        s.overlay = Some(file.clone());
+        let c = zenoh_config(&s, Role::AsConfigured).expect("valid");
+        assert_eq!(c.get_json("transport/auth/usrpwd/user").expect("set"), "\"agent-1\"");
+        assert!(c.to_string().contains("7997"), "the bank's endpoints stay");
+        std::fs::write(&file, "{ transport: { auth: { usrpwd: { usr: \"x\" } } } }").expect("write");
+        let err = zenoh_config(&s, Role::AsConfigured).expect_err("unknown key");
+        assert!(err.to_string().contains("agent-1.json5") && err.to_string().contains("transport.auth.usrpwd.usr"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -200,7 +200,8 @@ impl ZenohTransport {
             // they block under congestion. State, heartbeats and odometry
             // are refreshed anyway: drop rather than stall.
             let (congestion, priority, express) = match topic.kind {
-                TopicKind::Estop => (CongestionControl::Block, Priority::RealTime, true),
+                // The stop alone on the highest priority, unbatched: no bulk traffic uses it.
+                TopicKind::Estop | TopicKind::EstopRelease => (CongestionControl::Block, Priority::RealTime, true),
                 TopicKind::ArmOutcome
                 | TopicKind::ArmAssignment
                 | TopicKind::Detections
@@ -455,12 +456,17 @@ impl Transport for ZenohTransport {
         }
         let slot = Arc::new(Mutex::new(json));
         let answer = Arc::clone(&slot);
+        // Replies carry the queryable's own key, not the query's (a get on
+        // `arm/*/status` would make the reply's key a wildcard, which access
+        // control refuses to let an arm answer on).
+        let key = self.status_key(peer);
+        let reply_key = key.clone();
         let queryable = self
             .session
-            .declare_queryable(self.status_key(peer))
+            .declare_queryable(key)
             .callback(move |q| {
                 let body = answer.lock().map(|b| b.clone()).unwrap_or_default();
-                let _ = q.reply(q.key_expr().clone(), body).encoding(Encoding::APPLICATION_JSON).wait();
+                let _ = q.reply(reply_key.as_str(), body).encoding(Encoding::APPLICATION_JSON).wait();
             })
             .wait()
             .map_err(other)?;
@@ -494,9 +500,11 @@ impl Transport for ZenohTransport {
             return Ok(0);
         }
         let body = build();
+        let key = self.status_key(peer);
         for (_, q) in &mine {
-            // An asker that gave up already is no error of ours.
-            let _ = q.reply(q.key_expr().clone(), body.clone()).encoding(Encoding::APPLICATION_JSON).wait();
+            // An asker that gave up already is no error of ours. (Keyed as
+            // the queryable, not the query: see `serve_status`.)
+            let _ = q.reply(key.as_str(), body.clone()).encoding(Encoding::APPLICATION_JSON).wait();
         }
         // Dropping a query ends its reply stream.
         Ok(mine.len())

@@ -133,6 +133,11 @@ pub struct DeployArgs {
     /// Bank configuration (TOML). Default: the compiled-in config/bank-4.toml.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+    /// A Zenoh JSON5 file laid over the bank's `[zenoh]` section: this
+    /// process's credentials, or the router's access control (see
+    /// `config/secure/`).
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_file: Option<PathBuf>,
 }
 
 /// `vinebank agent ...`
@@ -201,6 +206,12 @@ pub struct UpArgs {
     /// down and the other arms go on; any other process then stops the bank).
     #[arg(long, default_value_t = 5)]
     pub restart_limit: u32,
+    /// A directory of Zenoh credential files, one per process: each child
+    /// gets `--zenoh-file DIR/<name>.json5` where it exists (`router`,
+    /// `gateway`, `coordinator`, `scene`, `agent-<id>`; `up`'s own session
+    /// takes `operator`). See `config/secure/`.
+    #[arg(long, value_name = "DIR")]
+    pub credentials_dir: Option<PathBuf>,
 }
 
 /// `vinebank status ...`

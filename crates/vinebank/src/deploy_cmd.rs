@@ -23,6 +23,19 @@ pub fn load_bank(config: Option<&Path>, arm_config: Option<&Path>) -> Result<Ban
     })
 }
 
+/// Loads the bank of a deployment command, with its `--zenoh-file` (laid
+/// over the `[zenoh]` section by every Zenoh session this process opens).
+pub fn load_deploy_bank(args: &DeployArgs, arm_config: Option<&Path>) -> Result<BankConfig> {
+    let mut bank = load_bank(args.config.as_deref(), arm_config)?;
+    if let Some(file) = &args.zenoh_file {
+        if !file.is_file() {
+            bail!("--zenoh-file {}: no such file", file.display());
+        }
+        bank.zenoh.overlay = Some(file.clone());
+    }
+    Ok(bank)
+}
+
 /// Opens the bank's Zenoh session as its `[zenoh]` section says.
 pub fn open_transport(bank: &BankConfig) -> Result<ZenohTransport> {
     let config = zenoh_config(&bank.zenoh, Role::AsConfigured)?;
@@ -95,7 +108,7 @@ pub fn stop_on_signals() -> Result<StopFlag> {
 
 /// `vinebank agent`
 pub fn agent(args: &AgentArgs, arm_config: Option<&Path>) -> Result<()> {
-    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let bank = load_deploy_bank(&args.deploy, arm_config)?;
     if bank.arm(args.arm).is_none() {
         let ids: Vec<u16> = bank.arms.iter().map(|a| a.id).collect();
         bail!("bank {} has no arm {} (its arms: {ids:?})", bank.name, args.arm);
@@ -135,7 +148,7 @@ fn control_rate_hz(bank: &BankConfig, arm: u16) -> f64 {
 
 /// `vinebank coordinator`
 pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>) -> Result<()> {
-    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let bank = load_deploy_bank(&args.deploy, arm_config)?;
     let stop = stop_on_signals()?;
     let info = vinebank_node::ProcessInfo::started(&bank.name, "coordinator");
     say!(
@@ -177,7 +190,7 @@ pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>
 
 /// `vinebank scene`
 pub fn scene(args: &SceneArgs, arm_config: Option<&Path>) -> Result<()> {
-    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let bank = load_deploy_bank(&args.deploy, arm_config)?;
     let stop = stop_on_signals()?;
     say!("scene {}: bank {} row (seed {}) up ({})", std::process::id(), bank.name, args.seed, transport_name(&bank));
     let r = with_local_transport!(&bank, |t| vinebank_node::run_scene(t, &bank, args.seed, &stop)?);
@@ -197,7 +210,7 @@ pub fn scene(args: &SceneArgs, arm_config: Option<&Path>) -> Result<()> {
 
 /// `vinebank router`
 pub fn router(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
-    let bank = load_bank(args.config.as_deref(), arm_config)?;
+    let bank = load_deploy_bank(args, arm_config)?;
     let stop = stop_on_signals()?;
     let router = vinebank_zenoh::Router::start(&bank.zenoh)?;
     say!("router {}: bank {} routing as {}", std::process::id(), bank.name, router.zid());
@@ -211,7 +224,7 @@ pub fn router(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
 
 /// `vinebank gateway`
 pub fn gateway(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
-    let bank = load_bank(args.config.as_deref(), arm_config)?;
+    let bank = load_deploy_bank(args, arm_config)?;
     let stop = stop_on_signals()?;
     let mut local = open_local_bus(&bank)?;
     let mut remote = open_transport(&bank)?;
@@ -237,7 +250,7 @@ pub fn gateway(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
 
 /// `vinebank status`
 pub fn status(args: &StatusArgs, arm_config: Option<&Path>) -> Result<()> {
-    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let bank = load_deploy_bank(&args.deploy, arm_config)?;
     let mut t = open_transport(&bank)?;
     let (peer, who) = match args.arm {
         Some(a) => (Peer::Arm(ArmId(a)), format!("arm {a}")),
@@ -254,7 +267,7 @@ pub fn status(args: &StatusArgs, arm_config: Option<&Path>) -> Result<()> {
 
 /// `vinebank estop`
 pub fn estop(args: &EstopArgs, arm_config: Option<&Path>) -> Result<()> {
-    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let bank = load_deploy_bank(&args.deploy, arm_config)?;
     let mut t = open_transport(&bank)?;
     let issued_s = vinebank_node::wall_now_s();
     let m = Message::EmergencyStop(EmergencyStop { engaged: !args.release, reason: args.reason.clone(), issued_s });
@@ -297,7 +310,15 @@ fn restart_delay(n: u32) -> Duration {
 
 /// `vinebank up`
 pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
-    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let mut bank = load_deploy_bank(&args.deploy, arm_config)?;
+    // Each child's credentials, by its name (`agent 2` -> `agent-2.json5`).
+    let credentials = |name: &str| -> Option<PathBuf> {
+        let file = args.credentials_dir.as_ref()?.join(format!("{}.json5", name.replace(' ', "-")));
+        file.is_file().then_some(file)
+    };
+    if let Some(own) = credentials("operator") {
+        bank.zenoh.overlay = Some(own);
+    }
     let stop = stop_on_signals()?;
     let exe = std::env::current_exe().context("finding the vinebank binary")?;
     let common = |cmd: &mut Command| {
@@ -312,6 +333,9 @@ pub fn up(args: &UpArgs, arm_config: Option<&Path>) -> Result<()> {
         cmd.args(sub);
         for c in &config_args {
             cmd.arg("--config").arg(c);
+        }
+        if let Some(file) = credentials(name).or_else(|| args.deploy.zenoh_file.clone()) {
+            cmd.arg("--zenoh-file").arg(file);
         }
         cmd.spawn().with_context(|| format!("starting {name}"))
     };

@@ -2,7 +2,7 @@
 //! and records it for Rerun until SIGINT or SIGTERM.
 
 use crate::cli::RecordArgs;
-use crate::deploy_cmd::{load_bank, open_transport, stop_on_signals};
+use crate::deploy_cmd::{open_transport, stop_on_signals};
 use crate::sim_cmd::{open_view_for, view_summary};
 use anyhow::{Result, bail, ensure};
 use std::path::Path;
@@ -11,7 +11,7 @@ use vinebank_view::{RecordOptions, ViewClock, run_recorder};
 /// `vinebank record`
 pub fn record(args: &RecordArgs, arm_config: Option<&Path>) -> Result<()> {
     ensure!(args.flush_s.is_finite() && args.flush_s > 0.0, "--flush-s {} must be a positive number of seconds", args.flush_s);
-    let bank = load_bank(args.deploy.config.as_deref(), arm_config)?;
+    let bank = crate::deploy_cmd::load_deploy_bank(&args.deploy, arm_config)?;
     let Some(view) = open_view_for(&args.view, &bank, ViewClock::Wall)? else {
         bail!("record needs somewhere to put the recording: --rrd FILE, --connect URL or --spawn");
     };
