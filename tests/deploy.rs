@@ -181,7 +181,8 @@ fn bad_messages_are_counted_and_a_detection_out_of_reach_says_why() {
     let state = Topic::arm(TopicKind::ArmState, vinebank_msg::ArmId(1));
     let t = d.transport();
     wait_until(Duration::from_secs(10), "the coordinator's subscriptions", || t.has_subscribers(&detections).ok()?.then_some(()));
-    t.publish(&state, &[1, 200, 3, 4]).expect("publish garbage");
+    let version = u8::try_from(vinebank_msg::WIRE_VERSION).expect("small");
+    t.publish(&state, &[version, 200, 3, 4]).expect("publish garbage");
     t.publish(&detections, &[]).expect("publish empty");
     t.publish_as(&detections, b"{\"not\": \"a list\"}", PayloadFormat::Json).expect("publish bad JSON");
     t.publish_as(

@@ -52,7 +52,7 @@ fn drain(
         transport.poll(sub, rx)?;
         for r in rx.iter() {
             match decode_received(r) {
-                Err(vinebank_msg::DecodeError::UnknownVersion { found }) => versions.note(found),
+                Err(vinebank_msg::DecodeError::UnknownVersion { found }) if versions::plausible(found) => versions.note(found),
                 decoded => take(decoded),
             }
         }

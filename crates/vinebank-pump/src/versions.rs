@@ -36,6 +36,14 @@ impl ForeignVersions {
     }
 }
 
+/// Versions a vinebank release could speak: from 1 to a few past this
+/// build's. Bytes that start with any other number are garbage, not a
+/// message of another release, and count as malformed.
+#[must_use]
+pub fn plausible(found: u16) -> bool {
+    (1..=WIRE_VERSION.saturating_add(16)).contains(&found)
+}
+
 /// The one line said when a version is first met.
 #[must_use]
 pub fn notice(found: u16) -> String {
@@ -63,5 +71,11 @@ mod tests {
         assert!(v.take_notices().is_empty(), "said once");
         assert_eq!(v.counts().get(&2), Some(&2));
         assert_eq!(v.counts().get(&(WIRE_VERSION + 1)), Some(&2));
+    }
+
+    #[test]
+    fn only_versions_a_release_could_speak_count_as_foreign() {
+        assert!(plausible(1) && plausible(WIRE_VERSION - 1) && plausible(WIRE_VERSION + 3));
+        assert!(!plausible(0) && !plausible(32767), "garbage, not a release");
     }
 }
