@@ -156,6 +156,12 @@ impl Deployment {
         self.children.insert(name.to_owned(), child);
     }
 
+    /// The process id of child `name`, if it was started.
+    #[must_use]
+    pub fn pid(&self, name: &str) -> Option<u32> {
+        self.children.get(name).map(Child::id)
+    }
+
     /// Starts the router and waits until it accepts connections.
     ///
     /// # Panics

@@ -327,3 +327,46 @@ fn a_secure_bank_refuses_strangers_and_lets_each_credential_do_only_its_part() {
     assert!(d.terminate("agent 1"), "{}", d.logs());
     assert!(d.terminate("coordinator"), "{}", d.logs());
 }
+
+#[test]
+fn a_hung_agent_is_seen_silent_its_apple_waits_for_its_watchdog_and_nothing_is_picked_twice() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_all(&[0, 1, 2]);
+    let (victim, apple) = d.wait_for_coordinator(Duration::from_secs(120), "an arm early in a pick", |s| {
+        s.arms
+            .iter()
+            .find(|a| a.alive && matches!(a.phase, ArmPhase::Aim | ArmPhase::Extend) && !a.queue.is_empty())
+            .map(|a| (a.arm, a.queue[0]))
+    });
+    let name = format!("agent {}", victim.0);
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(d.pid(&name).expect("pid")).expect("pid"));
+    // A hung process: alive (its iceoryx2 node, its sockets), silent.
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGSTOP).expect("SIGSTOP");
+    let stopped = std::time::Instant::now();
+    d.wait_for_coordinator(Duration::from_secs(10), "the hung arm seen silent", |s| {
+        s.arms.iter().find(|a| a.arm == victim && a.excluded.as_deref().is_some_and(|w| w.contains("silent"))).map(|_| ())
+    });
+    let detected_s = stopped.elapsed().as_secs_f64();
+    println!("SIGSTOP of arm {} seen as silence after {detected_s:.2} s", victim.0);
+    assert!(detected_s < 3.0, "{detected_s} s");
+    // Held for 5 s (the fault's length, not a synchronisation), then resumed.
+    std::thread::sleep(Duration::from_secs(5).saturating_sub(stopped.elapsed()));
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGCONT).expect("SIGCONT");
+    d.wait_for_coordinator(Duration::from_secs(20), "the resumed arm heard again", |s| {
+        s.arms.iter().find(|a| a.arm == victim && a.alive && a.excluded.is_none()).map(|_| ())
+    });
+    let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
+    for a in &s.apples {
+        assert!(FINAL.contains(&a.state.as_str()), "apple {} ends {}", a.apple.0, a.state);
+    }
+    let e = s.apples.iter().find(|a| a.apple == apple).expect("the hung arm's apple");
+    println!("the hung arm's apple {} ended {} (arm {:?})", apple.0, e.state, e.arm);
+    assert!(d.terminate("scene"));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
+    assert_eq!(report["double_picks"], 0, "{report}");
+    for (a, arms) in report["picked_by"].as_object().expect("picked_by") {
+        assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {a} picked more than once: {report}");
+    }
+}

@@ -203,7 +203,12 @@ impl Agent {
         ArmStatusReport {
             arm: self.params.arm,
             time_s: now_s,
-            phase: s.map_or(ArmPhase::Idle, |s| s.phase),
+            // Now, not as of the last published state (a release 20 ms ago shows).
+            phase: if self.halted() || s.is_some_and(|s| s.fault.is_some()) {
+                ArmPhase::Halted
+            } else {
+                wire_phase(self.sequencer.phase())
+            },
             pose: s.map_or([0.0; 3], |s| [s.length_m, s.pitch_deg, s.rotation_deg]),
             setpoint: s.map_or([0.0; 3], |s| s.setpoint),
             target_apple: self.current_apple(),

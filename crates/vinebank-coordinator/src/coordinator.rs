@@ -182,8 +182,30 @@ pub struct ArmSlot {
     offset_samples_s: VecDeque<f64>,
     /// Why the planner leaves it out (`None`: it does not).
     pub excluded: Option<String>,
+    /// When it was last heard (state, heartbeat, report), s.
+    pub last_heard_s: Option<f64>,
+    /// Since when it has been silent for longer than `arm_silence_s` (a
+    /// hung process, or a cut link): no work meanwhile.
+    pub silent_since_s: Option<f64>,
+    /// When its apple goes back to the others, if it is gone or silent: its
+    /// watchdog time after it was last heard, when its agent has surely
+    /// given up a pick that held no fruit.
+    pub reclaim_at_s: Option<f64>,
+    /// The apple it held off the tree when it was lost: failed in the book,
+    /// picked after all if the arm comes back and reports it picked.
+    lost_holding: Option<AppleId>,
+    /// Its process's epoch, from its heartbeats (a new one: it restarted).
+    epoch: Option<u64>,
+    /// Since when its state says idle with no apple while the book has one
+    /// assigned to it (an assignment it never got).
+    idle_without_apple_since_s: Option<f64>,
     busy_since_s: Option<f64>,
 }
+
+/// How long an arm's state may say idle with no apple, while the book has
+/// one assigned to it, before that assignment counts as lost, s (its pick
+/// report, reliable, would have come long before).
+const LOST_ASSIGNMENT_S: f64 = 1.0;
 
 /// Heartbeats the clock-offset estimate looks back over.
 const OFFSET_SAMPLES: usize = 16;
@@ -199,11 +221,11 @@ impl ArmSlot {
         self.offset_samples_s.iter().copied().reduce(f64::min).map(|d| -d)
     }
 
-    /// Alive, not halted and not left out: it may be given work and counts
-    /// for the windows it can reach.
+    /// Alive, heard, not halted and not left out: it may be given work and
+    /// counts for the windows it can reach.
     #[must_use]
     pub fn workable(&self) -> bool {
-        self.alive && self.phase != ArmPhase::Halted && self.excluded.is_none()
+        self.alive && self.phase != ArmPhase::Halted && self.excluded.is_none() && self.silent_since_s.is_none()
     }
 }
 
@@ -255,6 +277,13 @@ pub struct CoordinatorParams {
     /// An arm whose clock is further than this from the coordinator's is
     /// not planned with (reach windows hang on odometry time), s.
     pub max_clock_offset_s: f64,
+    /// An arm not heard for this long is silent: it gets no work, s.
+    pub arm_silence_s: f64,
+    /// A gone or silent arm's apple goes to another arm this long after the
+    /// arm was last heard: its agent's watchdog (plus a heartbeat period)
+    /// has then surely aborted a pick that held no fruit, so two arms never
+    /// reach for one apple, s.
+    pub arm_watchdog_s: f64,
 }
 
 /// How many queued detections the simulation takes in before each tick
@@ -285,6 +314,8 @@ impl CoordinatorParams {
             starts: 1,
             stop_learn_s: 2.5 * bank.heartbeat_period_s,
             max_clock_offset_s: co.max_clock_offset_ms * 1e-3,
+            arm_silence_s: 3.0 * bank.heartbeat_period_s,
+            arm_watchdog_s: bank.deploy.coordinator_watchdog_s + bank.heartbeat_period_s,
         }
     }
 }
@@ -317,6 +348,10 @@ pub struct CoordinatorStats {
     /// Stops the coordinator added short of the configured next stop (an
     /// apple's only windows lay between two stops).
     pub stops_added: u64,
+    /// Apples taken back from gone or silent arms (after their watchdog time).
+    pub reclaimed: u64,
+    /// Assignments an arm never got (its state said idle without them).
+    pub lost_assignments: u64,
 }
 
 /// Arm events kept for the status report.
@@ -398,6 +433,12 @@ impl Coordinator {
                         starts: 0,
                         offset_samples_s: VecDeque::new(),
                         excluded: None,
+                        last_heard_s: None,
+                        silent_since_s: None,
+                        reclaim_at_s: None,
+                        lost_holding: None,
+                        epoch: None,
+                        idle_without_apple_since_s: None,
                         busy_since_s: None,
                     },
                 )
@@ -489,6 +530,8 @@ impl Coordinator {
             Message::Detections(d) => self.detections(now_s, d),
             Message::PickReport(r) => self.report(now_s, r),
             Message::ArmStatus(s) => {
+                self.heard(now_s, s.arm);
+                self.check_assignment_held(now_s, s);
                 if let Some(slot) = self.arms.get_mut(&s.arm) {
                     // A pick that now holds its fruit no longer keeps the
                     // platform at its stop: decide again.
@@ -525,6 +568,7 @@ impl Coordinator {
             }
             Message::Heartbeat(h) => {
                 if let Some(arm) = h.arm {
+                    self.heard(now_s, arm);
                     self.arm_heartbeat(now_s, arm, h);
                 }
             }
@@ -585,13 +629,116 @@ impl Coordinator {
         }
     }
 
+    /// An arm was heard: it is not silent, and a reclaim pending because it
+    /// went silent or gone is called off (it still has its pick).
+    fn heard(&mut self, now_s: f64, arm: ArmId) {
+        if let Some(slot) = self.arms.get_mut(&arm) {
+            slot.last_heard_s = Some(now_s);
+            if slot.silent_since_s.take().is_some() {
+                self.dirty = true;
+            }
+            if slot.alive {
+                slot.reclaim_at_s = None;
+            }
+        }
+    }
+
+    /// An arm whose state says idle with no apple, for [`LOST_ASSIGNMENT_S`],
+    /// while the book has one assigned to it never got that assignment (or
+    /// restarted): the apple goes back to the others.
+    fn check_assignment_held(&mut self, now_s: f64, s: &vinebank_msg::ArmStatus) {
+        let Some(slot) = self.arms.get_mut(&s.arm) else { return };
+        let Some(apple) = slot.apple.filter(|_| s.apple.is_none() && s.phase == ArmPhase::Idle) else {
+            slot.idle_without_apple_since_s = None;
+            return;
+        };
+        let since = *slot.idle_without_apple_since_s.get_or_insert(now_s);
+        if now_s - since >= LOST_ASSIGNMENT_S {
+            slot.idle_without_apple_since_s = None;
+            self.stats.lost_assignments += 1;
+            self.give_back(now_s, s.arm, apple);
+        }
+    }
+
+    /// Takes `apple` off `arm` and back into the waiting apples.
+    fn give_back(&mut self, now_s: f64, arm: ArmId, apple: AppleId) {
+        if let Some(slot) = self.arms.get_mut(&arm) {
+            if slot.apple != Some(apple) {
+                return;
+            }
+            slot.apple = None;
+            slot.reclaim_at_s = None;
+            if let Some(since) = slot.busy_since_s.take() {
+                slot.busy_s += now_s - since;
+            }
+        }
+        self.adopted.remove(&apple);
+        if let Some(rec) = self.apples.get_mut(&apple)
+            && !rec.state.is_final()
+        {
+            rec.state = AppleState::Unassigned;
+            self.waiting.insert(apple, rec.world_m.x);
+        }
+        self.dirty = true;
+    }
+
+    /// Silent arms get no work; a gone or silent arm's apple goes to the
+    /// others once its watchdog time since it was last heard has passed, or
+    /// fails if its gripper held it off the tree (no other arm can pick it).
+    fn watch_arms(&mut self, now_s: f64) {
+        let (silence_s, watchdog_s) = (self.params.arm_silence_s, self.params.arm_watchdog_s);
+        let mut due = Vec::new();
+        for slot in self.arms.values_mut() {
+            let quiet = slot.last_heard_s.is_some_and(|t| now_s - t > silence_s);
+            if quiet && slot.alive && slot.silent_since_s.is_none() {
+                slot.silent_since_s = Some(now_s);
+                self.dirty = true;
+            }
+            if (quiet || !slot.alive) && slot.apple.is_some() && slot.reclaim_at_s.is_none() {
+                slot.reclaim_at_s = Some(slot.last_heard_s.unwrap_or(now_s) + watchdog_s);
+            }
+            if let (Some(at), Some(apple)) = (slot.reclaim_at_s, slot.apple)
+                && now_s >= at
+            {
+                due.push((slot.reach.arm, apple, slot.holding == Some(apple)));
+            }
+        }
+        for (arm, apple, held) in due {
+            self.stats.reclaimed += 1;
+            if held {
+                if let Some(slot) = self.arms.get_mut(&arm) {
+                    slot.apple = None;
+                    slot.reclaim_at_s = None;
+                    slot.lost_holding = Some(apple);
+                    if let Some(since) = slot.busy_since_s.take() {
+                        slot.busy_s += now_s - since;
+                    }
+                }
+                if let Some(rec) = self.apples.get_mut(&apple) {
+                    rec.state = AppleState::Failed { reason: format!("arm {arm} was lost holding it off the tree") };
+                    rec.history.finished_s = Some(now_s);
+                }
+                self.adopted.remove(&apple);
+                self.dirty = true;
+            } else {
+                self.give_back(now_s, arm, apple);
+            }
+        }
+    }
+
     /// An arm's heartbeat: its start count, its clock offset, the stop latch it knows.
     fn arm_heartbeat(&mut self, now_s: f64, arm: ArmId, h: &vinebank_msg::Heartbeat) {
         let limit_s = self.params.max_clock_offset_s;
+        let restarted = self.arms.get(&arm).and_then(|s| s.epoch).is_some_and(|e| e != h.epoch);
+        if restarted && let Some(apple) = self.arms.get(&arm).and_then(|s| s.apple) {
+            // A new process of that arm: whatever the old one was doing is gone.
+            self.give_back(now_s, arm, apple);
+        }
         let Some(slot) = self.arms.get_mut(&arm) else {
             self.stats.malformed += 1;
             return;
         };
+        slot.epoch = Some(h.epoch);
         slot.starts = h.starts;
         if h.time_s.is_finite() {
             if slot.offset_samples_s.len() >= OFFSET_SAMPLES {
@@ -630,15 +777,12 @@ impl Coordinator {
             self.arm_events.push(ArmEvent { arm, alive, time_s: now_s });
         }
         slot.alive = alive;
-        if !alive && let Some(apple) = slot.apple.take() {
-            self.adopted.remove(&apple);
-            if let Some(since) = slot.busy_since_s.take() {
-                slot.busy_s += now_s - since;
-            }
-            if let Some(rec) = self.apples.get_mut(&apple) {
-                rec.state = AppleState::Unassigned;
-                self.waiting.insert(apple, rec.world_m.x);
-            }
+        // A gone arm keeps its apple until its watchdog time since it was
+        // last heard (`watch_arms`): a cut link looks the same as a dead
+        // process, and a cut-off agent goes on with its pick until its
+        // watchdog aborts it.
+        if !alive && slot.apple.is_some() && slot.reclaim_at_s.is_none() {
+            slot.reclaim_at_s = Some(slot.last_heard_s.unwrap_or(now_s) + self.params.arm_watchdog_s);
         }
         self.dirty = true;
     }
@@ -727,11 +871,24 @@ impl Coordinator {
     }
 
     fn report(&mut self, now_s: f64, r: &PickReport) {
+        self.heard(now_s, r.arm);
         let Some(slot) = self.arms.get_mut(&r.arm) else {
             self.stats.malformed += 1;
             return;
         };
         if slot.apple != Some(r.apple) {
+            // The fruit a lost arm held, in its catcher after all.
+            if slot.lost_holding == Some(r.apple) && r.result == PickResult::Picked {
+                slot.lost_holding = None;
+                slot.picks += 1;
+                slot.pick_cycle_sum_s += r.cycle_s;
+                if let Some(rec) = self.apples.get_mut(&r.apple) {
+                    rec.state = AppleState::Picked { arm: r.arm };
+                    rec.history.finished_s = Some(now_s);
+                    rec.history.cycle_s = Some(r.cycle_s);
+                }
+                return;
+            }
             self.stats.stale_reports += 1;
             return;
         }
@@ -789,6 +946,7 @@ impl Coordinator {
     /// Re-plans if anything changed, expires apples whose windows passed,
     /// and queues assignments, platform commands and heartbeats.
     pub fn tick(&mut self, now_s: f64) {
+        self.watch_arms(now_s);
         let started_s = *self.started_s.get_or_insert(now_s);
         if !self.stop_known && now_s - started_s >= self.params.stop_learn_s {
             self.stop_known = true;
@@ -1122,7 +1280,13 @@ impl Coordinator {
                     picks: s.picks,
                     starts: s.starts,
                     clock_offset_ms: s.clock_offset_s().map(|o| o * 1e3),
-                    excluded: s.excluded.clone(),
+                    excluded: match s.silent_since_s {
+                        Some(t) => Some(format!(
+                            "silent since {:.1} s ago (no state or heartbeat): a hung process or a cut link",
+                            (now_s - t).max(0.0)
+                        )),
+                        None => s.excluded.clone(),
+                    },
                 })
                 .collect(),
             arm_events: self.arm_events.clone(),
@@ -1231,6 +1395,8 @@ mod tests {
             starts: 1,
             stop_learn_s: 0.0,
             max_clock_offset_s: 0.05,
+            arm_silence_s: 1.5,
+            arm_watchdog_s: 2.5,
         };
         let mut c = Coordinator::new(params, Box::new(GreedySoonest));
         for &(id, _) in arms {
@@ -1350,18 +1516,20 @@ mod tests {
         let first = assignments(&mut c)[0].arm;
         c.arm_alive(0.5, first, false);
         c.tick(0.6);
+        assert!(assignments(&mut c).is_empty(), "not before its watchdog time: a cut-off arm may still be picking");
+        c.tick(3.01);
         let again = assignments(&mut c);
         assert_eq!(again.len(), 1);
         assert_ne!(again[0].arm, first);
         // A late report from the dead arm is stale and changes nothing.
-        c.handle(0.7, &report(first.0, 1, PickResult::Picked));
+        c.handle(3.1, &report(first.0, 1, PickResult::Picked));
         assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Assigned { arm: again[0].arm });
         assert_eq!(c.stats().stale_reports, 1);
         c.check_invariants().unwrap();
         // The arm comes back and gets work again.
-        c.arm_alive(1.0, first, true);
+        c.arm_alive(3.5, first, true);
         detect(&mut c, 2, [0.05, 1.3, 1.4]);
-        c.tick(1.1);
+        c.tick(3.6);
         let back = assignments(&mut c);
         assert_eq!(back.len(), 1);
         assert_eq!(back[0].arm, first);
@@ -1670,5 +1838,108 @@ mod tests {
             c.handle(t + 0.001, &arm_beat(0, t, Some(StopLatch::NEVER)));
         }
         assert!(c.arms().find(|s| s.reach.arm == ArmId(0)).is_some_and(|s| s.excluded.is_none()));
+    }
+
+    fn beat_of(arm: u16, time_s: f64, epoch: u64) -> Message {
+        Message::Heartbeat(Heartbeat { arm: Some(ArmId(arm)), seq: 1, time_s, epoch, starts: 1, stop: Some(StopLatch::NEVER) })
+    }
+
+    fn state_of(arm: u16, phase: ArmPhase, apple: Option<u32>) -> Message {
+        Message::ArmStatus(vinebank_msg::ArmStatus::synthetic(ArmId(arm), 0.0, phase, apple.map(AppleId)))
+    }
+
+    #[test]
+    fn a_silent_arm_gets_no_work_and_its_apple_goes_to_another_only_after_its_watchdog_time() {
+        let mut c = coordinator(&[(0, -0.3), (1, 0.3)]);
+        c.handle(0.0, &beat_of(0, 0.0, 3));
+        c.handle(0.0, &beat_of(1, 0.0, 3));
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.01);
+        let first = assignments(&mut c)[0].arm;
+        let other = if first == ArmId(0) { 1 } else { 0 };
+        // `first` falls silent (a hung process, a cut link: its token may stay); the other goes on.
+        for t in [0.5, 1.0, 1.6, 2.0, 2.4] {
+            c.handle(t, &beat_of(other, t, 3));
+            c.tick(t);
+        }
+        assert!(assignments(&mut c).is_empty(), "within its watchdog time the silent arm may still be picking");
+        let r = c.status_report(2.4);
+        let silent = r.arms.iter().find(|a| a.arm == first).expect("arm");
+        assert!(silent.excluded.as_deref().is_some_and(|w| w.contains("silent")), "{silent:?}");
+        c.handle(2.6, &beat_of(other, 2.6, 3));
+        c.tick(2.6);
+        let again = assignments(&mut c);
+        assert_eq!(again.iter().map(|a| (a.arm, a.apple)).collect::<Vec<_>>(), vec![(ArmId(other), AppleId(1))]);
+        assert_eq!(c.stats().reclaimed, 1);
+        // Heard again: it works again (its late abort report is stale).
+        c.handle(3.0, &beat_of(first.0, 3.0, 3));
+        c.handle(3.0, &report(first.0, 1, PickResult::Failed("aborted".into())));
+        assert!(c.arms().find(|s| s.reach.arm == first).is_some_and(ArmSlot::workable));
+        assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Assigned { arm: ArmId(other) });
+        c.check_invariants().unwrap();
+    }
+
+    #[test]
+    fn an_arm_heard_again_before_its_watchdog_time_keeps_its_apple() {
+        let mut c = coordinator(&[(0, -0.3), (1, 0.3)]);
+        c.handle(0.0, &beat_of(0, 0.0, 3));
+        c.handle(0.0, &beat_of(1, 0.0, 3));
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.01);
+        let first = assignments(&mut c)[0].arm;
+        c.arm_alive(1.0, first, false);
+        c.tick(1.5);
+        c.arm_alive(2.0, first, true);
+        c.handle(2.0, &beat_of(first.0, 2.0, 3));
+        c.tick(3.0);
+        assert!(assignments(&mut c).is_empty());
+        assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Assigned { arm: first }, "a healed link: the arm goes on");
+    }
+
+    #[test]
+    fn a_fruit_a_lost_arm_held_is_never_given_to_another_and_its_late_pick_counts() {
+        let mut c = coordinator(&[(0, -0.3), (1, 0.3)]);
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.01);
+        let first = assignments(&mut c)[0].arm;
+        c.handle(0.5, &state_of(first.0, ArmPhase::Detach, Some(1)));
+        c.arm_alive(1.0, first, false);
+        c.tick(4.0);
+        assert!(assignments(&mut c).is_empty(), "off the tree: no other arm can pick it");
+        let st = c.apple(AppleId(1)).unwrap().state.clone();
+        assert!(matches!(&st, AppleState::Failed { reason } if reason.contains("lost holding")), "{st:?}");
+        c.check_invariants().unwrap();
+        c.handle(6.0, &report(first.0, 1, PickResult::Picked));
+        assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Picked { arm: first }, "it reached the catcher after all");
+    }
+
+    #[test]
+    fn an_assignment_the_arm_never_got_goes_back_after_a_second_of_idle_state() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.01);
+        assert_eq!(assignments(&mut c).len(), 1);
+        for t in [0.1, 0.5, 0.9] {
+            c.handle(t, &state_of(0, ArmPhase::Idle, None));
+        }
+        assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Assigned { arm: ArmId(0) }, "a state may predate the assignment");
+        c.handle(1.15, &state_of(0, ArmPhase::Idle, None));
+        assert_eq!(c.stats().lost_assignments, 1);
+        c.tick(1.2);
+        assert_eq!(assignments(&mut c).len(), 1, "sent again");
+        c.check_invariants().unwrap();
+    }
+
+    #[test]
+    fn a_restarted_agent_gives_back_what_its_old_process_was_on() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        c.handle(0.0, &beat_of(0, 0.0, 3));
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.01);
+        assert_eq!(assignments(&mut c).len(), 1);
+        c.handle(0.5, &beat_of(0, 0.5, 4));
+        assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Unassigned, "a new process knows nothing of the old one's pick");
+        c.tick(0.6);
+        assert_eq!(assignments(&mut c).len(), 1);
     }
 }

@@ -75,6 +75,8 @@ struct Running {
 }
 
 const DT_S: f64 = 0.1;
+/// Steps between two heartbeats of every live arm (0.5 s).
+const HEARTBEAT_STEPS: usize = 5;
 const STOP_SPACING_M: f64 = 0.45;
 const DWELL_S: f64 = 12.0;
 const CAMERA_AHEAD_M: f64 = 2.5;
@@ -99,6 +101,8 @@ fn play(s: &Scene) -> Result<usize, String> {
         starts: 1,
         stop_learn_s: 0.0,
         max_clock_offset_s: 0.05,
+        arm_silence_s: 1.5,
+        arm_watchdog_s: 2.5,
     };
     let policy = policy_by_name(s.policy).map_err(|e| e.to_string())?;
     let mut c = Coordinator::new(params, policy);
@@ -108,6 +112,13 @@ fn play(s: &Scene) -> Result<usize, String> {
         c.arm_alive(0.0, a, true);
     }
     let mut running: BTreeMap<ArmId, Running> = BTreeMap::new();
+    // Each arm's process epoch: an arm that comes back is a new process
+    // (its pick was lost with the old one), and says so in its heartbeats,
+    // which every live arm sends each half second, as agents do.
+    let mut epochs: BTreeMap<ArmId, u64> = arm_ids.iter().map(|&a| (a, 1)).collect();
+    let beat = |arm: ArmId, t: f64, epoch: u64| {
+        Message::Heartbeat(vinebank_msg::Heartbeat { arm: Some(arm), seq: 0, time_s: t, epoch, starts: 1, stop: None })
+    };
     let mut picked: BTreeSet<AppleId> = BTreeSet::new();
     let mut detected: BTreeSet<AppleId> = BTreeSet::new();
     let (mut x, mut t) = (0.0_f64, 0.0_f64);
@@ -188,11 +199,21 @@ fn play(s: &Scene) -> Result<usize, String> {
             let arm = arm_ids[step_n % arm_ids.len()];
             let now_alive = !alive[&arm];
             alive.insert(arm, now_alive);
-            if !now_alive {
+            if now_alive {
+                *epochs.entry(arm).or_insert(1) += 1;
+            } else {
                 // A dead arm's pick is lost with it.
                 running.remove(&arm);
             }
             c.arm_alive(t, arm, now_alive);
+            if now_alive {
+                c.handle(t, &beat(arm, t, epochs[&arm]));
+            }
+        }
+        if step_n % HEARTBEAT_STEPS == 0 {
+            for (&arm, _) in alive.iter().filter(|(_, a)| **a) {
+                c.handle(t, &beat(arm, t, epochs[&arm]));
+            }
         }
         c.tick(t);
         for m in c.drain_outbox().collect::<Vec<_>>() {
