@@ -177,7 +177,8 @@ fn up_restarts_a_killed_agent_and_the_harvest_ends_with_every_apple_final() {
         s.arms.iter().find(|a| a.arm == ArmId(1) && a.alive && a.starts == 2).map(|_| s.clone())
     });
     println!("arm 1 restarted; picks {picked_at_kill} at the kill, {} now", s.apples_by_state["picked"]);
-    let st = d.arm_status(1).expect("the new arm 1 answers");
+    // Its heartbeat can come before its status queryable is declared.
+    let st = wait_until(Duration::from_secs(20), "the new arm 1 answers", || d.arm_status(1).filter(|s| s.starts == 2));
     assert!(st.pid != victim && st.starts == 2, "{st:?}");
     let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     for a in &s.apples {

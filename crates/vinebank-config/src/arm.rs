@@ -541,7 +541,13 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, file: &Path) -> Re
         let key = e.path().to_string();
         let inner = e.into_inner();
         let line = inner.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-        ConfigError::Parse { file: PathBuf::from(file), key, line, reason: inner.message().to_owned() }
+        // TOML's syntax messages span lines ("invalid table header\nexpected ..."): one line each.
+        let mut reason = inner.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ");
+        if reason.is_empty() {
+            // TOML says nothing of a stray carriage return (found by the fuzzer).
+            reason = format!("not valid TOML here ({:?})", inner.message());
+        }
+        ConfigError::Parse { file: PathBuf::from(file), key, line, reason }
     })
 }
 

@@ -7,6 +7,8 @@
 mod arm;
 mod bank;
 mod error;
+#[cfg(test)]
+mod invalid_cases;
 mod validate;
 
 pub use arm::*;

@@ -1282,8 +1282,8 @@ impl Coordinator {
                     clock_offset_ms: s.clock_offset_s().map(|o| o * 1e3),
                     excluded: match s.silent_since_s {
                         Some(t) => Some(format!(
-                            "silent since {:.1} s ago (no state or heartbeat): a hung process or a cut link",
-                            (now_s - t).max(0.0)
+                            "silent for {:.1} s (no state or heartbeat): a hung process or a cut link",
+                            (now_s - t).max(0.0) + self.params.arm_silence_s
                         )),
                         None => s.excluded.clone(),
                     },
@@ -1308,6 +1308,8 @@ impl Coordinator {
             starts: self.params.starts,
             wire_version: vinebank_msg::WIRE_VERSION,
             foreign_versions: BTreeMap::new(),
+            reclaimed: self.stats.reclaimed,
+            lost_assignments: self.stats.lost_assignments,
         }
     }
 

@@ -195,6 +195,8 @@ mod tests {
             starts: 2,
             wire_version: WIRE_VERSION,
             foreign_versions: std::collections::BTreeMap::from([(2, 5)]),
+            reclaimed: 1,
+            lost_assignments: 0,
         }
     }
 

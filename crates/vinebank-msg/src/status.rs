@@ -199,4 +199,12 @@ pub struct CoordinatorStatusReport {
     /// Messages heard in other wire versions, by version.
     #[serde(default)]
     pub foreign_versions: BTreeMap<u16, u64>,
+    /// Apples taken back from gone or silent arms once their watchdog
+    /// time had passed.
+    #[serde(default)]
+    pub reclaimed: u64,
+    /// Assignments given back because the arm reported it was idle, or
+    /// had restarted, without the apple.
+    #[serde(default)]
+    pub lost_assignments: u64,
 }

@@ -105,7 +105,10 @@ impl Topic {
         let kind = |k| Some(Self::bank(k));
         match parts.as_slice() {
             ["arm", id, leaf] => {
-                let arm = ArmId(id.parse().ok()?);
+                // One spelling per arm (`1`, never `01` or `+1`): an access
+                // rule written for an arm's keys cannot be dodged.
+                let canonical = id.bytes().all(|b| b.is_ascii_digit()) && (id.len() == 1 || !id.starts_with('0'));
+                let arm = ArmId(id.parse().ok().filter(|_| canonical)?);
                 let kind = match *leaf {
                     "state" => TopicKind::ArmState,
                     "outcome" => TopicKind::ArmOutcome,
@@ -204,9 +207,25 @@ mod tests {
             assert_eq!(Topic::from_key_expr("b-4", &t.key_expr("b-4")), Some(t), "{kind:?}");
             assert_eq!(Topic::from_key_expr("other", &t.key_expr("b-4")), None, "another bank's key");
         }
-        for bad in ["vinebank/b-4/arm/x/state", "vinebank/b-4/arm/1/nope", "vinebank/b-4", "zenoh/b-4/estop", "vinebank/b-4/estop/extra"] {
+        for bad in [
+            "vinebank/b-4/arm/x/state",
+            "vinebank/b-4/arm/1/nope",
+            "vinebank/b-4",
+            "zenoh/b-4/estop",
+            "vinebank/b-4/estop/extra",
+            // Other spellings of arm 1: access rules are written for `arm/1`.
+            "vinebank/b-4/arm/01/state",
+            "vinebank/b-4/arm/+1/state",
+            "vinebank/b-4/arm//state",
+        ] {
             assert_eq!(Topic::from_key_expr("b-4", bad), None, "{bad}");
         }
+    }
+
+    #[test]
+    fn arm_zero_has_its_one_spelling() {
+        assert_eq!(Topic::from_key_expr("b", "vinebank/b/arm/0/state"), Some(Topic::arm(TopicKind::ArmState, ArmId(0))));
+        assert_eq!(Topic::from_key_expr("b", "vinebank/b/arm/00/state"), None);
     }
 
     #[test]
