@@ -32,7 +32,7 @@ pub struct Deployment {
 pub use vinebank_iceoryx2::PREFIX_ENV;
 
 impl Deployment {
-    /// A bank from `tests/fixtures/<fixture>` on a router port of its own,
+    /// A bank from `config/<fixture>` on a router port of its own,
     /// with `patch` (TOML text) appended to the config.
     ///
     /// # Panics
@@ -40,7 +40,7 @@ impl Deployment {
     #[must_use]
     pub fn new(fixture: &str, patch: &str) -> Self {
         let port = free_port().expect("a free port");
-        let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(fixture)).expect("fixture");
+        let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../config").join(fixture)).expect("fixture");
         let bank = format!("t{}-{port}", std::process::id());
         let text = text.replace("tcp/127.0.0.1:7447", &format!("tcp/127.0.0.1:{port}")).replacen(
             "name = \"small-3\"",

@@ -1,7 +1,8 @@
 //! Faults, safety and mixed versions, as processes over Zenoh on loopback
 //! (each test its own router on a free port, multicast scouting off):
 //! the emergency stop's latch, a restarted agent under `vinebank up`, a
-//! skewed clock, a stale assignment, another wire version.
+//! skewed clock, a stale assignment, another wire version, the secure
+//! configuration, a hung agent, and the `faults` command.
 //!
 //! These tests run one at a time (each is a bank on two cores).
 
@@ -370,4 +371,33 @@ fn a_hung_agent_is_seen_silent_its_apple_waits_for_its_watchdog_and_nothing_is_p
     for (a, arms) in report["picked_by"].as_object().expect("picked_by") {
         assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {a} picked more than once: {report}");
     }
+}
+
+#[test]
+fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twice() {
+    let _one = lock();
+    // One trial of each process fault after one fault-free harvest (the
+    // long runs are `vinebank faults --trials N` by hand: README).
+    let state = tempfile::tempdir().expect("state dir");
+    let out = std::process::Command::new(vinebank_bin())
+        .args(["faults", "--trials", "1", "--spread-s", "3", "--json"])
+        .env(vinebank_node::process::STATE_DIR_ENV, state.path())
+        .output()
+        .expect("run faults");
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "faults failed: {log}");
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).expect("a JSON list");
+    let names: Vec<&str> = rows.iter().filter_map(|r| r["scenario"].as_str()).collect();
+    assert_eq!(names, ["kill-agent", "restart-coordinator", "stop-agent", "stop-coordinator"], "{log}");
+    for r in &rows {
+        for key in ["detect_p50_ms", "detect_max_ms", "recover_p50_ms", "recover_max_ms", "throughput_ratio"] {
+            assert!(r[key].as_f64().is_some_and(|v| v.is_finite() && v >= 0.0), "{key} in {r}");
+        }
+        assert_eq!(r["trials"], 1, "{r}");
+        assert_eq!(r["apples_lost"], 0, "{r}\n{log}");
+        assert_eq!(r["double_picks"], 0, "{r}\n{log}");
+        assert!(r["throughput_ratio"].as_f64().is_some_and(|t| t > 0.1), "the harvest went on: {r}\n{log}");
+    }
+    // A hung agent is seen within three heartbeat periods and a bit.
+    assert!(rows[2]["detect_max_ms"].as_f64().is_some_and(|d| d < 3000.0), "{}", rows[2]);
 }

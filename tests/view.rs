@@ -22,7 +22,7 @@ fn lock() -> std::sync::MutexGuard<'static, ()> {
 const STATES: [&str; 7] = ["unassigned", "assigned", "picked", "missed", "failed", "unreachable", "expired"];
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../config").join(name)
 }
 
 /// Every documented entity path with the archetype it must hold (README).

@@ -538,7 +538,10 @@ impl ArmConfig {
 pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, file: &Path) -> Result<T, ConfigError> {
     let de = toml::Deserializer::new(text);
     serde_path_to_error::deserialize(de).map_err(|e| {
-        let key = e.path().to_string();
+        // A quoted empty key (`"" = 1`) has an empty path: name it as written (found by the fuzzer).
+        let path = e.path().to_string();
+        let key =
+            if path == "." { path } else { path.split('.').map(|k| if k.is_empty() { "\"\"" } else { k }).collect::<Vec<_>>().join(".") };
         let inner = e.into_inner();
         let line = inner.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
         // TOML's syntax messages span lines ("invalid table header\nexpected ..."): one line each.

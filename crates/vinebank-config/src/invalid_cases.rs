@@ -55,6 +55,8 @@ const BANK_CASES: &[Case] = &[
     case("gripper_mass_kg = 0.45", "gripper_mass_kg = -0.45", "tip.gripper_mass_kg", "zero or more"),
     case("id = 2\n", "id = 2\noverrides = { pressure = { operating_psi = 50.0 } }\n", "pressure.operating_psi", "arm 2"),
     case("[orchard]", "[orchard", "", "invalid table header"),
+    case("[vision]\n", "[vision]\n\"\" = 1\n", "vision.\"\"", "unknown field"),
+    case("name = \"bank-4\"", "name = \"bank-4\"\n\"\" = 1", "\"\"", "unknown field"),
 ];
 
 /// Broken arm files, from `config/arm.toml`.

@@ -47,6 +47,11 @@ use vinebank_transport::{LivelinessEvent, PayloadFormat, Peer, Received, Subscri
 /// How long a publisher of must-not-lose traffic waits for a full reader
 /// before it gives that reader up (counted in [`BusCounters::undelivered`]).
 pub const BACKPRESSURE_LIMIT: Duration = Duration::from_secs(2);
+/// How long a reader that held a publisher up for [`BACKPRESSURE_LIMIT`]
+/// is waited for, per sample, while it is remembered as hung.
+pub const HUNG_READER_PATIENCE: Duration = Duration::from_millis(5);
+/// How long a hung reader is remembered after it last held a publisher up.
+pub const HUNG_READER_MEMORY: Duration = Duration::from_secs(10);
 /// How often a watcher looks at the processes of the peers it saw alive:
 /// the bound on how late a SIGKILLed peer is reported gone (plus one
 /// runner turn). Cheap: one `/proc` read per peer.
@@ -602,12 +607,33 @@ fn open_bus<S: Service>(node: &Node<S>, settings: &BusSettings, class: BusClass)
         .initial_max_slice_len(sample_len)
         .allocation_strategy(AllocationStrategy::Static)
         .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-        .set_backpressure_handler(|info: &BackpressureInfo| {
-            if info.elapsed_time >= BACKPRESSURE_LIMIT { BackpressureAction::DiscardDataAndFail } else { BackpressureAction::Retry }
-        })
+        .set_backpressure_handler(hung_reader_aware_backpressure())
         .create()
         .map_err(|e| Iceoryx2Error::Open(format!("{full} publisher: {e:?}")))?;
     Ok(Bus { factory, publisher, subscriber: None, buffer, seq: 0, check: SeqCheck::default(), sample_len })
+}
+
+/// The reliable publisher's backpressure handler: a full reader is waited
+/// for up to [`BACKPRESSURE_LIMIT`]; a reader that has already made this
+/// publisher wait that long (a hung, SIGSTOPped process) is remembered for
+/// [`HUNG_READER_MEMORY`] and gets only [`HUNG_READER_PATIENCE`] per sample,
+/// so one frozen process does not stall every publisher of the host for
+/// seconds per message (the faults command's stop-coordinator scenario
+/// found it: the gateway stood still while the coordinator was stopped).
+fn hung_reader_aware_backpressure() -> impl Fn(&BackpressureInfo) -> BackpressureAction + Send {
+    let hung: Mutex<HashMap<u128, Instant>> = Mutex::new(HashMap::new());
+    move |info: &BackpressureInfo| {
+        let mut hung = hung.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let now = Instant::now();
+        hung.retain(|_, at| now.duration_since(*at) < HUNG_READER_MEMORY);
+        let patience = if hung.contains_key(&info.receiver_port_id) { HUNG_READER_PATIENCE } else { BACKPRESSURE_LIMIT };
+        if info.elapsed_time >= patience {
+            hung.insert(info.receiver_port_id, now);
+            BackpressureAction::DiscardDataAndFail
+        } else {
+            BackpressureAction::Retry
+        }
+    }
 }
 
 /// Emergency stops for the control loop: an endpoint of its own on the

@@ -53,6 +53,8 @@ pub enum Command {
     Status(StatusArgs),
     /// Engage (or release) the emergency stop of a running bank.
     Estop(EstopArgs),
+    /// Inject process faults into banks of processes on loopback, N trials each, and print the fault table.
+    Faults(FaultsArgs),
     /// Deployment benchmarks: control-loop jitter, state latency, coordinator capacity.
     BenchNet(BenchNetArgs),
     /// Join a running bank as a passive observer and record it for Rerun until Ctrl-C.
@@ -212,6 +214,30 @@ pub struct UpArgs {
     /// takes `operator`). See `config/secure/`.
     #[arg(long, value_name = "DIR")]
     pub credentials_dir: Option<PathBuf>,
+}
+
+/// `vinebank faults ...`
+#[derive(Debug, Args)]
+pub struct FaultsArgs {
+    /// Bank configuration (TOML). Default: the tests' short harvest, config/bank-3-small.toml.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Trials per scenario (each a whole harvest, after one fault-free harvest of the same seed).
+    #[arg(long, default_value_t = 3)]
+    pub trials: usize,
+    /// Scenarios to run (repeat the flag; default: all).
+    #[arg(long, value_enum)]
+    pub scenario: Vec<crate::faults_cmd::Scenario>,
+    /// Seed of the scene and of the fault moments.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The fault comes at a random moment up to this long after the first pick, s.
+    #[arg(long, default_value_t = 8.0)]
+    pub spread_s: f64,
+    /// JSON on stdout: a list of {scenario, trials, detect_p50_ms, detect_max_ms,
+    /// recover_p50_ms, recover_max_ms, apples_lost, double_picks, throughput_ratio}.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `vinebank status ...`

@@ -30,6 +30,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Up(args) => crate::deploy_cmd::up(&args, cli.arm_config.as_deref()),
         Command::Status(args) => crate::deploy_cmd::status(&args, cli.arm_config.as_deref()),
         Command::Estop(args) => crate::deploy_cmd::estop(&args, cli.arm_config.as_deref()),
+        Command::Faults(args) => crate::faults_cmd::faults(&args, cli.arm_config.as_deref()),
         Command::BenchNet(args) => crate::bench_net::bench_net(&args),
         Command::Record(args) => crate::record_cmd::record(&args, cli.arm_config.as_deref()),
         Command::PlanBench(args) => crate::plan_bench::plan_bench(&args, cli.arm_config.as_deref()),

@@ -19,6 +19,7 @@ mod bench_replan;
 mod cli;
 mod commands;
 mod deploy_cmd;
+mod faults_cmd;
 mod harvest_log;
 mod plan_bench;
 mod record_cmd;
