@@ -9,7 +9,7 @@ use std::os::unix::process::CommandExt;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 use vinebank_msg::{ArmPhase, CoordinatorStatusReport, Topic, TopicKind};
-use vinebank_tests::deployment::{Deployment, signal, stop_within, wait_until};
+use vinebank_tests::deployment::{Deployment, UpGuard, signal, stop_within, wait_until};
 use vinebank_tests::vinebank_bin;
 use vinebank_transport::{PayloadFormat, Transport};
 
@@ -261,18 +261,6 @@ fn a_burst_of_ten_thousand_detections_does_not_delay_the_heartbeats() {
 #[test]
 fn up_starts_the_bank_and_ctrl_c_stops_every_process() {
     let _one = lock();
-    /// Stops `up` and its children if the test fails half-way: `up` leads a
-    /// process group of its own, so whatever is left of it is killed with it.
-    struct Up(std::process::Child);
-    impl Drop for Up {
-        fn drop(&mut self) {
-            signal(&self.0, nix::sys::signal::Signal::SIGINT);
-            stop_within(&mut self.0, Duration::from_secs(20));
-            if let Ok(pid) = i32::try_from(self.0.id()) {
-                let _ = nix::sys::signal::killpg(nix::unistd::Pid::from_raw(pid), nix::sys::signal::Signal::SIGKILL);
-            }
-        }
-    }
     let mut d = Deployment::new("bank-3-small.toml", "");
     let up = std::process::Command::new(vinebank_bin())
         .args(["up", "--config"])
@@ -282,7 +270,7 @@ fn up_starts_the_bank_and_ctrl_c_stops_every_process() {
         .process_group(0)
         .spawn()
         .expect("start up");
-    let mut up = Up(up);
+    let mut up = UpGuard(up);
     let addr: std::net::SocketAddr = format!("127.0.0.1:{}", d.port()).parse().expect("address");
     wait_until(Duration::from_secs(20), "up's router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
     d.wait_for_coordinator(Duration::from_secs(60), "all three arms alive", |s| {

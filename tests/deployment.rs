@@ -360,6 +360,21 @@ pub fn stop_within(c: &mut Child, grace: Duration) -> bool {
     }
 }
 
+/// A `vinebank up` under test: stopped with its children if the test fails
+/// half-way (SIGINT, then SIGKILL to its process group: start it with
+/// `process_group(0)` so that whatever is left of it goes with it).
+pub struct UpGuard(pub Child);
+
+impl Drop for UpGuard {
+    fn drop(&mut self) {
+        signal(&self.0, nix::sys::signal::Signal::SIGINT);
+        stop_within(&mut self.0, Duration::from_secs(20));
+        if let Ok(pid) = i32::try_from(self.0.id()) {
+            let _ = nix::sys::signal::killpg(nix::unistd::Pid::from_raw(pid), nix::sys::signal::Signal::SIGKILL);
+        }
+    }
+}
+
 /// Sends a signal to a child.
 pub fn signal(c: &Child, sig: nix::sys::signal::Signal) {
     if let Ok(pid) = i32::try_from(c.id()) {

@@ -10,7 +10,7 @@ use std::os::unix::process::CommandExt;
 use std::sync::Mutex;
 use std::time::Duration;
 use vinebank_msg::{AppleId, ArmId, ArmPhase, Assignment, Message, StopLatch, Topic, TopicKind, WIRE_VERSION, encode};
-use vinebank_tests::deployment::{Deployment, signal, stop_within, wait_until};
+use vinebank_tests::deployment::{Deployment, UpGuard, signal, stop_within, wait_until};
 use vinebank_tests::vinebank_bin;
 use vinebank_transport::Transport;
 
@@ -141,17 +141,6 @@ fn a_process_of_another_wire_version_is_named_once_and_not_counted_as_malformed(
 #[test]
 fn up_restarts_a_killed_agent_and_the_harvest_ends_with_every_apple_final() {
     let _one = lock();
-    /// Stops `up` and its children if the test fails half-way.
-    struct Up(std::process::Child);
-    impl Drop for Up {
-        fn drop(&mut self) {
-            signal(&self.0, nix::sys::signal::Signal::SIGINT);
-            stop_within(&mut self.0, Duration::from_secs(20));
-            if let Ok(pid) = i32::try_from(self.0.id()) {
-                let _ = nix::sys::signal::killpg(nix::unistd::Pid::from_raw(pid), nix::sys::signal::Signal::SIGKILL);
-            }
-        }
-    }
     let d = Deployment::new("bank-3-small.toml", "");
     let up_log = d.file("up.log");
     let up = std::process::Command::new(vinebank_bin())
@@ -165,7 +154,7 @@ fn up_restarts_a_killed_agent_and_the_harvest_ends_with_every_apple_final() {
         .process_group(0)
         .spawn()
         .expect("start up");
-    let mut up = Up(up);
+    let mut up = UpGuard(up);
     let mut d = d;
     let addr: std::net::SocketAddr = format!("127.0.0.1:{}", d.port()).parse().expect("address");
     wait_until(Duration::from_secs(20), "up's router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));

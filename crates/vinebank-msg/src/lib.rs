@@ -20,6 +20,7 @@ pub mod codec;
 pub mod coordinator_to_agent;
 pub mod coordinator_to_platform;
 pub mod ids;
+pub mod samples;
 pub mod scene_to_agent;
 pub mod scene_to_coordinator;
 pub mod status;

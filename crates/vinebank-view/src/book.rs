@@ -550,6 +550,11 @@ mod tests {
     use super::*;
     use vinebank_msg::DetectedApple;
 
+    /// An assignment of the tests' first coordinator (epoch 1, no stop).
+    fn assign(arm: u16, apple: u32, apple_world_m: [f64; 3]) -> Assignment {
+        Assignment { arm: ArmId(arm), apple: AppleId(apple), apple_world_m, epoch: 1, stop: vinebank_msg::StopLatch::NEVER }
+    }
+
     fn detections() -> Detections {
         Detections {
             time_s: 1.0,
@@ -578,13 +583,7 @@ mod tests {
         assert_eq!(a.world_m, [2.5, 1.2, 1.5]);
         assert_eq!(a.look, AppleLook::Unassigned);
         assert!(b.take_apples_changed());
-        b.assignment(&Assignment {
-            arm: ArmId(0),
-            apple: AppleId(1),
-            apple_world_m: [2.5, 1.2, 1.5],
-            epoch: 1,
-            stop: vinebank_msg::StopLatch::NEVER,
-        });
+        b.assignment(&assign(0, 1, [2.5, 1.2, 1.5]));
         b.detections(&detections());
         assert_eq!(b.apple(AppleId(1)).unwrap().look, AppleLook::Assigned, "a re-announcement must not reset a state");
         assert_eq!(b.apples_by_look()[..2], [1, 1]);
@@ -595,13 +594,7 @@ mod tests {
         let mut b = ViewBook::new([ArmId(0), ArmId(1)]);
         b.detections(&detections());
         b.take_apples_changed();
-        b.assignment(&Assignment {
-            arm: ArmId(0),
-            apple: AppleId(1),
-            apple_world_m: [2.5, 1.2, 1.5],
-            epoch: 1,
-            stop: vinebank_msg::StopLatch::NEVER,
-        });
+        b.assignment(&assign(0, 1, [2.5, 1.2, 1.5]));
         let report = |apple, result| PickReport {
             arm: ArmId(0),
             apple: AppleId(apple),
@@ -614,13 +607,7 @@ mod tests {
             bound_s: 0.0,
         };
         b.pick_report(&report(1, PickResult::Picked));
-        b.assignment(&Assignment {
-            arm: ArmId(0),
-            apple: AppleId(2),
-            apple_world_m: [1.5, 1.3, 2.0],
-            epoch: 1,
-            stop: vinebank_msg::StopLatch::NEVER,
-        });
+        b.assignment(&assign(0, 2, [1.5, 1.3, 2.0]));
         b.pick_report(&report(2, PickResult::Missed("grasp failed".into())));
         let a = b.apple(AppleId(1)).unwrap();
         assert_eq!((a.look, a.arm), (AppleLook::Picked, Some(ArmId(0))));
@@ -640,13 +627,7 @@ mod tests {
     fn reports_count_only_from_the_assigned_arm_and_a_stale_status_never_reverts() {
         let mut b = ViewBook::new([ArmId(0), ArmId(1)]);
         b.detections(&detections());
-        b.assignment(&Assignment {
-            arm: ArmId(1),
-            apple: AppleId(1),
-            apple_world_m: [2.5, 1.2, 1.5],
-            epoch: 1,
-            stop: vinebank_msg::StopLatch::NEVER,
-        });
+        b.assignment(&assign(1, 1, [2.5, 1.2, 1.5]));
         let late = PickReport {
             arm: ArmId(0),
             apple: AppleId(1),
@@ -664,13 +645,7 @@ mod tests {
         assert!(b.take_events().is_empty());
         b.pick_report(&PickReport { arm: ArmId(1), result: PickResult::Picked, ..late });
         // A status taken before the pick (apple 1 still assigned, apple 2 unassigned but known assigned here) changes nothing.
-        b.assignment(&Assignment {
-            arm: ArmId(0),
-            apple: AppleId(2),
-            apple_world_m: [1.5, 1.3, 2.0],
-            epoch: 1,
-            stop: vinebank_msg::StopLatch::NEVER,
-        });
+        b.assignment(&assign(0, 2, [1.5, 1.3, 2.0]));
         let mut s = vinebank_coordinator::Coordinator::new(
             vinebank_coordinator::CoordinatorParams::for_bank(&vinebank_config::BankConfig::embedded_default()),
             Box::new(vinebank_coordinator::GreedySoonest),
@@ -705,24 +680,12 @@ mod tests {
     fn a_failed_pick_returns_the_apple_and_a_cancel_only_frees_its_own_arm() {
         let mut b = ViewBook::new([ArmId(0), ArmId(1)]);
         b.detections(&detections());
-        b.assignment(&Assignment {
-            arm: ArmId(1),
-            apple: AppleId(2),
-            apple_world_m: [1.5, 1.3, 2.0],
-            epoch: 1,
-            stop: vinebank_msg::StopLatch::NEVER,
-        });
+        b.assignment(&assign(1, 2, [1.5, 1.3, 2.0]));
         b.cancel(&Cancel { arm: ArmId(0), apple: AppleId(2) });
         assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Assigned);
         b.cancel(&Cancel { arm: ArmId(1), apple: AppleId(2) });
         assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Unassigned);
-        b.assignment(&Assignment {
-            arm: ArmId(1),
-            apple: AppleId(2),
-            apple_world_m: [1.5, 1.3, 2.0],
-            epoch: 1,
-            stop: vinebank_msg::StopLatch::NEVER,
-        });
+        b.assignment(&assign(1, 2, [1.5, 1.3, 2.0]));
         b.pick_report(&PickReport {
             arm: ArmId(1),
             apple: AppleId(2),
@@ -775,13 +738,7 @@ mod tests {
     fn an_apples_story_runs_from_detection_to_one_outcome_with_the_picks_phases() {
         let mut b = ViewBook::new([ArmId(0)]);
         b.detections(&detections());
-        b.assignment(&Assignment {
-            arm: ArmId(0),
-            apple: AppleId(1),
-            apple_world_m: [2.5, 1.2, 1.5],
-            epoch: 1,
-            stop: vinebank_msg::StopLatch::NEVER,
-        });
+        b.assignment(&assign(0, 1, [2.5, 1.2, 1.5]));
         b.pick_report(&PickReport {
             arm: ArmId(0),
             apple: AppleId(1),

@@ -241,7 +241,7 @@ fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng)
                         s.apples.iter().any(|e| e.apple == apple && (FINAL.contains(&e.state.as_str()) || e.arm.is_some_and(|x| x != arm)))
                     })
                 })?;
-                b.forget(&name);
+                b.wait_child(&name); // it stays down
                 Ok((ms(detect), ms(at.elapsed())))
             } else {
                 b.signal(&name, Signal::SIGSTOP)?;
@@ -407,11 +407,6 @@ impl Bank {
         if let Some(mut c) = self.children.remove(name) {
             let _ = c.wait();
         }
-    }
-
-    /// A killed child that stays down.
-    fn forget(&mut self, name: &str) {
-        self.wait_child(name);
     }
 
     fn coordinator(&mut self) -> Option<CoordinatorStatusReport> {
