@@ -9,7 +9,7 @@ use std::os::unix::process::CommandExt;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 use vinebank_msg::{ArmPhase, CoordinatorStatusReport, Topic, TopicKind};
-use vinebank_tests::deployment::{Deployment, UpGuard, signal, stop_within, wait_until};
+use vinebank_tests::deployment::{Deployment, UpGuard, signal, wait_until};
 use vinebank_tests::vinebank_bin;
 use vinebank_transport::{PayloadFormat, Transport};
 

@@ -10,7 +10,7 @@ use std::os::unix::process::CommandExt;
 use std::sync::Mutex;
 use std::time::Duration;
 use vinebank_msg::{AppleId, ArmId, ArmPhase, Assignment, Message, StopLatch, Topic, TopicKind, WIRE_VERSION, encode};
-use vinebank_tests::deployment::{Deployment, UpGuard, signal, stop_within, wait_until};
+use vinebank_tests::deployment::{Deployment, UpGuard, signal, wait_until};
 use vinebank_tests::vinebank_bin;
 use vinebank_transport::Transport;
 

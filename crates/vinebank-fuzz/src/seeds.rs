@@ -2,10 +2,7 @@
 //! running bank: the fuzzers start from these and mutate.
 
 use crate::Target;
-use vinebank_msg::{
-    AppleId, AppleTruth, ArmId, ArmPhase, ArmStatus, Assignment, Cancel, DetectedApple, Detections, EmergencyStop, Heartbeat, LoopTiming,
-    Message, PickReport, PickResult, PlatformCommand, PlatformOdometry, StopLatch, Topic, TopicKind, TrueApple, encode, status_to_json,
-};
+use vinebank_msg::{ArmId, LoopTiming, Topic, TopicKind, encode, status_to_json};
 
 /// The seeds of `target`.
 #[must_use]
