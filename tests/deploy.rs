@@ -10,6 +10,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 use vinebank_msg::{ArmPhase, CoordinatorStatusReport, Topic, TopicKind};
 use vinebank_tests::deployment::{Deployment, UpGuard, signal, wait_until};
+use vinebank_tests::hosts::{Hosts, can_make_hosts, sh, skip_unless_ci};
 use vinebank_tests::vinebank_bin;
 use vinebank_transport::{PayloadFormat, Transport};
 
@@ -287,74 +288,15 @@ fn up_starts_the_bank_and_ctrl_c_stops_every_process() {
     assert!(std::net::TcpStream::connect(addr).is_err(), "the router still listens");
 }
 
-/// Runs a command; `Err` with its stderr if it fails.
-fn sh(args: &[&str]) -> Result<(), String> {
-    let out = std::process::Command::new(args[0]).args(&args[1..]).output().map_err(|e| format!("{}: {e}", args.join(" ")))?;
-    if out.status.success() { Ok(()) } else { Err(format!("{}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim())) }
-}
-
-/// Three network namespaces made by the test: a router host joined by veth
-/// links to an arm host and a coordinator host, with no route between the
-/// two (forwarding is off in a new namespace). Removed on drop.
-struct Hosts {
-    names: Vec<String>,
-}
-
-impl Hosts {
-    fn make(tag: &str) -> Result<Self, String> {
-        let names: Vec<String> = ["r", "a", "c"].iter().map(|h| format!("vb{tag}{h}")).collect();
-        let hosts = Self { names };
-        let [r, a, c] = [&hosts.names[0], &hosts.names[1], &hosts.names[2]];
-        for ns in &hosts.names {
-            sh(&["ip", "netns", "add", ns])?;
-            sh(&["ip", "-n", ns, "link", "set", "lo", "up"])?;
-        }
-        for (peer, net, short) in [(a, "10.231.1", "a"), (c, "10.231.2", "c")] {
-            let (here, there) = (format!("vb{tag}r{short}"), format!("vb{tag}{short}r"));
-            sh(&["ip", "link", "add", &here, "netns", r, "type", "veth", "peer", "name", &there, "netns", peer])?;
-            sh(&["ip", "-n", r, "addr", "add", &format!("{net}.1/24"), "dev", &here])?;
-            sh(&["ip", "-n", peer, "addr", "add", &format!("{net}.2/24"), "dev", &there])?;
-            sh(&["ip", "-n", r, "link", "set", &here, "up"])?;
-            sh(&["ip", "-n", peer, "link", "set", &there, "up"])?;
-        }
-        Ok(hosts)
-    }
-}
-
-impl Drop for Hosts {
-    fn drop(&mut self) {
-        for ns in &self.names {
-            let _ = sh(&["ip", "netns", "del", ns]);
-        }
-    }
-}
-
-/// A missing prerequisite: a skip on a developer's machine, a failure under
-/// CI (where `.ci/run` installs everything), so a green CI run never hides a
-/// test that did not run.
-fn skip_unless_ci(why: &str) {
-    assert!(std::env::var_os("CI").is_none(), "prerequisite missing under CI: {why}");
-    println!("skipped: {why}");
-}
-
-fn is_root() -> bool {
-    nix::unistd::geteuid().is_root()
-}
-
 #[test]
 fn agents_and_coordinator_on_separate_hosts_meet_through_a_router() {
     let _one = lock();
-    if !is_root() {
-        skip_unless_ci("the multi-host test makes network namespaces, which needs root (CI runs as root)");
-        return;
-    }
-    if sh(&["ip", "netns", "list"]).is_err() {
-        skip_unless_ci("`ip netns` is not available here (install iproute2)");
+    if !can_make_hosts() {
         return;
     }
     let tag = format!("{}", std::process::id() % 10_000);
-    let hosts = Hosts::make(&tag).unwrap_or_else(|e| panic!("making the test hosts: {e}"));
-    let [r, a, c] = [hosts.names[0].clone(), hosts.names[1].clone(), hosts.names[2].clone()];
+    let hosts = Hosts::make(&tag, &["a", "c"]).unwrap_or_else(|e| panic!("making the test hosts: {e}"));
+    let [r, a, c] = [hosts.router().expect("a router host").to_owned(), hosts.leaf(0), hosts.leaf(1)];
     let mut d = Deployment::new("bank-3-small.toml", "");
     let port = d.port();
     let text = std::fs::read_to_string(d.config()).expect("config");

@@ -2,7 +2,8 @@
 //! (each test its own router on a free port, multicast scouting off):
 //! the emergency stop's latch, a restarted agent under `vinebank up`, a
 //! skewed clock, a stale assignment, another wire version, the secure
-//! configuration, a hung agent, and the `faults` command.
+//! configuration, a hung agent, a partitioned agent (on a network namespace
+//! of its own, as root), and the `faults` command.
 //!
 //! These tests run one at a time (each is a bank on two cores).
 
@@ -11,6 +12,7 @@ use std::sync::Mutex;
 use std::time::Duration;
 use vinebank_msg::{AppleId, ArmId, ArmPhase, Assignment, Message, StopLatch, Topic, TopicKind, WIRE_VERSION, encode};
 use vinebank_tests::deployment::{Deployment, UpGuard, signal, wait_until};
+use vinebank_tests::hosts::{self, Hosts, can_make_hosts};
 use vinebank_tests::vinebank_bin;
 use vinebank_transport::Transport;
 
@@ -389,4 +391,213 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     }
     // A hung agent is seen within three heartbeat periods and a bit.
     assert!(rows[2]["detect_max_ms"].as_f64().is_some_and(|d| d < 3000.0), "{}", rows[2]);
+}
+
+/// The Zenoh lease of the partition test's links: a cut-off agent must be
+/// seen gone within 1 s. Zenoh sends keep-alives at a quarter of the lease
+/// (150 ms here), so a healthy loopback or veth link never goes quiet that
+/// long; a lossy radio link would want a longer lease (see the README).
+const PARTITION_LEASE_MS: u32 = 600;
+
+#[test]
+fn a_partitioned_agent_is_seen_gone_within_1_s_holds_and_nothing_is_picked_twice_after_the_heal() {
+    let _one = lock();
+    if !can_make_hosts() {
+        return;
+    }
+    let tag = format!("{}", std::process::id() % 10_000);
+    // Arm 1 on a host of its own (its agent and its gateway); the rest of
+    // the bank and the router on this one. The router listens on loopback
+    // and on arm 1's link.
+    let hosts = Hosts::around_this_host(&tag, &["b"]).unwrap_or_else(|e| panic!("making the test hosts: {e}"));
+    let (b, router_b) = (hosts.leaf(0), Hosts::router_addr(0));
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    let port = d.port();
+    let text = std::fs::read_to_string(d.config())
+        .expect("config")
+        .replace("transport.link.tx.lease = 2000", &format!("transport.link.tx.lease = {PARTITION_LEASE_MS}"));
+    assert!(text.contains(&format!("lease = {PARTITION_LEASE_MS}")), "the fixture sets the lease");
+    let local = format!("\"tcp/127.0.0.1:{port}\"");
+    std::fs::write(d.config(), &text).expect("write config");
+    let router_cfg = d.file("router.toml");
+    std::fs::write(&router_cfg, text.replace(&local, &format!("{local}, \"tcp/{router_b}:{port}\""))).expect("router config");
+    let b_cfg = d.file("host-b.toml");
+    std::fs::write(&b_cfg, text.replace(&local, &format!("\"tcp/{router_b}:{port}\""))).expect("host b config");
+    let watchdog_s = vinebank_config::BankConfig::load(d.config()).expect("bank config").deploy.coordinator_watchdog_s;
+
+    d.spawn_with("router", &["router"], &[], &router_cfg);
+    wait_until(Duration::from_secs(20), "the router listens on loopback and on host b's link", || {
+        let on_b = hosts::sh(&["ip", "netns", "exec", &b, "bash", "-c", &format!("exec 3<>/dev/tcp/{router_b}/{port}")]).is_ok();
+        (on_b && std::net::TcpStream::connect(("127.0.0.1", port)).is_ok()).then_some(())
+    });
+    let b_prefix = format!("{}b_", d.prefix());
+    if d.local_is_iceoryx2() {
+        d.spawn("gateway", &["gateway"]);
+        d.spawn_on("gateway b", &["gateway"], &["ip", "netns", "exec", &b], &b_cfg, &b_prefix);
+    }
+    let victim = ArmId(1);
+    d.spawn_on("agent 1", &["agent", "--arm", "1"], &["ip", "netns", "exec", &b], &b_cfg, &b_prefix);
+    d.start_bank(&[0, 2]);
+
+    let apple = d.wait_for_coordinator(Duration::from_secs(120), "arm 1 early in a pick", |s| {
+        s.arms
+            .iter()
+            .find(|a| a.arm == victim && a.alive && matches!(a.phase, ArmPhase::Aim | ArmPhase::Extend) && !a.queue.is_empty())
+            .map(|a| a.queue[0])
+    });
+    hosts.cut(0).expect("cut host b's link");
+    let cut = std::time::Instant::now();
+    let cut_off = |s: &vinebank_msg::CoordinatorStatusReport| {
+        s.arms.iter().find(|a| a.arm == victim && (!a.alive || a.excluded.is_some())).map(|a| (a.alive, a.excluded.clone()))
+    };
+    let (alive, why) = d.wait_for_coordinator(Duration::from_secs(10), "the cut-off arm seen", cut_off);
+    let detected = cut.elapsed();
+    println!("arm 1 cut off: seen after {:.0} ms (alive {alive}, excluded {why:?})", detected.as_secs_f64() * 1e3);
+    assert!(detected <= Duration::from_secs(1), "a partitioned agent seen after {detected:?}, not within 1 s");
+
+    // While it is cut off (5 s: the fault's length), its apple stays its own
+    // until its watchdog has certainly tripped.
+    let mut given_away = None;
+    while cut.elapsed() < Duration::from_secs(5) {
+        if let Some(s) = d.coordinator_status()
+            && given_away.is_none()
+            && s.arms.iter().any(|a| a.arm != victim && a.queue.contains(&apple))
+        {
+            given_away = Some(cut.elapsed());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    if let Some(t) = given_away {
+        println!("its apple {} went to another arm {:.2} s after the cut", apple.0, t.as_secs_f64());
+        assert!(
+            t.as_secs_f64() >= watchdog_s,
+            "apple {} given away {t:?} after the cut, before arm 1's watchdog ({watchdog_s} s)",
+            apple.0
+        );
+    }
+    hosts.heal(0).expect("heal host b's link");
+    let healed = std::time::Instant::now();
+    d.wait_for_coordinator(Duration::from_secs(30), "arm 1 back after the heal", |s| {
+        s.arms.iter().find(|a| a.arm == victim && a.alive && a.excluded.is_none()).map(|_| ())
+    });
+    println!("arm 1 back {:.2} s after the heal", healed.elapsed().as_secs_f64());
+    // The agent saw the silence on its side too, and held.
+    let st = wait_until(Duration::from_secs(10), "arm 1's status after the heal", || d.arm_status(1));
+    assert!(st.watchdog_trips >= 1, "arm 1's watchdog never tripped while cut off: {st:?}");
+
+    let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
+    for a in &s.apples {
+        assert!(FINAL.contains(&a.state.as_str()), "apple {} ends {}", a.apple.0, a.state);
+    }
+    let e = s.apples.iter().find(|a| a.apple == apple).expect("the cut-off arm's apple");
+    println!("the cut-off arm's apple {} ended {} (arm {:?}, {:?})", apple.0, e.state, e.arm, e.reason);
+    assert!(d.terminate("scene"));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
+    assert_eq!(report["double_picks"], 0, "{report}");
+    for (a, arms) in report["picked_by"].as_object().expect("picked_by") {
+        assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {a} picked more than once: {report}");
+    }
+    assert!(s.apples_by_state.get("picked").copied().unwrap_or(0) >= 4, "{:?}", s.apples_by_state);
+    drop(d);
+    drop(hosts);
+}
+
+/// The Zenoh lease of the lossy-link test: TCP at 10 % loss loses the same
+/// segment three or four times in a row now and then (0.1 % and 0.01 % of
+/// segments), and its doubling retransmission timeout then stalls the
+/// stream for 1.4 to 3 s; a lease shorter than that closes healthy
+/// sessions. Zenoh's own default (10 s) rides them out; the coordinator's
+/// silence rule (three heartbeats) still keeps a really lost arm from
+/// new work meanwhile.
+const LOSSY_LEASE_MS: u32 = 10_000;
+
+/// What one harvest over the arm host's link gave.
+struct LinkHarvest {
+    picked: usize,
+    apples_per_h: f64,
+    states: std::collections::BTreeMap<String, usize>,
+}
+
+/// A whole harvest of the small bank with its three agents (and their
+/// gateway) on a host of their own, joined to the coordinator's host (this
+/// one: coordinator, scene, router) through a relay with `delay` each way
+/// and `loss_percent` % of the arm host's packets dropped each way.
+fn harvest_over_a_link(tag: &str, loss_percent: u32, delay: vinebank_tests::relay::LinkDelay) -> LinkHarvest {
+    let hosts = Hosts::around_this_host(tag, &["a"]).unwrap_or_else(|e| panic!("making the test hosts: {e}"));
+    let a = hosts.leaf(0);
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    let port = d.port();
+    let text = std::fs::read_to_string(d.config())
+        .expect("config")
+        .replace("transport.link.tx.lease = 2000", &format!("transport.link.tx.lease = {LOSSY_LEASE_MS}"));
+    std::fs::write(d.config(), &text).expect("write config");
+    let relay_at: std::net::SocketAddr = format!("{}:0", Hosts::router_addr(0)).parse().expect("address");
+    let relay = vinebank_tests::relay::DelayRelay::start(relay_at, ([127, 0, 0, 1], port).into(), delay, 1).expect("relay");
+    let a_cfg = d.file("host-a.toml");
+    std::fs::write(&a_cfg, text.replace(&format!("\"tcp/127.0.0.1:{port}\""), &format!("\"tcp/{}\"", relay.addr())))
+        .expect("host a config");
+    if loss_percent > 0 {
+        hosts.lose(0, loss_percent).unwrap_or_else(|e| panic!("packet loss on host a (is nftables installed?): {e}"));
+    }
+    d.start_router();
+    let a_prefix = format!("{}a_", d.prefix());
+    if d.local_is_iceoryx2() {
+        d.spawn_on("gateway a", &["gateway"], &["ip", "netns", "exec", &a], &a_cfg, &a_prefix);
+    }
+    for arm in [0u16, 1, 2] {
+        let id = arm.to_string();
+        d.spawn_on(&format!("agent {arm}"), &["agent", "--arm", &id], &["ip", "netns", "exec", &a], &a_cfg, &a_prefix);
+    }
+    let started = std::time::Instant::now();
+    let log = d.file("harvest.csv").display().to_string();
+    d.spawn("coordinator", &["coordinator", "--harvest-log", &log]);
+    let report = d.file("scene.json").display().to_string();
+    d.spawn("scene", &["scene", "--report", &report]);
+    let s = d.wait_for_coordinator(Duration::from_secs(300), "the harvest to finish", |s| s.finished.then(|| s.clone()));
+    let elapsed_h = started.elapsed().as_secs_f64() / 3600.0;
+    for e in &s.apples {
+        assert!(FINAL.contains(&e.state.as_str()), "apple {} ends {} (loss {loss_percent} %)", e.apple.0, e.state);
+    }
+    assert!(d.terminate("scene"));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
+    assert_eq!(report["double_picks"], 0, "{report}");
+    let picked_by = report["picked_by"].as_object().expect("picked_by");
+    for (apple, arms) in picked_by {
+        assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {apple} picked more than once: {report}");
+    }
+    let picked = picked_by.len();
+    let states = s.apples_by_state.into_iter().filter(|(_, n)| *n > 0).collect();
+    drop(d);
+    drop(relay);
+    drop(hosts);
+    #[allow(clippy::cast_precision_loss)]
+    LinkHarvest { picked, apples_per_h: picked as f64 / elapsed_h, states }
+}
+
+#[test]
+fn a_harvest_over_a_lossy_slow_link_completes_with_every_apple_final_and_none_picked_twice() {
+    use vinebank_tests::relay::LinkDelay;
+    let _one = lock();
+    if !can_make_hosts() {
+        return;
+    }
+    let tag = format!("{}", std::process::id() % 10_000);
+    let clean = harvest_over_a_link(&tag, 0, LinkDelay { mean: Duration::ZERO, jitter: Duration::ZERO });
+    let lossy = harvest_over_a_link(&tag, 10, LinkDelay { mean: Duration::from_millis(50), jitter: Duration::from_millis(20) });
+    // Throughput is printed, not asserted (a shared 2-core machine); the
+    // README's fault table holds the figures.
+    println!(
+        "arm host's link: clean {} picked, {:.0} apples/h {:?}; 10 % loss + 50 +- 20 ms: {} picked, {:.0} apples/h {:?}; ratio {:.2}",
+        clean.picked,
+        clean.apples_per_h,
+        clean.states,
+        lossy.picked,
+        lossy.apples_per_h,
+        lossy.states,
+        lossy.apples_per_h / clean.apples_per_h
+    );
+    assert!(clean.picked >= 4, "the fault-free harvest picked {}", clean.picked);
+    assert!(lossy.picked >= 1, "nothing picked over the lossy link: {:?}", lossy.states);
 }

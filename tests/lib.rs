@@ -1,6 +1,8 @@
 //! Helpers shared by vinebank's integration tests.
 
 pub mod deployment;
+pub mod hosts;
+pub mod relay;
 pub mod rrd;
 pub mod sim;
 

@@ -126,6 +126,8 @@ pub struct Agent {
     retargeted_at_x_m: f64,
     last_coordinator_s: Option<f64>,
     watchdog_tripped: bool,
+    /// How many times the watchdog has tripped since the start.
+    watchdog_trips: u32,
     last_status: Option<ArmStatus>,
     /// What the last period read and aimed at, for the state frame.
     last_period: Option<(vinebank_model::ArmSensors, ArmPose)>,
@@ -168,6 +170,7 @@ impl Agent {
             retargeted_at_x_m: f64::NAN,
             last_coordinator_s: None,
             watchdog_tripped: false,
+            watchdog_trips: 0,
             last_status: None,
             last_period: None,
             frame_seq: 0,
@@ -216,6 +219,7 @@ impl Agent {
             picks: self.picks,
             faults,
             watchdog_tripped: self.watchdog_tripped,
+            watchdog_trips: self.watchdog_trips,
             estop_since_s: self.stopped_at_s,
             timing,
             stop: self.stop,
@@ -391,13 +395,15 @@ impl Agent {
             return;
         }
         self.coordinator_epoch = a.epoch;
+        // An assignment is the coordinator's word as much as a heartbeat: a
+        // pick taken before the first heartbeat arrived is watched too, and
+        // one after a partition heals is taken (refused until the next
+        // heartbeat, it would count against the apple).
+        self.last_coordinator_s = Some(now_s);
+        self.watchdog_tripped = false;
         self.learn_stop(now_s, a.stop);
         if self.halted() {
             self.outbox.push(Message::PickReport(report("emergency stop engaged")));
-            return;
-        }
-        if self.watchdog_tripped {
-            self.outbox.push(Message::PickReport(report("coordinator watchdog: no heartbeat")));
             return;
         }
         if self.current.is_some() || self.sequencer.phase() != PickPhase::Idle {
@@ -503,6 +509,7 @@ impl Agent {
             return;
         }
         self.watchdog_tripped = true;
+        self.watchdog_trips += 1;
         // Holding an apple (detach, release): finish into the catcher. Before
         // that: abort, which retracts.
         if matches!(self.sequencer.phase(), PickPhase::Aim | PickPhase::Extend | PickPhase::Grasp) {
@@ -677,6 +684,19 @@ mod tests {
         out
     }
 
+    /// As [`run`], with the coordinator's heartbeat every 0.5 s (a live
+    /// coordinator: the watchdog stays quiet).
+    fn run_heard(agent: &mut Agent, d: &mut PlantDriver, t: &mut f64, seconds: f64) -> Vec<Message> {
+        let mut out = Vec::new();
+        let mut left = seconds;
+        while left > 0.0 {
+            agent.handle(*t, &coordinator_heartbeat(*t));
+            out.extend(run(agent, d, t, left.min(0.5)));
+            left -= 0.5;
+        }
+        out
+    }
+
     fn reports(msgs: &[Message]) -> Vec<PickReport> {
         msgs.iter().filter_map(|m| if let Message::PickReport(r) = m { Some(r.clone()) } else { None }).collect()
     }
@@ -702,7 +722,7 @@ mod tests {
         agent.handle(t, &assignment(7));
         let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
         d.0.place_fruit(Fruit::on_tree(target, 0.2));
-        let msgs = run(&mut agent, &mut d, &mut t, 20.0);
+        let msgs = run_heard(&mut agent, &mut d, &mut t, 20.0);
         let r = reports(&msgs);
         assert_eq!(r.len(), 1, "{r:?}");
         assert_eq!(r[0].result, PickResult::Picked, "{r:?}");
@@ -780,12 +800,12 @@ mod tests {
         let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
         d.0.place_fruit(Fruit::on_tree(target, 0.2));
         while agent.phase() != PickPhase::Detach && t < 20.0 {
-            run(&mut agent, &mut d, &mut t, 0.01);
+            run_heard(&mut agent, &mut d, &mut t, 0.01);
         }
         assert_eq!(agent.phase(), PickPhase::Detach);
         let before = *agent.last_command();
         agent.handle(t, &estop(true, 100.0));
-        let (length, msgs) = (d.0.state().length_m, run(&mut agent, &mut d, &mut t, 30.0));
+        let (length, msgs) = (d.0.state().length_m, run_heard(&mut agent, &mut d, &mut t, 30.0));
         let held = *agent.last_command();
         assert!(held.gripper_closed && before.gripper_closed, "the gripper stays closed: no drop");
         assert_eq!(held.pressure_setpoint_pa, before.pressure_setpoint_pa, "the pressure is kept: no vent");
@@ -794,7 +814,7 @@ mod tests {
         assert!(reports(&msgs).is_empty(), "no phase timed out during the stop: {:?}", reports(&msgs));
         assert_eq!(agent.phase(), PickPhase::Detach);
         agent.handle(t, &estop(false, 101.0));
-        let r = reports(&run(&mut agent, &mut d, &mut t, 20.0));
+        let r = reports(&run_heard(&mut agent, &mut d, &mut t, 20.0));
         assert_eq!(r.len(), 1, "{r:?}");
         assert_eq!(r[0].result, PickResult::Picked, "the held fruit reaches the catcher after the release");
         assert!(r[0].cycle_s < 20.0, "the stop is not counted in the cycle: {}", r[0].cycle_s);
@@ -845,7 +865,7 @@ mod tests {
         agent.handle(t, &assignment(7));
         let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
         d.0.place_fruit(Fruit::on_tree(target, 0.2));
-        let r = reports(&run(&mut agent, &mut d, &mut t, 20.0));
+        let r = reports(&run_heard(&mut agent, &mut d, &mut t, 20.0));
         assert_eq!(r[0].result, PickResult::Picked);
         assert_eq!(agent.limit_faults(), 0, "{:?}", agent.status_report(t, LoopTiming::default()).faults);
     }
@@ -882,15 +902,43 @@ mod tests {
         assert!(matches!(&r[0].result, PickResult::Failed(_)), "{r:?}");
         assert_eq!(agent.phase(), PickPhase::Idle, "retracted and idle");
         assert!(d.0.state().length_m < 0.35, "held retracted: {} m", d.0.state().length_m);
-        agent.handle(t, &assignment(2));
-        let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
-        assert!(matches!(&r[0].result, PickResult::Failed(why) if why.contains("watchdog")), "{r:?}");
         let report = agent.status_report(t, LoopTiming::default());
         assert!(report.watchdog_tripped && report.faults.iter().any(|f| f.contains("coordinator")), "{report:?}");
+        assert_eq!(report.watchdog_trips, 1, "tripped once, however long it held");
         agent.handle(t, &coordinator_heartbeat(t));
         assert!(!agent.watchdog_tripped());
+        assert_eq!(agent.status_report(t, LoopTiming::default()).watchdog_trips, 1, "the count stays once heartbeats return");
         agent.handle(t, &assignment(3));
         assert_eq!(agent.current_apple(), Some(AppleId(3)), "work again once the coordinator is back");
+    }
+
+    #[test]
+    fn an_assignment_after_the_watchdog_tripped_is_the_coordinator_back_and_is_taken() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &coordinator_heartbeat(t));
+        run(&mut agent, &mut d, &mut t, 3.0);
+        assert!(agent.watchdog_tripped());
+        // A healed partition: the coordinator's assignment may come before its next heartbeat.
+        agent.handle(t, &assignment(2));
+        assert!(!agent.watchdog_tripped(), "the coordinator was heard");
+        assert_eq!(agent.current_apple(), Some(AppleId(2)));
+        assert!(reports(&agent.drain_outbox().collect::<Vec<_>>()).is_empty(), "no refusal to count against the apple");
+        run(&mut agent, &mut d, &mut t, 2.5);
+        assert!(agent.watchdog_tripped(), "and watched again from that assignment on");
+    }
+
+    #[test]
+    fn a_pick_taken_before_the_first_heartbeat_is_watched_too() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &assignment(1)); // the coordinator's first heartbeat is still on its way
+        assert_eq!(agent.current_apple(), Some(AppleId(1)));
+        let msgs = run(&mut agent, &mut d, &mut t, 15.0);
+        assert!(agent.watchdog_tripped(), "no heartbeat ever came: the arm must hold");
+        let r = reports(&msgs);
+        assert!(r.len() == 1 && matches!(&r[0].result, PickResult::Failed(_)), "aborted: {r:?}");
+        assert!(d.0.state().length_m < 0.35, "held retracted: {} m", d.0.state().length_m);
     }
 
     #[test]

@@ -721,6 +721,10 @@ impl Coordinator {
                 self.adopted.remove(&apple);
                 self.dirty = true;
             } else {
+                // An arm that still hears the coordinator but is not heard
+                // (a one-way loss) has no watchdog reason to stop: tell it.
+                // One that hears nothing has tripped its watchdog by now.
+                self.outbox.push(Message::Cancel(Cancel { arm, apple }));
                 self.give_back(now_s, arm, apple);
             }
         }
@@ -1870,8 +1874,14 @@ mod tests {
         assert!(silent.excluded.as_deref().is_some_and(|w| w.contains("silent")), "{silent:?}");
         c.handle(2.6, &beat_of(other, 2.6, 3));
         c.tick(2.6);
-        let again = assignments(&mut c);
-        assert_eq!(again.iter().map(|a| (a.arm, a.apple)).collect::<Vec<_>>(), vec![(ArmId(other), AppleId(1))]);
+        let out: Vec<Message> = c.drain_outbox().collect();
+        let again: Vec<_> = out.iter().filter_map(|m| if let Message::Assignment(a) = m { Some((a.arm, a.apple)) } else { None }).collect();
+        assert_eq!(again, vec![(ArmId(other), AppleId(1))]);
+        // The silent arm is told too, in case it hears what it cannot answer (a one-way loss).
+        assert!(out.contains(&Message::Cancel(Cancel { arm: first, apple: AppleId(1) })), "{out:?}");
+        let cancel_at = out.iter().position(|m| matches!(m, Message::Cancel(_)));
+        let assign_at = out.iter().position(|m| matches!(m, Message::Assignment(_)));
+        assert!(cancel_at < assign_at, "the cancel goes out before the apple's new assignment: {out:?}");
         assert_eq!(c.stats().reclaimed, 1);
         // Heard again: it works again (its late abort report is stale).
         c.handle(3.0, &beat_of(first.0, 3.0, 3));

@@ -36,6 +36,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -61,6 +62,10 @@ pub const LIVENESS_CHECK: Duration = Duration::from_millis(20);
 /// for a listing at once; this catches the rest. A listing of a bank's
 /// nodes costs milliseconds.
 pub const FULL_LIST_PERIOD: Duration = Duration::from_millis(500);
+/// How long a server waits for a service that is being created or removed
+/// by another process (or was left half made by a SIGKILLed one) before it
+/// gives up: iceoryx2's own open-or-create waits only its creation timeout.
+pub const SERVICE_SETTLE_LIMIT: Duration = Duration::from_secs(5);
 
 /// A peer seen alive: its process and node.
 struct Watched {
@@ -180,6 +185,10 @@ pub struct Iceoryx2Transport<S: Service> {
     seen_alive: BTreeMap<Peer, Watched>,
     /// Nodes of processes seen dead that iceoryx2 may still call alive (zombies).
     dead_nodes: BTreeSet<u128>,
+    /// Nodes of dead processes whose resources are still to be removed:
+    /// removed on a later turn, so that the removal (tens of milliseconds
+    /// on a loaded machine) never delays a `Gone`.
+    stale: Vec<iceoryx2::node::DeadNodeView<S>>,
     last_liveness: Option<Instant>,
     last_full_list: Option<Instant>,
     full_list_due: bool,
@@ -256,6 +265,7 @@ impl<S: Service> Iceoryx2Transport<S> {
             watching: false,
             seen_alive: BTreeMap::new(),
             dead_nodes: BTreeSet::new(),
+            stale: Vec::new(),
             last_liveness: None,
             last_full_list: None,
             full_list_due: false,
@@ -399,8 +409,11 @@ impl<S: Service> Iceoryx2Transport<S> {
         }
     }
 
-    fn status_factory(&self, peer: Peer) -> Result<StatusFactory<S>, TransportError> {
-        self.node
+    /// The builder of `peer`'s status service, with the settings every
+    /// participant must agree on.
+    fn status_builder(&self, peer: Peer) -> Result<iceoryx2::service::builder::publish_subscribe::Builder<[u8], u64, S>, TransportError> {
+        Ok(self
+            .node
             .service_builder(&service_name(&status_service(&self.settings.bank, peer)).map_err(|e| err("status name", e))?)
             .publish_subscribe::<[u8]>()
             .user_header::<u64>()
@@ -409,9 +422,33 @@ impl<S: Service> Iceoryx2Transport<S> {
             .enable_safe_overflow(true)
             .max_publishers(2)
             .max_subscribers(self.settings.max_endpoints)
-            .max_nodes(self.settings.max_endpoints * 2)
-            .open_or_create()
-            .map_err(|e| err("status service", e))
+            .max_nodes(self.settings.max_endpoints * 2))
+    }
+
+    /// Opens (or creates) `peer`'s status service for its server. A service
+    /// that another process is creating or removing at this very moment, or
+    /// that a SIGKILLed creator left half made, is waited for (the dead are
+    /// cleaned up between tries) up to [`SERVICE_SETTLE_LIMIT`].
+    fn status_factory(&self, peer: Peer) -> Result<StatusFactory<S>, TransportError> {
+        let t0 = Instant::now();
+        loop {
+            match self.status_builder(peer)?.open_or_create() {
+                Ok(f) => return Ok(f),
+                Err(
+                    e @ (PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                        PublishSubscribeOpenError::HangsInCreation | PublishSubscribeOpenError::IsMarkedForDestruction,
+                    )
+                    | PublishSubscribeOpenOrCreateError::SystemInFlux),
+                ) => {
+                    if t0.elapsed() >= SERVICE_SETTLE_LIMIT {
+                        return Err(err("status service", e));
+                    }
+                    remove_dead_nodes::<S>(self.node.config());
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                Err(e) => return Err(err("status service", e)),
+            }
+        }
     }
 
     fn status_port(&mut self, peer: Peer) -> Result<&mut StatusPort<S>, TransportError> {
@@ -447,8 +484,23 @@ impl<S: Service> Iceoryx2Transport<S> {
         if !self.watching {
             return Ok(());
         }
+        self.full_list_due |= force;
+        if !self.events.is_empty() {
+            // Whatever is found out now can wait until the runner has heard
+            // what is already known: a full listing (tens of milliseconds in
+            // a debug build) must not hold a `Gone` back.
+            return Ok(());
+        }
+        if !self.stale.is_empty() {
+            for view in self.stale.drain(..) {
+                // A dead process's ports stay in the services until someone
+                // removes them; a reader that died must not hold back publishers.
+                self.dead_nodes.remove(&view.id().value());
+                let _ = view.try_remove_stale_resources();
+            }
+        }
         let now = Instant::now();
-        let full_due = force || self.full_list_due || self.last_full_list.is_none_or(|t| now.duration_since(t) >= FULL_LIST_PERIOD);
+        let full_due = self.full_list_due || self.last_full_list.is_none_or(|t| now.duration_since(t) >= FULL_LIST_PERIOD);
         if full_due {
             return self.list_nodes();
         }
@@ -509,12 +561,8 @@ impl<S: Service> Iceoryx2Transport<S> {
             self.events.push_back(LivelinessEvent::Alive(*new));
         }
         self.seen_alive = alive;
-        for view in dead {
-            // A dead process's ports stay in the services until someone
-            // removes them; a reader that died must not hold back publishers.
-            self.dead_nodes.remove(&view.id().value());
-            let _ = view.try_remove_stale_resources();
-        }
+        // Removed at the next turn with nothing to report (see `stale`).
+        self.stale = dead;
         self.full_list_due = false;
         self.last_full_list = Some(Instant::now());
         self.last_liveness = self.last_full_list;
@@ -833,7 +881,18 @@ where
 
     fn query_status(&mut self, peer: Peer, timeout: Duration) -> Result<Option<Vec<u8>>, TransportError> {
         let deadline = Instant::now() + timeout;
-        let factory = self.status_factory(peer)?;
+        // Open only: an asker that created the service of a peer that is
+        // not there would remove it again a moment later, and a restarting
+        // server would meet that churn as a service forever in creation.
+        let factory = match self.status_builder(peer)?.open() {
+            Ok(f) => f,
+            Err(
+                PublishSubscribeOpenError::DoesNotExist
+                | PublishSubscribeOpenError::HangsInCreation
+                | PublishSubscribeOpenError::IsMarkedForDestruction,
+            ) => return Ok(None), // nobody serves it (yet, or any more)
+            Err(e) => return Err(err("status service", e)),
+        };
         if factory.dynamic_config().number_of_publishers() == 0 {
             return Ok(None); // nobody serves it
         }

@@ -47,6 +47,10 @@ pub struct ArmStatusReport {
     pub faults: Vec<String>,
     /// Whether the coordinator watchdog holds the arm.
     pub watchdog_tripped: bool,
+    /// How many times the watchdog has tripped since the agent started (a
+    /// partition or a hung coordinator it lived through).
+    #[serde(default)]
+    pub watchdog_trips: u32,
     /// Since when (agent time, s) an emergency stop holds the arm: the
     /// control period in which it took effect.
     pub estop_since_s: Option<f64>,
