@@ -367,8 +367,10 @@ fn a_hung_agent_is_seen_silent_its_apple_waits_for_its_watchdog_and_nothing_is_p
 #[test]
 fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twice() {
     let _one = lock();
-    // One trial of each process fault after one fault-free harvest (the
-    // long runs are `vinebank faults --trials N` by hand: README).
+    // One trial of each fault after one fault-free harvest (the long runs
+    // are `vinebank faults --trials N` by hand: README). The network
+    // scenarios need root: under CI they must run.
+    let network = can_make_hosts();
     let state = tempfile::tempdir().expect("state dir");
     let out = std::process::Command::new(vinebank_bin())
         .args(["faults", "--trials", "1", "--spread-s", "3", "--json"])
@@ -379,9 +381,17 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     assert!(out.status.success(), "faults failed: {log}");
     let rows: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).expect("a JSON list");
     let names: Vec<&str> = rows.iter().filter_map(|r| r["scenario"].as_str()).collect();
-    assert_eq!(names, ["kill-agent", "restart-coordinator", "stop-agent", "stop-coordinator"], "{log}");
+    let mut expected = vec!["kill-agent", "restart-coordinator", "stop-agent", "stop-coordinator"];
+    if network {
+        expected.extend(["partition-agent", "lossy-link"]);
+    }
+    assert_eq!(names, expected, "{log}");
     for r in &rows {
         for key in ["detect_p50_ms", "detect_max_ms", "recover_p50_ms", "recover_max_ms", "throughput_ratio"] {
+            if r["scenario"] == "lossy-link" && key != "throughput_ratio" {
+                assert!(r[key].is_null(), "no single fault to time over a lossy link: {key} in {r}");
+                continue;
+            }
             assert!(r[key].as_f64().is_some_and(|v| v.is_finite() && v >= 0.0), "{key} in {r}");
         }
         assert_eq!(r["trials"], 1, "{r}");
@@ -391,6 +401,10 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     }
     // A hung agent is seen within three heartbeat periods and a bit.
     assert!(rows[2]["detect_max_ms"].as_f64().is_some_and(|d| d < 3000.0), "{}", rows[2]);
+    if network {
+        // A cut-off agent is seen within its 600 ms lease and a bit.
+        assert!(rows[4]["detect_max_ms"].as_f64().is_some_and(|d| d < 1500.0), "{}", rows[4]);
+    }
 }
 
 /// The Zenoh lease of the partition test's links: a cut-off agent must be
@@ -523,7 +537,7 @@ struct LinkHarvest {
 /// gateway) on a host of their own, joined to the coordinator's host (this
 /// one: coordinator, scene, router) through a relay with `delay` each way
 /// and `loss_percent` % of the arm host's packets dropped each way.
-fn harvest_over_a_link(tag: &str, loss_percent: u32, delay: vinebank_tests::relay::LinkDelay) -> LinkHarvest {
+fn harvest_over_a_link(tag: &str, loss_percent: u32, delay: vinebank_netfault::LinkDelay) -> LinkHarvest {
     let hosts = Hosts::around_this_host(tag, &["a"]).unwrap_or_else(|e| panic!("making the test hosts: {e}"));
     let a = hosts.leaf(0);
     let mut d = Deployment::new("bank-3-small.toml", "");
@@ -533,7 +547,7 @@ fn harvest_over_a_link(tag: &str, loss_percent: u32, delay: vinebank_tests::rela
         .replace("transport.link.tx.lease = 2000", &format!("transport.link.tx.lease = {LOSSY_LEASE_MS}"));
     std::fs::write(d.config(), &text).expect("write config");
     let relay_at: std::net::SocketAddr = format!("{}:0", Hosts::router_addr(0)).parse().expect("address");
-    let relay = vinebank_tests::relay::DelayRelay::start(relay_at, ([127, 0, 0, 1], port).into(), delay, 1).expect("relay");
+    let relay = vinebank_netfault::DelayRelay::start(relay_at, ([127, 0, 0, 1], port).into(), delay, 1).expect("relay");
     let a_cfg = d.file("host-a.toml");
     std::fs::write(&a_cfg, text.replace(&format!("\"tcp/127.0.0.1:{port}\""), &format!("\"tcp/{}\"", relay.addr())))
         .expect("host a config");
@@ -578,7 +592,7 @@ fn harvest_over_a_link(tag: &str, loss_percent: u32, delay: vinebank_tests::rela
 
 #[test]
 fn a_harvest_over_a_lossy_slow_link_completes_with_every_apple_final_and_none_picked_twice() {
-    use vinebank_tests::relay::LinkDelay;
+    use vinebank_netfault::LinkDelay;
     let _one = lock();
     if !can_make_hosts() {
         return;

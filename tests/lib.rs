@@ -2,7 +2,6 @@
 
 pub mod deployment;
 pub mod hosts;
-pub mod relay;
 pub mod rrd;
 pub mod sim;
 

@@ -53,7 +53,7 @@ pub enum Command {
     Status(StatusArgs),
     /// Engage (or release) the emergency stop of a running bank.
     Estop(EstopArgs),
-    /// Inject process faults into banks of processes on loopback, N trials each, and print the fault table.
+    /// Inject process faults (on loopback) and, as root, network faults (network namespaces) into banks of processes, N trials each, and print the fault table.
     Faults(FaultsArgs),
     /// Deployment benchmarks: control-loop jitter, state latency, coordinator capacity.
     BenchNet(BenchNetArgs),

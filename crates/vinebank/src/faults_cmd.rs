@@ -1,8 +1,10 @@
-//! `vinebank faults`: process faults injected into a bank of processes on
-//! loopback (SIGKILL of an agent, a coordinator killed and restarted,
-//! SIGSTOP/SIGCONT of an agent or of the coordinator), N trials per scenario
-//! at random moments, each trial a whole harvest, against a fault-free
-//! harvest of the same seed; prints the fault table.
+//! `vinebank faults`: faults injected into a bank of processes (SIGKILL of
+//! an agent, a coordinator killed and restarted, SIGSTOP/SIGCONT of an
+//! agent or of the coordinator on loopback; as root, an agent on a network
+//! namespace of its own cut off for 5 s, and every agent behind a lossy,
+//! slow link), N trials per scenario at random moments, each trial a whole
+//! harvest, against a fault-free harvest of the same seed; prints the
+//! fault table.
 
 use crate::cli::FaultsArgs;
 use anyhow::{Context, Result, bail};
@@ -14,6 +16,7 @@ use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
 use vinebank_msg::{ArmId, ArmPhase, ArmStatusReport, CoordinatorStatusReport};
+use vinebank_netfault::{DelayRelay, Hosts, LinkDelay};
 use vinebank_transport::{Peer, Transport};
 
 /// A fault the command injects.
@@ -27,11 +30,36 @@ pub enum Scenario {
     StopAgent,
     /// SIGSTOP of the coordinator for 5 s, then SIGCONT.
     StopCoordinator,
+    /// An agent on a host (network namespace) of its own, its link cut for
+    /// 5 s in the middle of a pick, then healed (root only).
+    PartitionAgent,
+    /// Every agent on a host of its own behind a link with 10 % packet loss
+    /// each way and 50 +- 20 ms delay each way, for the whole harvest (root
+    /// and nftables only).
+    LossyLink,
 }
 
 impl Scenario {
     /// Every scenario, in the table's order.
-    pub const ALL: [Self; 4] = [Self::KillAgent, Self::RestartCoordinator, Self::StopAgent, Self::StopCoordinator];
+    pub const ALL: [Self; 6] =
+        [Self::KillAgent, Self::RestartCoordinator, Self::StopAgent, Self::StopCoordinator, Self::PartitionAgent, Self::LossyLink];
+
+    /// Whether it needs network namespaces (root, iproute2).
+    fn needs_hosts(self) -> bool {
+        matches!(self, Self::PartitionAgent | Self::LossyLink)
+    }
+
+    /// Where its run's processes live; `arm` is the one a partition cuts off.
+    fn layout(self, arm: u16) -> Layout {
+        match self {
+            Self::PartitionAgent => Layout::ArmApart { arm },
+            Self::LossyLink => Layout::ArmsBehindLink {
+                loss_percent: 10,
+                delay: LinkDelay { mean: Duration::from_millis(50), jitter: Duration::from_millis(20) },
+            },
+            _ => Layout::OneHost,
+        }
+    }
 
     fn name(self) -> &'static str {
         match self {
@@ -39,6 +67,8 @@ impl Scenario {
             Self::RestartCoordinator => "restart-coordinator",
             Self::StopAgent => "stop-agent",
             Self::StopCoordinator => "stop-coordinator",
+            Self::PartitionAgent => "partition-agent",
+            Self::LossyLink => "lossy-link",
         }
     }
 
@@ -49,6 +79,10 @@ impl Scenario {
             Self::RestartCoordinator => "detect: the new coordinator answers; recover: it has work out (adopted or assigned)",
             Self::StopAgent => "detect: coordinator calls the arm silent; recover: after SIGCONT, the arm heard again",
             Self::StopCoordinator => "detect: an agent's coordinator watchdog trips; recover: after SIGCONT, no watchdog tripped",
+            Self::PartitionAgent => {
+                "detect: coordinator sees the cut-off arm gone or silent (lease 600 ms); recover: after the heal, the arm heard again"
+            }
+            Self::LossyLink => "the whole harvest over the lossy link (lease 10 s); no single fault to detect",
         }
     }
 }
@@ -60,7 +94,7 @@ pub struct FaultRow {
     pub scenario: String,
     /// Trials run.
     pub trials: usize,
-    /// Fault to detection, median, ms.
+    /// Fault to detection, median, ms (null in JSON for the lossy link: no single fault to time).
     pub detect_p50_ms: f64,
     /// Fault to detection, largest, ms.
     pub detect_max_ms: f64,
@@ -85,6 +119,8 @@ struct Harvest {
     lost: usize,
     double_picks: usize,
     apples_per_h: f64,
+    /// Why apples failed, with how many each reason took.
+    failures: BTreeMap<String, usize>,
 }
 
 /// One faulty trial.
@@ -94,6 +130,30 @@ struct Trial {
     recover_ms: f64,
     harvest: Harvest,
 }
+
+/// Where a run's processes live.
+#[derive(Debug, Clone, Copy)]
+enum Layout {
+    /// Every process on this host, on loopback.
+    OneHost,
+    /// Arm `arm`'s agent (and a gateway) on a network namespace of its
+    /// own; the router also listens on its link.
+    ArmApart { arm: u16 },
+    /// Every agent (and a gateway) on a network namespace whose link goes
+    /// through a delaying relay and drops packets.
+    ArmsBehindLink { loss_percent: u32, delay: LinkDelay },
+}
+
+/// The Zenoh lease of a cut-off arm's run: seen gone within a second
+/// (keep-alives every 150 ms; a healthy link never goes quiet that long).
+const PARTITION_LEASE_MS: u32 = 600;
+/// The Zenoh lease over a lossy link: TCP at 10 % loss stalls for 1.4 to
+/// 3 s now and then (a segment lost three or four times running, its
+/// retransmission timeout doubling each time); a shorter lease closes
+/// healthy sessions. Zenoh's own default rides the stalls out, and the
+/// coordinator's silence rule (three heartbeats) still keeps an arm it
+/// does not hear from new work.
+const LOSSY_LEASE_MS: u32 = 10_000;
 
 /// How long a whole harvest may take before its unfinished apples count as lost.
 const HARVEST_TIMEOUT: Duration = Duration::from_secs(600);
@@ -117,17 +177,25 @@ pub fn faults(args: &FaultsArgs, arm_config: Option<&Path>) -> Result<()> {
     };
     let bank = crate::deploy_cmd::load_bank(Some(&source), arm_config)?;
     let source = Some(source);
-    let scenarios: Vec<Scenario> = if args.scenario.is_empty() { Scenario::ALL.to_vec() } else { args.scenario.clone() };
+    let mut scenarios: Vec<Scenario> = if args.scenario.is_empty() { Scenario::ALL.to_vec() } else { args.scenario.clone() };
+    if let Some(why) = vinebank_netfault::hosts::missing_prerequisite() {
+        if !args.scenario.is_empty() && scenarios.iter().any(|s| s.needs_hosts()) {
+            bail!("the network scenarios cannot run here: {why}");
+        }
+        say!("faults: the network scenarios are left out: {why}");
+        scenarios.retain(|s| !s.needs_hosts());
+    }
     let exe = std::env::current_exe().context("finding the vinebank binary")?;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
     let mut run = 0usize;
-    let mut next_bank = |label: &str| -> Result<Bank> {
+    let arms: Vec<u16> = bank.arms.iter().map(|a| a.id).collect();
+    let mut next_bank = |label: &str, layout: Layout| -> Result<Bank> {
         run += 1;
         say!("faults: run {run}: {label}");
-        Bank::start(&exe, source.as_deref(), arm_config, &bank, args.seed, run)
+        Bank::start(&exe, source.as_deref(), arm_config, &bank, args.seed, run, layout)
     };
 
-    let baseline = next_bank("fault-free")?.finish()?;
+    let baseline = next_bank("fault-free", Layout::OneHost)?.finish()?;
     say!(
         "faults: fault-free: {} picked, {:.0} apples/h; {}",
         baseline.picked,
@@ -138,18 +206,24 @@ pub fn faults(args: &FaultsArgs, arm_config: Option<&Path>) -> Result<()> {
     for scenario in scenarios {
         let mut trials = Vec::new();
         for t in 0..args.trials {
-            let mut b = next_bank(&format!("{} trial {}", scenario.name(), t + 1))?;
+            let victim = arms[rng.random_range(0..arms.len())];
+            let mut b = next_bank(&format!("{} trial {}", scenario.name(), t + 1), scenario.layout(victim))?;
             let delay = Duration::from_secs_f64(rng.random_range(0.0..args.spread_s.max(0.001)));
             let (detect_ms, recover_ms) = inject(&mut b, scenario, delay, &mut rng)?;
             let harvest = b.finish()?;
             say!(
-                "faults: {} trial {}: detected in {detect_ms:.0} ms, recovered in {recover_ms:.0} ms; {} picked, {} lost, {} double; {}",
+                "faults: {} trial {}: detected in {detect_ms:.0} ms, recovered in {recover_ms:.0} ms; {} picked, {} lost, {} double; {}{}",
                 scenario.name(),
                 t + 1,
                 harvest.picked,
                 harvest.lost,
                 harvest.double_picks,
-                serde_json::to_string(&harvest.states).unwrap_or_default()
+                serde_json::to_string(&harvest.states).unwrap_or_default(),
+                if harvest.failures.is_empty() {
+                    String::new()
+                } else {
+                    format!("; failed: {}", serde_json::to_string(&harvest.failures).unwrap_or_default())
+                }
             );
             trials.push(Trial { detect_ms, recover_ms, harvest });
         }
@@ -191,14 +265,16 @@ fn print_table(rows: &[FaultRow], baseline: &Harvest) {
         "scenario", "trials", "detect p50", "detect max", "recover p50", "recover max", "lost", "double", "throughput"
     );
     for r in rows {
+        // No single fault to time (the lossy link): a dash.
+        let cell = |v: f64| if v.is_finite() { format!("{v:.0} ms") } else { "-".to_owned() };
         println!(
-            "{:<20} {:>6} {:>8.0} ms {:>8.0} ms {:>9.0} ms {:>9.0} ms {:>6} {:>7} {:>10.2}",
+            "{:<20} {:>6} {:>11} {:>11} {:>12} {:>12} {:>6} {:>7} {:>10.2}",
             r.scenario,
             r.trials,
-            r.detect_p50_ms,
-            r.detect_max_ms,
-            r.recover_p50_ms,
-            r.recover_max_ms,
+            cell(r.detect_p50_ms),
+            cell(r.detect_max_ms),
+            cell(r.recover_p50_ms),
+            cell(r.recover_max_ms),
             r.apples_lost,
             r.double_picks,
             r.throughput_ratio
@@ -274,6 +350,28 @@ fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng)
             })?;
             Ok((ms(detect), ms(at.elapsed())))
         }
+        Scenario::PartitionAgent => {
+            let Layout::ArmApart { arm } = b.layout else { bail!("a partition needs its arm apart") };
+            let arm = ArmId(arm);
+            b.wait_for(Duration::from_secs(120), "the arm apart in a pick", |b| {
+                b.coordinator().filter(|s| busy(s).iter().any(|(a, _)| *a == arm))
+            })?;
+            b.hosts.as_ref().context("the arm's host")?.cut(0).map_err(anyhow::Error::msg)?;
+            let at = Instant::now();
+            let seen = b.wait_for(STOP_FOR, "the cut-off arm seen", |b| {
+                b.coordinator().filter(|s| s.arms.iter().any(|a| a.arm == arm && (!a.alive || a.excluded.is_some())))
+            });
+            let detect = at.elapsed();
+            std::thread::sleep(STOP_FOR.saturating_sub(at.elapsed()));
+            b.hosts.as_ref().context("the arm's host")?.heal(0).map_err(anyhow::Error::msg)?;
+            seen?;
+            let healed = Instant::now();
+            b.wait_for(Duration::from_secs(30), "the cut-off arm heard again", |b| {
+                b.coordinator().filter(|s| s.arms.iter().any(|a| a.arm == arm && a.alive && a.excluded.is_none()))
+            })?;
+            Ok((ms(detect), ms(healed.elapsed())))
+        }
+        Scenario::LossyLink => Ok((f64::NAN, f64::NAN)), // the fault is the whole run
         Scenario::StopCoordinator => {
             b.signal("coordinator", Signal::SIGSTOP)?;
             let at = Instant::now();
@@ -318,10 +416,36 @@ struct Bank {
     /// Opened once the router listens.
     status: Option<vinebank_zenoh::ZenohTransport>,
     started: Instant,
+    layout: Layout,
+    /// The other host of a network scenario (agents apart), and its link.
+    leaf: Option<Leaf>,
+    hosts: Option<Hosts>,
+    relay: Option<DelayRelay>,
+}
+
+/// The processes of a network scenario's other host.
+struct Leaf {
+    /// Its network namespace.
+    ns: String,
+    /// Its Zenoh overlay (where its router is, the lease).
+    overlay: PathBuf,
+    /// Its iceoryx2 prefix.
+    prefix: String,
+    /// The arms whose agents run there.
+    arms: Vec<u16>,
 }
 
 impl Bank {
-    fn start(exe: &Path, config: Option<&Path>, arm_config: Option<&Path>, bank: &BankConfig, seed: u64, run: usize) -> Result<Self> {
+    #[allow(clippy::too_many_lines)]
+    fn start(
+        exe: &Path,
+        config: Option<&Path>,
+        arm_config: Option<&Path>,
+        bank: &BankConfig,
+        seed: u64,
+        run: usize,
+        layout: Layout,
+    ) -> Result<Self> {
         let port = std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).context("a free port")?.port();
         let dir = std::env::temp_dir().join(format!("vinebank-faults-{}-{run}", std::process::id()));
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -329,10 +453,49 @@ impl Bank {
         let client_overlay = dir.join("client.json5");
         let router_overlay = dir.join("router.json5");
         let scouting = serde_json::json!({ "multicast": { "enabled": false } });
-        std::fs::write(&client_overlay, serde_json::json!({ "connect": { "endpoints": [endpoint] }, "scouting": scouting }).to_string())?;
+        let prefix = format!("vbf{}_{run}_", std::process::id());
+        // A network scenario's other host, its link, and its lease.
+        let tag = format!("{}{}", std::process::id() % 10_000, run % 1000);
+        let (hosts, relay, leaf_arms, lease_ms) = match layout {
+            Layout::OneHost => (None, None, Vec::new(), None),
+            Layout::ArmApart { arm } => {
+                (Some(Hosts::around_this_host(&tag, &["p"]).map_err(anyhow::Error::msg)?), None, vec![arm], Some(PARTITION_LEASE_MS))
+            }
+            Layout::ArmsBehindLink { loss_percent, delay } => {
+                let hosts = Hosts::around_this_host(&tag, &["l"]).map_err(anyhow::Error::msg)?;
+                let at: std::net::SocketAddr = format!("{}:0", Hosts::router_addr(0)).parse()?;
+                let relay = DelayRelay::start(at, ([127, 0, 0, 1], port).into(), delay, seed).context("starting the link's relay")?;
+                hosts.lose(0, loss_percent).map_err(anyhow::Error::msg).context("packet loss (is nftables installed?)")?;
+                (Some(hosts), Some(relay), bank.arms.iter().map(|a| a.id).collect(), Some(LOSSY_LEASE_MS))
+            }
+        };
+        let lease = |mut v: serde_json::Value| {
+            if let Some(ms) = lease_ms {
+                v["transport"] = serde_json::json!({ "link": { "tx": { "lease": ms } } });
+            }
+            v.to_string()
+        };
+        std::fs::write(&client_overlay, lease(serde_json::json!({ "connect": { "endpoints": [endpoint] }, "scouting": scouting })))?;
+        let mut listen = vec![endpoint.clone()];
+        let leaf = match (&hosts, &relay) {
+            (Some(h), r) => {
+                let router_side = match r {
+                    Some(r) => format!("tcp/{}", r.addr()),
+                    None => {
+                        let e = format!("tcp/{}:{port}", Hosts::router_addr(0));
+                        listen.push(e.clone());
+                        e
+                    }
+                };
+                let overlay = dir.join("leaf.json5");
+                std::fs::write(&overlay, lease(serde_json::json!({ "connect": { "endpoints": [router_side] }, "scouting": scouting })))?;
+                Some(Leaf { ns: h.leaf(0), overlay, prefix: format!("{prefix}leaf_"), arms: leaf_arms })
+            }
+            (None, _) => None,
+        };
         std::fs::write(
             &router_overlay,
-            serde_json::json!({ "listen": { "endpoints": [endpoint] }, "connect": { "endpoints": [] }, "scouting": scouting }).to_string(),
+            lease(serde_json::json!({ "listen": { "endpoints": listen }, "connect": { "endpoints": [] }, "scouting": scouting })),
         )?;
         let mut common = Vec::new();
         if let Some(c) = config {
@@ -348,12 +511,16 @@ impl Bank {
             exe: exe.to_owned(),
             common,
             client_overlay,
-            prefix: format!("vbf{}_{run}_", std::process::id()),
+            prefix,
             arms: bank.arms.iter().map(|a| a.id).collect(),
             children: BTreeMap::new(),
             bank: mine,
             status: None,
             started: Instant::now(),
+            layout,
+            leaf,
+            hosts,
+            relay,
         };
         b.spawn("router", &["router"], Some(&router_overlay))?;
         let addr = std::net::SocketAddr::from(([127, 0, 0, 1], port));
@@ -361,6 +528,9 @@ impl Bank {
         b.status = Some(crate::deploy_cmd::open_transport(&b.bank)?);
         if bank.transport.local == vinebank_config::LocalTransport::Iceoryx2 {
             b.spawn("gateway", &["gateway"], None)?;
+            if b.leaf.is_some() {
+                b.spawn_where("gateway apart", &["gateway"], None, true)?;
+            }
         }
         b.spawn_coordinator()?;
         let report = b.dir.join("scene.json").display().to_string();
@@ -368,7 +538,8 @@ impl Bank {
         b.spawn("scene", &["scene", "--seed", &seed, "--report", &report], None)?;
         for a in b.arms.clone() {
             let id = a.to_string();
-            b.spawn(&format!("agent {a}"), &["agent", "--arm", &id, "--seed", &seed], None)?;
+            let apart = b.leaf.as_ref().is_some_and(|l| l.arms.contains(&a));
+            b.spawn_where(&format!("agent {a}"), &["agent", "--arm", &id, "--seed", &seed], None, apart)?;
         }
         b.started = Instant::now();
         Ok(b)
@@ -379,13 +550,27 @@ impl Bank {
     }
 
     fn spawn(&mut self, name: &str, sub: &[&str], overlay: Option<&Path>) -> Result<()> {
+        self.spawn_where(name, sub, overlay, false)
+    }
+
+    /// Starts a child on this host, or (`apart`) on the other host of a
+    /// network scenario, with that host's overlay and iceoryx2 prefix.
+    fn spawn_where(&mut self, name: &str, sub: &[&str], overlay: Option<&Path>, apart: bool) -> Result<()> {
         let log = std::fs::File::create(self.dir.join(format!("{}.log", name.replace(' ', "-"))))?;
-        let child = Command::new(&self.exe)
+        let (mut cmd, default_overlay, prefix) = match self.leaf.as_ref().filter(|_| apart) {
+            Some(l) => {
+                let mut c = Command::new("ip");
+                c.args(["netns", "exec", &l.ns]).arg(&self.exe);
+                (c, l.overlay.clone(), l.prefix.clone())
+            }
+            None => (Command::new(&self.exe), self.client_overlay.clone(), self.prefix.clone()),
+        };
+        let child = cmd
             .args(sub)
             .args(&self.common)
             .arg("--zenoh-file")
-            .arg(overlay.unwrap_or(&self.client_overlay))
-            .env(vinebank_iceoryx2::PREFIX_ENV, &self.prefix)
+            .arg(overlay.unwrap_or(&default_overlay))
+            .env(vinebank_iceoryx2::PREFIX_ENV, &prefix)
             .env(vinebank_node::process::STATE_DIR_ENV, &self.dir)
             .stderr(log)
             .stdout(std::process::Stdio::null())
@@ -451,8 +636,12 @@ impl Bank {
         // pick report): a restarted coordinator's book holds only the
         // apples it has heard of since.
         let picked = report["picked_by"].as_object().map_or(0, serde_json::Map::len);
+        let mut failures = BTreeMap::new();
+        for a in end.apples.iter().filter(|a| a.state == "failed") {
+            *failures.entry(a.reason.clone().unwrap_or_default()).or_insert(0) += 1;
+        }
         let states = end.apples_by_state.into_iter().filter(|(_, n)| *n > 0).collect();
-        Ok(Harvest { states, picked, lost, double_picks, apples_per_h: picked as f64 / elapsed_h })
+        Ok(Harvest { states, picked, lost, double_picks, apples_per_h: picked as f64 / elapsed_h, failures })
     }
 
     /// SIGTERM, then SIGKILL after 5 s.
@@ -476,11 +665,16 @@ impl Bank {
 impl Drop for Bank {
     fn drop(&mut self) {
         let mut names: Vec<String> = self.children.keys().filter(|n| n.starts_with("agent")).cloned().collect();
-        names.extend(["scene", "coordinator", "gateway", "router"].map(str::to_owned));
+        names.extend(["scene", "coordinator", "gateway apart", "gateway", "router"].map(str::to_owned));
         for n in names {
             self.terminate(&n);
         }
         let _ = vinebank_iceoryx2::remove_prefix_files(&self.prefix);
+        if let Some(l) = &self.leaf {
+            let _ = vinebank_iceoryx2::remove_prefix_files(&l.prefix);
+        }
+        self.relay = None;
+        self.hosts = None; // the namespaces and their links go
         // VINEBANK_FAULTS_KEEP=1 keeps each run's logs.
         if std::env::var_os("VINEBANK_FAULTS_KEEP").is_none() {
             let _ = std::fs::remove_dir_all(&self.dir);
