@@ -42,11 +42,12 @@ impl Deployment {
         let port = free_port().expect("a free port");
         let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../config").join(fixture)).expect("fixture");
         let bank = format!("t{}-{port}", std::process::id());
-        let text = text.replace("tcp/127.0.0.1:7447", &format!("tcp/127.0.0.1:{port}")).replacen(
-            "name = \"small-3\"",
-            &format!("name = \"{bank}\""),
-            1,
-        );
+        // The bank's own name (the first top-level `name = ...` line) becomes the test's.
+        let text = text.replace("tcp/127.0.0.1:7447", &format!("tcp/127.0.0.1:{port}"));
+        let text = match text.lines().find(|l| l.starts_with("name = \"")) {
+            Some(line) => text.replacen(line, &format!("name = \"{bank}\""), 1),
+            None => text,
+        };
         let dir = tempfile::tempdir().expect("temp dir");
         let config = dir.path().join("bank.toml");
         std::fs::write(&config, format!("{text}\n{patch}\n")).expect("write config");
@@ -267,8 +268,9 @@ impl Deployment {
     }
 
     /// From now on the test's own client (status queries, test traffic)
-    /// logs in with the Zenoh credentials file `file` (call before the first query).
-    pub fn use_credentials(&mut self, file: &Path) {
+    /// lays the Zenoh file `file` over its loopback section: credentials,
+    /// or more routers to fail over to (call before the first query).
+    pub fn use_client_overlay(&mut self, file: &Path) {
         self.credentials = Some(file.to_owned());
         self.client = None;
     }

@@ -218,7 +218,7 @@ fn a_secure_bank_refuses_strangers_and_lets_each_credential_do_only_its_part() {
     wait_until(Duration::from_secs(20), "the router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
     d.spawn("coordinator", &["coordinator", "--zenoh-file", &arg(&file("coordinator.json5"))]);
     d.spawn("agent 1", &["agent", "--arm", "1", "--zenoh-file", &arg(&file("agent-1.json5"))]);
-    d.use_credentials(&file("operator.json5"));
+    d.use_client_overlay(&file("operator.json5"));
     d.wait_for_coordinator(Duration::from_secs(30), "arm 1 alive and heard", |s| {
         s.arms.iter().any(|a| a.arm == ArmId(1) && a.alive && a.starts == 1).then_some(())
     });
@@ -370,10 +370,17 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     // One trial of each fault after one fault-free harvest (the long runs
     // are `vinebank faults --trials N` by hand: README). The network
     // scenarios need root: under CI they must run.
+    // (The lossy link, a whole harvest, has a test of its own below.)
     let network = can_make_hosts();
+    let mut expected = vec!["kill-agent", "restart-coordinator", "stop-agent", "stop-coordinator"];
+    if network {
+        expected.push("partition-agent");
+    }
+    let scenarios: Vec<&str> = expected.iter().flat_map(|s| ["--scenario", s]).collect();
     let state = tempfile::tempdir().expect("state dir");
     let out = std::process::Command::new(vinebank_bin())
         .args(["faults", "--trials", "1", "--spread-s", "3", "--json"])
+        .args(&scenarios)
         .env(vinebank_node::process::STATE_DIR_ENV, state.path())
         .output()
         .expect("run faults");
@@ -381,17 +388,9 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     assert!(out.status.success(), "faults failed: {log}");
     let rows: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).expect("a JSON list");
     let names: Vec<&str> = rows.iter().filter_map(|r| r["scenario"].as_str()).collect();
-    let mut expected = vec!["kill-agent", "restart-coordinator", "stop-agent", "stop-coordinator"];
-    if network {
-        expected.extend(["partition-agent", "lossy-link"]);
-    }
     assert_eq!(names, expected, "{log}");
     for r in &rows {
         for key in ["detect_p50_ms", "detect_max_ms", "recover_p50_ms", "recover_max_ms", "throughput_ratio"] {
-            if r["scenario"] == "lossy-link" && key != "throughput_ratio" {
-                assert!(r[key].is_null(), "no single fault to time over a lossy link: {key} in {r}");
-                continue;
-            }
             assert!(r[key].as_f64().is_some_and(|v| v.is_finite() && v >= 0.0), "{key} in {r}");
         }
         assert_eq!(r["trials"], 1, "{r}");
@@ -533,14 +532,21 @@ struct LinkHarvest {
     states: std::collections::BTreeMap<String, usize>,
 }
 
-/// A whole harvest of the small bank with its three agents (and their
-/// gateway) on a host of their own, joined to the coordinator's host (this
-/// one: coordinator, scene, router) through a relay with `delay` each way
-/// and `loss_percent` % of the arm host's packets dropped each way.
-fn harvest_over_a_link(tag: &str, loss_percent: u32, delay: vinebank_netfault::LinkDelay) -> LinkHarvest {
+/// A bank from `fixture` with the agents of `arms` (and their gateway) on a
+/// host of their own, joined to this one (router, and whatever the caller
+/// starts next) through a relay with `delay` each way and `loss_percent` %
+/// of the arm host's packets dropped each way; the router is up and the
+/// agents are started. Drop the deployment before the relay and the hosts.
+fn agents_behind_a_link(
+    fixture: &str,
+    tag: &str,
+    arms: &[u16],
+    loss_percent: u32,
+    delay: vinebank_netfault::LinkDelay,
+) -> (Deployment, vinebank_netfault::DelayRelay, Hosts) {
     let hosts = Hosts::around_this_host(tag, &["a"]).unwrap_or_else(|e| panic!("making the test hosts: {e}"));
     let a = hosts.leaf(0);
-    let mut d = Deployment::new("bank-3-small.toml", "");
+    let mut d = Deployment::new(fixture, "");
     let port = d.port();
     let text = std::fs::read_to_string(d.config())
         .expect("config")
@@ -559,10 +565,17 @@ fn harvest_over_a_link(tag: &str, loss_percent: u32, delay: vinebank_netfault::L
     if d.local_is_iceoryx2() {
         d.spawn_on("gateway a", &["gateway"], &["ip", "netns", "exec", &a], &a_cfg, &a_prefix);
     }
-    for arm in [0u16, 1, 2] {
+    for arm in arms {
         let id = arm.to_string();
         d.spawn_on(&format!("agent {arm}"), &["agent", "--arm", &id], &["ip", "netns", "exec", &a], &a_cfg, &a_prefix);
     }
+    (d, relay, hosts)
+}
+
+/// A whole harvest of the small bank with its three agents behind the
+/// link of [`agents_behind_a_link`].
+fn harvest_over_a_link(tag: &str, loss_percent: u32, delay: vinebank_netfault::LinkDelay) -> LinkHarvest {
+    let (mut d, relay, hosts) = agents_behind_a_link("bank-3-small.toml", tag, &[0, 1, 2], loss_percent, delay);
     let started = std::time::Instant::now();
     let log = d.file("harvest.csv").display().to_string();
     d.spawn("coordinator", &["coordinator", "--harvest-log", &log]);
@@ -598,20 +611,113 @@ fn a_harvest_over_a_lossy_slow_link_completes_with_every_apple_final_and_none_pi
         return;
     }
     let tag = format!("{}", std::process::id() % 10_000);
-    let clean = harvest_over_a_link(&tag, 0, LinkDelay { mean: Duration::ZERO, jitter: Duration::ZERO });
     let lossy = harvest_over_a_link(&tag, 10, LinkDelay { mean: Duration::from_millis(50), jitter: Duration::from_millis(20) });
-    // Throughput is printed, not asserted (a shared 2-core machine); the
-    // README's fault table holds the figures.
-    println!(
-        "arm host's link: clean {} picked, {:.0} apples/h {:?}; 10 % loss + 50 +- 20 ms: {} picked, {:.0} apples/h {:?}; ratio {:.2}",
-        clean.picked,
-        clean.apples_per_h,
-        clean.states,
-        lossy.picked,
-        lossy.apples_per_h,
-        lossy.states,
-        lossy.apples_per_h / clean.apples_per_h
-    );
-    assert!(clean.picked >= 4, "the fault-free harvest picked {}", clean.picked);
+    // Throughput is printed, not asserted (a shared 2-core machine): the
+    // fault table's `lossy-link` row compares it with a fault-free harvest.
+    println!("arm host's link, 10 % loss + 50 +- 20 ms: {} picked, {:.0} apples/h {:?}", lossy.picked, lossy.apples_per_h, lossy.states);
     assert!(lossy.picked >= 1, "nothing picked over the lossy link: {:?}", lossy.states);
+}
+
+#[test]
+fn with_two_routers_the_bank_fails_over_when_one_is_killed_and_the_harvest_goes_on() {
+    let _one = lock();
+    // Every process a Zenoh client (no iceoryx2 bus), so that every link
+    // goes through a router.
+    let mut d = Deployment::new("bank-3-small.toml", "[transport]\nlocal = \"zenoh\"\n");
+    let (pa, pb) = (d.port(), vinebank_zenoh::free_port().expect("a free port"));
+    let (a, b) = (format!("tcp/127.0.0.1:{pa}"), format!("tcp/127.0.0.1:{pb}"));
+    // Every client lists both routers; each router listens on its own
+    // endpoint, and the second links to the first.
+    let text = std::fs::read_to_string(d.config()).expect("config").replace(&format!("\"{a}\""), &format!("\"{a}\", \"{b}\""));
+    std::fs::write(d.config(), &text).expect("write config");
+    let overlay = |name: &str, json: serde_json::Value| {
+        let path = d.file(name);
+        std::fs::write(&path, json.to_string()).expect("write overlay");
+        path.display().to_string()
+    };
+    let ra = overlay("router-a.json5", serde_json::json!({ "listen": { "endpoints": [a] } }));
+    let rb = overlay("router-b.json5", serde_json::json!({ "listen": { "endpoints": [b] }, "connect": { "endpoints": [a] } }));
+    let both = overlay("client.json5", serde_json::json!({ "connect": { "endpoints": [a, b] } }));
+    d.use_client_overlay(std::path::Path::new(&both));
+    d.spawn("router a", &["router", "--zenoh-file", &ra]);
+    wait_until(Duration::from_secs(20), "router a listens", || std::net::TcpStream::connect(("127.0.0.1", pa)).ok());
+    d.spawn("router b", &["router", "--zenoh-file", &rb]);
+    wait_until(Duration::from_secs(20), "router b listens", || std::net::TcpStream::connect(("127.0.0.1", pb)).ok());
+    d.start_bank(&[0, 1, 2]);
+    d.wait_for_coordinator(Duration::from_secs(120), "a first pick", |s| {
+        (s.apples_by_state.get("picked").copied().unwrap_or(0) >= 1).then_some(())
+    });
+
+    d.kill("router a");
+    let killed = std::time::Instant::now();
+    // Failed over: the coordinator answers through router b and hears every arm again.
+    d.wait_for_coordinator(Duration::from_secs(60), "every arm heard through router b", |s| {
+        s.arms.iter().all(|x| x.alive && x.excluded.is_none()).then_some(())
+    });
+    let failover = killed.elapsed();
+    println!("router a killed: the bank whole again through router b after {:.2} s", failover.as_secs_f64());
+    let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
+    for e in &s.apples {
+        assert!(FINAL.contains(&e.state.as_str()), "apple {} ends {}", e.apple.0, e.state);
+    }
+    assert!(d.terminate("scene"));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
+    assert_eq!(report["double_picks"], 0, "{report}");
+    let picked_by = report["picked_by"].as_object().expect("picked_by");
+    for (apple, arms) in picked_by {
+        assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {apple} picked more than once: {report}");
+    }
+    println!("after the failover: {} picked, {:?}", picked_by.len(), s.apples_by_state);
+    assert!(picked_by.len() >= 4, "the harvest went on: {:?}", s.apples_by_state);
+}
+
+#[test]
+fn the_stop_halts_eight_arms_behind_a_lossy_slow_link() {
+    use vinebank_netfault::LinkDelay;
+    let _one = lock();
+    if !can_make_hosts() {
+        return;
+    }
+    let tag = format!("{}", std::process::id() % 10_000);
+    let arms: Vec<u16> = (0..8).collect();
+    let delay = LinkDelay { mean: Duration::from_millis(50), jitter: Duration::from_millis(20) };
+    let (mut d, relay, hosts) = agents_behind_a_link("bank-8.toml", &tag, &arms, 10, delay);
+    d.spawn("coordinator", &["coordinator"]);
+    d.wait_for_coordinator(Duration::from_secs(120), "all eight arms heard", |s| {
+        (s.arms.iter().filter(|a| a.alive && a.excluded.is_none()).count() == 8).then_some(())
+    });
+    let stop_topic = Topic::bank(TopicKind::Estop);
+    let mut latencies_ms = Vec::new();
+    for round in 0..3 {
+        let issued_s = vinebank_node::wall_now_s();
+        let m = Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged: true, reason: format!("round {round}"), issued_s });
+        d.transport().publish(&stop_topic, &encode(&m)).expect("publish the stop");
+        for &arm in &arms {
+            let st = wait_until(Duration::from_secs(20), &format!("arm {arm} halted"), || {
+                d.arm_status(arm).filter(|s| s.phase == ArmPhase::Halted && s.stop.is_some_and(|l| l.engaged && l.issued_s == issued_s))
+            });
+            let since = st.estop_since_s.expect("the agent says since when");
+            latencies_ms.push((since - issued_s) * 1e3);
+        }
+        estop(&d, true);
+        for &arm in &arms {
+            wait_until(Duration::from_secs(20), &format!("arm {arm} released"), || {
+                d.arm_status(arm).filter(|s| s.stop.is_some_and(|l| !l.engaged))
+            });
+        }
+    }
+    latencies_ms.sort_by(f64::total_cmp);
+    let p50 = latencies_ms[latencies_ms.len() / 2];
+    let max = latencies_ms[latencies_ms.len() - 1];
+    println!(
+        "stop published -> halted, 8 arms behind 10 % loss + 50 +- 20 ms, {} samples: p50 {p50:.0} ms, max {max:.0} ms",
+        latencies_ms.len()
+    );
+    // The figure is printed (the README has it); the test asserts that
+    // every arm halted, each after the stop was published.
+    assert!(latencies_ms[0] >= 0.0, "an arm halted before the stop was published: {latencies_ms:?}");
+    drop(d);
+    drop(relay);
+    drop(hosts);
 }

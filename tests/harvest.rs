@@ -104,3 +104,63 @@ fn an_observer_sees_every_step() {
     assert_eq!(steps, 5000);
     assert!(monotonic);
 }
+
+proptest::proptest! {
+    // Each case is a whole harvest (a few seconds in a debug build).
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 4, failure_persistence: None, ..Default::default() })]
+
+    /// What the plant lived through, not what the agent meant: over whole
+    /// harvests of random scenes and platform motions no arm ever burst or
+    /// buckled (the plant models both), its pressure never went above the
+    /// operating limit, every steering motor stayed in its range and the
+    /// rope under its speed limit, and no command needed the agent's limits
+    /// to correct it.
+    #[test]
+    fn no_simulated_harvest_ever_crosses_a_limit(
+        seed in 0u64..1_000_000,
+        continuous in proptest::bool::ANY,
+        speed_mps in 0.01f64..0.05,
+        dwell_s in 10.0f64..30.0,
+    ) {
+        let mut bank = small_bank();
+        bank.platform.dwell_s = dwell_s;
+        if continuous {
+            bank.platform.mode = vinebank_scene::PlatformMode::Continuous;
+            bank.platform.speed_mps = speed_mps;
+        }
+        let limits: Vec<vinebank_agent::SafetyLimits> = bank.arms.iter().map(|a| vinebank_agent::safety_limits(&a.config)).collect();
+        let mut world = World::new(bank, SimOptions { seed, duration_s: None });
+        let mut crossed: Option<String> = None;
+        let mut highest_pa = 0.0f64;
+        let mut check = |w: &World| {
+            for (arm, lim) in w.arms.iter().zip(&limits) {
+                let st = arm.driver.plant().state();
+                highest_pa = highest_pa.max(st.pressure_pa);
+                let [lo, hi] = lim.steer_motor_range_deg;
+                let why = if let Some(f) = &st.fault {
+                    Some(format!("the plant faulted: {f}"))
+                } else if !(st.pressure_pa.is_finite() && st.pressure_pa <= lim.operating_limit_pa * (1.0 + 1e-9)) {
+                    Some(format!("pressure {} Pa above the limit {} Pa", st.pressure_pa, lim.operating_limit_pa))
+                } else if let Some(m) = st.steer_motor_deg.iter().find(|d| !(d.is_finite() && **d >= lo - 1e-9 && **d <= hi + 1e-9)) {
+                    Some(format!("steering motor at {m} deg outside [{lo}, {hi}]"))
+                } else if !(st.rope_speed_mps.is_finite() && st.rope_speed_mps.abs() <= lim.rope_speed_max_mps * (1.0 + 1e-9)) {
+                    Some(format!("rope at {} m/s", st.rope_speed_mps))
+                } else {
+                    None
+                };
+                if let (Some(why), None) = (why, &crossed) {
+                    crossed = Some(format!("arm {} at t = {:.3} s: {why}", arm.agent.arm().0, w.time_s));
+                }
+            }
+        };
+        while !world.done() {
+            world.step(&mut check);
+        }
+        proptest::prop_assert_eq!(crossed, None);
+        for arm in &world.arms {
+            proptest::prop_assert_eq!(arm.agent.limit_faults(), 0, "arm {} needed its limits", arm.agent.arm().0);
+        }
+        let r = world.report(0.0);
+        proptest::prop_assert!(r.apples_picked > 0 && highest_pa > 0.0, "the harvest did something: {r:?}");
+    }
+}
