@@ -199,6 +199,10 @@ pub struct ArmSlot {
     /// Since when its state says idle with no apple while the book has one
     /// assigned to it (an assignment it never got).
     idle_without_apple_since_s: Option<f64>,
+    /// The apple its last state says it is picking (`None`: none), until
+    /// that pick's report: an arm still finishing a pick the book no longer
+    /// gives it (reclaimed while it was hung or cut off) is not free.
+    reported_apple: Option<AppleId>,
     busy_since_s: Option<f64>,
 }
 
@@ -439,6 +443,7 @@ impl Coordinator {
                         lost_holding: None,
                         epoch: None,
                         idle_without_apple_since_s: None,
+                        reported_apple: None,
                         busy_since_s: None,
                     },
                 )
@@ -543,6 +548,10 @@ impl Coordinator {
                     }
                     slot.holding = holding;
                     slot.phase = s.phase;
+                    if slot.reported_apple.is_some() && s.apple.is_none() {
+                        self.dirty = true; // done with a pick the book did not give it: free again
+                    }
+                    slot.reported_apple = s.apple;
                     // A dead arm's late state must not take an apple back.
                     if let Some(apple) = s.apple
                         && slot.apple.is_none()
@@ -880,6 +889,10 @@ impl Coordinator {
             self.stats.malformed += 1;
             return;
         };
+        if slot.reported_apple == Some(r.apple) {
+            slot.reported_apple = None; // that pick is over, whatever the book thinks
+            self.dirty = true;
+        }
         if slot.apple != Some(r.apple) {
             // The fruit a lost arm held, in its catcher after all.
             if slot.lost_holding == Some(r.apple) && r.result == PickResult::Picked {
@@ -995,7 +1008,8 @@ impl Coordinator {
         // not say so yet.)
         let leaving = self.leave_ordered_at_x_m.is_some_and(|stop| (stop - x).abs() < STOP_MATCH_M);
         let stop_left = if leaving { 0.0 } else { (self.stop_left_s - (now_s - self.odometry_time_s).max(0.0)).max(0.0) };
-        let free: Vec<ArmId> = self.arms.values().filter(|s| s.workable() && s.apple.is_none()).map(|s| s.reach.arm).collect();
+        let free: Vec<ArmId> =
+            self.arms.values().filter(|s| s.workable() && s.apple.is_none() && s.reported_apple.is_none()).map(|s| s.reach.arm).collect();
         let workable: BTreeSet<ArmId> = self.arms.values().filter(|s| s.workable()).map(|s| s.reach.arm).collect();
         let mut candidates = Vec::new();
         for &arm in &free {
@@ -1888,6 +1902,42 @@ mod tests {
         c.handle(3.0, &report(first.0, 1, PickResult::Failed("aborted".into())));
         assert!(c.arms().find(|s| s.reach.arm == first).is_some_and(ArmSlot::workable));
         assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Assigned { arm: ArmId(other) });
+        c.check_invariants().unwrap();
+    }
+
+    #[test]
+    fn an_arm_back_with_a_pick_the_book_gave_away_gets_no_work_until_that_pick_is_over() {
+        let mut c = coordinator(&[(0, -0.3), (1, 0.3)]);
+        c.handle(0.0, &beat_of(0, 0.0, 3));
+        c.handle(0.0, &beat_of(1, 0.0, 3));
+        detect(&mut c, 1, [0.0, 1.3, 1.6]);
+        c.tick(0.01);
+        let first = assignments(&mut c)[0].arm;
+        let other = if first == ArmId(0) { 1 } else { 0 };
+        c.handle(0.02, &state_of(first.0, ArmPhase::Extend, Some(1)));
+        for t in [0.5, 1.0, 1.6, 2.0, 2.6] {
+            c.handle(t, &beat_of(other, t, 3));
+            c.tick(t);
+        }
+        assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Assigned { arm: ArmId(other) }, "reclaimed and given away");
+        let _ = c.drain_outbox();
+        // `first` wakes up still on apple 1 (a hung process resumed): it is
+        // told to cancel, and a new apple it could reach is not given to it.
+        c.handle(3.0, &beat_of(first.0, 3.0, 3));
+        c.handle(3.0, &state_of(first.0, ArmPhase::Extend, Some(1)));
+        detect(&mut c, 2, [0.0, 1.3, 1.6]);
+        c.tick(3.01);
+        let out: Vec<Message> = c.drain_outbox().collect();
+        assert!(out.contains(&Message::Cancel(Cancel { arm: first, apple: AppleId(1) })), "{out:?}");
+        assert!(
+            !out.iter().any(|m| matches!(m, Message::Assignment(a) if a.arm == first)),
+            "an arm still on a pick got new work (it would refuse it: \"arm busy\", a failure against the apple): {out:?}"
+        );
+        // Its pick over (its state says so), it works again.
+        c.handle(3.5, &state_of(first.0, ArmPhase::Idle, None));
+        c.tick(3.51);
+        let again = assignments(&mut c);
+        assert_eq!(again.iter().map(|a| (a.arm, a.apple)).collect::<Vec<_>>(), vec![(first, AppleId(2))]);
         c.check_invariants().unwrap();
     }
 

@@ -353,9 +353,14 @@ fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng)
         Scenario::PartitionAgent => {
             let Layout::ArmApart { arm } = b.layout else { bail!("a partition needs its arm apart") };
             let arm = ArmId(arm);
-            b.wait_for(Duration::from_secs(120), "the arm apart in a pick", |b| {
-                b.coordinator().filter(|s| busy(s).iter().any(|(a, _)| *a == arm))
-            })?;
+            // Its share of the row may be done already: then it is cut off idle.
+            if b.wait_for(Duration::from_secs(60), "the arm apart in a pick", |b| {
+                b.coordinator().filter(|s| s.finished || busy(s).iter().any(|(a, _)| *a == arm))
+            })
+            .is_err()
+            {
+                say!("faults: arm {} got no pick within 60 s: cut off idle", arm.0);
+            }
             b.hosts.as_ref().context("the arm's host")?.cut(0).map_err(anyhow::Error::msg)?;
             let at = Instant::now();
             let seen = b.wait_for(STOP_FOR, "the cut-off arm seen", |b| {
