@@ -68,6 +68,10 @@ impl AgentParams {
     }
 }
 
+/// A gap between control periods longer than this is a stall (a stopped
+/// or starved process), not control time, s.
+const STALL_S: f64 = 0.25;
+
 /// The limits of an arm of this configuration.
 #[must_use]
 pub fn safety_limits(c: &vinebank_config::ArmConfig) -> SafetyLimits {
@@ -128,6 +132,8 @@ pub struct Agent {
     watchdog_tripped: bool,
     /// How many times the watchdog has tripped since the start.
     watchdog_trips: u32,
+    /// When the last control period ran (a stall shows as a gap).
+    last_step_s: Option<f64>,
     last_status: Option<ArmStatus>,
     /// What the last period read and aimed at, for the state frame.
     last_period: Option<(vinebank_model::ArmSensors, ArmPose)>,
@@ -171,6 +177,7 @@ impl Agent {
             last_coordinator_s: None,
             watchdog_tripped: false,
             watchdog_trips: 0,
+            last_step_s: None,
             last_status: None,
             last_period: None,
             frame_seq: 0,
@@ -433,6 +440,19 @@ impl Agent {
     /// One control period: read the arm, run sequencer and controllers,
     /// command the arm, and queue any state, heartbeat or outcome message.
     pub fn step(&mut self, now_s: f64, dt_s: f64, driver: &mut dyn ArmDriver) {
+        if let Some(last) = self.last_step_s {
+            // A period long after the last (the process was stopped or
+            // starved): the pick did not run meanwhile, so its phase clocks
+            // do not count the gap, as they do not count a stop's freeze.
+            let gap_s = now_s - last - dt_s;
+            if gap_s > STALL_S {
+                self.sequencer.resume_after(gap_s);
+                if let Some(cur) = self.current.as_mut() {
+                    cur.started_s += gap_s;
+                }
+            }
+        }
+        self.last_step_s = Some(now_s);
         self.watch_coordinator(now_s);
         let sensors = driver.sensors();
         if let Some(cur) = self.current {
@@ -818,6 +838,28 @@ mod tests {
         assert_eq!(r.len(), 1, "{r:?}");
         assert_eq!(r[0].result, PickResult::Picked, "the held fruit reaches the catcher after the release");
         assert!(r[0].cycle_s < 20.0, "the stop is not counted in the cycle: {}", r[0].cycle_s);
+    }
+
+    #[test]
+    fn a_process_stalled_while_holding_its_fruit_finishes_the_pick_afterwards() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &assignment(7));
+        let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
+        d.0.place_fruit(Fruit::on_tree(target, 0.2));
+        while agent.phase() != PickPhase::Detach && t < 20.0 {
+            run_heard(&mut agent, &mut d, &mut t, 0.01);
+        }
+        assert_eq!(agent.phase(), PickPhase::Detach);
+        // SIGSTOP for 5 s: neither the agent nor (in the simulation) its arm ran.
+        t += 5.0;
+        let msgs = run(&mut agent, &mut d, &mut t, 0.01);
+        assert!(agent.watchdog_tripped(), "5 s without the coordinator");
+        assert!(reports(&msgs).is_empty(), "the stall is not counted against the detach phase: {:?}", reports(&msgs));
+        let r = reports(&run_heard(&mut agent, &mut d, &mut t, 20.0));
+        assert_eq!(r.len(), 1, "{r:?}");
+        assert_eq!(r[0].result, PickResult::Picked, "the held fruit reaches the catcher");
+        assert!(r[0].cycle_s < 20.0, "the stall is not counted in the cycle: {}", r[0].cycle_s);
     }
 
     #[test]
