@@ -239,6 +239,7 @@ impl Agent {
             foreign_versions: std::collections::BTreeMap::new(),
             pid: 0,
             coordinator_epoch_us: self.coordinator_epoch,
+            driver: None,
         }
     }
 
@@ -579,6 +580,11 @@ impl Agent {
         match sensors.fault {
             Some(vinebank_model::ArmFault::Burst { .. }) => faults |= fault_bits::BURST,
             Some(vinebank_model::ArmFault::Buckled { .. }) => faults |= fault_bits::BUCKLED,
+            Some(
+                vinebank_model::ArmFault::BoardSilent { .. }
+                | vinebank_model::ArmFault::BoardFault { .. }
+                | vinebank_model::ArmFault::BoardRefused { .. },
+            ) => faults |= fault_bits::BOARD,
             None => {}
         }
         if self.halted() {

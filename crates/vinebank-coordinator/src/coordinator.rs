@@ -582,7 +582,7 @@ impl Coordinator {
                 }
             }
             Message::EmergencyStop(e) => self.learn_stop(e.latch()),
-            Message::Assignment(_) | Message::Cancel(_) | Message::AppleTruth(_) | Message::PlatformCommand(_) => {}
+            Message::Assignment(_) | Message::Cancel(_) | Message::AppleTruth(_) | Message::PlatformCommand(_) | Message::TipSample(_) => {}
         }
     }
 

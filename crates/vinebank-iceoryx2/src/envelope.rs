@@ -149,7 +149,9 @@ pub enum BusClass {
 #[must_use]
 pub fn class_of(kind: TopicKind) -> BusClass {
     match kind {
-        TopicKind::ArmState | TopicKind::ArmHeartbeat | TopicKind::CoordinatorHeartbeat | TopicKind::Platform => BusClass::Latest,
+        TopicKind::ArmState | TopicKind::ArmHeartbeat | TopicKind::CoordinatorHeartbeat | TopicKind::Platform | TopicKind::ArmTip => {
+            BusClass::Latest
+        }
         TopicKind::ArmOutcome
         | TopicKind::ArmAssignment
         | TopicKind::Detections

@@ -51,6 +51,54 @@ pub enum ArmFault {
         /// The limit at the fault's pressure and length.
         limit_kg: f64,
     },
+    /// A real arm's board has not been heard for longer than its link allows
+    /// (not latched: it clears when valid frames come again).
+    #[error("board silent for {silent_ms} ms")]
+    BoardSilent {
+        /// Time since the last valid frame (or since the link was opened).
+        silent_ms: u32,
+    },
+    /// A real arm's board reports a fault (its flags on the wire; not latched).
+    #[error("board reports fault flags {flags:#06x}")]
+    BoardFault {
+        /// The board's fault flags.
+        flags: u16,
+    },
+    /// The host will not drive the board on its link.
+    #[error("board refused: {refusal}")]
+    BoardRefused {
+        /// Why.
+        refusal: BoardRefusal,
+    },
+}
+
+/// Why a host will not drive the board on the other end of its link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "refusal", rename_all = "snake_case")]
+pub enum BoardRefusal {
+    /// The board speaks another protocol version.
+    Version {
+        /// The board's.
+        board: u8,
+        /// The host's.
+        host: u8,
+    },
+    /// The board is wired to another arm.
+    WrongArm {
+        /// The arm the board says it is.
+        board: u16,
+        /// The arm the host drives.
+        host: u16,
+    },
+}
+
+impl std::fmt::Display for BoardRefusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Version { board, host } => write!(f, "the board speaks protocol version {board}, this host {host}"),
+            Self::WrongArm { board, host } => write!(f, "the board is arm {board}'s, this host drives arm {host}"),
+        }
+    }
 }
 
 /// What the arm's sensors report in one control period.

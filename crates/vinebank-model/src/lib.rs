@@ -27,7 +27,7 @@ pub mod sag;
 pub mod units;
 pub mod workspace;
 
-pub use arm_io::{ArmCommand, ArmFault, ArmSensors};
+pub use arm_io::{ArmCommand, ArmFault, ArmSensors, BoardRefusal};
 pub use drive::{LengthDriveLaws, PayloadLimit};
 pub use mount::ArmMount;
 pub use paper::{ModelError, MotorLayout, PaperModel, Sector};

@@ -23,6 +23,8 @@ pub mod fault_bits {
     pub const COORDINATOR_LOST: u32 = 1 << 3;
     /// No tip sample arrived this period (the tracker is stale).
     pub const TIP_STALE: u32 = 1 << 4;
+    /// A real arm's board is silent, faulted or refused (not latched).
+    pub const BOARD: u32 = 1 << 5;
 }
 
 /// One arm's state in one control period.

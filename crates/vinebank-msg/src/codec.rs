@@ -64,7 +64,7 @@ pub fn decode(bytes: &[u8]) -> Result<Message, DecodeError> {
 }
 
 /// The names of the message variants, in wire (discriminant) order.
-const TYPE_NAMES: [&str; 10] = [
+const TYPE_NAMES: [&str; 11] = [
     "ArmStatus",
     "PickReport",
     "Heartbeat",
@@ -75,6 +75,7 @@ const TYPE_NAMES: [&str; 10] = [
     "PlatformOdometry",
     "AppleTruth",
     "PlatformCommand",
+    "TipSample",
 ];
 
 /// What an encoded message says it is: its type and wire version. Shown as

@@ -6,6 +6,7 @@
 //! * [`coordinator_to_platform`]: when to leave a stop;
 //! * [`scene_to_coordinator`]: apple detections and platform odometry;
 //! * [`scene_to_agent`]: where the apples really are (simulated drivers only);
+//! * [`tracker_to_agent`]: where a real arm's tip is (motion capture);
 //! * [`status`]: the JSON status reports answered to queries;
 //! * [`agent_to_local`]: the full-rate state frame for readers on the same host.
 //!
@@ -25,6 +26,7 @@ pub mod scene_to_agent;
 pub mod scene_to_coordinator;
 pub mod status;
 pub mod topic;
+pub mod tracker_to_agent;
 
 pub use agent_to_coordinator::{ArmPhase, ArmStatus, Heartbeat, PHASE_NAMES, PickReport, PickResult};
 pub use agent_to_local::{STATE_FRAME_VERSION, StateFrame, fault_bits, phase_number, phase_of_number};
@@ -34,8 +36,9 @@ pub use coordinator_to_platform::PlatformCommand;
 pub use ids::{AppleId, ArmId};
 pub use scene_to_agent::{AppleTruth, TrueApple};
 pub use scene_to_coordinator::{DetectedApple, Detections, PlatformOdometry};
-pub use status::{AppleEntry, ArmEvent, ArmQueue, ArmStatusReport, CoordinatorStatusReport, LoopTiming};
+pub use status::{AppleEntry, ArmEvent, ArmQueue, ArmStatusReport, CoordinatorStatusReport, DriverReport, LoopTiming};
 pub use topic::{Topic, TopicFilter, TopicKind};
+pub use tracker_to_agent::TipSample;
 
 use serde::{Deserialize, Serialize};
 
@@ -62,6 +65,8 @@ pub enum Message {
     AppleTruth(AppleTruth),
     /// Coordinator -> platform: leave the stop now.
     PlatformCommand(PlatformCommand),
+    /// Tracker -> agent: where a real arm's tip is.
+    TipSample(TipSample),
 }
 
 impl Message {
@@ -80,6 +85,7 @@ impl Message {
             Self::PlatformOdometry(_) => TopicKind::Platform,
             Self::AppleTruth(_) => TopicKind::SceneApples,
             Self::PlatformCommand(_) => TopicKind::PlatformCommand,
+            Self::TipSample(_) => TopicKind::ArmTip,
         }
     }
 
@@ -97,6 +103,7 @@ impl Message {
             Self::PlatformOdometry(_) => "PlatformOdometry",
             Self::AppleTruth(_) => "AppleTruth",
             Self::PlatformCommand(_) => "PlatformCommand",
+            Self::TipSample(_) => "TipSample",
         }
     }
 
@@ -109,6 +116,7 @@ impl Message {
             Self::Heartbeat(h) => h.arm,
             Self::Assignment(a) => Some(a.arm),
             Self::Cancel(c) => Some(c.arm),
+            Self::TipSample(t) => Some(t.arm),
             _ => None,
         };
         Topic { kind: self.topic_kind(), arm }

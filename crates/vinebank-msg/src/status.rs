@@ -87,6 +87,46 @@ pub struct ArmStatusReport {
     /// coordinators' assignments are refused.
     #[serde(default)]
     pub coordinator_epoch_us: u64,
+    /// The arm's driver and its link (None: the simulated arm, or an older agent).
+    #[serde(default)]
+    pub driver: Option<DriverReport>,
+}
+
+/// A real arm's driver at a glance: its serial link and its tip source.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct DriverReport {
+    /// Which driver (`serial:/dev/ttyACM0`, ...).
+    pub driver: String,
+    /// The link's state: `opening`, `open`, or `refused: <why>`.
+    pub link: String,
+    /// The board's firmware build, once open.
+    pub firmware: Option<u16>,
+    /// Valid frames from the board.
+    pub frames_in: u64,
+    /// Frames sent to the board.
+    pub frames_out: u64,
+    /// Board frames dropped as corrupt (never acted on).
+    pub corrupt_frames: u64,
+    /// Board frames missed (gaps in their sequence numbers).
+    pub missed_frames: u64,
+    /// Times the board restarted.
+    pub board_resets: u64,
+    /// Times the board went silent past the host's watchdog.
+    pub silences: u64,
+    /// The board's fault flags now, by name.
+    pub board_faults: Vec<String>,
+    /// Command-to-measurement round trip, median of the recent ones, ms.
+    pub round_trip_p50_ms: Option<f64>,
+    /// The same, the largest recent one, ms.
+    pub round_trip_max_ms: Option<f64>,
+    /// Where the tip comes from: `tracker` (samples arriving) or `none`.
+    pub tip_source: String,
+    /// Tracker samples taken.
+    pub tip_samples: u64,
+    /// Age of the newest tracker sample at its arrival's last use, s.
+    pub tip_age_s: Option<f64>,
+    /// Read or write errors on the port.
+    pub io_errors: u64,
 }
 
 /// One apple in the coordinator's book.

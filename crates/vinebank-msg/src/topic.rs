@@ -31,11 +31,13 @@ pub enum TopicKind {
     /// own so that access control can let anyone engage and only an
     /// operator release.
     EstopRelease,
+    /// `arm/<id>/tip` (a tracker's tip samples for a real arm)
+    ArmTip,
 }
 
 impl TopicKind {
     /// Every kind.
-    pub const ALL: [Self; 11] = [
+    pub const ALL: [Self; 12] = [
         Self::ArmState,
         Self::ArmOutcome,
         Self::ArmAssignment,
@@ -47,12 +49,13 @@ impl TopicKind {
         Self::SceneApples,
         Self::PlatformCommand,
         Self::EstopRelease,
+        Self::ArmTip,
     ];
 
     /// Whether topics of this kind belong to one arm.
     #[must_use]
     pub fn per_arm(self) -> bool {
-        matches!(self, Self::ArmState | Self::ArmOutcome | Self::ArmAssignment | Self::ArmHeartbeat)
+        matches!(self, Self::ArmState | Self::ArmOutcome | Self::ArmAssignment | Self::ArmHeartbeat | Self::ArmTip)
     }
 }
 
@@ -87,6 +90,7 @@ impl Topic {
             TopicKind::ArmOutcome => format!("vinebank/{bank}/arm/{arm}/outcome"),
             TopicKind::ArmAssignment => format!("vinebank/{bank}/arm/{arm}/assignment"),
             TopicKind::ArmHeartbeat => format!("vinebank/{bank}/arm/{arm}/heartbeat"),
+            TopicKind::ArmTip => format!("vinebank/{bank}/arm/{arm}/tip"),
             TopicKind::CoordinatorHeartbeat => format!("vinebank/{bank}/coordinator/heartbeat"),
             TopicKind::Detections => format!("vinebank/{bank}/detections"),
             TopicKind::Platform => format!("vinebank/{bank}/platform"),
@@ -114,6 +118,7 @@ impl Topic {
                     "outcome" => TopicKind::ArmOutcome,
                     "assignment" => TopicKind::ArmAssignment,
                     "heartbeat" => TopicKind::ArmHeartbeat,
+                    "tip" => TopicKind::ArmTip,
                     _ => return None,
                 };
                 Some(Self::arm(kind, arm))

@@ -14,7 +14,9 @@
 
 use crate::NodeError;
 use crate::clock::{StopFlag, wall_now_s};
+use crate::driver::{DriverSpec, RunnerDriver};
 use crate::process::ProcessInfo;
+use crate::serial_driver::SerialArmDriver;
 use crate::timing::{Histogram, PeriodStats};
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::{Duration, Instant};
@@ -22,7 +24,7 @@ use vinebank_agent::{Agent, AgentParams};
 use vinebank_config::BankConfig;
 use vinebank_msg::{ArmId, ArmStatusReport, LoopTiming, Message, status_to_json};
 use vinebank_pump::{AgentPump, publish_all};
-use vinebank_sim::{SimArmDriver, deliver_to_arm};
+use vinebank_sim::SimArmDriver;
 use vinebank_transport::{Peer, StateFrameSink, Transport};
 
 /// How an agent run ended.
@@ -62,10 +64,51 @@ pub fn run_agent<T: Transport>(transport: T, bank: &BankConfig, arm: u16, seed: 
 
 /// [`run_agent`] as the process `info` names (epoch, start count, notices).
 pub fn run_agent_as<T: Transport>(
-    mut transport: T,
+    transport: T,
     bank: &BankConfig,
     arm: u16,
     seed: u64,
+    stop: &StopFlag,
+    info: &ProcessInfo,
+) -> Result<AgentSummary, NodeError> {
+    run_agent_driven(transport, bank, arm, &DriverSpec::Sim, seed, stop, info)
+}
+
+/// Runs arm `arm` of `bank` with the driver `spec` names until `stop` is
+/// set: the simulated arm at the arm's control rate (`seed` draws its
+/// noise), or a real arm's board at its link rate.
+pub fn run_agent_driven<T: Transport>(
+    transport: T,
+    bank: &BankConfig,
+    arm: u16,
+    spec: &DriverSpec,
+    seed: u64,
+    stop: &StopFlag,
+    info: &ProcessInfo,
+) -> Result<AgentSummary, NodeError> {
+    let entry = bank.arm(arm).ok_or(NodeError::NoSuchArm(arm))?;
+    match spec {
+        DriverSpec::Sim => {
+            let driver_seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(u64::from(arm) + 1);
+            let driver = SimArmDriver::new(entry, driver_seed);
+            run_agent_with(transport, bank, arm, driver, entry.config.control_period_s(), stop, info)
+        }
+        DriverSpec::Serial(serial) => {
+            let driver = SerialArmDriver::open(serial, arm)?;
+            run_agent_with(transport, bank, arm, driver, 1.0 / serial.rate_hz, stop, info)
+        }
+    }
+}
+
+/// Runs arm `arm` of `bank` with `driver`, one control period every
+/// `period_s`, until `stop` is set. The caller's thread runs the network;
+/// the control loop gets its own.
+pub fn run_agent_with<T: Transport, D: RunnerDriver + 'static>(
+    mut transport: T,
+    bank: &BankConfig,
+    arm: u16,
+    driver: D,
+    period_s: f64,
     stop: &StopFlag,
     info: &ProcessInfo,
 ) -> Result<AgentSummary, NodeError> {
@@ -73,7 +116,6 @@ pub fn run_agent_as<T: Transport>(
     let mut params = AgentParams::for_bank_arm(bank, &entry);
     params.epoch_us = info.epoch_us;
     params.starts = info.starts;
-    let period_s = entry.config.control_period_s();
     let status_period_s = bank.deploy.status_period_s;
     let want_realtime = bank.deploy.realtime_control;
     let id = ArmId(arm);
@@ -88,8 +130,6 @@ pub fn run_agent_as<T: Transport>(
     let frames = transport.state_frame_sink(id)?;
     let estops = transport.estop_tap()?;
     let control_stop = stop.clone();
-    let driver_seed = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(u64::from(arm) + 1);
-    let driver = SimArmDriver::new(&entry, driver_seed);
     let control = std::thread::Builder::new()
         .name(format!("arm-{arm}-control"))
         .spawn(move || {
@@ -167,9 +207,9 @@ fn realtime_scheduling() -> bool {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn control_loop(
+fn control_loop<D: RunnerDriver>(
     mut agent: Agent,
-    mut driver: SimArmDriver,
+    mut driver: D,
     period_s: f64,
     status_period_s: f64,
     inbox: &Receiver<ToControl>,
@@ -220,13 +260,18 @@ fn control_loop(
             }
         }
         while let Ok(ToControl::Message(m)) = inbox.try_recv() {
-            deliver_to_arm(&mut agent, &mut driver, now_s, &m);
+            if !driver.take(&m) {
+                agent.handle(now_s, &m);
+            }
+        }
+        if !driver.replays_missed_periods() {
+            periods = 1;
         }
         for i in (0..periods).rev() {
             let t = now_s - i as f64 * period_s;
-            driver.sync_fruit(agent.current_apple(), agent.platform_x_m(t));
+            driver.before_step(&agent, t);
             agent.step(t, period_s, &mut driver);
-            driver.advance(period_s);
+            driver.after_step(period_s);
         }
         if let Some(sink) = frames.as_mut()
             && let Some(frame) = agent.state_frame(now_s)
@@ -243,7 +288,9 @@ fn control_loop(
         if now_s >= next_status_s {
             next_status_s = now_s + status_period_s;
             sent = true;
-            let _ = outbox.send(FromControl::Status(Box::new(agent.status_report(now_s, stats.snapshot()))));
+            let mut report = agent.status_report(now_s, stats.snapshot());
+            report.driver = driver.report(now_s);
+            let _ = outbox.send(FromControl::Status(Box::new(report)));
         }
         if sent && let Some(w) = wake {
             w();

@@ -19,20 +19,26 @@
 pub mod agent_node;
 pub mod clock;
 pub mod coordinator_node;
+pub mod driver;
+pub mod emulator_node;
 pub mod gateway_node;
 pub mod process;
 pub mod scene_node;
+pub mod serial_driver;
 pub mod timing;
 
 /// Received bytes to messages (the pumps' decoding, re-exported for the view's recorder).
 pub use vinebank_pump::inbound;
 
-pub use agent_node::{AgentSummary, run_agent, run_agent_as};
+pub use agent_node::{AgentSummary, run_agent, run_agent_as, run_agent_driven, run_agent_with};
 pub use clock::{StopFlag, wall_now_s};
 pub use coordinator_node::{CoordinatorSummary, run_coordinator, run_coordinator_with};
+pub use driver::{DriverSpec, RunnerDriver, SerialSpec};
+pub use emulator_node::{EmulatorOptions, EmulatorSummary, run_emulator};
 pub use gateway_node::{GatewaySummary, run_gateway};
 pub use process::ProcessInfo;
 pub use scene_node::{SceneReport, run_scene};
+pub use serial_driver::{SerialArmDriver, TipFeed};
 
 /// What stops a node.
 #[derive(Debug, thiserror::Error)]
@@ -46,6 +52,9 @@ pub enum NodeError {
     /// The control thread died.
     #[error("the control thread stopped: {0}")]
     ControlThread(String),
+    /// The arm's driver could not be opened.
+    #[error("driver: {0}")]
+    Driver(String),
     /// The coordinator's policy is not one this build knows.
     #[error(transparent)]
     Policy(#[from] vinebank_coordinator::UnknownPolicy),

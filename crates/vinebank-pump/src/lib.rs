@@ -12,6 +12,7 @@
 //! * [`inbound`]: received bytes to messages through the one codec.
 //! * [`CoordinatorPump`]: the coordinator's subscriptions, liveliness and outbox.
 //! * [`AgentPump`]: an agent's subscriptions, token and outbox.
+//! * [`EmulatorPump`]: a firmware emulator's truth in and tip samples out.
 //! * [`ScenePump`]: the scene's subscriptions (its core, `vinebank_sim::Scene`,
 //!   sits above this crate, so the pump hands arrivals to a closure).
 
@@ -161,7 +162,8 @@ pub struct AgentPump {
 impl AgentPump {
     /// Subscribes to what arm `arm`'s agent hears (its assignments, the
     /// emergency stop, odometry, the coordinator's heartbeat, the scene's
-    /// ground truth for simulated drivers) and declares the arm alive.
+    /// ground truth for simulated drivers, a tracker's tip samples for
+    /// real ones) and declares the arm alive.
     ///
     /// # Errors
     /// [`TransportError`] from the transport.
@@ -173,6 +175,7 @@ impl AgentPump {
             TopicFilter::all(TopicKind::Platform),
             TopicFilter::all(TopicKind::CoordinatorHeartbeat),
             TopicFilter::all(TopicKind::SceneApples),
+            TopicFilter::arm(TopicKind::ArmTip, arm),
         ]
         .into_iter()
         .map(|f| transport.subscribe(f))
@@ -213,6 +216,43 @@ impl AgentPump {
     /// [`TransportError`] from the transport.
     pub fn publish_outbox(&self, transport: &mut dyn Transport, agent: &mut Agent) -> Result<(), TransportError> {
         publish_all(transport, agent.drain_outbox())
+    }
+}
+
+/// A firmware emulator's side of its transport: it hears the scene's
+/// truth and the platform's odometry (to hang the real apple in front of
+/// its simulated arm) and publishes the tracker's tip samples.
+#[derive(Debug)]
+pub struct EmulatorPump {
+    subs: Vec<SubscriptionId>,
+    rx: Vec<Received>,
+    versions: ForeignVersions,
+}
+
+impl EmulatorPump {
+    /// Subscribes to the scene's truth and the odometry.
+    ///
+    /// # Errors
+    /// [`TransportError`] from the transport.
+    pub fn open(transport: &mut dyn Transport) -> Result<Self, TransportError> {
+        let subs = [TopicKind::SceneApples, TopicKind::Platform]
+            .into_iter()
+            .map(|k| transport.subscribe(TopicFilter::all(k)))
+            .collect::<Result<_, _>>()?;
+        Ok(Self { subs, rx: Vec::new(), versions: ForeignVersions::default() })
+    }
+
+    /// Hands every decoded arrival to `deliver`; returns how many failed to decode.
+    ///
+    /// # Errors
+    /// [`TransportError`] from the transport.
+    pub fn intake(&mut self, transport: &mut dyn Transport, deliver: &mut dyn FnMut(Message)) -> Result<u64, TransportError> {
+        let mut malformed = 0;
+        drain(transport, &self.subs, &mut self.rx, &mut self.versions, &mut |arrival| match arrival {
+            Ok(Incoming::Message(m)) => deliver(m),
+            Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
+        })?;
+        Ok(malformed)
     }
 }
 

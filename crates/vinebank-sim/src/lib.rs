@@ -7,12 +7,14 @@
 //! An [`Observer`] sees the world after every step (read only), which is
 //! where a visualisation plugs in without touching the core.
 
+pub mod board_emulator;
 mod observer;
 mod report;
 mod scene;
 mod sim_driver;
 mod world;
 
+pub use board_emulator::{BoardEmulator, EmulatorCounts, EmulatorFaults};
 pub use observer::{NoObserver, Observer};
 pub use report::{ArmReport, Report};
 pub use scene::{Scene, SceneReport};

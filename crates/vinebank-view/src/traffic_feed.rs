@@ -45,7 +45,7 @@ impl TrafficFeed {
             Message::PlatformOdometry(o) => self.book.odometry(o.x_m),
             Message::EmergencyStop(e) if e.engaged => self.book.note(EventLevel::Warn, format!("emergency stop engaged: {}", e.reason)),
             Message::EmergencyStop(e) => self.book.note(EventLevel::Info, format!("emergency stop released: {}", e.reason)),
-            Message::Heartbeat(_) | Message::AppleTruth(_) | Message::PlatformCommand(_) => {}
+            Message::Heartbeat(_) | Message::AppleTruth(_) | Message::PlatformCommand(_) | Message::TipSample(_) => {}
         }
     }
 

@@ -51,6 +51,8 @@ pub enum Command {
     Up(UpArgs),
     /// Ask a running bank for the coordinator's (or one arm's) JSON status.
     Status(StatusArgs),
+    /// One arm's board, emulated on a pseudo-terminal (the serial protocol, the plant, the tracker), with a real link's faults.
+    Emulator(EmulatorArgs),
     /// Engage (or release) the emergency stop of a running bank.
     Estop(EstopArgs),
     /// Inject process faults (on loopback) and, as root, network faults (network namespaces) into banks of processes, N trials each, and print the fault table.
@@ -151,19 +153,64 @@ pub struct AgentArgs {
     /// Which arm of the bank.
     #[arg(long)]
     pub arm: u16,
-    /// The arm driver (only the simulated arm for now).
-    #[arg(long, value_enum, default_value_t = Driver::Sim)]
-    pub driver: Driver,
+    /// The arm driver: `sim` (the simulated arm), or
+    /// `serial:<device>[,baud=N][,rate=HZ][,timeout_ms=N]` (a real arm's
+    /// board, or the firmware emulator's pty; default 921600 baud, 200 Hz
+    /// link rate, 100 ms watchdog). See docs/serial-protocol.md.
+    #[arg(long, default_value = "sim", value_parser = parse_driver)]
+    pub driver: vinebank_node::DriverSpec,
     /// Noise seed of the simulated arm.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
 }
 
-/// Arm drivers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Driver {
-    /// The simulated plant, with the scene's ground truth.
-    Sim,
+fn parse_driver(s: &str) -> Result<vinebank_node::DriverSpec, String> {
+    s.parse()
+}
+
+/// `vinebank emulator ...`
+#[derive(Debug, Args)]
+pub struct EmulatorArgs {
+    /// The bank (for the arm's plant, and the bus its scene and tracker use).
+    #[command(flatten)]
+    pub deploy: DeployArgs,
+    /// Which arm's board.
+    #[arg(long)]
+    pub arm: u16,
+    /// Path to link to the pseudo-terminal the board answers on (the
+    /// agent's `--driver serial:PATH`).
+    #[arg(long, value_name = "PATH")]
+    pub pty: PathBuf,
+    /// The board's watchdog: no valid frame for this long and it holds, ms.
+    #[arg(long, default_value_t = 100)]
+    pub watchdog_ms: u16,
+    /// Probability that each byte, either way, is lost.
+    #[arg(long, default_value_t = 0.0)]
+    pub drop_bytes: f64,
+    /// Probability that each byte, either way, has a bit flipped.
+    #[arg(long, default_value_t = 0.0)]
+    pub corrupt_bytes: f64,
+    /// The board stalls (no frames in or out) at this time after start, s...
+    #[arg(long, value_name = "S")]
+    pub stall_at: Option<f64>,
+    /// ...for this long, s.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub stall_for: f64,
+    /// The board restarts at this time after start, s.
+    #[arg(long, value_name = "S")]
+    pub reset_at: Option<f64>,
+    /// The board's hardware stop is pressed at this time after start, s...
+    #[arg(long, value_name = "S")]
+    pub estop_at: Option<f64>,
+    /// ...for this long, s.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub estop_for: f64,
+    /// The protocol version the board's frames carry (another one tests a mismatch).
+    #[arg(long, default_value_t = vinebank_serial::PROTOCOL_VERSION)]
+    pub protocol_version: u8,
+    /// Plant noise and fault draws.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
 }
 
 /// `vinebank scene ...`

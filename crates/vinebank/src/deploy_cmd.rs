@@ -106,6 +106,58 @@ pub fn stop_on_signals() -> Result<StopFlag> {
     Ok(stop)
 }
 
+/// `vinebank emulator`
+pub fn emulator(args: &crate::cli::EmulatorArgs, arm_config: Option<&Path>) -> Result<()> {
+    let bank = load_deploy_bank(&args.deploy, arm_config)?;
+    if bank.arm(args.arm).is_none() {
+        let ids: Vec<u16> = bank.arms.iter().map(|a| a.id).collect();
+        bail!("bank {} has no arm {} (its arms: {ids:?})", bank.name, args.arm);
+    }
+    for (name, p) in [("--drop-bytes", args.drop_bytes), ("--corrupt-bytes", args.corrupt_bytes)] {
+        if !(0.0..=1.0).contains(&p) {
+            bail!("{name} {p}: a probability is between 0 and 1");
+        }
+    }
+    let stop = stop_on_signals()?;
+    let faults = vinebank_sim::EmulatorFaults {
+        drop_byte_probability: args.drop_bytes,
+        corrupt_byte_probability: args.corrupt_bytes,
+        stall: args.stall_at.map(|at| (at, args.stall_for)),
+        reset_at_s: args.reset_at,
+        estop: args.estop_at.map(|at| (at, args.estop_for)),
+        protocol_version: args.protocol_version,
+    };
+    let opts = vinebank_node::EmulatorOptions {
+        arm: args.arm,
+        pty_link: args.pty.clone(),
+        watchdog_ms: args.watchdog_ms,
+        faults,
+        seed: args.seed,
+    };
+    let pid = std::process::id();
+    let s = with_local_transport!(&bank, |t| vinebank_node::run_emulator(t, &bank, &opts, &stop, &mut |pty| {
+        say!(
+            "emulator {pid}: arm {} board on {} (pty {}), protocol version {}, watchdog {} ms",
+            args.arm,
+            args.pty.display(),
+            pty.display(),
+            args.protocol_version,
+            args.watchdog_ms
+        );
+    })?);
+    say!(
+        "emulator {pid}: arm {} stopped: {} frames in, {} corrupt frames dropped, {} bytes dropped, {} corrupted, {} resets, {} tip samples",
+        args.arm,
+        s.counts.frames_in,
+        s.counts.corrupt_frames_in,
+        s.counts.bytes_dropped,
+        s.counts.bytes_corrupted,
+        s.counts.resets,
+        s.tip_samples
+    );
+    Ok(())
+}
+
 /// `vinebank agent`
 pub fn agent(args: &AgentArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_deploy_bank(&args.deploy, arm_config)?;
@@ -120,12 +172,25 @@ pub fn agent(args: &AgentArgs, arm_config: Option<&Path>) -> Result<()> {
         std::process::id(),
         args.arm,
         bank.name,
-        control_rate_hz(&bank, args.arm),
+        match &args.driver {
+            vinebank_node::DriverSpec::Serial(serial) => serial.rate_hz,
+            vinebank_node::DriverSpec::Sim => control_rate_hz(&bank, args.arm),
+        },
         transport_name(&bank),
         info.starts,
         vinebank_msg::WIRE_VERSION
     );
-    let s = with_local_transport!(&bank, |t| vinebank_node::run_agent_as(t, &bank, args.arm, args.seed, &stop, &info)?);
+    if let vinebank_node::DriverSpec::Serial(serial) = &args.driver {
+        say!(
+            "agent {}: arm {} on serial:{} ({} baud, {} Hz link, controllers at the link rate)",
+            std::process::id(),
+            args.arm,
+            serial.device,
+            serial.baud,
+            serial.rate_hz
+        );
+    }
+    let s = with_local_transport!(&bank, |t| vinebank_node::run_agent_driven(t, &bank, args.arm, &args.driver, args.seed, &stop, &info)?);
     say!(
         "agent {}: arm {} stopped: {} picks; control period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us over {} periods ({} scheduling); {} overruns; {} malformed",
         std::process::id(),

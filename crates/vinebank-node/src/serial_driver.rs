@@ -1,0 +1,215 @@
+//! A real arm on a serial link: the protocol's host side
+//! ([`vinebank_serial::HostLink`]) over a port, with the tip from a tracker.
+//!
+//! The control loop calls [`RunnerDriver::before_step`] once a period: the
+//! driver reads whatever the port holds (never waiting), then the agent
+//! reads sensors and sends its command, which goes out at once. The board
+//! answers each command with one measurement, read in the next period: the
+//! agent acts on measurements one link period old.
+
+use crate::NodeError;
+use crate::driver::{RunnerDriver, SerialSpec};
+use std::io::{Read, Write};
+use std::time::Duration;
+use vinebank_agent::{Agent, ArmDriver};
+use vinebank_model::{ArmCommand, ArmSensors};
+use vinebank_msg::{ArmId, DriverReport, Message, TipSample};
+use vinebank_serial::{HostLink, HostLinkParams, LinkState};
+
+/// A tracker sample older than this on arrival is not used, s.
+const TIP_STALE_S: f64 = 0.25;
+
+/// The tracker's samples for one arm: the newest, and whether it is new.
+#[derive(Debug, Clone, Default)]
+pub struct TipFeed {
+    latest: Option<([f64; 3], f64)>,
+    fresh: bool,
+    samples: u64,
+    last_age_s: Option<f64>,
+}
+
+impl TipFeed {
+    /// Takes a sample that arrived at `now_s`; a non-finite one is dropped.
+    pub fn offer(&mut self, sample: &TipSample) {
+        if sample.tip_arm_m.iter().chain([&sample.time_s]).all(|v| v.is_finite()) {
+            self.latest = Some((sample.tip_arm_m, sample.time_s));
+            self.fresh = true;
+            self.samples += 1;
+        }
+    }
+
+    /// Puts the newest sample (if not stale at `now_s`) into `sensors`,
+    /// fresh once.
+    pub fn apply(&mut self, sensors: &mut ArmSensors, now_s: f64) {
+        let Some((tip, t)) = self.latest else { return };
+        let age = now_s - t;
+        self.last_age_s = Some(age);
+        if age > TIP_STALE_S {
+            return;
+        }
+        sensors.tip_position_m = Some(nalgebra::Vector3::from(tip));
+        sensors.tip_sample_fresh = std::mem::take(&mut self.fresh);
+    }
+}
+
+/// A real arm's board on a serial port.
+pub struct SerialArmDriver {
+    name: String,
+    arm: ArmId,
+    port: Box<dyn serialport::SerialPort>,
+    link: HostLink,
+    tip: TipFeed,
+    now_s: f64,
+    buf: Vec<u8>,
+    io_errors: u64,
+}
+
+impl std::fmt::Debug for SerialArmDriver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SerialArmDriver").field("name", &self.name).field("link", &self.link.state()).finish_non_exhaustive()
+    }
+}
+
+impl SerialArmDriver {
+    /// Opens the port for arm `arm`; the link opens with the first command.
+    ///
+    /// # Errors
+    /// [`NodeError::Driver`] if the port cannot be opened.
+    pub fn open(spec: &SerialSpec, arm: u16) -> Result<Self, NodeError> {
+        let port = serialport::new(&spec.device, spec.baud)
+            .timeout(Duration::from_millis(1))
+            .open()
+            .map_err(|e| NodeError::Driver(format!("serial port {}: {e}", spec.device)))?;
+        let mut params = HostLinkParams::for_arm(arm);
+        params.silent_timeout_s = f64::from(spec.silent_timeout_ms) / 1000.0;
+        Ok(Self {
+            name: format!("serial:{}", spec.device),
+            arm: ArmId(arm),
+            port,
+            link: HostLink::new(params),
+            tip: TipFeed::default(),
+            now_s: 0.0,
+            buf: vec![0; 4096],
+            io_errors: 0,
+        })
+    }
+
+    fn read_port(&mut self) {
+        loop {
+            let waiting = match self.port.bytes_to_read() {
+                Ok(n) => n as usize,
+                Err(_) => {
+                    self.io_errors += 1;
+                    return;
+                }
+            };
+            if waiting == 0 {
+                return;
+            }
+            let n = waiting.min(self.buf.len());
+            match self.port.read(&mut self.buf[..n]) {
+                Ok(0) => return,
+                Ok(got) => self.link.receive(self.now_s, &self.buf[..got]),
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => return,
+                Err(_) => {
+                    self.io_errors += 1;
+                    return;
+                }
+            }
+        }
+    }
+}
+
+impl ArmDriver for SerialArmDriver {
+    fn sensors(&mut self) -> ArmSensors {
+        let mut s = self.link.sensors(self.now_s);
+        self.tip.apply(&mut s, self.now_s);
+        s
+    }
+
+    fn command(&mut self, cmd: &ArmCommand) {
+        self.link.command(self.now_s, cmd);
+        let out = self.link.take_output();
+        if !out.is_empty() && self.port.write_all(&out).is_err() {
+            self.io_errors += 1;
+        }
+    }
+}
+
+impl RunnerDriver for SerialArmDriver {
+    fn take(&mut self, msg: &Message) -> bool {
+        match msg {
+            Message::TipSample(t) if t.arm == self.arm => {
+                self.tip.offer(t);
+                true
+            }
+            Message::TipSample(_) | Message::AppleTruth(_) => true, // not ours: a real arm meets the real apple
+            _ => false,
+        }
+    }
+
+    fn before_step(&mut self, _agent: &Agent, t_s: f64) {
+        self.now_s = t_s;
+        self.read_port();
+    }
+
+    fn report(&self, now_s: f64) -> Option<DriverReport> {
+        let st = self.link.status(now_s);
+        let mut trips: Vec<f64> = st.round_trips_s.iter().map(|s| s * 1000.0).collect();
+        trips.sort_by(f64::total_cmp);
+        let (link, firmware) = match st.state {
+            LinkState::Opening => ("opening".to_owned(), None),
+            LinkState::Open { firmware, .. } => ("open".to_owned(), Some(firmware)),
+            LinkState::Refused(why) => (format!("refused: {why}"), None),
+        };
+        let tip_fresh = self.tip.last_age_s.is_some_and(|a| a <= TIP_STALE_S);
+        Some(DriverReport {
+            driver: self.name.clone(),
+            link,
+            firmware,
+            frames_in: st.counters.frames_in,
+            frames_out: st.counters.frames_out,
+            corrupt_frames: st.counters.corrupt_frames,
+            missed_frames: st.counters.missed_frames,
+            board_resets: st.counters.board_resets,
+            silences: st.counters.silences,
+            board_faults: st.board_faults.iter().map(|s| (*s).to_owned()).collect(),
+            round_trip_p50_ms: trips.get(trips.len() / 2).copied(),
+            round_trip_max_ms: trips.last().copied(),
+            tip_source: if tip_fresh { "tracker" } else { "none" }.to_owned(),
+            tip_samples: self.tip.samples,
+            tip_age_s: self.tip.last_age_s,
+            io_errors: self.io_errors,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tip_sample_is_fresh_once_and_a_stale_one_is_not_used() {
+        let mut feed = TipFeed::default();
+        let mut s = ArmSensors {
+            tip_position_m: None,
+            tip_sample_fresh: false,
+            steer_motor_deg: [0.0; 3],
+            length_m: 0.5,
+            pressure_pa: 1.0,
+            gripper_holding: false,
+            fault: None,
+        };
+        feed.offer(&TipSample { arm: ArmId(0), time_s: 10.0, tip_arm_m: [0.5, 0.0, 0.1] });
+        feed.apply(&mut s, 10.01);
+        assert!(s.tip_sample_fresh && s.tip_position_m.is_some());
+        let mut again = ArmSensors { tip_position_m: None, tip_sample_fresh: false, ..s };
+        feed.apply(&mut again, 10.02);
+        assert!(!again.tip_sample_fresh, "the same sample is not fresh twice");
+        let mut late = ArmSensors { tip_position_m: None, tip_sample_fresh: false, ..s };
+        feed.apply(&mut late, 10.5);
+        assert!(late.tip_position_m.is_none(), "stale");
+        feed.offer(&TipSample { arm: ArmId(0), time_s: f64::NAN, tip_arm_m: [0.5, 0.0, 0.1] });
+        assert_eq!(feed.samples, 1, "a non-finite sample is dropped");
+    }
+}
