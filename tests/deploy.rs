@@ -9,7 +9,7 @@ use std::os::unix::process::CommandExt;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 use vinebank_msg::{ArmPhase, CoordinatorStatusReport, Topic, TopicKind};
-use vinebank_tests::deployment::{Deployment, UpGuard, signal, wait_until};
+use vinebank_tests::deployment::{Deployment, FINAL, UpGuard, signal, wait_until};
 use vinebank_tests::hosts::{Hosts, can_make_hosts, sh, skip_unless_ci};
 use vinebank_tests::vinebank_bin;
 use vinebank_transport::{PayloadFormat, Transport};
@@ -21,32 +21,6 @@ fn lock() -> std::sync::MutexGuard<'static, ()> {
 }
 
 const ARMS: [u16; 3] = [0, 1, 2];
-const FINAL: [&str; 5] = ["picked", "missed", "failed", "unreachable", "expired"];
-
-fn scene_report(d: &Deployment) -> serde_json::Value {
-    let text = std::fs::read_to_string(d.file("scene.json")).unwrap_or_else(|e| panic!("scene report: {e}\n{}", d.logs()));
-    serde_json::from_str(&text).expect("scene report JSON")
-}
-
-/// Every apple final, each picked apple picked once, by the arm the book says.
-fn check_book(d: &Deployment, s: &CoordinatorStatusReport) {
-    for a in &s.apples {
-        assert!(FINAL.contains(&a.state.as_str()), "apple {} ends {}: {s:?}", a.apple.0, a.state);
-    }
-    let r = scene_report(d);
-    assert_eq!(r["double_picks"], 0, "{r}");
-    let picked_by = r["picked_by"].as_object().expect("picked_by");
-    for (apple, arms) in picked_by {
-        assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {apple} picked more than once: {r}");
-    }
-    for a in s.apples.iter().filter(|a| a.state == "picked") {
-        let by = &picked_by
-            .get(&a.apple.0.to_string())
-            .unwrap_or_else(|| panic!("apple {} picked in the book, not in the scene: {r}", a.apple.0))[0];
-        assert_eq!(by.as_u64(), a.arm.map(|x| u64::from(x.0)), "apple {}", a.apple.0);
-    }
-}
-
 #[test]
 fn three_agent_processes_harvest_a_small_scene_to_the_end() {
     let _one = lock();
@@ -54,7 +28,7 @@ fn three_agent_processes_harvest_a_small_scene_to_the_end() {
     d.start_all(&ARMS);
     let s = d.wait_for_coordinator(Duration::from_secs(180), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     assert!(d.terminate("scene"), "the scene stops cleanly on SIGTERM\n{}", d.logs());
-    check_book(&d, &s);
+    d.check_book(&s);
     let picked = s.apples_by_state["picked"];
     assert!(s.apples.len() >= 8, "vision saw the row: {s:?}");
     assert!(picked >= 4, "only {picked} picked: {s:?}");
@@ -105,7 +79,7 @@ fn a_killed_agent_is_seen_gone_and_its_apple_goes_to_another_arm() {
     assert_ne!(entry.arm, Some(victim), "picked by another arm");
     let s = d.wait_for_coordinator(Duration::from_secs(180), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     assert!(d.terminate("scene"));
-    check_book(&d, &s);
+    d.check_book(&s);
 }
 
 #[test]
@@ -158,8 +132,8 @@ fn a_stopped_coordinator_holds_the_agents_and_a_restarted_one_finishes_without_d
     d.spawn("coordinator", &["coordinator"]);
     let s = d.wait_for_coordinator(Duration::from_secs(180), "the restarted coordinator to finish", |s| s.finished.then(|| s.clone()));
     assert!(d.terminate("scene"));
-    check_book(&d, &s);
-    let r = scene_report(&d);
+    d.check_book(&s);
+    let r = d.scene_report();
     let picks = r["picked_by"].as_object().map_or(0, serde_json::Map::len);
     assert!(picks > picks_at_stop, "no pick after the restart: {picks_at_stop} before, {picks} at the end: {r}");
     for a in ARMS {
@@ -359,7 +333,7 @@ fn agents_and_coordinator_on_separate_hosts_meet_through_a_router() {
     // The arm host sees the coordinator too, through the router.
     assert!(status(&a, &arm_cfg).is_some(), "the arm host cannot ask the coordinator");
     assert!(d.terminate("scene"));
-    check_book(&d, &s);
+    d.check_book(&s);
     assert!(s.apples_by_state["picked"] >= 4, "{s:?}");
     assert!(s.arms.iter().all(|x| x.alive), "{s:?}");
     drop(d);

@@ -28,6 +28,9 @@ pub struct Deployment {
     credentials: Option<PathBuf>,
 }
 
+/// The states an apple's harvest ends in.
+pub const FINAL: [&str; 5] = ["picked", "missed", "failed", "unreachable", "expired"];
+
 /// The environment variable that gives a process its iceoryx2 prefix.
 pub use vinebank_iceoryx2::PREFIX_ENV;
 
@@ -200,6 +203,60 @@ impl Deployment {
         for a in arms {
             let id = a.to_string();
             self.spawn(&format!("agent {a}"), &["agent", "--arm", &id]);
+        }
+    }
+
+    /// Starts arm `arm` as a real arm would run: its board emulated on a
+    /// pty (`vinebank emulator`, with `emulator_args`, as `emulator <arm>`)
+    /// and its agent on that pty (`--driver serial:<pty><driver_settings>`,
+    /// as `agent <arm>`). Returns the pty link's path.
+    ///
+    /// # Panics
+    /// If the emulator does not make its pty within 20 s.
+    pub fn start_serial_arm(&mut self, arm: u16, emulator_args: &[&str], driver_settings: &str) -> PathBuf {
+        let id = arm.to_string();
+        let pty = self.file(&format!("arm-{arm}.tty"));
+        let pty_s = pty.display().to_string();
+        let mut args = vec!["emulator", "--arm", &id, "--pty", &pty_s];
+        args.extend_from_slice(emulator_args);
+        self.spawn(&format!("emulator {arm}"), &args);
+        wait_until(Duration::from_secs(20), "the emulator's pty", || std::fs::symlink_metadata(&pty).is_ok().then_some(()));
+        let driver = format!("serial:{pty_s}{driver_settings}");
+        self.spawn(&format!("agent {arm}"), &["agent", "--arm", &id, "--driver", &driver]);
+        pty
+    }
+
+    /// The scene's report (`scene.json`, written when the scene stops).
+    ///
+    /// # Panics
+    /// If it is missing or not JSON.
+    #[must_use]
+    pub fn scene_report(&self) -> serde_json::Value {
+        let text = std::fs::read_to_string(self.file("scene.json")).unwrap_or_else(|e| panic!("scene report: {e}\n{}", self.logs()));
+        serde_json::from_str(&text).expect("scene report JSON")
+    }
+
+    /// The bookkeeping guarantees of a finished harvest: every apple in a
+    /// final state, each picked apple picked once (by the scene's count),
+    /// by the arm the coordinator's book names. The scene must have stopped.
+    ///
+    /// # Panics
+    /// If one does not hold.
+    pub fn check_book(&self, s: &CoordinatorStatusReport) {
+        for a in &s.apples {
+            assert!(FINAL.contains(&a.state.as_str()), "apple {} ends {}: {s:?}", a.apple.0, a.state);
+        }
+        let r = self.scene_report();
+        assert_eq!(r["double_picks"], 0, "{r}");
+        let picked_by = r["picked_by"].as_object().expect("picked_by");
+        for (apple, arms) in picked_by {
+            assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {apple} picked more than once: {r}");
+        }
+        for a in s.apples.iter().filter(|a| a.state == "picked") {
+            let by = &picked_by
+                .get(&a.apple.0.to_string())
+                .unwrap_or_else(|| panic!("apple {} picked in the book, not in the scene: {r}", a.apple.0))[0];
+            assert_eq!(by.as_u64(), a.arm.map(|x| u64::from(x.0)), "apple {}", a.apple.0);
         }
     }
 

@@ -177,7 +177,13 @@ impl ArmController {
         if sensors.fault.is_some() {
             self.steering.release();
             self.length.reset();
-            let pressure = self.clamp_pressure(sensors.pressure_pa);
+            // Hold the pressure the arm has; with no reading (a real arm's
+            // board not heard yet), the set point's.
+            let pressure = if sensors.pressure_pa.is_finite() {
+                self.clamp_pressure(sensors.pressure_pa)
+            } else {
+                self.clamp_pressure(sp.pressure_pa)
+            };
             self.command = ArmCommand::relaxed(pressure);
             return self.command;
         }

@@ -104,6 +104,27 @@ pub fn schema_of(bytes: &[u8]) -> Option<Schema> {
     Some(Schema { type_name, version })
 }
 
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JsonTip {
+    time_s: f64,
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+/// Decodes a tracker's tip sample published as JSON on arm `arm`'s tip
+/// key: `{"time_s": 12.5, "x": 0.61, "y": 0.02, "z": -0.05}` (arm frame,
+/// metres; the tracker's clock, s since the Unix epoch). Non-finite or
+/// missing values, unknown keys and anything after the object are errors.
+pub fn decode_json_tip(bytes: &[u8], arm: crate::ArmId) -> Result<crate::TipSample, DecodeError> {
+    let t: JsonTip = serde_json::from_slice(bytes).map_err(|e| DecodeError::Json(e.to_string()))?;
+    if ![t.time_s, t.x, t.y, t.z].iter().all(|v| v.is_finite()) {
+        return Err(DecodeError::Json("tip sample: time_s, x, y and z must be finite".into()));
+    }
+    Ok(crate::TipSample { arm, time_s: t.time_s, tip_arm_m: [t.x, t.y, t.z] })
+}
+
 /// Diameter assumed for a JSON detection that gives none, m.
 pub const JSON_DEFAULT_DIAMETER_M: f64 = 0.08;
 

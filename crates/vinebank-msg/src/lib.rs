@@ -30,7 +30,9 @@ pub mod tracker_to_agent;
 
 pub use agent_to_coordinator::{ArmPhase, ArmStatus, Heartbeat, PHASE_NAMES, PickReport, PickResult};
 pub use agent_to_local::{STATE_FRAME_VERSION, StateFrame, fault_bits, phase_number, phase_of_number};
-pub use codec::{DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, encode, schema_of, status_from_json, status_to_json};
+pub use codec::{
+    DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, decode_json_tip, encode, schema_of, status_from_json, status_to_json,
+};
 pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop, StopLatch};
 pub use coordinator_to_platform::PlatformCommand;
 pub use ids::{AppleId, ArmId};

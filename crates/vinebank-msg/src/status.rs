@@ -33,9 +33,12 @@ pub struct ArmStatusReport {
     pub time_s: f64,
     /// Pick phase (`halted` under an emergency stop or a fault).
     pub phase: ArmPhase,
-    /// Measured tip pose: length m, pitch deg, rotation deg.
+    /// Measured tip pose: length m, pitch deg, rotation deg (`null` where
+    /// not known: a real arm whose board was never heard).
+    #[serde(deserialize_with = "null_as_nan")]
     pub pose: [f64; 3],
     /// The set point: length m, pitch deg, rotation deg.
+    #[serde(deserialize_with = "null_as_nan")]
     pub setpoint: [f64; 3],
     /// The apple being picked, if any.
     pub target_apple: Option<AppleId>,
@@ -251,4 +254,32 @@ pub struct CoordinatorStatusReport {
     /// had restarted, without the apple.
     #[serde(default)]
     pub lost_assignments: u64,
+}
+
+/// JSON has no NaN: serde_json writes it as `null`; this reads it back.
+fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    let v: [Option<f64>; 3] = Deserialize::deserialize(d)?;
+    Ok(v.map(|x| x.unwrap_or(f64::NAN)))
+}
+
+#[cfg(test)]
+mod null_tests {
+    use super::*;
+
+    #[test]
+    fn an_unknown_pose_survives_json() {
+        let mut r: ArmStatusReport = serde_json::from_slice(&crate::status_to_json(&sample())).unwrap();
+        r.pose = [f64::NAN, 1.0, 2.0];
+        let back: ArmStatusReport = serde_json::from_slice(&crate::status_to_json(&r)).expect("null reads back");
+        assert!(back.pose[0].is_nan() && back.pose[1] == 1.0);
+    }
+
+    fn sample() -> ArmStatusReport {
+        serde_json::from_value(serde_json::json!({
+            "arm": 1, "time_s": 0.0, "phase": "Idle", "pose": [0.3, 0.0, 0.0], "setpoint": [0.3, 0.0, 0.0],
+            "target_apple": null, "target_world_m": null, "picks": 0, "faults": [], "watchdog_tripped": false,
+            "estop_since_s": null, "timing": {"jitter_p50_us": 0.0, "jitter_p99_us": 0.0, "jitter_max_us": 0.0, "overruns": 0, "ticks": 0}
+        }))
+        .unwrap()
+    }
 }

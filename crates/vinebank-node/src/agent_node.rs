@@ -221,6 +221,7 @@ fn control_loop<D: RunnerDriver>(
 ) -> (Agent, PeriodStats) {
     let mut stop_payloads: Vec<Vec<u8>> = Vec::new();
     let period = Duration::from_secs_f64(period_s);
+    driver.start();
     let mut stats = PeriodStats::new(period_s);
     let start = Instant::now();
     let wall_start_s = wall_now_s();

@@ -18,6 +18,9 @@ pub trait RunnerDriver: ArmDriver + Send {
     fn take(&mut self, _msg: &Message) -> bool {
         false
     }
+    /// Called once on the control thread before the first period: a real
+    /// driver opens its link here, so the loop starts right after.
+    fn start(&mut self) {}
     /// Called before each agent step at `t_s` (wall-clock, s since the
     /// Unix epoch): a real driver reads its port here.
     fn before_step(&mut self, _agent: &Agent, _t_s: f64) {}

@@ -16,6 +16,9 @@ use vinebank_model::{ArmCommand, ArmSensors};
 use vinebank_msg::{ArmId, DriverReport, Message, TipSample};
 use vinebank_serial::{HostLink, HostLinkParams, LinkState};
 
+/// How long opening a port waits for the board's first measurement, s.
+const OPEN_WAIT_S: f64 = 2.0;
+
 /// A tracker sample older than this on arrival is not used, s.
 const TIP_STALE_S: f64 = 0.25;
 
@@ -62,6 +65,7 @@ pub struct SerialArmDriver {
     now_s: f64,
     buf: Vec<u8>,
     io_errors: u64,
+    period_s: f64,
 }
 
 impl std::fmt::Debug for SerialArmDriver {
@@ -71,7 +75,8 @@ impl std::fmt::Debug for SerialArmDriver {
 }
 
 impl SerialArmDriver {
-    /// Opens the port for arm `arm`; the link opens with the first command.
+    /// Opens the port for arm `arm`; the link is opened on the control
+    /// thread ([`RunnerDriver::start`]).
     ///
     /// # Errors
     /// [`NodeError::Driver`] if the port cannot be opened.
@@ -91,7 +96,27 @@ impl SerialArmDriver {
             now_s: 0.0,
             buf: vec![0; 4096],
             io_errors: 0,
+            period_s: 1.0 / spec.rate_hz,
         })
+    }
+
+    /// Opens the link and reads the arm once before the control loop
+    /// starts (so the first period acts on a measurement, not on nothing),
+    /// waiting up to `wait`; a board that does not answer by then is
+    /// waited for by the loop, the arm faulted meanwhile.
+    fn open_link(&mut self, wait: Duration, period_s: f64) {
+        let start = std::time::Instant::now();
+        while start.elapsed() < wait && !self.link.has_measurement() && !matches!(self.link.state(), LinkState::Refused(_)) {
+            self.now_s = crate::clock::wall_now_s();
+            self.link.keep_alive(self.now_s);
+            let out = self.link.take_output();
+            if !out.is_empty() && self.port.write_all(&out).is_err() {
+                self.io_errors += 1;
+            }
+            std::thread::sleep(Duration::from_secs_f64(period_s));
+            self.now_s = crate::clock::wall_now_s();
+            self.read_port();
+        }
     }
 
     fn read_port(&mut self) {
@@ -146,6 +171,10 @@ impl RunnerDriver for SerialArmDriver {
             Message::TipSample(_) | Message::AppleTruth(_) => true, // not ours: a real arm meets the real apple
             _ => false,
         }
+    }
+
+    fn start(&mut self) {
+        self.open_link(Duration::from_secs_f64(OPEN_WAIT_S), self.period_s);
     }
 
     fn before_step(&mut self, _agent: &Agent, t_s: f64) {

@@ -1,6 +1,6 @@
 //! Received bytes -> messages, through the one codec.
 
-use vinebank_msg::{DecodeError, DetectedApple, Message, TopicKind, decode, decode_json_detections};
+use vinebank_msg::{DecodeError, DetectedApple, Message, TopicKind, decode, decode_json_detections, decode_json_tip};
 use vinebank_transport::{PayloadFormat, Received};
 
 /// A decoded arrival.
@@ -12,7 +12,8 @@ pub enum Incoming {
     JsonDetections(Vec<DetectedApple>),
 }
 
-/// Decodes one arrival. JSON is accepted on the detections topic only,
+/// Decodes one arrival. JSON is accepted on the detections topic and on
+/// an arm's tip key only,
 /// and a message only on its own topic: a release published on the
 /// engage key (where access control lets anyone publish), or one arm's
 /// assignment on another arm's key, is refused.
@@ -26,7 +27,13 @@ pub fn decode_received(r: &Received) -> Result<Incoming, DecodeError> {
             Ok(Incoming::Message(m))
         }
         PayloadFormat::Json if r.topic.kind == TopicKind::Detections => decode_json_detections(&r.payload).map(Incoming::JsonDetections),
-        PayloadFormat::Json => Err(DecodeError::Json(format!("JSON is accepted on detections only, not on {:?}", r.topic.kind))),
+        PayloadFormat::Json if r.topic.kind == TopicKind::ArmTip => {
+            let arm = r.topic.arm.ok_or_else(|| DecodeError::Json("a tip sample on no arm's key".into()))?;
+            decode_json_tip(&r.payload, arm).map(|t| Incoming::Message(Message::TipSample(t)))
+        }
+        PayloadFormat::Json => {
+            Err(DecodeError::Json(format!("JSON is accepted on detections and tip samples only, not on {:?}", r.topic.kind)))
+        }
     }
 }
 
@@ -45,6 +52,28 @@ mod tests {
         let r = Received::postcard(Topic::bank(TopicKind::Estop), encode(&stop));
         assert_eq!(decode_received(&r), Ok(Incoming::Message(stop)));
         assert!(decode_received(&Received::postcard(Topic::bank(TopicKind::Estop), vec![9, 9, 9])).is_err());
+    }
+
+    #[test]
+    fn a_tracker_may_publish_tip_samples_as_json_on_its_arms_key() {
+        use vinebank_msg::ArmId;
+        let on = |json: &str| Received {
+            topic: Topic::arm(TopicKind::ArmTip, ArmId(2)),
+            payload: json.as_bytes().to_vec(),
+            format: PayloadFormat::Json,
+        };
+        match decode_received(&on(r#"{"time_s": 12.5, "x": 0.61, "y": 0.02, "z": -0.05}"#)) {
+            Ok(Incoming::Message(Message::TipSample(t))) => assert_eq!((t.arm, t.tip_arm_m), (ArmId(2), [0.61, 0.02, -0.05])),
+            other => panic!("{other:?}"),
+        }
+        for bad in [
+            r#"{"time_s": 1, "x": 0, "y": 0}"#,
+            r#"{"time_s": 1, "x": 0, "y": 0, "z": 0, "w": 1}"#,
+            r#"{"time_s": 1, "x": 1e999, "y": 0, "z": 0}"#,
+            "[]",
+        ] {
+            assert!(decode_received(&on(bad)).is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -169,6 +169,30 @@ impl HostLink {
         }
     }
 
+    /// Keeps the link alive without a command: a hello while opening, a
+    /// heartbeat once open (the board answers with a measurement and holds
+    /// its last set points). A driver uses it to open the link and read the
+    /// arm before its first command.
+    pub fn keep_alive(&mut self, now_s: f64) {
+        self.opened_s.get_or_insert(now_s);
+        match self.state {
+            LinkState::Refused(_) => {}
+            LinkState::Opening => {
+                if self.last_hello_s.is_none_or(|t| now_s - t >= self.params.hello_period_s) {
+                    self.last_hello_s = Some(now_s);
+                    self.send(now_s, HostFrame::Hello { arm: self.params.arm });
+                }
+            }
+            LinkState::Open { .. } => self.send(now_s, HostFrame::Heartbeat),
+        }
+    }
+
+    /// Whether a measurement has come since the link opened (or ever).
+    #[must_use]
+    pub fn has_measurement(&self) -> bool {
+        self.latest.is_some()
+    }
+
     /// The bytes to write to the port (taken: the next call starts empty).
     pub fn take_output(&mut self) -> Vec<u8> {
         std::mem::take(&mut self.out)
@@ -378,6 +402,21 @@ mod tests {
         assert!(exchange(&mut host, &mut board, 0.0, &ArmCommand::relaxed(1.0)).is_none());
         assert_eq!(host.fault(0.002), Some(ArmFault::BoardRefused { refusal: BoardRefusal::WrongArm { board: 4, host: 1 } }));
         assert!(exchange(&mut host, &mut board, 0.005, &ArmCommand::relaxed(1.0)).is_none(), "nothing is sent to the wrong board");
+    }
+
+    #[test]
+    fn keep_alive_opens_the_link_and_reads_the_arm_without_commanding_it() {
+        let mut host = HostLink::new(HostLinkParams::for_arm(0));
+        let mut board = BoardLink::new(BoardLinkParams { arm: 0, firmware: 1, watchdog_ms: 100 });
+        for i in 0..2 {
+            let t = f64::from(i) * 0.005;
+            host.keep_alive(t);
+            board.receive((t * 1e6) as u64, &host.take_output());
+            assert_eq!(board.order((t * 1e6) as u64), crate::BoardOrder::Hold, "no command yet");
+            host.receive(t + 0.001, &board.answer((t * 1e6) as u64, &board_sensors()));
+        }
+        assert!(host.has_measurement());
+        assert_eq!(host.sensors(0.007).length_m, 0.5);
     }
 
     #[test]

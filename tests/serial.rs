@@ -1,0 +1,124 @@
+//! Real arms end to end through the serial path: each arm's board is the
+//! firmware emulator on a pseudo-terminal (`vinebank emulator`), each agent
+//! drives it with `--driver serial:<pty>` and sees its tip only through the
+//! tracker's samples on the bus, never the scene's truth; the rest of the
+//! bank (router, coordinator, scene) is as in `deploy.rs`.
+//!
+//! These tests run one at a time (each is a whole bank on two cores).
+
+use std::sync::Mutex;
+use std::time::Duration;
+use vinebank_msg::{ArmPhase, ArmStatusReport, DriverReport};
+use vinebank_tests::deployment::{Deployment, wait_until};
+
+static ONE_BANK_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    ONE_BANK_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+const ARMS: [u16; 3] = [0, 1, 2];
+
+fn driver(s: &ArmStatusReport) -> &DriverReport {
+    s.driver.as_ref().unwrap_or_else(|| panic!("arm {} reports no driver: {s:?}", s.arm.0))
+}
+
+/// Router, coordinator and scene, then `arms` on emulated boards (each
+/// with its own emulator settings).
+fn bank_on_boards(d: &mut Deployment, arms: &[(u16, &[&str])]) {
+    d.start_router();
+    d.start_bank(&[]);
+    for (arm, emulator_args) in arms {
+        d.start_serial_arm(*arm, emulator_args, "");
+    }
+}
+
+#[test]
+fn three_arms_on_emulated_boards_harvest_the_small_scene_through_the_serial_path() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    bank_on_boards(&mut d, &ARMS.map(|a| (a, &[][..])));
+    let s = d.wait_for_coordinator(Duration::from_secs(180), "the harvest to finish", |s| s.finished.then(|| s.clone()));
+    let arms: Vec<ArmStatusReport> = ARMS.iter().map(|&a| wait_until(Duration::from_secs(10), "arm status", || d.arm_status(a))).collect();
+    assert!(d.terminate("scene"), "the scene stops cleanly\n{}", d.logs());
+    d.check_book(&s);
+    let picked = s.apples_by_state["picked"];
+    assert!(picked >= 4, "only {picked} picked through the serial path: {s:?}");
+    for a in &arms {
+        let r = driver(a);
+        assert_eq!(r.link, "open", "{r:?}");
+        assert_eq!(r.tip_source, "tracker", "the tip comes from the tracker's samples: {r:?}");
+        assert!(r.frames_in > 1000 && r.corrupt_frames == 0 && r.silences == 0 && r.io_errors == 0, "a clean link: {r:?}");
+        // The board answers each command; the agent reads it at its next
+        // period, so a round trip as the agent sees it is one link period.
+        let p50 = r.round_trip_p50_ms.expect("round trips timed");
+        assert!(p50 <= 10.5, "round trip p50 {p50} ms at a 200 Hz link: {r:?}");
+        println!(
+            "arm {}: {} picks; link {} frames in, round trip p50 {:.2} ms max {:.2} ms; {} tip samples; period jitter p50 {:.0} us p99 {:.0} us",
+            a.arm.0,
+            a.picks,
+            r.frames_in,
+            p50,
+            r.round_trip_max_ms.unwrap_or(f64::NAN),
+            r.tip_samples,
+            a.timing.jitter_p50_us,
+            a.timing.jitter_p99_us
+        );
+    }
+    println!("serial harvest: {} apples, by state {:?}", s.apples.len(), s.apples_by_state);
+}
+
+#[test]
+fn a_stalled_a_reset_and_a_noisy_board_are_each_detected_and_the_harvest_keeps_its_guarantees() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    // Arm 0's board stalls 2 s mid-harvest, arm 1's restarts, arm 2's link
+    // loses and corrupts one byte in 500 each way.
+    let stall: &[&str] = &["--stall-at", "12", "--stall-for", "2"];
+    let reset: &[&str] = &["--reset-at", "12"];
+    let noisy: &[&str] = &["--drop-bytes", "0.002", "--corrupt-bytes", "0.002"];
+    bank_on_boards(&mut d, &[(0, stall), (1, reset), (2, noisy)]);
+    // Each fault is reported in the arm's status once it has happened.
+    let stalled = wait_until(Duration::from_secs(60), "arm 0's stall seen", || d.arm_status(0).filter(|s| driver(s).silences >= 1));
+    let reset_seen = wait_until(Duration::from_secs(60), "arm 1's reset seen", || d.arm_status(1).filter(|s| driver(s).board_resets >= 1));
+    let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
+    let noisy_arm = wait_until(Duration::from_secs(10), "arm 2's status", || d.arm_status(2));
+    let after_stall = wait_until(Duration::from_secs(10), "arm 0's status", || d.arm_status(0));
+    assert!(d.terminate("scene"), "the scene stops cleanly\n{}", d.logs());
+    d.check_book(&s);
+
+    assert_eq!(driver(&stalled).silences, 1, "one stall, one silence: {:?}", driver(&stalled));
+    assert_eq!(driver(&after_stall).link, "open", "the stalled board is driven again: {:?}", driver(&after_stall));
+    assert_ne!(after_stall.phase, ArmPhase::Halted, "{after_stall:?}");
+    assert_eq!(driver(&reset_seen).board_resets, 1, "{:?}", driver(&reset_seen));
+    let n = driver(&noisy_arm);
+    assert!(n.corrupt_frames > 0, "corrupt frames are counted: {n:?}");
+    assert!(n.frames_in > 1000, "most frames still get through: {n:?}");
+    assert_eq!(noisy_arm.limit_faults, 0, "no command the agent acted on needed correcting: {noisy_arm:?}");
+    println!(
+        "faulted serial harvest: {:?}; noisy link: {} frames in, {} corrupt, {} missed",
+        s.apples_by_state, n.frames_in, n.corrupt_frames, n.missed_frames
+    );
+}
+
+#[test]
+fn a_board_of_another_protocol_version_is_refused_by_name_and_the_arm_does_not_move() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_router();
+    d.start_serial_arm(0, &["--protocol-version", "9"], "");
+    let deadline = std::time::Instant::now() + Duration::from_secs(30);
+    let s = loop {
+        let last = d.arm_status(0);
+        if let Some(s) = last.clone().filter(|s| driver(s).link.starts_with("refused")) {
+            break s;
+        }
+        assert!(std::time::Instant::now() < deadline, "arm 0 did not refuse its board; last status {last:?}\n{}", d.logs());
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let r = driver(&s);
+    assert!(r.link.contains("protocol version 9") && r.link.contains("host 1"), "names both versions: {r:?}");
+    assert!(s.faults.iter().any(|f| f.contains("protocol version 9")), "and says so in its faults: {:?}", s.faults);
+    assert_eq!(s.phase, ArmPhase::Halted, "{s:?}");
+    assert_eq!(r.frames_in, 0, "no frame of the other version was taken: {r:?}");
+}
