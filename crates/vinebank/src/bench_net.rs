@@ -13,6 +13,8 @@
 //! * message latency on the same-host iceoryx2 bus, over Zenoh through the
 //!   router (the deployment's cross-host path), and from the bus through a
 //!   gateway and the router to a remote Zenoh subscriber;
+//! * the serial path: command-to-measurement round trips against the
+//!   firmware emulator on a pty, beside a bare pty echo (`bench_serial`);
 //! * a bank's load on one host: N agents at 1 kHz with full-rate frames
 //!   over iceoryx2 against the same bank over Zenoh, the process's CPU
 //!   share and the loops' jitter against a bare sleeping thread.
@@ -102,6 +104,10 @@ pub fn bench_net(args: &BenchNetArgs) -> Result<()> {
             b.gateway.p50_us - b.zenoh_router.p50_us,
             b.gateway_in.p50_us - b.zenoh_router.p50_us
         );
+    }
+    if wants("serial") {
+        crate::bench_serial::serial_timing(args.loop_s)?;
+        println!();
     }
     if wants("load") {
         let n = args.load_arms;

@@ -337,8 +337,9 @@ pub struct BenchNetArgs {
     #[arg(long, default_value_t = 8)]
     pub load_arms: usize,
     /// Only these parts: loop, latency, coordinator, frames (iceoryx2 frame latency),
-    /// bus (iceoryx2 bus, Zenoh through the router, the gateway), load (a bank's CPU and jitter per transport).
-    #[arg(long, value_delimiter = ',', default_values_t = ["loop".to_owned(), "latency".to_owned(), "coordinator".to_owned(), "frames".to_owned(), "bus".to_owned(), "load".to_owned()])]
+    /// bus (iceoryx2 bus, Zenoh through the router, the gateway), serial (the serial path against the
+    /// firmware emulator), load (a bank's CPU and jitter per transport).
+    #[arg(long, value_delimiter = ',', default_values_t = ["loop".to_owned(), "latency".to_owned(), "coordinator".to_owned(), "frames".to_owned(), "bus".to_owned(), "serial".to_owned(), "load".to_owned()])]
     pub only: Vec<String>,
 }
 

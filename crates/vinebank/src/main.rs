@@ -16,6 +16,7 @@ macro_rules! say {
 
 mod bench_net;
 mod bench_replan;
+mod bench_serial;
 mod cli;
 mod commands;
 mod deploy_cmd;
