@@ -37,7 +37,8 @@ fn bank_on_boards(d: &mut Deployment, arms: &[(u16, &[&str])]) {
 fn three_arms_on_emulated_boards_harvest_the_small_scene_through_the_serial_path() {
     let _one = lock();
     let mut d = Deployment::new("bank-3-small.toml", "");
-    bank_on_boards(&mut d, &ARMS.map(|a| (a, &[][..])));
+    // Arm 2 has no tracker: its agent estimates the tip from the encoders.
+    bank_on_boards(&mut d, &[(0, &[][..]), (1, &[][..]), (2, &["--no-tracker"][..])]);
     let s = d.wait_for_coordinator(Duration::from_secs(180), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     let arms: Vec<ArmStatusReport> = ARMS.iter().map(|&a| wait_until(Duration::from_secs(10), "arm status", || d.arm_status(a))).collect();
     assert!(d.terminate("scene"), "the scene stops cleanly\n{}", d.logs());
@@ -47,15 +48,17 @@ fn three_arms_on_emulated_boards_harvest_the_small_scene_through_the_serial_path
     for a in &arms {
         let r = driver(a);
         assert_eq!(r.link, "open", "{r:?}");
-        assert_eq!(r.tip_source, "tracker", "the tip comes from the tracker's samples: {r:?}");
+        let source = if a.arm.0 == 2 { "encoders" } else { "tracker" };
+        assert_eq!(r.tip_source, source, "arm {}: {r:?}", a.arm.0);
         assert!(r.frames_in > 1000 && r.corrupt_frames == 0 && r.silences == 0 && r.io_errors == 0, "a clean link: {r:?}");
         // The board answers each command; the agent reads it at its next
         // period, so a round trip as the agent sees it is one link period.
         let p50 = r.round_trip_p50_ms.expect("round trips timed");
         assert!(p50 <= 10.5, "round trip p50 {p50} ms at a 200 Hz link: {r:?}");
         println!(
-            "arm {}: {} picks; link {} frames in, round trip p50 {:.2} ms max {:.2} ms; {} tip samples; period jitter p50 {:.0} us p99 {:.0} us",
+            "arm {} (tip from {}): {} picks; link {} frames in, round trip p50 {:.2} ms max {:.2} ms; {} tip samples; period jitter p50 {:.0} us p99 {:.0} us",
             a.arm.0,
+            r.tip_source,
             a.picks,
             r.frames_in,
             p50,

@@ -463,6 +463,23 @@ impl ArmConfig {
         params
     }
 
+    /// The encoder-only tip model of this arm on `mount` (a real arm's
+    /// tip when no tracker sample is fresh): the cable gain, the layout,
+    /// the sag model; holding, the heaviest fruit the config allows.
+    #[must_use]
+    pub fn encoder_tip_model(&self, mount: &ArmMount) -> vinebank_model::EncoderTipModel {
+        let t = &self.tip;
+        vinebank_model::EncoderTipModel {
+            layout: self.layout(),
+            cable_gain_deg_per_deg: self.kinematics.cable_gain_deg_per_deg,
+            max_pitch_deg: self.geometry.max_pitch_deg,
+            sag: Some(self.sag()),
+            gravity_arm: mount.gravity_in_arm_frame(),
+            empty_tip_mass_kg: t.mount_mass_kg + t.gripper_mass_kg,
+            holding_tip_mass_kg: t.mount_mass_kg + t.gripper_mass_kg + t.fruit_mass_max_kg,
+        }
+    }
+
     /// The buckling payload law of this arm.
     #[must_use]
     pub fn payload_limit(&self) -> PayloadLimit {

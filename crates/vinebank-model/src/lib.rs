@@ -24,6 +24,7 @@ pub mod paper;
 pub mod pick_time;
 pub mod pose;
 pub mod sag;
+pub mod tip_estimate;
 pub mod units;
 pub mod workspace;
 
@@ -34,4 +35,5 @@ pub use paper::{ModelError, MotorLayout, PaperModel, Sector};
 pub use pick_time::{PickBound, PickTimeModel};
 pub use pose::ArmPose;
 pub use sag::SagModel;
+pub use tip_estimate::EncoderTipModel;
 pub use workspace::{GravityConditions, OutOfReach, Workspace};

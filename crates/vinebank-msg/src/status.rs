@@ -122,7 +122,8 @@ pub struct DriverReport {
     pub round_trip_p50_ms: Option<f64>,
     /// The same, the largest recent one, ms.
     pub round_trip_max_ms: Option<f64>,
-    /// Where the tip comes from: `tracker` (samples arriving) or `none`.
+    /// Where the tip comes from: `tracker` (fresh samples), `encoders` (the
+    /// arm's model, no fresh sample), or `none` (the board not heard yet).
     pub tip_source: String,
     /// Tracker samples taken.
     pub tip_samples: u64,

@@ -16,7 +16,7 @@ use crate::NodeError;
 use crate::clock::{StopFlag, wall_now_s};
 use crate::driver::{DriverSpec, RunnerDriver};
 use crate::process::ProcessInfo;
-use crate::serial_driver::SerialArmDriver;
+use crate::serial_driver::{EncoderTip, SerialArmDriver};
 use crate::timing::{Histogram, PeriodStats};
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::{Duration, Instant};
@@ -94,7 +94,9 @@ pub fn run_agent_driven<T: Transport>(
             run_agent_with(transport, bank, arm, driver, entry.config.control_period_s(), stop, info)
         }
         DriverSpec::Serial(serial) => {
-            let driver = SerialArmDriver::open(serial, arm)?;
+            let tracker_period_s = 1.0 / entry.config.sensing.mocap_rate_hz.max(1.0);
+            let encoders = EncoderTip::new(entry.config.encoder_tip_model(&entry.mount), tracker_period_s);
+            let driver = SerialArmDriver::open(serial, arm, encoders)?;
             run_agent_with(transport, bank, arm, driver, 1.0 / serial.rate_hz, stop, info)
         }
     }

@@ -35,6 +35,8 @@ pub struct EmulatorOptions {
     pub faults: EmulatorFaults,
     /// Plant noise and fault draws.
     pub seed: u64,
+    /// Whether it plays the arm's tracker (tip samples on the bus).
+    pub tracker: bool,
 }
 
 /// How an emulator run ended.
@@ -116,7 +118,9 @@ pub fn run_emulator<T: Transport>(
             if !out.is_empty() {
                 let _ = master.write_all(&out);
             }
-            if let Some(tip) = emu.tip_sample() {
+            if let Some(tip) = emu.tip_sample()
+                && opts.tracker
+            {
                 let m = Message::TipSample(TipSample { arm: ArmId(opts.arm), time_s: now_s, tip_arm_m: tip });
                 transport.publish(&topic, &encode(&m))?;
                 tip_samples += 1;

@@ -38,7 +38,7 @@ pub use emulator_node::{EmulatorOptions, EmulatorSummary, run_emulator};
 pub use gateway_node::{GatewaySummary, run_gateway};
 pub use process::ProcessInfo;
 pub use scene_node::{SceneReport, run_scene};
-pub use serial_driver::{SerialArmDriver, TipFeed};
+pub use serial_driver::{EncoderTip, SerialArmDriver, TipFeed, TipSource};
 
 /// What stops a node.
 #[derive(Debug, thiserror::Error)]

@@ -1,5 +1,7 @@
 //! A real arm on a serial link: the protocol's host side
-//! ([`vinebank_serial::HostLink`]) over a port, with the tip from a tracker.
+//! ([`vinebank_serial::HostLink`]) over a port, with the tip from a tracker
+//! or, when no tracker sample is fresh, from the encoders through the
+//! arm's model ([`vinebank_model::EncoderTipModel`]).
 //!
 //! The control loop calls [`RunnerDriver::before_step`] once a period: the
 //! driver reads whatever the port holds (never waiting), then the agent
@@ -42,16 +44,70 @@ impl TipFeed {
     }
 
     /// Puts the newest sample (if not stale at `now_s`) into `sensors`,
-    /// fresh once.
-    pub fn apply(&mut self, sensors: &mut ArmSensors, now_s: f64) {
-        let Some((tip, t)) = self.latest else { return };
+    /// fresh once; true if it did.
+    pub fn apply(&mut self, sensors: &mut ArmSensors, now_s: f64) -> bool {
+        let Some((tip, t)) = self.latest else { return false };
         let age = now_s - t;
         self.last_age_s = Some(age);
         if age > TIP_STALE_S {
-            return;
+            return false;
         }
         sensors.tip_position_m = Some(nalgebra::Vector3::from(tip));
         sensors.tip_sample_fresh = std::mem::take(&mut self.fresh);
+        true
+    }
+}
+
+/// Where a real arm's tip came from in the last period.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TipSource {
+    /// A tracker's sample (fresh within 0.25 s).
+    Tracker,
+    /// The encoders through the arm's model (no fresh tracker sample).
+    Encoders,
+    /// Neither (the board not heard yet).
+    None,
+}
+
+impl TipSource {
+    /// As the status spells it.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Tracker => "tracker",
+            Self::Encoders => "encoders",
+            Self::None => "none",
+        }
+    }
+}
+
+/// The encoders' tip estimate at the tracker's rate (the steering loop's
+/// gains are set for samples at that rate, not at the link's).
+#[derive(Debug, Clone)]
+pub struct EncoderTip {
+    model: vinebank_model::EncoderTipModel,
+    period_s: f64,
+    last_s: f64,
+}
+
+impl EncoderTip {
+    /// The estimate of `model`, fresh every `period_s`.
+    #[must_use]
+    pub fn new(model: vinebank_model::EncoderTipModel, period_s: f64) -> Self {
+        Self { model, period_s, last_s: f64::NEG_INFINITY }
+    }
+
+    /// Puts the estimate from `sensors`' encoders into them; true if it could.
+    pub fn apply(&mut self, sensors: &mut ArmSensors, now_s: f64) -> bool {
+        let Some(tip) = self.model.tip_m(sensors.steer_motor_deg, sensors.length_m, sensors.pressure_pa, sensors.gripper_holding) else {
+            return false;
+        };
+        sensors.tip_position_m = Some(tip);
+        sensors.tip_sample_fresh = now_s - self.last_s >= self.period_s;
+        if sensors.tip_sample_fresh {
+            self.last_s = now_s;
+        }
+        true
     }
 }
 
@@ -62,6 +118,8 @@ pub struct SerialArmDriver {
     port: Box<dyn serialport::SerialPort>,
     link: HostLink,
     tip: TipFeed,
+    encoders: EncoderTip,
+    tip_source: TipSource,
     now_s: f64,
     buf: Vec<u8>,
     io_errors: u64,
@@ -80,7 +138,7 @@ impl SerialArmDriver {
     ///
     /// # Errors
     /// [`NodeError::Driver`] if the port cannot be opened.
-    pub fn open(spec: &SerialSpec, arm: u16) -> Result<Self, NodeError> {
+    pub fn open(spec: &SerialSpec, arm: u16, encoders: EncoderTip) -> Result<Self, NodeError> {
         let port = serialport::new(&spec.device, spec.baud)
             .timeout(Duration::from_millis(1))
             .open()
@@ -93,6 +151,8 @@ impl SerialArmDriver {
             port,
             link: HostLink::new(params),
             tip: TipFeed::default(),
+            encoders,
+            tip_source: TipSource::None,
             now_s: 0.0,
             buf: vec![0; 4096],
             io_errors: 0,
@@ -148,7 +208,13 @@ impl SerialArmDriver {
 impl ArmDriver for SerialArmDriver {
     fn sensors(&mut self) -> ArmSensors {
         let mut s = self.link.sensors(self.now_s);
-        self.tip.apply(&mut s, self.now_s);
+        self.tip_source = if self.tip.apply(&mut s, self.now_s) {
+            TipSource::Tracker
+        } else if self.encoders.apply(&mut s, self.now_s) {
+            TipSource::Encoders
+        } else {
+            TipSource::None
+        };
         s
     }
 
@@ -191,7 +257,6 @@ impl RunnerDriver for SerialArmDriver {
             LinkState::Open { firmware, .. } => ("open".to_owned(), Some(firmware)),
             LinkState::Refused(why) => (format!("refused: {why}"), None),
         };
-        let tip_fresh = self.tip.last_age_s.is_some_and(|a| a <= TIP_STALE_S);
         Some(DriverReport {
             driver: self.name.clone(),
             link,
@@ -205,7 +270,7 @@ impl RunnerDriver for SerialArmDriver {
             board_faults: st.board_faults.iter().map(|s| (*s).to_owned()).collect(),
             round_trip_p50_ms: trips.get(trips.len() / 2).copied(),
             round_trip_max_ms: trips.last().copied(),
-            tip_source: if tip_fresh { "tracker" } else { "none" }.to_owned(),
+            tip_source: self.tip_source.name().to_owned(),
             tip_samples: self.tip.samples,
             tip_age_s: self.tip.last_age_s,
             io_errors: self.io_errors,
@@ -216,6 +281,33 @@ impl RunnerDriver for SerialArmDriver {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_encoder_estimate_is_fresh_at_the_trackers_rate_and_needs_readings() {
+        let bank = vinebank_config::BankConfig::embedded_default();
+        let arm = &bank.arms[0];
+        let mut est = EncoderTip::new(arm.config.encoder_tip_model(&arm.mount), 1.0 / 120.0);
+        let base = ArmSensors {
+            tip_position_m: None,
+            tip_sample_fresh: false,
+            steer_motor_deg: [0.0; 3],
+            length_m: 0.5,
+            pressure_pa: 50_000.0,
+            gripper_holding: false,
+            fault: None,
+        };
+        let fresh: Vec<bool> = (0..10)
+            .map(|i| {
+                let mut s = base;
+                assert!(est.apply(&mut s, f64::from(i) * 0.005));
+                assert!((s.tip_position_m.unwrap().norm() - 0.5).abs() < 1e-9);
+                s.tip_sample_fresh
+            })
+            .collect();
+        assert_eq!(fresh.iter().filter(|f| **f).count(), 5, "every other 5 ms period at 120 Hz: {fresh:?}");
+        let mut unknown = ArmSensors { length_m: f64::NAN, ..base };
+        assert!(!est.apply(&mut unknown, 1.0), "no estimate without a length");
+    }
 
     #[test]
     fn a_tip_sample_is_fresh_once_and_a_stale_one_is_not_used() {

@@ -82,7 +82,8 @@ fn against_emulator(rate_hz: f64, seconds: f64) -> Result<(Histogram, Histogram,
     let stop = StopFlag::new();
     let emu = {
         let (b, s) = (bank.clone(), stop.clone());
-        let opts = EmulatorOptions { arm, pty_link: pty.clone(), watchdog_ms: 100, faults: EmulatorFaults::default(), seed: 1 };
+        let opts =
+            EmulatorOptions { arm, pty_link: pty.clone(), watchdog_ms: 100, faults: EmulatorFaults::default(), seed: 1, tracker: false };
         std::thread::spawn(move || {
             // The emulator's bus (it hears no scene here): in process, on its own thread.
             let bus = vinebank_transport::InProcBus::new();

@@ -205,6 +205,9 @@ pub struct EmulatorArgs {
     /// ...for this long, s.
     #[arg(long, value_name = "S", default_value_t = 1.0)]
     pub estop_for: f64,
+    /// Play no tracker: the agent then estimates its tip from the encoders.
+    #[arg(long)]
+    pub no_tracker: bool,
     /// The protocol version the board's frames carry (another one tests a mismatch).
     #[arg(long, default_value_t = vinebank_serial::PROTOCOL_VERSION)]
     pub protocol_version: u8,

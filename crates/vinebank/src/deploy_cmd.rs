@@ -133,6 +133,7 @@ pub fn emulator(args: &crate::cli::EmulatorArgs, arm_config: Option<&Path>) -> R
         watchdog_ms: args.watchdog_ms,
         faults,
         seed: args.seed,
+        tracker: !args.no_tracker,
     };
     let pid = std::process::id();
     let s = with_local_transport!(&bank, |t| vinebank_node::run_emulator(t, &bank, &opts, &stop, &mut |pty| {
