@@ -125,3 +125,40 @@ fn a_board_of_another_protocol_version_is_refused_by_name_and_the_arm_does_not_m
     assert_eq!(s.phase, ArmPhase::Halted, "{s:?}");
     assert_eq!(r.frames_in, 0, "no frame of the other version was taken: {r:?}");
 }
+
+#[test]
+fn calibration_of_an_emulated_arm_recovers_its_parameters_within_the_stated_tolerances() {
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    // The emulated arm is not the nominal one: its cable gain, sag
+    // stiffness and eversion law differ from config/arm.toml's.
+    let nominal = vinebank_config::EMBEDDED_ARM_TOML;
+    let real = nominal
+        .replace("cable_gain_deg_per_deg = 0.104", "cable_gain_deg_per_deg = 0.12")
+        .replace("bending_stiffness_nm_per_rad_per_psi = 4.5", "bending_stiffness_nm_per_rad_per_psi = 3.6")
+        .replace("extension_speed_per_psi_mps = 0.038571", "extension_speed_per_psi_mps = 0.045")
+        .replace("eversion_threshold_psi = 1.0", "eversion_threshold_psi = 1.4");
+    assert_ne!(real, nominal, "the fixture's values moved: update the test");
+    let real_file = d.file("real-arm.toml");
+    std::fs::write(&real_file, &real).expect("write");
+    let pty = d.file("arm-0.tty");
+    let (pty_s, real_s) = (pty.display().to_string(), real_file.display().to_string());
+    d.spawn("emulator 0", &["emulator", "--arm", "0", "--pty", &pty_s, "--arm-config", &real_s]);
+    wait_until(Duration::from_secs(20), "the emulator's pty", || std::fs::symlink_metadata(&pty).is_ok().then_some(()));
+    let out = d.file("arm-0-calibrated.toml");
+    let out_s = out.display().to_string();
+    let driver = format!("serial:{pty_s}");
+    d.spawn("calibrate", &["calibrate", "--arm", "0", "--driver", &driver, "--out", &out_s]);
+    let status = d.wait_exit("calibrate", Duration::from_secs(180));
+    assert!(status.is_some_and(|s| s.success()), "calibrate: {status:?}\n{}", d.logs());
+    let fit = vinebank_config::ArmConfig::load(&out).expect("the calibrated config loads");
+    let (k, stiffness) = (fit.kinematics.model_k_deg_per_deg, fit.gravity.bending_stiffness_nm_per_rad_per_psi);
+    let (per_psi, threshold) = (fit.length_drive.extension_speed_per_psi_mps, fit.length_drive.eversion_threshold_psi);
+    // The stated tolerances (README): k 1 %, stiffness 5 %, speed per psi 2 %, threshold 0.1 psi.
+    assert!((k / 0.12 - 1.0).abs() < 0.01, "k {k}\n{}", d.log("calibrate"));
+    assert!((stiffness / 3.6 - 1.0).abs() < 0.05, "stiffness {stiffness}");
+    assert!((per_psi / 0.045 - 1.0).abs() < 0.02, "per psi {per_psi}");
+    assert!((threshold - 1.4).abs() < 0.1, "threshold {threshold}");
+    assert_eq!(fit.kinematics.cable_gain_deg_per_deg, 0.104, "the simulated arm's own truth is not touched");
+    println!("calibrated: k {k:.4} (0.12), stiffness {stiffness:.3} (3.6), {per_psi:.4} m/s/psi (0.045) above {threshold:.2} psi (1.4)");
+}

@@ -465,13 +465,16 @@ impl ArmConfig {
 
     /// The encoder-only tip model of this arm on `mount` (a real arm's
     /// tip when no tracker sample is fresh): the cable gain, the layout,
-    /// the sag model; holding, the heaviest fruit the config allows.
+    /// the sag model; holding, the heaviest fruit the config allows. Its `k`
+    /// is the model's (`kinematics.model_k_deg_per_deg`), what calibration sets.
     #[must_use]
     pub fn encoder_tip_model(&self, mount: &ArmMount) -> vinebank_model::EncoderTipModel {
         let t = &self.tip;
         vinebank_model::EncoderTipModel {
             layout: self.layout(),
-            cable_gain_deg_per_deg: self.kinematics.cable_gain_deg_per_deg,
+            // The agent's belief (the feedforward model's k), never the
+            // simulated arm's true cable gain.
+            cable_gain_deg_per_deg: self.kinematics.model_k_deg_per_deg,
             max_pitch_deg: self.geometry.max_pitch_deg,
             sag: Some(self.sag()),
             gravity_arm: mount.gravity_in_arm_frame(),

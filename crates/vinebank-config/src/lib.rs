@@ -6,6 +6,7 @@
 
 mod arm;
 mod bank;
+mod edit;
 mod error;
 #[cfg(test)]
 mod invalid_cases;
@@ -13,6 +14,7 @@ mod validate;
 
 pub use arm::*;
 pub use bank::*;
+pub use edit::set_values;
 pub use error::ConfigError;
 pub use vinebank_scene::{PlatformMode, PlatformParams};
 

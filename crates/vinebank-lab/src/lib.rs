@@ -7,6 +7,7 @@
 //!   the plant (never copied from the paper).
 //! * [`fit`]: small fitting helpers.
 
+pub mod calibrate;
 pub mod fit;
 pub mod rig;
 pub mod spec;

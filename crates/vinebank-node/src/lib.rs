@@ -17,6 +17,7 @@
 //! [`Transport`]: vinebank_transport::Transport
 
 pub mod agent_node;
+pub mod calibrate_node;
 pub mod clock;
 pub mod coordinator_node;
 pub mod driver;
@@ -31,6 +32,7 @@ pub mod timing;
 pub use vinebank_pump::inbound;
 
 pub use agent_node::{AgentSummary, run_agent, run_agent_as, run_agent_driven, run_agent_with};
+pub use calibrate_node::run_calibration;
 pub use clock::{StopFlag, wall_now_s};
 pub use coordinator_node::{CoordinatorSummary, run_coordinator, run_coordinator_with};
 pub use driver::{DriverSpec, RunnerDriver, SerialSpec};

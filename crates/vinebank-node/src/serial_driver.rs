@@ -179,6 +179,31 @@ impl SerialArmDriver {
         }
     }
 
+    /// Reads what the port holds at `now_s` (never waiting); the next
+    /// [`ArmDriver::sensors`] and [`ArmDriver::command`] are at `now_s`.
+    pub fn poll(&mut self, now_s: f64) {
+        self.now_s = now_s;
+        self.read_port();
+    }
+
+    /// Opens the link (as the control loop's start does), waiting up to 2 s
+    /// for the board's first measurement.
+    pub fn open_link_now(&mut self) {
+        self.open_link(Duration::from_secs_f64(OPEN_WAIT_S), self.period_s);
+    }
+
+    /// Whether the link is open and the board measured at least once.
+    #[must_use]
+    pub fn link_ready(&self) -> bool {
+        matches!(self.link.state(), LinkState::Open { .. }) && self.link.has_measurement()
+    }
+
+    /// The link's state, for a caller's message.
+    #[must_use]
+    pub fn link_state(&self) -> LinkState {
+        self.link.state()
+    }
+
     fn read_port(&mut self) {
         loop {
             let waiting = match self.port.bytes_to_read() {
@@ -244,8 +269,7 @@ impl RunnerDriver for SerialArmDriver {
     }
 
     fn before_step(&mut self, _agent: &Agent, t_s: f64) {
-        self.now_s = t_s;
-        self.read_port();
+        self.poll(t_s);
     }
 
     fn report(&self, now_s: f64) -> Option<DriverReport> {

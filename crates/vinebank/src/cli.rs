@@ -51,6 +51,8 @@ pub enum Command {
     Up(UpArgs),
     /// Ask a running bank for the coordinator's (or one arm's) JSON status.
     Status(StatusArgs),
+    /// Run the paper's sweeps on a real (or emulated) arm and write its fitted k, sag stiffness and speed law into an arm config.
+    Calibrate(CalibrateArgs),
     /// One arm's board, emulated on a pseudo-terminal (the serial protocol, the plant, the tracker), with a real link's faults.
     Emulator(EmulatorArgs),
     /// Engage (or release) the emergency stop of a running bank.
@@ -166,6 +168,27 @@ pub struct AgentArgs {
 
 fn parse_driver(s: &str) -> Result<vinebank_node::DriverSpec, String> {
     s.parse()
+}
+
+/// `vinebank calibrate ...`
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// The bank (for the arm's mount and config, and the bus its tracker uses).
+    #[command(flatten)]
+    pub deploy: DeployArgs,
+    /// Which arm.
+    #[arg(long)]
+    pub arm: u16,
+    /// The arm's board: `serial:<device>[,baud=N][,rate=HZ][,timeout_ms=N]`.
+    #[arg(long, value_parser = parse_driver)]
+    pub driver: vinebank_node::DriverSpec,
+    /// Where to write the calibrated arm config (the input arm config with
+    /// the fitted values in place).
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Print the fit as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `vinebank emulator ...`

@@ -23,6 +23,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sim(args) => crate::sim_cmd::sim(&args, cli.arm_config.as_deref()),
         Command::Bench(args) => crate::sim_cmd::bench(&args),
         Command::Agent(args) => crate::deploy_cmd::agent(&args, cli.arm_config.as_deref()),
+        Command::Calibrate(args) => crate::deploy_cmd::calibrate(&args, cli.arm_config.as_deref()),
         Command::Emulator(args) => crate::deploy_cmd::emulator(&args, cli.arm_config.as_deref()),
         Command::Coordinator(args) => crate::deploy_cmd::coordinator(&args, cli.arm_config.as_deref()),
         Command::Scene(args) => crate::deploy_cmd::scene(&args, cli.arm_config.as_deref()),

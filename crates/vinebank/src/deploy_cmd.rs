@@ -106,6 +106,77 @@ pub fn stop_on_signals() -> Result<StopFlag> {
     Ok(stop)
 }
 
+/// `vinebank calibrate`
+pub fn calibrate(args: &crate::cli::CalibrateArgs, arm_config: Option<&Path>) -> Result<()> {
+    let bank = load_deploy_bank(&args.deploy, arm_config)?;
+    if bank.arm(args.arm).is_none() {
+        let ids: Vec<u16> = bank.arms.iter().map(|a| a.id).collect();
+        bail!("bank {} has no arm {} (its arms: {ids:?})", bank.name, args.arm);
+    }
+    let vinebank_node::DriverSpec::Serial(serial) = &args.driver else {
+        bail!("calibration drives a real arm's board: --driver serial:<device>");
+    };
+    let (text, source) = match arm_config {
+        Some(p) => (std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?, p.display().to_string()),
+        None => (vinebank_config::EMBEDDED_ARM_TOML.to_owned(), vinebank_config::EMBEDDED_NAME.to_owned()),
+    };
+    let stop = stop_on_signals()?;
+    let pid = std::process::id();
+    say!("calibrate {pid}: arm {} on serial:{} (the sweeps take about a minute; the arm moves)", args.arm, serial.device);
+    let fit = with_local_transport!(&bank, |t| vinebank_node::run_calibration(t, &bank, args.arm, serial, &stop, &mut |p| {
+        say!("calibrate {pid}: {:.0} %", p * 100.0);
+    })?);
+    let pitch_note = format!("calibrated: {} pitch probes, rms {:.3} deg", fit.pitch_probes, fit.pitch_rms_deg);
+    let speed_note = format!("calibrated: {} pressures, R^2 {:.5}", fit.speeds.len(), fit.speed_r2);
+    let out = vinebank_config::set_values(
+        &text,
+        &args.out,
+        &[
+            ("kinematics.model_k_deg_per_deg", fit.k_deg_per_deg),
+            ("gravity.bending_stiffness_nm_per_rad_per_psi", fit.bending_stiffness_nm_per_rad_per_psi),
+        ],
+        &pitch_note,
+    )?;
+    let out = vinebank_config::set_values(
+        &out,
+        &args.out,
+        &[
+            ("length_drive.extension_speed_per_psi_mps", fit.extension_speed_per_psi_mps),
+            ("length_drive.eversion_threshold_psi", fit.eversion_threshold_psi),
+        ],
+        &speed_note,
+    )?;
+    let header = format!("# arm {} calibrated by `vinebank calibrate` from {source}\n", args.arm);
+    std::fs::write(&args.out, header + &out).with_context(|| format!("{}: cannot write", args.out.display()))?;
+    say!(
+        "calibrate {pid}: k {:.4} deg/deg, sag stiffness {:.3} N*m/rad/psi (rms {:.3} deg over {} probes); eversion {:.4} m/s/psi above {:.2} psi (R^2 {:.5}); written to {}",
+        fit.k_deg_per_deg,
+        fit.bending_stiffness_nm_per_rad_per_psi,
+        fit.pitch_rms_deg,
+        fit.pitch_probes,
+        fit.extension_speed_per_psi_mps,
+        fit.eversion_threshold_psi,
+        fit.speed_r2,
+        args.out.display()
+    );
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "k_deg_per_deg": fit.k_deg_per_deg,
+                "bending_stiffness_nm_per_rad_per_psi": fit.bending_stiffness_nm_per_rad_per_psi,
+                "pitch_rms_deg": fit.pitch_rms_deg,
+                "pitch_probes": fit.pitch_probes,
+                "extension_speed_per_psi_mps": fit.extension_speed_per_psi_mps,
+                "eversion_threshold_psi": fit.eversion_threshold_psi,
+                "speed_r2": fit.speed_r2,
+                "speeds": fit.speeds,
+            })
+        );
+    }
+    Ok(())
+}
+
 /// `vinebank emulator`
 pub fn emulator(args: &crate::cli::EmulatorArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_deploy_bank(&args.deploy, arm_config)?;
