@@ -111,6 +111,8 @@ pub struct Agent {
     stop: Option<StopLatch>,
     /// When the stop in force began, agent time, s.
     stopped_at_s: Option<f64>,
+    /// Since when a board fault has frozen a pick past its grasp.
+    board_frozen_since_s: Option<f64>,
     /// The newest coordinator epoch heard: older assignments are refused.
     coordinator_epoch: u64,
     /// Commands the limits corrected, and the last breach.
@@ -161,6 +163,7 @@ impl Agent {
             odometry: PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: 0.0 },
             stop: None,
             stopped_at_s: None,
+            board_frozen_since_s: None,
             coordinator_epoch: 0,
             limit_faults: 0,
             last_breach: None,
@@ -456,6 +459,7 @@ impl Agent {
         self.last_step_s = Some(now_s);
         self.watch_coordinator(now_s);
         let sensors = driver.sensors();
+        self.watch_board(now_s, &sensors);
         if let Some(cur) = self.current {
             // The apple moves in the arm frame only while the platform drives.
             let x = self.platform_x_m(now_s);
@@ -466,7 +470,7 @@ impl Agent {
             }
         }
         let tip = self.controller.measured_tip();
-        let halted = self.halted();
+        let halted = self.halted() || self.board_frozen_since_s.is_some();
         let out = match self.last_setpoint {
             // Frozen: the sequencer does not run, so no phase moves on and no timeout counts.
             Some(setpoint) if halted => SequencerOutput { setpoint, phase: self.sequencer.phase(), outcome: None, record: None },
@@ -520,6 +524,21 @@ impl Agent {
                 starts: self.params.starts,
                 stop: self.stop,
             }));
+        }
+    }
+
+    /// A real arm's board went silent or faulted. Before the grasp the
+    /// sequencer ends the pick (failed: the coordinator re-plans its apple);
+    /// from the grasp on (fruit in the gripper, or released into the
+    /// catcher) the pick is frozen as under an emergency stop, the arm held
+    /// where it is with its grip, and goes on when the board answers again.
+    fn watch_board(&mut self, now_s: f64, sensors: &vinebank_model::ArmSensors) {
+        let board_fault = sensors.fault.is_some_and(|f| f.is_board());
+        let past_grasp = matches!(self.sequencer.phase(), PickPhase::Detach | PickPhase::Release | PickPhase::Retract);
+        if board_fault && (past_grasp || self.board_frozen_since_s.is_some()) {
+            self.board_frozen_since_s.get_or_insert(now_s);
+        } else if let Some(since) = self.board_frozen_since_s.take() {
+            self.sequencer.resume_after(now_s - since);
         }
     }
 
@@ -660,6 +679,7 @@ pub fn wire_phase(p: PickPhase) -> ArmPhase {
 mod tests {
     use super::*;
     use vinebank_config::ArmConfig;
+    use vinebank_model::ArmFault;
     use vinebank_msg::{Cancel, EmergencyStop};
     use vinebank_plant::{Fruit, Plant};
 
@@ -958,6 +978,73 @@ mod tests {
         assert_eq!(agent.status_report(t, LoopTiming::default()).watchdog_trips, 1, "the count stays once heartbeats return");
         agent.handle(t, &assignment(3));
         assert_eq!(agent.current_apple(), Some(AppleId(3)), "work again once the coordinator is back");
+    }
+
+    /// Runs with the board's fault `fault` laid over the plant's sensors.
+    fn run_board_fault(agent: &mut Agent, d: &mut PlantDriver, t: &mut f64, seconds: f64, fault: ArmFault) -> Vec<Message> {
+        struct Faulty<'a>(&'a mut PlantDriver, ArmFault);
+        impl ArmDriver for Faulty<'_> {
+            fn sensors(&mut self) -> vinebank_model::ArmSensors {
+                vinebank_model::ArmSensors { fault: Some(self.1), ..self.0.sensors() }
+            }
+            fn command(&mut self, cmd: &ArmCommand) {
+                self.0.command(cmd);
+            }
+        }
+        let mut out = Vec::new();
+        let n = (seconds / 0.001).round() as usize;
+        for i in 0..n {
+            *t += 0.001;
+            if i % 500 == 0 {
+                agent.handle(*t, &coordinator_heartbeat(*t));
+            }
+            agent.step(*t, 0.001, &mut Faulty(d, fault));
+            let cmd = d.1;
+            d.0.step(0.001, &cmd);
+            out.extend(agent.drain_outbox());
+        }
+        out
+    }
+
+    #[test]
+    fn a_board_fault_before_the_grasp_fails_the_pick_for_re_planning() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &coordinator_heartbeat(t));
+        agent.handle(t, &assignment(1));
+        run_heard(&mut agent, &mut d, &mut t, 0.5);
+        assert!(matches!(agent.phase(), PickPhase::Aim | PickPhase::Extend), "{:?}", agent.phase());
+        let msgs = run_board_fault(&mut agent, &mut d, &mut t, 0.2, ArmFault::BoardSilent { silent_ms: 150 });
+        let r = reports(&msgs);
+        assert_eq!(r.len(), 1, "{r:?}");
+        assert!(matches!(&r[0].result, PickResult::Failed(why) if why.contains("board silent")), "{r:?}");
+        assert_eq!(agent.current_apple(), None);
+    }
+
+    #[test]
+    fn a_board_fault_while_holding_the_fruit_freezes_the_pick_which_finishes_afterwards() {
+        let (mut agent, mut d) = setup();
+        let mut t = 0.0;
+        agent.handle(t, &coordinator_heartbeat(t));
+        agent.handle(t, &assignment(1));
+        let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
+        d.0.place_fruit(Fruit::on_tree(target, 0.2));
+        let mut waited = 0.0;
+        while agent.phase() != PickPhase::Detach {
+            run_heard(&mut agent, &mut d, &mut t, 0.01);
+            waited += 0.01;
+            assert!(waited < 20.0, "never reached detach: {:?}", agent.phase());
+        }
+        let grip = d.1.gripper_closed;
+        let msgs = run_board_fault(&mut agent, &mut d, &mut t, 5.0, ArmFault::BoardSilent { silent_ms: 4000 });
+        assert!(reports(&msgs).is_empty(), "no report while frozen: {:?}", reports(&msgs));
+        assert_eq!(agent.phase(), PickPhase::Detach, "frozen, not timed out");
+        assert!(grip && d.1.gripper_closed, "the grip is kept");
+        assert_eq!(d.1.rope_speed_mps, 0.0, "the rope holds");
+        let msgs = run_heard(&mut agent, &mut d, &mut t, 20.0);
+        let r = reports(&msgs);
+        assert_eq!(r.len(), 1, "{r:?}");
+        assert_eq!(r[0].result, PickResult::Picked, "{r:?}");
     }
 
     #[test]

@@ -101,6 +101,15 @@ impl std::fmt::Display for BoardRefusal {
     }
 }
 
+impl ArmFault {
+    /// A fault of a real arm's board or link: not latched, it clears when
+    /// the board is heard again (the plant's burst and buckling are latched).
+    #[must_use]
+    pub fn is_board(&self) -> bool {
+        matches!(self, Self::BoardSilent { .. } | Self::BoardFault { .. } | Self::BoardRefused { .. })
+    }
+}
+
 /// What the arm's sensors report in one control period.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ArmSensors {
