@@ -61,6 +61,23 @@ fn drain(
     Ok(())
 }
 
+/// As [`drain`], for a participant that takes messages only (no JSON):
+/// each to `deliver`; returns how many failed to decode.
+fn drain_messages(
+    transport: &mut dyn Transport,
+    subs: &[SubscriptionId],
+    rx: &mut Vec<Received>,
+    versions: &mut ForeignVersions,
+    deliver: &mut dyn FnMut(Message),
+) -> Result<u64, TransportError> {
+    let mut malformed = 0;
+    drain(transport, subs, rx, versions, &mut |arrival| match arrival {
+        Ok(Incoming::Message(m)) => deliver(m),
+        Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
+    })?;
+    Ok(malformed)
+}
+
 /// The coordinator's side of its transport.
 #[derive(Debug)]
 pub struct CoordinatorPump {
@@ -202,12 +219,7 @@ impl AgentPump {
     /// # Errors
     /// [`TransportError`] from the transport.
     pub fn intake(&mut self, transport: &mut dyn Transport, deliver: &mut dyn FnMut(Message)) -> Result<u64, TransportError> {
-        let mut malformed = 0;
-        drain(transport, &self.subs, &mut self.rx, &mut self.versions, &mut |arrival| match arrival {
-            Ok(Incoming::Message(m)) => deliver(m),
-            Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
-        })?;
-        Ok(malformed)
+        drain_messages(transport, &self.subs, &mut self.rx, &mut self.versions, deliver)
     }
 
     /// Publishes what the agent core queued (state, heartbeats, pick reports).
@@ -247,12 +259,7 @@ impl EmulatorPump {
     /// # Errors
     /// [`TransportError`] from the transport.
     pub fn intake(&mut self, transport: &mut dyn Transport, deliver: &mut dyn FnMut(Message)) -> Result<u64, TransportError> {
-        let mut malformed = 0;
-        drain(transport, &self.subs, &mut self.rx, &mut self.versions, &mut |arrival| match arrival {
-            Ok(Incoming::Message(m)) => deliver(m),
-            Ok(Incoming::JsonDetections(_)) | Err(_) => malformed += 1,
-        })?;
-        Ok(malformed)
+        drain_messages(transport, &self.subs, &mut self.rx, &mut self.versions, deliver)
     }
 }
 

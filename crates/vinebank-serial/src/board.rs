@@ -6,7 +6,7 @@
 
 use crate::PROTOCOL_VERSION;
 use crate::board_faults;
-use crate::frame::{BoardCommand, BoardFrame, BoardMeasurement, Frame, FrameError, FrameReader, HostFrame, encode_as};
+use crate::frame::{BoardCommand, BoardFrame, BoardMeasurement, Frame, FrameReader, HostFrame, encode_as};
 use vinebank_model::{ArmCommand, ArmSensors};
 
 /// The board's identity and watchdog.
@@ -113,7 +113,7 @@ impl BoardLink {
             match f {
                 Ok(frame) => self.take(now_us, frame),
                 // Another version or a corrupt frame: never acted on.
-                Err(FrameError::UnknownVersion { .. } | _) => self.corrupt_frames += 1,
+                Err(_) => self.corrupt_frames += 1,
             }
         }
     }

@@ -2,7 +2,6 @@
 //! board's protocol version and arm, sends set points, turns measurements
 //! into the agent's sensors and says when the board is silent or faulted.
 
-use crate::PROTOCOL_VERSION;
 use crate::board_faults;
 use crate::frame::{BoardCommand, BoardFrame, BoardMeasurement, Frame, FrameError, FrameReader, HostFrame, encode};
 use std::collections::VecDeque;
@@ -150,23 +149,7 @@ impl HostLink {
     /// be put on the wire is counted and a heartbeat keeps the board's
     /// watchdog fed (the board holds its last set points).
     pub fn command(&mut self, now_s: f64, cmd: &ArmCommand) {
-        self.opened_s.get_or_insert(now_s);
-        match self.state {
-            LinkState::Refused(_) => {}
-            LinkState::Opening => {
-                if self.last_hello_s.is_none_or(|t| now_s - t >= self.params.hello_period_s) {
-                    self.last_hello_s = Some(now_s);
-                    self.send(now_s, HostFrame::Hello { arm: self.params.arm });
-                }
-            }
-            LinkState::Open { .. } => match BoardCommand::from_arm(cmd) {
-                Ok(c) => self.send(now_s, HostFrame::Command(c)),
-                Err(_) => {
-                    self.counters.unsendable_commands += 1;
-                    self.send(now_s, HostFrame::Heartbeat);
-                }
-            },
-        }
+        self.send_period(now_s, Some(cmd));
     }
 
     /// Keeps the link alive without a command: a hello while opening, a
@@ -174,6 +157,12 @@ impl HostLink {
     /// its last set points). A driver uses it to open the link and read the
     /// arm before its first command.
     pub fn keep_alive(&mut self, now_s: f64) {
+        self.send_period(now_s, None);
+    }
+
+    /// One period's frame: a hello when due while opening; once open, the
+    /// command (a heartbeat without one, or for one that cannot be sent).
+    fn send_period(&mut self, now_s: f64, cmd: Option<&ArmCommand>) {
         self.opened_s.get_or_insert(now_s);
         match self.state {
             LinkState::Refused(_) => {}
@@ -183,7 +172,14 @@ impl HostLink {
                     self.send(now_s, HostFrame::Hello { arm: self.params.arm });
                 }
             }
-            LinkState::Open { .. } => self.send(now_s, HostFrame::Heartbeat),
+            LinkState::Open { .. } => match cmd.map(BoardCommand::from_arm) {
+                Some(Ok(c)) => self.send(now_s, HostFrame::Command(c)),
+                Some(Err(_)) => {
+                    self.counters.unsendable_commands += 1;
+                    self.send(now_s, HostFrame::Heartbeat);
+                }
+                None => self.send(now_s, HostFrame::Heartbeat),
+            },
         }
     }
 
@@ -311,12 +307,6 @@ impl HostLink {
             round_trips_s: self.round_trips_s.iter().copied().collect(),
         }
     }
-}
-
-/// The protocol version the host speaks (for status).
-#[must_use]
-pub fn host_protocol_version() -> u8 {
-    PROTOCOL_VERSION
 }
 
 #[cfg(test)]
