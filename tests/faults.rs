@@ -75,8 +75,14 @@ fn an_arm_with_a_skewed_clock_gets_no_work_and_the_coordinator_says_why() {
     d.spawn("coordinator", &["coordinator"]);
     d.spawn("agent 0", &["agent", "--arm", "0"]);
     d.spawn_env("agent 1", &["agent", "--arm", "1"], &[(vinebank_node::clock::CLOCK_OFFSET_ENV, "0.5")]);
-    let s = wait_until(Duration::from_secs(30), "both arms' clocks estimated", || {
-        d.coordinator_status().filter(|s| s.arms.iter().filter(|a| a.clock_offset_ms.is_some()).count() == 2)
+    // The estimate is the least delayed of the recent heartbeats: the first
+    // ones, sent while every process is starting, may read a delay spike as
+    // offset, so it is read once the good arm's has come within 20 ms.
+    let s = wait_until(Duration::from_secs(30), "both arms' clocks estimated, the good one within 20 ms", || {
+        d.coordinator_status().filter(|s| {
+            s.arms.iter().filter(|a| a.clock_offset_ms.is_some()).count() == 2
+                && s.arms.iter().any(|a| a.arm == ArmId(0) && a.clock_offset_ms.is_some_and(|o| o.abs() < 20.0))
+        })
     });
     let arm = |id: u16| s.arms.iter().find(|a| a.arm == ArmId(id)).cloned().expect("arm");
     let (good, skewed) = (arm(0), arm(1));
@@ -550,7 +556,11 @@ fn agents_behind_a_link(
     let port = d.port();
     let text = std::fs::read_to_string(d.config())
         .expect("config")
-        .replace("transport.link.tx.lease = 2000", &format!("transport.link.tx.lease = {LOSSY_LEASE_MS}"));
+        .replace("transport.link.tx.lease = 2000", &format!("transport.link.tx.lease = {LOSSY_LEASE_MS}"))
+        // Heartbeats estimate a clock's offset from their one-way delay: behind
+        // 50 +- 20 ms (and TCP's retransmissions at 10 % loss) the delay alone
+        // nears the 50 ms limit, so this link's bank allows 250 ms.
+        .replace("max_clock_offset_ms = 50", "max_clock_offset_ms = 250");
     std::fs::write(d.config(), &text).expect("write config");
     let relay_at: std::net::SocketAddr = format!("{}:0", Hosts::router_addr(0)).parse().expect("address");
     let relay = vinebank_netfault::DelayRelay::start(relay_at, ([127, 0, 0, 1], port).into(), delay, 1).expect("relay");
