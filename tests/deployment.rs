@@ -316,6 +316,27 @@ impl Deployment {
         out
     }
 
+    /// The last `lines` lines of every log, for failure messages.
+    #[must_use]
+    pub fn log_tails(&self, lines: usize) -> String {
+        let mut out = String::new();
+        let mut paths: Vec<PathBuf> = std::fs::read_dir(self.dir.path())
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "log"))
+            .collect();
+        paths.sort();
+        for p in paths {
+            let text = std::fs::read_to_string(&p).unwrap_or_default();
+            let all: Vec<&str> = text.lines().collect();
+            let tail = &all[all.len().saturating_sub(lines)..];
+            out.push_str(&format!("--- {} ({} lines)\n{}\n", p.display(), all.len(), tail.join("\n")));
+        }
+        out
+    }
+
     fn client(&mut self) -> &mut ZenohTransport {
         if self.client.is_none() {
             let credentials = self.credentials.clone();
@@ -347,6 +368,20 @@ impl Deployment {
     /// A Zenoh client of this bank (for publishing test traffic).
     pub fn transport(&mut self) -> &mut ZenohTransport {
         self.client()
+    }
+
+    /// `vinebank estop [--release]` against this bank, as an operator runs it.
+    ///
+    /// # Panics
+    /// If the command fails.
+    pub fn estop(&self, release: bool) {
+        let mut cmd = Command::new(crate::vinebank_bin());
+        cmd.arg("estop");
+        if release {
+            cmd.arg("--release");
+        }
+        let out = cmd.arg("--config").arg(&self.config).output().expect("run estop");
+        assert!(out.status.success(), "estop: {}", String::from_utf8_lossy(&out.stderr));
     }
 
     /// The coordinator's status, if it answers.
@@ -390,6 +425,10 @@ impl Deployment {
 
 impl Drop for Deployment {
     fn drop(&mut self) {
+        // A test that failed says what its processes said (the temp dir goes with it).
+        if std::thread::panicking() {
+            eprintln!("the deployment's logs (last 60 lines of each):\n{}", self.log_tails(60));
+        }
         self.client = None;
         for c in self.children.values_mut() {
             let _ = c.kill();

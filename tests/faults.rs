@@ -11,7 +11,7 @@ use std::os::unix::process::CommandExt;
 use std::sync::Mutex;
 use std::time::Duration;
 use vinebank_msg::{AppleId, ArmId, ArmPhase, Assignment, Message, StopLatch, Topic, TopicKind, WIRE_VERSION, encode};
-use vinebank_tests::deployment::{Deployment, UpGuard, signal, wait_until};
+use vinebank_tests::deployment::{Deployment, FINAL, UpGuard, signal, wait_until};
 use vinebank_tests::hosts::{self, Hosts, can_make_hosts};
 use vinebank_tests::vinebank_bin;
 use vinebank_transport::Transport;
@@ -22,19 +22,6 @@ fn lock() -> std::sync::MutexGuard<'static, ()> {
     ONE_BANK_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-const FINAL: [&str; 5] = ["picked", "missed", "failed", "unreachable", "expired"];
-
-/// `vinebank estop [--release]` against the test's bank.
-fn estop(d: &Deployment, release: bool) {
-    let mut cmd = std::process::Command::new(vinebank_bin());
-    cmd.arg("estop");
-    if release {
-        cmd.arg("--release");
-    }
-    let out = cmd.arg("--config").arg(d.config()).output().expect("run estop");
-    assert!(out.status.success(), "estop: {}", String::from_utf8_lossy(&out.stderr));
-}
-
 #[test]
 fn the_stop_latches_an_agent_started_after_it_until_the_release() {
     let _one = lock();
@@ -43,7 +30,7 @@ fn the_stop_latches_an_agent_started_after_it_until_the_release() {
     d.spawn("coordinator", &["coordinator"]);
     d.spawn("agent 0", &["agent", "--arm", "0"]);
     wait_until(Duration::from_secs(30), "arm 0 knows the stop state", || d.arm_status(0).filter(|s| s.stop.is_some()));
-    estop(&d, false);
+    d.estop(false);
     wait_until(Duration::from_secs(10), "arm 0 halted", || d.arm_status(0).filter(|s| s.phase == ArmPhase::Halted));
     let s = wait_until(Duration::from_secs(10), "the coordinator holds the latch", || {
         d.coordinator_status().filter(|s| s.stop.is_some_and(|l| l.engaged))
@@ -56,7 +43,7 @@ fn the_stop_latches_an_agent_started_after_it_until_the_release() {
     });
     assert_eq!(st.phase, ArmPhase::Halted, "{st:?}");
     assert!(st.faults.iter().any(|f| f.contains("emergency stop engaged")), "{st:?}");
-    estop(&d, true);
+    d.estop(true);
     for arm in [0, 1] {
         let st = wait_until(Duration::from_secs(10), "released", || d.arm_status(arm).filter(|s| s.stop.is_some_and(|l| !l.engaged)));
         assert_ne!(st.phase, ArmPhase::Halted, "arm {arm}: {st:?}");
@@ -376,7 +363,7 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     // One trial of each fault after one fault-free harvest (the long runs
     // are `vinebank faults --trials N` by hand: README). The network
     // scenarios need root: under CI they must run.
-    // (The lossy link, a whole harvest, has a test of its own below.)
+    // (The lossy link, a whole harvest, has a test of its own in tests/links.rs.)
     let network = can_make_hosts();
     let mut expected = vec!["kill-agent", "restart-coordinator", "stop-agent", "stop-coordinator"];
     if network {
@@ -522,112 +509,6 @@ fn a_partitioned_agent_is_seen_gone_within_1_s_holds_and_nothing_is_picked_twice
     drop(hosts);
 }
 
-/// The Zenoh lease of the lossy-link test: TCP at 10 % loss loses the same
-/// segment three or four times in a row now and then (0.1 % and 0.01 % of
-/// segments), and its doubling retransmission timeout then stalls the
-/// stream for 1.4 to 3 s; a lease shorter than that closes healthy
-/// sessions. Zenoh's own default (10 s) rides them out; the coordinator's
-/// silence rule (three heartbeats) still keeps a really lost arm from
-/// new work meanwhile.
-const LOSSY_LEASE_MS: u32 = 10_000;
-
-/// What one harvest over the arm host's link gave.
-struct LinkHarvest {
-    picked: usize,
-    apples_per_h: f64,
-    states: std::collections::BTreeMap<String, usize>,
-}
-
-/// A bank from `fixture` with the agents of `arms` (and their gateway) on a
-/// host of their own, joined to this one (router, and whatever the caller
-/// starts next) through a relay with `delay` each way and `loss_percent` %
-/// of the arm host's packets dropped each way; the router is up and the
-/// agents are started. Drop the deployment before the relay and the hosts.
-fn agents_behind_a_link(
-    fixture: &str,
-    tag: &str,
-    arms: &[u16],
-    loss_percent: u32,
-    delay: vinebank_netfault::LinkDelay,
-) -> (Deployment, vinebank_netfault::DelayRelay, Hosts) {
-    let hosts = Hosts::around_this_host(tag, &["a"]).unwrap_or_else(|e| panic!("making the test hosts: {e}"));
-    let a = hosts.leaf(0);
-    let mut d = Deployment::new(fixture, "");
-    let port = d.port();
-    let text = std::fs::read_to_string(d.config())
-        .expect("config")
-        .replace("transport.link.tx.lease = 2000", &format!("transport.link.tx.lease = {LOSSY_LEASE_MS}"))
-        // Heartbeats estimate a clock's offset from their one-way delay: behind
-        // 50 +- 20 ms (and TCP's retransmissions at 10 % loss) the delay alone
-        // nears the 50 ms limit, so this link's bank allows 250 ms.
-        .replace("max_clock_offset_ms = 50", "max_clock_offset_ms = 250");
-    std::fs::write(d.config(), &text).expect("write config");
-    let relay_at: std::net::SocketAddr = format!("{}:0", Hosts::router_addr(0)).parse().expect("address");
-    let relay = vinebank_netfault::DelayRelay::start(relay_at, ([127, 0, 0, 1], port).into(), delay, 1).expect("relay");
-    let a_cfg = d.file("host-a.toml");
-    std::fs::write(&a_cfg, text.replace(&format!("\"tcp/127.0.0.1:{port}\""), &format!("\"tcp/{}\"", relay.addr())))
-        .expect("host a config");
-    if loss_percent > 0 {
-        hosts.lose(0, loss_percent).unwrap_or_else(|e| panic!("packet loss on host a (is nftables installed?): {e}"));
-    }
-    d.start_router();
-    let a_prefix = format!("{}a_", d.prefix());
-    if d.local_is_iceoryx2() {
-        d.spawn_on("gateway a", &["gateway"], &["ip", "netns", "exec", &a], &a_cfg, &a_prefix);
-    }
-    for arm in arms {
-        let id = arm.to_string();
-        d.spawn_on(&format!("agent {arm}"), &["agent", "--arm", &id], &["ip", "netns", "exec", &a], &a_cfg, &a_prefix);
-    }
-    (d, relay, hosts)
-}
-
-/// A whole harvest of the small bank with its three agents behind the
-/// link of [`agents_behind_a_link`].
-fn harvest_over_a_link(tag: &str, loss_percent: u32, delay: vinebank_netfault::LinkDelay) -> LinkHarvest {
-    let (mut d, relay, hosts) = agents_behind_a_link("bank-3-small.toml", tag, &[0, 1, 2], loss_percent, delay);
-    let started = std::time::Instant::now();
-    let log = d.file("harvest.csv").display().to_string();
-    d.spawn("coordinator", &["coordinator", "--harvest-log", &log]);
-    let report = d.file("scene.json").display().to_string();
-    d.spawn("scene", &["scene", "--report", &report]);
-    let s = d.wait_for_coordinator(Duration::from_secs(300), "the harvest to finish", |s| s.finished.then(|| s.clone()));
-    let elapsed_h = started.elapsed().as_secs_f64() / 3600.0;
-    for e in &s.apples {
-        assert!(FINAL.contains(&e.state.as_str()), "apple {} ends {} (loss {loss_percent} %)", e.apple.0, e.state);
-    }
-    assert!(d.terminate("scene"));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
-    assert_eq!(report["double_picks"], 0, "{report}");
-    let picked_by = report["picked_by"].as_object().expect("picked_by");
-    for (apple, arms) in picked_by {
-        assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {apple} picked more than once: {report}");
-    }
-    let picked = picked_by.len();
-    let states = s.apples_by_state.into_iter().filter(|(_, n)| *n > 0).collect();
-    drop(d);
-    drop(relay);
-    drop(hosts);
-    #[allow(clippy::cast_precision_loss)]
-    LinkHarvest { picked, apples_per_h: picked as f64 / elapsed_h, states }
-}
-
-#[test]
-fn a_harvest_over_a_lossy_slow_link_completes_with_every_apple_final_and_none_picked_twice() {
-    use vinebank_netfault::LinkDelay;
-    let _one = lock();
-    if !can_make_hosts() {
-        return;
-    }
-    let tag = format!("{}", std::process::id() % 10_000);
-    let lossy = harvest_over_a_link(&tag, 10, LinkDelay { mean: Duration::from_millis(50), jitter: Duration::from_millis(20) });
-    // Throughput is printed, not asserted (a shared 2-core machine): the
-    // fault table's `lossy-link` row compares it with a fault-free harvest.
-    println!("arm host's link, 10 % loss + 50 +- 20 ms: {} picked, {:.0} apples/h {:?}", lossy.picked, lossy.apples_per_h, lossy.states);
-    assert!(lossy.picked >= 1, "nothing picked over the lossy link: {:?}", lossy.states);
-}
-
 #[test]
 fn with_two_routers_the_bank_fails_over_when_one_is_killed_and_the_harvest_goes_on() {
     let _one = lock();
@@ -680,63 +561,4 @@ fn with_two_routers_the_bank_fails_over_when_one_is_killed_and_the_harvest_goes_
     }
     println!("after the failover: {} picked, {:?}", picked_by.len(), s.apples_by_state);
     assert!(picked_by.len() >= 4, "the harvest went on: {:?}", s.apples_by_state);
-}
-
-#[test]
-fn the_stop_halts_eight_arms_behind_a_lossy_slow_link() {
-    use vinebank_netfault::LinkDelay;
-    let _one = lock();
-    if !can_make_hosts() {
-        return;
-    }
-    let tag = format!("{}", std::process::id() % 10_000);
-    let arms: Vec<u16> = (0..8).collect();
-    let delay = LinkDelay { mean: Duration::from_millis(50), jitter: Duration::from_millis(20) };
-    let (mut d, relay, hosts) = agents_behind_a_link("bank-8.toml", &tag, &arms, 10, delay);
-    d.spawn("coordinator", &["coordinator"]);
-    d.wait_for_coordinator(Duration::from_secs(120), "all eight arms heard", |s| {
-        (s.arms.iter().filter(|a| a.alive && a.excluded.is_none()).count() == 8).then_some(())
-    });
-    let stop_topic = Topic::bank(TopicKind::Estop);
-    let mut latencies_ms = Vec::new();
-    for round in 0..3 {
-        let issued_s = vinebank_node::wall_now_s();
-        let m = Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged: true, reason: format!("round {round}"), issued_s });
-        d.transport().publish(&stop_topic, &encode(&m)).expect("publish the stop");
-        let mut sent = std::time::Instant::now();
-        for &arm in &arms {
-            let st = wait_until(Duration::from_secs(30), &format!("arm {arm} halted"), || {
-                // The same command again every second, as an operator would
-                // press again (a fresh publisher's first put was seen lost at
-                // start-up; the latch takes a repeat as the same stop). The
-                // figure still counts from the first press.
-                if sent.elapsed() > Duration::from_secs(1) {
-                    let _ = d.transport().publish(&stop_topic, &encode(&m));
-                    sent = std::time::Instant::now();
-                }
-                d.arm_status(arm).filter(|s| s.phase == ArmPhase::Halted && s.stop.is_some_and(|l| l.engaged && l.issued_s == issued_s))
-            });
-            let since = st.estop_since_s.expect("the agent says since when");
-            latencies_ms.push((since - issued_s) * 1e3);
-        }
-        estop(&d, true);
-        for &arm in &arms {
-            wait_until(Duration::from_secs(20), &format!("arm {arm} released"), || {
-                d.arm_status(arm).filter(|s| s.stop.is_some_and(|l| !l.engaged))
-            });
-        }
-    }
-    latencies_ms.sort_by(f64::total_cmp);
-    let p50 = latencies_ms[latencies_ms.len() / 2];
-    let max = latencies_ms[latencies_ms.len() - 1];
-    println!(
-        "stop published -> halted, 8 arms behind 10 % loss + 50 +- 20 ms, {} samples: p50 {p50:.0} ms, max {max:.0} ms",
-        latencies_ms.len()
-    );
-    // The figure is printed (the README has it); the test asserts that
-    // every arm halted, each after the stop was published.
-    assert!(latencies_ms[0] >= 0.0, "an arm halted before the stop was published: {latencies_ms:?}");
-    drop(d);
-    drop(relay);
-    drop(hosts);
 }

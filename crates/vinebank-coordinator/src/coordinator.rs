@@ -365,6 +365,11 @@ const MAX_ARM_EVENTS: usize = 256;
 /// the window is short).
 const STOP_INSIDE_WINDOW_M: f64 = 0.02;
 
+/// Why the status leaves out an arm of the bank that was never heard: no
+/// liveliness token and no heartbeat since the coordinator started (its
+/// agent not started, or still trying to reach the router over its link).
+pub const NEVER_HEARD: &str = "never heard: its agent (or its host's gateway) has not reached the router yet";
+
 /// The coordinator core.
 pub struct Coordinator {
     params: CoordinatorParams,
@@ -1303,6 +1308,9 @@ impl Coordinator {
                             "silent for {:.1} s (no state or heartbeat): a hung process or a cut link",
                             (now_s - t).max(0.0) + self.params.arm_silence_s
                         )),
+                        None if !s.alive && s.starts == 0 && !self.arm_events.iter().any(|e| e.arm == s.reach.arm) => {
+                            Some(NEVER_HEARD.to_owned())
+                        }
                         None => s.excluded.clone(),
                     },
                 })
@@ -1452,6 +1460,22 @@ mod tests {
             grasp_attempts: 1,
             bound_s: 0.0,
         })
+    }
+
+    #[test]
+    fn an_arm_never_heard_is_named_so_in_the_status_until_it_joins() {
+        let mut c = coordinator(&[(0, 0.0)]);
+        let mut params = c.params.clone();
+        params.arms.push(reach(1, 0.5));
+        c = Coordinator::new(params, Box::new(GreedySoonest));
+        c.arm_alive(0.0, ArmId(0), true);
+        let excluded =
+            |c: &Coordinator, arm: u16| c.status_report(1.0).arms.iter().find(|a| a.arm == ArmId(arm)).and_then(|a| a.excluded.clone());
+        assert_eq!(excluded(&c, 1).as_deref(), Some(NEVER_HEARD));
+        assert_eq!(excluded(&c, 0), None, "an arm whose token is there is heard");
+        c.arm_alive(2.0, ArmId(1), true);
+        c.arm_alive(3.0, ArmId(1), false);
+        assert_ne!(excluded(&c, 1).as_deref(), Some(NEVER_HEARD), "an arm that went away was heard once");
     }
 
     #[test]

@@ -23,7 +23,7 @@ mod waiting;
 mod properties;
 
 pub use coordinator::{
-    AppleHistory, AppleRecord, AppleState, ArmSlot, Coordinator, CoordinatorParams, CoordinatorStats, DETECTIONS_PER_TICK,
+    AppleHistory, AppleRecord, AppleState, ArmSlot, Coordinator, CoordinatorParams, CoordinatorStats, DETECTIONS_PER_TICK, NEVER_HEARD,
 };
 pub use policy::{
     AssignmentPolicy, Candidate, GreedySoonest, LookAhead, OptimalAssignment, POLICY_NAMES, PlanInput, StopInput, UnknownPolicy,

@@ -100,7 +100,7 @@ fn flatten_json(prefix: &str, value: &serde_json::Value, out: &mut Vec<(String, 
 
 /// The endpoints a configuration connects to (a plain list, or every list of
 /// a per-mode map), as strings.
-fn endpoints_of(config: &zenoh::Config) -> Vec<String> {
+pub(crate) fn endpoints_of(config: &zenoh::Config) -> Vec<String> {
     let value = config.get_json("connect/endpoints").ok().and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok());
     let mut out = Vec::new();
     let mut push = |v: &serde_json::Value| out.extend(v.as_array().into_iter().flatten().filter_map(|e| e.as_str().map(str::to_owned)));

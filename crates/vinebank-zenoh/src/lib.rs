@@ -5,14 +5,17 @@
 //! * [`config`]: the bank config's `[zenoh]` section, passed through to
 //!   Zenoh's own configuration.
 //! * [`router`]: a `vinebank` process as the bank's Zenoh router.
+//! * [`reach`]: opening a session that keeps trying to reach its router.
 //! * [`bench`]: state latency through the transport against raw Zenoh.
 
 pub mod bench;
 pub mod config;
+pub mod reach;
 pub mod router;
 pub mod transport;
 
 pub use config::{Role, connect_endpoints, free_port, loopback_config, loopback_section, zenoh_config};
+pub use reach::open_reaching;
 pub use router::Router;
 pub use transport::{SCHEMA_PREFIX, ZenohTransport, encoding_of};
 
@@ -32,4 +35,16 @@ pub enum ZenohError {
     /// The session did not open (nothing listening where it must connect, a port taken, ...).
     #[error("cannot open the Zenoh session: {0}")]
     Open(String),
+    /// No router answered while the caller was willing to wait.
+    #[error("cannot reach the router at {endpoints}: {reason} ({tries} tries in {waited_s:.1} s)")]
+    Unreachable {
+        /// Where it tried.
+        endpoints: String,
+        /// Why, as the operating system says (refused, timed out, no route).
+        reason: String,
+        /// How many opens failed.
+        tries: u32,
+        /// How long it tried, s.
+        waited_s: f64,
+    },
 }

@@ -36,10 +36,34 @@ pub fn load_deploy_bank(args: &DeployArgs, arm_config: Option<&Path>) -> Result<
     Ok(bank)
 }
 
-/// Opens the bank's Zenoh session as its `[zenoh]` section says.
-pub fn open_transport(bank: &BankConfig) -> Result<ZenohTransport> {
+/// How long a process keeps trying to reach its router when it opens its
+/// Zenoh session (a lost handshake on a radio link is not a reason to exit).
+#[derive(Clone, Copy)]
+pub enum Patience<'a> {
+    /// Until the process is told to stop: every process of the bank that
+    /// runs until SIGINT or SIGTERM (agent, gateway, coordinator, scene,
+    /// recorder, `up`'s watcher).
+    UntilStopped(&'a StopFlag),
+    /// A one-shot tool's bound (`status`, `estop`): then it fails, saying
+    /// where it tried and why nothing answered.
+    Within(Duration),
+}
+
+/// How long a one-shot tool (`status`, `estop`) keeps trying to reach the
+/// router: long enough for a few lost handshakes on a lossy link.
+pub const TOOL_PATIENCE: Duration = Duration::from_secs(15);
+
+/// Opens the bank's Zenoh session as its `[zenoh]` section says, trying
+/// again while the router cannot be reached, as `patience` allows; `who`
+/// (`agent 1234`, say) names the process in the one line said while it waits.
+pub fn open_transport(bank: &BankConfig, who: &str, patience: Patience<'_>) -> Result<ZenohTransport> {
     let config = zenoh_config(&bank.zenoh, Role::AsConfigured)?;
-    ZenohTransport::open(config, &bank.name).with_context(|| format!("bank {}", bank.name))
+    let mut keep_trying = |waited: Duration| match patience {
+        Patience::UntilStopped(stop) => !stop.is_set(),
+        Patience::Within(limit) => waited < limit,
+    };
+    vinebank_zenoh::open_reaching(&config, &bank.name, &mut keep_trying, &mut |line| say!("{who}: {line}"))
+        .with_context(|| format!("bank {}", bank.name))
 }
 
 /// The bank's iceoryx2 bus settings on this host.
@@ -55,12 +79,13 @@ pub fn open_local_bus(bank: &BankConfig) -> Result<vinebank_iceoryx2::IpcTranspo
 }
 
 /// Runs `$run` with the transport a bank process uses on this host:
-/// iceoryx2 or Zenoh, as `[transport] local` says.
+/// iceoryx2 or Zenoh, as `[transport] local` says (Zenoh: trying to reach
+/// the router until `$stop` is set; `$who` names the process).
 macro_rules! with_local_transport {
-    ($bank:expr, |$t:ident| $run:expr) => {
+    ($bank:expr, $who:expr, $stop:expr, |$t:ident| $run:expr) => {
         match $bank.transport.local {
             vinebank_config::LocalTransport::Zenoh => {
-                let $t = open_transport($bank)?;
+                let $t = open_transport($bank, $who, Patience::UntilStopped($stop))?;
                 $run
             }
             vinebank_config::LocalTransport::Iceoryx2 => {
@@ -123,9 +148,16 @@ pub fn calibrate(args: &crate::cli::CalibrateArgs, arm_config: Option<&Path>) ->
     let stop = stop_on_signals()?;
     let pid = std::process::id();
     say!("calibrate {pid}: arm {} on serial:{} (the sweeps take about a minute; the arm moves)", args.arm, serial.device);
-    let fit = with_local_transport!(&bank, |t| vinebank_node::run_calibration(t, &bank, args.arm, serial, &stop, &mut |p| {
-        say!("calibrate {pid}: {:.0} %", p * 100.0);
-    })?);
+    let fit = with_local_transport!(&bank, &format!("calibrate {pid}"), &stop, |t| vinebank_node::run_calibration(
+        t,
+        &bank,
+        args.arm,
+        serial,
+        &stop,
+        &mut |p| {
+            say!("calibrate {pid}: {:.0} %", p * 100.0);
+        }
+    )?);
     let pitch_note = format!("calibrated: {} pitch probes, rms {:.3} deg", fit.pitch_probes, fit.pitch_rms_deg);
     let speed_note = format!("calibrated: {} pressures, R^2 {:.5}", fit.speeds.len(), fit.speed_r2);
     let out = vinebank_config::set_values(
@@ -207,16 +239,22 @@ pub fn emulator(args: &crate::cli::EmulatorArgs, arm_config: Option<&Path>) -> R
         tracker: !args.no_tracker,
     };
     let pid = std::process::id();
-    let s = with_local_transport!(&bank, |t| vinebank_node::run_emulator(t, &bank, &opts, &stop, &mut |pty| {
-        say!(
-            "emulator {pid}: arm {} board on {} (pty {}), protocol version {}, watchdog {} ms",
-            args.arm,
-            args.pty.display(),
-            pty.display(),
-            args.protocol_version,
-            args.watchdog_ms
-        );
-    })?);
+    let s = with_local_transport!(&bank, &format!("emulator {pid}"), &stop, |t| vinebank_node::run_emulator(
+        t,
+        &bank,
+        &opts,
+        &stop,
+        &mut |pty| {
+            say!(
+                "emulator {pid}: arm {} board on {} (pty {}), protocol version {}, watchdog {} ms",
+                args.arm,
+                args.pty.display(),
+                pty.display(),
+                args.protocol_version,
+                args.watchdog_ms
+            );
+        }
+    )?);
     say!(
         "emulator {pid}: arm {} stopped: {} frames in, {} corrupt frames dropped, {} bytes dropped, {} corrupted, {} resets, {} tip samples",
         args.arm,
@@ -262,7 +300,15 @@ pub fn agent(args: &AgentArgs, arm_config: Option<&Path>) -> Result<()> {
             serial.rate_hz
         );
     }
-    let s = with_local_transport!(&bank, |t| vinebank_node::run_agent_driven(t, &bank, args.arm, &args.driver, args.seed, &stop, &info)?);
+    let s = with_local_transport!(&bank, &format!("agent {}", std::process::id()), &stop, |t| vinebank_node::run_agent_driven(
+        t,
+        &bank,
+        args.arm,
+        &args.driver,
+        args.seed,
+        &stop,
+        &info
+    )?);
     say!(
         "agent {}: arm {} stopped: {} picks; control period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us over {} periods ({} scheduling); {} overruns; {} malformed",
         std::process::id(),
@@ -307,7 +353,13 @@ pub fn coordinator(args: &crate::cli::CoordinatorArgs, arm_config: Option<&Path>
             }
         }
     };
-    let s = with_local_transport!(&bank, |t| vinebank_node::run_coordinator_with(t, &bank, &stop, &info, &mut on_finished)?);
+    let s = with_local_transport!(&bank, &format!("coordinator {pid}"), &stop, |t| vinebank_node::run_coordinator_with(
+        t,
+        &bank,
+        &stop,
+        &info,
+        &mut on_finished
+    )?);
     let st = &s.status;
     say!(
         "coordinator {}: stopped: apples {}; {} re-plans (p50 {:.0} us, max {:.0} us); {} malformed messages",
@@ -330,7 +382,9 @@ pub fn scene(args: &SceneArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_deploy_bank(&args.deploy, arm_config)?;
     let stop = stop_on_signals()?;
     say!("scene {}: bank {} row (seed {}) up ({})", std::process::id(), bank.name, args.seed, transport_name(&bank));
-    let r = with_local_transport!(&bank, |t| vinebank_node::run_scene(t, &bank, args.seed, &stop)?);
+    let r = with_local_transport!(&bank, &format!("scene {}", std::process::id()), &stop, |t| vinebank_node::run_scene(
+        t, &bank, args.seed, &stop
+    )?);
     say!(
         "scene {}: stopped at x {:.2} m: {} apples picked, {} double picks, {} external apples",
         std::process::id(),
@@ -364,7 +418,7 @@ pub fn gateway(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_deploy_bank(args, arm_config)?;
     let stop = stop_on_signals()?;
     let mut local = open_local_bus(&bank)?;
-    let mut remote = open_transport(&bank)?;
+    let mut remote = open_transport(&bank, &format!("gateway {}", std::process::id()), Patience::UntilStopped(&stop))?;
     // Zenoh's arrivals wake the gateway's wait on the bus: it never polls.
     let turn = match local.waker() {
         Some(w) => {
@@ -388,7 +442,7 @@ pub fn gateway(args: &DeployArgs, arm_config: Option<&Path>) -> Result<()> {
 /// `vinebank status`
 pub fn status(args: &StatusArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_deploy_bank(&args.deploy, arm_config)?;
-    let mut t = open_transport(&bank)?;
+    let mut t = open_transport(&bank, "status", Patience::Within(TOOL_PATIENCE))?;
     let (peer, who) = match args.arm {
         Some(a) => (Peer::Arm(ArmId(a)), format!("arm {a}")),
         None => (Peer::Coordinator, "the coordinator".to_owned()),
@@ -405,7 +459,7 @@ pub fn status(args: &StatusArgs, arm_config: Option<&Path>) -> Result<()> {
 /// `vinebank estop`
 pub fn estop(args: &EstopArgs, arm_config: Option<&Path>) -> Result<()> {
     let bank = load_deploy_bank(&args.deploy, arm_config)?;
-    let mut t = open_transport(&bank)?;
+    let mut t = open_transport(&bank, "estop", Patience::Within(TOOL_PATIENCE))?;
     let issued_s = vinebank_node::wall_now_s();
     let m = Message::EmergencyStop(EmergencyStop { engaged: !args.release, reason: args.reason.clone(), issued_s });
     // A put before the arms' subscriptions are known here would be lost.
@@ -603,7 +657,7 @@ fn watch(
     children: &std::sync::mpsc::Receiver<()>,
     sup: &Supervision<'_>,
 ) -> Result<()> {
-    let mut t = open_transport(bank)?;
+    let mut t = open_transport(bank, "up", Patience::UntilStopped(stop))?;
     let mut next_query = Instant::now();
     let mut last_print = Instant::now();
     while !stop.is_set() {

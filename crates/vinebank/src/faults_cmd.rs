@@ -530,7 +530,8 @@ impl Bank {
         b.spawn("router", &["router"], Some(&router_overlay))?;
         let addr = std::net::SocketAddr::from(([127, 0, 0, 1], port));
         b.wait_for(Duration::from_secs(10), "the router to listen", |_| std::net::TcpStream::connect(addr).ok())?;
-        b.status = Some(crate::deploy_cmd::open_transport(&b.bank)?);
+        b.status =
+            Some(crate::deploy_cmd::open_transport(&b.bank, "faults", crate::deploy_cmd::Patience::Within(Duration::from_secs(20)))?);
         if bank.transport.local == vinebank_config::LocalTransport::Iceoryx2 {
             b.spawn("gateway", &["gateway"], None)?;
             if b.leaf.is_some() {

@@ -2,7 +2,7 @@
 //! and records it for Rerun until SIGINT or SIGTERM.
 
 use crate::cli::RecordArgs;
-use crate::deploy_cmd::{open_transport, stop_on_signals};
+use crate::deploy_cmd::{Patience, open_transport, stop_on_signals};
 use crate::sim_cmd::{open_view_for, view_summary};
 use anyhow::{Result, bail, ensure};
 use std::path::Path;
@@ -16,7 +16,7 @@ pub fn record(args: &RecordArgs, arm_config: Option<&Path>) -> Result<()> {
         bail!("record needs somewhere to put the recording: --rrd FILE, --connect URL or --spawn");
     };
     let stop = stop_on_signals()?;
-    let mut transport = open_transport(&bank)?;
+    let mut transport = open_transport(&bank, &format!("record {}", std::process::id()), Patience::UntilStopped(&stop))?;
     say!("record {}: recording bank {} ({} arms); Ctrl-C stops", std::process::id(), bank.name, bank.arms.len());
     let opts = RecordOptions {
         frame_period_s: 1.0 / args.view.view_rate_hz,
