@@ -157,23 +157,37 @@ fn the_stop_halts_eight_arms_behind_a_lossy_slow_link() {
     });
     let stop_topic = Topic::bank(TopicKind::Estop);
     let mut latencies_ms = Vec::new();
+    let (mut asked, mut unanswered) = (0u32, 0u32);
     for round in 0..3 {
         let issued_s = vinebank_node::wall_now_s();
         let m = Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged: true, reason: format!("round {round}"), issued_s });
         d.transport().publish(&stop_topic, &encode(&m)).expect("publish the stop");
-        let mut sent = std::time::Instant::now();
+        let mut sent = Instant::now();
         for &arm in &arms {
-            let st = wait_until(Duration::from_secs(30), &format!("arm {arm} halted"), || {
-                // The same command again every second, as an operator would
-                // press again (a fresh publisher's first put was seen lost at
-                // start-up; the latch takes a repeat as the same stop). The
-                // figure still counts from the first press.
+            // The same command again every second, as an operator would
+            // press again (a fresh publisher's first put was seen lost at
+            // start-up; the latch takes a repeat as the same stop). The
+            // figure still counts from the first press. A failure says what
+            // the arm last answered and how many queries went unanswered.
+            let deadline = Instant::now() + Duration::from_secs(30);
+            let mut last = None;
+            let st = loop {
                 if sent.elapsed() > Duration::from_secs(1) {
                     let _ = d.transport().publish(&stop_topic, &encode(&m));
-                    sent = std::time::Instant::now();
+                    sent = Instant::now();
                 }
-                d.arm_status(arm).filter(|s| s.phase == ArmPhase::Halted && s.stop.is_some_and(|l| l.engaged && l.issued_s == issued_s))
-            });
+                asked += 1;
+                match d.arm_status(arm) {
+                    Some(s) if s.phase == ArmPhase::Halted && s.stop.is_some_and(|l| l.engaged && l.issued_s == issued_s) => break s,
+                    Some(s) => last = Some((s.phase, s.stop, s.faults)),
+                    None => unanswered += 1,
+                }
+                assert!(
+                    Instant::now() < deadline,
+                    "timed out waiting until arm {arm} halted (round {round}): {asked} status queries so far, {unanswered} unanswered; its last answer: {last:?}"
+                );
+                std::thread::sleep(Duration::from_millis(50));
+            };
             let since = st.estop_since_s.expect("the agent says since when");
             latencies_ms.push((since - issued_s) * 1e3);
         }
@@ -188,7 +202,7 @@ fn the_stop_halts_eight_arms_behind_a_lossy_slow_link() {
     let p50 = latencies_ms[latencies_ms.len() / 2];
     let max = latencies_ms[latencies_ms.len() - 1];
     println!(
-        "stop published -> halted, 8 arms behind 10 % loss + 50 +- 20 ms, {} samples: p50 {p50:.0} ms, max {max:.0} ms",
+        "stop published -> halted, 8 arms behind 10 % loss + 50 +- 20 ms, {} samples: p50 {p50:.0} ms, max {max:.0} ms; {unanswered} of {asked} status queries unanswered",
         latencies_ms.len()
     );
     // The figure is printed (the README has it); the test asserts that
