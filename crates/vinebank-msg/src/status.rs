@@ -275,6 +275,26 @@ mod null_tests {
         assert!(back.pose[0].is_nan() && back.pose[1] == 1.0);
     }
 
+    /// A status names the stop it holds by its sender time, and readers
+    /// compare that time with the stop they sent: it must read back to the
+    /// same bits (serde_json's default float parser may be one unit in the
+    /// last place off; the workspace turns on `float_roundtrip`).
+    #[test]
+    fn a_stop_time_reads_back_exactly() {
+        let mut r = sample();
+        let mut off = 0;
+        for i in 0..20_000u32 {
+            let issued_s = 1_797_639_582.0 + f64::from(i) * 0.000_123_457;
+            r.stop = Some(crate::StopLatch { engaged: true, issued_s });
+            r.estop_since_s = Some(issued_s + 0.07);
+            let back: ArmStatusReport = serde_json::from_slice(&crate::status_to_json(&r)).expect("reads back");
+            if back.stop.map(|l| l.issued_s) != Some(issued_s) || back.estop_since_s != r.estop_since_s {
+                off += 1;
+            }
+        }
+        assert_eq!(off, 0, "{off} of 20000 wall-clock times read back changed");
+    }
+
     fn sample() -> ArmStatusReport {
         serde_json::from_value(serde_json::json!({
             "arm": 1, "time_s": 0.0, "phase": "Idle", "pose": [0.3, 0.0, 0.0], "setpoint": [0.3, 0.0, 0.0],
