@@ -120,6 +120,15 @@ mod tests {
     use super::*;
     use crate::{free_port, loopback_config};
 
+    /// A client of a router on `router_port`, with a client's default
+    /// connect rule: one try, then fail the open.
+    fn client_of(router_port: u16) -> zenoh::Config {
+        let mut config = loopback_config(free_port().expect("port"), &[router_port]).expect("config");
+        config.insert_json5("mode", "\"client\"").expect("mode");
+        config.insert_json5("listen/endpoints", "[]").expect("no listener");
+        config
+    }
+
     #[test]
     fn the_back_off_doubles_from_half_a_second_to_four() {
         let d: Vec<u128> = (1..=6).map(|n| retry_delay(n).as_millis()).collect();
@@ -142,11 +151,8 @@ mod tests {
     /// and joins (a peer here, as in Zenoh's own tests, listening on loopback).
     #[test]
     fn a_session_opens_once_its_router_comes_up_and_the_wait_is_said_once() {
-        let (router_port, own_port) = (free_port().expect("port"), free_port().expect("port"));
-        let mut config = loopback_config(own_port, &[router_port]).expect("config");
-        // A client's default: one try, then fail the open.
-        config.insert_json5("mode", "\"client\"").expect("mode");
-        config.insert_json5("listen/endpoints", "[]").expect("no listener");
+        let router_port = free_port().expect("port");
+        let config = client_of(router_port);
         let router = std::thread::spawn(move || {
             std::thread::sleep(Duration::from_millis(1200));
             ZenohTransport::open(loopback_config(router_port, &[]).expect("config"), "reach").expect("the late router opens")
@@ -162,10 +168,8 @@ mod tests {
 
     #[test]
     fn a_caller_that_stops_waiting_gets_the_endpoint_and_the_reason() {
-        let (router_port, own_port) = (free_port().expect("port"), free_port().expect("port"));
-        let mut config = loopback_config(own_port, &[router_port]).expect("config");
-        config.insert_json5("mode", "\"client\"").expect("mode");
-        config.insert_json5("listen/endpoints", "[]").expect("no listener");
+        let router_port = free_port().expect("port");
+        let config = client_of(router_port);
         let mut said = Vec::new();
         let Err(err) = open_reaching(&config, "reach", &mut |waited| waited < Duration::from_millis(700), &mut |line| said.push(line))
         else {
