@@ -19,8 +19,21 @@ pub fn vinebank_bin() -> PathBuf {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
     BIN.get_or_init(|| {
         let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../Cargo.toml");
-        let run = escargot::CargoBuild::new()
-            .manifest_path(manifest)
+        let mut build = escargot::CargoBuild::new().manifest_path(manifest);
+        // Cargo gives a test process the tests package's own `CARGO_PKG_*`
+        // and `CARGO_MANIFEST_*` variables. A build script that declares
+        // them with `rerun-if-env-changed` (ring's does) then sees them
+        // change between a shell's `cargo` and this nested one, and every
+        // crate above it (rustls, the Zenoh links, Rerun's network crates)
+        // was rebuilt on each `cargo test`, then again by the next shell
+        // build: about 80 s a run. The nested build gets a shell's view.
+        for (key, _) in std::env::vars_os() {
+            let key = key.to_string_lossy();
+            if is_set_by_cargo_for_this_package(&key) {
+                build = build.env_remove(key.as_ref());
+            }
+        }
+        let run = build
             .package("vinebank")
             .bin("vinebank")
             .current_release()
@@ -29,6 +42,16 @@ pub fn vinebank_bin() -> PathBuf {
         run.path().to_path_buf()
     })
     .clone()
+}
+
+/// Whether `key` is one of the variables Cargo sets for the package whose
+/// test is running (not one the user set for every build, such as
+/// `CARGO_TARGET_DIR` or `CARGO_HOME`).
+fn is_set_by_cargo_for_this_package(key: &str) -> bool {
+    key.starts_with("CARGO_PKG_")
+        || key.starts_with("CARGO_MANIFEST_")
+        || key.starts_with("CARGO_BIN_")
+        || matches!(key, "CARGO_CRATE_NAME" | "CARGO_PRIMARY_PACKAGE" | "CARGO_TARGET_TMPDIR")
 }
 
 /// Runs `vinebank` with arguments.
