@@ -197,3 +197,36 @@ fn sim_takes_the_arm_file_from_arm_config() {
     assert_one_clear_error(&out, &path);
     assert!(stderr(&out).contains("pressure.burst_psi"), "{}", stderr(&out));
 }
+
+/// `vinebank bench replan` with a small load: quick in a debug build.
+const SMALL_REPLAN: [&str; 6] = ["--apples", "40", "--arms", "2", "--rounds", "20"];
+
+#[test]
+fn every_benchmark_is_a_bench_subcommand_and_the_old_names_still_run_with_a_note() {
+    let new = vinebank(&[&["bench", "replan", "--json"][..], &SMALL_REPLAN].concat());
+    assert!(new.status.success(), "{}", stderr(&new));
+    assert!(!stderr(&new).contains("note:"), "the new name says nothing: {}", stderr(&new));
+    let old = vinebank(&[&["bench-replan", "--json"][..], &SMALL_REPLAN].concat());
+    assert!(old.status.success(), "{}", stderr(&old));
+    assert!(stderr(&old).contains("`vinebank bench-replan` is now `vinebank bench replan`"), "{}", stderr(&old));
+    // The same figures but timing: the same apples, the same rounds.
+    let (new, old) = (json_stdout(&new), json_stdout(&old));
+    assert_eq!(new["apples"], 40, "{new}");
+    assert_eq!(new["apples_reachable"], old["apples_reachable"], "{new} / {old}");
+    assert_eq!(new["rows"][0]["replans"], old["rows"][0]["replans"], "{new} / {old}");
+    // Every benchmark is listed under `bench`; the old names are hidden from the top level.
+    let help = String::from_utf8_lossy(&vinebank(&["bench", "--help"]).stdout).into_owned();
+    for sub in ["sim", "net", "serial", "replan", "plan"] {
+        assert!(help.lines().any(|l| l.trim_start().starts_with(sub)), "`bench --help` lacks {sub}: {help}");
+    }
+    let top = String::from_utf8_lossy(&vinebank(&["--help"]).stdout).into_owned();
+    for old in ["bench-net", "plan-bench", "bench-replan"] {
+        assert!(!top.contains(old), "`--help` still lists {old}: {top}");
+    }
+}
+
+#[test]
+fn a_bare_bench_takes_the_simulation_benchmarks_arguments() {
+    assert_one_clear_error(&vinebank(&["bench", "--arms", "0", "--sim-s", "1", "--repeats", "1"]), "--arms 0");
+    assert_one_clear_error(&vinebank(&["bench", "sim", "--arms", "0", "--sim-s", "1", "--repeats", "1"]), "--arms 0");
+}

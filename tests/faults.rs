@@ -361,7 +361,7 @@ fn a_hung_agent_is_seen_silent_its_apple_waits_for_its_watchdog_and_nothing_is_p
 fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twice() {
     let _one = lock();
     // One trial of each fault after one fault-free harvest (the long runs
-    // are `vinebank faults --trials N` by hand: README). The network
+    // are `vinebank faults --trials N` by hand: docs/guide/fault-table.md). The network
     // scenarios need root: under CI they must run.
     // (The lossy link, a whole harvest, has a test of its own in tests/links.rs.)
     let network = can_make_hosts();
@@ -402,7 +402,7 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
 /// The Zenoh lease of the partition test's links: a cut-off agent must be
 /// seen gone within 1 s. Zenoh sends keep-alives at a quarter of the lease
 /// (150 ms here), so a healthy loopback or veth link never goes quiet that
-/// long; a lossy radio link would want a longer lease (see the README).
+/// long; a lossy radio link would want a longer lease (see docs/guide/network-faults.md).
 const PARTITION_LEASE_MS: u32 = 600;
 
 #[test]

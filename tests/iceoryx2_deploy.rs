@@ -106,8 +106,17 @@ fn a_sigkilled_agent_is_seen_gone_on_the_bus_within_100_ms_and_on_zenoh_after() 
     let mut events = Vec::new();
     local.poll_liveliness(&mut events).expect("poll");
     assert!(events.contains(&LivelinessEvent::Alive(Peer::Arm(ArmId(1)))), "{events:?}");
+    // A Zenoh watcher learns the tokens already declared from a liveliness
+    // query that answers asynchronously: only once it has seen arm 1 alive
+    // can it see arm 1 go (a watcher whose answer came after the death
+    // would never know arm 1; a fresh CI machine once showed exactly that).
     let mut remote_events = Vec::new();
-    d.transport().poll_liveliness(&mut remote_events).expect("poll");
+    let watching = Instant::now();
+    while !remote_events.contains(&LivelinessEvent::Alive(Peer::Arm(ArmId(1)))) {
+        assert!(watching.elapsed() < Duration::from_secs(10), "Zenoh never showed arm 1 alive: {remote_events:?}");
+        let _ = d.transport().wait(Duration::from_millis(20));
+        d.transport().poll_liveliness(&mut remote_events).expect("poll");
+    }
     // The clock starts once the process is dead and reaped: the kernel's
     // teardown of a big process (its shared memory, its threads) is not the
     // bus's detection time, and on a loaded 2-core CI machine it took tens

@@ -205,7 +205,7 @@ fn the_stop_halts_eight_arms_behind_a_lossy_slow_link() {
         "stop published -> halted, 8 arms behind 10 % loss + 50 +- 20 ms, {} samples: p50 {p50:.0} ms, max {max:.0} ms; {unanswered} of {asked} status queries unanswered",
         latencies_ms.len()
     );
-    // The figure is printed (the README has it); the test asserts that
+    // The figure is printed (docs/results/ has it); the test asserts that
     // every arm halted, each after the stop was published.
     assert!(latencies_ms[0] >= 0.0, "an arm halted before the stop was published: {latencies_ms:?}");
     drop(d);

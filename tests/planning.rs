@@ -51,20 +51,25 @@ fn the_physical_bound_is_never_beaten_and_the_phases_partition_each_pick() {
     let (w, r) = run(small_bank("greedy"), 13);
     let mut picks = 0;
     for slot in w.coordinator.arms() {
-        if slot.bounded_picks == 0 {
+        if slot.tally.bounded_picks == 0 {
             continue;
         }
-        picks += slot.bounded_picks;
+        picks += slot.tally.bounded_picks;
         // Every simulated pick took at least its bound (the plant's own speed laws at the best pressure).
-        assert!(slot.bound_ratio_min >= 1.0, "arm {}: a pick beat its physical bound ({:.3})", slot.reach.arm, slot.bound_ratio_min);
-        // The sum of the phase times is the whole cycle (timed picks are the picked ones).
-        assert_eq!(slot.timed_picks, slot.picks);
-        let phases: f64 = slot.phase_sum_s.iter().sum();
         assert!(
-            (phases - slot.pick_cycle_sum_s).abs() < 1e-6 * slot.pick_cycle_sum_s.max(1.0),
+            slot.tally.bound_ratio_min >= 1.0,
+            "arm {}: a pick beat its physical bound ({:.3})",
+            slot.reach.arm,
+            slot.tally.bound_ratio_min
+        );
+        // The sum of the phase times is the whole cycle (timed picks are the picked ones).
+        assert_eq!(slot.tally.timed_picks, slot.tally.picks);
+        let phases: f64 = slot.tally.phase_sum_s.iter().sum();
+        assert!(
+            (phases - slot.tally.pick_cycle_sum_s).abs() < 1e-6 * slot.tally.pick_cycle_sum_s.max(1.0),
             "arm {}: {phases} vs {}",
             slot.reach.arm,
-            slot.pick_cycle_sum_s
+            slot.tally.pick_cycle_sum_s
         );
     }
     assert!(picks > 10, "{r:?}");

@@ -154,7 +154,7 @@ fn calibration_of_an_emulated_arm_recovers_its_parameters_within_the_stated_tole
     let fit = vinebank_config::ArmConfig::load(&out).expect("the calibrated config loads");
     let (k, stiffness) = (fit.kinematics.model_k_deg_per_deg, fit.gravity.bending_stiffness_nm_per_rad_per_psi);
     let (per_psi, threshold) = (fit.length_drive.extension_speed_per_psi_mps, fit.length_drive.eversion_threshold_psi);
-    // The stated tolerances (README): k 1 %, stiffness 5 %, speed per psi 2 %, threshold 0.1 psi.
+    // The stated tolerances (docs/guide/real-arms.md): k 1 %, stiffness 5 %, speed per psi 2 %, threshold 0.1 psi.
     assert!((k / 0.12 - 1.0).abs() < 0.01, "k {k}\n{}", d.log("calibrate"));
     assert!((stiffness / 3.6 - 1.0).abs() < 0.05, "stiffness {stiffness}");
     assert!((per_psi / 0.045 - 1.0).abs() < 0.02, "per psi {per_psi}");

@@ -18,14 +18,14 @@ fn lock() -> std::sync::MutexGuard<'static, ()> {
     ONE_BANK_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// The apple states, in the recording's class-id order (README: "Entity paths").
+/// The apple states, in the recording's class-id order (docs/reference/entity-paths.md).
 const STATES: [&str; 7] = ["unassigned", "assigned", "picked", "missed", "failed", "unreachable", "expired"];
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../config").join(name)
 }
 
-/// Every documented entity path with the archetype it must hold (README).
+/// Every documented entity path with the archetype it must hold (docs/reference/entity-paths.md).
 fn check_documented_paths(r: &Recording, arms: &[u16]) {
     for (path, archetype) in [
         ("platform", "Transform3D"),
@@ -369,7 +369,7 @@ fn check_pick_phases(r: &Recording, timeline: &'static str, arms: &[u16]) -> usi
     let mut picks = 0;
     for a in arms {
         for (t, row) in r.scalar_rows(&format!("bank/arm/{a}/pick_s"), timeline) {
-            // aim, extend, grasp, detach, release, retract, cycle, bound (README: "Entity paths").
+            // aim, extend, grasp, detach, release, retract, cycle, bound (docs/reference/entity-paths.md).
             assert_eq!(row.len(), 8, "arm {a} at {t} ns: {row:?}");
             let sum: f64 = row[..6].iter().sum();
             assert!((sum - row[6]).abs() < 1e-6, "arm {a} pick at {t} ns: phases sum to {sum}, cycle {}", row[6]);
@@ -419,14 +419,14 @@ fn check_harvest_log(path: &Path, report: &serde_json::Value) {
     );
 }
 
-/// `plan-bench --rrd`: every run of every policy in one recording, each
+/// `bench plan --rrd`: every run of every policy in one recording, each
 /// under its own root with its summary, which agrees with what was drawn.
 #[test]
 fn plan_bench_records_the_runs_side_by_side_with_their_summaries() {
     let dir = tempfile::tempdir().unwrap();
     let rrd_path = dir.path().join("runs.rrd");
     let out = Command::new(vinebank_bin())
-        .args(["plan-bench", "--scenes", "2", "--rrd-scenes", "1", "--rrd-rate-hz", "5", "--config"])
+        .args(["bench", "plan", "--scenes", "2", "--rrd-scenes", "1", "--rrd-rate-hz", "5", "--config"])
         .arg(fixture("bank-3-small.toml"))
         .arg("--rrd")
         .arg(&rrd_path)

@@ -7,8 +7,7 @@ iceoryx2 shared memory (same host), and print each arm's frame rate.
 
 The bank must run with `[transport] local = "iceoryx2"`; --prefix must be the
 bank's `iceoryx2_prefix` (or the VINEBANK_ICEORYX2_PREFIX its processes got).
-The frame layout is `vinebank::ArmStateFrame` (README, "The full-rate state
-frame"). With --json the script prints one JSON summary line per arm
+The frame layout is `vinebank::ArmStateFrame` (docs/reference/state-frame.md). With --json the script prints one JSON summary line per arm
 (frames, rate_hz, first/last seq, repeats, out_of_order, last phase).
 """
 

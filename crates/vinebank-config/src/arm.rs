@@ -553,15 +553,22 @@ impl ArmConfig {
     }
 }
 
+/// The key a serde path names, as a user would write it: a quoted empty
+/// key (`"" = 1`) has an empty part, written `""` (found by the fuzzer);
+/// the root stays `.`.
+pub(crate) fn key_name(path: &str) -> String {
+    if path == "." {
+        return path.to_owned();
+    }
+    path.split('.').map(|k| if k.is_empty() { "\"\"" } else { k }).collect::<Vec<_>>().join(".")
+}
+
 /// Parses TOML into `T`, turning serde's errors into [`ConfigError::Parse`]
 /// with the dotted key path and line.
 pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, file: &Path) -> Result<T, ConfigError> {
     let de = toml::Deserializer::new(text);
     serde_path_to_error::deserialize(de).map_err(|e| {
-        // A quoted empty key (`"" = 1`) has an empty path: name it as written (found by the fuzzer).
-        let path = e.path().to_string();
-        let key =
-            if path == "." { path } else { path.split('.').map(|k| if k.is_empty() { "\"\"" } else { k }).collect::<Vec<_>>().join(".") };
+        let key = key_name(&e.path().to_string());
         let inner = e.into_inner();
         let line = inner.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
         // TOML's syntax messages span lines ("invalid table header\nexpected ..."): one line each.

@@ -1,7 +1,7 @@
 //! `config/bank-*.toml`: the bank, its arms on the platform, the row, the
 //! platform's motion and the coordinator's settings.
 
-use crate::arm::{ArmConfig, EMBEDDED_NAME, parse_toml};
+use crate::arm::{ArmConfig, EMBEDDED_NAME, key_name, parse_toml};
 use crate::error::ConfigError;
 use crate::validate::Checker;
 use serde::Deserialize;
@@ -333,7 +333,10 @@ impl BankConfig {
             let label = PathBuf::from(format!("{} (arm {}, arm_config with overrides)", file.display(), a.id));
             let config: ArmConfig = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| ConfigError::Parse {
                 file: label.clone(),
-                key: format!("arms[{i}].overrides.{}", e.path()),
+                key: match key_name(&e.path().to_string()).as_str() {
+                    "." => format!("arms[{i}].overrides"),
+                    key => format!("arms[{i}].overrides.{key}"),
+                },
                 line: None,
                 reason: e.into_inner().message().to_owned(),
             })?;

@@ -23,7 +23,8 @@ mod waiting;
 mod properties;
 
 pub use coordinator::{
-    AppleHistory, AppleRecord, AppleState, ArmSlot, Coordinator, CoordinatorParams, CoordinatorStats, DETECTIONS_PER_TICK, NEVER_HEARD,
+    AppleHistory, AppleRecord, AppleState, ArmLink, ArmSlot, ArmWork, Coordinator, CoordinatorParams, CoordinatorStats,
+    DETECTIONS_PER_TICK, NEVER_HEARD, PickTally,
 };
 pub use policy::{
     AssignmentPolicy, Candidate, GreedySoonest, LookAhead, OptimalAssignment, POLICY_NAMES, PlanInput, StopInput, UnknownPolicy,

@@ -5,9 +5,20 @@
 //! decoder breaks it (a panic inside the decoder breaks it too). The same
 //! targets run under libFuzzer (`crates/vinebank-fuzz-libfuzzer`, driven by
 //! `cargo fuzz`) for long coverage-guided campaigns, and in this crate's
-//! tests, which replay the corpus kept in `corpus/<target>/` and run a
-//! bounded, seeded mutation round over it so that CI exercises them too.
+//! tests, so that CI exercises them too. The tests replay three sets of
+//! inputs ([`corpus`] says where each lives) and run a bounded, seeded
+//! mutation round over all of them:
+//!
+//! - the seeds, made in code ([`seeds`]): valid inputs of each decoder;
+//! - the regressions, kept in git (`corpus/regressions/<target>/`):
+//!   minimised inputs that once broke a property, named after what they
+//!   broke;
+//! - the coverage corpus, when this machine has one: a cache outside git
+//!   (`$VINEBANK_FUZZ_CORPUS/<target>/`, else `corpus/coverage/<target>/`,
+//!   `.gitignore`d) that `crates/vinebank-fuzz-libfuzzer/campaign.sh`
+//!   rebuilds. Without it the seeds and regressions are the floor.
 
+pub mod corpus;
 pub mod mutate;
 pub mod properties;
 pub mod seeds;
@@ -38,7 +49,7 @@ impl Target {
     pub const ALL: [Self; 7] =
         [Self::Wire, Self::JsonDetections, Self::CoordinatorStatus, Self::ArmStatus, Self::TopicKey, Self::BankConfig, Self::ArmConfig];
 
-    /// The target's name: its corpus folder and its libFuzzer binary.
+    /// The target's name: its corpus folders and its libFuzzer binary.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
@@ -50,6 +61,12 @@ impl Target {
             Self::BankConfig => "bank_config",
             Self::ArmConfig => "arm_config",
         }
+    }
+
+    /// The target called `name` (its [`Target::name`]), if there is one.
+    #[must_use]
+    pub fn by_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|t| t.name() == name)
     }
 
     /// Runs the decoder on `data` and checks its property.
@@ -105,15 +122,18 @@ pub fn mutation_round_with(
         let other = if corpus.is_empty() { &empty } else { &corpus[m.below(corpus.len())] };
         let input = m.mutate(base, other);
         if let Err(why) = std::panic::catch_unwind(|| check(&input)) {
-            let text = why
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| why.downcast_ref::<&str>().map(|s| (*s).to_owned()))
-                .unwrap_or_else(|| "a panic".to_owned());
-            return Some((input, text));
+            return Some((input, panic_message(&*why)));
         }
     }
     None
+}
+
+/// The message a caught panic carried (`"a panic"` when it was no string).
+pub(crate) fn panic_message(why: &(dyn std::any::Any + Send)) -> String {
+    why.downcast_ref::<String>()
+        .cloned()
+        .or_else(|| why.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+        .unwrap_or_else(|| "a panic".to_owned())
 }
 
 #[cfg(test)]

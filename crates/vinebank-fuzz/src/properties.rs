@@ -97,7 +97,10 @@ pub fn topic_key(data: &[u8]) {
 /// Where config inputs say they come from (errors must name it).
 const CONFIG_FILE: &str = "fuzz/input.toml";
 
-/// Config errors name the file, and a key when they are about one.
+/// Config errors name the file, and a key when they are about one, every
+/// part of a dotted key named (a quoted empty key as `""`: an empty key or
+/// `vision.` does not name `""` or `vision.""`); `.` alone means "not at a
+/// key" (a syntax error).
 fn check_config_error(e: &vinebank_config::ConfigError) {
     use vinebank_config::ConfigError as E;
     let text = e.to_string();
@@ -105,6 +108,7 @@ fn check_config_error(e: &vinebank_config::ConfigError) {
         E::Parse { key, reason, .. } | E::Invalid { key, reason, .. } => {
             assert!(text.starts_with(CONFIG_FILE), "error without its file: {text}");
             assert!(!key.is_empty() && !reason.is_empty(), "error without key or reason: {text}");
+            assert!(key == "." || key.split('.').all(|part| !part.is_empty()), "error naming a key with an empty part: {text}");
         }
         // An `arm_config` the input names that does not exist.
         E::Read { .. } => assert!(text.contains("cannot read"), "{text}"),

@@ -1,75 +1,115 @@
-//! The fuzz targets in the tests: every seed, the kept corpus, and a
-//! bounded mutation round (CI's short run; `cargo fuzz` runs the long ones).
+//! The fuzz targets in the tests (CI's short run; `cargo fuzz` runs the long
+//! ones): every seed from code, every kept regression
+//! (`corpus/regressions/<target>/`), the coverage corpus when this machine
+//! has one ([`crate::corpus::coverage_dir`]; none is no failure), and a
+//! bounded mutation round over all three.
 
-use crate::{Target, fnv64, mutation_round, mutation_round_with};
-use std::path::PathBuf;
-
-/// `corpus/<target>/` in this crate.
-fn corpus_dir(target: Target) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("corpus").join(target.name())
-}
-
-/// Every file of a target's kept corpus.
-fn corpus(target: Target) -> Vec<Vec<u8>> {
-    let Ok(dir) = std::fs::read_dir(corpus_dir(target)) else { return Vec::new() };
-    let mut files: Vec<PathBuf> = dir.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_file()).collect();
-    files.sort();
-    files.iter().map(|p| std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).collect()
-}
+use crate::corpus::{coverage_dir, coverage_root, read_inputs, regressions_dir, regressions_root};
+use crate::{Target, mutation_round, mutation_round_with, panic_message};
+use std::path::{Path, PathBuf};
 
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// The files of `dir` ([`read_inputs`]: none when it does not exist).
+fn inputs(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    read_inputs(dir).unwrap_or_else(|e| panic!("cannot read the inputs: {e}"))
+}
+
+/// Checks `input` against `target`'s property; a finding fails the test,
+/// saying where the input came from (`from`) and what it is.
+fn replay(target: Target, from: &str, input: &[u8]) {
+    if let Err(why) = std::panic::catch_unwind(|| target.check(input)) {
+        panic!(
+            "{target}: {from} breaks the property: {}\ninput (hex): {}\ninput (text): {:?}",
+            panic_message(&*why),
+            hex(input),
+            String::from_utf8_lossy(input)
+        );
+    }
+}
+
+/// What the mutation round starts from: the seeds, then the regressions,
+/// then the coverage corpus (whichever of the last two exist).
+fn round_corpus(target: Target) -> Vec<Vec<u8>> {
+    let mut corpus = target.seeds();
+    corpus.extend(inputs(&regressions_dir(target)).into_iter().map(|(_, bytes)| bytes));
+    corpus.extend(inputs(&coverage_dir(target)).into_iter().map(|(_, bytes)| bytes));
+    corpus
+}
+
 #[test]
-fn every_seed_keeps_its_property_and_is_kept_in_the_corpus() {
-    // `VINEBANK_FUZZ_WRITE_SEEDS=1` writes missing seeds (after a message
-    // or config change), as expect-test's UPDATE_EXPECT does.
-    let write = std::env::var_os("VINEBANK_FUZZ_WRITE_SEEDS").is_some();
+fn every_target_has_seeds_and_each_keeps_its_property() {
     for target in Target::ALL {
         let seeds = target.seeds();
         assert!(!seeds.is_empty(), "{target} has no seeds");
-        for seed in seeds {
-            target.check(&seed);
-            let file = corpus_dir(target).join(format!("seed-{:016x}", fnv64(&seed)));
-            if write && !file.exists() {
-                std::fs::create_dir_all(corpus_dir(target)).expect("corpus folder");
-                std::fs::write(&file, &seed).expect("seed file");
-            }
-            assert!(
-                std::fs::read(&file).is_ok_and(|kept| kept == seed),
-                "{target}: seed {} is not in the corpus (run `VINEBANK_FUZZ_WRITE_SEEDS=1 cargo test -p vinebank-fuzz`)",
-                file.display()
-            );
+        for (i, seed) in seeds.iter().enumerate() {
+            replay(target, &format!("seed {i} (src/seeds.rs)"), seed);
         }
     }
 }
 
 #[test]
-fn the_kept_corpus_replays_without_a_finding() {
+fn every_kept_regression_replays_without_a_finding() {
+    // Every folder is a target's: a misspelt one would be skipped in silence.
+    let root = regressions_root();
+    for entry in std::fs::read_dir(&root).expect("corpus/regressions/ is kept in git") {
+        let path = entry.expect("an entry of corpus/regressions/").path();
+        if path.is_dir() {
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+            assert!(Target::by_name(name).is_some(), "{}: not a target's folder", path.display());
+        }
+    }
+    let mut replayed = 0;
     for target in Target::ALL {
-        let corpus = corpus(target);
-        assert!(corpus.len() >= target.seeds().len(), "{target}: corpus smaller than its seeds");
-        for input in &corpus {
-            if let Err(why) = std::panic::catch_unwind(|| target.check(input)) {
-                panic!("{target}: a kept input breaks the property ({why:?}): {}", hex(input));
-            }
+        for (path, input) in inputs(&regressions_dir(target)) {
+            assert!(!input.is_empty(), "{}: an empty regression", path.display());
+            replay(target, &format!("regression {}", path.display()), &input);
+            replayed += 1;
         }
+    }
+    assert!(replayed > 0, "no regressions in {}", root.display());
+}
+
+#[test]
+fn the_coverage_corpus_replays_without_a_finding_when_there_is_one() {
+    let mut replayed = 0;
+    for target in Target::ALL {
+        for (path, input) in inputs(&coverage_dir(target)) {
+            replay(target, &format!("coverage input {}", path.display()), &input);
+            replayed += 1;
+        }
+    }
+    if replayed == 0 {
+        // The seeds and regressions are the floor; a campaign builds the rest.
+        eprintln!(
+            "no coverage corpus in {} (crates/vinebank-fuzz-libfuzzer/campaign.sh builds one): seeds and regressions only",
+            coverage_root().display()
+        );
     }
 }
 
 #[test]
-fn a_bounded_mutation_round_over_the_corpus_finds_nothing() {
-    // CI's short run: a few thousand mutants per target in a debug build.
-    // More with VINEBANK_FUZZ_ITERATIONS, another round with VINEBANK_FUZZ_SEED.
+fn a_bounded_mutation_round_finds_nothing() {
+    // CI's short run: a few thousand mutants per target in a debug build,
+    // from the seeds, the regressions and the coverage corpus if there is
+    // one (so its mutants differ between machines: a finding prints its
+    // input). More with VINEBANK_FUZZ_ITERATIONS, another round with
+    // VINEBANK_FUZZ_SEED.
     let iterations = std::env::var("VINEBANK_FUZZ_ITERATIONS").ok().and_then(|v| v.parse().ok()).unwrap_or(3000);
     let seed = std::env::var("VINEBANK_FUZZ_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(2026);
     for target in Target::ALL {
-        if let Some((input, why)) = mutation_round(target, &corpus(target), iterations, seed) {
+        let corpus = round_corpus(target);
+        let seeds = target.seeds();
+        assert!(corpus.len() >= seeds.len() && corpus.starts_with(&seeds), "{target}: the round does not start from every seed");
+        if let Some((input, why)) = mutation_round(target, &corpus, iterations, seed) {
             panic!(
-                "{target}: mutant breaks the property: {why}\ninput (hex): {}\ninput (text): {:?}",
+                "{target}: mutant breaks the property: {why}\ninput (hex): {}\ninput (text): {:?}\n\
+                 (once fixed, keep it minimised in {})",
                 hex(&input),
-                String::from_utf8_lossy(&input)
+                String::from_utf8_lossy(&input),
+                regressions_dir(target).display()
             );
         }
     }

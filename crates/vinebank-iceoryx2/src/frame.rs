@@ -28,7 +28,7 @@ pub const FRAME_MAX_READERS: usize = 16;
 pub const FRAME_MAX_NODES: usize = 24;
 
 /// One arm's state in one control period, as it lies in shared memory.
-/// A public interface (README, "The full-rate state frame"): 128 bytes,
+/// A public interface (docs/reference/state-frame.md): 128 bytes,
 /// align 8, little-endian on every host vinebank runs on.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]

@@ -7,7 +7,7 @@
 //! * [`frame`]: the full-rate [`ArmStateFrame`] stream, a fixed `#[repr(C)]`
 //!   frame that travels without serialisation, one service per arm.
 //! * [`envelope`]: the header of every bus sample.
-//! * [`bench`]: frame latency against raw iceoryx2 (`vinebank bench-net`).
+//! * [`bench`]: frame latency against raw iceoryx2 (`vinebank bench net`).
 //!
 //! Every bank's services live under `vinebank/<bank>/`; a host's processes
 //! meet under one iceoryx2 `global.prefix` ([`BusSettings::prefix`]), so two

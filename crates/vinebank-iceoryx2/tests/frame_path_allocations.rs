@@ -2,7 +2,7 @@
 //! the agent's sink (convert, loan, write, send, notify) and a reader's
 //! receive allocate exactly what raw iceoryx2 `loan_uninit` + `send` of the
 //! same frame allocate, measured in the same run. (iceoryx2 0.10 itself
-//! allocates and frees one small block per loan; see the README.)
+//! allocates and frees one small block per loan; see docs/results/deployment.md.)
 //! A test binary of its own, since the counting allocator is global.
 
 use iceoryx2::prelude::*;

@@ -1,4 +1,4 @@
-//! The paper's specification (SPEC.md section 1) beside what the simulated
+//! The paper's specification (docs/reference/arm-figures.md) beside what the simulated
 //! arm measures. Every `simulated` figure comes from running the plant, but
 //! not every one is a finding: some are a calibrated input read back (the
 //! plant was fitted to give exactly that figure), and only the others

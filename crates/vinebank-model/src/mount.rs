@@ -1,6 +1,6 @@
 //! Where an arm sits on the platform.
 //!
-//! Platform frame (SPEC.md section 3): +x the driving direction, +y towards
+//! Platform frame (docs/reference/frames-and-units.md): +x the driving direction, +y towards
 //! the canopy, +z up, origin on the ground under the platform's centre.
 //! Gravity is -z of the platform frame whatever the arm's mounting.
 

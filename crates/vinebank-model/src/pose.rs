@@ -1,6 +1,6 @@
 //! Arm-frame spherical coordinates.
 //!
-//! Arm frame (SPEC.md section 3): origin at the steering collar, +x along the
+//! Arm frame (docs/reference/frames-and-units.md): origin at the steering collar, +x along the
 //! unsteered arm, +z up when mounted level. Pitch alpha is the angle from +x,
 //! rotation theta is measured in the y-z plane from +y towards +z.
 //! Tip: `P = R * (cos a, sin a * cos t, sin a * sin t)`.

@@ -2,7 +2,7 @@
 //!
 //! Unlike every other message it is not encoded by [`crate::codec`]: the
 //! iceoryx2 transport copies its fields into a fixed `#[repr(C)]` frame
-//! (`vinebank::ArmStateFrame`, 128 bytes, layout in the README) that
+//! (`vinebank::ArmStateFrame`, 128 bytes, layout in docs/reference/state-frame.md) that
 //! readers map without decoding. It goes out every control period, beside
 //! the 50 Hz [`crate::ArmStatus`], and never leaves the host.
 

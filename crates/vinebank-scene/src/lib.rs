@@ -1,4 +1,4 @@
-//! The world the bank works in (SPEC.md section 4), sans-IO.
+//! The world the bank works in (docs/reference/arm-figures.md), sans-IO.
 //!
 //! * [`orchard`]: a seeded fruiting-wall row: trees, apples with size and mass.
 //! * [`platform`]: the platform driving along the row, continuously or stop-and-go.

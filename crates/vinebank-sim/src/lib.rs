@@ -15,8 +15,8 @@ mod sim_driver;
 mod world;
 
 pub use board_emulator::{BoardEmulator, EmulatorCounts, EmulatorFaults};
-pub use observer::{NoObserver, Observer};
+pub use observer::NoObserver;
 pub use report::{ArmReport, Report};
 pub use scene::{Scene, SceneReport};
 pub use sim_driver::{SimArmDriver, deliver_to_arm};
-pub use world::{GraspRecord, SimArm, SimOptions, World};
+pub use world::{GraspRecord, Observer, SimArm, SimOptions, World};

@@ -1,18 +1,6 @@
-//! The observer hook.
+//! Ready-made observers: one that sees nothing, and any closure over the world.
 
-use crate::world::World;
-
-/// Sees the world after every step; must not change it.
-pub trait Observer {
-    /// Called after each control step with read access to everything.
-    fn on_step(&mut self, world: &World);
-
-    /// Runs the coordinator's tick; an observer at the edge may time it
-    /// (the world itself reads no clock). Must call `tick` exactly once.
-    fn around_coordinator_tick(&mut self, tick: &mut dyn FnMut()) {
-        tick();
-    }
-}
+use crate::world::{Observer, World};
 
 /// Observes nothing.
 #[derive(Debug, Default, Clone, Copy)]

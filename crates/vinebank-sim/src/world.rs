@@ -1,6 +1,5 @@
-//! The simulated world and its step.
+//! The simulated world, its step, and the hook that observes each step.
 
-use crate::observer::Observer;
 use crate::report::{ArmReport, Report};
 use crate::scene::Scene;
 use crate::sim_driver::{SimArmDriver, deliver_to_arm};
@@ -17,6 +16,18 @@ use vinebank_plant::FruitState;
 use vinebank_pump::{AgentPump, CoordinatorPump, Incoming, ScenePump, publish_all};
 use vinebank_scene::{Orchard, Platform};
 use vinebank_transport::{InProcBus, InProcEndpoint, Transport};
+
+/// Sees the world after every step; must not change it.
+pub trait Observer {
+    /// Called after each control step with read access to everything.
+    fn on_step(&mut self, world: &World);
+
+    /// Runs the coordinator's tick; an observer at the edge may time it
+    /// (the world itself reads no clock). Must call `tick` exactly once.
+    fn around_coordinator_tick(&mut self, tick: &mut dyn FnMut()) {
+        tick();
+    }
+}
 
 /// Run options on top of the bank config.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -365,13 +376,13 @@ impl World {
             .arms()
             .map(|s| ArmReport {
                 arm: s.reach.arm.0,
-                picks: s.picks,
-                utilisation: s.busy_s / duration,
-                mean_cycle_s: if s.picks > 0 { s.pick_cycle_sum_s / f64::from(s.picks) } else { 0.0 },
+                picks: s.tally.picks,
+                utilisation: s.tally.busy_s / duration,
+                mean_cycle_s: if s.tally.picks > 0 { s.tally.pick_cycle_sum_s / f64::from(s.tally.picks) } else { 0.0 },
             })
             .collect();
         let total_picks: u32 = per_arm.iter().map(|a| a.picks).sum();
-        let cycle_sum: f64 = self.coordinator.arms().map(|s| s.pick_cycle_sum_s).sum();
+        let cycle_sum: f64 = self.coordinator.arms().map(|s| s.tally.pick_cycle_sum_s).sum();
         let is_picked = |id: AppleId| self.coordinator.apple(id).is_some_and(|a| matches!(a.state, AppleState::Picked { .. }));
         let outside = self.grasps.iter().filter(|g| !g.inside_workspace && is_picked(g.apple)).count();
         // Pickable: reachable and graspable as it really is, and detected at least once.
@@ -394,7 +405,7 @@ impl World {
             .collect();
         let upper_bound = upper_bound_apples(&bound_arms, &bound_apples, &self.path_time);
         let picked_pickable = pickable.iter().filter(|a| is_picked(a.id)).count();
-        let attempts: u32 = self.coordinator.arms().map(|s| s.grasp_attempts).sum();
+        let attempts: u32 = self.coordinator.arms().map(|s| s.tally.grasp_attempts).sum();
         Report {
             seed: self.seed,
             bank: self.bank.name.clone(),

@@ -1,5 +1,5 @@
 //! Latency figures of a benchmark path: the one summary every transport's
-//! benchmark reports (medians beside the tail, as the README quotes them).
+//! benchmark reports (medians beside the tail, as docs/results/ quotes them).
 
 /// Latency figures of one path, us.
 #[derive(Debug, Clone, Copy, PartialEq)]

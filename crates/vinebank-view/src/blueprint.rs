@@ -2,7 +2,7 @@
 //! in a grid beside it, apple counts and re-plans under them, the events
 //! under the 3D view.
 
-use crate::recorder::ViewError;
+use crate::error::ViewError;
 use rerun::RecordingStream;
 use rerun::blueprint::{
     Blueprint, BlueprintActivation, ContainerLike, Grid, Horizontal, Spatial3DView, StateTimelineView, Tabs, TextLogView, TimeSeriesView,

@@ -12,18 +12,25 @@
 
 pub mod blueprint;
 pub mod book;
+mod clock;
+mod error;
 pub mod geometry;
 pub mod paths;
 pub mod record;
 pub mod recorder;
 pub mod runs;
+mod scenery;
+mod series;
 pub mod sim_feed;
+mod style;
 pub mod traffic_feed;
 
 pub use blueprint::RunTab;
 pub use book::{AppleLook, AppleMark, EventLevel, OUTCOME_PREFIX, PickTiming, StoryLine, ViewBook, ViewEvent};
+pub use clock::ViewClock;
+pub use error::ViewError;
 pub use record::{FlushNote, RecordError, RecordOptions, RecordSummary, run_recorder};
-pub use recorder::{BankView, RERUN_VERSION, ViewClock, ViewError, ViewSink, ViewStats};
+pub use recorder::{BankView, RERUN_VERSION, ViewSink, ViewStats};
 pub use runs::RunsRecording;
 pub use sim_feed::SimRecorder;
 pub use traffic_feed::TrafficFeed;

@@ -1,5 +1,5 @@
 //! The recording's entity paths: a public interface (people query them),
-//! so a change here is a breaking change. The README lists them.
+//! so a change here is a breaking change. docs/reference/entity-paths.md lists them.
 
 use vinebank_msg::ArmId;
 

@@ -1,9 +1,17 @@
 //! The bank drawn into a Rerun recording: the scenery once, then frames.
 
 use crate::book::{AppleLook, EventLevel, PickTiming, StoryLine, ViewBook};
+pub use crate::clock::ViewClock;
+pub use crate::error::ViewError;
+use crate::error::log_err;
 use crate::geometry::{self, P3};
 use crate::paths;
-use rerun::{RecordingStream, RecordingStreamBuilder, TimeColumn};
+use crate::scenery;
+pub use crate::series::GAP_FRAMES;
+use crate::series::SeriesBuffer;
+pub use crate::style::arm_colour;
+use crate::style::rgba;
+use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use vinebank_config::BankConfig;
@@ -21,45 +29,6 @@ pub enum ViewSink {
     Connect(String),
 }
 
-/// Which time line the frames are on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ViewClock {
-    /// `sim_time`, simulated seconds (a simulation).
-    Sim,
-    /// `time`, Unix seconds (a live deployment).
-    Wall,
-}
-
-/// What can go wrong while recording.
-#[derive(Debug, thiserror::Error)]
-pub enum ViewError {
-    /// The recording could not be opened (file, viewer, address).
-    #[error("cannot open the recording ({sink}): {reason}")]
-    Open {
-        /// Where it was to go.
-        sink: String,
-        /// Rerun's error.
-        reason: String,
-    },
-    /// A viewer to spawn was not found.
-    #[error(
-        "no Rerun viewer to start ({reason}); install one with `pip install rerun-sdk=={version}` (it puts `rerun` on the PATH), or write a file with --rrd"
-    )]
-    NoViewer {
-        /// Rerun's error.
-        reason: String,
-        /// The SDK version the viewer must match.
-        version: &'static str,
-    },
-    /// Logging failed (serialisation, a closed sink).
-    #[error("cannot log to the recording: {0}")]
-    Log(String),
-}
-
-fn log_err(e: impl std::fmt::Display) -> ViewError {
-    ViewError::Log(e.to_string())
-}
-
 /// The rerun crate version this build logs with (the viewer must match it).
 pub const RERUN_VERSION: &str = "0.36.3";
 
@@ -74,128 +43,6 @@ pub const LIVE_FLUSH_TIMEOUT: std::time::Duration = std::time::Duration::from_se
 /// tracker's noise, so a resting arm is not redrawn every frame; well under
 /// the body's drawn radius).
 const BODY_REDRAW_M: f64 = 0.002;
-
-/// Per-arm colours (the body and its `actual` series).
-const ARM_COLOURS: [[u8; 4]; 8] = [
-    [31, 119, 180, 255],
-    [214, 39, 40, 255],
-    [44, 160, 44, 255],
-    [148, 103, 189, 255],
-    [255, 127, 14, 255],
-    [23, 190, 207, 255],
-    [227, 119, 194, 255],
-    [188, 189, 34, 255],
-];
-
-/// An arm's display colour.
-#[must_use]
-pub fn arm_colour(id: ArmId) -> [u8; 4] {
-    ARM_COLOURS[usize::from(id.0) % ARM_COLOURS.len()]
-}
-
-fn rgba(c: [u8; 4]) -> rerun::Color {
-    rerun::Color::from_unmultiplied_rgba(c[0], c[1], c[2], c[3])
-}
-
-/// One series waiting to be sent: samples, and a held repeat of the last value.
-#[derive(Debug, Default)]
-struct Pending {
-    times: Vec<f64>,
-    values: Vec<f64>,
-    last_value: Option<f64>,
-    held: Option<(f64, f64)>,
-    /// When the last sample came (held or stored).
-    last_t: Option<f64>,
-}
-
-/// Display frames without a sample after which a line series is broken
-/// (a NaN between its ends) instead of drawn across the stretch.
-pub const GAP_FRAMES: f64 = 3.0;
-
-/// Time series waiting to be sent as columns, by path. A run of equal
-/// values is stored as its first and last sample (the plot is the same
-/// line); a line with no sample for more than [`GAP_FRAMES`] display frames
-/// is broken by a NaN, which the viewer draws as a gap.
-#[derive(Debug)]
-struct SeriesBuffer {
-    series: BTreeMap<String, Pending>,
-    /// Longest stretch a line is drawn across, s.
-    gap_s: f64,
-}
-
-impl Default for SeriesBuffer {
-    fn default() -> Self {
-        Self { series: BTreeMap::new(), gap_s: GAP_FRAMES / 30.0 }
-    }
-}
-
-impl SeriesBuffer {
-    /// The pending series at `path` for a finite sample (None for a non-finite one).
-    fn pending(&mut self, path: &str, t: f64, v: f64) -> Option<&mut Pending> {
-        if !(t.is_finite() && v.is_finite()) {
-            return None;
-        }
-        if !self.series.contains_key(path) {
-            self.series.insert(path.to_owned(), Pending::default());
-        }
-        self.series.get_mut(path)
-    }
-
-    fn push(&mut self, path: &str, t: f64, v: f64) {
-        let gap_s = self.gap_s;
-        let Some(p) = self.pending(path, t, v) else { return };
-        if let Some(last_t) = p.last_t
-            && t - last_t > gap_s
-        {
-            // Nothing was sampled in between: a gap, not a line across it.
-            Self::append(p, 0.5 * (last_t + t), f64::NAN);
-            p.last_value = None;
-        }
-        p.last_t = Some(t);
-        if p.last_value == Some(v) {
-            p.held = Some((t, v));
-            return;
-        }
-        Self::append(p, t, v);
-    }
-
-    /// A sample that is an event of its own (a scatter point): never merged into a run.
-    fn push_event(&mut self, path: &str, t: f64, v: f64) {
-        let Some(p) = self.pending(path, t, v) else { return };
-        Self::append(p, t, v);
-        p.last_value = None;
-    }
-
-    fn append(p: &mut Pending, t: f64, v: f64) {
-        if let Some((ht, hv)) = p.held.take() {
-            p.times.push(ht);
-            p.values.push(hv);
-        }
-        p.times.push(t);
-        p.values.push(v);
-        p.last_value = Some(v);
-    }
-
-    fn send(&mut self, rec: &RecordingStream, clock: ViewClock) -> Result<(), ViewError> {
-        for (path, p) in &mut self.series {
-            // The plot reaches to now: a held value goes out with the batch.
-            if let Some((ht, hv)) = p.held.take() {
-                p.times.push(ht);
-                p.values.push(hv);
-            }
-            if p.times.is_empty() {
-                continue;
-            }
-            let index = match clock {
-                ViewClock::Sim => TimeColumn::new_duration_secs(paths::SIM_TIME, p.times.drain(..)),
-                ViewClock::Wall => TimeColumn::new_timestamp_secs_since_epoch(paths::WALL_TIME, p.times.drain(..)),
-            };
-            let columns = rerun::Scalars::new(p.values.drain(..)).columns_of_unit_batches().map_err(log_err)?;
-            rec.send_columns(path.as_str(), [index], columns).map_err(log_err)?;
-        }
-        Ok(())
-    }
-}
 
 /// Counters of what was recorded.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -295,7 +142,7 @@ impl BankView {
             p => format!("{p}/"),
         };
         let reaches = bank.arms.iter().map(ArmReach::for_bank_arm).collect();
-        let mut v = Self {
+        let v = Self {
             rec,
             clock,
             reaches,
@@ -316,7 +163,7 @@ impl BankView {
             stories: BTreeMap::new(),
             stats: ViewStats::default(),
         };
-        v.scenery(bank)?;
+        scenery::draw(&v.rec, bank, &v.reaches, |p| v.at(p))?;
         Ok(v)
     }
 
@@ -330,124 +177,6 @@ impl BankView {
     #[must_use]
     pub fn stats(&self) -> ViewStats {
         self.stats
-    }
-
-    fn scenery(&mut self, bank: &BankConfig) -> Result<(), ViewError> {
-        let rec = &self.rec;
-        rec.log_static("/", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(log_err)?;
-        rec.log_static(self.at(paths::APPLES), &rerun::AnnotationContext::new(apple_classes())).map_err(log_err)?;
-        let (centre, half) = geometry::canopy_wall(&bank.orchard);
-        rec.log_static(
-            self.at(paths::CANOPY),
-            &rerun::Boxes3D::from_centers_and_half_sizes([centre], [half])
-                .with_colors([rgba([60, 140, 60, 60])])
-                .with_fill_mode(rerun::FillMode::Solid)
-                .with_labels(["fruiting wall"])
-                .with_show_labels(false),
-        )
-        .map_err(log_err)?;
-        rec.log_static(
-            self.at(paths::TRUNKS),
-            &rerun::LineStrips3D::new(geometry::trunks(&bank.orchard)).with_radii([0.05]).with_colors([rgba([110, 75, 40, 255])]),
-        )
-        .map_err(log_err)?;
-        let (line, stops) = geometry::path(&bank.platform);
-        rec.log_static(self.at(paths::PATH), &rerun::LineStrips3D::new([line]).with_radii([0.01]).with_colors([rgba([90, 90, 90, 255])]))
-            .map_err(log_err)?;
-        if !stops.is_empty() {
-            rec.log_static(self.at(paths::PATH), &rerun::Points3D::new(stops).with_radii([0.03]).with_colors([rgba([90, 90, 90, 255])]))
-                .map_err(log_err)?;
-        }
-        let (deck_c, deck_h) = geometry::deck(&self.reaches);
-        rec.log_static(
-            self.at(paths::PLATFORM),
-            &rerun::Boxes3D::from_centers_and_half_sizes([deck_c], [deck_h])
-                .with_colors([rgba([120, 120, 130, 255])])
-                .with_fill_mode(rerun::FillMode::Solid),
-        )
-        .map_err(log_err)?;
-        rec.log_static(
-            self.at(paths::PLATFORM),
-            &rerun::LineStrips3D::new(geometry::masts(&self.reaches)).with_radii([0.03]).with_colors([rgba([150, 150, 160, 255])]),
-        )
-        .map_err(log_err)?;
-        for reach in &self.reaches {
-            let id = reach.arm;
-            let colour = arm_colour(id);
-            let (origin, axes) = geometry::base_axes(reach);
-            rec.log_static(
-                self.at(&paths::arm_part(id, "base")),
-                &rerun::Arrows3D::from_vectors(axes).with_origins([origin; 3]).with_colors([
-                    rgba([230, 50, 50, 255]),
-                    rgba([50, 200, 50, 255]),
-                    rgba([60, 90, 240, 255]),
-                ]),
-            )
-            .map_err(log_err)?;
-            rec.log_static(
-                self.at(&paths::arm_part(id, "body")),
-                &rerun::LineStrips3D::update_fields()
-                    .with_radii([0.025, 0.003])
-                    .with_colors([rgba(colour), rgba([160, 160, 160, 180])])
-                    .with_labels([format!("arm {}", id.0), format!("arm {} collar direction", id.0)])
-                    .with_show_labels(false),
-            )
-            .map_err(log_err)?;
-            let [r, g, b, _] = colour;
-            rec.log_static(
-                self.at(&paths::arm_part(id, "cone")),
-                &rerun::LineStrips3D::new(geometry::cone_wireframe(reach)).with_radii([0.002]).with_colors([rgba([r, g, b, 110])]),
-            )
-            .map_err(log_err)?;
-            rec.log_static(
-                self.at(&paths::arm_part(id, "cone/gravity_band")),
-                &rerun::LineStrips3D::new(geometry::gravity_band_arcs(reach)).with_radii([0.008]).with_colors([rgba([230, 30, 30, 220])]),
-            )
-            .map_err(log_err)?;
-            for (part, what) in paths::ARM_SERIES {
-                let light = [colour[0] / 2 + 128, colour[1] / 2 + 128, colour[2] / 2 + 128, 255];
-                let c = match part {
-                    "rotation_deg/setpoint" => [210, 210, 210, 255],
-                    p if p.ends_with("setpoint") => [140, 140, 140, 255],
-                    "rotation_deg/actual" => light,
-                    "motor_deg/m1" => [230, 60, 60, 255],
-                    "motor_deg/m2" => [60, 200, 60, 255],
-                    "motor_deg/m3" => [70, 110, 250, 255],
-                    _ => colour,
-                };
-                let line = rerun::SeriesLines::new().with_names([format!("arm {} {what}", id.0)]).with_colors([rgba(c)]).with_widths([1.5]);
-                // A set point jumps: drawn as steps, never averaged into a slope.
-                let line = if part.ends_with("setpoint") { stepped(line) } else { line };
-                rec.log_static(self.at(&paths::arm_part(id, part)), &line).map_err(log_err)?;
-            }
-            rec.log_static(
-                self.at(&paths::arm_part(id, paths::PICK_S)),
-                &rerun::SeriesPoints::new()
-                    .with_names(paths::PICK_SERIES.iter().map(|n| format!("arm {} {n} s", id.0)))
-                    .with_colors(PICK_SERIES_COLOURS.map(rgba))
-                    .with_marker_sizes([2.5; 8]),
-            )
-            .map_err(log_err)?;
-            rec.log_static(
-                self.at(&paths::arm_part(id, "utilisation_pct")),
-                &rerun::SeriesLines::new()
-                    .with_names([format!("arm {} utilisation %", id.0)])
-                    .with_colors([rgba(colour)])
-                    .with_widths([1.5]),
-            )
-            .map_err(log_err)?;
-        }
-        for look in AppleLook::ALL {
-            rec.log_static(
-                self.at(&paths::apples_in_state(look.name())),
-                &stepped(rerun::SeriesLines::new().with_names([look.name()]).with_colors([rgba(look.rgba())]).with_widths([2.0])),
-            )
-            .map_err(log_err)?;
-        }
-        rec.log_static(self.at(paths::APPLE_STORIES), &rerun::AnnotationContext::new(apple_classes())).map_err(log_err)?;
-        rec.log_static(self.at(paths::REPLAN_US), &rerun::SeriesPoints::new().with_names(["re-plan latency, us"]).with_marker_sizes([2.0]))
-            .map_err(log_err)?;
-        Ok(())
     }
 
     /// A time stamp for people: simulated seconds, or UTC time of day.
@@ -710,24 +439,6 @@ fn check_viewer_listens(url: &str) -> Result<(), ViewError> {
     }
 }
 
-/// A line series drawn as steps and never averaged (a value that jumps:
-/// set points, counts), so a jump is not drawn as a slope when zoomed out.
-fn stepped(line: rerun::SeriesLines) -> rerun::SeriesLines {
-    line.with_interpolation_mode(rerun::components::InterpolationMode::StepAfter)
-        .with_aggregation_policy(rerun::components::AggregationPolicy::Off)
-}
-
-/// The apple looks as annotation classes (id, name, colour).
-fn apple_classes() -> Vec<(u16, &'static str, rerun::Rgba32)> {
-    AppleLook::ALL
-        .iter()
-        .map(|l| {
-            let [r, g, b, a] = l.rgba();
-            (l.class_id(), l.name(), rerun::Rgba32::from_unmultiplied_rgba(r, g, b, a))
-        })
-        .collect()
-}
-
 fn text_level(level: EventLevel) -> &'static str {
     match level {
         EventLevel::Debug => rerun::TextLogLevel::DEBUG,
@@ -736,18 +447,6 @@ fn text_level(level: EventLevel) -> &'static str {
         EventLevel::Error => rerun::TextLogLevel::ERROR,
     }
 }
-
-/// Colours of the per-pick series, in [`paths::PICK_SERIES`] order.
-const PICK_SERIES_COLOURS: [[u8; 4]; 8] = [
-    [255, 200, 0, 255],
-    [44, 160, 44, 255],
-    [214, 39, 40, 255],
-    [148, 103, 189, 255],
-    [23, 190, 207, 255],
-    [255, 127, 14, 255],
-    [240, 240, 240, 255],
-    [120, 120, 120, 255],
-];
 
 /// The wire name of a phase, as drawn in the state timeline.
 #[must_use]
@@ -768,39 +467,6 @@ pub fn phase_name(p: ArmPhase) -> &'static str {
 mod tests {
     use super::*;
     use vinebank_msg::{AppleId, Assignment, DetectedApple, Detections};
-
-    #[test]
-    fn a_run_of_equal_values_is_stored_as_its_ends() {
-        // One sample per display frame.
-        let mut b = SeriesBuffer { gap_s: 3.0, ..SeriesBuffer::default() };
-        for (t, v) in [(0.0, 1.0), (1.0, 1.0), (2.0, 1.0), (3.0, 2.0), (4.0, 2.0)] {
-            b.push("x", t, v);
-        }
-        b.push("x", 5.0, f64::NAN);
-        let p = &b.series["x"];
-        assert_eq!(p.times, [0.0, 2.0, 3.0], "the first and last of the run of ones, then the two");
-        assert_eq!(p.values, [1.0, 1.0, 2.0]);
-        assert_eq!(p.held, Some((4.0, 2.0)), "the last sample waits for the next change or the send");
-    }
-
-    #[test]
-    fn a_line_with_no_sample_for_more_than_three_frames_is_broken() {
-        let mut b = SeriesBuffer::default();
-        let frame = 1.0 / 30.0;
-        b.push("x", 0.0, 1.0);
-        b.push("x", frame, 2.0);
-        b.push("x", 2.0 * frame, 2.0);
-        b.push("x", 10.0 * frame, 3.0);
-        let p = &b.series["x"];
-        assert_eq!(p.times.len(), 5, "{:?} {:?}", p.times, p.values);
-        assert_eq!(p.values[..3], [1.0, 2.0, 2.0], "the held 2 goes out before the break");
-        assert!(p.values[3].is_nan() && p.times[3] > 2.0 * frame && p.times[3] < 10.0 * frame, "a NaN inside the gap");
-        assert_eq!(p.values[4], 3.0);
-        // Points are events: never broken.
-        b.push_event("e", 0.0, 1.0);
-        b.push_event("e", 10.0, 2.0);
-        assert_eq!(b.series["e"].values, [1.0, 2.0]);
-    }
 
     fn memory_view() -> (BankView, rerun::sink::MemorySinkStorage, BankConfig) {
         let bank = BankConfig::embedded_default();

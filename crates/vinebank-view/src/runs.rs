@@ -1,4 +1,4 @@
-//! Several runs in one recording (`vinebank plan-bench --rrd`): each run
+//! Several runs in one recording (`vinebank bench plan --rrd`): each run
 //! under `runs/<policy>-<seed>/`, on the same time line from 0, with a
 //! blueprint that puts them side by side.
 

@@ -75,10 +75,10 @@ impl SimRecorder {
         }
         self.reports_seen = world.pick_reports.len();
         // Until the coordinator has heard of some arm, "not alive" means "not heard yet".
-        self.liveliness_heard |= world.coordinator.arms().any(|s| s.alive);
+        self.liveliness_heard |= world.coordinator.arms().any(|s| s.link.alive);
         if self.liveliness_heard {
             for slot in world.coordinator.arms() {
-                self.book.arm_alive(slot.reach.arm, slot.alive);
+                self.book.arm_alive(slot.reach.arm, slot.link.alive);
             }
         }
         for a in world.coordinator.apples() {

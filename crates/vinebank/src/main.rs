@@ -14,17 +14,9 @@ macro_rules! say {
     }};
 }
 
-mod bench_net;
-mod bench_replan;
-mod bench_serial;
 mod cli;
 mod commands;
-mod deploy_cmd;
-mod faults_cmd;
-mod harvest_log;
-mod plan_bench;
-mod record_cmd;
-mod sim_cmd;
+mod shared;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -46,7 +38,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match commands::run(args) {
+    match args.run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // anyhow's alternate form puts the whole cause chain on one line.

@@ -1,0 +1,78 @@
+//! What an agent is told about its arm and its duties, as a bank's config
+//! gives it, and the limits every command is checked against.
+
+use crate::limits::SafetyLimits;
+use vinebank_control::{ArmControllerParams, SequencerParams};
+use vinebank_model::{ArmMount, PickTimeModel};
+use vinebank_msg::ArmId;
+
+/// Radius of the central pulley that reels the tip rope, m. Assumed: the
+/// paper gives no size. Only the state frame's `length_motor_deg` uses it.
+pub const CENTRAL_PULLEY_RADIUS_M: f64 = 0.02;
+
+/// Everything an agent needs to know about its arm and its duties.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentParams {
+    /// This arm.
+    pub arm: ArmId,
+    /// Where it sits on the platform.
+    pub mount: ArmMount,
+    /// Its controllers.
+    pub controller: ArmControllerParams,
+    /// Its pick sequence.
+    pub sequencer: SequencerParams,
+    /// Its actuators' figures, for each pick's physical bound.
+    pub pick_time: PickTimeModel,
+    /// Period of `ArmStatus` messages, s (default 50 Hz).
+    pub state_period_s: f64,
+    /// Period of heartbeats, s.
+    pub heartbeat_period_s: f64,
+    /// With no coordinator heartbeat for this long (once one was heard) the
+    /// agent aborts a pick that holds no apple yet, lets one that holds an
+    /// apple finish, and takes no new work until heartbeats return, s.
+    pub coordinator_watchdog_s: f64,
+    /// What every command is checked against before it reaches the arm.
+    pub limits: SafetyLimits,
+    /// This process's epoch: its start time, us since the Unix epoch (0 in
+    /// the simulation). Sent in every heartbeat.
+    pub epoch_us: u64,
+    /// How many times this agent's process has started (1 the first time).
+    pub starts: u32,
+}
+
+impl AgentParams {
+    /// The parameters of one arm of a bank, as both the simulation and the
+    /// agent process use them.
+    #[must_use]
+    pub fn for_bank_arm(bank: &vinebank_config::BankConfig, arm: &vinebank_config::BankArm) -> Self {
+        let c = &arm.config;
+        Self {
+            arm: ArmId(arm.id),
+            mount: arm.mount,
+            controller: c.controller_params_on(&arm.mount),
+            sequencer: c.sequencer_params(),
+            pick_time: c.pick_time_model(),
+            state_period_s: 1.0 / bank.state_rate_hz,
+            heartbeat_period_s: bank.heartbeat_period_s,
+            coordinator_watchdog_s: bank.deploy.coordinator_watchdog_s,
+            limits: safety_limits(c),
+            epoch_us: 0,
+            starts: 1,
+        }
+    }
+}
+
+/// The limits of an arm of this configuration.
+#[must_use]
+pub fn safety_limits(c: &vinebank_config::ArmConfig) -> SafetyLimits {
+    let controller = c.controller_params();
+    let loaded = c.sequencer_params().loaded;
+    SafetyLimits {
+        operating_limit_pa: controller.operating_pressure_max_pa,
+        buckling: c.payload_limit(),
+        empty_payload_kg: c.tip.gripper_mass_kg,
+        holding_payload_kg: loaded.payload_kg,
+        steer_motor_range_deg: controller.steer_motor_range_deg,
+        rope_speed_max_mps: controller.max_rope_speed_mps,
+    }
+}

@@ -1,0 +1,109 @@
+//! The pick: assignments taken and refused, cancels, reports, stalls, limits.
+
+use super::*;
+
+#[test]
+fn an_assignment_ends_in_one_report_and_state_flows_at_its_rate() {
+    let (mut agent, mut d) = setup();
+    let mut t = 0.0;
+    agent.handle(t, &assignment(7));
+    let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
+    d.0.place_fruit(Fruit::on_tree(target, 0.2));
+    let msgs = run_heard(&mut agent, &mut d, &mut t, 20.0);
+    let r = reports(&msgs);
+    assert_eq!(r.len(), 1, "{r:?}");
+    assert_eq!(r[0].result, PickResult::Picked, "{r:?}");
+    assert_eq!(r[0].apple, AppleId(7));
+    assert!(r[0].grasp_at_arm_m.is_some());
+    let states = msgs.iter().filter(|m| matches!(m, Message::ArmStatus(_))).count();
+    assert!((990..=1010).contains(&states), "{states} states in 20 s at 50 Hz");
+    assert!(msgs.iter().any(|m| matches!(m, Message::Heartbeat(h) if h.arm == Some(ARM))));
+    assert_eq!(agent.picks(), 1);
+    assert_eq!(agent.phase(), PickPhase::Idle);
+}
+
+#[test]
+fn a_second_assignment_while_busy_is_refused_at_once() {
+    let (mut agent, mut d) = setup();
+    let mut t = 0.0;
+    agent.handle(t, &assignment(1));
+    run(&mut agent, &mut d, &mut t, 0.5);
+    agent.handle(t, &assignment(2));
+    let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
+    assert_eq!(r.len(), 1);
+    assert_eq!((r[0].apple, &r[0].result), (AppleId(2), &PickResult::Failed("arm busy".into())));
+    assert_eq!(agent.current_apple(), Some(AppleId(1)));
+}
+
+#[test]
+fn a_cancel_retracts_and_reports_cancelled() {
+    let (mut agent, mut d) = setup();
+    let mut t = 0.0;
+    agent.handle(t, &assignment(1));
+    run(&mut agent, &mut d, &mut t, 1.5);
+    agent.handle(t, &Message::Cancel(Cancel { arm: ARM, apple: AppleId(1) }));
+    let r = reports(&run(&mut agent, &mut d, &mut t, 15.0));
+    assert_eq!(r.len(), 1);
+    assert_eq!(r[0].result, PickResult::Failed("cancelled".into()));
+    assert_eq!(agent.phase(), PickPhase::Idle);
+}
+
+#[test]
+fn an_assignment_from_an_older_coordinator_or_with_a_nonsense_apple_is_refused_and_counted() {
+    let (mut agent, _) = setup();
+    agent.handle(0.0, &Message::Heartbeat(heartbeat_of_epoch(0.0, 20)));
+    agent.handle(0.0, &assignment_from(1, 19, StopLatch::NEVER));
+    let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
+    assert!(matches!(&r[0].result, PickResult::Failed(why) if why.contains("epoch 19")), "{r:?}");
+    let nan = Assignment { arm: ARM, apple: AppleId(2), apple_world_m: [f64::NAN, 1.0, 1.0], epoch: 20, stop: StopLatch::NEVER };
+    agent.handle(0.0, &Message::Assignment(nan));
+    let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
+    assert!(matches!(&r[0].result, PickResult::Failed(why) if why.contains("not finite")), "{r:?}");
+    assert_eq!(agent.current_apple(), None);
+    assert_eq!(agent.status_report(0.0, LoopTiming::default()).refused_assignments, 2);
+    agent.handle(0.0, &assignment_from(3, 20, StopLatch::NEVER));
+    assert_eq!(agent.current_apple(), Some(AppleId(3)), "the current coordinator's work is taken");
+}
+
+#[test]
+fn a_normal_pick_needs_no_correction_from_the_limits() {
+    let (mut agent, mut d) = setup();
+    let mut t = 0.0;
+    agent.handle(t, &assignment(7));
+    let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
+    d.0.place_fruit(Fruit::on_tree(target, 0.2));
+    let r = reports(&run_heard(&mut agent, &mut d, &mut t, 20.0));
+    assert_eq!(r[0].result, PickResult::Picked);
+    assert_eq!(agent.limit_faults(), 0, "{:?}", agent.status_report(t, LoopTiming::default()).faults);
+}
+
+#[test]
+fn messages_for_other_arms_are_ignored() {
+    let (mut agent, _) = setup();
+    let other = Assignment { arm: ArmId(9), apple: AppleId(1), apple_world_m: APPLE_WORLD, epoch: 1, stop: StopLatch::NEVER };
+    agent.handle(0.0, &Message::Assignment(other));
+    assert_eq!(agent.current_apple(), None);
+    assert_eq!(agent.drain_outbox().count(), 0);
+}
+
+#[test]
+fn a_process_stalled_while_holding_its_fruit_finishes_the_pick_afterwards() {
+    let (mut agent, mut d) = setup();
+    let mut t = 0.0;
+    agent.handle(t, &assignment(7));
+    let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
+    d.0.place_fruit(Fruit::on_tree(target, 0.2));
+    while agent.phase() != PickPhase::Detach && t < 20.0 {
+        run_heard(&mut agent, &mut d, &mut t, 0.01);
+    }
+    assert_eq!(agent.phase(), PickPhase::Detach);
+    // SIGSTOP for 5 s: neither the agent nor (in the simulation) its arm ran.
+    t += 5.0;
+    let msgs = run(&mut agent, &mut d, &mut t, 0.01);
+    assert!(agent.watchdog_tripped(), "5 s without the coordinator");
+    assert!(reports(&msgs).is_empty(), "the stall is not counted against the detach phase: {:?}", reports(&msgs));
+    let r = reports(&run_heard(&mut agent, &mut d, &mut t, 20.0));
+    assert_eq!(r.len(), 1, "{r:?}");
+    assert_eq!(r[0].result, PickResult::Picked, "the held fruit reaches the catcher");
+    assert!(r[0].cycle_s < 20.0, "the stall is not counted in the cycle: {}", r[0].cycle_s);
+}

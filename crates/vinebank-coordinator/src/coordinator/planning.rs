@@ -1,0 +1,178 @@
+//! The re-plan of each tick: which free arm may start on which waiting
+//! apple (the candidates), the policy's plan, and the rules every started
+//! pick keeps (a candidate, a free arm, a waiting apple, the interference
+//! rule along the stretch the platform may drive meanwhile).
+
+use super::{AppleState, Coordinator};
+use crate::interference;
+use crate::policy::{Candidate, PlanInput};
+use nalgebra::Vector3;
+use std::collections::BTreeSet;
+use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
+use vinebank_msg::{AppleId, ArmId, Assignment, Heartbeat, Message, PlatformCommand, StopLatch};
+
+impl Coordinator {
+    /// Re-plans if anything changed, expires apples whose windows passed,
+    /// and queues assignments, platform commands and heartbeats.
+    pub fn tick(&mut self, now_s: f64) {
+        self.watch_arms(now_s);
+        let started_s = *self.started_s.get_or_insert(now_s);
+        if !self.stop_known && now_s - started_s >= self.params.stop_learn_s {
+            self.stop_known = true;
+            self.dirty = true;
+        }
+        if now_s >= self.next_heartbeat_s {
+            self.next_heartbeat_s = now_s + self.params.heartbeat_period_s;
+            self.heartbeat_seq += 1;
+            self.outbox.push(Message::Heartbeat(Heartbeat {
+                arm: None,
+                seq: self.heartbeat_seq,
+                time_s: now_s,
+                epoch: self.params.epoch_us,
+                starts: self.params.starts,
+                stop: self.stop_latch(),
+            }));
+            // Repeat a standing leave order (a lost message must not strand the platform).
+            if let Some(stop_x) = self.leave_ordered_at_x_m
+                && self.platform_speed_mps.abs() < 1e-9
+                && (self.platform_x_m - stop_x).abs() < STOP_MATCH_M
+            {
+                let stop_next_at_x_m = self.stop_next_ordered_x_m;
+                self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, leave_stop_at_x_m: stop_x, stop_next_at_x_m }));
+            }
+        }
+        let x = self.platform_x_m(now_s);
+        if self.stop_holds() || (!self.dirty && (x - self.planned_at_x_m).abs() < self.params.replan_distance_m) {
+            // (Under a stop, or before its latch is known, no work is given out.)
+            return;
+        }
+        self.dirty = false;
+        self.planned_at_x_m = x;
+        self.stats.replans += 1;
+        self.expire(now_s, x);
+        // (A NaN position, before the first rejection, clears too.)
+        let moved = (x - self.not_holdable_at_x_m).abs();
+        if moved.is_nan() || moved >= self.params.replan_distance_m {
+            self.not_holdable.clear();
+        }
+        let speed = self.platform_speed_mps;
+        // (None left once this stop has been ordered left: the odometry may
+        // not say so yet.)
+        let leaving = self.leave_ordered_at_x_m.is_some_and(|stop| (stop - x).abs() < STOP_MATCH_M);
+        let stop_left = if leaving { 0.0 } else { (self.stop_left_s - (now_s - self.odometry_time_s).max(0.0)).max(0.0) };
+        let free: Vec<ArmId> = self
+            .arms
+            .values()
+            .filter(|s| s.workable() && s.work.apple.is_none() && s.work.reported_apple.is_none())
+            .map(|s| s.reach.arm)
+            .collect();
+        let workable: BTreeSet<ArmId> = self.arms.values().filter(|s| s.workable()).map(|s| s.reach.arm).collect();
+        let mut candidates = Vec::new();
+        for &arm in &free {
+            let Some(slot) = self.arms.get(&arm) else { continue };
+            let reach = slot.reach;
+            let estimate_s = slot.tally.cycle_estimate_s;
+            // Travel during one pick: none while the stop lasts, cruise speed after.
+            let moving_s = if speed > 1e-9 { estimate_s } else { (estimate_s - stop_left).max(0.0) };
+            let margin = self.params.min_window_left_m.max(moving_s * self.params.cruise_speed_mps);
+            let (lo, hi) = reach.apple_x_range_m(x);
+            for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
+                if self.not_holdable.contains(&(arm, a.id)) {
+                    continue;
+                }
+                let Some(w) = a.windows.iter().find(|w| w.arm == arm && w.contains(x)) else { continue };
+                let left_m = w.to_x_m - x;
+                if left_m < margin {
+                    continue;
+                }
+                let last = a.windows.iter().filter(|w| workable.contains(&w.arm)).map(|w| w.to_x_m).fold(w.to_x_m, f64::max);
+                candidates.push(Candidate {
+                    arm,
+                    apple: a.id,
+                    window_closes_x_m: w.to_x_m,
+                    last_window_closes_x_m: last,
+                    distance_m: reach.to_arm(&a.world_m, x).norm(),
+                    pick_estimate_s: estimate_s,
+                });
+            }
+        }
+        let input =
+            PlanInput { now_s, platform_x_m: x, cruise_speed_mps: self.params.cruise_speed_mps, free_arms: &free, candidates: &candidates };
+        let plan = self.policy.plan(&input);
+        // How far the platform may carry running picks before the next
+        // decision: to the next stop while standing, a pick's travel while
+        // driving or when the policy may order it on at any moment.
+        let sweep_m = if speed > 1e-9 || self.policy.drives_platform() {
+            self.params.cruise_speed_mps * self.params.cycle_estimate_s
+        } else {
+            self.params.stop_spacing_m.unwrap_or(0.0)
+        };
+        for (arm, apple) in plan {
+            self.start_pick(now_s, x, sweep_m, arm, apple, &candidates);
+        }
+        self.platform_decision(now_s, x, &workable);
+    }
+
+    /// Starts one planned pick, unless it breaks a rule: not a candidate, the
+    /// arm already busy, the apple not waiting, or interference with a
+    /// running pick. A policy's mistake is counted, never obeyed.
+    pub(super) fn start_pick(&mut self, now_s: f64, x: f64, sweep_m: f64, arm: ArmId, apple: AppleId, candidates: &[Candidate]) {
+        let busy = self.arms.get(&arm).is_none_or(|s| s.work.apple.is_some());
+        let waiting = self.apples.get(&apple).is_some_and(|r| r.state == AppleState::Unassigned);
+        if busy || !waiting || !candidates.iter().any(|c| c.arm == arm && c.apple == apple) {
+            self.stats.plan_rejected += 1;
+            return;
+        }
+        // The windows are searched at a few centimetres' resolution: the
+        // exact workspace test, here and now, for the pairs actually started.
+        let holds = self.arms.get(&arm).zip(self.apples.get(&apple)).is_some_and(|(s, r)| s.reach.check(&r.world_m, x).is_ok());
+        if !holds {
+            self.stats.not_holdable_deferred += 1;
+            self.not_holdable.insert((arm, apple));
+            self.not_holdable_at_x_m = x;
+            // Plan again at once without the pair.
+            self.dirty = true;
+            return;
+        }
+        // Checked along the stretch at a quarter of the clearance, so that two
+        // reaches cannot cross between two checks.
+        let step_m = self.params.interference_clearance_m.filter(|c| *c > 0.0).map_or(f64::INFINITY, |c| c / 4.0);
+        let samples = if sweep_m > 0.0 && step_m.is_finite() { (sweep_m / step_m).ceil().clamp(1.0, 200.0) as usize } else { 1 };
+        let mut sweep = (0..=samples).map(|i| x + sweep_m * i as f64 / samples as f64);
+        if !sweep.all(|at| self.clear_of_running_picks(at, arm, apple)) {
+            self.stats.interference_deferred += 1;
+            return;
+        }
+        let Some(rec) = self.apples.get_mut(&apple) else { return };
+        rec.state = AppleState::Assigned { arm };
+        rec.history.assignments += 1;
+        rec.history.last_assigned_s = Some(now_s);
+        self.waiting.remove(apple);
+        let world = rec.world_m;
+        if let Some(slot) = self.arms.get_mut(&arm) {
+            slot.work.apple = Some(apple);
+            slot.work.busy_since_s = Some(now_s);
+        }
+        self.stats.assignments += 1;
+        let stop = self.stop_latch().unwrap_or(StopLatch::NEVER);
+        self.outbox.push(Message::Assignment(Assignment { arm, apple, apple_world_m: world.into(), epoch: self.params.epoch_us, stop }));
+    }
+
+    /// The interference rule against every pick running now, with the
+    /// platform at `x` (checked along the stretch it may drive during the pick).
+    pub(super) fn clear_of_running_picks(&self, x: f64, arm: ArmId, apple: AppleId) -> bool {
+        let Some(clearance) = self.params.interference_clearance_m.filter(|c| *c > 0.0) else { return true };
+        let reach_of = |arm: ArmId, apple: AppleId| -> Option<interference::Reach> {
+            let slot = self.arms.get(&arm)?;
+            let rec = self.apples.get(&apple)?;
+            let collar = slot.reach.mount.arm_to_platform.translation.vector;
+            Some(interference::Reach { collar_m: collar, target_m: rec.world_m - Vector3::new(x, 0.0, 0.0) })
+        };
+        let Some(mine) = reach_of(arm, apple) else { return true };
+        self.arms
+            .values()
+            .filter(|s| s.reach.arm != arm)
+            .filter_map(|s| s.work.apple.and_then(|a| reach_of(s.reach.arm, a)))
+            .all(|other| interference::compatible(&mine, &other, clearance))
+    }
+}

@@ -1,0 +1,295 @@
+//! The status service: `status/arm/<id>` and `status/coordinator`, whose
+//! queries travel on the reliable bus and whose answers come back on the
+//! peer's own service; answers built on demand by the runner, fixed answers
+//! given by a thread of their own (`FixedStatusServer`), and the asking.
+
+use super::liveness::remove_dead_nodes;
+use super::wake::{TRAFFIC_EVENT, open_event};
+use super::{Iceoryx2Transport, err, random_id, service_name};
+use crate::BusSettings;
+use crate::envelope::{BusClass, Envelope};
+use iceoryx2::port::listener::ListenerWaitError;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use std::collections::BTreeMap;
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use vinebank_transport::{Peer, Transport, TransportError, Waker};
+
+/// How long a server waits for a service that is being created or removed
+/// by another process (or was left half made by a SIGKILLed one) before it
+/// gives up: iceoryx2's own open-or-create waits only its creation timeout.
+pub const SERVICE_SETTLE_LIMIT: Duration = Duration::from_secs(5);
+/// The longest a status query waits for its answer without draining its own bus readers.
+const STATUS_WAIT_SLICE: Duration = Duration::from_millis(10);
+
+/// The status service of one peer.
+pub(super) struct StatusPort<S: Service> {
+    publisher: Publisher<S, [u8], u64>,
+}
+
+type StatusFactory<S> = PubSubFactory<S, [u8], u64>;
+
+fn status_service(bank: &str, peer: Peer) -> String {
+    match peer {
+        Peer::Arm(a) => format!("vinebank/{bank}/status/arm/{}", a.0),
+        Peer::Coordinator => format!("vinebank/{bank}/status/coordinator"),
+    }
+}
+
+impl<S: Service> Iceoryx2Transport<S> {
+    /// The builder of `peer`'s status service, with the settings every
+    /// participant must agree on.
+    fn status_builder(&self, peer: Peer) -> Result<iceoryx2::service::builder::publish_subscribe::Builder<[u8], u64, S>, TransportError> {
+        Ok(self
+            .node
+            .service_builder(&service_name(&status_service(&self.settings.bank, peer)).map_err(|e| err("status name", e))?)
+            .publish_subscribe::<[u8]>()
+            .user_header::<u64>()
+            .history_size(0)
+            .subscriber_max_buffer_size(4)
+            .enable_safe_overflow(true)
+            .max_publishers(2)
+            .max_subscribers(self.settings.max_endpoints)
+            .max_nodes(self.settings.max_endpoints * 2))
+    }
+
+    /// Opens (or creates) `peer`'s status service for its server. A service
+    /// that another process is creating or removing at this very moment, or
+    /// that a SIGKILLed creator left half made, is waited for (the dead are
+    /// cleaned up between tries) up to [`SERVICE_SETTLE_LIMIT`].
+    fn status_factory(&self, peer: Peer) -> Result<StatusFactory<S>, TransportError> {
+        let t0 = Instant::now();
+        loop {
+            match self.status_builder(peer)?.open_or_create() {
+                Ok(f) => return Ok(f),
+                Err(
+                    e @ (PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                        PublishSubscribeOpenError::HangsInCreation | PublishSubscribeOpenError::IsMarkedForDestruction,
+                    )
+                    | PublishSubscribeOpenOrCreateError::SystemInFlux),
+                ) => {
+                    if t0.elapsed() >= SERVICE_SETTLE_LIMIT {
+                        return Err(err("status service", e));
+                    }
+                    remove_dead_nodes::<S>(self.node.config());
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                Err(e) => return Err(err("status service", e)),
+            }
+        }
+    }
+
+    fn status_port(&mut self, peer: Peer) -> Result<&mut StatusPort<S>, TransportError> {
+        if !self.status_ports.contains_key(&peer) {
+            let factory = self.status_factory(peer)?;
+            let publisher = factory
+                .publisher_builder()
+                .initial_max_slice_len(16 * 1024)
+                .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                .create()
+                .map_err(|e| err("status publisher", e))?;
+            self.status_ports.insert(peer, StatusPort { publisher });
+        }
+        Ok(self.status_ports.get_mut(&peer).expect("inserted above"))
+    }
+
+    fn publish_status(&mut self, peer: Peer, query: u64, json: &[u8]) -> Result<(), TransportError> {
+        let port = self.status_port(peer)?;
+        let mut sample = port.publisher.loan_slice_uninit(json.len()).map_err(|e| err("status loan", e))?;
+        *sample.user_header_mut() = query;
+        sample.write_from_slice(json).send().map_err(|e| err("status send", e))?;
+        if self.answered_notifier.is_none() {
+            let factory = open_event(&self.node, &self.settings, "status/answered").map_err(|e| err("status/answered", e))?;
+            self.answered_notifier = Some(factory.notifier_builder().create().map_err(|e| err("answer notifier", e))?);
+        }
+        if let Some(n) = &self.answered_notifier {
+            let _ = n.notify_with_custom_event_id(TRAFFIC_EVENT);
+        }
+        Ok(())
+    }
+
+    /// Answers the queries for `peer` heard so far with `build`'s answer
+    /// (built once, only if there are any); the first call starts serving
+    /// `peer`. Returns how many were answered.
+    pub(super) fn answer_queries(&mut self, peer: Peer, build: &mut dyn FnMut() -> Vec<u8>) -> Result<usize, TransportError> {
+        if !self.status_ports.contains_key(&peer) {
+            self.read_bus(BusClass::Reliable)?; // the queries come on it
+            self.status_port(peer)?;
+        }
+        self.pump()?;
+        let mine: Vec<u64> = self.asked.iter().filter(|(p, _)| *p == peer).map(|(_, q)| *q).collect();
+        if mine.is_empty() {
+            return Ok(0);
+        }
+        self.asked.retain(|(p, _)| *p != peer);
+        let json = build();
+        for q in &mine {
+            self.publish_status(peer, *q, &json)?;
+        }
+        Ok(mine.len())
+    }
+
+    /// Asks `peer`'s server for its status and waits up to `timeout` for
+    /// the answer; `None` if nobody serves it or no answer came in time.
+    pub(super) fn ask_status(&mut self, peer: Peer, timeout: Duration) -> Result<Option<Vec<u8>>, TransportError> {
+        let deadline = Instant::now() + timeout;
+        // Open only: an asker that created the service of a peer that is
+        // not there would remove it again a moment later, and a restarting
+        // server would meet that churn as a service forever in creation.
+        let factory = match self.status_builder(peer)?.open() {
+            Ok(f) => f,
+            Err(
+                PublishSubscribeOpenError::DoesNotExist
+                | PublishSubscribeOpenError::HangsInCreation
+                | PublishSubscribeOpenError::IsMarkedForDestruction,
+            ) => return Ok(None), // nobody serves it (yet, or any more)
+            Err(e) => return Err(err("status service", e)),
+        };
+        if factory.dynamic_config().number_of_publishers() == 0 {
+            return Ok(None); // nobody serves it
+        }
+        let subscriber = factory.subscriber_builder().create().map_err(|e| err("status subscriber", e))?;
+        if self.answered_listener.is_none() {
+            // Before the query goes out, so its answer's notification cannot be missed.
+            let factory = open_event(&self.node, &self.settings, "status/answered").map_err(|e| err("status/answered", e))?;
+            self.answered_listener = Some(factory.listener_builder().create().map_err(|e| err("answer listener", e))?);
+        }
+        let query = random_id();
+        let e = Envelope::status_query(peer, query);
+        self.send(BusClass::Reliable, e, &[])?;
+        if self.status_notifier.is_none() {
+            let factory = open_event(&self.node, &self.settings, "status/wake").map_err(|e| err("status/wake", e))?;
+            self.status_notifier = Some(factory.notifier_builder().create().map_err(|e| err("status notifier", e))?);
+        }
+        if let Some(n) = &self.status_notifier {
+            let _ = n.notify_with_custom_event_id(TRAFFIC_EVENT);
+        }
+        loop {
+            while let Some(sample) = subscriber.receive().map_err(|e| err("status receive", e))? {
+                let answers = *sample.user_header();
+                if answers == query {
+                    return Ok(Some(sample.payload().to_vec()));
+                }
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            // Wait for an answer's notification (anyone's: the loop checks
+            // the query id), in slices, so that this endpoint's own bus
+            // readers stay drained meanwhile (a full reliable reader would
+            // hold its publishers back).
+            let slice = (deadline - now).min(STATUS_WAIT_SLICE);
+            if let Some(listener) = &self.answered_listener {
+                match listener.timed_wait(|_| {}, slice) {
+                    Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                    Err(e) => return Err(err("status wait", e)),
+                }
+            }
+            self.pump()?;
+        }
+    }
+}
+
+impl<S: Service + 'static> Iceoryx2Transport<S>
+where
+    Notifier<S>: Send,
+    crate::FramePublisher<S>: Send,
+    Self: Send,
+{
+    /// Serves `json` as `peer`'s fixed answer from this endpoint's status
+    /// thread (started by the first call).
+    pub(super) fn serve_fixed_status(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError> {
+        if self.fixed.is_none() {
+            self.fixed = Some(FixedStatusServer::start::<S>(self.settings.clone())?);
+        }
+        self.fixed.as_mut().expect("started above").serve(peer, json)
+    }
+}
+
+/// The thread that answers status queries with fixed answers: an endpoint
+/// of its own that answers on demand from the latest answer set.
+pub(super) struct FixedStatusServer {
+    answers: Arc<Mutex<BTreeMap<Peer, Vec<u8>>>>,
+    new_peer: std::sync::mpsc::Sender<Peer>,
+    ready: std::sync::mpsc::Receiver<Result<(), TransportError>>,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    waker: Option<Waker>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl FixedStatusServer {
+    fn start<S: Service + 'static>(settings: BusSettings) -> Result<Self, TransportError>
+    where
+        Notifier<S>: Send,
+        crate::FramePublisher<S>: Send,
+        Iceoryx2Transport<S>: Send,
+    {
+        let answers: Arc<Mutex<BTreeMap<Peer, Vec<u8>>>> = Arc::default();
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (new_peer, peers) = std::sync::mpsc::channel::<Peer>();
+        let (ready_tx, ready) = std::sync::mpsc::channel();
+        let (waker_tx, waker_rx) = std::sync::mpsc::channel();
+        let (a, st) = (Arc::clone(&answers), Arc::clone(&stop));
+        let thread = std::thread::Builder::new()
+            .name("iceoryx2-status".into())
+            .spawn(move || {
+                let mut endpoint = match Iceoryx2Transport::<S>::open_with(&settings, "status/wake") {
+                    Ok(e) => e,
+                    Err(e) => {
+                        let _ = waker_tx.send(None);
+                        let _ = ready_tx.send(Err(err("status server", e)));
+                        return;
+                    }
+                };
+                let _ = waker_tx.send(endpoint.waker());
+                let mut served: Vec<Peer> = Vec::new();
+                while !st.load(Ordering::Relaxed) {
+                    while let Ok(peer) = peers.try_recv() {
+                        // The first call opens the peer's status publisher.
+                        let r = endpoint.answer_status_queries(peer, &mut Vec::new).map(|_| ());
+                        served.push(peer);
+                        let _ = ready_tx.send(r);
+                    }
+                    for &peer in &served {
+                        let _ = endpoint.answer_status_queries(peer, &mut || {
+                            a.lock().map(|m| m.get(&peer).cloned().unwrap_or_default()).unwrap_or_default()
+                        });
+                    }
+                    let _ = endpoint.wait(Duration::from_millis(200));
+                }
+            })
+            .map_err(|e| err("status thread", e))?;
+        let waker = waker_rx.recv().ok().flatten();
+        Ok(Self { answers, new_peer, ready, stop, waker, thread: Some(thread) })
+    }
+
+    fn serve(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError> {
+        let first = self.answers.lock().map_err(|_| err("status", "poisoned"))?.insert(peer, json).is_none();
+        if first {
+            self.new_peer.send(peer).map_err(|_| TransportError::Closed)?;
+            if let Some(w) = &self.waker {
+                w();
+            }
+            self.ready.recv().map_err(|_| TransportError::Closed)??;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for FixedStatusServer {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(w) = &self.waker {
+            w();
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}

@@ -1,0 +1,216 @@
+//! The transport's tests: the conformance suite over both service types,
+//! and the bus, liveness, wake and status behaviour of their own; also
+//! [`isolated`], the settings of a bus no other test meets, which the
+//! other modules' tests use.
+
+use super::liveness::process_alive;
+use super::*;
+use crate::{IpcTransport, LocalTransport};
+use std::sync::atomic::AtomicU32;
+use vinebank_msg::{ArmId, TopicKind};
+use vinebank_transport::conformance::{self, Harness};
+
+static N: AtomicU32 = AtomicU32::new(0);
+
+/// Settings of a bus no other test meets; its files go with it.
+pub(crate) struct Isolated(BusSettings);
+
+impl std::ops::Deref for Isolated {
+    type Target = BusSettings;
+    fn deref(&self) -> &BusSettings {
+        &self.0
+    }
+}
+
+impl Drop for Isolated {
+    fn drop(&mut self) {
+        let _ = crate::remove_prefix_files(&self.0.prefix);
+    }
+}
+
+pub(crate) fn isolated(name: &str) -> Isolated {
+    let n = N.fetch_add(1, Ordering::Relaxed);
+    Isolated(BusSettings::new(&format!("{name}-{n}")).with_prefix(&format!("vbt{}_{n}_", std::process::id())))
+}
+
+struct Bank<S> {
+    settings: BusSettings,
+    _s: std::marker::PhantomData<S>,
+}
+
+impl<S> Drop for Bank<S> {
+    fn drop(&mut self) {
+        let _ = crate::remove_prefix_files(&self.settings.prefix);
+    }
+}
+
+impl<S: Service + 'static> Harness for Bank<S>
+where
+    Notifier<S>: Send,
+    crate::FramePublisher<S>: Send,
+    Iceoryx2Transport<S>: Send,
+{
+    type Endpoint = Iceoryx2Transport<S>;
+    fn endpoint(&mut self) -> Self::Endpoint {
+        Iceoryx2Transport::open(&self.settings).expect("open")
+    }
+    fn settle(&mut self, endpoints: &mut [&mut Self::Endpoint]) {
+        // Shared memory delivers at once; what takes time is the
+        // liveness check, which runs at most every LIVENESS_CHECK.
+        for e in endpoints {
+            let _ = e.wait(LIVENESS_CHECK + Duration::from_millis(5));
+        }
+    }
+}
+
+#[test]
+fn the_local_service_passes_the_conformance_suite() {
+    conformance::run_all(&mut || Bank::<local_threadsafe::Service> {
+        settings: isolated("conf-local").0.clone(),
+        _s: std::marker::PhantomData,
+    });
+}
+
+#[test]
+fn the_ipc_service_passes_the_conformance_suite() {
+    conformance::run_all(&mut || Bank::<ipc_threadsafe::Service> {
+        settings: isolated("conf-ipc").0.clone(),
+        _s: std::marker::PhantomData,
+    });
+}
+
+#[test]
+fn a_process_is_alive_until_it_exits_and_a_zombie_counts_as_dead() {
+    assert!(process_alive(std::process::id()));
+    let mut child = std::process::Command::new("true").spawn().expect("spawn true");
+    let pid = child.id();
+    // Not reaped yet: once it has exited it is a zombie, which holds its
+    // iceoryx2 locks but is dead.
+    let t0 = Instant::now();
+    while process_alive(pid) {
+        assert!(t0.elapsed() < Duration::from_secs(5), "the child never exited");
+        std::thread::yield_now();
+    }
+    child.wait().expect("reap");
+    assert!(!process_alive(pid), "reaped: gone");
+}
+
+#[test]
+fn a_message_larger_than_a_sample_arrives_whole() {
+    let settings = isolated("fragments");
+    let mut a = LocalTransport::open(&settings).unwrap();
+    let mut b = LocalTransport::open(&settings).unwrap();
+    let sub = b.subscribe(TopicFilter::all(TopicKind::Detections)).unwrap();
+    let big: Vec<u8> = (0..settings.reliable_sample_bytes * 5 + 17).map(|i| (i * 7 % 251) as u8).collect();
+    a.publish(&Topic::bank(TopicKind::Detections), &big).unwrap();
+    // A latest-value topic too large for its bus goes reliable, whole.
+    let state = Topic::arm(TopicKind::ArmState, ArmId(1));
+    let sub_state = b.subscribe(TopicFilter::all(TopicKind::ArmState)).unwrap();
+    a.publish(&state, &big[..settings.latest_sample_bytes * 3]).unwrap();
+    let mut got = Vec::new();
+    b.poll(sub, &mut got).unwrap();
+    assert_eq!(got.len(), 1);
+    assert_eq!(got[0].payload, big);
+    let mut got = Vec::new();
+    b.poll(sub_state, &mut got).unwrap();
+    assert_eq!(got.len(), 1);
+    assert_eq!(got[0].payload, &big[..settings.latest_sample_bytes * 3]);
+    let c = b.counters();
+    assert_eq!(c.malformed.load(Ordering::Relaxed), 0);
+    assert_eq!(c.repeats.load(Ordering::Relaxed), 0);
+    assert_eq!(c.gaps.load(Ordering::Relaxed), 0);
+}
+
+#[test]
+fn a_slow_reader_of_latest_values_loses_the_oldest_and_counts_them_but_never_the_reliable_ones() {
+    let settings = isolated("overflow");
+    let mut a = LocalTransport::open(&settings).unwrap();
+    let mut b = LocalTransport::open(&settings).unwrap();
+    let s_state = b.subscribe(TopicFilter::all(TopicKind::ArmState)).unwrap();
+    let s_out = b.subscribe(TopicFilter::all(TopicKind::ArmOutcome)).unwrap();
+    // One first, so the reader knows where this publisher's sequence starts.
+    a.publish(&Topic::arm(TopicKind::ArmState, ArmId(0)), &u32::MAX.to_le_bytes()).unwrap();
+    b.poll(s_state, &mut Vec::new()).unwrap();
+    let n = settings.latest_buffer * 3;
+    for i in 0..n {
+        a.publish(&Topic::arm(TopicKind::ArmState, ArmId(0)), &(i as u32).to_le_bytes()).unwrap();
+    }
+    // Fewer than the reader's buffer: a reliable publisher never waits here.
+    for i in 0..settings.reliable_buffer {
+        a.publish(&Topic::arm(TopicKind::ArmOutcome, ArmId(0)), &(i as u32).to_le_bytes()).unwrap();
+    }
+    let mut got = Vec::new();
+    b.poll(s_state, &mut got).unwrap();
+    let seen: Vec<u32> = got.iter().map(|r| u32::from_le_bytes(r.payload[..4].try_into().unwrap())).collect();
+    assert_eq!(seen.len(), settings.latest_buffer, "the buffer's worth survives");
+    assert_eq!(*seen.last().unwrap(), (n - 1) as u32, "the newest survives");
+    assert!(seen.windows(2).all(|w| w[1] == w[0] + 1), "in order, no repeats: {seen:?}");
+    assert_eq!(b.counters().gaps.load(Ordering::Relaxed), (n - settings.latest_buffer) as u64);
+    let mut got = Vec::new();
+    b.poll(s_out, &mut got).unwrap();
+    assert_eq!(got.len(), settings.reliable_buffer, "every outcome");
+}
+
+#[test]
+fn a_full_reliable_reader_makes_the_publisher_wait_until_it_reads() {
+    let settings = isolated("backpressure");
+    let mut a = IpcTransport::open(&settings).unwrap();
+    let mut b = IpcTransport::open(&settings).unwrap();
+    let sub = b.subscribe(TopicFilter::all(TopicKind::ArmAssignment)).unwrap();
+    let total = settings.reliable_buffer * 4;
+    let topic = Topic::arm(TopicKind::ArmAssignment, ArmId(2));
+    let writer = std::thread::spawn(move || {
+        for i in 0..total {
+            a.publish(&topic, &(i as u32).to_le_bytes()).unwrap();
+        }
+        a.counters().undelivered.load(Ordering::Relaxed)
+    });
+    let mut seen = Vec::new();
+    while seen.len() < total {
+        let mut got = Vec::new();
+        b.wait(Duration::from_millis(100)).unwrap();
+        b.poll(sub, &mut got).unwrap();
+        seen.extend(got.iter().map(|r| u32::from_le_bytes(r.payload[..4].try_into().unwrap())));
+    }
+    assert_eq!(writer.join().unwrap(), 0, "nothing given up");
+    assert_eq!(seen, (0..total as u32).collect::<Vec<_>>(), "all, in order, once");
+}
+
+#[test]
+fn a_waker_from_another_thread_ends_a_wait() {
+    let settings = isolated("waker");
+    let mut a = IpcTransport::open(&settings).unwrap();
+    let waker = a.waker().expect("a waker");
+    let t0 = Instant::now();
+    let th = std::thread::spawn(waker);
+    a.wait(Duration::from_secs(10)).unwrap();
+    th.join().unwrap();
+    assert!(t0.elapsed() < Duration::from_secs(5), "woken, not timed out: {:?}", t0.elapsed());
+}
+
+#[test]
+fn a_status_built_on_demand_answers_a_query_from_another_thread() {
+    let settings = isolated("on-demand");
+    let mut server = IpcTransport::open(&settings).unwrap();
+    let peer = Peer::Coordinator;
+    // Serving starts with the first call.
+    let mut builds = 0;
+    assert_eq!(server.answer_status_queries(peer, &mut || unreachable!()).unwrap(), 0);
+    let asker_settings = settings.clone();
+    let asker = std::thread::spawn(move || {
+        let mut asker = IpcTransport::open(&asker_settings).unwrap();
+        asker.query_status(peer, Duration::from_secs(5)).unwrap()
+    });
+    let t0 = Instant::now();
+    while builds == 0 && t0.elapsed() < Duration::from_secs(5) {
+        server.wait(Duration::from_millis(50)).unwrap();
+        server
+            .answer_status_queries(peer, &mut || {
+                builds += 1;
+                br#"{"built":1}"#.to_vec()
+            })
+            .unwrap();
+    }
+    assert_eq!(builds, 1, "built once, when asked");
+    assert_eq!(asker.join().unwrap().as_deref(), Some(&br#"{"built":1}"#[..]));
+}

@@ -1,0 +1,293 @@
+//! [`ZenohTransport`]: the transport trait over a Zenoh session.
+//!
+//! Zenoh calls our callbacks on its own threads; they only copy the sample
+//! into one channel (the inbox). `poll` and `wait` read that channel on the
+//! runner's thread, so the sans-IO cores never meet a Zenoh thread, and a
+//! runner can block in `wait` and wake on the first sample.
+//!
+//! # Layout
+//!
+//! One owner type, [`ZenohTransport`], whose fields every part reads and
+//! writes; each part is an `impl ZenohTransport` block of its own file:
+//!
+//! * `bus`: the publishers (congestion and priority per topic), the
+//!   payloads' encodings, the subscriptions, and the emergency-stop tap.
+//! * `status`: the status queryables, fixed answers and answers built on
+//!   demand, and the asking.
+//! * `liveness`: the liveliness tokens of the declared peers, and the
+//!   watcher's liveliness subscriber.
+//! * `wake`: the wait on the inbox, and the waker that ends it from
+//!   another thread.
+//!
+//! This file holds the owner, its opening, barrier and drop, the inbox that
+//! every part feeds (its items and their dispatch), the [`Transport`] impl
+//! that hands each call to its part, and the small helpers the parts share.
+//! The parts use this file and never one another: `bus`, `status`,
+//! `liveness` and `wake` use only this file (the tests use `bus` and
+//! `liveness` too).
+
+mod bus;
+mod liveness;
+mod status;
+#[cfg(test)]
+mod tests;
+mod wake;
+
+pub use bus::{SCHEMA_PREFIX, encoding_of};
+
+use crate::ZenohError;
+use status::StatusServer;
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::sync::Arc;
+use std::sync::atomic::AtomicU64;
+use std::time::Duration;
+use vinebank_msg::{Schema, Topic, TopicFilter};
+use vinebank_transport::{LivelinessEvent, PayloadFormat, Peer, Received, SubscriptionId, Transport, TransportError};
+use zenoh::Wait;
+use zenoh::bytes::Encoding;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::query::Queryable;
+
+enum Inbound {
+    Data(SubscriptionId, Received),
+    Live(LivelinessEvent),
+    Wake,
+    /// A status query for a peer served on demand, held until its runner answers.
+    Asked(Peer, zenoh::query::Query),
+}
+
+/// Counters of what the transport dropped before any decoding.
+#[derive(Debug, Default)]
+pub struct ZenohCounters {
+    /// Samples whose key is not one of the bank's topics.
+    pub foreign_keys: AtomicU64,
+    /// Liveliness tokens that name no peer of ours.
+    pub foreign_tokens: AtomicU64,
+}
+
+/// A vinebank participant on a Zenoh session.
+pub struct ZenohTransport {
+    session: zenoh::Session,
+    bank: String,
+    inbox_tx: flume::Sender<Inbound>,
+    inbox: flume::Receiver<Inbound>,
+    subs: BTreeMap<SubscriptionId, (Subscriber<()>, VecDeque<Received>)>,
+    next_sub: u32,
+    publishers: HashMap<Topic, Publisher<'static>>,
+    encodings: HashMap<Schema, Encoding>,
+    tokens: BTreeMap<Peer, LivelinessToken>,
+    liveliness: Option<Subscriber<()>>,
+    events: VecDeque<LivelinessEvent>,
+    status: BTreeMap<Peer, StatusServer>,
+    /// Queryables of the peers whose status is built when asked.
+    on_demand: BTreeMap<Peer, Queryable<()>>,
+    /// Queries waiting for their runner's answer.
+    asked: Vec<(Peer, zenoh::query::Query)>,
+    _sync: Queryable<()>,
+    counters: Arc<ZenohCounters>,
+    woken: bool,
+    /// Subscriptions hear only other sessions (a gateway must not hear itself).
+    others_only: bool,
+    /// Called on Zenoh's thread after anything arrives (see `on_arrival`).
+    arrival: Arc<std::sync::OnceLock<vinebank_transport::Waker>>,
+}
+
+impl std::fmt::Debug for ZenohTransport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ZenohTransport").field("zid", &self.session.zid().to_string()).field("bank", &self.bank).finish_non_exhaustive()
+    }
+}
+
+fn other(e: impl std::fmt::Display) -> TransportError {
+    TransportError::Other(e.to_string())
+}
+
+fn sync_key(bank: &str, zid: &str) -> String {
+    format!("vinebank/{bank}/_sync/{zid}")
+}
+
+impl ZenohTransport {
+    /// Opens a session with `config` and joins bank `bank`.
+    pub fn open(config: zenoh::Config, bank: &str) -> Result<Self, ZenohError> {
+        let session = zenoh::open(config).wait().map_err(|e| ZenohError::Open(e.to_string()))?;
+        let zid = session.zid().to_string();
+        let sync = session
+            .declare_queryable(sync_key(bank, &zid))
+            .callback(|q| {
+                let _ = q.reply(q.key_expr().clone(), Vec::<u8>::new()).wait();
+            })
+            .wait()
+            .map_err(|e| ZenohError::Open(e.to_string()))?;
+        let (inbox_tx, inbox) = flume::unbounded();
+        Ok(Self {
+            session,
+            bank: bank.to_owned(),
+            inbox_tx,
+            inbox,
+            subs: BTreeMap::new(),
+            next_sub: 0,
+            publishers: HashMap::new(),
+            encodings: HashMap::new(),
+            tokens: BTreeMap::new(),
+            liveliness: None,
+            events: VecDeque::new(),
+            status: BTreeMap::new(),
+            on_demand: BTreeMap::new(),
+            asked: Vec::new(),
+            _sync: sync,
+            counters: Arc::default(),
+            woken: false,
+            others_only: false,
+            arrival: Arc::default(),
+        })
+    }
+
+    /// From now on, everything that arrives (a sample, a token change, a
+    /// status query) also calls `waker` on Zenoh's thread: a runner that
+    /// blocks on another transport (the gateway, on its iceoryx2 bus) wakes
+    /// for Zenoh traffic too, instead of polling. Set once; later calls are ignored.
+    pub fn on_arrival(&mut self, waker: vinebank_transport::Waker) {
+        let _ = self.arrival.set(waker);
+    }
+
+    /// This session's Zenoh id.
+    #[must_use]
+    pub fn zid(&self) -> String {
+        self.session.zid().to_string()
+    }
+
+    /// The bank this transport speaks for.
+    #[must_use]
+    pub fn bank(&self) -> &str {
+        &self.bank
+    }
+
+    /// What was dropped before decoding.
+    #[must_use]
+    pub fn counters(&self) -> &ZenohCounters {
+        &self.counters
+    }
+
+    /// Waits until `other` and this session have seen each other's earlier
+    /// traffic: a query to `other`'s sync queryable travels behind
+    /// everything this session sent it, and the reply behind everything
+    /// `other` sent before. Returns whether the reply came within `timeout`.
+    /// Until `other` is known here (its queryable declared), a query finds
+    /// no route and ends at once: it is asked again until `timeout`.
+    pub fn barrier(&self, other_zid: &str, timeout: Duration) -> Result<bool, TransportError> {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                return Ok(false);
+            }
+            let replies = self.session.get(sync_key(&self.bank, other_zid)).timeout(left).wait().map_err(other)?;
+            while let Ok(reply) = replies.recv() {
+                if reply.result().is_ok() {
+                    return Ok(true);
+                }
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// The underlying session, for tools in this crate.
+    pub(crate) fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
+    fn dispatch(&mut self, item: Inbound) {
+        match item {
+            Inbound::Data(sub, r) => {
+                if let Some((_, q)) = self.subs.get_mut(&sub) {
+                    q.push_back(r);
+                }
+            }
+            Inbound::Live(e) => self.events.push_back(e),
+            Inbound::Wake => self.woken = true,
+            Inbound::Asked(peer, q) => self.asked.push((peer, q)),
+        }
+    }
+
+    fn drain_inbox(&mut self) {
+        while let Ok(item) = self.inbox.try_recv() {
+            self.dispatch(item);
+        }
+    }
+
+    fn anything_waiting(&self) -> bool {
+        !self.events.is_empty() || !self.asked.is_empty() || self.subs.values().any(|(_, q)| !q.is_empty())
+    }
+}
+
+impl Transport for ZenohTransport {
+    fn estop_tap(&mut self) -> Result<Option<Box<dyn vinebank_transport::EstopTap>>, TransportError> {
+        self.open_estop_tap()
+    }
+
+    fn publish_as(&mut self, topic: &Topic, payload: &[u8], format: PayloadFormat) -> Result<(), TransportError> {
+        self.publish_message(topic, payload, format)
+    }
+
+    fn hear_only_others(&mut self) -> Result<(), TransportError> {
+        // Subscriptions made from now on; the gateway calls this first.
+        self.others_only = true;
+        Ok(())
+    }
+
+    fn subscribe(&mut self, filter: TopicFilter) -> Result<SubscriptionId, TransportError> {
+        self.add_subscription(filter)
+    }
+
+    fn unsubscribe(&mut self, sub: SubscriptionId) -> Result<(), TransportError> {
+        self.remove_subscription(sub)
+    }
+
+    fn poll(&mut self, sub: SubscriptionId, out: &mut Vec<Received>) -> Result<(), TransportError> {
+        self.drain_subscription(sub, out)
+    }
+
+    fn declare_alive(&mut self, peer: Peer) -> Result<(), TransportError> {
+        self.declare_alive_token(peer)
+    }
+
+    fn undeclare_alive(&mut self, peer: Peer) -> Result<(), TransportError> {
+        self.undeclare_alive_token(peer)
+    }
+
+    fn watch_liveliness(&mut self) -> Result<(), TransportError> {
+        self.start_watching()
+    }
+
+    fn poll_liveliness(&mut self, out: &mut Vec<LivelinessEvent>) -> Result<(), TransportError> {
+        self.drain_liveliness(out)
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Result<bool, TransportError> {
+        self.wait_for_arrival(timeout)
+    }
+
+    fn waker(&mut self) -> Option<vinebank_transport::Waker> {
+        self.make_waker()
+    }
+
+    fn serve_status(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError> {
+        self.serve_fixed_status(peer, json)
+    }
+
+    fn answer_status_queries(&mut self, peer: Peer, build: &mut dyn FnMut() -> Vec<u8>) -> Result<usize, TransportError> {
+        self.answer_queries(peer, build)
+    }
+
+    fn query_status(&mut self, peer: Peer, timeout: Duration) -> Result<Option<Vec<u8>>, TransportError> {
+        self.ask_status(peer, timeout)
+    }
+}
+
+impl Drop for ZenohTransport {
+    fn drop(&mut self) {
+        // Tokens, subscribers and queryables go with the session.
+        let _ = self.session.close().wait();
+    }
+}

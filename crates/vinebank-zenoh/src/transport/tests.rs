@@ -1,0 +1,134 @@
+//! The transport's tests: the conformance suite over loopback sessions, and
+//! the status, wake, encoding, liveliness-key and foreign-key behaviour of
+//! their own.
+
+use super::bus::format_of;
+use super::liveness::peer_of;
+use super::*;
+use crate::config::{free_port, loopback_config};
+use std::sync::atomic::Ordering;
+use vinebank_msg::{ArmId, TopicKind};
+use vinebank_transport::conformance::{self, Harness};
+
+/// Sessions on loopback, each listening on a free port and connected to
+/// every earlier one (peers do not relay since Zenoh 1.9: a full mesh).
+struct Loopback {
+    ports: Vec<u16>,
+    bank: String,
+}
+
+impl Harness for Loopback {
+    type Endpoint = ZenohTransport;
+    fn endpoint(&mut self) -> ZenohTransport {
+        let port = free_port().expect("free port");
+        let t = ZenohTransport::open(loopback_config(port, &self.ports).expect("config"), &self.bank).expect("open");
+        self.ports.push(port);
+        t
+    }
+    fn settle(&mut self, endpoints: &mut [&mut ZenohTransport]) {
+        if endpoints.len() == 1 {
+            // Nobody to meet: give a departure or late sample time to arrive.
+            let _ = endpoints[0].wait(Duration::from_millis(200));
+            return;
+        }
+        for i in 0..endpoints.len() {
+            for j in 0..endpoints.len() {
+                if i != j {
+                    let zid = endpoints[j].zid();
+                    assert!(endpoints[i].barrier(&zid, Duration::from_secs(5)).expect("barrier"), "no barrier reply from {zid}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_zenoh_transport_passes_the_conformance_suite() {
+    let mut n = 0;
+    conformance::run_all(&mut || {
+        n += 1;
+        Loopback { ports: Vec::new(), bank: format!("conformance-{}-{n}", std::process::id()) }
+    });
+}
+
+#[test]
+fn a_status_served_on_demand_is_built_once_per_turn_with_queries() {
+    let mut h = Loopback { ports: Vec::new(), bank: format!("on-demand-{}", std::process::id()) };
+    let mut server = h.endpoint();
+    let mut asker = h.endpoint();
+    let peer = Peer::Coordinator;
+    let mut builds = 0;
+    assert_eq!(server.answer_status_queries(peer, &mut || -> Vec<u8> { panic!("built though nobody asked") }).expect("serve"), 0);
+    h.settle(&mut [&mut server, &mut asker]);
+    std::thread::scope(|scope| {
+        let asking = scope.spawn(move || {
+            let a = asker.query_status(peer, Duration::from_secs(10)).expect("query");
+            let b = asker.query_status(peer, Duration::from_secs(10)).expect("query");
+            (a, b)
+        });
+        let mut answered = 0;
+        while answered < 2 {
+            // The runner's turn: it sleeps until the query arrives.
+            server.wait(Duration::from_secs(10)).expect("wait");
+            answered += server
+                .answer_status_queries(peer, &mut || {
+                    builds += 1;
+                    format!("{{\"build\":{builds}}}").into_bytes()
+                })
+                .expect("answer");
+        }
+        let (a, b) = asking.join().expect("asker");
+        assert_eq!(a.as_deref(), Some(&b"{\"build\":1}"[..]), "built when asked");
+        assert_eq!(b.as_deref(), Some(&b"{\"build\":2}"[..]), "a later query gets a later build");
+    });
+    assert_eq!(builds, 2, "one build per turn with queries, none without");
+}
+
+#[test]
+fn a_waker_ends_a_wait_early() {
+    let port = free_port().expect("port");
+    let mut t = ZenohTransport::open(loopback_config(port, &[]).expect("config"), "waker").expect("open");
+    let wake = t.waker().expect("zenoh can block");
+    let waker = std::thread::spawn(wake);
+    let started = std::time::Instant::now();
+    let got = t.wait(Duration::from_secs(30)).expect("wait");
+    waker.join().expect("waker thread");
+    assert!(!got, "woken, but no traffic waits");
+    assert!(started.elapsed() < Duration::from_secs(10), "the wait was not ended by the waker");
+}
+
+#[test]
+fn payloads_are_tagged_with_type_and_version() {
+    let m = vinebank_msg::Message::Heartbeat(vinebank_msg::Heartbeat { arm: None, seq: 1, time_s: 0.0, epoch: 1, starts: 1, stop: None });
+    let tag = encoding_of(&vinebank_msg::encode(&m)).to_string();
+    assert_eq!(tag, format!("application/octet-stream;vinebank/Heartbeat/v{}", vinebank_msg::WIRE_VERSION));
+    assert_eq!(format_of(&Encoding::APPLICATION_JSON), PayloadFormat::Json);
+    assert_eq!(format_of(&Encoding::from("application/json;utf-8")), PayloadFormat::Json);
+    assert_eq!(format_of(&encoding_of(&vinebank_msg::encode(&m))), PayloadFormat::Postcard);
+}
+
+#[test]
+fn liveliness_keys_name_peers_of_this_bank_only() {
+    assert_eq!(peer_of("b", "vinebank/b/alive/arm/3"), Some(Peer::Arm(ArmId(3))));
+    assert_eq!(peer_of("b", "vinebank/b/alive/coordinator"), Some(Peer::Coordinator));
+    assert_eq!(peer_of("b", "vinebank/c/alive/arm/3"), None);
+    assert_eq!(peer_of("b", "vinebank/b/alive/arm/x"), None);
+}
+
+#[test]
+fn samples_on_foreign_keys_are_counted_and_dropped() {
+    let (pa, pb) = (free_port().expect("port"), free_port().expect("port"));
+    let bank = format!("foreign-{}", std::process::id());
+    let mut a = ZenohTransport::open(loopback_config(pa, &[]).expect("config"), &bank).expect("open");
+    let mut b = ZenohTransport::open(loopback_config(pb, &[pa]).expect("config"), &bank).expect("open");
+    // A subscription to every arm's state also matches keys like `arm/x/state`.
+    let s = b.subscribe(TopicFilter::all(TopicKind::ArmState)).expect("subscribe");
+    assert!(a.barrier(&b.zid(), Duration::from_secs(5)).expect("barrier"));
+    a.session().put(format!("vinebank/{bank}/arm/x/state"), vec![1u8]).wait().expect("put");
+    a.publish(&Topic::arm(TopicKind::ArmState, ArmId(1)), &[2]).expect("publish");
+    assert!(a.barrier(&b.zid(), Duration::from_secs(5)).expect("barrier"));
+    let mut got = Vec::new();
+    b.poll(s, &mut got).expect("poll");
+    assert_eq!(got.len(), 1, "{got:?}");
+    assert_eq!(b.counters().foreign_keys.load(Ordering::Relaxed), 1);
+}

@@ -1,0 +1,717 @@
+//! `vinebank faults`: faults injected into a bank of processes (SIGKILL of
+//! an agent, a coordinator killed and restarted, SIGSTOP/SIGCONT of an
+//! agent or of the coordinator on loopback; as root, an agent on a network
+//! namespace of its own cut off for 5 s, and every agent behind a lossy,
+//! slow link), N trials per scenario at random moments, each trial a whole
+//! harvest, against a fault-free harvest of the same seed; prints the
+//! fault table.
+
+use crate::shared::Context;
+use anyhow::{Context as _, Result, bail};
+use clap::Args;
+use nix::sys::signal::Signal;
+use rand::{Rng, SeedableRng};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+use vinebank_config::BankConfig;
+use vinebank_msg::{ArmId, ArmPhase, ArmStatusReport, CoordinatorStatusReport};
+use vinebank_netfault::{DelayRelay, Hosts, LinkDelay};
+use vinebank_transport::{Peer, Transport};
+
+/// A fault the command injects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Scenario {
+    /// SIGKILL of an agent in the middle of a pick (it stays down).
+    KillAgent,
+    /// SIGKILL of the coordinator at a random moment, started again at once.
+    RestartCoordinator,
+    /// SIGSTOP of an agent in the middle of a pick for 5 s, then SIGCONT.
+    StopAgent,
+    /// SIGSTOP of the coordinator for 5 s, then SIGCONT.
+    StopCoordinator,
+    /// An agent on a host (network namespace) of its own, its link cut for
+    /// 5 s in the middle of a pick, then healed (root only).
+    PartitionAgent,
+    /// Every agent on a host of its own behind a link with 10 % packet loss
+    /// each way and 50 +- 20 ms delay each way, for the whole harvest (root
+    /// and nftables only).
+    LossyLink,
+}
+
+impl Scenario {
+    /// Every scenario, in the table's order.
+    pub const ALL: [Self; 6] =
+        [Self::KillAgent, Self::RestartCoordinator, Self::StopAgent, Self::StopCoordinator, Self::PartitionAgent, Self::LossyLink];
+
+    /// Whether it needs network namespaces (root, iproute2).
+    fn needs_hosts(self) -> bool {
+        matches!(self, Self::PartitionAgent | Self::LossyLink)
+    }
+
+    /// Where its run's processes live; `arm` is the one a partition cuts off.
+    fn layout(self, arm: u16) -> Layout {
+        match self {
+            Self::PartitionAgent => Layout::ArmApart { arm },
+            Self::LossyLink => Layout::ArmsBehindLink {
+                loss_percent: 10,
+                delay: LinkDelay { mean: Duration::from_millis(50), jitter: Duration::from_millis(20) },
+            },
+            _ => Layout::OneHost,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Self::KillAgent => "kill-agent",
+            Self::RestartCoordinator => "restart-coordinator",
+            Self::StopAgent => "stop-agent",
+            Self::StopCoordinator => "stop-coordinator",
+            Self::PartitionAgent => "partition-agent",
+            Self::LossyLink => "lossy-link",
+        }
+    }
+
+    /// What detection and recovery mean in this scenario (the table's notes).
+    fn measures(self) -> &'static str {
+        match self {
+            Self::KillAgent => "detect: coordinator sees the arm gone; recover: its apple final or with another arm",
+            Self::RestartCoordinator => "detect: the new coordinator answers; recover: it has work out (adopted or assigned)",
+            Self::StopAgent => "detect: coordinator calls the arm silent; recover: after SIGCONT, the arm heard again",
+            Self::StopCoordinator => "detect: an agent's coordinator watchdog trips; recover: after SIGCONT, no watchdog tripped",
+            Self::PartitionAgent => {
+                "detect: coordinator sees the cut-off arm gone or silent (lease 600 ms); recover: after the heal, the arm heard again"
+            }
+            Self::LossyLink => "the whole harvest over the lossy link (lease 10 s); no single fault to detect",
+        }
+    }
+}
+
+/// One row of the fault table (`--json` prints a list of these).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FaultRow {
+    /// The scenario's name.
+    pub scenario: String,
+    /// Trials run.
+    pub trials: usize,
+    /// Fault to detection, median, ms (null in JSON for the lossy link: no single fault to time).
+    pub detect_p50_ms: f64,
+    /// Fault to detection, largest, ms.
+    pub detect_max_ms: f64,
+    /// Recovery time (see the scenario's notes), median, ms.
+    pub recover_p50_ms: f64,
+    /// Recovery time, largest, ms.
+    pub recover_max_ms: f64,
+    /// Apples not final when the harvest ended (or timed out), all trials.
+    pub apples_lost: usize,
+    /// Apples that reached the catcher more than once, all trials.
+    pub double_picks: usize,
+    /// Picked apples per hour against the fault-free run, median over trials.
+    pub throughput_ratio: f64,
+}
+
+/// What one harvest gave.
+#[derive(Debug, Clone)]
+struct Harvest {
+    /// The coordinator's book at the end: apples by state.
+    states: BTreeMap<String, usize>,
+    picked: usize,
+    lost: usize,
+    double_picks: usize,
+    apples_per_h: f64,
+    /// Why apples failed, with how many each reason took.
+    failures: BTreeMap<String, usize>,
+}
+
+/// One faulty trial.
+#[derive(Debug, Clone)]
+struct Trial {
+    detect_ms: f64,
+    recover_ms: f64,
+    harvest: Harvest,
+}
+
+/// Where a run's processes live.
+#[derive(Debug, Clone, Copy)]
+enum Layout {
+    /// Every process on this host, on loopback.
+    OneHost,
+    /// Arm `arm`'s agent (and a gateway) on a network namespace of its
+    /// own; the router also listens on its link.
+    ArmApart { arm: u16 },
+    /// Every agent (and a gateway) on a network namespace whose link goes
+    /// through a delaying relay and drops packets.
+    ArmsBehindLink { loss_percent: u32, delay: LinkDelay },
+}
+
+/// The Zenoh lease of a cut-off arm's run: seen gone within a second
+/// (keep-alives every 150 ms; a healthy link never goes quiet that long).
+const PARTITION_LEASE_MS: u32 = 600;
+/// The Zenoh lease over a lossy link: TCP at 10 % loss stalls for 1.4 to
+/// 3 s now and then (a segment lost three or four times running, its
+/// retransmission timeout doubling each time); a shorter lease closes
+/// healthy sessions. Zenoh's own default rides the stalls out, and the
+/// coordinator's silence rule (three heartbeats) still keeps an arm it
+/// does not hear from new work.
+const LOSSY_LEASE_MS: u32 = 10_000;
+
+/// How long a whole harvest may take before its unfinished apples count as lost.
+const HARVEST_TIMEOUT: Duration = Duration::from_secs(600);
+/// How long a SIGSTOP lasts.
+const STOP_FOR: Duration = Duration::from_secs(5);
+/// The bank `faults` runs when given none: `config/bank-3-small.toml`.
+const SMALL_BANK_TOML: &str = include_str!("../../../../config/bank-3-small.toml");
+/// The final apple states.
+const FINAL: [&str; 5] = ["picked", "missed", "failed", "unreachable", "expired"];
+
+/// `vinebank faults ...`
+#[derive(Debug, Args)]
+pub struct FaultsArgs {
+    /// Bank configuration (TOML). Default: the tests' short harvest, config/bank-3-small.toml.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Trials per scenario (each a whole harvest, after one fault-free harvest of the same seed).
+    #[arg(long, default_value_t = 3)]
+    pub trials: usize,
+    /// Scenarios to run (repeat the flag; default: all).
+    #[arg(long, value_enum)]
+    pub scenario: Vec<Scenario>,
+    /// Seed of the scene and of the fault moments.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The fault comes at a random moment up to this long after the first pick, s.
+    #[arg(long, default_value_t = 8.0)]
+    pub spread_s: f64,
+    /// JSON on stdout: a list of {scenario, trials, detect_p50_ms, detect_max_ms,
+    /// recover_p50_ms, recover_max_ms, apples_lost, double_picks, throughput_ratio}.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `vinebank faults`
+pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
+    // The short harvest of the tests unless told otherwise: each trial is a whole harvest.
+    let source = match &args.config {
+        Some(c) => c.clone(),
+        None => {
+            let file = std::env::temp_dir().join(format!("vinebank-faults-{}-bank-3-small.toml", std::process::id()));
+            std::fs::write(&file, SMALL_BANK_TOML).with_context(|| format!("writing {}", file.display()))?;
+            file
+        }
+    };
+    let bank = ctx.bank(Some(&source))?;
+    let source = Some(source);
+    let mut scenarios: Vec<Scenario> = if args.scenario.is_empty() { Scenario::ALL.to_vec() } else { args.scenario.clone() };
+    if let Some(why) = vinebank_netfault::hosts::missing_prerequisite() {
+        if !args.scenario.is_empty() && scenarios.iter().any(|s| s.needs_hosts()) {
+            bail!("the network scenarios cannot run here: {why}");
+        }
+        say!("faults: the network scenarios are left out: {why}");
+        scenarios.retain(|s| !s.needs_hosts());
+    }
+    let exe = std::env::current_exe().context("finding the vinebank binary")?;
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
+    let mut run = 0usize;
+    let arms: Vec<u16> = bank.arms.iter().map(|a| a.id).collect();
+    let mut next_bank = |label: &str, layout: Layout| -> Result<Bank> {
+        run += 1;
+        say!("faults: run {run}: {label}");
+        Bank::start(&exe, source.as_deref(), ctx.arm_config_path(), &bank, args.seed, run, layout)
+    };
+
+    let baseline = next_bank("fault-free", Layout::OneHost)?.finish()?;
+    say!(
+        "faults: fault-free: {} picked, {:.0} apples/h; {}",
+        baseline.picked,
+        baseline.apples_per_h,
+        serde_json::to_string(&baseline.states).unwrap_or_default()
+    );
+    let mut rows = Vec::new();
+    for scenario in scenarios {
+        let mut trials = Vec::new();
+        for t in 0..args.trials {
+            let victim = arms[rng.random_range(0..arms.len())];
+            let mut b = next_bank(&format!("{} trial {}", scenario.name(), t + 1), scenario.layout(victim))?;
+            let delay = Duration::from_secs_f64(rng.random_range(0.0..args.spread_s.max(0.001)));
+            let (detect_ms, recover_ms) = inject(&mut b, scenario, delay, &mut rng)?;
+            let harvest = b.finish()?;
+            say!(
+                "faults: {} trial {}: detected in {detect_ms:.0} ms, recovered in {recover_ms:.0} ms; {} picked, {} lost, {} double; {}{}",
+                scenario.name(),
+                t + 1,
+                harvest.picked,
+                harvest.lost,
+                harvest.double_picks,
+                serde_json::to_string(&harvest.states).unwrap_or_default(),
+                if harvest.failures.is_empty() {
+                    String::new()
+                } else {
+                    format!("; failed: {}", serde_json::to_string(&harvest.failures).unwrap_or_default())
+                }
+            );
+            trials.push(Trial { detect_ms, recover_ms, harvest });
+        }
+        rows.push(row(scenario, &trials, &baseline));
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+    } else {
+        print_table(&rows, &baseline);
+    }
+    Ok(())
+}
+
+fn row(scenario: Scenario, trials: &[Trial], baseline: &Harvest) -> FaultRow {
+    let median = |mut v: Vec<f64>| -> f64 {
+        v.sort_by(f64::total_cmp);
+        if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
+    };
+    let max = |v: Vec<f64>| v.into_iter().fold(f64::NAN, f64::max);
+    let detect: Vec<f64> = trials.iter().map(|t| t.detect_ms).collect();
+    let recover: Vec<f64> = trials.iter().map(|t| t.recover_ms).collect();
+    FaultRow {
+        scenario: scenario.name().to_owned(),
+        trials: trials.len(),
+        detect_p50_ms: median(detect.clone()),
+        detect_max_ms: max(detect),
+        recover_p50_ms: median(recover.clone()),
+        recover_max_ms: max(recover),
+        apples_lost: trials.iter().map(|t| t.harvest.lost).sum(),
+        double_picks: trials.iter().map(|t| t.harvest.double_picks).sum(),
+        throughput_ratio: median(trials.iter().map(|t| t.harvest.apples_per_h / baseline.apples_per_h).collect()),
+    }
+}
+
+fn print_table(rows: &[FaultRow], baseline: &Harvest) {
+    println!("fault-free run: {} apples picked, {:.0} apples/h", baseline.picked, baseline.apples_per_h);
+    println!(
+        "{:<20} {:>6} {:>11} {:>11} {:>12} {:>12} {:>6} {:>7} {:>10}",
+        "scenario", "trials", "detect p50", "detect max", "recover p50", "recover max", "lost", "double", "throughput"
+    );
+    for r in rows {
+        // No single fault to time (the lossy link): a dash.
+        let cell = |v: f64| if v.is_finite() { format!("{v:.0} ms") } else { "-".to_owned() };
+        println!(
+            "{:<20} {:>6} {:>11} {:>11} {:>12} {:>12} {:>6} {:>7} {:>10.2}",
+            r.scenario,
+            r.trials,
+            cell(r.detect_p50_ms),
+            cell(r.detect_max_ms),
+            cell(r.recover_p50_ms),
+            cell(r.recover_max_ms),
+            r.apples_lost,
+            r.double_picks,
+            r.throughput_ratio
+        );
+    }
+    for s in Scenario::ALL {
+        if rows.iter().any(|r| r.scenario == s.name()) {
+            println!("  {}: {}", s.name(), s.measures());
+        }
+    }
+}
+
+/// Waits `delay` after the first pick, injects `scenario`, and measures
+/// (detection, recovery) in ms.
+fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng) -> Result<(f64, f64)> {
+    b.wait_for(Duration::from_secs(120), "a first pick", |b| b.coordinator().filter(|s| s.apples_by_state["picked"] >= 1))?;
+    std::thread::sleep(delay); // the random moment (the fault's timing, not a synchronisation)
+    let busy = |s: &CoordinatorStatusReport| -> Vec<(ArmId, vinebank_msg::AppleId)> {
+        s.arms
+            .iter()
+            .filter(|a| a.alive && matches!(a.phase, ArmPhase::Aim | ArmPhase::Extend | ArmPhase::Grasp | ArmPhase::Detach))
+            .filter_map(|a| a.queue.first().map(|&apple| (a.arm, apple)))
+            .collect()
+    };
+    match scenario {
+        Scenario::KillAgent | Scenario::StopAgent => {
+            let candidates =
+                b.wait_for(Duration::from_secs(60), "an arm in a pick", |b| b.coordinator().map(|s| busy(&s)).filter(|v| !v.is_empty()))?;
+            let (arm, apple) = candidates[rng.random_range(0..candidates.len())];
+            let name = format!("agent {}", arm.0);
+            if scenario == Scenario::KillAgent {
+                b.signal(&name, Signal::SIGKILL)?;
+                let at = Instant::now();
+                b.wait_for(Duration::from_secs(30), "the killed arm seen gone", |b| {
+                    b.coordinator().filter(|s| s.arms.iter().any(|a| a.arm == arm && !a.alive))
+                })?;
+                let detect = at.elapsed();
+                b.wait_for(Duration::from_secs(60), "the killed arm's apple final or with another arm", |b| {
+                    b.coordinator().filter(|s| {
+                        s.apples.iter().any(|e| e.apple == apple && (FINAL.contains(&e.state.as_str()) || e.arm.is_some_and(|x| x != arm)))
+                    })
+                })?;
+                b.wait_child(&name); // it stays down
+                Ok((ms(detect), ms(at.elapsed())))
+            } else {
+                b.signal(&name, Signal::SIGSTOP)?;
+                let at = Instant::now();
+                let seen = b.wait_for(STOP_FOR, "the stopped arm seen silent", |b| {
+                    b.coordinator()
+                        .filter(|s| s.arms.iter().any(|a| a.arm == arm && a.excluded.as_deref().is_some_and(|w| w.contains("silent"))))
+                });
+                let detect = at.elapsed();
+                std::thread::sleep(STOP_FOR.saturating_sub(at.elapsed()));
+                b.signal(&name, Signal::SIGCONT)?;
+                seen?;
+                let resumed = Instant::now();
+                b.wait_for(Duration::from_secs(30), "the resumed arm heard again", |b| {
+                    b.coordinator().filter(|s| s.arms.iter().any(|a| a.arm == arm && a.alive && a.excluded.is_none()))
+                })?;
+                Ok((ms(detect), ms(resumed.elapsed())))
+            }
+        }
+        Scenario::RestartCoordinator => {
+            let old = b.coordinator().map(|s| s.epoch_us).unwrap_or_default();
+            b.signal("coordinator", Signal::SIGKILL)?;
+            let at = Instant::now();
+            b.wait_child("coordinator");
+            b.spawn_coordinator()?;
+            b.wait_for(Duration::from_secs(30), "the new coordinator to answer", |b| b.coordinator().filter(|s| s.epoch_us != old))?;
+            let detect = at.elapsed();
+            b.wait_for(Duration::from_secs(60), "the new coordinator to give out work", |b| {
+                b.coordinator().filter(|s| s.finished || s.arms.iter().any(|a| !a.queue.is_empty()))
+            })?;
+            Ok((ms(detect), ms(at.elapsed())))
+        }
+        Scenario::PartitionAgent => {
+            let Layout::ArmApart { arm } = b.layout else { bail!("a partition needs its arm apart") };
+            let arm = ArmId(arm);
+            // Its share of the row may be done already: then it is cut off idle.
+            if b.wait_for(Duration::from_secs(60), "the arm apart in a pick", |b| {
+                b.coordinator().filter(|s| s.finished || busy(s).iter().any(|(a, _)| *a == arm))
+            })
+            .is_err()
+            {
+                say!("faults: arm {} got no pick within 60 s: cut off idle", arm.0);
+            }
+            b.hosts.as_ref().context("the arm's host")?.cut(0).map_err(anyhow::Error::msg)?;
+            let at = Instant::now();
+            let seen = b.wait_for(STOP_FOR, "the cut-off arm seen", |b| {
+                b.coordinator().filter(|s| s.arms.iter().any(|a| a.arm == arm && (!a.alive || a.excluded.is_some())))
+            });
+            let detect = at.elapsed();
+            std::thread::sleep(STOP_FOR.saturating_sub(at.elapsed()));
+            b.hosts.as_ref().context("the arm's host")?.heal(0).map_err(anyhow::Error::msg)?;
+            seen?;
+            let healed = Instant::now();
+            b.wait_for(Duration::from_secs(30), "the cut-off arm heard again", |b| {
+                b.coordinator().filter(|s| s.arms.iter().any(|a| a.arm == arm && a.alive && a.excluded.is_none()))
+            })?;
+            Ok((ms(detect), ms(healed.elapsed())))
+        }
+        Scenario::LossyLink => Ok((f64::NAN, f64::NAN)), // the fault is the whole run
+        Scenario::StopCoordinator => {
+            b.signal("coordinator", Signal::SIGSTOP)?;
+            let at = Instant::now();
+            let arms = b.arms.clone();
+            let tripped = |b: &mut Bank| arms.iter().any(|&a| b.arm(a).is_some_and(|s| s.watchdog_tripped));
+            let seen = b.wait_for(STOP_FOR, "an agent's coordinator watchdog", |b| tripped(b).then_some(()));
+            if seen.is_err() {
+                for &a in &arms {
+                    say!("faults: arm {a}: {:?}", b.arm(a).map(|s| (s.watchdog_tripped, s.faults, s.phase)));
+                }
+            }
+            let detect = at.elapsed();
+            std::thread::sleep(STOP_FOR.saturating_sub(at.elapsed()));
+            b.signal("coordinator", Signal::SIGCONT)?;
+            seen?;
+            let resumed = Instant::now();
+            b.wait_for(Duration::from_secs(30), "every agent's watchdog clear", |b| {
+                (!tripped(b) && b.coordinator().is_some()).then_some(())
+            })?;
+            Ok((ms(detect), ms(resumed.elapsed())))
+        }
+    }
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// A bank of processes of one run: its own router port, bank name,
+/// iceoryx2 prefix and state folder, all removed when it is dropped.
+struct Bank {
+    dir: PathBuf,
+    exe: PathBuf,
+    /// The arguments every child gets (`--config`, `--arm-config`).
+    common: Vec<String>,
+    client_overlay: PathBuf,
+    prefix: String,
+    arms: Vec<u16>,
+    children: BTreeMap<String, Child>,
+    /// The bank (with this run's endpoint) the status client opens.
+    bank: BankConfig,
+    /// Opened once the router listens.
+    status: Option<vinebank_zenoh::ZenohTransport>,
+    started: Instant,
+    layout: Layout,
+    /// The other host of a network scenario (agents apart), and its link.
+    leaf: Option<Leaf>,
+    hosts: Option<Hosts>,
+    relay: Option<DelayRelay>,
+}
+
+/// The processes of a network scenario's other host.
+struct Leaf {
+    /// Its network namespace.
+    ns: String,
+    /// Its Zenoh overlay (where its router is, the lease).
+    overlay: PathBuf,
+    /// Its iceoryx2 prefix.
+    prefix: String,
+    /// The arms whose agents run there.
+    arms: Vec<u16>,
+}
+
+impl Bank {
+    #[allow(clippy::too_many_lines)]
+    fn start(
+        exe: &Path,
+        config: Option<&Path>,
+        arm_config: Option<&Path>,
+        bank: &BankConfig,
+        seed: u64,
+        run: usize,
+        layout: Layout,
+    ) -> Result<Self> {
+        let port = std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).context("a free port")?.port();
+        let dir = std::env::temp_dir().join(format!("vinebank-faults-{}-{run}", std::process::id()));
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let client_overlay = dir.join("client.json5");
+        let router_overlay = dir.join("router.json5");
+        let scouting = serde_json::json!({ "multicast": { "enabled": false } });
+        let prefix = format!("vbf{}_{run}_", std::process::id());
+        // A network scenario's other host, its link, and its lease.
+        let tag = format!("{}{}", std::process::id() % 10_000, run % 1000);
+        let (hosts, relay, leaf_arms, lease_ms) = match layout {
+            Layout::OneHost => (None, None, Vec::new(), None),
+            Layout::ArmApart { arm } => {
+                (Some(Hosts::around_this_host(&tag, &["p"]).map_err(anyhow::Error::msg)?), None, vec![arm], Some(PARTITION_LEASE_MS))
+            }
+            Layout::ArmsBehindLink { loss_percent, delay } => {
+                let hosts = Hosts::around_this_host(&tag, &["l"]).map_err(anyhow::Error::msg)?;
+                let at: std::net::SocketAddr = format!("{}:0", Hosts::router_addr(0)).parse()?;
+                let relay = DelayRelay::start(at, ([127, 0, 0, 1], port).into(), delay, seed).context("starting the link's relay")?;
+                hosts.lose(0, loss_percent).map_err(anyhow::Error::msg).context("packet loss (is nftables installed?)")?;
+                (Some(hosts), Some(relay), bank.arms.iter().map(|a| a.id).collect(), Some(LOSSY_LEASE_MS))
+            }
+        };
+        let lease = |mut v: serde_json::Value| {
+            if let Some(ms) = lease_ms {
+                v["transport"] = serde_json::json!({ "link": { "tx": { "lease": ms } } });
+            }
+            v.to_string()
+        };
+        std::fs::write(&client_overlay, lease(serde_json::json!({ "connect": { "endpoints": [endpoint] }, "scouting": scouting })))?;
+        let mut listen = vec![endpoint.clone()];
+        let leaf = match (&hosts, &relay) {
+            (Some(h), r) => {
+                let router_side = match r {
+                    Some(r) => format!("tcp/{}", r.addr()),
+                    None => {
+                        let e = format!("tcp/{}:{port}", Hosts::router_addr(0));
+                        listen.push(e.clone());
+                        e
+                    }
+                };
+                let overlay = dir.join("leaf.json5");
+                std::fs::write(&overlay, lease(serde_json::json!({ "connect": { "endpoints": [router_side] }, "scouting": scouting })))?;
+                Some(Leaf { ns: h.leaf(0), overlay, prefix: format!("{prefix}leaf_"), arms: leaf_arms })
+            }
+            (None, _) => None,
+        };
+        std::fs::write(
+            &router_overlay,
+            lease(serde_json::json!({ "listen": { "endpoints": listen }, "connect": { "endpoints": [] }, "scouting": scouting })),
+        )?;
+        let mut common = Vec::new();
+        if let Some(c) = config {
+            common.extend(["--config".to_owned(), c.display().to_string()]);
+        }
+        if let Some(a) = arm_config {
+            common.extend(["--arm-config".to_owned(), a.display().to_string()]);
+        }
+        let mut mine = bank.clone();
+        mine.zenoh.overlay = Some(client_overlay.clone());
+        let mut b = Self {
+            dir,
+            exe: exe.to_owned(),
+            common,
+            client_overlay,
+            prefix,
+            arms: bank.arms.iter().map(|a| a.id).collect(),
+            children: BTreeMap::new(),
+            bank: mine,
+            status: None,
+            started: Instant::now(),
+            layout,
+            leaf,
+            hosts,
+            relay,
+        };
+        b.spawn("router", &["router"], Some(&router_overlay))?;
+        let addr = std::net::SocketAddr::from(([127, 0, 0, 1], port));
+        b.wait_for(Duration::from_secs(10), "the router to listen", |_| std::net::TcpStream::connect(addr).ok())?;
+        b.status = Some(crate::shared::deploy::open_transport(
+            &b.bank,
+            "faults",
+            crate::shared::deploy::Patience::Within(Duration::from_secs(20)),
+        )?);
+        if bank.transport.local == vinebank_config::LocalTransport::Iceoryx2 {
+            b.spawn("gateway", &["gateway"], None)?;
+            if b.leaf.is_some() {
+                b.spawn_where("gateway apart", &["gateway"], None, true)?;
+            }
+        }
+        b.spawn_coordinator()?;
+        let report = b.dir.join("scene.json").display().to_string();
+        let seed = seed.to_string();
+        b.spawn("scene", &["scene", "--seed", &seed, "--report", &report], None)?;
+        for a in b.arms.clone() {
+            let id = a.to_string();
+            let apart = b.leaf.as_ref().is_some_and(|l| l.arms.contains(&a));
+            b.spawn_where(&format!("agent {a}"), &["agent", "--arm", &id, "--seed", &seed], None, apart)?;
+        }
+        b.started = Instant::now();
+        Ok(b)
+    }
+
+    fn spawn_coordinator(&mut self) -> Result<()> {
+        self.spawn("coordinator", &["coordinator"], None)
+    }
+
+    fn spawn(&mut self, name: &str, sub: &[&str], overlay: Option<&Path>) -> Result<()> {
+        self.spawn_where(name, sub, overlay, false)
+    }
+
+    /// Starts a child on this host, or (`apart`) on the other host of a
+    /// network scenario, with that host's overlay and iceoryx2 prefix.
+    fn spawn_where(&mut self, name: &str, sub: &[&str], overlay: Option<&Path>, apart: bool) -> Result<()> {
+        let log = std::fs::File::create(self.dir.join(format!("{}.log", name.replace(' ', "-"))))?;
+        let (mut cmd, default_overlay, prefix) = match self.leaf.as_ref().filter(|_| apart) {
+            Some(l) => {
+                let mut c = Command::new("ip");
+                c.args(["netns", "exec", &l.ns]).arg(&self.exe);
+                (c, l.overlay.clone(), l.prefix.clone())
+            }
+            None => (Command::new(&self.exe), self.client_overlay.clone(), self.prefix.clone()),
+        };
+        let child = cmd
+            .args(sub)
+            .args(&self.common)
+            .arg("--zenoh-file")
+            .arg(overlay.unwrap_or(&default_overlay))
+            .env(vinebank_iceoryx2::PREFIX_ENV, &prefix)
+            .env(vinebank_node::process::STATE_DIR_ENV, &self.dir)
+            .stderr(log)
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .with_context(|| format!("starting {name}"))?;
+        self.children.insert(name.to_owned(), child);
+        Ok(())
+    }
+
+    fn signal(&self, name: &str, signal: Signal) -> Result<()> {
+        let child = self.children.get(name).with_context(|| format!("no process {name}"))?;
+        let pid = nix::unistd::Pid::from_raw(i32::try_from(child.id()).context("pid")?);
+        nix::sys::signal::kill(pid, signal).with_context(|| format!("{signal} to {name}"))?;
+        Ok(())
+    }
+
+    /// Reaps a child that was killed.
+    fn wait_child(&mut self, name: &str) {
+        if let Some(mut c) = self.children.remove(name) {
+            let _ = c.wait();
+        }
+    }
+
+    fn coordinator(&mut self) -> Option<CoordinatorStatusReport> {
+        let json = self.status.as_mut()?.query_status(Peer::Coordinator, Duration::from_millis(300)).ok()??;
+        vinebank_msg::status_from_json(&json).ok()
+    }
+
+    fn arm(&mut self, arm: u16) -> Option<ArmStatusReport> {
+        let json = self.status.as_mut()?.query_status(Peer::Arm(ArmId(arm)), Duration::from_millis(300)).ok()??;
+        vinebank_msg::status_from_json(&json).ok()
+    }
+
+    /// Polls `check` every 20 ms until it gives a value.
+    fn wait_for<T>(&mut self, timeout: Duration, what: &str, mut check: impl FnMut(&mut Self) -> Option<T>) -> Result<T> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(v) = check(self) {
+                return Ok(v);
+            }
+            if Instant::now() > deadline {
+                bail!("no {what} within {:.0} s (logs in {})", timeout.as_secs_f64(), self.dir.display());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Waits for the harvest to finish (or time out) and reads the book.
+    fn finish(mut self) -> Result<Harvest> {
+        let end = self.wait_for(HARVEST_TIMEOUT, "finished harvest", |b| b.coordinator().filter(|s| s.finished)).or_else(|e| {
+            say!("faults: {e:#}");
+            self.coordinator().context("the coordinator's book at the timeout")
+        })?;
+        let elapsed_h = self.started.elapsed().as_secs_f64() / 3600.0;
+        let lost = end.apples.iter().filter(|a| !FINAL.contains(&a.state.as_str())).count() + end.apples_pending;
+        self.terminate("scene");
+        let report: serde_json::Value = std::fs::read_to_string(self.dir.join("scene.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .context("the scene's report")?;
+        let double_picks = usize::try_from(report["double_picks"].as_u64().unwrap_or(0)).unwrap_or(usize::MAX);
+        // Picked apples from the catcher's side (the scene hears every
+        // pick report): a restarted coordinator's book holds only the
+        // apples it has heard of since.
+        let picked = report["picked_by"].as_object().map_or(0, serde_json::Map::len);
+        let mut failures = BTreeMap::new();
+        for a in end.apples.iter().filter(|a| a.state == "failed") {
+            *failures.entry(a.reason.clone().unwrap_or_default()).or_insert(0) += 1;
+        }
+        let states = end.apples_by_state.into_iter().filter(|(_, n)| *n > 0).collect();
+        Ok(Harvest { states, picked, lost, double_picks, apples_per_h: picked as f64 / elapsed_h, failures })
+    }
+
+    /// SIGTERM, then SIGKILL after 5 s.
+    fn terminate(&mut self, name: &str) {
+        if let Some(mut c) = self.children.remove(name) {
+            if let Ok(pid) = i32::try_from(c.id()) {
+                let pid = nix::unistd::Pid::from_raw(pid);
+                let _ = nix::sys::signal::kill(pid, Signal::SIGCONT);
+                let _ = nix::sys::signal::kill(pid, Signal::SIGTERM);
+            }
+            let deadline = Instant::now() + Duration::from_secs(5);
+            while matches!(c.try_wait(), Ok(None)) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+impl Drop for Bank {
+    fn drop(&mut self) {
+        let mut names: Vec<String> = self.children.keys().filter(|n| n.starts_with("agent")).cloned().collect();
+        names.extend(["scene", "coordinator", "gateway apart", "gateway", "router"].map(str::to_owned));
+        for n in names {
+            self.terminate(&n);
+        }
+        let _ = vinebank_iceoryx2::remove_prefix_files(&self.prefix);
+        if let Some(l) = &self.leaf {
+            let _ = vinebank_iceoryx2::remove_prefix_files(&l.prefix);
+        }
+        self.relay = None;
+        self.hosts = None; // the namespaces and their links go
+        // VINEBANK_FAULTS_KEEP=1 keeps each run's logs.
+        if std::env::var_os("VINEBANK_FAULTS_KEEP").is_none() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
