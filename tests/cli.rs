@@ -10,8 +10,8 @@ fn stderr(out: &std::process::Output) -> String {
 /// A temporary copy of the embedded arm.toml with one text replaced.
 fn arm_toml_with(replace: &str, by: &str) -> tempfile::NamedTempFile {
     let text = vinebank_config::EMBEDDED_ARM_TOML.replacen(replace, by, 1);
-    let mut file = tempfile::NamedTempFile::new().unwrap();
-    file.write_all(text.as_bytes()).unwrap();
+    let mut file = tempfile::NamedTempFile::new().expect("a temporary file");
+    file.write_all(text.as_bytes()).expect("writing the temporary arm.toml");
     file
 }
 

@@ -8,8 +8,8 @@ use std::collections::BTreeMap;
 use std::os::unix::process::CommandExt;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
-use vinebank_msg::{ArmPhase, CoordinatorStatusReport, Topic, TopicKind};
-use vinebank_tests::deployment::{Deployment, FINAL, UpGuard, signal, wait_until};
+use vinebank_msg::{AppleStateKind, ArmPhase, CoordinatorStatusReport, Topic, TopicKind, samples};
+use vinebank_tests::deployment::{Deployment, UpGuard, signal, wait_until};
 use vinebank_tests::hosts::{Hosts, can_make_hosts, sh, skip_unless_ci};
 use vinebank_tests::vinebank_bin;
 use vinebank_transport::{PayloadFormat, Transport};
@@ -29,7 +29,7 @@ fn three_agent_processes_harvest_a_small_scene_to_the_end() {
     let s = d.wait_for_coordinator(Duration::from_secs(180), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     assert!(d.terminate("scene"), "the scene stops cleanly on SIGTERM\n{}", d.logs());
     d.check_book(&s);
-    let picked = s.apples_by_state["picked"];
+    let picked = s.count(AppleStateKind::Picked);
     assert!(s.apples.len() >= 8, "vision saw the row: {s:?}");
     assert!(picked >= 4, "only {picked} picked: {s:?}");
     let arms_that_picked = s.arms.iter().filter(|a| a.picks > 0).count();
@@ -73,9 +73,9 @@ fn a_killed_agent_is_seen_gone_and_its_apple_goes_to_another_arm() {
     println!("SIGKILL of arm {} seen by the coordinator after {detection_ms:.1} ms", victim.0);
     assert!((0.0..3000.0).contains(&detection_ms), "liveliness took {detection_ms} ms");
     let entry = d.wait_for_coordinator(Duration::from_secs(120), "the killed arm's apple to end", |s| {
-        s.apples.iter().find(|a| a.apple == apple && FINAL.contains(&a.state.as_str())).cloned()
+        s.apples.iter().find(|a| a.apple == apple && a.state.is_final()).cloned()
     });
-    assert_eq!(entry.state, "picked", "apple {} of the killed arm: {entry:?}\n{}", apple.0, d.logs());
+    assert_eq!(entry.state, AppleStateKind::Picked, "apple {} of the killed arm: {entry:?}\n{}", apple.0, d.logs());
     assert_ne!(entry.arm, Some(victim), "picked by another arm");
     let s = d.wait_for_coordinator(Duration::from_secs(180), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     assert!(d.terminate("scene"));
@@ -98,10 +98,10 @@ fn a_stopped_coordinator_holds_the_agents_and_a_restarted_one_finishes_without_d
         if s.adopted >= 1 { s.apples.iter().find(|a| a.apple == busy.1).cloned() } else { None }
     });
     println!("restart within the watchdog: arm {} kept apple {} ({adopted:?})", busy.0.0, busy.1.0);
-    assert!(adopted.arm == Some(busy.0) || adopted.state != "assigned", "the adopted apple went to another arm: {adopted:?}");
+    assert!(adopted.arm == Some(busy.0) || adopted.state != AppleStateKind::Assigned, "the adopted apple went to another arm: {adopted:?}");
     // 2. Stop it for longer than the watchdog: every agent holds retracted.
     d.wait_for_coordinator(Duration::from_secs(60), "a first pick and an arm busy", |s| {
-        (s.apples_by_state["picked"] >= 1 && s.arms.iter().any(|a| !a.queue.is_empty())).then_some(())
+        (s.count(AppleStateKind::Picked) >= 1 && s.arms.iter().any(|a| !a.queue.is_empty())).then_some(())
     });
     let picks_at_stop = scene_picks_so_far(&mut d);
     let stopped_at = Instant::now();
@@ -134,8 +134,8 @@ fn a_stopped_coordinator_holds_the_agents_and_a_restarted_one_finishes_without_d
     assert!(d.terminate("scene"));
     d.check_book(&s);
     let r = d.scene_report();
-    let picks = r["picked_by"].as_object().map_or(0, serde_json::Map::len);
-    assert!(picks > picks_at_stop, "no pick after the restart: {picks_at_stop} before, {picks} at the end: {r}");
+    let picks = r.picked_by.len();
+    assert!(picks > picks_at_stop, "no pick after the restart: {picks_at_stop} before, {picks} at the end: {r:?}");
     for a in ARMS {
         let st = d.arm_status(a).expect("agent alive");
         assert!(!st.watchdog_tripped, "arm {a} works again: {st:?}");
@@ -171,11 +171,11 @@ fn bad_messages_are_counted_and_a_detection_out_of_reach_says_why() {
     });
     assert!(s.malformed_messages >= 3, "{s:?}");
     let far = s.apples.iter().find(|a| a.apple.0 == 900).expect("apple 900");
-    assert_eq!(far.state, "unreachable");
+    assert_eq!(far.state, AppleStateKind::Unreachable);
     let why = far.reason.clone().unwrap_or_default();
     assert!(why.contains("nearest arm") && !why.is_empty(), "{why}");
     let near = s.apples.iter().find(|a| a.apple.0 == 901).expect("apple 901");
-    assert_eq!(near.state, "unassigned", "in reach, no arm alive yet: {near:?}");
+    assert_eq!(near.state, AppleStateKind::Unassigned, "in reach, no arm alive yet: {near:?}");
     assert!(d.terminate("coordinator"), "still alive after the bad messages\n{}", d.logs());
 }
 
@@ -191,17 +191,12 @@ fn a_burst_of_ten_thousand_detections_does_not_delay_the_heartbeats() {
     wait_until(Duration::from_secs(10), "the coordinator's subscriptions", || t.has_subscribers(&detections).ok()?.then_some(()));
     // A canopy's worth of apples at once: a lattice in front of the bank, most in reach.
     let apples: Vec<vinebank_msg::DetectedApple> = (0..10_000u32)
-        .map(|i| vinebank_msg::DetectedApple {
-            apple: vinebank_msg::AppleId(10_000 + i),
-            position_platform_m: [
-                -1.5 + 0.03 * f64::from(i % 100),
-                1.0 + 0.06 * f64::from((i / 100) % 10),
-                0.8 + 0.12 * f64::from(i / 1000),
-            ],
-            diameter_m: 0.08,
+        .map(|i| {
+            let p = [-1.5 + 0.03 * f64::from(i % 100), 1.0 + 0.06 * f64::from((i / 100) % 10), 0.8 + 0.12 * f64::from(i / 1000)];
+            samples::detected(10_000 + i, p)
         })
         .collect();
-    let burst = vinebank_msg::Message::Detections(vinebank_msg::Detections { time_s: first.time_s, platform_x_m: 0.0, apples });
+    let burst = vinebank_msg::Message::Detections(samples::detections(first.time_s, 0.0, apples));
     // Heartbeats before the burst set the baseline the burst must keep.
     let mut arrivals: Vec<Instant> = Vec::new();
     let mut rx = Vec::new();
@@ -334,7 +329,7 @@ fn agents_and_coordinator_on_separate_hosts_meet_through_a_router() {
     assert!(status(&a, &arm_cfg).is_some(), "the arm host cannot ask the coordinator");
     assert!(d.terminate("scene"));
     d.check_book(&s);
-    assert!(s.apples_by_state["picked"] >= 4, "{s:?}");
+    assert!(s.count(AppleStateKind::Picked) >= 4, "{s:?}");
     assert!(s.arms.iter().all(|x| x.alive), "{s:?}");
     drop(d);
     drop(hosts);
@@ -376,9 +371,9 @@ fn a_python_client_reads_both_statuses_and_its_json_detection_gets_picked() {
     assert!(arm["phase"].is_string() && arm["pose"].is_array() && arm["timing"]["ticks"].as_u64() > Some(0), "{arm}");
     py(&["detect", "1000", "0.0", "1.2", "1.55"]);
     let entry = d.wait_for_coordinator(Duration::from_secs(120), "the Python apple to end", |s| {
-        s.apples.iter().find(|a| a.apple.0 == 1000 && FINAL.contains(&a.state.as_str())).cloned()
+        s.apples.iter().find(|a| a.apple.0 == 1000 && a.state.is_final()).cloned()
     });
-    assert_eq!(entry.state, "picked", "{entry:?}\n{}", d.logs());
+    assert_eq!(entry.state, AppleStateKind::Picked, "{entry:?}\n{}", d.logs());
 }
 
 #[test]
@@ -391,11 +386,7 @@ fn the_emergency_stop_halts_an_agent_and_releases_it() {
     // Engage from the test's own session, to time it: published -> in force in the agent's control loop.
     let estop = Topic::bank(TopicKind::Estop);
     wait_until(Duration::from_secs(10), "the agent's estop subscription", || d.transport().has_subscribers(&estop).ok()?.then_some(()));
-    let m = vinebank_msg::Message::EmergencyStop(vinebank_msg::EmergencyStop {
-        engaged: true,
-        reason: "test".into(),
-        issued_s: vinebank_node::wall_now_s(),
-    });
+    let m = vinebank_msg::Message::EmergencyStop(samples::estop(true, vinebank_node::wall_now_s()));
     let published_at = vinebank_node::wall_now_s();
     d.transport().publish(&estop, &vinebank_msg::encode(&m)).expect("publish estop");
     let st = wait_until(Duration::from_secs(5), "the arm halted", || d.arm_status(1).filter(|s| s.phase == ArmPhase::Halted));

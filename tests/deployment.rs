@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-use vinebank_msg::{ArmId, ArmStatusReport, CoordinatorStatusReport};
+use vinebank_msg::{AppleStateKind, ArmId, ArmStatusReport, CoordinatorStatusReport};
 use vinebank_transport::{Peer, Transport};
 use vinebank_zenoh::{ZenohTransport, free_port, loopback_section, zenoh_config};
 
@@ -27,9 +27,6 @@ pub struct Deployment {
     /// Credentials of the test's own client (a secure bank's), if any.
     credentials: Option<PathBuf>,
 }
-
-/// The states an apple's harvest ends in.
-pub const FINAL: [&str; 5] = ["picked", "missed", "failed", "unreachable", "expired"];
 
 /// The environment variable that gives a process its iceoryx2 prefix.
 pub use vinebank_iceoryx2::PREFIX_ENV;
@@ -229,11 +226,11 @@ impl Deployment {
     /// The scene's report (`scene.json`, written when the scene stops).
     ///
     /// # Panics
-    /// If it is missing or not JSON.
+    /// If it is missing or not a scene report.
     #[must_use]
-    pub fn scene_report(&self) -> serde_json::Value {
+    pub fn scene_report(&self) -> vinebank_sim::SceneReport {
         let text = std::fs::read_to_string(self.file("scene.json")).unwrap_or_else(|e| panic!("scene report: {e}\n{}", self.logs()));
-        serde_json::from_str(&text).expect("scene report JSON")
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("scene report JSON: {e}\n{text}"))
     }
 
     /// The bookkeeping guarantees of a finished harvest: every apple in a
@@ -244,19 +241,17 @@ impl Deployment {
     /// If one does not hold.
     pub fn check_book(&self, s: &CoordinatorStatusReport) {
         for a in &s.apples {
-            assert!(FINAL.contains(&a.state.as_str()), "apple {} ends {}: {s:?}", a.apple.0, a.state);
+            assert!(a.state.is_final(), "apple {} ends {}: {s:?}", a.apple.0, a.state);
         }
         let r = self.scene_report();
-        assert_eq!(r["double_picks"], 0, "{r}");
-        let picked_by = r["picked_by"].as_object().expect("picked_by");
-        for (apple, arms) in picked_by {
-            assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {apple} picked more than once: {r}");
+        assert_eq!(r.double_picks, 0, "{r:?}");
+        for (apple, arms) in &r.picked_by {
+            assert_eq!(arms.len(), 1, "apple {apple} picked more than once: {r:?}");
         }
-        for a in s.apples.iter().filter(|a| a.state == "picked") {
-            let by = &picked_by
-                .get(&a.apple.0.to_string())
-                .unwrap_or_else(|| panic!("apple {} picked in the book, not in the scene: {r}", a.apple.0))[0];
-            assert_eq!(by.as_u64(), a.arm.map(|x| u64::from(x.0)), "apple {}", a.apple.0);
+        for a in s.apples.iter().filter(|a| a.state == AppleStateKind::Picked) {
+            let by =
+                r.picked_by.get(&a.apple.0).unwrap_or_else(|| panic!("apple {} picked in the book, not in the scene: {r:?}", a.apple.0))[0];
+            assert_eq!(Some(by), a.arm.map(|x| x.0), "apple {}", a.apple.0);
         }
     }
 
@@ -361,8 +356,8 @@ impl Deployment {
     pub fn open_client(&self, credentials: Option<&Path>) -> Result<ZenohTransport, String> {
         let mut section = loopback_section(self.port);
         section.overlay = credentials.map(Path::to_owned);
-        let config = zenoh_config(&section, vinebank_zenoh::Role::AsConfigured).map_err(|e| e.to_string())?;
-        ZenohTransport::open(config, &self.bank).map_err(|e| e.to_string())
+        let config = zenoh_config(&section, vinebank_zenoh::Role::AsConfigured).map_err(|e| crate::error_chain(&e))?;
+        ZenohTransport::open(config, &self.bank).map_err(|e| crate::error_chain(&e))
     }
 
     /// A Zenoh client of this bank (for publishing test traffic).

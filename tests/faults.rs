@@ -10,8 +10,10 @@
 use std::os::unix::process::CommandExt;
 use std::sync::Mutex;
 use std::time::Duration;
-use vinebank_msg::{AppleId, ArmId, ArmPhase, Assignment, Message, StopLatch, Topic, TopicKind, WIRE_VERSION, encode};
-use vinebank_tests::deployment::{Deployment, FINAL, UpGuard, signal, wait_until};
+use vinebank_msg::{
+    AppleId, AppleStateKind, ArmId, ArmPhase, Assignment, Message, StopLatch, Topic, TopicKind, WIRE_VERSION, encode, samples,
+};
+use vinebank_tests::deployment::{Deployment, UpGuard, signal, wait_until};
 use vinebank_tests::hosts::{self, Hosts, can_make_hosts};
 use vinebank_tests::vinebank_bin;
 use vinebank_transport::Transport;
@@ -92,13 +94,7 @@ fn an_assignment_from_an_older_coordinator_is_never_started() {
     wait_until(Duration::from_secs(30), "arm 0 heard the coordinator", || d.arm_status(0).filter(|s| s.stop.is_some()));
     // A late assignment of the coordinator before this one (a smaller epoch).
     let topic = Topic::arm(TopicKind::ArmAssignment, ArmId(0));
-    let stale = Message::Assignment(Assignment {
-        arm: ArmId(0),
-        apple: AppleId(999),
-        apple_world_m: [0.0, 1.2, 1.6],
-        epoch: epoch - 1,
-        stop: StopLatch::NEVER,
-    });
+    let stale = Message::Assignment(Assignment { epoch: epoch - 1, ..samples::assignment(0, 999, [0.0, 1.2, 1.6]) });
     wait_until(Duration::from_secs(10), "the agent's subscription", || d.transport().has_subscribers(&topic).ok()?.then_some(()));
     d.transport().publish(&topic, &encode(&stale)).expect("publish");
     let st = wait_until(Duration::from_secs(10), "the refusal", || d.arm_status(0).filter(|s| s.refused_assignments == 1));
@@ -153,31 +149,30 @@ fn up_restarts_a_killed_agent_and_the_harvest_ends_with_every_apple_final() {
     let mut d = d;
     let addr: std::net::SocketAddr = format!("127.0.0.1:{}", d.port()).parse().expect("address");
     wait_until(Duration::from_secs(20), "up's router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
-    d.wait_for_coordinator(Duration::from_secs(60), "a first pick", |s| (s.apples_by_state["picked"] >= 1).then_some(()));
+    d.wait_for_coordinator(Duration::from_secs(60), "a first pick", |s| (s.count(AppleStateKind::Picked) >= 1).then_some(()));
     let victim = wait_until(Duration::from_secs(30), "arm 1's pid", || d.arm_status(1).map(|s| s.pid).filter(|&p| p > 0));
     let pid = nix::unistd::Pid::from_raw(i32::try_from(victim).expect("pid"));
     nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGKILL).expect("kill arm 1");
-    let picked_at_kill = d.coordinator_status().map_or(0, |s| s.apples_by_state["picked"]);
+    let picked_at_kill = d.coordinator_status().map_or(0, |s| s.count(AppleStateKind::Picked));
     let s = d.wait_for_coordinator(Duration::from_secs(60), "arm 1 back, in its second start", |s| {
         s.arms.iter().find(|a| a.arm == ArmId(1) && a.alive && a.starts == 2).map(|_| s.clone())
     });
-    println!("arm 1 restarted; picks {picked_at_kill} at the kill, {} now", s.apples_by_state["picked"]);
+    println!("arm 1 restarted; picks {picked_at_kill} at the kill, {} now", s.count(AppleStateKind::Picked));
     // Its heartbeat can come before its status queryable is declared.
     let st = wait_until(Duration::from_secs(20), "the new arm 1 answers", || d.arm_status(1).filter(|s| s.starts == 2));
     assert!(st.pid != victim && st.starts == 2, "{st:?}");
     let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     for a in &s.apples {
-        assert!(FINAL.contains(&a.state.as_str()), "apple {} ends {}", a.apple.0, a.state);
+        assert!(a.state.is_final(), "apple {} ends {}", a.apple.0, a.state);
     }
-    assert!(s.apples_by_state["picked"] > picked_at_kill, "picking went on: {:?}", s.apples_by_state);
+    assert!(s.count(AppleStateKind::Picked) > picked_at_kill, "picking went on: {:?}", s.apples_by_state);
     let log = std::fs::read_to_string(&up_log).unwrap_or_default();
     assert!(log.contains("agent 1 exited") && log.contains("restart 1 of 5"), "{log}");
     signal(&up.0, nix::sys::signal::Signal::SIGINT);
     let status = wait_until(Duration::from_secs(30), "up to exit", || up.0.try_wait().ok().flatten());
     assert!(status.success(), "{}", std::fs::read_to_string(&up_log).unwrap_or_default());
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
-    assert_eq!(report["double_picks"], 0, "{report}");
+    let report = d.scene_report();
+    assert_eq!(report.double_picks, 0, "{report:?}");
 }
 
 /// Watches for `secs` that something that must not happen does not: the
@@ -236,15 +231,8 @@ fn a_secure_bank_refuses_strangers_and_lets_each_credential_do_only_its_part() {
     });
     // ...but not assign: its assignment never reaches the agent; the coordinator's credential's does.
     let assignment = Topic::arm(TopicKind::ArmAssignment, ArmId(1));
-    let stale = |apple: u32| {
-        encode(&Message::Assignment(Assignment {
-            arm: ArmId(1),
-            apple: AppleId(apple),
-            apple_world_m: [0.0, 1.2, 1.6],
-            epoch: 1, // older than any coordinator's: refused and counted if it arrives
-            stop: StopLatch::NEVER,
-        }))
-    };
+    // (The sample's epoch, 1, is older than any coordinator's: refused and counted if it arrives.)
+    let stale = |apple: u32| encode(&Message::Assignment(samples::assignment(1, apple, [0.0, 1.2, 1.6])));
     // (Each put more than once: a put right after a session's start can be
     // lost to Zenoh's start-up race, and absence must not be that.)
     const VISION_PUTS: u64 = 10;
@@ -274,16 +262,8 @@ fn a_secure_bank_refuses_strangers_and_lets_each_credential_do_only_its_part() {
 
     // An agent may publish only its own arm's keys.
     let mut as_agent_1 = d.open_client(Some(&file("agent-1.json5"))).expect("agent-1 logs in");
-    let beat = |arm: u16| {
-        encode(&Message::Heartbeat(vinebank_msg::Heartbeat {
-            arm: Some(ArmId(arm)),
-            seq: 1,
-            time_s: 0.0,
-            epoch: 1,
-            starts: 99,
-            stop: None,
-        }))
-    };
+    let beat =
+        |arm: u16| encode(&Message::Heartbeat(vinebank_msg::Heartbeat { starts: 99, stop: None, ..samples::arm_heartbeat(arm, 0.0, 1) }));
     for _ in 0..5 {
         as_agent_1.publish(&Topic::arm(TopicKind::ArmHeartbeat, ArmId(2)), &beat(2)).expect("put returns");
         std::thread::sleep(Duration::from_millis(50));
@@ -344,16 +324,15 @@ fn a_hung_agent_is_seen_silent_its_apple_waits_for_its_watchdog_and_nothing_is_p
     });
     let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     for a in &s.apples {
-        assert!(FINAL.contains(&a.state.as_str()), "apple {} ends {}", a.apple.0, a.state);
+        assert!(a.state.is_final(), "apple {} ends {}", a.apple.0, a.state);
     }
     let e = s.apples.iter().find(|a| a.apple == apple).expect("the hung arm's apple");
     println!("the hung arm's apple {} ended {} (arm {:?})", apple.0, e.state, e.arm);
     assert!(d.terminate("scene"));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
-    assert_eq!(report["double_picks"], 0, "{report}");
-    for (a, arms) in report["picked_by"].as_object().expect("picked_by") {
-        assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {a} picked more than once: {report}");
+    let report = d.scene_report();
+    assert_eq!(report.double_picks, 0, "{report:?}");
+    for (a, arms) in &report.picked_by {
+        assert_eq!(arms.len(), 1, "apple {a} picked more than once: {report:?}");
     }
 }
 
@@ -493,18 +472,17 @@ fn a_partitioned_agent_is_seen_gone_within_1_s_holds_and_nothing_is_picked_twice
 
     let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     for a in &s.apples {
-        assert!(FINAL.contains(&a.state.as_str()), "apple {} ends {}", a.apple.0, a.state);
+        assert!(a.state.is_final(), "apple {} ends {}", a.apple.0, a.state);
     }
     let e = s.apples.iter().find(|a| a.apple == apple).expect("the cut-off arm's apple");
     println!("the cut-off arm's apple {} ended {} (arm {:?}, {:?})", apple.0, e.state, e.arm, e.reason);
     assert!(d.terminate("scene"));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
-    assert_eq!(report["double_picks"], 0, "{report}");
-    for (a, arms) in report["picked_by"].as_object().expect("picked_by") {
-        assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {a} picked more than once: {report}");
+    let report = d.scene_report();
+    assert_eq!(report.double_picks, 0, "{report:?}");
+    for (a, arms) in &report.picked_by {
+        assert_eq!(arms.len(), 1, "apple {a} picked more than once: {report:?}");
     }
-    assert!(s.apples_by_state.get("picked").copied().unwrap_or(0) >= 4, "{:?}", s.apples_by_state);
+    assert!(s.count(AppleStateKind::Picked) >= 4, "{:?}", s.apples_by_state);
     drop(d);
     drop(hosts);
 }
@@ -535,9 +513,7 @@ fn with_two_routers_the_bank_fails_over_when_one_is_killed_and_the_harvest_goes_
     d.spawn("router b", &["router", "--zenoh-file", &rb]);
     wait_until(Duration::from_secs(20), "router b listens", || std::net::TcpStream::connect(("127.0.0.1", pb)).ok());
     d.start_bank(&[0, 1, 2]);
-    d.wait_for_coordinator(Duration::from_secs(120), "a first pick", |s| {
-        (s.apples_by_state.get("picked").copied().unwrap_or(0) >= 1).then_some(())
-    });
+    d.wait_for_coordinator(Duration::from_secs(120), "a first pick", |s| (s.count(AppleStateKind::Picked) >= 1).then_some(()));
 
     d.kill("router a");
     let killed = std::time::Instant::now();
@@ -549,16 +525,14 @@ fn with_two_routers_the_bank_fails_over_when_one_is_killed_and_the_harvest_goes_
     println!("router a killed: the bank whole again through router b after {:.2} s", failover.as_secs_f64());
     let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     for e in &s.apples {
-        assert!(FINAL.contains(&e.state.as_str()), "apple {} ends {}", e.apple.0, e.state);
+        assert!(e.state.is_final(), "apple {} ends {}", e.apple.0, e.state);
     }
     assert!(d.terminate("scene"));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
-    assert_eq!(report["double_picks"], 0, "{report}");
-    let picked_by = report["picked_by"].as_object().expect("picked_by");
-    for (apple, arms) in picked_by {
-        assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {apple} picked more than once: {report}");
+    let report = d.scene_report();
+    assert_eq!(report.double_picks, 0, "{report:?}");
+    for (apple, arms) in &report.picked_by {
+        assert_eq!(arms.len(), 1, "apple {apple} picked more than once: {report:?}");
     }
-    println!("after the failover: {} picked, {:?}", picked_by.len(), s.apples_by_state);
-    assert!(picked_by.len() >= 4, "the harvest went on: {:?}", s.apples_by_state);
+    println!("after the failover: {} picked, {:?}", report.picked_by.len(), s.apples_by_state);
+    assert!(report.picked_by.len() >= 4, "the harvest went on: {:?}", s.apples_by_state);
 }

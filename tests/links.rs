@@ -9,9 +9,9 @@
 
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
-use vinebank_msg::{ArmId, ArmPhase, Message, Topic, TopicKind, encode};
+use vinebank_msg::{AppleStateKind, ArmId, ArmPhase, Message, Topic, TopicKind, encode};
 use vinebank_netfault::LinkDelay;
-use vinebank_tests::deployment::{Deployment, FINAL, wait_until};
+use vinebank_tests::deployment::{Deployment, wait_until};
 use vinebank_tests::hosts::{Hosts, can_make_hosts};
 use vinebank_transport::Transport;
 
@@ -34,7 +34,7 @@ const LOSSY_LEASE_MS: u32 = 10_000;
 struct LinkHarvest {
     picked: usize,
     apples_per_h: f64,
-    states: std::collections::BTreeMap<String, usize>,
+    states: std::collections::BTreeMap<AppleStateKind, usize>,
 }
 
 /// Host a, a network namespace of its own joined to this one (the router's
@@ -109,17 +109,15 @@ fn harvest_over_a_link(tag: &str, loss_percent: u32, delay: LinkDelay) -> LinkHa
     let s = d.wait_for_coordinator(Duration::from_secs(300), "the harvest to finish", |s| s.finished.then(|| s.clone()));
     let elapsed_h = started.elapsed().as_secs_f64() / 3600.0;
     for e in &s.apples {
-        assert!(FINAL.contains(&e.state.as_str()), "apple {} ends {} (loss {loss_percent} %)", e.apple.0, e.state);
+        assert!(e.state.is_final(), "apple {} ends {} (loss {loss_percent} %)", e.apple.0, e.state);
     }
     assert!(d.terminate("scene"));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.file("scene.json")).expect("scene report")).expect("JSON");
-    assert_eq!(report["double_picks"], 0, "{report}");
-    let picked_by = report["picked_by"].as_object().expect("picked_by");
-    for (apple, arms) in picked_by {
-        assert_eq!(arms.as_array().map(Vec::len), Some(1), "apple {apple} picked more than once: {report}");
+    let report = d.scene_report();
+    assert_eq!(report.double_picks, 0, "{report:?}");
+    for (apple, arms) in &report.picked_by {
+        assert_eq!(arms.len(), 1, "apple {apple} picked more than once: {report:?}");
     }
-    let picked = picked_by.len();
+    let picked = report.picked_by.len();
     let states = s.apples_by_state.into_iter().filter(|(_, n)| *n > 0).collect();
     drop(d);
     drop(host);
@@ -257,12 +255,12 @@ fn an_agent_started_on_a_down_then_lossy_link_keeps_trying_joins_within_60_s_and
     let report = d.file("scene.json").display().to_string();
     d.spawn("scene", &["scene", "--report", &report]);
     let s = d.wait_for_coordinator(Duration::from_secs(240), "arm 2 picks over the lossy link", |s| {
-        (s.apples_by_state.get("picked").copied().unwrap_or(0) >= 1 || s.finished).then(|| s.clone())
+        (s.count(AppleStateKind::Picked) >= 1 || s.finished).then(|| s.clone())
     });
-    let picked = s.apples_by_state.get("picked").copied().unwrap_or(0);
+    let picked = s.count(AppleStateKind::Picked);
     println!("over the 30 % lossy link: {:?}", s.apples_by_state);
     assert!(picked >= 1, "arm 2 picked nothing over the lossy link: {:?}", s.apples_by_state);
-    assert!(s.apples.iter().filter(|e| e.state == "picked").all(|e| e.arm == Some(ArmId(2))), "{s:?}");
+    assert!(s.apples.iter().filter(|e| e.state == AppleStateKind::Picked).all(|e| e.arm == Some(ArmId(2))), "{s:?}");
     drop(d);
     drop(host);
 }

@@ -8,7 +8,7 @@
 
 use std::sync::Mutex;
 use std::time::Duration;
-use vinebank_msg::{ArmPhase, ArmStatusReport, DriverReport};
+use vinebank_msg::{AppleStateKind, ArmPhase, ArmStatusReport, DriverReport};
 use vinebank_tests::deployment::{Deployment, wait_until};
 
 static ONE_BANK_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -43,7 +43,7 @@ fn three_arms_on_emulated_boards_harvest_the_small_scene_through_the_serial_path
     let arms: Vec<ArmStatusReport> = ARMS.iter().map(|&a| wait_until(Duration::from_secs(10), "arm status", || d.arm_status(a))).collect();
     assert!(d.terminate("scene"), "the scene stops cleanly\n{}", d.logs());
     d.check_book(&s);
-    let picked = s.apples_by_state["picked"];
+    let picked = s.count(AppleStateKind::Picked);
     assert!(picked >= 4, "only {picked} picked through the serial path: {s:?}");
     for a in &arms {
         let r = driver(a);

@@ -11,7 +11,9 @@ fn units() -> Vec<(String, String)> {
         .expect("deploy/systemd")
         .map(|e| e.expect("entry").path())
         .filter(|p| p.extension().is_some_and(|x| x == "service"))
-        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read_to_string(&p).expect("unit")))
+        .map(|p| {
+            (p.file_name().expect("a unit file has a name").to_string_lossy().into_owned(), std::fs::read_to_string(&p).expect("unit"))
+        })
         .collect();
     v.sort();
     v

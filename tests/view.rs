@@ -3,6 +3,9 @@
 //! over Zenoh (loopback, own router on a free port), and what a recorder
 //! killed with SIGKILL leaves behind.
 
+// Its helpers unwrap what a harvest just wrote: a panic there is the failure.
+#![allow(clippy::unwrap_used)]
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -19,7 +22,7 @@ fn lock() -> std::sync::MutexGuard<'static, ()> {
 }
 
 /// The apple states, in the recording's class-id order (docs/reference/entity-paths.md).
-const STATES: [&str; 7] = ["unassigned", "assigned", "picked", "missed", "failed", "unreachable", "expired"];
+const STATES: [&str; 7] = vinebank_msg::AppleStateKind::NAMES;
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../config").join(name)
@@ -173,7 +176,7 @@ fn record_of_a_bank_of_processes_holds_the_same_view() {
     let last = d.coordinator_status().unwrap_or(s);
     let mut want: BTreeMap<&str, usize> = STATES.iter().map(|k| (*k, 0)).collect();
     for a in &last.apples {
-        *want.get_mut(a.state.as_str()).unwrap() += 1;
+        *want.get_mut(a.state.name()).unwrap() += 1;
     }
     assert_eq!(n, want, "the recording's last apples vs the coordinator's book\n{}", d.log("record"));
     assert!(n["picked"] > 0);

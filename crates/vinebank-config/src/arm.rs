@@ -8,6 +8,7 @@ use vinebank_control::sequencer::{LoadedPressure, PhaseTimeouts};
 use vinebank_control::{ArmControllerParams, GravityFeedforward, PidGains, SequencerParams, SteeringParams};
 use vinebank_model::units::psi_to_pa;
 use vinebank_model::{ArmMount, LengthDriveLaws, MotorLayout, PaperModel, PayloadLimit, PickTimeModel, SagModel, Workspace};
+use vinebank_msg::ArmPhase;
 use vinebank_plant::PlantParams;
 
 /// One arm's configuration, as in `config/arm.toml`.
@@ -207,6 +208,22 @@ pub struct Timeouts {
     pub retract: f64,
 }
 
+impl Timeouts {
+    /// The timeout of pick phase `phase`, s (`None` for `Idle` and `Halted`, which have none).
+    #[must_use]
+    pub fn of(&self, phase: ArmPhase) -> Option<f64> {
+        match phase {
+            ArmPhase::Aim => Some(self.aim),
+            ArmPhase::Extend => Some(self.extend),
+            ArmPhase::Grasp => Some(self.grasp),
+            ArmPhase::Detach => Some(self.detach),
+            ArmPhase::Release => Some(self.release),
+            ArmPhase::Retract => Some(self.retract),
+            ArmPhase::Idle | ArmPhase::Halted => None,
+        }
+    }
+}
+
 /// The name used in errors for the compiled-in default.
 pub const EMBEDDED_NAME: &str = "<embedded config/arm.toml>";
 
@@ -323,15 +340,10 @@ impl ArmConfig {
         c.positive("sequencer.length_tolerance_m", q.length_tolerance_m);
         c.non_negative("sequencer.release_open_s", q.release_open_s);
         let to = &q.timeouts_s;
-        for (name, v) in [
-            ("aim", to.aim),
-            ("extend", to.extend),
-            ("grasp", to.grasp),
-            ("detach", to.detach),
-            ("release", to.release),
-            ("retract", to.retract),
-        ] {
-            c.positive(&format!("sequencer.timeouts_s.{name}"), v);
+        for phase in ArmPhase::PICK {
+            if let Some(v) = to.of(phase) {
+                c.positive(&format!("sequencer.timeouts_s.{}", phase.name()), v);
+            }
         }
         c.finish()
     }

@@ -6,6 +6,7 @@
 
 use crate::coordinator::Coordinator;
 use serde::Serialize;
+use vinebank_msg::AppleStateKind;
 
 /// One detected apple.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -23,8 +24,8 @@ pub struct HarvestRow {
     /// Diameter, m.
     pub diameter_m: f64,
     /// `picked`, `missed`, `failed`, `unreachable`, `expired` (or, before the
-    /// harvest is closed, `unassigned` or `assigned`).
-    pub outcome: &'static str,
+    /// harvest is closed, `unassigned` or `assigned`): written by its name.
+    pub outcome: AppleStateKind,
     /// The arm that picked or missed it (or is on it).
     pub arm: Option<u16>,
     /// Times an arm was given it.
@@ -85,7 +86,7 @@ pub fn harvest_rows(coordinator: &Coordinator, trunks_x_m: &[f64], spacing_m: f6
             y_m: a.world_m.y,
             z_m: a.world_m.z,
             diameter_m: a.diameter_m,
-            outcome: a.state.name(),
+            outcome: a.state.kind(),
             arm: a.state.arm().map(|arm| arm.0),
             attempts: a.history.assignments,
             detected_s: a.history.detected_s,
@@ -120,12 +121,12 @@ pub fn tree_summaries(rows: &[HarvestRow], trunks_x_m: &[f64]) -> Vec<TreeSummar
         let Some(t) = r.tree.and_then(|i| trees.get_mut(i)) else { continue };
         t.detected += 1;
         match r.outcome {
-            "picked" => t.picked += 1,
-            "missed" => t.missed += 1,
-            "failed" => t.failed += 1,
-            "unreachable" => t.unreachable += 1,
-            "expired" => t.expired += 1,
-            _ => t.open += 1,
+            AppleStateKind::Picked => t.picked += 1,
+            AppleStateKind::Missed => t.missed += 1,
+            AppleStateKind::Failed => t.failed += 1,
+            AppleStateKind::Unreachable => t.unreachable += 1,
+            AppleStateKind::Expired => t.expired += 1,
+            AppleStateKind::Unassigned | AppleStateKind::Assigned => t.open += 1,
         }
     }
     for t in &mut trees {
@@ -138,7 +139,7 @@ pub fn tree_summaries(rows: &[HarvestRow], trunks_x_m: &[f64]) -> Vec<TreeSummar
 mod tests {
     use super::*;
     use crate::{CoordinatorParams, GreedySoonest};
-    use vinebank_msg::{AppleId, ArmId, DetectedApple, Detections, Message, PickReport, PickResult, PlatformOdometry};
+    use vinebank_msg::{AppleId, ArmId, Message, PickReport, PickResult, samples};
 
     #[test]
     fn an_apple_belongs_to_the_nearest_trunk_within_half_a_spacing() {
@@ -156,17 +157,10 @@ mod tests {
         let mut c = Coordinator::new(CoordinatorParams::for_bank(&bank), Box::new(GreedySoonest));
         let arm = ArmId(bank.arms[0].id);
         c.arm_alive(0.0, arm, true);
-        c.handle(0.0, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.0, x_m: 2.0, speed_mps: 0.0, stop_left_s: 60.0 }));
+        c.handle(0.0, &Message::PlatformOdometry(samples::odometry(0.0, 2.0, 60.0)));
         // In front of the arm's collar, inside its cone.
         let collar = c.arms().next().map(|s| s.reach.mount.arm_to_platform.translation.vector).unwrap();
-        let d = Detections {
-            time_s: 1.0,
-            platform_x_m: 2.0,
-            apples: vec![
-                DetectedApple { apple: AppleId(1), position_platform_m: [collar.x, 1.3, 1.6], diameter_m: 0.08 },
-                DetectedApple { apple: AppleId(2), position_platform_m: [40.0, 9.0, 9.0], diameter_m: 0.08 },
-            ],
-        };
+        let d = samples::detections(1.0, 2.0, [samples::detected(1, [collar.x, 1.3, 1.6]), samples::detected(2, [40.0, 9.0, 9.0])]);
         // (Started at 0: by 1.5 s it has waited out the arms' stop latch.)
         c.tick(0.0);
         c.handle(1.0, &Message::Detections(d));
@@ -175,25 +169,21 @@ mod tests {
         let assigned = c.apples().find(|a| a.id == AppleId(1)).map(|a| a.state.arm());
         let rows = harvest_rows(&c, &bank.orchard.trunks_x_m(), bank.orchard.tree_spacing_m);
         assert_eq!(rows.len(), 2);
-        assert_eq!(rows[1].outcome, "unreachable");
+        assert_eq!(rows[1].outcome, AppleStateKind::Unreachable);
         assert!(rows[1].reason.is_some());
         assert_eq!(rows[1].finished_s, Some(1.0), "unreachable from its detection");
         if let Some(Some(by)) = assigned {
             let r = PickReport {
-                arm: by,
-                apple: AppleId(1),
-                result: PickResult::Picked,
                 time_s: 9.0,
                 cycle_s: 6.5,
-                grasp_at_arm_m: None,
                 phases_s: [0.5, 3.0, 0.2, 0.3, 2.3, 0.2],
-                grasp_attempts: 1,
                 bound_s: 4.0,
+                ..samples::pick_report(by.0, 1, PickResult::Picked)
             };
             c.handle(9.0, &Message::PickReport(r));
             let rows = harvest_rows(&c, &bank.orchard.trunks_x_m(), bank.orchard.tree_spacing_m);
             let r = &rows[0];
-            assert_eq!((r.outcome, r.arm, r.attempts), ("picked", Some(by.0), 1));
+            assert_eq!((r.outcome, r.arm, r.attempts), (AppleStateKind::Picked, Some(by.0), 1));
             assert_eq!((r.detected_s, r.last_assigned_s, r.finished_s, r.cycle_s), (1.0, Some(1.5), Some(9.0), Some(6.5)));
             let trees = tree_summaries(&rows, &bank.orchard.trunks_x_m());
             assert_eq!(trees.len(), bank.orchard.trunks_x_m().len());

@@ -23,7 +23,7 @@ use crate::{AppleState, Coordinator, CoordinatorParams};
 use nalgebra::Vector3;
 use proptest::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
-use vinebank_msg::{AppleId, ArmId, DetectedApple, Detections, Message, PickReport, PickResult, PlatformOdometry};
+use vinebank_msg::{AppleId, ArmId, DetectedApple, Message, PickReport, PickResult, PlatformOdometry, samples};
 
 /// One random world.
 #[derive(Debug, Clone)]
@@ -155,15 +155,11 @@ fn play(s: &Scene) -> Result<usize, String> {
             .iter()
             .enumerate()
             .filter(|(i, p)| p[0] <= x + CAMERA_AHEAD_M && !detected.contains(&AppleId(u32::try_from(*i).unwrap_or(0))))
-            .map(|(i, p)| DetectedApple {
-                apple: AppleId(u32::try_from(i).unwrap_or(0)),
-                position_platform_m: [p[0] - x, p[1], p[2]],
-                diameter_m: 0.08,
-            })
+            .map(|(i, p)| samples::detected(u32::try_from(i).unwrap_or(0), [p[0] - x, p[1], p[2]]))
             .collect();
         if !new.is_empty() {
             detected.extend(new.iter().map(|a| a.apple));
-            c.handle(t, &Message::Detections(Detections { time_s: t, platform_x_m: x, apples: new }));
+            c.handle(t, &Message::Detections(samples::detections(t, x, new)));
         }
         c.take_in_detections(crate::DETECTIONS_PER_TICK);
         // Arms: picks end; now and then an arm dies or comes back.
@@ -181,15 +177,11 @@ fn play(s: &Scene) -> Result<usize, String> {
                 }
                 running.remove(&arm);
                 let report = PickReport {
-                    arm,
-                    apple: r.apple,
-                    result,
                     time_s: t,
                     cycle_s: r.duration_s,
-                    grasp_at_arm_m: None,
                     phases_s: [r.duration_s / 6.0; 6],
-                    grasp_attempts: 1,
                     bound_s: r.duration_s / 2.0,
+                    ..samples::pick_report(arm.0, r.apple.0, result)
                 };
                 c.handle(t, &Message::PickReport(report));
             }

@@ -15,7 +15,7 @@ pub fn wire(data: &[u8]) {
     match decode(data) {
         Ok(m) => {
             let again = encode(&m);
-            let back = decode(&again).unwrap_or_else(|e| panic!("{} re-encoded does not decode: {e}", m.type_name()));
+            let back = decode(&again).unwrap_or_else(|e| panic!("{} re-encoded does not decode: {e:?}", m.type_name()));
             assert_eq!(encode(&back), again, "{} does not survive a second round", m.type_name());
             let schema = schema_of(data).expect("a decoded message has a schema");
             assert_eq!((schema.type_name, schema.version), (m.type_name(), WIRE_VERSION));
@@ -55,7 +55,7 @@ where
     let Ok(report) = vinebank_msg::status_from_json::<T>(data) else { return };
     let once = vinebank_msg::status_to_json(&report);
     assert!(!once.is_empty(), "an accepted report does not encode: {report:?}");
-    let back: T = vinebank_msg::status_from_json(&once).unwrap_or_else(|e| panic!("re-encoded report does not decode: {e}"));
+    let back: T = vinebank_msg::status_from_json(&once).unwrap_or_else(|e| panic!("re-encoded report does not decode: {e:?}"));
     let twice = vinebank_msg::status_to_json(&back);
     let (a, b): (serde_json::Value, serde_json::Value) =
         (serde_json::from_slice(&once).expect("our JSON"), serde_json::from_slice(&twice).expect("our JSON"));

@@ -45,8 +45,9 @@ fn frame(seq: u64, sent_s: f64) -> StateFrame {
     }
 }
 
-fn open_err(e: impl std::fmt::Debug) -> Iceoryx2Error {
-    Iceoryx2Error::Open(format!("{e:?}"))
+/// A failed open of the raw path's `what`, as an error (for `map_err`).
+fn open_err<E: Into<vinebank_transport::BoxError>>(what: &'static str) -> impl FnOnce(E) -> Iceoryx2Error {
+    Iceoryx2Error::open::<E>(format!("raw {what}"))
 }
 
 /// Sends `samples` frames down each path, one at a time, `gap` apart.
@@ -66,14 +67,14 @@ pub fn frame_latency(samples: usize, gap: Duration) -> Result<FrameLatency, Iceo
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc_threadsafe::Service>()
-        .map_err(open_err)?;
-    let name = ServiceName::new("raw/arm/0/state").map_err(open_err)?;
-    let data = node.service_builder(&name).publish_subscribe::<ArmStateFrame>().open_or_create().map_err(open_err)?;
-    let event = node.service_builder(&name).event().open_or_create().map_err(open_err)?;
-    let raw_pub = data.publisher_builder().create().map_err(open_err)?;
-    let raw_notifier = event.notifier_builder().create().map_err(open_err)?;
-    let raw_sub = data.subscriber_builder().create().map_err(open_err)?;
-    let raw_listener = event.listener_builder().create().map_err(open_err)?;
+        .map_err(open_err("node"))?;
+    let name = ServiceName::new("raw/arm/0/state").map_err(open_err("service name"))?;
+    let data = node.service_builder(&name).publish_subscribe::<ArmStateFrame>().open_or_create().map_err(open_err("frame service"))?;
+    let event = node.service_builder(&name).event().open_or_create().map_err(open_err("event service"))?;
+    let raw_pub = data.publisher_builder().create().map_err(open_err("publisher"))?;
+    let raw_notifier = event.notifier_builder().create().map_err(open_err("notifier"))?;
+    let raw_sub = data.subscriber_builder().create().map_err(open_err("subscriber"))?;
+    let raw_listener = event.listener_builder().create().map_err(open_err("listener"))?;
 
     let (ours_tx, ours_rx) = channel::<f64>();
     let (raw_tx, raw_rx) = channel::<f64>();

@@ -7,7 +7,7 @@
 //! misses frames but never sees one twice or out of order. Each frame also
 //! notifies the event service of the same name, so a reader can block.
 
-use crate::transport::{node_name, service_name};
+use crate::transport::{err, node_name, service_name};
 use crate::{BusSettings, Iceoryx2Error};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -104,7 +104,7 @@ fn frame_node<S: Service>(settings: &BusSettings, what: &str) -> Result<Node<S>,
         .config(&settings.iceoryx2_config()?)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<S>()
-        .map_err(|e| Iceoryx2Error::Open(format!("frame node: {e:?}")))
+        .map_err(Iceoryx2Error::open("frame node"))
 }
 
 type FrameFactory<S> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, ArmStateFrame, ()>;
@@ -125,7 +125,7 @@ fn open_frames<S: Service>(
         .max_subscribers(FRAME_MAX_READERS)
         .max_nodes(FRAME_MAX_NODES)
         .open_or_create()
-        .map_err(|e| Iceoryx2Error::Open(format!("{}: {e:?}", name.as_str())))?;
+        .map_err(Iceoryx2Error::open(name.as_str()))?;
     let event = node
         .service_builder(&name)
         .event()
@@ -133,7 +133,7 @@ fn open_frames<S: Service>(
         .max_listeners(FRAME_MAX_READERS)
         .max_nodes(36)
         .open_or_create()
-        .map_err(|e| Iceoryx2Error::Open(format!("{} (event): {e:?}", name.as_str())))?;
+        .map_err(Iceoryx2Error::open(format!("{} (event)", name.as_str())))?;
     Ok((data, event))
 }
 
@@ -160,10 +160,10 @@ impl<S: Service> FramePublisher<S> {
                 crate::transport::remove_dead_nodes::<S>(node.config());
                 data.publisher_builder()
                     .create()
-                    .map_err(|e| Iceoryx2Error::Open(format!("frame publisher (another agent of arm {}?): {e:?}", arm.0)))?
+                    .map_err(Iceoryx2Error::open(format!("frame publisher (another agent of arm {}?)", arm.0)))?
             }
         };
-        let notifier = event.notifier_builder().create().map_err(|e| Iceoryx2Error::Open(format!("frame notifier: {e:?}")))?;
+        let notifier = event.notifier_builder().create().map_err(Iceoryx2Error::open("frame notifier"))?;
         Ok(Self { publisher, notifier, _node: node })
     }
 
@@ -173,8 +173,8 @@ impl<S: Service> FramePublisher<S> {
     /// # Errors
     /// [`TransportError`] if iceoryx2 refused the loan or the send.
     pub fn publish(&mut self, frame: &ArmStateFrame) -> Result<(), TransportError> {
-        let sample = self.publisher.loan_uninit().map_err(|e| TransportError::Other(format!("frame loan: {e:?}")))?;
-        sample.write_payload(*frame).send().map_err(|e| TransportError::Other(format!("frame send: {e:?}")))?;
+        let sample = self.publisher.loan_uninit().map_err(|e| err("frame loan", e))?;
+        sample.write_payload(*frame).send().map_err(|e| err("frame send", e))?;
         let _ = self.notifier.notify();
         Ok(())
     }
@@ -204,8 +204,8 @@ impl<S: Service> FrameSubscriber<S> {
     pub fn open(settings: &BusSettings, arm: ArmId) -> Result<Self, Iceoryx2Error> {
         let node = frame_node(settings, "frames/reader")?;
         let (data, event) = open_frames(&node, &settings.bank, arm)?;
-        let subscriber = data.subscriber_builder().create().map_err(|e| Iceoryx2Error::Open(format!("frame subscriber: {e:?}")))?;
-        let listener = event.listener_builder().create().map_err(|e| Iceoryx2Error::Open(format!("frame listener: {e:?}")))?;
+        let subscriber = data.subscriber_builder().create().map_err(Iceoryx2Error::open("frame subscriber"))?;
+        let listener = event.listener_builder().create().map_err(Iceoryx2Error::open("frame listener"))?;
         Ok(Self { subscriber, listener, _node: node })
     }
 
@@ -214,7 +214,7 @@ impl<S: Service> FrameSubscriber<S> {
     /// # Errors
     /// [`TransportError`] if iceoryx2 fails the receive.
     pub fn take_next(&mut self) -> Result<Option<ArmStateFrame>, TransportError> {
-        Ok(self.subscriber.receive().map_err(|e| TransportError::Other(format!("frame receive: {e:?}")))?.map(|s| *s.payload()))
+        Ok(self.subscriber.receive().map_err(|e| err("frame receive", e))?.map(|s| *s.payload()))
     }
 
     /// Blocks until a frame is published or `timeout` passed.
@@ -224,7 +224,7 @@ impl<S: Service> FrameSubscriber<S> {
     pub fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
         match self.listener.timed_wait(|_| {}, timeout) {
             Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
-            Err(e) => Err(TransportError::Other(format!("frame wait: {e:?}"))),
+            Err(e) => Err(err("frame wait", e)),
         }
     }
 }

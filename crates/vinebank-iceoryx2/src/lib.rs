@@ -23,6 +23,7 @@ pub use frame::{ArmStateFrame, FramePublisher, FrameSubscriber};
 pub use transport::{BACKPRESSURE_LIMIT, BusCounters, Iceoryx2Transport, LIVENESS_CHECK};
 
 use iceoryx2::prelude::*;
+use vinebank_transport::BoxError;
 
 /// The transport between processes of one host.
 pub type IpcTransport = Iceoryx2Transport<ipc_threadsafe::Service>;
@@ -86,21 +87,41 @@ impl BusSettings {
     /// [`Iceoryx2Error::Name`] if the prefix is not a valid file name.
     pub fn iceoryx2_config(&self) -> Result<Config, Iceoryx2Error> {
         let mut config = Config::default();
-        config.global.prefix =
-            FileName::new(self.prefix.as_bytes()).map_err(|e| Iceoryx2Error::Name(format!("prefix {:?}: {e:?}", self.prefix)))?;
+        config.global.prefix = FileName::new(self.prefix.as_bytes())
+            .map_err(|e| Iceoryx2Error::Name { name: format!("prefix {:?}", self.prefix), source: e.into() })?;
         Ok(config)
     }
 }
 
 /// What can go wrong opening the bus.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum Iceoryx2Error {
     /// A service, node or prefix name iceoryx2 does not accept.
-    #[error("iceoryx2 name: {0}")]
-    Name(String),
+    #[error("iceoryx2 name: {name}")]
+    Name {
+        /// The name (`prefix "x"`, or the service's or node's name).
+        name: String,
+        /// Why iceoryx2 refused it.
+        #[source]
+        source: BoxError,
+    },
     /// A node, service or port could not be created or opened.
-    #[error("iceoryx2 open: {0}")]
-    Open(String),
+    #[error("iceoryx2 open: {what}")]
+    Open {
+        /// What (`node`, `notifier`, a service's name, ...).
+        what: String,
+        /// What iceoryx2 reported.
+        #[source]
+        source: BoxError,
+    },
+}
+
+impl Iceoryx2Error {
+    /// A failed open of `what`, as an error (for `map_err`).
+    pub(crate) fn open<E: Into<BoxError>>(what: impl Into<String>) -> impl FnOnce(E) -> Self {
+        let what = what.into();
+        move |e| Self::Open { what, source: e.into() }
+    }
 }
 
 /// Removes every file iceoryx2 made under `prefix` (in `/dev/shm` and

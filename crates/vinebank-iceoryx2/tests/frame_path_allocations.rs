@@ -5,6 +5,9 @@
 //! allocates and frees one small block per loan; see docs/results/deployment.md.)
 //! A test binary of its own, since the counting allocator is global.
 
+// Its measuring helper unwraps iceoryx2 calls: a panic there is the failure.
+#![allow(clippy::unwrap_used)]
+
 use iceoryx2::prelude::*;
 use vinebank_iceoryx2::{ArmStateFrame, BusSettings, FramePublisher, FrameSubscriber};
 use vinebank_msg::{AppleId, ArmId, ArmPhase, StateFrame};

@@ -20,7 +20,7 @@ use crate::fit::line;
 use nalgebra::{Unit, Vector3};
 use vinebank_config::ArmConfig;
 use vinebank_model::units::psi_to_pa;
-use vinebank_model::{ArmCommand, ArmMount, ArmSensors, EncoderTipModel, SagModel};
+use vinebank_model::{ArmCommand, ArmFault, ArmMount, ArmSensors, EncoderTipModel, SagModel};
 
 /// Pressures of the speed sweep, psi.
 const SPEED_PSI: [f64; 3] = [3.0, 5.0, 7.0];
@@ -102,8 +102,8 @@ pub enum CalibrationError {
     #[error("no tracker sample during a pitch probe: calibration needs the tip from a tracker")]
     NoTracker,
     /// The arm's sensors report a fault.
-    #[error("the arm reports a fault: {0}")]
-    Fault(String),
+    #[error("the arm reports a fault")]
+    Fault(#[source] ArmFault),
     /// Too few readings to fit.
     #[error("too few readings to fit {0}")]
     TooFew(&'static str),
@@ -186,7 +186,7 @@ impl Calibration {
             return None;
         }
         if let Some(f) = sensors.fault {
-            self.error = Some(CalibrationError::Fault(f.to_string()));
+            self.error = Some(CalibrationError::Fault(f));
             return None;
         }
         let step = *self.plan.get(self.at)?;

@@ -24,6 +24,37 @@ pub enum ArmPhase {
     Halted,
 }
 
+impl ArmPhase {
+    /// Every phase, in the order of their state-frame numbers (`Idle` 0 .. `Halted` 7).
+    pub const ALL: [Self; 8] = [Self::Idle, Self::Aim, Self::Extend, Self::Grasp, Self::Detach, Self::Release, Self::Retract, Self::Halted];
+
+    /// The phases of a pick (`Aim` .. `Retract`), in a [`PickReport`]'s `phases_s` order.
+    pub const PICK: [Self; 6] = [Self::Aim, Self::Extend, Self::Grasp, Self::Detach, Self::Release, Self::Retract];
+
+    /// The phase's lower-case name (`idle`, `aim`, ..., `halted`): what
+    /// timing keys, timeouts and drawings call it. (Its serde name, in the
+    /// wire messages and the status JSON, is the variant's: `Idle`, ...)
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Idle => "idle",
+            Self::Aim => "aim",
+            Self::Extend => "extend",
+            Self::Grasp => "grasp",
+            Self::Detach => "detach",
+            Self::Release => "release",
+            Self::Retract => "retract",
+            Self::Halted => "halted",
+        }
+    }
+
+    /// The phase a lower-case name names (the inverse of [`ArmPhase::name`]).
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.name() == name)
+    }
+}
+
 /// One arm's state, published at the state rate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ArmStatus {
@@ -113,8 +144,17 @@ pub struct PickReport {
     pub bound_s: f64,
 }
 
-/// The pick phases a [`PickReport`] times, in its `phases_s` order.
-pub const PHASE_NAMES: [&str; 6] = ["aim", "extend", "grasp", "detach", "release", "retract"];
+/// The pick phases a [`PickReport`] times, in its `phases_s` order: the
+/// names of [`ArmPhase::PICK`].
+pub const PHASE_NAMES: [&str; 6] = {
+    let mut names = [""; 6];
+    let mut i = 0;
+    while i < names.len() {
+        names[i] = ArmPhase::PICK[i].name();
+        i += 1;
+    }
+    names
+};
 
 impl PickReport {
     /// A report of a pick that never started (refused: busy, halted, ...).
@@ -154,4 +194,27 @@ pub struct Heartbeat {
     pub starts: u32,
     /// The emergency-stop latch the sender knows (`None`: it does not know yet).
     pub stop: Option<crate::coordinator_to_agent::StopLatch>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phase_names_round_trip_and_the_pick_phases_are_the_timed_ones() {
+        for p in ArmPhase::ALL {
+            assert_eq!(ArmPhase::from_name(p.name()), Some(p));
+            assert_eq!(p.name(), format!("{p:?}").to_lowercase());
+        }
+        assert_eq!(ArmPhase::from_name("Idle"), None, "the lower-case name only");
+        assert_eq!(PHASE_NAMES, ["aim", "extend", "grasp", "detach", "release", "retract"]);
+        assert_eq!(ArmPhase::PICK, ArmPhase::ALL[1..7]);
+    }
+
+    #[test]
+    fn phases_keep_their_pascal_case_serde_names() {
+        for p in ArmPhase::ALL {
+            assert_eq!(serde_json::to_string(&p).unwrap(), format!("\"{p:?}\""));
+        }
+    }
 }

@@ -107,5 +107,6 @@ mod tests {
             assert_eq!(phase_of_number(n as u32), Some(p));
         }
         assert_eq!(phase_of_number(8), None);
+        assert_eq!(ArmPhase::ALL, table, "ArmPhase::ALL is in frame-number order");
     }
 }

@@ -7,7 +7,9 @@
 use crate::Message;
 use crate::ids::AppleId;
 use crate::scene_to_coordinator::DetectedApple;
+use crate::topic::{Topic, TopicKind};
 use serde::Serialize;
+use std::sync::Arc;
 
 /// The wire version this build speaks.
 /// Version 2: `PickReport` carries phase durations, grasp attempts and the pick's bound.
@@ -29,17 +31,89 @@ pub enum DecodeError {
         found: u16,
     },
     /// The body is not a valid message.
-    #[error("malformed message: {0}")]
-    Malformed(String),
-    /// JSON that is not what the key expects.
-    #[error("bad JSON: {0}")]
-    Json(String),
+    #[error("malformed message")]
+    Malformed(#[source] postcard::Error),
+    /// A valid message on a topic that is not its own (a release on the
+    /// engage key, one arm's assignment on another arm's key).
+    #[error("malformed message: a {type_name} message on the {topic:?} topic of another")]
+    WrongTopic {
+        /// The message's type.
+        type_name: &'static str,
+        /// Where it came.
+        topic: Topic,
+    },
+    /// JSON that does not parse into what the key expects.
+    #[error("bad JSON")]
+    Json(#[source] JsonError),
+    /// A JSON tip sample with a value that is not finite.
+    #[error("bad JSON: tip sample: time_s, x, y and z must be finite")]
+    NonFiniteTip,
+    /// A JSON detection with a coordinate that is not finite, or a diameter
+    /// that is not finite and positive.
+    #[error("bad JSON: apple {apple}: coordinates and diameter must be finite (diameter > 0)")]
+    BadDetection {
+        /// The apple as the detection numbers it.
+        apple: AppleId,
+    },
+    /// A JSON tip sample on a key that names no arm.
+    #[error("bad JSON: a tip sample on no arm's key")]
+    TipOnNoArm,
+    /// JSON on a key that takes postcard only.
+    #[error("bad JSON: JSON is accepted on detections and tip samples only, not on {kind:?}")]
+    JsonNotAccepted {
+        /// The key's kind.
+        kind: TopicKind,
+    },
     /// A valid message followed by extra bytes.
     #[error("{count} trailing bytes after the message")]
     TrailingBytes {
         /// How many.
         count: usize,
     },
+}
+
+/// A JSON reader's error, shared so that [`DecodeError`] stays `Clone`, and
+/// compared by its text so that it stays `PartialEq`.
+#[derive(Debug, Clone)]
+pub struct JsonError(Arc<serde_json::Error>);
+
+impl JsonError {
+    /// The reader's own error.
+    #[must_use]
+    pub fn get(&self) -> &serde_json::Error {
+        &self.0
+    }
+}
+
+impl From<serde_json::Error> for JsonError {
+    fn from(e: serde_json::Error) -> Self {
+        Self(Arc::new(e))
+    }
+}
+
+impl PartialEq for JsonError {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0) || self.0.to_string() == other.0.to_string()
+    }
+}
+
+impl Eq for JsonError {}
+
+impl std::fmt::Display for JsonError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        std::fmt::Display::fmt(&self.0, f)
+    }
+}
+
+impl std::error::Error for JsonError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
+/// A JSON reader's error as a [`DecodeError`].
+fn json(e: serde_json::Error) -> DecodeError {
+    DecodeError::Json(e.into())
 }
 
 /// Encodes a message with the current wire version.
@@ -56,7 +130,7 @@ pub fn decode(bytes: &[u8]) -> Result<Message, DecodeError> {
     if version != WIRE_VERSION {
         return Err(DecodeError::UnknownVersion { found: version });
     }
-    let (msg, rest): (Message, &[u8]) = postcard::take_from_bytes(rest).map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    let (msg, rest): (Message, &[u8]) = postcard::take_from_bytes(rest).map_err(DecodeError::Malformed)?;
     if !rest.is_empty() {
         return Err(DecodeError::TrailingBytes { count: rest.len() });
     }
@@ -118,9 +192,9 @@ struct JsonTip {
 /// metres; the tracker's clock, s since the Unix epoch). Non-finite or
 /// missing values, unknown keys and anything after the object are errors.
 pub fn decode_json_tip(bytes: &[u8], arm: crate::ArmId) -> Result<crate::TipSample, DecodeError> {
-    let t: JsonTip = serde_json::from_slice(bytes).map_err(|e| DecodeError::Json(e.to_string()))?;
+    let t: JsonTip = serde_json::from_slice(bytes).map_err(json)?;
     if ![t.time_s, t.x, t.y, t.z].iter().all(|v| v.is_finite()) {
-        return Err(DecodeError::Json("tip sample: time_s, x, y and z must be finite".into()));
+        return Err(DecodeError::NonFiniteTip);
     }
     Ok(crate::TipSample { arm, time_s: t.time_s, tip_arm_m: [t.x, t.y, t.z] })
 }
@@ -144,12 +218,12 @@ struct JsonApple {
 /// optional `"diameter"`, m). Non-finite or missing coordinates, unknown
 /// keys and anything after the list are errors.
 pub fn decode_json_detections(bytes: &[u8]) -> Result<Vec<DetectedApple>, DecodeError> {
-    let list: Vec<JsonApple> = serde_json::from_slice(bytes).map_err(|e| DecodeError::Json(e.to_string()))?;
+    let list: Vec<JsonApple> = serde_json::from_slice(bytes).map_err(json)?;
     list.into_iter()
         .map(|a| {
             let d = a.diameter.unwrap_or(JSON_DEFAULT_DIAMETER_M);
             if ![a.x, a.y, a.z, d].iter().all(|v| v.is_finite()) || d <= 0.0 {
-                return Err(DecodeError::Json(format!("apple {}: coordinates and diameter must be finite (diameter > 0)", a.id)));
+                return Err(DecodeError::BadDetection { apple: AppleId(a.id) });
             }
             Ok(DetectedApple { apple: AppleId(a.id), position_platform_m: [a.x, a.y, a.z], diameter_m: d })
         })
@@ -166,7 +240,7 @@ pub fn status_to_json<T: Serialize>(report: &T) -> Vec<u8> {
 /// Decodes a status report from its JSON (what `status_to_json` made):
 /// tools reading `.../status` answers. Trailing data is an error.
 pub fn status_from_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
-    serde_json::from_slice(bytes).map_err(|e| DecodeError::Json(e.to_string()))
+    serde_json::from_slice(bytes).map_err(json)
 }
 
 #[cfg(test)]
@@ -189,12 +263,12 @@ mod tests {
     fn vinebank_status_sample() -> CoordinatorStatusReport {
         CoordinatorStatusReport {
             time_s: 1.0,
-            apples_by_state: std::collections::BTreeMap::from([("picked".to_owned(), 1)]),
+            apples_by_state: std::collections::BTreeMap::from([(AppleStateKind::Picked, 1)]),
             arms: vec![],
             arm_events: vec![],
             apples: vec![AppleEntry {
                 apple: AppleId(3),
-                state: "picked".into(),
+                state: AppleStateKind::Picked,
                 arm: Some(ArmId(1)),
                 reason: None,
                 world_m: [1.0, 1.2, 1.5],
@@ -267,8 +341,27 @@ mod tests {
             b"[] []",
             b"\xff",
         ] {
-            assert!(matches!(decode_json_detections(bad), Err(DecodeError::Json(_))), "{:?}", String::from_utf8_lossy(bad));
+            assert!(
+                matches!(decode_json_detections(bad), Err(DecodeError::Json(_) | DecodeError::BadDetection { .. })),
+                "{:?}",
+                String::from_utf8_lossy(bad)
+            );
         }
+    }
+
+    #[test]
+    fn decode_errors_say_their_own_part_and_keep_the_cause_as_source() {
+        use std::error::Error as _;
+        let bad_apple = decode_json_detections(br#"[{"id": 4, "x": 0, "y": 1, "z": 1, "diameter": 0}]"#).unwrap_err();
+        assert_eq!(bad_apple.to_string(), "bad JSON: apple 4: coordinates and diameter must be finite (diameter > 0)");
+        let not_a_list = decode_json_detections(b"{}").unwrap_err();
+        assert_eq!(not_a_list.to_string(), "bad JSON");
+        assert!(not_a_list.source().is_some_and(|c| !c.to_string().is_empty()), "{not_a_list:?}");
+        assert_eq!(not_a_list, not_a_list.clone());
+        let tip = decode_json_tip(br#"{"time_s": 1, "x": 1e999, "y": 0, "z": 0}"#, ArmId(1)).unwrap_err();
+        assert!(matches!(tip, DecodeError::Json(_) | DecodeError::NonFiniteTip), "{tip:?}");
+        let cut = decode(&encode(&samples()[0])[..2]).unwrap_err();
+        assert!(matches!(cut, DecodeError::Malformed(_)) && cut.source().is_some(), "{cut:?}");
     }
 
     #[test]

@@ -7,7 +7,8 @@
 //! * [`scene_to_coordinator`]: apple detections and platform odometry;
 //! * [`scene_to_agent`]: where the apples really are (simulated drivers only);
 //! * [`tracker_to_agent`]: where a real arm's tip is (motion capture);
-//! * [`status`]: the JSON status reports answered to queries;
+//! * [`status`]: the JSON status reports answered to queries (an apple's
+//!   state in them is an [`AppleStateKind`]);
 //! * [`agent_to_local`]: the full-rate state frame for readers on the same host.
 //!
 //! [`codec`] is the only place a message becomes bytes or bytes a message:
@@ -17,6 +18,7 @@
 
 pub mod agent_to_coordinator;
 pub mod agent_to_local;
+pub mod apple_state;
 pub mod codec;
 pub mod coordinator_to_agent;
 pub mod coordinator_to_platform;
@@ -30,6 +32,7 @@ pub mod tracker_to_agent;
 
 pub use agent_to_coordinator::{ArmPhase, ArmStatus, Heartbeat, PHASE_NAMES, PickReport, PickResult};
 pub use agent_to_local::{STATE_FRAME_VERSION, StateFrame, fault_bits, phase_number, phase_of_number};
+pub use apple_state::AppleStateKind;
 pub use codec::{
     DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, decode_json_tip, encode, schema_of, status_from_json, status_to_json,
 };

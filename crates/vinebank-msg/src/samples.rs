@@ -1,4 +1,6 @@
-//! One message of every type, as the tests and the fuzzers' seeds use them.
+//! One message of every type, as the tests and the fuzzers' seeds use them,
+//! and builders of the plain messages tests make (the parts a test does not
+//! care about filled in; change one with `Struct { field, ..samples::x(..) }`).
 
 use crate::{
     AppleId, AppleTruth, ArmId, ArmPhase, ArmStatus, Assignment, Cancel, DetectedApple, Detections, EmergencyStop, Heartbeat, Message,
@@ -65,4 +67,66 @@ pub fn one_of_each() -> Vec<Message> {
         Message::PlatformCommand(PlatformCommand { time_s: 4.0, leave_stop_at_x_m: 2.25, stop_next_at_x_m: Some(2.5) }),
         Message::TipSample(TipSample { arm: ArmId(1), time_s: 12.5, tip_arm_m: [0.61, 0.02, -0.05] }),
     ]
+}
+
+/// An apple seen at `position_platform_m` (platform frame, m), 8 cm across.
+#[must_use]
+pub fn detected(apple: u32, position_platform_m: [f64; 3]) -> DetectedApple {
+    DetectedApple { apple: AppleId(apple), position_platform_m, diameter_m: 0.08 }
+}
+
+/// A batch of detections taken at `time_s` with the platform at `platform_x_m`.
+#[must_use]
+pub fn detections(time_s: f64, platform_x_m: f64, apples: impl IntoIterator<Item = DetectedApple>) -> Detections {
+    Detections { time_s, platform_x_m, apples: apples.into_iter().collect() }
+}
+
+/// The platform standing at `x_m`, driving on in `stop_left_s` (infinite: never).
+#[must_use]
+pub fn odometry(time_s: f64, x_m: f64, stop_left_s: f64) -> PlatformOdometry {
+    PlatformOdometry { time_s, x_m, speed_mps: 0.0, stop_left_s }
+}
+
+/// Arm `arm`, pick apple `apple` at `apple_world_m` (row frame, m): from a
+/// coordinator of epoch 1 that knows no stop.
+#[must_use]
+pub fn assignment(arm: u16, apple: u32, apple_world_m: [f64; 3]) -> Assignment {
+    Assignment { arm: ArmId(arm), apple: AppleId(apple), apple_world_m, epoch: 1, stop: StopLatch::NEVER }
+}
+
+/// Arm `arm`'s pick of apple `apple` ended with `result` at 1 s, an 8 s
+/// cycle with no phase times, one grasp attempt and no bound.
+#[must_use]
+pub fn pick_report(arm: u16, apple: u32, result: PickResult) -> PickReport {
+    PickReport {
+        arm: ArmId(arm),
+        apple: AppleId(apple),
+        result,
+        time_s: 1.0,
+        cycle_s: 8.0,
+        grasp_at_arm_m: None,
+        phases_s: [0.0; 6],
+        grasp_attempts: 1,
+        bound_s: 0.0,
+    }
+}
+
+/// Arm `arm`'s first heartbeat of its first start, at `time_s` in `epoch`,
+/// knowing that no stop was ever issued.
+#[must_use]
+pub fn arm_heartbeat(arm: u16, time_s: f64, epoch: u64) -> Heartbeat {
+    Heartbeat { arm: Some(ArmId(arm)), ..coordinator_heartbeat(time_s, epoch) }
+}
+
+/// The coordinator's first heartbeat of its first start, at `time_s` in
+/// `epoch`, knowing that no stop was ever issued.
+#[must_use]
+pub fn coordinator_heartbeat(time_s: f64, epoch: u64) -> Heartbeat {
+    Heartbeat { arm: None, seq: 1, time_s, epoch, starts: 1, stop: Some(StopLatch::NEVER) }
+}
+
+/// An emergency stop (`engaged`) or release issued at `issued_s`, for the reason `test`.
+#[must_use]
+pub fn estop(engaged: bool, issued_s: f64) -> EmergencyStop {
+    EmergencyStop { engaged, reason: "test".into(), issued_s }
 }

@@ -4,6 +4,7 @@
 //! They are plain serde types; [`crate::codec`] turns them into JSON.
 
 use crate::agent_to_coordinator::ArmPhase;
+use crate::apple_state::AppleStateKind;
 use crate::coordinator_to_agent::StopLatch;
 use crate::ids::{AppleId, ArmId};
 use serde::{Deserialize, Serialize};
@@ -31,7 +32,7 @@ pub struct ArmStatusReport {
     pub arm: ArmId,
     /// Agent time, s.
     pub time_s: f64,
-    /// Pick phase (`halted` under an emergency stop or a fault).
+    /// Pick phase (`Halted` under an emergency stop or a fault).
     pub phase: ArmPhase,
     /// Measured tip pose: length m, pitch deg, rotation deg (`null` where
     /// not known: a real arm whose board was never heard).
@@ -139,7 +140,7 @@ pub struct AppleEntry {
     /// The apple.
     pub apple: AppleId,
     /// Its state: `unassigned`, `assigned`, `picked`, `missed`, `failed`, `unreachable`, `expired`.
-    pub state: String,
+    pub state: AppleStateKind,
     /// The arm it is assigned to or was picked (or missed) by.
     pub arm: Option<ArmId>,
     /// Why, for missed, failed and unreachable apples.
@@ -194,7 +195,7 @@ pub struct CoordinatorStatusReport {
     /// Coordinator time, s.
     pub time_s: f64,
     /// Apple counts by state (every state listed, zeros included).
-    pub apples_by_state: BTreeMap<String, usize>,
+    pub apples_by_state: BTreeMap<AppleStateKind, usize>,
     /// The arms.
     pub arms: Vec<ArmQueue>,
     /// Arms appearing and going away, oldest first.
@@ -255,6 +256,14 @@ pub struct CoordinatorStatusReport {
     /// had restarted, without the apple.
     #[serde(default)]
     pub lost_assignments: u64,
+}
+
+impl CoordinatorStatusReport {
+    /// How many apples are in state `kind` (0 when the report does not list it).
+    #[must_use]
+    pub fn count(&self, kind: AppleStateKind) -> usize {
+        self.apples_by_state.get(&kind).copied().unwrap_or(0)
+    }
 }
 
 /// JSON has no NaN: serde_json writes it as `null`; this reads it back.

@@ -4,13 +4,44 @@
 //! a silent partition (the link goes down: no reset, no FIN, packets just
 //! stop, as when a radio drops), or made lossy.
 
+/// Why a command of [`sh`] (an `ip` or `nft` command) failed.
+#[derive(Debug, thiserror::Error)]
+pub enum HostsError {
+    /// The command could not be started (not installed, not permitted).
+    #[error("{command}")]
+    Spawn {
+        /// The command line.
+        command: String,
+        /// Why it could not start.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The command ran and failed.
+    #[error("{command}: {stderr}")]
+    Failed {
+        /// The command line.
+        command: String,
+        /// How it exited.
+        status: std::process::ExitStatus,
+        /// What it printed on stderr (trimmed).
+        stderr: String,
+    },
+}
+
 /// Runs a command; `Err` with its stderr if it fails.
 ///
 /// # Errors
-/// The command line and what it printed on stderr.
-pub fn sh(args: &[&str]) -> Result<(), String> {
-    let out = std::process::Command::new(args[0]).args(&args[1..]).output().map_err(|e| format!("{}: {e}", args.join(" ")))?;
-    if out.status.success() { Ok(()) } else { Err(format!("{}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim())) }
+/// [`HostsError::Spawn`] if it cannot start; [`HostsError::Failed`] with
+/// the command line and what it printed on stderr if it fails.
+pub fn sh(args: &[&str]) -> Result<(), HostsError> {
+    let command = || args.join(" ");
+    let out =
+        std::process::Command::new(args[0]).args(&args[1..]).output().map_err(|source| HostsError::Spawn { command: command(), source })?;
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(HostsError::Failed { command: command(), status: out.status, stderr: String::from_utf8_lossy(&out.stderr).trim().to_owned() })
+    }
 }
 
 /// Why network namespaces cannot be made here (not root, no `ip netns`);
@@ -46,7 +77,7 @@ impl Hosts {
     ///
     /// # Errors
     /// The failing `ip` command; what was made is removed on drop.
-    pub fn make(tag: &str, leaves: &[&str]) -> Result<Self, String> {
+    pub fn make(tag: &str, leaves: &[&str]) -> Result<Self, HostsError> {
         let router = format!("vb{tag}r");
         sh(&["ip", "netns", "add", &router])?;
         let hosts = Self::join(tag, Some(router.clone()), leaves);
@@ -60,7 +91,7 @@ impl Hosts {
     ///
     /// # Errors
     /// The failing `ip` command; what was made is removed on drop.
-    pub fn around_this_host(tag: &str, leaves: &[&str]) -> Result<Self, String> {
+    pub fn around_this_host(tag: &str, leaves: &[&str]) -> Result<Self, HostsError> {
         Self::join(tag, None, leaves).link_leaves()
     }
 
@@ -68,7 +99,7 @@ impl Hosts {
         Self { tag: tag.to_owned(), router, leaves: leaves.iter().map(|l| (*l).to_owned()).collect() }
     }
 
-    fn link_leaves(self) -> Result<Self, String> {
+    fn link_leaves(self) -> Result<Self, HostsError> {
         for (i, leaf) in self.leaves.iter().enumerate() {
             let ns = self.ns_of(leaf);
             sh(&["ip", "netns", "add", &ns])?;
@@ -85,7 +116,7 @@ impl Hosts {
     }
 
     /// Runs `ip ARGS` on the router host.
-    fn on_router(&self, args: &[&str]) -> Result<(), String> {
+    fn on_router(&self, args: &[&str]) -> Result<(), HostsError> {
         let mut cmd = vec!["ip"];
         if let Some(r) = &self.router {
             cmd.extend(["-n", r.as_str()]);
@@ -132,7 +163,7 @@ impl Hosts {
     ///
     /// # Errors
     /// The failing `ip` command.
-    pub fn cut(&self, i: usize) -> Result<(), String> {
+    pub fn cut(&self, i: usize) -> Result<(), HostsError> {
         let (here, _) = self.link_names(&self.leaves[i]);
         self.on_router(&["link", "set", &here, "down"])
     }
@@ -141,7 +172,7 @@ impl Hosts {
     ///
     /// # Errors
     /// The failing `ip` command.
-    pub fn heal(&self, i: usize) -> Result<(), String> {
+    pub fn heal(&self, i: usize) -> Result<(), HostsError> {
         let (here, _) = self.link_names(&self.leaves[i]);
         self.on_router(&["link", "set", &here, "up"])
     }
@@ -152,7 +183,7 @@ impl Hosts {
     ///
     /// # Errors
     /// The failing `nft` command (nftables must be installed).
-    pub fn lose(&self, i: usize, percent: u32) -> Result<(), String> {
+    pub fn lose(&self, i: usize, percent: u32) -> Result<(), HostsError> {
         let ns = self.leaf(i);
         let nft = |rule: &str| sh(&["ip", "netns", "exec", &ns, "nft", rule]);
         nft("add table inet vbloss")?;

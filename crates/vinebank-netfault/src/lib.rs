@@ -7,5 +7,5 @@
 pub mod hosts;
 pub mod relay;
 
-pub use hosts::{Hosts, sh};
+pub use hosts::{Hosts, HostsError, sh};
 pub use relay::{DelayRelay, LinkDelay};

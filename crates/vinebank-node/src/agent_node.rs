@@ -150,7 +150,7 @@ pub fn run_agent_with<T: Transport, D: RunnerDriver + 'static>(
             );
             (agent, stats, realtime)
         })
-        .map_err(|e| NodeError::ControlThread(e.to_string()))?;
+        .map_err(NodeError::ControlThreadSpawn)?;
 
     let mut malformed = 0u64;
     // Any network error ends the loop, but the control thread is always
@@ -180,7 +180,7 @@ pub fn run_agent_with<T: Transport, D: RunnerDriver + 'static>(
     };
     let net_result = net();
     stop.stop();
-    let (agent, stats, realtime) = control.join().map_err(|_| NodeError::ControlThread("panicked".into()))?;
+    let (agent, stats, realtime) = control.join().map_err(|_| NodeError::ControlThreadPanicked)?;
     // Last words (a final report, the last state) go out before the token goes.
     while let Ok(out) = from_control.try_recv() {
         if let FromControl::Publish(m) = out {

@@ -18,7 +18,9 @@ use vinebank_transport::{Received, Transport};
 /// `progress` hears how far (0..1) now and then.
 ///
 /// # Errors
-/// [`NodeError::Driver`]: the port, the link, or why the sweeps stopped.
+/// [`NodeError::SerialPort`], [`NodeError::CalibrationNoLink`],
+/// [`NodeError::CalibrationStopped`] or [`NodeError::Calibration`]: the
+/// port, the link, or why the sweeps stopped.
 pub fn run_calibration<T: Transport>(
     mut transport: T,
     bank: &BankConfig,
@@ -33,7 +35,7 @@ pub fn run_calibration<T: Transport>(
     let tips = transport.subscribe(TopicFilter::arm(TopicKind::ArmTip, ArmId(arm)))?;
     driver.open_link_now();
     if !driver.link_ready() {
-        return Err(NodeError::Driver(format!("calibration: the board did not open its link ({:?})", driver.link_state())));
+        return Err(NodeError::CalibrationNoLink { state: driver.link_state() });
     }
     let mut cal = Calibration::new(&entry.config, &entry.mount);
     let period = Duration::from_secs_f64(1.0 / serial.rate_hz);
@@ -42,7 +44,7 @@ pub fn run_calibration<T: Transport>(
     let mut last_said = -1.0;
     for k in 1u32.. {
         if stop.is_set() {
-            return Err(NodeError::Driver("calibration: stopped before the sweeps ended".into()));
+            return Err(NodeError::CalibrationStopped);
         }
         if let Some(left) = (start + period * k).checked_duration_since(Instant::now()) {
             std::thread::sleep(left);
@@ -67,5 +69,5 @@ pub fn run_calibration<T: Transport>(
             progress(last_said);
         }
     }
-    cal.finish().map_err(|e| NodeError::Driver(format!("calibration: {e}")))
+    cal.finish().map_err(NodeError::Calibration)
 }

@@ -71,18 +71,18 @@ pub fn run_emulator<T: Transport>(
     let arm = bank.arm(opts.arm).ok_or(NodeError::NoSuchArm(opts.arm))?;
     let mut emu = BoardEmulator::new(arm, opts.watchdog_ms, opts.faults, opts.seed);
     let mut pump = EmulatorPump::open(&mut transport)?;
-    let err = |what: &str, e: &dyn std::fmt::Display| NodeError::Driver(format!("emulator: {what}: {e}"));
-    let (mut master, slave) = serialport::TTYPort::pair().map_err(|e| err("pty pair", &e))?;
-    master.set_timeout(Duration::from_millis(1)).map_err(|e| err("pty timeout", &e))?;
-    let pty = slave.name().ok_or_else(|| err("pty", &"the slave side has no name"))?;
+    let pty_err = |what: &'static str| move |source| NodeError::EmulatorPty { what, source };
+    let (mut master, slave) = serialport::TTYPort::pair().map_err(pty_err("pty pair"))?;
+    master.set_timeout(Duration::from_millis(1)).map_err(pty_err("pty timeout"))?;
+    let pty = slave.name().ok_or(NodeError::EmulatorPtyUnnamed)?;
     // The link: replace a stale one, never a file that is not a link.
     if let Ok(meta) = std::fs::symlink_metadata(&opts.pty_link) {
         if !meta.file_type().is_symlink() {
-            return Err(err(&opts.pty_link.display().to_string(), &"exists and is not a link"));
+            return Err(NodeError::EmulatorLinkTaken { path: opts.pty_link.clone() });
         }
         let _ = std::fs::remove_file(&opts.pty_link);
     }
-    std::os::unix::fs::symlink(&pty, &opts.pty_link).map_err(|e| err(&opts.pty_link.display().to_string(), &e))?;
+    std::os::unix::fs::symlink(&pty, &opts.pty_link).map_err(|source| NodeError::EmulatorLink { path: opts.pty_link.clone(), source })?;
     let _guard = LinkGuard(opts.pty_link.clone());
     ready(Path::new(&pty));
 

@@ -51,12 +51,60 @@ pub enum NodeError {
     /// The bank has no arm with this id.
     #[error("the bank has no arm {0}")]
     NoSuchArm(u16),
-    /// The control thread died.
-    #[error("the control thread stopped: {0}")]
-    ControlThread(String),
-    /// The arm's driver could not be opened.
-    #[error("driver: {0}")]
-    Driver(String),
+    /// The control thread could not be started.
+    #[error("the control thread stopped")]
+    ControlThreadSpawn(#[source] std::io::Error),
+    /// The control thread panicked.
+    #[error("the control thread stopped: panicked")]
+    ControlThreadPanicked,
+    /// The arm's serial port could not be opened.
+    #[error("driver: serial port {device}")]
+    SerialPort {
+        /// The device.
+        device: String,
+        /// Why.
+        #[source]
+        source: serialport::Error,
+    },
+    /// Calibration: the board did not open its link.
+    #[error("driver: calibration: the board did not open its link ({state:?})")]
+    CalibrationNoLink {
+        /// Where the link stood.
+        state: vinebank_serial::LinkState,
+    },
+    /// Calibration: stopped before the sweeps ended.
+    #[error("driver: calibration: stopped before the sweeps ended")]
+    CalibrationStopped,
+    /// Calibration: the sweeps ended without a fit.
+    #[error("driver: calibration")]
+    Calibration(#[source] vinebank_lab::calibrate::CalibrationError),
+    /// The emulator's pseudo-terminal could not be made or set up.
+    #[error("driver: emulator: {what}")]
+    EmulatorPty {
+        /// The step (`pty pair`, `pty timeout`).
+        what: &'static str,
+        /// Why.
+        #[source]
+        source: serialport::Error,
+    },
+    /// The emulator's pseudo-terminal has no name to link to.
+    #[error("driver: emulator: pty: the slave side has no name")]
+    EmulatorPtyUnnamed,
+    /// The emulator's link to its pseudo-terminal would replace a file that is not a link.
+    #[error("driver: emulator: {path}: exists and is not a link")]
+    EmulatorLinkTaken {
+        /// The link's path.
+        path: std::path::PathBuf,
+    },
+    /// The emulator's link to its pseudo-terminal could not be made.
+    #[error("driver: emulator: {path}")]
+    EmulatorLink {
+        /// The link's path.
+        path: std::path::PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
     /// The coordinator's policy is not one this build knows.
     #[error(transparent)]
     Policy(#[from] vinebank_coordinator::UnknownPolicy),

@@ -137,12 +137,12 @@ impl SerialArmDriver {
     /// thread ([`RunnerDriver::start`]).
     ///
     /// # Errors
-    /// [`NodeError::Driver`] if the port cannot be opened.
+    /// [`NodeError::SerialPort`] if the port cannot be opened.
     pub fn open(spec: &SerialSpec, arm: u16, encoders: EncoderTip) -> Result<Self, NodeError> {
         let port = serialport::new(&spec.device, spec.baud)
             .timeout(Duration::from_millis(1))
             .open()
-            .map_err(|e| NodeError::Driver(format!("serial port {}: {e}", spec.device)))?;
+            .map_err(|source| NodeError::SerialPort { device: spec.device.clone(), source })?;
         let mut params = HostLinkParams::for_arm(arm);
         params.silent_timeout_s = f64::from(spec.silent_timeout_ms) / 1000.0;
         Ok(Self {

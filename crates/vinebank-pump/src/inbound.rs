@@ -22,18 +22,16 @@ pub fn decode_received(r: &Received) -> Result<Incoming, DecodeError> {
         PayloadFormat::Postcard => {
             let m = decode(&r.payload)?;
             if m.topic() != r.topic {
-                return Err(DecodeError::Malformed(format!("a {} message on the {:?} topic of another", m.type_name(), r.topic)));
+                return Err(DecodeError::WrongTopic { type_name: m.type_name(), topic: r.topic });
             }
             Ok(Incoming::Message(m))
         }
         PayloadFormat::Json if r.topic.kind == TopicKind::Detections => decode_json_detections(&r.payload).map(Incoming::JsonDetections),
         PayloadFormat::Json if r.topic.kind == TopicKind::ArmTip => {
-            let arm = r.topic.arm.ok_or_else(|| DecodeError::Json("a tip sample on no arm's key".into()))?;
+            let arm = r.topic.arm.ok_or(DecodeError::TipOnNoArm)?;
             decode_json_tip(&r.payload, arm).map(|t| Incoming::Message(Message::TipSample(t)))
         }
-        PayloadFormat::Json => {
-            Err(DecodeError::Json(format!("JSON is accepted on detections and tip samples only, not on {:?}", r.topic.kind)))
-        }
+        PayloadFormat::Json => Err(DecodeError::JsonNotAccepted { kind: r.topic.kind }),
     }
 }
 

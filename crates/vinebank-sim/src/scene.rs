@@ -13,7 +13,7 @@
 //! publishing JSON, say) become real apples of the simulated row where they
 //! were reported, so they can be picked.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use vinebank_config::BankConfig;
 use vinebank_msg::{AppleId, AppleTruth, DetectedApple, Detections, Message, PickResult, PlatformOdometry, TrueApple};
@@ -25,8 +25,9 @@ const REANNOUNCE_PERIOD_S: f64 = 1.0;
 /// Mass given to apples that others detected, kg.
 const EXTERNAL_APPLE_MASS_KG: f64 = 0.2;
 
-/// What the scene saw, written at the end of a run.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+/// What the scene saw, written at the end of a run (`vinebank scene
+/// --report FILE`, JSON; it reads back as this type).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct SceneReport {
     /// Apples on the row at the start.
     pub apples_total: usize,
@@ -249,7 +250,7 @@ impl Scene {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vinebank_msg::{ArmId, PickReport};
+    use vinebank_msg::samples;
 
     fn scene() -> Scene {
         Scene::for_bank(&BankConfig::embedded_default(), 1)
@@ -260,17 +261,7 @@ mod tests {
     }
 
     fn picked(arm: u16, apple: AppleId) -> Message {
-        Message::PickReport(PickReport {
-            arm: ArmId(arm),
-            apple,
-            result: PickResult::Picked,
-            time_s: 1.0,
-            cycle_s: 8.0,
-            grasp_at_arm_m: None,
-            phases_s: [0.0; 6],
-            grasp_attempts: 1,
-            bound_s: 0.0,
-        })
+        Message::PickReport(samples::pick_report(arm, apple.0, PickResult::Picked))
     }
 
     #[test]
@@ -295,9 +286,26 @@ mod tests {
     fn others_detections_become_apples_and_known_ones_are_skipped() {
         let mut s = scene();
         let total = s.orchard().apples.len() as u32;
-        let own = DetectedApple { apple: AppleId(0), position_platform_m: [0.0, 1.3, 1.6], diameter_m: 0.08 };
+        let own = samples::detected(0, [0.0, 1.3, 1.6]);
         let new = DetectedApple { apple: AppleId(total + 7), ..own.clone() };
         s.handle_json_detections(&[own, new.clone(), new]);
         assert_eq!(s.report().apples_external, 1, "its own id and a repeat add nothing");
+    }
+
+    #[test]
+    fn the_report_reads_back_from_its_json() {
+        let r = SceneReport {
+            apples_total: 40,
+            apples_external: 2,
+            picked_by: BTreeMap::from([(3, vec![0]), (7, vec![1, 2])]),
+            double_picks: 1,
+            reports: 5,
+            malformed: 1,
+            platform_x_m: 3.25,
+            platform_finished: true,
+            stops_left_early: 2,
+        };
+        let back: SceneReport = serde_json::from_slice(&serde_json::to_vec_pretty(&r).unwrap()).expect("reads back");
+        assert_eq!(back, r);
     }
 }

@@ -76,8 +76,11 @@ pub enum LivelinessEvent {
     Gone(Peer),
 }
 
+/// The cause an underlying transport reports, boxed (each backend has its own error types).
+pub type BoxError = Box<dyn std::error::Error + Send + Sync + 'static>;
+
 /// A transport failure.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum TransportError {
     /// The subscription id is not one of this endpoint's.
     #[error("unknown subscription {0:?}")]
@@ -85,9 +88,23 @@ pub enum TransportError {
     /// The other side is gone (bus dropped, session closed).
     #[error("transport closed")]
     Closed,
-    /// Anything the underlying transport reports.
-    #[error("transport: {0}")]
-    Other(String),
+    /// The underlying transport failed at one of its calls.
+    #[error("transport: {backend} {context}")]
+    Backend {
+        /// Which transport (`zenoh`, `iceoryx2`).
+        backend: &'static str,
+        /// The call that failed (`put`, `loan`, `status service`, ...).
+        context: &'static str,
+        /// What the transport reported.
+        #[source]
+        source: BoxError,
+    },
+    /// A message too large for the transport to carry.
+    #[error("transport: a message of {bytes} bytes is too large")]
+    TooLarge {
+        /// The message's size.
+        bytes: usize,
+    },
 }
 
 /// Where an agent's control loop puts its full-rate state frames: on the

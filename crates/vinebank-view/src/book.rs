@@ -9,79 +9,9 @@
 
 use std::collections::BTreeMap;
 pub use vinebank_msg::PHASE_NAMES;
-use vinebank_msg::{AppleId, ArmId, ArmPhase, ArmStatus, Assignment, Cancel, CoordinatorStatusReport, Detections, PickReport, PickResult};
-
-/// An apple's state as drawn (one colour each).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum AppleLook {
-    /// Waiting for an arm.
-    Unassigned,
-    /// An arm is on it.
-    Assigned,
-    /// In a catcher.
-    Picked,
-    /// Tried and missed.
-    Missed,
-    /// Given up after arm failures.
-    Failed,
-    /// No arm can hold it anywhere on the path.
-    Unreachable,
-    /// Its reach windows passed with no arm free.
-    Expired,
-}
-
-impl AppleLook {
-    /// Every look, in class-id order.
-    pub const ALL: [Self; 7] =
-        [Self::Unassigned, Self::Assigned, Self::Picked, Self::Missed, Self::Failed, Self::Unreachable, Self::Expired];
-
-    /// The coordinator's name of the state (`picked`, ...), also the last
-    /// part of the `coordinator/apples/<state>` series path.
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Unassigned => "unassigned",
-            Self::Assigned => "assigned",
-            Self::Picked => "picked",
-            Self::Missed => "missed",
-            Self::Failed => "failed",
-            Self::Unreachable => "unreachable",
-            Self::Expired => "expired",
-        }
-    }
-
-    /// The look of a coordinator state name.
-    #[must_use]
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|l| l.name() == name)
-    }
-
-    /// Whether the state is final (the coordinator never changes it again).
-    #[must_use]
-    pub fn is_final(self) -> bool {
-        !matches!(self, Self::Unassigned | Self::Assigned)
-    }
-
-    /// The class id in the recording's annotation context (the index in [`Self::ALL`]).
-    #[must_use]
-    pub fn class_id(self) -> u16 {
-        Self::ALL.iter().position(|l| *l == self).unwrap_or(0) as u16
-    }
-
-    /// Display colour, RGBA.
-    #[must_use]
-    pub fn rgba(self) -> [u8; 4] {
-        match self {
-            Self::Unassigned => [200, 30, 40, 255],   // ripe red, waiting
-            Self::Assigned => [255, 200, 0, 255],     // yellow: an arm is on it
-            Self::Picked => [40, 200, 90, 255],       // green: in the catcher
-            Self::Missed => [255, 120, 20, 255],      // orange
-            Self::Failed => [120, 60, 30, 255],       // brown
-            Self::Unreachable => [150, 90, 220, 255], // violet
-            Self::Expired => [130, 130, 130, 255],    // grey
-        }
-    }
-}
+use vinebank_msg::{
+    AppleId, AppleStateKind, ArmId, ArmPhase, ArmStatus, Assignment, Cancel, CoordinatorStatusReport, Detections, PickReport, PickResult,
+};
 
 /// One apple as the view shows it.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,8 +22,8 @@ pub struct AppleMark {
     pub world_m: [f64; 3],
     /// Diameter, m.
     pub diameter_m: f64,
-    /// State.
-    pub look: AppleLook,
+    /// State (one colour each).
+    pub look: AppleStateKind,
     /// The arm it is assigned to, or that picked or missed it.
     pub arm: Option<ArmId>,
     /// Why, for missed, failed and unreachable apples.
@@ -105,7 +35,7 @@ impl AppleMark {
     #[must_use]
     pub fn label(&self) -> String {
         match (self.look, self.arm) {
-            (AppleLook::Assigned, Some(a)) => format!("apple {} assigned to arm {}", self.apple.0, a.0),
+            (AppleStateKind::Assigned, Some(a)) => format!("apple {} assigned to arm {}", self.apple.0, a.0),
             (look, Some(a)) => format!("apple {} {} by arm {}", self.apple.0, look.name(), a.0),
             (look, None) => format!("apple {} {}", self.apple.0, look.name()),
         }
@@ -157,8 +87,8 @@ pub struct PickTiming {
     pub arm: ArmId,
     /// The apple.
     pub apple: AppleId,
-    /// `picked`, `missed` or `failed`.
-    pub result: &'static str,
+    /// `Picked`, `Missed` or `Failed`.
+    pub result: AppleStateKind,
     /// Whole cycle, s.
     pub cycle_s: f64,
     /// Seconds in each phase, in [`PHASE_NAMES`] order.
@@ -249,12 +179,12 @@ impl ViewBook {
         self.platform_x_m
     }
 
-    /// Apples per look, in [`AppleLook::ALL`] order.
+    /// Apples per state, in [`AppleStateKind::ALL`] order.
     #[must_use]
     pub fn apples_by_look(&self) -> [usize; 7] {
         let mut n = [0; 7];
         for m in self.apples.values() {
-            n[m.look.class_id() as usize] += 1;
+            n[usize::from(crate::style::apple_class_id(m.look))] += 1;
         }
         n
     }
@@ -332,7 +262,7 @@ impl ViewBook {
         apple: AppleId,
         world_m: [f64; 3],
         diameter_m: Option<f64>,
-        look: AppleLook,
+        look: AppleStateKind,
         arm: Option<ArmId>,
         reason: Option<&str>,
     ) {
@@ -363,23 +293,25 @@ impl ViewBook {
         }
         let outcome = look.is_final();
         let (level, event, story) = match (look, arm) {
-            (AppleLook::Assigned, Some(a)) => {
+            (AppleStateKind::Assigned, Some(a)) => {
                 (EventLevel::Debug, format!("apple {id} assigned to arm {}", a.0), format!("assigned to arm {}", a.0))
             }
-            (AppleLook::Picked, Some(a)) => (EventLevel::Info, format!("arm {} picked apple {id}", a.0), format!("picked by arm {}", a.0)),
-            (AppleLook::Missed, Some(a)) => {
+            (AppleStateKind::Picked, Some(a)) => {
+                (EventLevel::Info, format!("arm {} picked apple {id}", a.0), format!("picked by arm {}", a.0))
+            }
+            (AppleStateKind::Missed, Some(a)) => {
                 (EventLevel::Warn, format!("arm {} missed apple {id}: {why}", a.0), format!("missed by arm {}: {why}", a.0))
             }
-            (AppleLook::Failed, _) => (EventLevel::Error, format!("apple {id} given up: {why}"), format!("given up: {why}")),
-            (AppleLook::Unreachable, _) => (EventLevel::Warn, format!("apple {id} unreachable: {why}"), format!("unreachable: {why}")),
-            (AppleLook::Expired, _) => (
+            (AppleStateKind::Failed, _) => (EventLevel::Error, format!("apple {id} given up: {why}"), format!("given up: {why}")),
+            (AppleStateKind::Unreachable, _) => (EventLevel::Warn, format!("apple {id} unreachable: {why}"), format!("unreachable: {why}")),
+            (AppleStateKind::Expired, _) => (
                 EventLevel::Info,
                 format!("apple {id} expired: its reach windows passed with no arm free"),
                 "expired: its reach windows passed with no arm free".to_owned(),
             ),
-            (AppleLook::Unassigned, _) => {
+            (AppleStateKind::Unassigned, _) => {
                 let text = match before {
-                    Some((AppleLook::Assigned, Some(a), _)) => format!("back to waiting: arm {} no longer has it", a.0),
+                    Some((AppleStateKind::Assigned, Some(a), _)) => format!("back to waiting: arm {} no longer has it", a.0),
                     Some(_) => "back to waiting".to_owned(),
                     None => "waiting for an arm".to_owned(),
                 };
@@ -403,7 +335,7 @@ impl ViewBook {
                 continue;
             }
             let p = a.position_platform_m;
-            self.set_apple(a.apple, [p[0] + d.platform_x_m, p[1], p[2]], Some(a.diameter_m), AppleLook::Unassigned, None, None);
+            self.set_apple(a.apple, [p[0] + d.platform_x_m, p[1], p[2]], Some(a.diameter_m), AppleStateKind::Unassigned, None, None);
         }
     }
 
@@ -412,13 +344,13 @@ impl ViewBook {
         if self.apples.get(&a.apple).is_some_and(|m| m.look.is_final()) {
             return;
         }
-        self.set_apple(a.apple, a.apple_world_m, None, AppleLook::Assigned, Some(a.arm), None);
+        self.set_apple(a.apple, a.apple_world_m, None, AppleStateKind::Assigned, Some(a.arm), None);
     }
 
     /// The coordinator took an apple back from an arm.
     pub fn cancel(&mut self, c: &Cancel) {
-        if let Some(m) = self.apples.get(&c.apple).filter(|m| m.look == AppleLook::Assigned && m.arm == Some(c.arm)).cloned() {
-            self.set_apple(m.apple, m.world_m, None, AppleLook::Unassigned, None, None);
+        if let Some(m) = self.apples.get(&c.apple).filter(|m| m.look == AppleStateKind::Assigned && m.arm == Some(c.arm)).cloned() {
+            self.set_apple(m.apple, m.world_m, None, AppleStateKind::Unassigned, None, None);
         }
     }
 
@@ -426,13 +358,13 @@ impl ViewBook {
     /// counts only from the arm the apple is assigned to (a late report of
     /// a cancelled or re-given pick changes nothing).
     pub fn pick_report(&mut self, r: &PickReport) {
-        let Some(m) = self.apples.get(&r.apple).filter(|m| m.look == AppleLook::Assigned && m.arm == Some(r.arm)).cloned() else {
+        let Some(m) = self.apples.get(&r.apple).filter(|m| m.look == AppleStateKind::Assigned && m.arm == Some(r.arm)).cloned() else {
             return;
         };
         let result = match &r.result {
-            PickResult::Picked => "picked",
-            PickResult::Missed(_) => "missed",
-            PickResult::Failed(_) => "failed",
+            PickResult::Picked => AppleStateKind::Picked,
+            PickResult::Missed(_) => AppleStateKind::Missed,
+            PickResult::Failed(_) => AppleStateKind::Failed,
         };
         let phases: Vec<String> = PHASE_NAMES.iter().zip(r.phases_s).map(|(n, s)| format!("{n} {s:.2}")).collect();
         let bound = if r.bound_s > 0.0 { format!(", physical bound {:.2} s", r.bound_s) } else { String::new() };
@@ -457,12 +389,12 @@ impl ViewBook {
             });
         }
         match &r.result {
-            PickResult::Picked => self.set_apple(m.apple, m.world_m, None, AppleLook::Picked, Some(r.arm), None),
-            PickResult::Missed(why) => self.set_apple(m.apple, m.world_m, None, AppleLook::Missed, Some(r.arm), Some(why)),
+            PickResult::Picked => self.set_apple(m.apple, m.world_m, None, AppleStateKind::Picked, Some(r.arm), None),
+            PickResult::Missed(why) => self.set_apple(m.apple, m.world_m, None, AppleStateKind::Missed, Some(r.arm), Some(why)),
             PickResult::Failed(why) => {
                 // The coordinator decides whether another arm tries it.
                 self.note(EventLevel::Error, format!("arm {} failed on apple {}: {why}", r.arm.0, r.apple.0));
-                self.set_apple(m.apple, m.world_m, None, AppleLook::Unassigned, None, None);
+                self.set_apple(m.apple, m.world_m, None, AppleStateKind::Unassigned, None, None);
             }
         }
     }
@@ -474,7 +406,7 @@ impl ViewBook {
     /// arm or out of a final state (the traffic's cancels and reports do).
     pub fn coordinator_book(&mut self, s: &CoordinatorStatusReport) {
         for e in &s.apples {
-            let Some(look) = AppleLook::from_name(&e.state) else { continue };
+            let look = e.state;
             let applies = match self.apples.get(&e.apple).map(|m| (m.look, m.arm)) {
                 None => true,
                 Some((known, _)) if known.is_final() => false,
@@ -482,8 +414,12 @@ impl ViewBook {
                 // own report (on its way, it made this state) brings the
                 // outcome with the pick's phases; a status that overtook
                 // it must not end the story first.
-                Some((AppleLook::Assigned, arm)) if matches!(look, AppleLook::Picked | AppleLook::Missed) && e.arm == arm => false,
-                Some((AppleLook::Assigned, _)) => look.is_final() || look == AppleLook::Assigned,
+                Some((AppleStateKind::Assigned, arm))
+                    if matches!(look, AppleStateKind::Picked | AppleStateKind::Missed) && e.arm == arm =>
+                {
+                    false
+                }
+                Some((AppleStateKind::Assigned, _)) => look.is_final() || look == AppleStateKind::Assigned,
                 Some(_) => true,
             };
             if applies {
@@ -549,11 +485,7 @@ impl ViewBook {
 mod tests {
     use super::*;
     use vinebank_msg::DetectedApple;
-
-    /// An assignment of the tests' first coordinator (epoch 1, no stop).
-    fn assign(arm: u16, apple: u32, apple_world_m: [f64; 3]) -> Assignment {
-        Assignment { arm: ArmId(arm), apple: AppleId(apple), apple_world_m, epoch: 1, stop: vinebank_msg::StopLatch::NEVER }
-    }
+    use vinebank_msg::samples::{self, assignment as assign};
 
     fn detections() -> Detections {
         Detections {
@@ -567,25 +499,16 @@ mod tests {
     }
 
     #[test]
-    fn looks_round_trip_through_their_names_and_class_ids() {
-        for (i, l) in AppleLook::ALL.into_iter().enumerate() {
-            assert_eq!(AppleLook::from_name(l.name()), Some(l));
-            assert_eq!(l.class_id() as usize, i);
-        }
-        assert_eq!(AppleLook::from_name("ripe"), None);
-    }
-
-    #[test]
     fn detections_put_apples_in_the_row_frame_and_keep_known_ones() {
         let mut b = ViewBook::new([ArmId(0)]);
         b.detections(&detections());
         let a = b.apple(AppleId(1)).unwrap();
         assert_eq!(a.world_m, [2.5, 1.2, 1.5]);
-        assert_eq!(a.look, AppleLook::Unassigned);
+        assert_eq!(a.look, AppleStateKind::Unassigned);
         assert!(b.take_apples_changed());
         b.assignment(&assign(0, 1, [2.5, 1.2, 1.5]));
         b.detections(&detections());
-        assert_eq!(b.apple(AppleId(1)).unwrap().look, AppleLook::Assigned, "a re-announcement must not reset a state");
+        assert_eq!(b.apple(AppleId(1)).unwrap().look, AppleStateKind::Assigned, "a re-announcement must not reset a state");
         assert_eq!(b.apples_by_look()[..2], [1, 1]);
     }
 
@@ -595,22 +518,12 @@ mod tests {
         b.detections(&detections());
         b.take_apples_changed();
         b.assignment(&assign(0, 1, [2.5, 1.2, 1.5]));
-        let report = |apple, result| PickReport {
-            arm: ArmId(0),
-            apple: AppleId(apple),
-            result,
-            time_s: 5.0,
-            cycle_s: 4.0,
-            grasp_at_arm_m: None,
-            phases_s: [0.0; 6],
-            grasp_attempts: 1,
-            bound_s: 0.0,
-        };
+        let report = |apple, result| PickReport { time_s: 5.0, cycle_s: 4.0, ..samples::pick_report(0, apple, result) };
         b.pick_report(&report(1, PickResult::Picked));
         b.assignment(&assign(0, 2, [1.5, 1.3, 2.0]));
         b.pick_report(&report(2, PickResult::Missed("grasp failed".into())));
         let a = b.apple(AppleId(1)).unwrap();
-        assert_eq!((a.look, a.arm), (AppleLook::Picked, Some(ArmId(0))));
+        assert_eq!((a.look, a.arm), (AppleStateKind::Picked, Some(ArmId(0))));
         assert_eq!(a.label(), "apple 1 picked by arm 0");
         assert!(b.take_apples_changed());
         let ev = b.take_events();
@@ -628,17 +541,7 @@ mod tests {
         let mut b = ViewBook::new([ArmId(0), ArmId(1)]);
         b.detections(&detections());
         b.assignment(&assign(1, 1, [2.5, 1.2, 1.5]));
-        let late = PickReport {
-            arm: ArmId(0),
-            apple: AppleId(1),
-            result: PickResult::Failed("cancelled".into()),
-            time_s: 1.0,
-            cycle_s: 1.0,
-            grasp_at_arm_m: None,
-            phases_s: [0.0; 6],
-            grasp_attempts: 1,
-            bound_s: 0.0,
-        };
+        let late = PickReport { cycle_s: 1.0, ..samples::pick_report(0, 1, PickResult::Failed("cancelled".into())) };
         b.take_events();
         b.pick_report(&late);
         assert_eq!(b.apple(AppleId(1)).unwrap().arm, Some(ArmId(1)), "arm 0's late report does not touch arm 1's apple");
@@ -651,27 +554,31 @@ mod tests {
             Box::new(vinebank_coordinator::GreedySoonest),
         )
         .status_report(0.0);
-        let entry = |apple, state: &str, arm| vinebank_msg::AppleEntry {
+        let entry = |apple, state, arm| vinebank_msg::AppleEntry {
             apple: AppleId(apple),
-            state: state.into(),
+            state,
             arm,
             reason: None,
             world_m: [1.0, 1.0, 1.0],
             diameter_m: Some(0.085),
         };
-        s.apples = vec![entry(1, "assigned", Some(ArmId(1))), entry(2, "unassigned", None), entry(7, "unreachable", None)];
+        s.apples = vec![
+            entry(1, AppleStateKind::Assigned, Some(ArmId(1))),
+            entry(2, AppleStateKind::Unassigned, None),
+            entry(7, AppleStateKind::Unreachable, None),
+        ];
         b.coordinator_book(&s);
-        assert_eq!(b.apple(AppleId(1)).unwrap().look, AppleLook::Picked, "final stays final");
-        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Assigned, "the status does not take an apple back");
+        assert_eq!(b.apple(AppleId(1)).unwrap().look, AppleStateKind::Picked, "final stays final");
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleStateKind::Assigned, "the status does not take an apple back");
         assert_eq!(b.apple(AppleId(2)).unwrap().diameter_m, 0.09, "a known diameter stays");
-        assert_eq!(b.apple(AppleId(7)).unwrap().look, AppleLook::Unreachable, "an apple the traffic never showed comes in");
+        assert_eq!(b.apple(AppleId(7)).unwrap().look, AppleStateKind::Unreachable, "an apple the traffic never showed comes in");
         // A status that overtook arm 0's report of apple 2 leaves the outcome to the report (it brings the phases).
-        s.apples = vec![entry(2, "picked", Some(ArmId(0)))];
+        s.apples = vec![entry(2, AppleStateKind::Picked, Some(ArmId(0)))];
         b.take_stories();
         b.coordinator_book(&s);
-        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Assigned, "the report is on its way");
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleStateKind::Assigned, "the report is on its way");
         b.pick_report(&PickReport { arm: ArmId(0), apple: AppleId(2), result: PickResult::Picked, ..late });
-        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Picked);
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleStateKind::Picked);
         let stories: Vec<String> = b.take_stories().into_iter().map(|l| l.text).collect();
         assert!(stories.iter().any(|t| t.contains("reports picked after")), "{stories:?}");
     }
@@ -682,22 +589,12 @@ mod tests {
         b.detections(&detections());
         b.assignment(&assign(1, 2, [1.5, 1.3, 2.0]));
         b.cancel(&Cancel { arm: ArmId(0), apple: AppleId(2) });
-        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Assigned);
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleStateKind::Assigned);
         b.cancel(&Cancel { arm: ArmId(1), apple: AppleId(2) });
-        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Unassigned);
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleStateKind::Unassigned);
         b.assignment(&assign(1, 2, [1.5, 1.3, 2.0]));
-        b.pick_report(&PickReport {
-            arm: ArmId(1),
-            apple: AppleId(2),
-            result: PickResult::Failed("burst".into()),
-            time_s: 1.0,
-            cycle_s: 1.0,
-            grasp_at_arm_m: None,
-            phases_s: [0.0; 6],
-            grasp_attempts: 1,
-            bound_s: 0.0,
-        });
-        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleLook::Unassigned);
+        b.pick_report(&PickReport { cycle_s: 1.0, ..samples::pick_report(1, 2, PickResult::Failed("burst".into())) });
+        assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleStateKind::Unassigned);
         assert!(b.take_events().iter().any(|e| e.level == EventLevel::Error && e.text.contains("burst")));
     }
 
@@ -726,9 +623,9 @@ mod tests {
     #[test]
     fn non_finite_positions_never_enter_the_book() {
         let mut b = ViewBook::default();
-        b.set_apple(AppleId(9), [f64::NAN, 0.0, 0.0], Some(0.08), AppleLook::Unassigned, None, None);
+        b.set_apple(AppleId(9), [f64::NAN, 0.0, 0.0], Some(0.08), AppleStateKind::Unassigned, None, None);
         assert!(b.apple(AppleId(9)).is_none());
-        b.set_apple(AppleId(9), [1.0, 1.0, 1.0], Some(f64::NAN), AppleLook::Unassigned, None, None);
+        b.set_apple(AppleId(9), [1.0, 1.0, 1.0], Some(f64::NAN), AppleStateKind::Unassigned, None, None);
         assert_eq!(b.apple(AppleId(9)).unwrap().diameter_m, 0.08);
         b.set_platform_x_m(f64::INFINITY);
         assert_eq!(b.platform_x_m(), 0.0);
@@ -740,18 +637,15 @@ mod tests {
         b.detections(&detections());
         b.assignment(&assign(0, 1, [2.5, 1.2, 1.5]));
         b.pick_report(&PickReport {
-            arm: ArmId(0),
-            apple: AppleId(1),
-            result: PickResult::Picked,
             time_s: 9.0,
             cycle_s: 7.0,
-            grasp_at_arm_m: None,
             phases_s: [0.5, 3.0, 0.5, 0.5, 2.0, 0.5],
             grasp_attempts: 2,
             bound_s: 4.5,
+            ..samples::pick_report(0, 1, PickResult::Picked)
         });
         // The coordinator's book says the same again: no second outcome.
-        b.set_apple(AppleId(1), [2.5, 1.2, 1.5], None, AppleLook::Picked, Some(ArmId(0)), None);
+        b.set_apple(AppleId(1), [2.5, 1.2, 1.5], None, AppleStateKind::Picked, Some(ArmId(0)), None);
         let story: Vec<StoryLine> = b.take_stories().into_iter().filter(|l| l.apple == AppleId(1)).collect();
         let texts: Vec<&str> = story.iter().map(|l| l.text.as_str()).collect();
         assert!(texts[0].starts_with("detected at (2.500, 1.200, 1.500) m"), "{texts:?}");
@@ -765,7 +659,7 @@ mod tests {
         assert_eq!(story.iter().filter(|l| l.outcome).count(), 1, "{texts:?}");
         let picks = b.take_picks();
         assert_eq!(picks.len(), 1);
-        assert_eq!((picks[0].result, picks[0].cycle_s, picks[0].grasp_attempts), ("picked", 7.0, 2));
+        assert_eq!((picks[0].result, picks[0].cycle_s, picks[0].grasp_attempts), (AppleStateKind::Picked, 7.0, 2));
         assert!(b.take_stories().is_empty() && b.take_picks().is_empty(), "taken once");
     }
 

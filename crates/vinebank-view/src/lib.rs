@@ -26,7 +26,7 @@ mod style;
 pub mod traffic_feed;
 
 pub use blueprint::RunTab;
-pub use book::{AppleLook, AppleMark, EventLevel, OUTCOME_PREFIX, PickTiming, StoryLine, ViewBook, ViewEvent};
+pub use book::{AppleMark, EventLevel, OUTCOME_PREFIX, PickTiming, StoryLine, ViewBook, ViewEvent};
 pub use clock::ViewClock;
 pub use error::ViewError;
 pub use record::{FlushNote, RecordError, RecordOptions, RecordSummary, run_recorder};

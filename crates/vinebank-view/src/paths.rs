@@ -58,8 +58,12 @@ pub const RUN_SUMMARY: &str = "summary";
 /// to the cycle.
 pub const PICK_S: &str = "pick_s";
 
-/// The values of each `pick_s` row, in order.
-pub const PICK_SERIES: [&str; 8] = ["aim", "extend", "grasp", "detach", "release", "retract", "cycle", "bound"];
+/// The values of each `pick_s` row, in order: the pick phases'
+/// ([`vinebank_msg::PHASE_NAMES`]), then `cycle` and `bound`.
+pub const PICK_SERIES: [&str; 8] = {
+    let p = vinebank_msg::PHASE_NAMES;
+    [p[0], p[1], p[2], p[3], p[4], p[5], "cycle", "bound"]
+};
 
 /// `bank/arm/<id>`: one arm's subtree.
 #[must_use]

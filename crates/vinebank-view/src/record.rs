@@ -86,7 +86,7 @@ pub struct RecordSummary {
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     /// The transport failed.
-    #[error("transport: {0}")]
+    #[error(transparent)]
     Transport(#[from] TransportError),
     /// The recording failed.
     #[error(transparent)]

@@ -1,6 +1,6 @@
 //! The bank drawn into a Rerun recording: the scenery once, then frames.
 
-use crate::book::{AppleLook, EventLevel, PickTiming, StoryLine, ViewBook};
+use crate::book::{EventLevel, PickTiming, StoryLine, ViewBook};
 pub use crate::clock::ViewClock;
 pub use crate::error::ViewError;
 use crate::error::log_err;
@@ -10,13 +10,13 @@ use crate::scenery;
 pub use crate::series::GAP_FRAMES;
 use crate::series::SeriesBuffer;
 pub use crate::style::arm_colour;
-use crate::style::rgba;
+use crate::style::{apple_class_id, apple_rgba, rgba};
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use vinebank_config::BankConfig;
 use vinebank_coordinator::ArmReach;
-use vinebank_msg::{AppleId, ArmId, ArmPhase, ArmStatus};
+use vinebank_msg::{AppleId, AppleStateKind, ArmId, ArmPhase, ArmStatus};
 
 /// Where a recording goes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -77,7 +77,7 @@ pub struct BankView {
     /// Prepended to every entity path (`runs/<name>/` for a run among others).
     prefix: String,
     /// Each apple's entity as last drawn: state, owner, diameter.
-    apples_drawn: BTreeMap<AppleId, (AppleLook, Option<ArmId>, u64)>,
+    apples_drawn: BTreeMap<AppleId, (AppleStateKind, Option<ArmId>, u64)>,
     /// Each apple's story so far, as markdown lines.
     stories: BTreeMap<AppleId, String>,
     stats: ViewStats,
@@ -157,7 +157,7 @@ impl BankView {
             live: None,
             wedged: false,
             series_paths: BTreeMap::new(),
-            count_paths: AppleLook::ALL.iter().map(|l| format!("{prefix}{}", paths::apples_in_state(l.name()))).collect(),
+            count_paths: AppleStateKind::ALL.iter().map(|l| format!("{prefix}{}", paths::apples_in_state(l.name()))).collect(),
             prefix,
             apples_drawn: BTreeMap::new(),
             stories: BTreeMap::new(),
@@ -313,7 +313,9 @@ impl BankView {
                 self.rec
                     .log(
                         self.at(&paths::arm_part(id, "target")),
-                        &rerun::LineStrips3D::new([line.to_vec()]).with_radii([0.006]).with_colors([rgba(AppleLook::Assigned.rgba())]),
+                        &rerun::LineStrips3D::new([line.to_vec()])
+                            .with_radii([0.006])
+                            .with_colors([rgba(apple_rgba(AppleStateKind::Assigned))]),
                     )
                     .map_err(log_err)?;
                 self.targeting.insert(id, Some(line));
@@ -326,7 +328,7 @@ impl BankView {
         }
         if self.phases.get(&id) != Some(&s.phase) {
             self.phases.insert(id, s.phase);
-            self.rec.log(self.at(&paths::arm_part(id, "phase")), &rerun::StateChange::single(phase_name(s.phase))).map_err(log_err)?;
+            self.rec.log(self.at(&paths::arm_part(id, "phase")), &rerun::StateChange::single(s.phase.name())).map_err(log_err)?;
         }
         let sp = s.setpoint;
         // In the order of `paths::ARM_SERIES`.
@@ -363,8 +365,8 @@ impl BankView {
         let positions: Vec<P3> = marks.iter().map(|m| [m.world_m[0] as f32, m.world_m[1] as f32, m.world_m[2] as f32]).collect();
         let points = rerun::Points3D::new(positions)
             .with_radii(marks.iter().map(|m| (m.diameter_m / 2.0) as f32))
-            .with_colors(marks.iter().map(|m| rgba(m.look.rgba())))
-            .with_class_ids(marks.iter().map(|m| m.look.class_id()))
+            .with_colors(marks.iter().map(|m| rgba(apple_rgba(m.look))))
+            .with_class_ids(marks.iter().map(|m| apple_class_id(m.look)))
             .with_labels(marks.iter().map(|m| m.label()))
             .with_show_labels(false);
         self.rec.log(self.at(paths::APPLES), &points).map_err(log_err)?;
@@ -377,8 +379,8 @@ impl BankView {
             let w = m.world_m;
             let point = rerun::Points3D::new([[w[0] as f32, w[1] as f32, w[2] as f32]])
                 .with_radii([(m.diameter_m / 2.0) as f32])
-                .with_colors([rgba(m.look.rgba())])
-                .with_class_ids([m.look.class_id()])
+                .with_colors([rgba(apple_rgba(m.look))])
+                .with_class_ids([apple_class_id(m.look)])
                 .with_labels([m.label()])
                 .with_show_labels(false);
             self.rec.log(self.at(&paths::apple(m.apple)), &point).map_err(log_err)?;
@@ -448,25 +450,10 @@ fn text_level(level: EventLevel) -> &'static str {
     }
 }
 
-/// The wire name of a phase, as drawn in the state timeline.
-#[must_use]
-pub fn phase_name(p: ArmPhase) -> &'static str {
-    match p {
-        ArmPhase::Idle => "idle",
-        ArmPhase::Aim => "aim",
-        ArmPhase::Extend => "extend",
-        ArmPhase::Grasp => "grasp",
-        ArmPhase::Detach => "detach",
-        ArmPhase::Release => "release",
-        ArmPhase::Retract => "retract",
-        ArmPhase::Halted => "halted",
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vinebank_msg::{AppleId, Assignment, DetectedApple, Detections};
+    use vinebank_msg::{AppleId, samples};
 
     fn memory_view() -> (BankView, rerun::sink::MemorySinkStorage, BankConfig) {
         let bank = BankConfig::embedded_default();
@@ -492,11 +479,7 @@ mod tests {
         let (mut view, storage, bank) = memory_view();
         let arm = ArmId(bank.arms[0].id);
         let mut book = ViewBook::new(bank.arms.iter().map(|a| ArmId(a.id)));
-        book.detections(&Detections {
-            time_s: 0.0,
-            platform_x_m: 0.0,
-            apples: vec![DetectedApple { apple: AppleId(5), position_platform_m: [-0.5, 1.3, 1.4], diameter_m: 0.08 }],
-        });
+        book.detections(&samples::detections(0.0, 0.0, [samples::detected(5, [-0.5, 1.3, 1.4])]));
         let mut s = ArmStatus::synthetic(arm, 0.1, ArmPhase::Idle, None);
         book.arm_status(&s);
         view.frame(0.1, &mut book).unwrap();
@@ -504,13 +487,7 @@ mod tests {
         book.arm_status(&s);
         view.frame(0.2, &mut book).unwrap();
         assert_eq!(view.stats().bodies, 1, "an arm that did not move is not redrawn");
-        book.assignment(&Assignment {
-            arm,
-            apple: AppleId(5),
-            apple_world_m: [-0.5, 1.3, 1.4],
-            epoch: 1,
-            stop: vinebank_msg::StopLatch::NEVER,
-        });
+        book.assignment(&samples::assignment(arm.0, 5, [-0.5, 1.3, 1.4]));
         s.time_s = 0.3;
         s.phase = ArmPhase::Extend;
         s.apple = Some(AppleId(5));

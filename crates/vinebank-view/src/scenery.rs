@@ -2,14 +2,14 @@
 //! path, platform, each arm's base frame, cone and gravity band, and every
 //! series' name, colour and line style.
 
-use crate::book::AppleLook;
 use crate::error::{ViewError, log_err};
 use crate::geometry;
 use crate::paths;
-use crate::style::{PICK_SERIES_COLOURS, arm_colour, rgba};
+use crate::style::{PICK_SERIES_COLOURS, apple_class_id, apple_rgba, arm_colour, rgba};
 use rerun::RecordingStream;
 use vinebank_config::BankConfig;
 use vinebank_coordinator::ArmReach;
+use vinebank_msg::AppleStateKind;
 
 /// Logs `bank`'s scenery into `rec`, static, each entity at `at(path)` (the
 /// path under the view's prefix); `reaches` are the bank's arms.
@@ -114,10 +114,10 @@ pub(crate) fn draw(rec: &RecordingStream, bank: &BankConfig, reaches: &[ArmReach
         )
         .map_err(log_err)?;
     }
-    for look in AppleLook::ALL {
+    for look in AppleStateKind::ALL {
         rec.log_static(
             at(&paths::apples_in_state(look.name())),
-            &stepped(rerun::SeriesLines::new().with_names([look.name()]).with_colors([rgba(look.rgba())]).with_widths([2.0])),
+            &stepped(rerun::SeriesLines::new().with_names([look.name()]).with_colors([rgba(apple_rgba(look))]).with_widths([2.0])),
         )
         .map_err(log_err)?;
     }
@@ -136,11 +136,11 @@ fn stepped(line: rerun::SeriesLines) -> rerun::SeriesLines {
 
 /// The apple looks as annotation classes (id, name, colour).
 fn apple_classes() -> Vec<(u16, &'static str, rerun::Rgba32)> {
-    AppleLook::ALL
+    AppleStateKind::ALL
         .iter()
-        .map(|l| {
-            let [r, g, b, a] = l.rgba();
-            (l.class_id(), l.name(), rerun::Rgba32::from_unmultiplied_rgba(r, g, b, a))
+        .map(|&l| {
+            let [r, g, b, a] = apple_rgba(l);
+            (apple_class_id(l), l.name(), rerun::Rgba32::from_unmultiplied_rgba(r, g, b, a))
         })
         .collect()
 }

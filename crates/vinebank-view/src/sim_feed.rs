@@ -1,11 +1,9 @@
 //! The simulation's feed: an observer that fills the book from the world
 //! at the display rate and draws a frame.
 
-use crate::book::{AppleLook, ViewBook};
+use crate::book::ViewBook;
 use crate::recorder::{BankView, ViewError, ViewStats};
 use std::time::Instant;
-use vinebank_coordinator::AppleState;
-use vinebank_msg::ArmId;
 use vinebank_sim::{Observer, World};
 
 /// Records a simulation: geometry and plots at `display_rate_hz` of
@@ -20,19 +18,6 @@ pub struct SimRecorder {
     liveliness_heard: bool,
     /// Pick reports of the world already folded in.
     reports_seen: usize,
-}
-
-/// The look, owner and reason of a coordinator state.
-fn look_of(s: &AppleState) -> (AppleLook, Option<ArmId>, Option<&str>) {
-    match s {
-        AppleState::Unassigned => (AppleLook::Unassigned, None, None),
-        AppleState::Assigned { arm } => (AppleLook::Assigned, Some(*arm), None),
-        AppleState::Picked { arm } => (AppleLook::Picked, Some(*arm), None),
-        AppleState::Missed { arm, reason } => (AppleLook::Missed, Some(*arm), Some(reason)),
-        AppleState::Failed { reason } => (AppleLook::Failed, None, Some(reason)),
-        AppleState::Unreachable { reason } => (AppleLook::Unreachable, None, Some(reason)),
-        AppleState::Expired => (AppleLook::Expired, None, None),
-    }
 }
 
 impl SimRecorder {
@@ -82,8 +67,7 @@ impl SimRecorder {
             }
         }
         for a in world.coordinator.apples() {
-            let (look, arm, reason) = look_of(&a.state);
-            self.book.set_apple(a.id, a.world_m.into(), Some(a.diameter_m), look, arm, reason);
+            self.book.set_apple(a.id, a.world_m.into(), Some(a.diameter_m), a.state.kind(), a.state.arm(), a.state.reason());
         }
     }
 

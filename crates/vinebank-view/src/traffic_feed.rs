@@ -96,38 +96,18 @@ impl TrafficFeed {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::book::AppleLook;
-    use vinebank_msg::{AppleEntry, AppleId, Assignment, DetectedApple, Detections, PickReport, PickResult, status_to_json};
+    use vinebank_msg::{AppleEntry, AppleId, AppleStateKind, DetectedApple, PickReport, PickResult, samples, status_to_json};
 
     #[test]
     fn traffic_and_the_coordinator_status_build_the_same_book() {
         let bank = BankConfig::embedded_default();
         let mut f = TrafficFeed::new(&bank);
-        f.message(&Message::Detections(Detections {
-            time_s: 0.0,
-            platform_x_m: 1.0,
-            apples: vec![DetectedApple { apple: AppleId(4), position_platform_m: [0.2, 1.2, 1.4], diameter_m: 0.075 }],
-        }));
-        f.message(&Message::Assignment(Assignment {
-            arm: ArmId(1),
-            apple: AppleId(4),
-            apple_world_m: [1.2, 1.2, 1.4],
-            epoch: 1,
-            stop: vinebank_msg::StopLatch::NEVER,
-        }));
-        f.message(&Message::PickReport(PickReport {
-            arm: ArmId(1),
-            apple: AppleId(4),
-            result: PickResult::Picked,
-            time_s: 3.0,
-            cycle_s: 2.0,
-            grasp_at_arm_m: None,
-            phases_s: [0.0; 6],
-            grasp_attempts: 1,
-            bound_s: 0.0,
-        }));
+        let seen = DetectedApple { diameter_m: 0.075, ..samples::detected(4, [0.2, 1.2, 1.4]) };
+        f.message(&Message::Detections(samples::detections(0.0, 1.0, [seen])));
+        f.message(&Message::Assignment(samples::assignment(1, 4, [1.2, 1.2, 1.4])));
+        f.message(&Message::PickReport(PickReport { time_s: 3.0, cycle_s: 2.0, ..samples::pick_report(1, 4, PickResult::Picked) }));
         let m = f.book().apple(AppleId(4)).unwrap();
-        assert_eq!((m.look, m.arm, m.diameter_m), (AppleLook::Picked, Some(ArmId(1)), 0.075));
+        assert_eq!((m.look, m.arm, m.diameter_m), (AppleStateKind::Picked, Some(ArmId(1)), 0.075));
         // The status knows an apple the traffic never showed (detected before we joined).
         let mut s = vinebank_coordinator::Coordinator::new(
             vinebank_coordinator::CoordinatorParams::for_bank(&bank),
@@ -136,7 +116,7 @@ mod tests {
         .status_report(5.0);
         s.apples.push(AppleEntry {
             apple: AppleId(9),
-            state: "unreachable".into(),
+            state: AppleStateKind::Unreachable,
             arm: None,
             reason: Some("too far".into()),
             world_m: [3.0, 2.5, 1.0],
@@ -145,8 +125,8 @@ mod tests {
         s.replans = 3;
         s.replan_last_us = 42.0;
         f.coordinator_status(&status_to_json(&s)).unwrap();
-        assert_eq!(f.book().apple(AppleId(9)).unwrap().look, AppleLook::Unreachable);
-        assert_eq!(f.book().apple(AppleId(4)).unwrap().look, AppleLook::Picked, "an apple the status does not list keeps its state");
+        assert_eq!(f.book().apple(AppleId(9)).unwrap().look, AppleStateKind::Unreachable);
+        assert_eq!(f.book().apple(AppleId(4)).unwrap().look, AppleStateKind::Picked, "an apple the status does not list keeps its state");
         assert_eq!(f.book_mut().take_replan_samples_us(), [42.0]);
         assert!(f.coordinator_status(b"{not json").is_err());
         assert_eq!((f.messages(), f.malformed_count(), f.statuses()), (3, 1, 1));

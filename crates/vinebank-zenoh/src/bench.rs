@@ -50,25 +50,33 @@ fn status(seq: u32) -> Message {
     })
 }
 
+/// How long the bench's two sessions have to see each other, s.
+const SETUP_S: u64 = 20;
+
+/// A failed step of the bench's set-up, as an error.
+fn bench<E: Into<vinebank_transport::BoxError>>(context: &'static str) -> impl FnOnce(E) -> ZenohError {
+    move |e| ZenohError::Bench { context, source: e.into() }
+}
+
 /// Runs `samples` messages down each path, one at a time, `gap` apart.
 pub fn state_latency(samples: usize, gap: Duration) -> Result<LatencyComparison, ZenohError> {
     let bank = format!("bench-{}", std::process::id());
-    let (pc, pa) = (free_port().map_err(|e| ZenohError::Open(e.to_string()))?, free_port().map_err(|e| ZenohError::Open(e.to_string()))?);
+    let (pc, pa) = (free_port().map_err(bench("a free port"))?, free_port().map_err(bench("a free port"))?);
     let mut coordinator = ZenohTransport::open(loopback_config(pc, &[])?, &bank)?;
     let mut agent = ZenohTransport::open(loopback_config(pa, &[pc])?, &bank)?;
     let raw_key = format!("vinebank/{bank}/raw/state");
-    let sub = coordinator.subscribe(TopicFilter::all(TopicKind::ArmState)).map_err(|e| ZenohError::Open(e.to_string()))?;
-    let raw_sub = coordinator.session().declare_subscriber(&raw_key).wait().map_err(|e| ZenohError::Open(e.to_string()))?;
-    let raw_pub = agent.session().declare_publisher(raw_key.clone()).wait().map_err(|e| ZenohError::Open(e.to_string()))?;
+    let sub = coordinator.subscribe(TopicFilter::all(TopicKind::ArmState)).map_err(bench("the transport's subscriber"))?;
+    let raw_sub = coordinator.session().declare_subscriber(&raw_key).wait().map_err(bench("the raw subscriber"))?;
+    let raw_pub = agent.session().declare_publisher(raw_key.clone()).wait().map_err(bench("the raw publisher"))?;
     let topic = Topic::arm(TopicKind::ArmState, ArmId(1));
     let agent_zid = agent.zid();
-    let setup_deadline = Instant::now() + Duration::from_secs(20);
+    let setup_deadline = Instant::now() + Duration::from_secs(SETUP_S);
     while !agent.has_subscribers(&topic).unwrap_or(false)
         || !raw_pub.matching_status().wait().map(|m| m.matching()).unwrap_or(false)
         || !coordinator.barrier(&agent_zid, Duration::from_secs(5)).unwrap_or(false)
     {
         if Instant::now() > setup_deadline {
-            return Err(ZenohError::Open("the two bench sessions did not see each other within 20 s".into()));
+            return Err(ZenohError::BenchUnmatched { waited_s: SETUP_S });
         }
         std::thread::yield_now();
     }

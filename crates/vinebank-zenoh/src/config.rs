@@ -22,39 +22,32 @@ pub enum Role {
 pub fn zenoh_config(section: &ZenohSection, role: Role) -> Result<zenoh::Config, ZenohError> {
     let origin = section.origin.display().to_string();
     let mut config = match &section.file {
-        Some(file) => zenoh::Config::from_file(file).map_err(|e| ZenohError::Config {
+        Some(file) => zenoh::Config::from_file(file).map_err(|source| ZenohError::Config {
             file: file.display().to_string(),
             key: "file".into(),
-            reason: e.to_string(),
+            source,
         })?,
         None => zenoh::Config::default(),
     };
     let mut leaves = Vec::new();
     flatten("", &toml::Value::Table(section.settings.clone()), &mut leaves);
     for (path, value) in &leaves {
-        let json = serde_json::to_string(value).map_err(|e| ZenohError::Config {
-            file: origin.clone(),
-            key: format!("zenoh.{}", path.replace('/', ".")),
-            reason: e.to_string(),
-        })?;
-        config.insert_json5(path, &json).map_err(|e| ZenohError::Config {
-            file: origin.clone(),
-            key: format!("zenoh.{}", path.replace('/', ".")),
-            reason: e.to_string(),
-        })?;
+        let key = || format!("zenoh.{}", path.replace('/', "."));
+        let json = serde_json::to_string(value).map_err(|e| ZenohError::Config { file: origin.clone(), key: key(), source: e.into() })?;
+        config.insert_json5(path, &json).map_err(|source| ZenohError::Config { file: origin.clone(), key: key(), source })?;
     }
     if role == Role::Router {
         // From the built config, so endpoints named in a Zenoh file count too.
         let connect: Vec<serde_json::Value> = endpoints_of(&config).into_iter().map(serde_json::Value::String).collect();
         if connect.is_empty() {
-            return Err(ZenohError::Config {
+            return Err(ZenohError::ConfigRule {
                 file: origin,
                 key: "zenoh.connect.endpoints".into(),
-                reason: "the router listens where the others connect: name at least one endpoint".into(),
+                reason: "the router listens where the others connect: name at least one endpoint",
             });
         }
         let set = |config: &mut zenoh::Config, key: &str, json: String| {
-            config.insert_json5(key, &json).map_err(|e| ZenohError::Config { file: origin.clone(), key: key.into(), reason: e.to_string() })
+            config.insert_json5(key, &json).map_err(|source| ZenohError::Config { file: origin.clone(), key: key.into(), source })
         };
         set(&mut config, "mode", "\"router\"".into())?;
         set(&mut config, "listen/endpoints", serde_json::Value::Array(connect).to_string())?;
@@ -72,16 +65,20 @@ pub fn zenoh_config(section: &ZenohSection, role: Role) -> Result<zenoh::Config,
 /// endpoints stay the bank's.
 fn lay_over(config: &mut zenoh::Config, path: &std::path::Path) -> Result<(), ZenohError> {
     let file = path.display().to_string();
-    let fail = |key: &str, reason: String| ZenohError::Config { file: file.clone(), key: key.to_owned(), reason };
-    let text = std::fs::read_to_string(path).map_err(|e| fail("(file)", e.to_string()))?;
-    let value: serde_json::Value = json5::from_str(&text).map_err(|e| fail("(file)", e.to_string()))?;
+    let fail = |key: &str, source: vinebank_transport::BoxError| ZenohError::Config { file: file.clone(), key: key.to_owned(), source };
+    let text = std::fs::read_to_string(path).map_err(|e| fail("(file)", e.into()))?;
+    let value: serde_json::Value = json5::from_str(&text).map_err(|e| fail("(file)", e.into()))?;
     if !value.is_object() {
-        return Err(fail("(file)", "a Zenoh configuration file is one JSON5 object".into()));
+        return Err(ZenohError::ConfigRule {
+            file: file.clone(),
+            key: "(file)".into(),
+            reason: "a Zenoh configuration file is one JSON5 object",
+        });
     }
     let mut leaves = Vec::new();
     flatten_json("", &value, &mut leaves);
     for (key, leaf) in leaves {
-        config.insert_json5(&key, &leaf.to_string()).map_err(|e| fail(&key.replace('/', "."), e.to_string()))?;
+        config.insert_json5(&key, &leaf.to_string()).map_err(|e| fail(&key.replace('/', "."), e))?;
     }
     Ok(())
 }
@@ -129,10 +126,10 @@ pub fn loopback_config(listen_port: u16, connect_ports: &[u16]) -> Result<zenoh:
         ("connect/endpoints", serde_json::json!(connect).to_string()),
     ];
     for (key, json) in pairs {
-        config.insert_json5(key, &json).map_err(|e| ZenohError::Config {
+        config.insert_json5(key, &json).map_err(|source| ZenohError::Config {
             file: "<loopback config>".into(),
             key: key.into(),
-            reason: e.to_string(),
+            source,
         })?;
     }
     Ok(config)

@@ -22,19 +22,30 @@ pub use transport::{SCHEMA_PREFIX, ZenohTransport, encoding_of};
 /// What can go wrong setting up Zenoh.
 #[derive(Debug, thiserror::Error)]
 pub enum ZenohError {
-    /// A `[zenoh]` key Zenoh refused.
-    #[error("{file}: key `{key}`: {reason}")]
+    /// A `[zenoh]` key Zenoh (or the file's reader) refused.
+    #[error("{file}: key `{key}`")]
     Config {
         /// The bank (or Zenoh) file.
         file: String,
         /// The key.
         key: String,
-        /// Zenoh's reason.
-        reason: String,
+        /// Zenoh's (or the reader's) reason.
+        #[source]
+        source: vinebank_transport::BoxError,
+    },
+    /// A `[zenoh]` section that breaks a rule of ours.
+    #[error("{file}: key `{key}`: {reason}")]
+    ConfigRule {
+        /// The bank (or Zenoh) file.
+        file: String,
+        /// The key.
+        key: String,
+        /// The rule it breaks.
+        reason: &'static str,
     },
     /// The session did not open (nothing listening where it must connect, a port taken, ...).
-    #[error("cannot open the Zenoh session: {0}")]
-    Open(String),
+    #[error("cannot open the Zenoh session")]
+    Open(#[source] zenoh::Error),
     /// No router answered while the caller was willing to wait.
     #[error("cannot reach the router at {endpoints}: {reason} ({tries} tries in {waited_s:.1} s)")]
     Unreachable {
@@ -46,5 +57,20 @@ pub enum ZenohError {
         tries: u32,
         /// How long it tried, s.
         waited_s: f64,
+    },
+    /// The latency bench could not set up its sessions.
+    #[error("the Zenoh bench: {context}")]
+    Bench {
+        /// The step that failed.
+        context: &'static str,
+        /// Why.
+        #[source]
+        source: vinebank_transport::BoxError,
+    },
+    /// The latency bench's two sessions did not see each other in time.
+    #[error("the two bench sessions did not see each other within {waited_s} s")]
+    BenchUnmatched {
+        /// How long they were given, s.
+        waited_s: u64,
     },
 }

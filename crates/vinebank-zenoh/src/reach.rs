@@ -84,7 +84,8 @@ pub fn open_reaching(
                 }
                 return Ok(t);
             }
-            Err(ZenohError::Open(reason)) if is_unreachable(&reason) => {
+            Err(ZenohError::Open(e)) if is_unreachable(&e.to_string()) => {
+                let reason = e.to_string();
                 failures += 1;
                 let targets = crate::config::endpoints_of(config);
                 if failures == 1 {

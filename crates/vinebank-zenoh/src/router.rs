@@ -22,7 +22,7 @@ impl Router {
     /// Starts routing for the bank whose `[zenoh]` section is given.
     pub fn start(section: &ZenohSection) -> Result<Self, ZenohError> {
         let config = zenoh_config(section, Role::Router)?;
-        let session = zenoh::open(config).wait().map_err(|e| ZenohError::Open(e.to_string()))?;
+        let session = zenoh::open(config).wait().map_err(ZenohError::Open)?;
         Ok(Self { session })
     }
 

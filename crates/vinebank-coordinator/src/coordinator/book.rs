@@ -7,7 +7,7 @@ use crate::reach::Window;
 use nalgebra::Vector3;
 use serde::Serialize;
 use std::collections::BTreeSet;
-use vinebank_msg::{AppleId, ArmId, Cancel, Message};
+use vinebank_msg::{AppleId, AppleStateKind, ArmId, Cancel, Message};
 
 /// Where an apple is in its life.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -47,17 +47,17 @@ pub enum AppleState {
 }
 
 impl AppleState {
-    /// The state's name, as the status report and the harvest log spell it.
+    /// The state's kind, as the status report and the harvest log name it.
     #[must_use]
-    pub fn name(&self) -> &'static str {
+    pub fn kind(&self) -> AppleStateKind {
         match self {
-            Self::Unassigned => "unassigned",
-            Self::Assigned { .. } => "assigned",
-            Self::Picked { .. } => "picked",
-            Self::Missed { .. } => "missed",
-            Self::Failed { .. } => "failed",
-            Self::Unreachable { .. } => "unreachable",
-            Self::Expired => "expired",
+            Self::Unassigned => AppleStateKind::Unassigned,
+            Self::Assigned { .. } => AppleStateKind::Assigned,
+            Self::Picked { .. } => AppleStateKind::Picked,
+            Self::Missed { .. } => AppleStateKind::Missed,
+            Self::Failed { .. } => AppleStateKind::Failed,
+            Self::Unreachable { .. } => AppleStateKind::Unreachable,
+            Self::Expired => AppleStateKind::Expired,
         }
     }
 
@@ -84,7 +84,7 @@ impl AppleState {
     /// Whether the apple's story is over.
     #[must_use]
     pub fn is_final(&self) -> bool {
-        !matches!(self, Self::Unassigned | Self::Assigned { .. })
+        self.kind().is_final()
     }
 }
 

@@ -3,7 +3,7 @@
 
 use super::{ArmSlot, Coordinator};
 use std::collections::BTreeMap;
-use vinebank_msg::{AppleEntry, ArmId, ArmQueue, CoordinatorStatusReport, PHASE_NAMES};
+use vinebank_msg::{AppleEntry, AppleStateKind, ArmId, ArmQueue, CoordinatorStatusReport, PHASE_NAMES};
 
 /// Why the status leaves out an arm of the bank that was never heard: no
 /// liveliness token and no heartbeat since the coordinator started (its
@@ -37,17 +37,14 @@ impl Coordinator {
     /// The book as a status report (re-plan latency is the runner's to fill in).
     #[must_use]
     pub fn status_report(&self, now_s: f64) -> CoordinatorStatusReport {
-        let mut by_state: BTreeMap<String, usize> = ["unassigned", "assigned", "picked", "missed", "failed", "unreachable", "expired"]
-            .iter()
-            .map(|s| ((*s).to_owned(), 0))
-            .collect();
+        let mut by_state: BTreeMap<AppleStateKind, usize> = AppleStateKind::ALL.into_iter().map(|k| (k, 0)).collect();
         let apples: Vec<AppleEntry> = self
             .apples
             .values()
             .map(|a| {
-                let (state, arm, reason) = (a.state.name(), a.state.arm(), a.state.reason().map(str::to_owned));
-                *by_state.entry(state.to_owned()).or_insert(0) += 1;
-                AppleEntry { apple: a.id, state: state.to_owned(), arm, reason, world_m: a.world_m.into(), diameter_m: Some(a.diameter_m) }
+                let (state, arm, reason) = (a.state.kind(), a.state.arm(), a.state.reason().map(str::to_owned));
+                *by_state.entry(state).or_insert(0) += 1;
+                AppleEntry { apple: a.id, state, arm, reason, world_m: a.world_m.into(), diameter_m: Some(a.diameter_m) }
             })
             .collect();
         CoordinatorStatusReport {

@@ -109,7 +109,7 @@ pub(super) fn open_bus<S: Service>(node: &Node<S>, settings: &BusSettings, class
         .max_subscribers(settings.max_endpoints)
         .max_nodes(settings.max_endpoints * 2)
         .open_or_create()
-        .map_err(|e| Iceoryx2Error::Open(format!("{full}: {e:?}")))?;
+        .map_err(Iceoryx2Error::open(&full))?;
     let publisher = factory
         .publisher_builder()
         .initial_max_slice_len(sample_len)
@@ -117,7 +117,7 @@ pub(super) fn open_bus<S: Service>(node: &Node<S>, settings: &BusSettings, class
         .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
         .set_backpressure_handler(hung_reader_aware_backpressure())
         .create()
-        .map_err(|e| Iceoryx2Error::Open(format!("{full} publisher: {e:?}")))?;
+        .map_err(Iceoryx2Error::open(format!("{full} publisher")))?;
     Ok(Bus { factory, publisher, subscriber: None, buffer, seq: 0, check: SeqCheck::default(), sample_len })
 }
 
@@ -165,7 +165,7 @@ impl<S: Service> Iceoryx2Transport<S> {
     pub(super) fn send(&mut self, class: BusClass, mut envelope: Envelope, payload: &[u8]) -> Result<(), TransportError> {
         let chunk = self.bus(class).sample_len.max(1);
         let fragments = payload.len().div_ceil(chunk).max(1);
-        envelope.fragments = u32::try_from(fragments).map_err(|_| err("send", "message too large"))?;
+        envelope.fragments = u32::try_from(fragments).map_err(|_| TransportError::TooLarge { bytes: payload.len() })?;
         envelope.publisher = self.id;
         for i in 0..fragments {
             let piece = &payload[(i * chunk).min(payload.len())..((i + 1) * chunk).min(payload.len())];

@@ -116,8 +116,9 @@ pub struct Iceoryx2Transport<S: Service> {
     counters: Arc<BusCounters>,
 }
 
-fn err(context: &str, e: impl std::fmt::Debug) -> TransportError {
-    TransportError::Other(format!("iceoryx2 {context}: {e:?}"))
+/// What iceoryx2 reported at the call `context`, as a transport error.
+pub(crate) fn err(context: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> TransportError {
+    TransportError::Backend { backend: "iceoryx2", context, source: Box::new(e) }
 }
 
 fn random_id() -> u64 {
@@ -130,11 +131,11 @@ fn random_id() -> u64 {
 }
 
 pub(crate) fn service_name(name: &str) -> Result<ServiceName, Iceoryx2Error> {
-    ServiceName::new(name).map_err(|e| Iceoryx2Error::Name(format!("{name}: {e:?}")))
+    ServiceName::new(name).map_err(|e| Iceoryx2Error::Name { name: name.to_owned(), source: e.into() })
 }
 
 pub(crate) fn node_name(name: &str) -> Result<NodeName, Iceoryx2Error> {
-    NodeName::new(name).map_err(|e| Iceoryx2Error::Name(format!("{name}: {e:?}")))
+    NodeName::new(name).map_err(|e| Iceoryx2Error::Name { name: name.to_owned(), source: e.into() })
 }
 
 impl<S: Service> Iceoryx2Transport<S> {
@@ -158,14 +159,14 @@ impl<S: Service> Iceoryx2Transport<S> {
             .config(&config)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<S>()
-            .map_err(|e| Iceoryx2Error::Open(format!("node: {e:?}")))?;
+            .map_err(Iceoryx2Error::open("node"))?;
         let id = random_id();
         let latest = open_bus(&node, settings, BusClass::Latest)?;
         let reliable = open_bus(&node, settings, BusClass::Reliable)?;
         let bus_wake = open_event(&node, settings, "bus/wake")?;
-        let notifier = bus_wake.notifier_builder().create().map_err(|e| Iceoryx2Error::Open(format!("notifier: {e:?}")))?;
+        let notifier = bus_wake.notifier_builder().create().map_err(Iceoryx2Error::open("notifier"))?;
         let wake_factory = if wake == "bus/wake" { bus_wake } else { open_event(&node, settings, wake)? };
-        let listener = wake_factory.listener_builder().create().map_err(|e| Iceoryx2Error::Open(format!("listener: {e:?}")))?;
+        let listener = wake_factory.listener_builder().create().map_err(Iceoryx2Error::open("listener"))?;
         Ok(Self {
             node,
             settings: settings.clone(),

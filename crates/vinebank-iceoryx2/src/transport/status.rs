@@ -270,7 +270,8 @@ impl FixedStatusServer {
     }
 
     fn serve(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError> {
-        let first = self.answers.lock().map_err(|_| err("status", "poisoned"))?.insert(peer, json).is_none();
+        // A poisoned lock: the status thread panicked, and serves no more.
+        let first = self.answers.lock().map_err(|_| TransportError::Closed)?.insert(peer, json).is_none();
         if first {
             self.new_peer.send(peer).map_err(|_| TransportError::Closed)?;
             if let Some(w) = &self.waker {

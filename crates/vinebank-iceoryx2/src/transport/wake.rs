@@ -40,7 +40,7 @@ pub(super) fn open_event<S: Service>(
         .max_listeners(settings.max_endpoints * 2)
         .max_nodes(settings.max_endpoints * 2)
         .open_or_create()
-        .map_err(|e| Iceoryx2Error::Open(format!("{full}: {e:?}")))
+        .map_err(Iceoryx2Error::open(&full))
 }
 
 impl<S: Service> Iceoryx2Transport<S> {

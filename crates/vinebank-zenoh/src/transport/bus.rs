@@ -59,7 +59,7 @@ impl ZenohTransport {
     /// a put before the other side's subscriber is known is lost).
     pub fn has_subscribers(&mut self, topic: &Topic) -> Result<bool, TransportError> {
         let publisher = self.publisher(topic)?;
-        Ok(publisher.matching_status().wait().map_err(other)?.matching())
+        Ok(publisher.matching_status().wait().map_err(other("matching status"))?.matching())
     }
 
     fn publisher(&mut self, topic: &Topic) -> Result<&Publisher<'static>, TransportError> {
@@ -84,7 +84,7 @@ impl ZenohTransport {
                 .priority(priority)
                 .express(express)
                 .wait()
-                .map_err(other)?;
+                .map_err(other("publisher"))?;
             self.publishers.insert(*topic, p);
         }
         self.publishers.get(topic).ok_or(TransportError::Closed)
@@ -103,7 +103,7 @@ impl ZenohTransport {
     pub(super) fn publish_message(&mut self, topic: &Topic, payload: &[u8], format: PayloadFormat) -> Result<(), TransportError> {
         let encoding = self.encoding(payload, format);
         let publisher = self.publisher(topic)?;
-        publisher.put(payload.to_vec()).encoding(encoding).wait().map_err(other)
+        publisher.put(payload.to_vec()).encoding(encoding).wait().map_err(other("put"))
     }
 
     pub(super) fn add_subscription(&mut self, filter: TopicFilter) -> Result<SubscriptionId, TransportError> {
@@ -129,14 +129,14 @@ impl ZenohTransport {
                 }
             })
             .wait()
-            .map_err(other)?;
+            .map_err(other("subscriber"))?;
         self.subs.insert(id, (sub, VecDeque::new()));
         Ok(id)
     }
 
     pub(super) fn remove_subscription(&mut self, sub: SubscriptionId) -> Result<(), TransportError> {
         let (s, _) = self.subs.remove(&sub).ok_or(TransportError::UnknownSubscription(sub))?;
-        s.undeclare().wait().map_err(other)
+        s.undeclare().wait().map_err(other("undeclare subscriber"))
     }
 
     pub(super) fn drain_subscription(&mut self, sub: SubscriptionId, out: &mut Vec<Received>) -> Result<(), TransportError> {
@@ -155,7 +155,7 @@ impl ZenohTransport {
                 let _ = tx.send(sample.payload().to_bytes().into_owned());
             })
             .wait()
-            .map_err(other)?;
+            .map_err(other("estop tap"))?;
         Ok(Some(Box::new(ZenohEstopTap { rx, _sub: sub })))
     }
 }

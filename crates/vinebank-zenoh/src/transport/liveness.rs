@@ -29,7 +29,7 @@ impl ZenohTransport {
 
     pub(super) fn declare_alive_token(&mut self, peer: Peer) -> Result<(), TransportError> {
         if !self.tokens.contains_key(&peer) {
-            let token = self.session.liveliness().declare_token(self.alive_key(peer)).wait().map_err(other)?;
+            let token = self.session.liveliness().declare_token(self.alive_key(peer)).wait().map_err(other("liveliness token"))?;
             self.tokens.insert(peer, token);
         }
         Ok(())
@@ -37,7 +37,7 @@ impl ZenohTransport {
 
     pub(super) fn undeclare_alive_token(&mut self, peer: Peer) -> Result<(), TransportError> {
         if let Some(token) = self.tokens.remove(&peer) {
-            token.undeclare().wait().map_err(other)?;
+            token.undeclare().wait().map_err(other("undeclare token"))?;
         }
         Ok(())
     }
@@ -70,7 +70,7 @@ impl ZenohTransport {
                 }
             })
             .wait()
-            .map_err(other)?;
+            .map_err(other("liveliness subscriber"))?;
         self.liveliness = Some(sub);
         Ok(())
     }

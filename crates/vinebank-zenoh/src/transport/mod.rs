@@ -99,8 +99,9 @@ impl std::fmt::Debug for ZenohTransport {
     }
 }
 
-fn other(e: impl std::fmt::Display) -> TransportError {
-    TransportError::Other(e.to_string())
+/// What Zenoh reported at the call `context`, as a transport error.
+fn other<E: Into<vinebank_transport::BoxError>>(context: &'static str) -> impl FnOnce(E) -> TransportError {
+    move |e| TransportError::Backend { backend: "zenoh", context, source: e.into() }
 }
 
 fn sync_key(bank: &str, zid: &str) -> String {
@@ -110,7 +111,7 @@ fn sync_key(bank: &str, zid: &str) -> String {
 impl ZenohTransport {
     /// Opens a session with `config` and joins bank `bank`.
     pub fn open(config: zenoh::Config, bank: &str) -> Result<Self, ZenohError> {
-        let session = zenoh::open(config).wait().map_err(|e| ZenohError::Open(e.to_string()))?;
+        let session = zenoh::open(config).wait().map_err(ZenohError::Open)?;
         let zid = session.zid().to_string();
         let sync = session
             .declare_queryable(sync_key(bank, &zid))
@@ -118,7 +119,7 @@ impl ZenohTransport {
                 let _ = q.reply(q.key_expr().clone(), Vec::<u8>::new()).wait();
             })
             .wait()
-            .map_err(|e| ZenohError::Open(e.to_string()))?;
+            .map_err(ZenohError::Open)?;
         let (inbox_tx, inbox) = flume::unbounded();
         Ok(Self {
             session,
@@ -182,7 +183,7 @@ impl ZenohTransport {
             if left.is_zero() {
                 return Ok(false);
             }
-            let replies = self.session.get(sync_key(&self.bank, other_zid)).timeout(left).wait().map_err(other)?;
+            let replies = self.session.get(sync_key(&self.bank, other_zid)).timeout(left).wait().map_err(other("barrier"))?;
             while let Ok(reply) = replies.recv() {
                 if reply.result().is_ok() {
                     return Ok(true);

@@ -42,7 +42,7 @@ impl ZenohTransport {
                 let _ = q.reply(reply_key.as_str(), body).encoding(Encoding::APPLICATION_JSON).wait();
             })
             .wait()
-            .map_err(other)?;
+            .map_err(other("status queryable"))?;
         self.status.insert(peer, (queryable, slot));
         Ok(())
     }
@@ -63,7 +63,7 @@ impl ZenohTransport {
                     }
                 })
                 .wait()
-                .map_err(other)?;
+                .map_err(other("status queryable"))?;
             self.on_demand.insert(peer, queryable);
         }
         self.drain_inbox();
@@ -84,7 +84,7 @@ impl ZenohTransport {
     }
 
     pub(super) fn ask_status(&mut self, peer: Peer, timeout: Duration) -> Result<Option<Vec<u8>>, TransportError> {
-        let replies = self.session.get(self.status_key(peer)).timeout(timeout).wait().map_err(other)?;
+        let replies = self.session.get(self.status_key(peer)).timeout(timeout).wait().map_err(other("status query"))?;
         while let Ok(reply) = replies.recv() {
             if let Ok(sample) = reply.result() {
                 return Ok(Some(sample.payload().to_bytes().into_owned()));

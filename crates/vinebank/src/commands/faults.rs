@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
-use vinebank_msg::{ArmId, ArmPhase, ArmStatusReport, CoordinatorStatusReport};
+use vinebank_msg::{AppleStateKind, ArmId, ArmPhase, ArmStatusReport, CoordinatorStatusReport};
 use vinebank_netfault::{DelayRelay, Hosts, LinkDelay};
 use vinebank_transport::{Peer, Transport};
 
@@ -115,7 +115,7 @@ pub struct FaultRow {
 #[derive(Debug, Clone)]
 struct Harvest {
     /// The coordinator's book at the end: apples by state.
-    states: BTreeMap<String, usize>,
+    states: BTreeMap<AppleStateKind, usize>,
     picked: usize,
     lost: usize,
     double_picks: usize,
@@ -162,8 +162,6 @@ const HARVEST_TIMEOUT: Duration = Duration::from_secs(600);
 const STOP_FOR: Duration = Duration::from_secs(5);
 /// The bank `faults` runs when given none: `config/bank-3-small.toml`.
 const SMALL_BANK_TOML: &str = include_str!("../../../../config/bank-3-small.toml");
-/// The final apple states.
-const FINAL: [&str; 5] = ["picked", "missed", "failed", "unreachable", "expired"];
 
 /// `vinebank faults ...`
 #[derive(Debug, Args)]
@@ -315,7 +313,7 @@ fn print_table(rows: &[FaultRow], baseline: &Harvest) {
 /// Waits `delay` after the first pick, injects `scenario`, and measures
 /// (detection, recovery) in ms.
 fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng) -> Result<(f64, f64)> {
-    b.wait_for(Duration::from_secs(120), "a first pick", |b| b.coordinator().filter(|s| s.apples_by_state["picked"] >= 1))?;
+    b.wait_for(Duration::from_secs(120), "a first pick", |b| b.coordinator().filter(|s| s.count(AppleStateKind::Picked) >= 1))?;
     std::thread::sleep(delay); // the random moment (the fault's timing, not a synchronisation)
     let busy = |s: &CoordinatorStatusReport| -> Vec<(ArmId, vinebank_msg::AppleId)> {
         s.arms
@@ -338,9 +336,8 @@ fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng)
                 })?;
                 let detect = at.elapsed();
                 b.wait_for(Duration::from_secs(60), "the killed arm's apple final or with another arm", |b| {
-                    b.coordinator().filter(|s| {
-                        s.apples.iter().any(|e| e.apple == apple && (FINAL.contains(&e.state.as_str()) || e.arm.is_some_and(|x| x != arm)))
-                    })
+                    b.coordinator()
+                        .filter(|s| s.apples.iter().any(|e| e.apple == apple && (e.state.is_final() || e.arm.is_some_and(|x| x != arm))))
                 })?;
                 b.wait_child(&name); // it stays down
                 Ok((ms(detect), ms(at.elapsed())))
@@ -386,14 +383,14 @@ fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng)
             {
                 say!("faults: arm {} got no pick within 60 s: cut off idle", arm.0);
             }
-            b.hosts.as_ref().context("the arm's host")?.cut(0).map_err(anyhow::Error::msg)?;
+            b.hosts.as_ref().context("the arm's host")?.cut(0)?;
             let at = Instant::now();
             let seen = b.wait_for(STOP_FOR, "the cut-off arm seen", |b| {
                 b.coordinator().filter(|s| s.arms.iter().any(|a| a.arm == arm && (!a.alive || a.excluded.is_some())))
             });
             let detect = at.elapsed();
             std::thread::sleep(STOP_FOR.saturating_sub(at.elapsed()));
-            b.hosts.as_ref().context("the arm's host")?.heal(0).map_err(anyhow::Error::msg)?;
+            b.hosts.as_ref().context("the arm's host")?.heal(0)?;
             seen?;
             let healed = Instant::now();
             b.wait_for(Duration::from_secs(30), "the cut-off arm heard again", |b| {
@@ -488,14 +485,12 @@ impl Bank {
         let tag = format!("{}{}", std::process::id() % 10_000, run % 1000);
         let (hosts, relay, leaf_arms, lease_ms) = match layout {
             Layout::OneHost => (None, None, Vec::new(), None),
-            Layout::ArmApart { arm } => {
-                (Some(Hosts::around_this_host(&tag, &["p"]).map_err(anyhow::Error::msg)?), None, vec![arm], Some(PARTITION_LEASE_MS))
-            }
+            Layout::ArmApart { arm } => (Some(Hosts::around_this_host(&tag, &["p"])?), None, vec![arm], Some(PARTITION_LEASE_MS)),
             Layout::ArmsBehindLink { loss_percent, delay } => {
-                let hosts = Hosts::around_this_host(&tag, &["l"]).map_err(anyhow::Error::msg)?;
+                let hosts = Hosts::around_this_host(&tag, &["l"])?;
                 let at: std::net::SocketAddr = format!("{}:0", Hosts::router_addr(0)).parse()?;
                 let relay = DelayRelay::start(at, ([127, 0, 0, 1], port).into(), delay, seed).context("starting the link's relay")?;
-                hosts.lose(0, loss_percent).map_err(anyhow::Error::msg).context("packet loss (is nftables installed?)")?;
+                hosts.lose(0, loss_percent).context("packet loss (is nftables installed?)")?;
                 (Some(hosts), Some(relay), bank.arms.iter().map(|a| a.id).collect(), Some(LOSSY_LEASE_MS))
             }
         };
@@ -659,19 +654,19 @@ impl Bank {
             self.coordinator().context("the coordinator's book at the timeout")
         })?;
         let elapsed_h = self.started.elapsed().as_secs_f64() / 3600.0;
-        let lost = end.apples.iter().filter(|a| !FINAL.contains(&a.state.as_str())).count() + end.apples_pending;
+        let lost = end.apples.iter().filter(|a| !a.state.is_final()).count() + end.apples_pending;
         self.terminate("scene");
-        let report: serde_json::Value = std::fs::read_to_string(self.dir.join("scene.json"))
+        let report: vinebank_sim::SceneReport = std::fs::read_to_string(self.dir.join("scene.json"))
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
             .context("the scene's report")?;
-        let double_picks = usize::try_from(report["double_picks"].as_u64().unwrap_or(0)).unwrap_or(usize::MAX);
+        let double_picks = report.double_picks;
         // Picked apples from the catcher's side (the scene hears every
         // pick report): a restarted coordinator's book holds only the
         // apples it has heard of since.
-        let picked = report["picked_by"].as_object().map_or(0, serde_json::Map::len);
+        let picked = report.picked_by.len();
         let mut failures = BTreeMap::new();
-        for a in end.apples.iter().filter(|a| a.state == "failed") {
+        for a in end.apples.iter().filter(|a| a.state == AppleStateKind::Failed) {
             *failures.entry(a.reason.clone().unwrap_or_default()).or_insert(0) += 1;
         }
         let states = end.apples_by_state.into_iter().filter(|(_, n)| *n > 0).collect();

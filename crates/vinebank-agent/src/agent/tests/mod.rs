@@ -4,7 +4,7 @@
 use super::*;
 use vinebank_config::ArmConfig;
 use vinebank_model::{ArmFault, ArmMount};
-use vinebank_msg::{ArmPhase, Assignment, Cancel, EmergencyStop, Heartbeat, LoopTiming, PickReport, PickResult, StopLatch};
+use vinebank_msg::{ArmPhase, Assignment, Cancel, Heartbeat, LoopTiming, PickReport, PickResult, StopLatch, samples};
 use vinebank_plant::{Fruit, Plant};
 
 mod halt;
@@ -86,7 +86,7 @@ pub(super) fn assignment_from(apple: u32, epoch: u64, stop: StopLatch) -> Messag
 }
 
 pub(super) fn estop(engaged: bool, issued_s: f64) -> Message {
-    Message::EmergencyStop(EmergencyStop { engaged, reason: "test".into(), issued_s })
+    Message::EmergencyStop(samples::estop(engaged, issued_s))
 }
 
 pub(super) fn coordinator_heartbeat(t: f64) -> Message {
@@ -94,7 +94,7 @@ pub(super) fn coordinator_heartbeat(t: f64) -> Message {
 }
 
 pub(super) fn heartbeat_of_epoch(t: f64, epoch: u64) -> Heartbeat {
-    Heartbeat { arm: None, seq: 1, time_s: t, epoch, starts: 1, stop: Some(StopLatch::NEVER) }
+    samples::coordinator_heartbeat(t, epoch)
 }
 
 /// Runs with the board's fault `fault` laid over the plant's sensors.

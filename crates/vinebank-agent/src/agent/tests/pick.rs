@@ -55,7 +55,7 @@ fn an_assignment_from_an_older_coordinator_or_with_a_nonsense_apple_is_refused_a
     agent.handle(0.0, &assignment_from(1, 19, StopLatch::NEVER));
     let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
     assert!(matches!(&r[0].result, PickResult::Failed(why) if why.contains("epoch 19")), "{r:?}");
-    let nan = Assignment { arm: ARM, apple: AppleId(2), apple_world_m: [f64::NAN, 1.0, 1.0], epoch: 20, stop: StopLatch::NEVER };
+    let nan = Assignment { epoch: 20, ..samples::assignment(ARM.0, 2, [f64::NAN, 1.0, 1.0]) };
     agent.handle(0.0, &Message::Assignment(nan));
     let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
     assert!(matches!(&r[0].result, PickResult::Failed(why) if why.contains("not finite")), "{r:?}");
@@ -80,7 +80,7 @@ fn a_normal_pick_needs_no_correction_from_the_limits() {
 #[test]
 fn messages_for_other_arms_are_ignored() {
     let (mut agent, _) = setup();
-    let other = Assignment { arm: ArmId(9), apple: AppleId(1), apple_world_m: APPLE_WORLD, epoch: 1, stop: StopLatch::NEVER };
+    let other = samples::assignment(9, 1, APPLE_WORLD);
     agent.handle(0.0, &Message::Assignment(other));
     assert_eq!(agent.current_apple(), None);
     assert_eq!(agent.drain_outbox().count(), 0);

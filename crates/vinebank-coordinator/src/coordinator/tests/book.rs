@@ -5,22 +5,15 @@ use super::*;
 #[test]
 fn queued_detections_wait_outside_the_book_and_are_never_lost_or_doubled() {
     let mut c = coordinator(&[(0, 0.0)]);
-    let apples = (1..=5).map(|i| DetectedApple { apple: AppleId(i), position_platform_m: [0.0, 1.3, 1.6], diameter_m: 0.08 }).collect();
-    c.handle(0.0, &Message::Detections(Detections { time_s: 0.0, platform_x_m: 0.0, apples }));
-    c.handle(
-        0.0,
-        &Message::Detections(Detections {
-            time_s: 0.0,
-            platform_x_m: 0.0,
-            apples: vec![DetectedApple { apple: AppleId(3), position_platform_m: [0.0, 1.3, 1.6], diameter_m: 0.08 }],
-        }),
-    );
+    let apples = (1..=5).map(|i| samples::detected(i, [0.0, 1.3, 1.6]));
+    c.handle(0.0, &Message::Detections(samples::detections(0.0, 0.0, apples)));
+    c.handle(0.0, &Message::Detections(samples::detections(0.0, 0.0, [samples::detected(3, [0.0, 1.3, 1.6])])));
     assert_eq!((c.pending_detections(), c.apples().count()), (5, 0), "queued, not in the book yet");
     assert_eq!(c.stats().duplicate_detections, 1, "a queued apple detected again is a duplicate");
     c.tick(0.01);
     assert_eq!(c.pending_detections(), 5, "a tick searches no windows");
     assert!(assignments(&mut c).is_empty());
-    c.handle(0.0, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: f64::INFINITY }));
+    c.handle(0.0, &Message::PlatformOdometry(samples::odometry(0.0, 0.0, f64::INFINITY)));
     assert!(!c.harvest_finished(0.02), "not finished while detections wait");
     assert_eq!(c.take_in_detections(2), 2);
     assert_eq!((c.pending_detections(), c.apples().count()), (3, 2));
@@ -119,7 +112,7 @@ fn closing_leaves_every_apple_final() {
 #[test]
 fn nonsense_odometry_and_duplicate_detections_are_counted() {
     let mut c = coordinator(&[(0, 0.0)]);
-    c.handle(0.0, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.0, x_m: f64::NAN, speed_mps: 0.0, stop_left_s: 0.0 }));
+    c.handle(0.0, &Message::PlatformOdometry(samples::odometry(0.0, f64::NAN, 0.0)));
     assert_eq!(c.stats().malformed, 1);
     detect(&mut c, 1, [0.0, 1.3, 1.6]);
     detect(&mut c, 1, [0.0, 1.3, 1.6]);
@@ -168,7 +161,7 @@ fn the_harvest_is_finished_only_when_parked_and_idle() {
     let mut c = coordinator(&[(0, 0.0)]);
     detect(&mut c, 1, [0.0, 1.3, 1.6]);
     assert!(!c.harvest_finished(0.0), "the platform still has a stop to finish");
-    c.handle(0.0, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: f64::INFINITY }));
+    c.handle(0.0, &Message::PlatformOdometry(samples::odometry(0.0, 0.0, f64::INFINITY)));
     assert!(!c.harvest_finished(0.0), "an apple in reach of a free arm waits");
     c.tick(0.01);
     let a = assignments(&mut c);
@@ -177,7 +170,7 @@ fn the_harvest_is_finished_only_when_parked_and_idle() {
     assert!(c.harvest_finished(5.0));
     let r = c.status_report(5.0);
     assert!(r.finished);
-    assert_eq!(r.apples_by_state["picked"], 1);
-    assert_eq!(r.apples_by_state["unassigned"], 0);
+    assert_eq!(r.count(AppleStateKind::Picked), 1);
+    assert_eq!(r.apples_by_state[&AppleStateKind::Unassigned], 0, "every state listed");
     assert_eq!(r.apples.len(), 1);
 }

@@ -7,10 +7,7 @@ use super::*;
 use crate::policy::GreedySoonest;
 use crate::reach::{ArmReach, windows_for_all};
 use nalgebra::Vector3;
-use vinebank_msg::{
-    ArmPhase, ArmStatus, Assignment, Cancel, DetectedApple, Detections, Heartbeat, PickReport, PickResult, PlatformCommand,
-    PlatformOdometry,
-};
+use vinebank_msg::{AppleStateKind, ArmPhase, ArmStatus, Assignment, Cancel, Heartbeat, PickResult, PlatformCommand, samples};
 
 mod book;
 mod links;
@@ -43,17 +40,12 @@ pub(super) fn coordinator(arms: &[(u16, f64)]) -> Coordinator {
     for &(id, _) in arms {
         c.arm_alive(0.0, ArmId(id), true);
     }
-    c.handle(0.0, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: 60.0 }));
+    c.handle(0.0, &Message::PlatformOdometry(samples::odometry(0.0, 0.0, 60.0)));
     c
 }
 
 pub(super) fn detect(c: &mut Coordinator, id: u32, p: [f64; 3]) {
-    let d = Detections {
-        time_s: 0.0,
-        platform_x_m: 0.0,
-        apples: vec![DetectedApple { apple: AppleId(id), position_platform_m: p, diameter_m: 0.08 }],
-    };
-    c.handle(0.0, &Message::Detections(d));
+    c.handle(0.0, &Message::Detections(samples::detections(0.0, 0.0, [samples::detected(id, p)])));
     c.take_in_detections(usize::MAX);
 }
 
@@ -62,17 +54,7 @@ pub(super) fn assignments(c: &mut Coordinator) -> Vec<Assignment> {
 }
 
 pub(super) fn report(arm: u16, apple: u32, result: PickResult) -> Message {
-    Message::PickReport(PickReport {
-        arm: ArmId(arm),
-        apple: AppleId(apple),
-        result,
-        time_s: 1.0,
-        cycle_s: 8.0,
-        grasp_at_arm_m: None,
-        phases_s: [0.0; 6],
-        grasp_attempts: 1,
-        bound_s: 0.0,
-    })
+    Message::PickReport(samples::pick_report(arm, apple, result))
 }
 
 pub(super) fn working_on(arm: u16, apple: Option<u32>) -> Message {
@@ -81,11 +63,11 @@ pub(super) fn working_on(arm: u16, apple: Option<u32>) -> Message {
 }
 
 pub(super) fn arm_beat(arm: u16, time_s: f64, stop: Option<StopLatch>) -> Message {
-    Message::Heartbeat(Heartbeat { arm: Some(ArmId(arm)), seq: 1, time_s, epoch: 3, starts: 2, stop })
+    Message::Heartbeat(Heartbeat { starts: 2, stop, ..samples::arm_heartbeat(arm, time_s, 3) })
 }
 
 pub(super) fn stop_message(engaged: bool, issued_s: f64) -> Message {
-    Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged, reason: "test".into(), issued_s })
+    Message::EmergencyStop(samples::estop(engaged, issued_s))
 }
 
 pub(super) fn beats(c: &mut Coordinator) -> Vec<Heartbeat> {
@@ -93,7 +75,7 @@ pub(super) fn beats(c: &mut Coordinator) -> Vec<Heartbeat> {
 }
 
 pub(super) fn beat_of(arm: u16, time_s: f64, epoch: u64) -> Message {
-    Message::Heartbeat(Heartbeat { arm: Some(ArmId(arm)), seq: 1, time_s, epoch, starts: 1, stop: Some(StopLatch::NEVER) })
+    Message::Heartbeat(samples::arm_heartbeat(arm, time_s, epoch))
 }
 
 pub(super) fn state_of(arm: u16, phase: ArmPhase, apple: Option<u32>) -> Message {

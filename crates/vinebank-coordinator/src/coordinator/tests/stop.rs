@@ -13,7 +13,7 @@ fn under_an_emergency_stop_no_work_is_given_out_and_the_harvest_is_not_finished(
     let beat = out.iter().find_map(|m| if let Message::Heartbeat(h) = m { Some(h.clone()) } else { None }).expect("a heartbeat");
     assert_eq!(beat.stop, Some(StopLatch { engaged: true, issued_s: 10.0 }), "the latch goes out with every heartbeat");
     assert_eq!((beat.epoch, beat.starts), (7, 1));
-    c.handle(0.1, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.1, x_m: 0.0, speed_mps: 0.0, stop_left_s: f64::INFINITY }));
+    c.handle(0.1, &Message::PlatformOdometry(samples::odometry(0.1, 0.0, f64::INFINITY)));
     assert!(!c.harvest_finished(0.2), "stopped is not finished");
     // An arm that missed the release and still reports the old stop does not re-engage it.
     c.handle(0.3, &stop_message(false, 11.0));
@@ -30,7 +30,7 @@ fn a_new_coordinator_learns_a_stop_in_force_from_the_arms_before_it_gives_out_wo
     let mut c = Coordinator::new(params, Box::new(GreedySoonest));
     c.arm_alive(0.0, ArmId(0), true);
     c.arm_alive(0.0, ArmId(1), true);
-    c.handle(0.0, &Message::PlatformOdometry(PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: 60.0 }));
+    c.handle(0.0, &Message::PlatformOdometry(samples::odometry(0.0, 0.0, 60.0)));
     detect(&mut c, 1, [0.0, 1.3, 1.6]);
     c.tick(0.0);
     assert_eq!(beats(&mut c)[0].stop, None, "it does not claim to know the latch before it heard the arms");
