@@ -4,26 +4,24 @@
 //! them to Zenoh), children killed and their files removed when the test
 //! ends, and a Zenoh client to ask them for status.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
-use vinebank_msg::{AppleStateKind, ArmId, ArmStatusReport, CoordinatorStatusReport};
-use vinebank_transport::{Peer, Transport};
+use vinebank_msg::{AppleStateKind, ArmStatusReport, CoordinatorStatusReport};
+use vinebank_testbed::{Processes, StatusClient, poll_until};
 use vinebank_zenoh::{ZenohTransport, free_port, loopback_section, zenoh_config};
 
 /// A running bank of processes.
 pub struct Deployment {
+    /// The children (dropped before the folder their logs are in).
+    procs: Processes,
     dir: tempfile::TempDir,
     config: PathBuf,
     bank: String,
     port: u16,
-    children: BTreeMap<String, Child>,
-    client: Option<ZenohTransport>,
+    client: Option<StatusClient>,
     /// The iceoryx2 prefix of the test's one host (others get their own).
     prefix: String,
-    /// Every prefix a child was given: their files go when the test ends.
-    prefixes: Vec<String>,
     /// Credentials of the test's own client (a secure bank's), if any.
     credentials: Option<PathBuf>,
 }
@@ -52,17 +50,7 @@ impl Deployment {
         let config = dir.path().join("bank.toml");
         std::fs::write(&config, format!("{text}\n{patch}\n")).expect("write config");
         let prefix = format!("vbt{}_{port}_", std::process::id());
-        Self {
-            dir,
-            config,
-            bank,
-            port,
-            children: BTreeMap::new(),
-            client: None,
-            prefix: prefix.clone(),
-            prefixes: vec![prefix],
-            credentials: None,
-        }
+        Self { procs: Processes::new(dir.path()), dir, config, bank, port, client: None, prefix, credentials: None }
     }
 
     /// The iceoryx2 prefix of the deployment's (first) host.
@@ -138,10 +126,6 @@ impl Deployment {
     }
 
     fn spawn_full(&mut self, name: &str, args: &[&str], wrapper: &[&str], config: &Path, prefix: &str, env: &[(&str, &str)]) {
-        if !self.prefixes.iter().any(|p| p == prefix) {
-            self.prefixes.push(prefix.to_owned());
-        }
-        let log = std::fs::File::create(self.file(&format!("{}.log", name.replace(' ', "-")))).expect("log file");
         let bin = crate::vinebank_bin();
         let mut cmd = if let Some((first, rest)) = wrapper.split_first() {
             let mut c = Command::new(first);
@@ -150,17 +134,14 @@ impl Deployment {
         } else {
             Command::new(&bin)
         };
-        // Start counts in the test's own directory, not the machine's.
-        cmd.args(args).arg("--config").arg(config).env(PREFIX_ENV, prefix).env(vinebank_node::process::STATE_DIR_ENV, self.dir.path());
-        cmd.envs(env.iter().copied()).stdout(Stdio::null()).stderr(log);
-        let child = cmd.spawn().unwrap_or_else(|e| panic!("start {name}: {e}"));
-        self.children.insert(name.to_owned(), child);
+        cmd.args(args).arg("--config").arg(config).envs(env.iter().copied());
+        self.procs.start(name, cmd, prefix).unwrap_or_else(|e| panic!("{}", crate::error_chain(&e)));
     }
 
     /// The process id of child `name`, if it was started.
     #[must_use]
     pub fn pid(&self, name: &str) -> Option<u32> {
-        self.children.get(name).map(Child::id)
+        self.procs.pid(name)
     }
 
     /// Starts the router and waits until it accepts connections.
@@ -260,17 +241,8 @@ impl Deployment {
     /// # Panics
     /// If there is no such child.
     pub fn wait_exit(&mut self, name: &str, timeout: Duration) -> Option<std::process::ExitStatus> {
-        let c = self.children.get_mut(name).unwrap_or_else(|| panic!("no child {name}"));
-        let deadline = Instant::now() + timeout;
-        loop {
-            if let Ok(Some(status)) = c.try_wait() {
-                return Some(status);
-            }
-            if Instant::now() > deadline {
-                return None;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        assert!(self.procs.has(name), "no child {name}");
+        self.procs.wait_exit(name, timeout)
     }
 
     /// SIGKILLs a child (no clean-up: a crash).
@@ -278,9 +250,7 @@ impl Deployment {
     /// # Panics
     /// If there is no such child.
     pub fn kill(&mut self, name: &str) {
-        let mut c = self.children.remove(name).unwrap_or_else(|| panic!("no child {name}"));
-        let _ = c.kill();
-        let _ = c.wait();
+        assert!(self.procs.kill(name), "no child {name}");
     }
 
     /// SIGTERMs a child and waits for it; returns whether it exited cleanly.
@@ -288,54 +258,32 @@ impl Deployment {
     /// # Panics
     /// If there is no such child.
     pub fn terminate(&mut self, name: &str) -> bool {
-        let mut c = self.children.remove(name).unwrap_or_else(|| panic!("no child {name}"));
-        signal(&c, nix::sys::signal::Signal::SIGTERM);
-        stop_within(&mut c, Duration::from_secs(20))
+        self.procs.terminate(name, Duration::from_secs(20)).unwrap_or_else(|| panic!("no child {name}"))
     }
 
     /// The child's log so far.
     #[must_use]
     pub fn log(&self, name: &str) -> String {
-        std::fs::read_to_string(self.file(&format!("{}.log", name.replace(' ', "-")))).unwrap_or_default()
+        self.procs.log(name)
     }
 
     /// Every log, for failure messages.
     #[must_use]
     pub fn logs(&self) -> String {
-        let mut out = String::new();
-        for e in std::fs::read_dir(self.dir.path()).into_iter().flatten().flatten() {
-            if e.path().extension().is_some_and(|x| x == "log") {
-                out.push_str(&format!("--- {}\n{}\n", e.path().display(), std::fs::read_to_string(e.path()).unwrap_or_default()));
-            }
-        }
-        out
+        self.procs.logs()
     }
 
     /// The last `lines` lines of every log, for failure messages.
     #[must_use]
     pub fn log_tails(&self, lines: usize) -> String {
-        let mut out = String::new();
-        let mut paths: Vec<PathBuf> = std::fs::read_dir(self.dir.path())
-            .into_iter()
-            .flatten()
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| p.extension().is_some_and(|x| x == "log"))
-            .collect();
-        paths.sort();
-        for p in paths {
-            let text = std::fs::read_to_string(&p).unwrap_or_default();
-            let all: Vec<&str> = text.lines().collect();
-            let tail = &all[all.len().saturating_sub(lines)..];
-            out.push_str(&format!("--- {} ({} lines)\n{}\n", p.display(), all.len(), tail.join("\n")));
-        }
-        out
+        self.procs.log_tails(lines)
     }
 
-    fn client(&mut self) -> &mut ZenohTransport {
+    fn client(&mut self) -> &mut StatusClient {
         if self.client.is_none() {
             let credentials = self.credentials.clone();
-            self.client = Some(self.open_client(credentials.as_deref()).expect("open a client session"));
+            let session = self.open_client(credentials.as_deref()).expect("open a client session");
+            self.client = Some(StatusClient::new(session, Duration::from_millis(500)));
         }
         self.client.as_mut().expect("just opened")
     }
@@ -362,7 +310,7 @@ impl Deployment {
 
     /// A Zenoh client of this bank (for publishing test traffic).
     pub fn transport(&mut self) -> &mut ZenohTransport {
-        self.client()
+        self.client().transport()
     }
 
     /// `vinebank estop [--release]` against this bank, as an operator runs it.
@@ -381,14 +329,12 @@ impl Deployment {
 
     /// The coordinator's status, if it answers.
     pub fn coordinator_status(&mut self) -> Option<CoordinatorStatusReport> {
-        let json = self.client().query_status(Peer::Coordinator, Duration::from_millis(500)).ok()??;
-        serde_json::from_slice(&json).ok()
+        self.client().coordinator()
     }
 
     /// One arm's status, if its agent answers.
     pub fn arm_status(&mut self, arm: u16) -> Option<ArmStatusReport> {
-        let json = self.client().query_status(Peer::Arm(ArmId(arm)), Duration::from_millis(500)).ok()??;
-        serde_json::from_slice(&json).ok()
+        self.client().arm(arm)
     }
 
     /// Waits (asking the coordinator every 100 ms) until `f` of its status gives a value.
@@ -425,33 +371,11 @@ impl Drop for Deployment {
             eprintln!("the deployment's logs (last 60 lines of each):\n{}", self.log_tails(60));
         }
         self.client = None;
-        for c in self.children.values_mut() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-        // Killed processes leave their shared memory behind.
-        for p in &self.prefixes {
-            let _ = vinebank_iceoryx2::remove_prefix_files(p);
-        }
+        // The children go with `procs`, killed, their shared memory removed.
     }
 }
 
-/// Waits up to `grace` for a child to exit; kills it after that. Whether it
-/// exited by itself with success.
-pub fn stop_within(c: &mut Child, grace: Duration) -> bool {
-    let deadline = Instant::now() + grace;
-    loop {
-        match c.try_wait() {
-            Ok(Some(status)) => return status.success(),
-            Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(20)),
-            _ => {
-                let _ = c.kill();
-                let _ = c.wait();
-                return false;
-            }
-        }
-    }
-}
+pub use vinebank_testbed::{signal, stop_within};
 
 /// A `vinebank up` under test: stopped with its children if the test fails
 /// half-way (SIGINT, then SIGKILL to its process group: start it with
@@ -468,24 +392,10 @@ impl Drop for UpGuard {
     }
 }
 
-/// Sends a signal to a child.
-pub fn signal(c: &Child, sig: nix::sys::signal::Signal) {
-    if let Ok(pid) = i32::try_from(c.id()) {
-        let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), sig);
-    }
-}
-
 /// Polls `f` every 50 ms until it gives a value.
 ///
 /// # Panics
 /// On timeout.
-pub fn wait_until<T>(timeout: Duration, what: &str, mut f: impl FnMut() -> Option<T>) -> T {
-    let deadline = Instant::now() + timeout;
-    loop {
-        if let Some(v) = f() {
-            return v;
-        }
-        assert!(Instant::now() < deadline, "timed out waiting until {what}");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+pub fn wait_until<T>(timeout: Duration, what: &str, f: impl FnMut() -> Option<T>) -> T {
+    poll_until(timeout, Duration::from_millis(50), f).unwrap_or_else(|| panic!("timed out waiting until {what}"))
 }

@@ -2,8 +2,9 @@
 //! (each test its own router on a free port, multicast scouting off):
 //! the emergency stop's latch, a restarted agent under `vinebank up`, a
 //! skewed clock, a stale assignment, another wire version, the secure
-//! configuration, a hung agent, a partitioned agent (on a network namespace
-//! of its own, as root), and the `faults` command.
+//! configuration (and the Python ACL checker on it), a hung agent, a
+//! partitioned agent (on a network namespace of its own, as root), and the
+//! `faults` command.
 //!
 //! These tests run one at a time (each is a bank on two cores).
 
@@ -292,6 +293,56 @@ fn a_secure_bank_refuses_strangers_and_lets_each_credential_do_only_its_part() {
     wait_until(Duration::from_secs(10), "the operator's release", || d.arm_status(1).filter(|s| s.stop.is_some_and(|l| !l.engaged)));
     assert!(d.terminate("agent 1"), "{}", d.logs());
     assert!(d.terminate("coordinator"), "{}", d.logs());
+}
+
+fn python_with_zenoh() -> bool {
+    std::process::Command::new("python3").args(["-c", "import zenoh"]).output().is_ok_and(|o| o.status.success())
+}
+
+/// Runs `deploy/check_acl.py` on `dir`; returns whether it exited 0, the
+/// "passed/total" of its summary line and its whole output.
+fn check_acl(dir: &std::path::Path) -> (bool, Option<(usize, usize)>, String) {
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/check_acl.py");
+    let out = std::process::Command::new("python3").arg(script).arg("--dir").arg(dir).output().expect("run python3");
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let summary = text.lines().find_map(|l| {
+        let (passed, total) = l.strip_suffix(" checks passed")?.split_once('/')?;
+        Some((passed.trim().parse().ok()?, total.trim().parse().ok()?))
+    });
+    (out.status.success(), summary, text)
+}
+
+#[test]
+fn the_acl_checker_passes_on_the_example_config_and_catches_an_open_one() {
+    let _one = lock();
+    if !python_with_zenoh() {
+        hosts::skip_unless_ci("python3 with the eclipse-zenoh package is not installed (.ci/run installs it)");
+        return;
+    }
+    let secure = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/secure");
+    let (ok, summary, text) = check_acl(&secure);
+    let (passed, total) = summary.unwrap_or_else(|| panic!("no summary line:\n{text}"));
+    assert!(ok && passed == total, "{text}");
+    // Authentication, every kind's policy and the egress table: far more than a handful.
+    assert!(total >= 40, "only {total} checks ran:\n{text}");
+
+    // The same files with the router's default turned to "allow": the denials must fail.
+    let open = tempfile::tempdir().expect("temp dir");
+    for entry in std::fs::read_dir(&secure).expect("config/secure") {
+        let path = entry.expect("entry").path();
+        let text = std::fs::read_to_string(&path).expect("read");
+        let text = if path.ends_with("router.json5") {
+            assert!(text.contains("default_permission: \"deny\""), "router.json5 changed shape");
+            text.replace("default_permission: \"deny\"", "default_permission: \"allow\"")
+        } else {
+            text
+        };
+        std::fs::write(open.path().join(path.file_name().expect("name")), text).expect("write");
+    }
+    let (ok, summary, text) = check_acl(open.path());
+    let (passed, total) = summary.unwrap_or_else(|| panic!("no summary line:\n{text}"));
+    assert!(!ok && passed < total, "an open router passed the checker:\n{text}");
+    assert!(text.contains("FAIL "), "{text}");
 }
 
 #[test]

@@ -1,7 +1,7 @@
-//! The fault tests' side of [`vinebank_netfault`]: a missing prerequisite
+//! The fault tests' side of [`vinebank_testbed`]: a missing prerequisite
 //! skips on a developer's machine and fails under CI.
 
-pub use vinebank_netfault::{Hosts, sh};
+pub use vinebank_testbed::{Hosts, sh};
 
 /// A missing prerequisite: a skip on a developer's machine, a failure under
 /// CI (where `.ci/run` installs everything), so a green CI run never hides a
@@ -18,7 +18,7 @@ pub fn skip_unless_ci(why: &str) {
 /// [`skip_unless_ci`] when they cannot.
 #[must_use]
 pub fn can_make_hosts() -> bool {
-    match vinebank_netfault::hosts::missing_prerequisite() {
+    match vinebank_testbed::hosts::missing_prerequisite() {
         Some(why) => {
             skip_unless_ci(why);
             false

@@ -10,7 +10,7 @@
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 use vinebank_msg::{AppleStateKind, ArmId, ArmPhase, Message, Topic, TopicKind, encode};
-use vinebank_netfault::LinkDelay;
+use vinebank_testbed::LinkDelay;
 use vinebank_tests::deployment::{Deployment, wait_until};
 use vinebank_tests::hosts::{Hosts, can_make_hosts};
 use vinebank_transport::Transport;
@@ -43,7 +43,7 @@ struct LinkHarvest {
 /// (TOML) is appended to host a's copy of the config. The router is up.
 /// Drop the deployment before the relay and the hosts.
 struct HostBehindALink {
-    _relay: vinebank_netfault::DelayRelay,
+    _relay: vinebank_testbed::DelayRelay,
     hosts: Hosts,
     /// Host a's config file (its processes connect through the relay).
     config: std::path::PathBuf,
@@ -65,7 +65,7 @@ fn host_behind_a_link(d: &mut Deployment, tag: &str, loss_percent: u32, delay: L
         .replace("max_clock_offset_ms = 50", "max_clock_offset_ms = 250");
     std::fs::write(d.config(), &text).expect("write config");
     let relay_at: std::net::SocketAddr = format!("{}:0", Hosts::router_addr(0)).parse().expect("address");
-    let relay = vinebank_netfault::DelayRelay::start(relay_at, ([127, 0, 0, 1], port).into(), delay, 1).expect("relay");
+    let relay = vinebank_testbed::DelayRelay::start(relay_at, ([127, 0, 0, 1], port).into(), delay, 1).expect("relay");
     let config = d.file("host-a.toml");
     let host_text = text.replace(&format!("\"tcp/127.0.0.1:{port}\""), &format!("\"tcp/{}\"", relay.addr()));
     std::fs::write(&config, format!("{host_text}\n{host_patch}\n")).expect("host a config");

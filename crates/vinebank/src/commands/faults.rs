@@ -13,12 +13,11 @@ use nix::sys::signal::Signal;
 use rand::{Rng, SeedableRng};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
 use vinebank_msg::{AppleStateKind, ArmId, ArmPhase, ArmStatusReport, CoordinatorStatusReport};
-use vinebank_netfault::{DelayRelay, Hosts, LinkDelay};
-use vinebank_transport::{Peer, Transport};
+use vinebank_testbed::{DelayRelay, Hosts, LinkDelay, Processes, StatusClient, poll_until};
 
 /// A fault the command injects.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -156,6 +155,8 @@ const PARTITION_LEASE_MS: u32 = 600;
 /// does not hear from new work.
 const LOSSY_LEASE_MS: u32 = 10_000;
 
+/// How long a status query waits for its answer.
+const STATUS_TIMEOUT: Duration = Duration::from_millis(300);
 /// How long a whole harvest may take before its unfinished apples count as lost.
 const HARVEST_TIMEOUT: Duration = Duration::from_secs(600);
 /// How long a SIGSTOP lasts.
@@ -201,7 +202,7 @@ pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
     let bank = ctx.bank(Some(&source))?;
     let source = Some(source);
     let mut scenarios: Vec<Scenario> = if args.scenario.is_empty() { Scenario::ALL.to_vec() } else { args.scenario.clone() };
-    if let Some(why) = vinebank_netfault::hosts::missing_prerequisite() {
+    if let Some(why) = vinebank_testbed::hosts::missing_prerequisite() {
         if !args.scenario.is_empty() && scenarios.iter().any(|s| s.needs_hosts()) {
             bail!("the network scenarios cannot run here: {why}");
         }
@@ -437,11 +438,12 @@ struct Bank {
     client_overlay: PathBuf,
     prefix: String,
     arms: Vec<u16>,
-    children: BTreeMap<String, Child>,
+    /// The children, their logs in `dir`.
+    procs: Processes,
     /// The bank (with this run's endpoint) the status client opens.
     bank: BankConfig,
     /// Opened once the router listens.
-    status: Option<vinebank_zenoh::ZenohTransport>,
+    status: Option<StatusClient>,
     started: Instant,
     layout: Layout,
     /// The other host of a network scenario (agents apart), and its link.
@@ -531,14 +533,15 @@ impl Bank {
         }
         let mut mine = bank.clone();
         mine.zenoh.overlay = Some(client_overlay.clone());
+        let procs = Processes::new(&dir);
         let mut b = Self {
             dir,
             exe: exe.to_owned(),
             common,
             client_overlay,
+            procs,
             prefix,
             arms: bank.arms.iter().map(|a| a.id).collect(),
-            children: BTreeMap::new(),
             bank: mine,
             status: None,
             started: Instant::now(),
@@ -550,11 +553,9 @@ impl Bank {
         b.spawn("router", &["router"], Some(&router_overlay))?;
         let addr = std::net::SocketAddr::from(([127, 0, 0, 1], port));
         b.wait_for(Duration::from_secs(10), "the router to listen", |_| std::net::TcpStream::connect(addr).ok())?;
-        b.status = Some(crate::shared::deploy::open_transport(
-            &b.bank,
-            "faults",
-            crate::shared::deploy::Patience::Within(Duration::from_secs(20)),
-        )?);
+        let session =
+            crate::shared::deploy::open_transport(&b.bank, "faults", crate::shared::deploy::Patience::Within(Duration::from_secs(20)))?;
+        b.status = Some(StatusClient::new(session, STATUS_TIMEOUT));
         if bank.transport.local == vinebank_config::LocalTransport::Iceoryx2 {
             b.spawn("gateway", &["gateway"], None)?;
             if b.leaf.is_some() {
@@ -585,7 +586,6 @@ impl Bank {
     /// Starts a child on this host, or (`apart`) on the other host of a
     /// network scenario, with that host's overlay and iceoryx2 prefix.
     fn spawn_where(&mut self, name: &str, sub: &[&str], overlay: Option<&Path>, apart: bool) -> Result<()> {
-        let log = std::fs::File::create(self.dir.join(format!("{}.log", name.replace(' ', "-"))))?;
         let (mut cmd, default_overlay, prefix) = match self.leaf.as_ref().filter(|_| apart) {
             Some(l) => {
                 let mut c = Command::new("ip");
@@ -594,56 +594,33 @@ impl Bank {
             }
             None => (Command::new(&self.exe), self.client_overlay.clone(), self.prefix.clone()),
         };
-        let child = cmd
-            .args(sub)
-            .args(&self.common)
-            .arg("--zenoh-file")
-            .arg(overlay.unwrap_or(&default_overlay))
-            .env(vinebank_iceoryx2::PREFIX_ENV, &prefix)
-            .env(vinebank_node::process::STATE_DIR_ENV, &self.dir)
-            .stderr(log)
-            .stdout(std::process::Stdio::null())
-            .spawn()
-            .with_context(|| format!("starting {name}"))?;
-        self.children.insert(name.to_owned(), child);
+        cmd.args(sub).args(&self.common).arg("--zenoh-file").arg(overlay.unwrap_or(&default_overlay));
+        self.procs.start(name, cmd, &prefix)?;
         Ok(())
     }
 
     fn signal(&self, name: &str, signal: Signal) -> Result<()> {
-        let child = self.children.get(name).with_context(|| format!("no process {name}"))?;
-        let pid = nix::unistd::Pid::from_raw(i32::try_from(child.id()).context("pid")?);
-        nix::sys::signal::kill(pid, signal).with_context(|| format!("{signal} to {name}"))?;
-        Ok(())
+        Ok(self.procs.signal(name, signal)?)
     }
 
     /// Reaps a child that was killed.
     fn wait_child(&mut self, name: &str) {
-        if let Some(mut c) = self.children.remove(name) {
-            let _ = c.wait();
-        }
+        self.procs.reap(name);
     }
 
     fn coordinator(&mut self) -> Option<CoordinatorStatusReport> {
-        let json = self.status.as_mut()?.query_status(Peer::Coordinator, Duration::from_millis(300)).ok()??;
-        vinebank_msg::status_from_json(&json).ok()
+        self.status.as_mut()?.coordinator()
     }
 
     fn arm(&mut self, arm: u16) -> Option<ArmStatusReport> {
-        let json = self.status.as_mut()?.query_status(Peer::Arm(ArmId(arm)), Duration::from_millis(300)).ok()??;
-        vinebank_msg::status_from_json(&json).ok()
+        self.status.as_mut()?.arm(arm)
     }
 
     /// Polls `check` every 20 ms until it gives a value.
     fn wait_for<T>(&mut self, timeout: Duration, what: &str, mut check: impl FnMut(&mut Self) -> Option<T>) -> Result<T> {
-        let deadline = Instant::now() + timeout;
-        loop {
-            if let Some(v) = check(self) {
-                return Ok(v);
-            }
-            if Instant::now() > deadline {
-                bail!("no {what} within {:.0} s (logs in {})", timeout.as_secs_f64(), self.dir.display());
-            }
-            std::thread::sleep(Duration::from_millis(20));
+        match poll_until(timeout, Duration::from_millis(20), || check(self)) {
+            Some(v) => Ok(v),
+            None => bail!("no {what} within {:.0} s (logs in {})", timeout.as_secs_f64(), self.dir.display()),
         }
     }
 
@@ -675,33 +652,19 @@ impl Bank {
 
     /// SIGTERM, then SIGKILL after 5 s.
     fn terminate(&mut self, name: &str) {
-        if let Some(mut c) = self.children.remove(name) {
-            if let Ok(pid) = i32::try_from(c.id()) {
-                let pid = nix::unistd::Pid::from_raw(pid);
-                let _ = nix::sys::signal::kill(pid, Signal::SIGCONT);
-                let _ = nix::sys::signal::kill(pid, Signal::SIGTERM);
-            }
-            let deadline = Instant::now() + Duration::from_secs(5);
-            while matches!(c.try_wait(), Ok(None)) && Instant::now() < deadline {
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            let _ = c.kill();
-            let _ = c.wait();
-        }
+        let _ = self.procs.terminate(name, Duration::from_secs(5));
     }
 }
 
 impl Drop for Bank {
     fn drop(&mut self) {
-        let mut names: Vec<String> = self.children.keys().filter(|n| n.starts_with("agent")).cloned().collect();
+        let mut names: Vec<String> = self.procs.names().into_iter().filter(|n| n.starts_with("agent")).collect();
         names.extend(["scene", "coordinator", "gateway apart", "gateway", "router"].map(str::to_owned));
         for n in names {
             self.terminate(&n);
         }
-        let _ = vinebank_iceoryx2::remove_prefix_files(&self.prefix);
-        if let Some(l) = &self.leaf {
-            let _ = vinebank_iceoryx2::remove_prefix_files(&l.prefix);
-        }
+        // Whatever is left is killed, the prefixes' shared memory removed.
+        self.procs = Processes::new(&self.dir);
         self.relay = None;
         self.hosts = None; // the namespaces and their links go
         // VINEBANK_FAULTS_KEEP=1 keeps each run's logs.

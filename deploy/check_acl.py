@@ -1,6 +1,8 @@
 #!/usr/bin/env python3
-"""Checks config/secure/ (router.json5, credentials.txt, <kind>.json5) with
-the Python Zenoh client (pip install eclipse-zenoh==1.10.0).
+"""Checks an access-control configuration laid out as config/secure/ is
+(router.json5, credentials.txt, <kind>.json5) with the Python Zenoh client
+(pip install eclipse-zenoh==1.10.0). The tests run it on config/secure/
+(tests/faults.rs); a deployer runs it on their copy before rolling it out.
 
 Opens a router in this process from router.json5 (free port, absolute
 dictionary_file), then one client per credential from its own JSON5 file,
@@ -8,7 +10,10 @@ and checks who can open a session and which messages get through.
 Then it reruns a small scenario with each message kind removed from the
 router's egress rule "deliver", to show which egress kinds are needed.
 
-    python3 config/secure/check_acl.py [-v]
+    python3 deploy/check_acl.py [--dir CONFIG_DIR] [-v]
+
+CONFIG_DIR defaults to config/secure/ beside this folder. Its files must
+keep the example's bank name (vinebank/secure) and arms 1-3.
 
 Exit status 0 when every check passes. ZENOH log: RUST_LOG=...
 (e.g. RUST_LOG=zenoh::net::routing::interceptor=trace shows ACL decisions).
@@ -24,11 +29,21 @@ import time
 
 import zenoh
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+def config_dir():
+    args = sys.argv[1:]
+    if "--dir" in args:
+        i = args.index("--dir")
+        if i + 1 >= len(args):
+            sys.exit("--dir needs a folder")
+        return os.path.abspath(args[i + 1])
+    return os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "config", "secure")
+
+
+HERE = config_dir()
 P = "vinebank/secure"
 KINDS = ["coordinator", "agent-1", "agent-2", "agent-3", "gateway-a", "scene", "vision", "operator"]
 VERBOSE = "-v" in sys.argv
-SETTLE = 0.4  # s after declarations, before traffic
+SETTLE = 5.0  # s at most for declarations to reach the router (waited for, not slept)
 QUIET = 0.3  # s to wait after a positive control arrived before asserting a negative
 
 results = []
@@ -247,7 +262,11 @@ def check_policy():
         tok_spoof_a1 = a1.liveliness().declare_token(f"{P}/alive/arm/9")  # agent-1 posing as arm 9
         tok_spoof_vi = vi.liveliness().declare_token(f"{P}/alive/arm/8")  # vision posing as arm 8
         keep += [tok_a1, tok_gw, tok_co, tok_spoof_a1, tok_spoof_vi]
-        time.sleep(SETTLE)
+        # A session's declarations reach the router in order: once its last
+        # token is seen, its subscribers and queryables are known there.
+        for who in ["arm/1", "arm/2", "arm/3", "coordinator"]:
+            if not co_live.wait(key=f"{P}/alive/{who}", timeout=SETTLE):
+                check(f"(e) the token alive/{who} reaches the coordinator", False, "not seen: later checks may fail for that reason")
 
         # (b) detections ------------------------------------------------
         m = put(bank, vi, f"{P}/detections", "det-vision")
@@ -402,7 +421,10 @@ def mini_scenario(acl_edit):
         bank.keep.append(a1.declare_queryable(f"{P}/arm/1/status", lambda q: q.reply(f"{P}/arm/1/status", "s1")))
         bank.keep.append(a1.liveliness().declare_token(f"{P}/alive/arm/1"))
         bank.keep.append(co.liveliness().declare_subscriber(f"{P}/alive/**", live, history=True))
-        time.sleep(SETTLE)
+        # Agent 1's token seen means its queryable is known (one session's
+        # declarations arrive in order); with token egress removed it never
+        # comes, and the scenario goes on after a second.
+        live.wait(key=f"{P}/alive/arm/1", timeout=1.0)
         m = put(bank, vi, f"{P}/detections", "d")
         querier = vi.declare_querier(f"{P}/arm/1/status")
         bank.keep.append(querier)
