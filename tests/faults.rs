@@ -65,14 +65,18 @@ fn an_arm_with_a_skewed_clock_gets_no_work_and_the_coordinator_says_why() {
     d.spawn("coordinator", &["coordinator"]);
     d.spawn("agent 0", &["agent", "--arm", "0"]);
     d.spawn_env("agent 1", &["agent", "--arm", "1"], &[(vinebank_node::clock::CLOCK_OFFSET_ENV, "0.5")]);
-    // The estimate is the least delayed of the recent heartbeats: the first
-    // ones, sent while every process is starting, may read a delay spike as
-    // offset, so it is read once the good arm's has come within 20 ms.
-    let s = wait_until(Duration::from_secs(30), "both arms' clocks estimated, the good one within 20 ms", || {
-        d.coordinator_status().filter(|s| {
-            s.arms.iter().filter(|a| a.clock_offset_ms.is_some()).count() == 2
-                && s.arms.iter().any(|a| a.arm == ArmId(0) && a.clock_offset_ms.is_some_and(|o| o.abs() < 20.0))
-        })
+    // The estimate is the least delayed of an arm's last 16 heartbeats (the
+    // coordinator's window). The first ones, sent while every process is
+    // starting, can all be delayed tens of ms (one run read 463 ms for the
+    // skewed arm from its first few), so it is read as an operator would,
+    // once each agent has run long enough to have sent a full window:
+    // 16 + 2 heartbeats at bank-3-small's 2 Hz, in 1 kHz control periods.
+    const FULL_WINDOW_TICKS: u64 = 18 * 500;
+    wait_until(Duration::from_secs(60), "both agents up for a full window of heartbeats", || {
+        [0, 1].into_iter().all(|arm| d.arm_status(arm).is_some_and(|s| s.timing.ticks >= FULL_WINDOW_TICKS)).then_some(())
+    });
+    let s = wait_until(Duration::from_secs(10), "both arms' clocks estimated", || {
+        d.coordinator_status().filter(|s| s.arms.iter().filter(|a| a.clock_offset_ms.is_some()).count() == 2)
     });
     let arm = |id: u16| s.arms.iter().find(|a| a.arm == ArmId(id)).cloned().expect("arm");
     let (good, skewed) = (arm(0), arm(1));
