@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use vinebank_msg::{AppleStateKind, ArmPhase, CoordinatorStatusReport, Topic, TopicKind, samples};
 use vinebank_tests::deployment::{Deployment, UpGuard, signal, wait_until};
 use vinebank_tests::hosts::{Hosts, can_make_hosts, sh, skip_unless_ci};
-use vinebank_tests::vinebank_bin;
+use vinebank_tests::{python_with_zenoh, vinebank_bin};
 use vinebank_transport::{PayloadFormat, Transport};
 
 static ONE_BANK_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -333,10 +333,6 @@ fn agents_and_coordinator_on_separate_hosts_meet_through_a_router() {
     assert!(s.arms.iter().all(|x| x.alive), "{s:?}");
     drop(d);
     drop(hosts);
-}
-
-fn python_with_zenoh() -> bool {
-    std::process::Command::new("python3").args(["-c", "import zenoh"]).output().is_ok_and(|o| o.status.success())
 }
 
 #[test]

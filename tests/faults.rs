@@ -16,7 +16,7 @@ use vinebank_msg::{
 };
 use vinebank_tests::deployment::{Deployment, UpGuard, signal, wait_until};
 use vinebank_tests::hosts::{self, Hosts, can_make_hosts};
-use vinebank_tests::vinebank_bin;
+use vinebank_tests::{python_with_zenoh, vinebank_bin};
 use vinebank_transport::Transport;
 
 static ONE_BANK_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -297,10 +297,6 @@ fn a_secure_bank_refuses_strangers_and_lets_each_credential_do_only_its_part() {
     wait_until(Duration::from_secs(10), "the operator's release", || d.arm_status(1).filter(|s| s.stop.is_some_and(|l| !l.engaged)));
     assert!(d.terminate("agent 1"), "{}", d.logs());
     assert!(d.terminate("coordinator"), "{}", d.logs());
-}
-
-fn python_with_zenoh() -> bool {
-    std::process::Command::new("python3").args(["-c", "import zenoh"]).output().is_ok_and(|o| o.status.success())
 }
 
 /// Runs `deploy/check_acl.py` on `dir`; returns whether it exited 0, the

@@ -85,3 +85,10 @@ pub fn error_chain(e: &dyn std::error::Error) -> String {
     }
     text
 }
+
+/// Whether `python3` can import the Zenoh client (`eclipse-zenoh`), which
+/// the Python interop tests and the ACL checker need (`.ci/run` installs it).
+#[must_use]
+pub fn python_with_zenoh() -> bool {
+    std::process::Command::new("python3").args(["-c", "import zenoh"]).output().is_ok_and(|o| o.status.success())
+}
