@@ -65,12 +65,6 @@ impl Processes {
         Self { dir: dir.to_owned(), children: BTreeMap::new(), prefixes: Vec::new() }
     }
 
-    /// The run's folder.
-    #[must_use]
-    pub fn dir(&self) -> &Path {
-        &self.dir
-    }
-
     /// The log file of child `name`.
     #[must_use]
     pub fn log_path(&self, name: &str) -> PathBuf {
