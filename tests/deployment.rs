@@ -50,7 +50,11 @@ impl Deployment {
         let config = dir.path().join("bank.toml");
         std::fs::write(&config, format!("{text}\n{patch}\n")).expect("write config");
         let prefix = format!("vbt{}_{port}_", std::process::id());
-        Self { procs: Processes::new(dir.path()), dir, config, bank, port, client: None, prefix, credentials: None }
+        // A `vinebank up` started by the test itself shares the prefix:
+        // its files go at the end too.
+        let mut procs = Processes::new(dir.path());
+        procs.clean_prefix_at_end(&prefix);
+        Self { procs, dir, config, bank, port, client: None, prefix, credentials: None }
     }
 
     /// The iceoryx2 prefix of the deployment's (first) host.
@@ -387,7 +391,13 @@ impl Drop for UpGuard {
         signal(&self.0, nix::sys::signal::Signal::SIGINT);
         stop_within(&mut self.0, Duration::from_secs(20));
         if let Ok(pid) = i32::try_from(self.0.id()) {
-            let _ = nix::sys::signal::killpg(nix::unistd::Pid::from_raw(pid), nix::sys::signal::Signal::SIGKILL);
+            let group = nix::unistd::Pid::from_raw(pid);
+            let _ = nix::sys::signal::killpg(group, nix::sys::signal::Signal::SIGKILL);
+            // The bank's files are removed after this: wait (a while) until
+            // no process of the group is left to make one.
+            let _ = poll_until(Duration::from_secs(5), Duration::from_millis(20), || {
+                nix::sys::signal::killpg(group, None).is_err().then_some(())
+            });
         }
     }
 }

@@ -137,7 +137,8 @@ fn a_process_of_another_wire_version_is_named_once_and_not_counted_as_malformed(
 #[test]
 fn up_restarts_a_killed_agent_and_the_harvest_ends_with_every_apple_final() {
     let _one = lock();
-    let d = Deployment::new("bank-3-small.toml", "");
+    // Declared before `up`, so dropped after it: the bank's files go once it has stopped.
+    let mut d = Deployment::new("bank-3-small.toml", "");
     let up_log = d.file("up.log");
     let up = std::process::Command::new(vinebank_bin())
         .args(["up", "--scene-report"])
@@ -151,7 +152,6 @@ fn up_restarts_a_killed_agent_and_the_harvest_ends_with_every_apple_final() {
         .spawn()
         .expect("start up");
     let mut up = UpGuard(up);
-    let mut d = d;
     let addr: std::net::SocketAddr = format!("127.0.0.1:{}", d.port()).parse().expect("address");
     wait_until(Duration::from_secs(20), "up's router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
     d.wait_for_coordinator(Duration::from_secs(60), "a first pick", |s| (s.count(AppleStateKind::Picked) >= 1).then_some(()));

@@ -16,9 +16,11 @@
 
 pub mod bench;
 pub mod envelope;
+mod files;
 pub mod frame;
 pub mod transport;
 
+pub use files::remove_prefix_files;
 pub use frame::{ArmStateFrame, FramePublisher, FrameSubscriber};
 pub use transport::{BACKPRESSURE_LIMIT, BusCounters, Iceoryx2Transport, LIVENESS_CHECK};
 
@@ -122,38 +124,4 @@ impl Iceoryx2Error {
         let what = what.into();
         move |e| Self::Open { what, source: e.into() }
     }
-}
-
-/// Removes every file iceoryx2 made under `prefix` (in `/dev/shm` and
-/// `/tmp/iceoryx2`), whether its owner stopped cleanly or was killed;
-/// returns how many. For tests and for a host whose bank is down: never
-/// call it while a process of that prefix runs.
-#[must_use = "the count says whether anything was left behind"]
-pub fn remove_prefix_files(prefix: &str) -> usize {
-    fn walk(dir: &std::path::Path, prefix: &str, removed: &mut usize) {
-        let Ok(entries) = std::fs::read_dir(dir) else { return };
-        for e in entries.flatten() {
-            let path = e.path();
-            if e.file_type().is_ok_and(|t| t.is_dir()) {
-                walk(&path, prefix, removed);
-                // Only a directory of this prefix's own, and only if now
-                // empty: iceoryx2's shared directories stay, or another
-                // participant creating a file in one at this moment fails
-                // (seen as `PublishSubscribeCreateError(InternalFailure)`
-                // in a test beside one that was cleaning up).
-                if e.file_name().to_string_lossy().starts_with(prefix) {
-                    let _ = std::fs::remove_dir(&path);
-                }
-            } else if e.file_name().to_string_lossy().starts_with(prefix) && std::fs::remove_file(&path).is_ok() {
-                *removed += 1;
-            }
-        }
-    }
-    if prefix.is_empty() {
-        return 0;
-    }
-    let mut removed = 0;
-    walk(std::path::Path::new("/dev/shm"), prefix, &mut removed);
-    walk(std::path::Path::new("/tmp/iceoryx2"), prefix, &mut removed);
-    removed
 }

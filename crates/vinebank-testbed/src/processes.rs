@@ -77,9 +77,7 @@ impl Processes {
     /// # Errors
     /// If the log cannot be made or the process does not start.
     pub fn start(&mut self, name: &str, mut cmd: Command, prefix: &str) -> Result<(), TestbedError> {
-        if !self.prefixes.iter().any(|p| p == prefix) {
-            self.prefixes.push(prefix.to_owned());
-        }
+        self.clean_prefix_at_end(prefix);
         let path = self.log_path(name);
         let log = std::fs::File::create(&path).map_err(|source| TestbedError::Log { path, source })?;
         cmd.env(vinebank_iceoryx2::PREFIX_ENV, prefix).env(vinebank_node::process::STATE_DIR_ENV, &self.dir);
@@ -87,6 +85,15 @@ impl Processes {
             cmd.stdout(Stdio::null()).stderr(log).spawn().map_err(|source| TestbedError::Spawn { name: name.to_owned(), source })?;
         self.children.insert(name.to_owned(), child);
         Ok(())
+    }
+
+    /// Removes the iceoryx2 files of `prefix` when the run ends, as for a
+    /// child's: for processes the caller starts itself (a `vinebank up`
+    /// whose children share the prefix), which must have stopped by then.
+    pub fn clean_prefix_at_end(&mut self, prefix: &str) {
+        if !self.prefixes.iter().any(|p| p == prefix) {
+            self.prefixes.push(prefix.to_owned());
+        }
     }
 
     /// Whether child `name` was started and not yet stopped by the run.
