@@ -1,6 +1,7 @@
 //! The documentation as a reader meets it: every relative link resolves,
 //! nothing points outside the repository or at the issue tracker, and the
-//! command-line reference is the binary's own help.
+//! command-line reference is the binary's own help; and the code keeps
+//! ARCHITECTURE's rule on numbers (tuning in a `tuning.rs` per crate).
 //!
 //! `VINEBANK_BLESS=1 cargo test -p vinebank-tests --test docs` rewrites the reference from
 //! the binary after a change to the command line.
@@ -177,4 +178,70 @@ fn the_link_reader_sees_links_and_skips_code() {
     let text = "see [a](docs/a.md) and ![img](b.png#x)\n`[not](c.md)`\n```\n[no](d.md)\n```\n[e](https://x.org)";
     assert_eq!(link_targets(text), ["docs/a.md", "b.png#x", "https://x.org"]);
     assert_eq!(subcommands("x\n\nCommands:\n  sim  Simulate\n  help  Print\n\nOptions:\n  -h"), ["sim"]);
+}
+
+/// Every `f64` or `Duration` constant of the crates outside their
+/// `tuning.rs`, each with why it is not tuning (ARCHITECTURE, invariant 7).
+const NOT_TUNING: &[(&str, &str)] = &[
+    ("PA_PER_PSI", "a unit"),
+    ("GRAVITY_MPS2", "a unit"),
+    ("STOP_MATCH_M", "the platform protocol's meaning of a stop"),
+    ("JSON_DEFAULT_DIAMETER_M", "the JSON detections format's default"),
+    ("MAX_ROW_COORDINATE_M", "a bound on nonsense input"),
+    ("MAX_ABS_X_M", "a bound on nonsense input"),
+    ("MIN_WEDGE_PITCH_DEG", "a definition: rotation is undefined below it"),
+    ("WEDGE_TOLERANCE_DEG", "a numerical tolerance"),
+    ("REST_TOLERANCE", "a numerical tolerance"),
+    ("TIP_KEY_TOLERANCE", "a numerical tolerance"),
+    ("SETTLE_BAND", "the definition of settling the paper's figures use"),
+    ("DT", "the paper's specification runs: the arm's 1 kHz"),
+    ("HARVEST_GRIPPER_KG", "the paper's specification: its gripper"),
+    ("BAND_PITCH_DEG", "the paper's specification: its test pitch"),
+    ("DT_S", "a test's fixture (coordinator properties)"),
+    ("STOP_SPACING_M", "a test's fixture (coordinator properties)"),
+    ("DWELL_S", "a test's fixture (coordinator properties)"),
+    ("CAMERA_AHEAD_M", "a test's fixture (coordinator properties)"),
+    ("END_X_M", "a test's fixture (coordinator properties)"),
+];
+
+/// The `f64` and `Duration` constants declared at the top of a file, by name.
+fn numeric_constants(text: &str) -> Vec<String> {
+    text.lines()
+        .filter_map(|line| {
+            let rest = line
+                .strip_prefix("pub ")
+                .or_else(|| line.split_once(") ").filter(|_| line.starts_with("pub(")).map(|(_, r)| r))
+                .unwrap_or(line);
+            let (name, ty) = rest.strip_prefix("const ")?.split_once(": ")?;
+            (ty.starts_with("f64 =") || ty.starts_with("Duration =")).then(|| name.to_owned())
+        })
+        .collect()
+}
+
+#[test]
+fn every_numeric_constant_outside_a_tuning_file_says_why_it_is_not_tuning() {
+    let mut found = Vec::new();
+    let mut dirs = vec![root().join("crates")];
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())) {
+            let path = entry.expect("a directory entry").path();
+            if path.is_dir() {
+                dirs.push(path);
+            } else if path.extension().is_some_and(|e| e == "rs") && !path.ends_with("tuning.rs") {
+                let text = std::fs::read_to_string(&path).expect("a source file");
+                found.extend(numeric_constants(&text).into_iter().map(|n| (n, path.clone())));
+            }
+        }
+    }
+    let unexplained: Vec<String> =
+        found.iter().filter(|(n, _)| !NOT_TUNING.iter().any(|(k, _)| k == n)).map(|(n, p)| format!("{n} in {}", p.display())).collect();
+    assert!(unexplained.is_empty(), "tuning constants belong in their crate's tuning.rs (or say why not here): {unexplained:?}");
+    let stale: Vec<&str> = NOT_TUNING.iter().map(|(k, _)| *k).filter(|k| !found.iter().any(|(n, _)| n == k)).collect();
+    assert!(stale.is_empty(), "no longer in the code: {stale:?}");
+}
+
+#[test]
+fn the_constant_reader_sees_every_visibility_and_only_numbers() {
+    let text = "const A: f64 = 1.0;\npub const B: Duration = Duration::ZERO;\npub(crate) const C: f64 = 2.0;\nconst D: usize = 3;\n    const E: f64 = 4.0;\n";
+    assert_eq!(numeric_constants(text), ["A", "B", "C"]);
 }

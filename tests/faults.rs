@@ -14,6 +14,7 @@ use std::time::Duration;
 use vinebank_msg::{
     AppleId, AppleStateKind, ArmId, ArmPhase, Assignment, Message, StopLatch, Topic, TopicKind, WIRE_VERSION, encode, samples,
 };
+use vinebank_testbed::tuning::PARTITION_LEASE_MS;
 use vinebank_tests::deployment::{Deployment, UpGuard, signal, wait_until};
 use vinebank_tests::hosts::{self, Hosts, can_make_hosts};
 use vinebank_tests::{python_with_zenoh, vinebank_bin};
@@ -428,12 +429,6 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
         assert!(rows[4]["detect_max_ms"].as_f64().is_some_and(|d| d < 1500.0), "{}", rows[4]);
     }
 }
-
-/// The Zenoh lease of the partition test's links: a cut-off agent must be
-/// seen gone within 1 s. Zenoh sends keep-alives at a quarter of the lease
-/// (150 ms here), so a healthy loopback or veth link never goes quiet that
-/// long; a lossy radio link would want a longer lease (see docs/guide/network-faults.md).
-const PARTITION_LEASE_MS: u32 = 600;
 
 #[test]
 fn a_partitioned_agent_is_seen_gone_within_1_s_holds_and_nothing_is_picked_twice_after_the_heal() {

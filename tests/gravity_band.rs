@@ -55,7 +55,7 @@ fn cables_of_another_sector_can_still_lift_the_arm_into_the_band() {
     let m = Matrix2::new(k, k * u2.cos(), 0.0, k * u2.sin());
     let phi = m.try_inverse().unwrap() * bend;
     assert!(phi.x > 0.0 && phi.y > 0.0);
-    let mut plant = Plant::new(c.plant_params(&ArmMount::default()), 1.12, psi_to_pa(3.0), 1);
+    let mut plant = Plant::new(vinebank_plant::PlantParams::from_arm_config(&c, &ArmMount::default()), 1.12, psi_to_pa(3.0), 1);
     let cmd = ArmCommand { steer_motor_deg: [phi.x, phi.y, 0.0], ..ArmCommand::relaxed(psi_to_pa(3.0)) };
     for _ in 0..4000 {
         plant.step(0.001, &cmd);

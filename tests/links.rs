@@ -11,6 +11,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 use vinebank_msg::{AppleStateKind, ArmId, ArmPhase, Message, Topic, TopicKind, encode};
 use vinebank_testbed::LinkDelay;
+use vinebank_testbed::tuning::LOSSY_LEASE_MS;
 use vinebank_tests::deployment::{Deployment, wait_until};
 use vinebank_tests::hosts::{Hosts, can_make_hosts};
 use vinebank_transport::Transport;
@@ -20,15 +21,6 @@ static ONE_BANK_AT_A_TIME: Mutex<()> = Mutex::new(());
 fn lock() -> std::sync::MutexGuard<'static, ()> {
     ONE_BANK_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
-
-/// The Zenoh lease of the lossy-link test: TCP at 10 % loss loses the same
-/// segment three or four times in a row now and then (0.1 % and 0.01 % of
-/// segments), and its doubling retransmission timeout then stalls the
-/// stream for 1.4 to 3 s; a lease shorter than that closes healthy
-/// sessions. Zenoh's own default (10 s) rides them out; the coordinator's
-/// silence rule (three heartbeats) still keeps a really lost arm from
-/// new work meanwhile.
-const LOSSY_LEASE_MS: u32 = 10_000;
 
 /// What one harvest over the arm host's link gave.
 struct LinkHarvest {

@@ -7,6 +7,7 @@
 mod agent;
 mod driver;
 pub mod limits;
+pub mod tuning;
 
 pub use agent::{Agent, AgentParams, safety_limits};
 pub use driver::ArmDriver;

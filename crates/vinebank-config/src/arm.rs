@@ -4,12 +4,9 @@ use crate::error::ConfigError;
 use crate::validate::Checker;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
-use vinebank_control::sequencer::{LoadedPressure, PhaseTimeouts};
-use vinebank_control::{ArmControllerParams, GravityFeedforward, PidGains, SequencerParams, SteeringParams};
 use vinebank_model::units::psi_to_pa;
 use vinebank_model::{ArmMount, LengthDriveLaws, MotorLayout, PaperModel, PayloadLimit, PickTimeModel, SagModel, Workspace};
 use vinebank_msg::ArmPhase;
-use vinebank_plant::PlantParams;
 
 /// One arm's configuration, as in `config/arm.toml`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -145,12 +142,6 @@ pub struct Gains {
     pub kp: f64,
     pub ki: f64,
     pub kd: f64,
-}
-
-impl From<Gains> for PidGains {
-    fn from(g: Gains) -> Self {
-        Self { kp: g.kp, ki: g.ki, kd: g.kd }
-    }
 }
 
 /// `[control]`
@@ -391,90 +382,6 @@ impl ArmConfig {
         1.0 / self.control.rate_hz
     }
 
-    /// Plant parameters for an arm on `mount`.
-    #[must_use]
-    pub fn plant_params(&self, mount: &ArmMount) -> PlantParams {
-        let (g, s, l, p, t, se) = (&self.geometry, &self.steering_motors, &self.length_drive, &self.pressure, &self.tip, &self.sensing);
-        PlantParams {
-            cable_gain_deg_per_deg: self.kinematics.cable_gain_deg_per_deg,
-            layout: self.layout(),
-            max_pitch_deg: g.max_pitch_deg,
-            steer_motor_time_constant_s: s.time_constant_s,
-            steer_motor_speed_max_dps: s.speed_max_dps,
-            steer_motor_range_deg: s.range_deg,
-            collar_time_constant_s: s.collar_time_constant_s,
-            length_range_m: [g.length_min_m, g.length_max_m],
-            extension_speed_per_psi_mps: l.extension_speed_per_psi_mps,
-            eversion_threshold_psi: l.eversion_threshold_psi,
-            extension_speed_cap_mps: l.extension_speed_cap_mps,
-            rope_free_speed_mps: l.rope_free_speed_mps,
-            rope_stall_pressure_psi: l.rope_stall_pressure_psi,
-            rope_motor_time_constant_s: l.motor_time_constant_s,
-            pressure_time_constant_s: p.regulator_time_constant_s,
-            supply_pressure_max_pa: psi_to_pa(p.supply_max_psi),
-            burst_pressure_pa: psi_to_pa(p.burst_psi),
-            sag: self.sag(),
-            tip_mount_mass_kg: t.mount_mass_kg,
-            gripper_mass_kg: t.gripper_mass_kg,
-            payload_limit_kg_per_psi: t.payload_limit_kg_per_psi,
-            payload_reference_length_m: t.payload_reference_length_m,
-            gravity_arm: mount.gravity_in_arm_frame(),
-            mocap_rate_hz: se.mocap_rate_hz,
-            mocap_latency_s: se.mocap_latency_s,
-            mocap_noise_m: se.mocap_noise_m,
-            encoder_resolution_deg: s.encoder_resolution_deg,
-            length_encoder_resolution_m: l.encoder_resolution_m,
-            gripper_close_time_s: t.gripper_close_time_s,
-            grasp_radius_m: t.grasp_radius_m,
-            detach_distance_m: t.detach_distance_m,
-        }
-    }
-
-    /// Controller parameters, with feedforward as configured.
-    #[must_use]
-    pub fn controller_params(&self) -> ArmControllerParams {
-        let co = &self.control;
-        ArmControllerParams {
-            steering: SteeringParams {
-                model: self.model(),
-                feedforward: co.feedforward,
-                vector_sum_inverse: false,
-                integral_band_deg: None,
-                pitch: co.pitch_pid.into(),
-                rotation: co.rotation_pid.into(),
-                max_pitch_command_deg: self.geometry.max_pitch_deg,
-                min_pitch_for_rotation_deg: co.min_pitch_for_rotation_deg,
-                derivative_filter_s: co.derivative_filter_s,
-            },
-            length: co.length_pid.into(),
-            max_rope_speed_mps: co.max_rope_speed_mps,
-            length_deadband_m: co.length_deadband_m,
-            operating_pressure_max_pa: psi_to_pa(self.pressure.operating_limit_psi),
-            steer_motor_range_deg: self.steering_motors.range_deg,
-            length_range_m: [self.geometry.length_min_m, self.geometry.length_max_m],
-            gravity: None,
-        }
-    }
-
-    /// Controller parameters of a working arm on `mount`: with gravity-aware
-    /// feedforward when `control.gravity_feedforward` is on (it needs the
-    /// mount to know where down is) and the cables' exact vector-sum inverse
-    /// when `control.vector_sum_feedforward` is on. (`controller_params`,
-    /// which `spec` and the step responses run, is the paper's scheme.)
-    #[must_use]
-    pub fn controller_params_on(&self, mount: &ArmMount) -> ArmControllerParams {
-        let co = &self.control;
-        let gravity = (co.feedforward && co.gravity_feedforward).then(|| GravityFeedforward {
-            sag: self.sag(),
-            tip_mass_kg: self.tip.mount_mass_kg + self.tip.gripper_mass_kg,
-            gravity_arm: mount.gravity_in_arm_frame(),
-        });
-        let mut params = ArmControllerParams { gravity, ..self.controller_params() };
-        params.steering.vector_sum_inverse = co.feedforward && co.vector_sum_feedforward;
-        params.steering.integral_band_deg = co.integral_band_deg;
-        params
-    }
-
     /// The encoder-only tip model of this arm on `mount` (a real arm's
     /// tip when no tracker sample is fresh): the cable gain, the layout,
     /// the sag model; holding, the heaviest fruit the config allows. Its `k`
@@ -524,43 +431,6 @@ impl ArmConfig {
             grasp_radius_m: t.grasp_radius_m,
             catcher_length_m: self.sequencer.release_length_m,
             home_length_m: self.sequencer.home_length_m,
-        }
-    }
-
-    /// Pick sequencer parameters.
-    #[must_use]
-    pub fn sequencer_params(&self) -> SequencerParams {
-        let q = &self.sequencer;
-        let t = &q.timeouts_s;
-        SequencerParams {
-            home_length_m: q.home_length_m,
-            release_length_m: q.release_length_m,
-            pressure_pa: psi_to_pa(self.pressure.grow_psi),
-            retract_pressure_pa: psi_to_pa(self.pressure.retract_psi),
-            loaded: LoadedPressure {
-                limit: self.payload_limit(),
-                payload_kg: self.tip.gripper_mass_kg + self.tip.fruit_mass_max_kg,
-                margin: self.pressure.carry_margin,
-                floor_pa: psi_to_pa(self.pressure.carry_min_psi),
-                ceiling_pa: psi_to_pa(self.pressure.operating_limit_psi),
-            },
-            aim_tolerance_deg: q.aim_tolerance_deg,
-            steer_while_growing_deg: q.steer_while_growing_deg,
-            grow_before_aimed_m: q.grow_before_aimed_m,
-            max_grasp_attempts: q.max_grasp_attempts,
-            regrasp_open_s: q.regrasp_open_s,
-            reach_tolerance_m: q.reach_tolerance_m,
-            detach_pull_m: q.detach_pull_m,
-            length_tolerance_m: q.length_tolerance_m,
-            release_open_s: q.release_open_s,
-            timeouts: PhaseTimeouts {
-                aim_s: t.aim,
-                extend_s: t.extend,
-                grasp_s: t.grasp,
-                detach_s: t.detach,
-                release_s: t.release,
-                retract_s: t.retract,
-            },
         }
     }
 }
@@ -632,14 +502,14 @@ mod tests {
     }
 
     #[test]
-    fn a_negative_integral_band_names_its_key_and_an_absent_one_is_the_papers_pid() {
+    fn a_negative_integral_band_names_its_key_and_an_absent_one_is_none() {
         let text = with("integral_band_deg = 3.0", "integral_band_deg = -1.0");
         let e = ArmConfig::from_toml_str(&text, Path::new("arm.toml")).unwrap_err();
         assert_eq!(e.key(), Some("control.integral_band_deg"), "{e}");
         let text = with("integral_band_deg = 3.0", "");
         let c = ArmConfig::from_toml_str(&text, Path::new("arm.toml")).unwrap();
-        assert_eq!(c.controller_params_on(&ArmMount::default()).steering.integral_band_deg, None);
-        assert_eq!(ArmConfig::embedded_default().controller_params_on(&ArmMount::default()).steering.integral_band_deg, Some(3.0));
+        assert_eq!(c.control.integral_band_deg, None);
+        assert_eq!(ArmConfig::embedded_default().control.integral_band_deg, Some(3.0));
     }
 
     #[test]

@@ -3,6 +3,7 @@
 
 use crate::arm::{ArmConfig, EMBEDDED_NAME, key_name, parse_toml};
 use crate::error::ConfigError;
+use crate::tuning::{COLUMN_SPACING_M, ROW_HEIGHTS_M};
 use crate::validate::Checker;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -197,11 +198,6 @@ pub struct BankConfig {
 
 /// Name used in errors for the compiled-in default bank.
 pub const EMBEDDED_BANK_NAME: &str = "<embedded config/bank-4.toml>";
-
-/// Spacing of generated arm columns along the platform, m.
-const COLUMN_SPACING_M: f64 = 1.1;
-/// Collar heights of the two generated rows, m.
-const ROW_HEIGHTS_M: [f64; 2] = [1.25, 2.45];
 
 impl BankConfig {
     /// The compiled-in default bank (`config/bank-4.toml`).

@@ -10,6 +10,7 @@ mod edit;
 mod error;
 #[cfg(test)]
 mod invalid_cases;
+pub mod tuning;
 mod validate;
 
 pub use arm::*;

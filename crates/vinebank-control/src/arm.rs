@@ -13,13 +13,10 @@
 use crate::length::LengthController;
 use crate::pid::PidGains;
 use crate::steering::{SteeringController, SteeringParams};
+use crate::tuning::FEEDFORWARD_STEP_M;
 use nalgebra::{Unit, Vector3};
 use serde::{Deserialize, Serialize};
 use vinebank_model::{ArmCommand, ArmPose, ArmSensors, SagModel};
-
-/// A retreating arm's feedforward is solved again each time it has reeled
-/// in this far, m.
-const FEEDFORWARD_STEP_M: f64 = 0.02;
 
 /// Gravity-aware feedforward beside the paper's model: the steering
 /// feedforward aims the collar where the shared sag model says the tip

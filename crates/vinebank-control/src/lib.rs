@@ -9,12 +9,17 @@
 //!   that no NaN or infinite value ever leaves it.
 //! * [`sequencer`]: the pick sequence idle -> aim -> extend -> grasp ->
 //!   detach -> release -> retract, with per-phase timeouts and a typed outcome.
+//! * [`from_config`]: the controllers' and the sequence's parameters of an
+//!   arm's configuration.
+//! * [`tuning`]: the design's tuning constants, each with what it trades.
 
 pub mod arm;
+pub mod from_config;
 pub mod length;
 pub mod pid;
 pub mod sequencer;
 pub mod steering;
+pub mod tuning;
 
 pub use arm::{ArmController, ArmControllerParams, ArmSetpoint, GravityFeedforward};
 pub use length::LengthController;

@@ -7,12 +7,9 @@
 //! is free for the next pick; arm faults report at once and hold.
 
 use crate::arm::ArmSetpoint;
+use crate::tuning::STRAIGHTEN_WITHIN_M;
 use serde::{Deserialize, Serialize};
 use vinebank_model::{ArmFault, ArmPose, ArmSensors, PayloadLimit};
-
-/// A retreating arm keeps its direction until it is this close to its
-/// final length, then straightens, m.
-const STRAIGHTEN_WITHIN_M: f64 = 0.05;
 
 /// The phases of one pick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -10,12 +10,10 @@
 //! non-minimum-phase look). Rotation error is taken the short way round.
 
 use crate::pid::{Pid, PidGains};
+use crate::tuning::BUMPLESS_JUMP_DEG;
 use serde::{Deserialize, Serialize};
 use vinebank_model::angles::{short_way_deg, wrap_360};
 use vinebank_model::{ArmPose, PaperModel, Sector};
-
-/// Largest target change (|d pitch| + |d rotation|, degrees) that keeps the integrals.
-pub const BUMPLESS_JUMP_DEG: f64 = 10.0;
 
 /// Tuning and model of the steering controller.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -108,7 +106,7 @@ impl SteeringController {
     }
 
     /// Sets the desired pitch and rotation (degrees). A target in another
-    /// sector, or more than [`BUMPLESS_JUMP_DEG`] away, resets both PIDs; the
+    /// sector, or more than [`BUMPLESS_JUMP_DEG`](crate::tuning::BUMPLESS_JUMP_DEG) away, resets both PIDs; the
     /// same target again changes nothing. Non-finite or
     /// negative pitch is ignored (the previous target stays).
     pub fn set_target(&mut self, pitch_deg: f64, rotation_deg: f64) {

@@ -10,6 +10,7 @@
 //! * [`bound`]: the upper bounds a run is measured against.
 //! * [`coordinator`]: the apple book (one state per apple, never lost, never
 //!   on two arms) and the re-planning around it.
+//! * [`tuning`]: the design's tuning constants, each with what it trades.
 
 pub mod bound;
 pub mod coordinator;
@@ -17,14 +18,15 @@ pub mod harvest_log;
 pub mod interference;
 pub mod policy;
 pub mod reach;
+pub mod tuning;
 mod waiting;
 
 #[cfg(test)]
 mod properties;
 
 pub use coordinator::{
-    AppleHistory, AppleRecord, AppleState, ArmLink, ArmSlot, ArmWork, Coordinator, CoordinatorParams, CoordinatorStats,
-    DETECTIONS_PER_TICK, NEVER_HEARD, PickTally,
+    AppleHistory, AppleRecord, AppleState, ArmLink, ArmSlot, ArmWork, Coordinator, CoordinatorParams, CoordinatorStats, NEVER_HEARD,
+    PickTally,
 };
 pub use policy::{
     AssignmentPolicy, Candidate, GreedySoonest, LookAhead, OptimalAssignment, POLICY_NAMES, PlanInput, StopInput, UnknownPolicy,

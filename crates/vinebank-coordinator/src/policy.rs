@@ -17,6 +17,7 @@
 //!   apple (every waiting or assigned apple stays in reach of a working arm
 //!   past the next stop), so the bank dwells only as long as it has work.
 
+use crate::tuning::URGENCY_HORIZON_S;
 use pathfinding::kuhn_munkres::kuhn_munkres;
 use pathfinding::matrix::Matrix;
 use vinebank_msg::{AppleId, ArmId};
@@ -113,9 +114,6 @@ impl AssignmentPolicy for GreedySoonest {
         out
     }
 }
-
-/// How long an apple may wait before it counts as not urgent at all, s.
-const URGENCY_HORIZON_S: f64 = 600.0;
 
 /// The cost of a pair, s: how soon the bank loses the apple (slack at
 /// cruise speed, capped) plus how long this arm needs for it.

@@ -161,7 +161,7 @@ fn play(s: &Scene) -> Result<usize, String> {
             detected.extend(new.iter().map(|a| a.apple));
             c.handle(t, &Message::Detections(samples::detections(t, x, new)));
         }
-        c.take_in_detections(crate::DETECTIONS_PER_TICK);
+        c.take_in_detections(crate::tuning::DETECTIONS_PER_TICK);
         // Arms: picks end; now and then an arm dies or comes back.
         for (&arm, r) in &running.clone() {
             if t >= r.ends_s {

@@ -1,5 +1,6 @@
 //! An arm's reach along the platform path.
 
+use crate::tuning::WINDOW_STEP_M;
 use nalgebra::Vector3;
 use vinebank_model::{ArmMount, GravityConditions, OutOfReach, Workspace};
 use vinebank_msg::ArmId;
@@ -49,9 +50,6 @@ impl Window {
         stop_x_m + k * spacing_m <= self.to_x_m - margin_m
     }
 }
-
-/// Resolution of the window search along the path, m.
-pub const WINDOW_STEP_M: f64 = 0.03;
 
 impl ArmReach {
     /// One arm of a bank: its mount, cone and the gravity conditions at its
@@ -111,7 +109,7 @@ impl ArmReach {
 
     /// Every window of this arm for an apple: a coarse scan of the platform
     /// positions within the arm's reach along the row, each edge refined by
-    /// bisection to [`WINDOW_STEP_M`].
+    /// bisection to [`WINDOW_STEP_M`](crate::tuning::WINDOW_STEP_M).
     #[must_use]
     pub fn windows(&self, apple_world_m: &Vector3<f64>) -> Vec<Window> {
         let centre = self.abeam_x_m(apple_world_m);

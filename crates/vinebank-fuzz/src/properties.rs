@@ -147,8 +147,8 @@ pub fn arm_config(data: &[u8]) {
     match vinebank_config::ArmConfig::from_toml_str(text, Path::new(CONFIG_FILE)) {
         Err(e) => check_config_error(&e),
         Ok(arm) => {
-            let _ = arm.controller_params();
-            let _ = arm.sequencer_params();
+            let _ = vinebank_control::ArmControllerParams::from_arm_config(&arm);
+            let _ = vinebank_control::SequencerParams::from_arm_config(&arm);
         }
     }
 }

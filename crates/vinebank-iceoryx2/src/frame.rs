@@ -3,11 +3,12 @@
 //!
 //! Latest-value semantics: safe overflow (the publisher, on the control
 //! thread, never waits), history 1 (a late reader gets the newest frame at
-//! once), a reader buffer of [`FRAME_READER_BUFFER`] frames. A slow reader
+//! once), a reader buffer of [`FRAME_READER_BUFFER`](crate::tuning::FRAME_READER_BUFFER) frames. A slow reader
 //! misses frames but never sees one twice or out of order. Each frame also
 //! notifies the event service of the same name, so a reader can block.
 
 use crate::transport::{err, node_name, service_name};
+use crate::tuning::{FRAME_MAX_NODES, FRAME_MAX_READERS, FRAME_READER_BUFFER};
 use crate::{BusSettings, Iceoryx2Error};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -17,15 +18,6 @@ use iceoryx2::prelude::*;
 use std::time::Duration;
 use vinebank_msg::{ArmId, STATE_FRAME_VERSION, StateFrame, phase_number};
 use vinebank_transport::{StateFrameSink, TransportError};
-
-/// Frames a reader holds before the oldest goes.
-pub const FRAME_READER_BUFFER: usize = 16;
-/// Readers per arm: the coordinator, a recorder and outside tools.
-pub const FRAME_MAX_READERS: usize = 16;
-/// Nodes per arm's frame service (at least iceoryx2's default, so that an
-/// opener that does not say gets in). An opener must ask for at most one
-/// publisher: one agent per arm.
-pub const FRAME_MAX_NODES: usize = 24;
 
 /// One arm's state in one control period, as it lies in shared memory.
 /// A public interface (docs/reference/state-frame.md): 128 bytes,

@@ -8,6 +8,7 @@
 //!   frame that travels without serialisation, one service per arm.
 //! * [`envelope`]: the header of every bus sample.
 //! * [`bench`]: frame latency against raw iceoryx2 (`vinebank bench net`).
+//! * [`tuning`]: the design's tuning constants, each with what it trades.
 //!
 //! Every bank's services live under `vinebank/<bank>/`; a host's processes
 //! meet under one iceoryx2 `global.prefix` ([`BusSettings::prefix`]), so two
@@ -19,10 +20,11 @@ pub mod envelope;
 mod files;
 pub mod frame;
 pub mod transport;
+pub mod tuning;
 
 pub use files::remove_prefix_files;
 pub use frame::{ArmStateFrame, FramePublisher, FrameSubscriber};
-pub use transport::{BACKPRESSURE_LIMIT, BusCounters, Iceoryx2Transport, LIVENESS_CHECK};
+pub use transport::{BusCounters, Iceoryx2Transport};
 
 use iceoryx2::prelude::*;
 use vinebank_transport::BoxError;

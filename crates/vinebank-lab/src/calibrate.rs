@@ -17,28 +17,14 @@
 //! command it gets back, until [`Calibration::update`] returns `None`.
 
 use crate::fit::line;
+use crate::tuning::{
+    MOVE_TIMEOUT_S, PITCH_MOTOR_DEG, PITCH_MOTORS, PITCH_POSES, PITCH_SETTLE_S, PITCH_WINDOW_S, SPEED_GROW_S, SPEED_PRESSURE_S, SPEED_PSI,
+    SPEED_WINDOW_S,
+};
 use nalgebra::{Unit, Vector3};
 use vinebank_config::ArmConfig;
 use vinebank_model::units::psi_to_pa;
 use vinebank_model::{ArmCommand, ArmFault, ArmMount, ArmSensors, EncoderTipModel, SagModel};
-
-/// Pressures of the speed sweep, psi.
-const SPEED_PSI: [f64; 3] = [3.0, 5.0, 7.0];
-/// (length m, pressure psi) of the pitch sweep.
-const PITCH_POSES: [(f64, f64); 3] = [(0.6, 6.0), (0.6, 10.0), (1.0, 8.0)];
-/// Motors pulled in the pitch sweep (one horizontal, one towards the sky),
-/// and their angles, degrees.
-const PITCH_MOTORS: [usize; 2] = [0, 1];
-const PITCH_MOTOR_DEG: [f64; 2] = [120.0, 240.0];
-/// Settling before a pitch probe is read, s; the read window, s.
-const PITCH_SETTLE_S: f64 = 1.6;
-const PITCH_WINDOW_S: f64 = 0.6;
-/// Growth per speed probe: settle the pressure, then grow, reading the last part.
-const SPEED_PRESSURE_S: f64 = 1.2;
-const SPEED_GROW_S: f64 = 0.7;
-const SPEED_WINDOW_S: f64 = 0.4;
-/// Moving to a length gives up after this long, s.
-const MOVE_TIMEOUT_S: f64 = 8.0;
 
 /// One step of the plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -169,7 +155,7 @@ impl Calibration {
     }
 
     fn command(&self, psi: f64) -> ArmCommand {
-        let limit = self.config.controller_params().operating_pressure_max_pa;
+        let limit = vinebank_control::ArmControllerParams::from_arm_config(&self.config).operating_pressure_max_pa;
         ArmCommand {
             steer_motor_deg: [0.0; 3],
             rope_speed_mps: 0.0,
@@ -192,7 +178,7 @@ impl Calibration {
         let step = *self.plan.get(self.at)?;
         let start = *self.step_start_s.get_or_insert(now_s);
         let t = now_s - start;
-        let max_rope = self.config.controller_params().max_rope_speed_mps;
+        let max_rope = vinebank_control::ArmControllerParams::from_arm_config(&self.config).max_rope_speed_mps;
         match step {
             Step::Hold { psi, for_s } => {
                 if t >= for_s {

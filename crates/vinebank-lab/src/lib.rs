@@ -6,12 +6,14 @@
 //! * [`spec`]: every figure of the paper's specification, measured by running
 //!   the plant (never copied from the paper).
 //! * [`fit`]: small fitting helpers.
+//! * [`tuning`]: the design's tuning constants, each with what it trades.
 
 pub mod calibrate;
 pub mod fit;
 pub mod rig;
 pub mod spec;
 pub mod step_response;
+pub mod tuning;
 
 pub use rig::ArmRig;
 pub use step_response::{StepResponse, StepResponseOptions, TrajectorySample};

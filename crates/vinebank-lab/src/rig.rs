@@ -29,11 +29,11 @@ impl ArmRig {
     /// A rig starting at a given length and pressure.
     #[must_use]
     pub fn with_start(config: &ArmConfig, seed: u64, length_m: f64, pressure_pa: f64) -> Self {
-        let plant = Plant::new(config.plant_params(&ArmMount::default()), length_m, pressure_pa, seed);
+        let plant = Plant::new(vinebank_plant::PlantParams::from_arm_config(config, &ArmMount::default()), length_m, pressure_pa, seed);
         Self {
             plant,
-            controller: ArmController::new(config.controller_params()),
-            sequencer: PickSequencer::new(config.sequencer_params()),
+            controller: ArmController::new(vinebank_control::ArmControllerParams::from_arm_config(config)),
+            sequencer: PickSequencer::new(vinebank_control::SequencerParams::from_arm_config(config)),
             dt_s: config.control_period_s(),
             command: ArmCommand::relaxed(pressure_pa),
         }

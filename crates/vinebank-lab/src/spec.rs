@@ -75,7 +75,7 @@ fn num(v: Option<f64>) -> Figure {
 const DT: f64 = 0.001;
 
 fn plant(config: &ArmConfig, length_m: f64, pressure_psi: f64) -> Plant {
-    Plant::new(config.plant_params(&ArmMount::default()), length_m, psi_to_pa(pressure_psi), 11)
+    Plant::new(vinebank_plant::PlantParams::from_arm_config(config, &ArmMount::default()), length_m, psi_to_pa(pressure_psi), 11)
 }
 
 fn hold(psi: f64) -> ArmCommand {
@@ -378,7 +378,7 @@ pub fn extend_targets() -> Vec<ArmPose> {
 pub enum Steering {
     /// The paper's PID and eq. 2, with the gravity feedforward only.
     PaperWithGravity,
-    /// What a harvest arm runs (`controller_params_on`): as configured.
+    /// What a harvest arm runs (`ArmControllerParams::working_arm`): as configured.
     Working,
 }
 
@@ -394,7 +394,8 @@ pub fn extend_time_s(config: &ArmConfig, target: ArmPose, steering: Steering) ->
         config.control.integral_band_deg = None;
     }
     let mut rig = ArmRig::new(&config, 3);
-    rig.controller = vinebank_control::ArmController::new(config.controller_params_on(&ArmMount::default()));
+    rig.controller =
+        vinebank_control::ArmController::new(vinebank_control::ArmControllerParams::working_arm(&config, &ArmMount::default()));
     rig.plant.place_fruit(Fruit::on_tree(target.to_cartesian(), 0.2));
     rig.start_pick(target).ok()?;
     let mut started = None;

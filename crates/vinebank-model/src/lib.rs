@@ -12,6 +12,7 @@
 //! * [`pick_time`]: the physical lower bound of one pick (actuator travel at
 //!   the best pressure the limits allow), the yardstick of every pick cycle.
 //! * [`arm_io`]: the command and sensor records that cross the arm boundary.
+//! * [`tuning`]: the design's tuning constants, each with what it trades.
 //!
 //! Units are SI inside (m, s, kg, Pa); angles are degrees where the paper uses
 //! degrees, and every name says which.
@@ -25,6 +26,7 @@ pub mod pick_time;
 pub mod pose;
 pub mod sag;
 pub mod tip_estimate;
+pub mod tuning;
 pub mod units;
 pub mod workspace;
 

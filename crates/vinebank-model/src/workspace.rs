@@ -12,6 +12,7 @@ use crate::angles::{short_way_deg, wrap_360};
 use crate::paper::{MotorLayout, Sector};
 use crate::pose::{ArmPose, direction};
 use crate::sag::SagModel;
+use crate::tuning::BAND_STEP_DEG;
 use crate::units::pa_to_psi;
 use nalgebra::{Unit, Vector3};
 use serde::Serialize;
@@ -119,8 +120,6 @@ pub enum OutOfReach {
 const MIN_WEDGE_PITCH_DEG: f64 = 0.5;
 /// Tolerance on the wedge edges, degrees.
 const WEDGE_TOLERANCE_DEG: f64 = 1e-6;
-/// Resolution of the band search, degrees.
-const BAND_STEP_DEG: f64 = 0.25;
 
 impl Workspace {
     /// The cone test alone (distance and pitch), without trigonometry and

@@ -18,6 +18,7 @@ use crate::driver::{DriverSpec, RunnerDriver};
 use crate::process::ProcessInfo;
 use crate::serial_driver::{EncoderTip, SerialArmDriver};
 use crate::timing::{Histogram, PeriodStats};
+use crate::tuning::MAX_CATCH_UP_PERIODS;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::{Duration, Instant};
 use vinebank_agent::{Agent, AgentParams};
@@ -43,9 +44,6 @@ pub struct AgentSummary {
     /// Whether the control thread got real-time (FIFO) scheduling.
     pub realtime: bool,
 }
-
-/// The most periods a stalled control loop replays to catch up (0.2 s at 1 kHz).
-const MAX_CATCH_UP_PERIODS: u64 = 200;
 
 enum ToControl {
     Message(Message),

@@ -7,6 +7,7 @@
 
 use crate::NodeError;
 use crate::clock::{StopFlag, wall_now_s};
+use crate::tuning::{BOARD_PERIOD_S, MAX_CATCH_UP};
 use serialport::SerialPort;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
@@ -16,11 +17,6 @@ use vinebank_msg::{ArmId, Message, TipSample, encode};
 use vinebank_pump::EmulatorPump;
 use vinebank_sim::{BoardEmulator, EmulatorCounts, EmulatorFaults};
 use vinebank_transport::Transport;
-
-/// The board loop's period, s.
-const BOARD_PERIOD_S: f64 = 0.001;
-/// The most board periods replayed after a stall of the process.
-const MAX_CATCH_UP: u32 = 50;
 
 /// How to run an emulated board.
 #[derive(Debug, Clone, PartialEq)]

@@ -16,20 +16,11 @@
 //! buses and run in the binary with iceoryx2 and Zenoh.
 
 use crate::StopFlag;
+use crate::tuning::LOCAL_STATUS_TIMEOUT;
 use std::collections::BTreeSet;
 use std::time::Duration;
 use vinebank_msg::{TopicFilter, TopicKind};
 use vinebank_transport::{LivelinessEvent, Peer, Received, SubscriptionId, Transport, TransportError};
-
-/// How long the gateway waits on the local side before it looks at the
-/// remote one when the remote side cannot wake it: the bound on the latency
-/// it adds to remote-to-local traffic then. (The binary's gateway is woken
-/// by Zenoh's arrivals and waits up to [`GATEWAY_IDLE`].)
-pub const GATEWAY_TURN: Duration = Duration::from_millis(2);
-/// How long a gateway whose remote side wakes it waits when nothing comes.
-pub const GATEWAY_IDLE: Duration = Duration::from_millis(100);
-/// How long a remote status query waits for the local peer's answer.
-pub const LOCAL_STATUS_TIMEOUT: Duration = Duration::from_millis(300);
 
 /// What a gateway did.
 #[derive(Debug, Default, Clone)]
@@ -147,8 +138,8 @@ fn follow(
 }
 
 /// Runs a gateway between `local` and `remote` until `stop` is set, each
-/// turn after waiting on the local side at most `turn` ([`GATEWAY_TURN`]
-/// if nothing wakes it for remote arrivals, [`GATEWAY_IDLE`] if the
+/// turn after waiting on the local side at most `turn` ([`GATEWAY_TURN`](crate::tuning::GATEWAY_TURN)
+/// if nothing wakes it for remote arrivals, [`GATEWAY_IDLE`](crate::tuning::GATEWAY_IDLE) if the
 /// remote side calls the local side's waker on arrival).
 ///
 /// # Errors

@@ -13,6 +13,7 @@
 //! * [`gateway_node`]: a host's one Zenoh speaker for its iceoryx2 processes.
 //! * [`scene_node`]: the simulated row and platform as a process.
 //! * [`timing`]: control-period jitter and re-plan latency statistics.
+//! * [`tuning`]: the design's tuning constants, each with what it trades.
 //!
 //! [`Transport`]: vinebank_transport::Transport
 
@@ -27,6 +28,7 @@ pub mod process;
 pub mod scene_node;
 pub mod serial_driver;
 pub mod timing;
+pub mod tuning;
 
 /// Received bytes to messages (the pumps' decoding, re-exported for the view's recorder).
 pub use vinebank_pump::inbound;

@@ -12,10 +12,8 @@ use vinebank_pump::{Incoming, ScenePump, publish_all};
 use vinebank_sim::Scene;
 use vinebank_transport::Transport;
 
+use crate::tuning::SCENE_PERIOD_S;
 pub use vinebank_sim::SceneReport;
-
-/// The scene's step, s.
-const SCENE_PERIOD_S: f64 = 0.01;
 
 /// Runs the scene of `bank` (row grown from `seed`) until `stop` is set.
 pub fn run_scene<T: Transport>(mut transport: T, bank: &BankConfig, seed: u64, stop: &StopFlag) -> Result<SceneReport, NodeError> {

@@ -11,18 +11,13 @@
 
 use crate::NodeError;
 use crate::driver::{RunnerDriver, SerialSpec};
+use crate::tuning::{OPEN_WAIT_S, TIP_STALE_S};
 use std::io::{Read, Write};
 use std::time::Duration;
 use vinebank_agent::{Agent, ArmDriver};
 use vinebank_model::{ArmCommand, ArmSensors};
 use vinebank_msg::{ArmId, DriverReport, Message, TipSample};
 use vinebank_serial::{HostLink, HostLinkParams, LinkState};
-
-/// How long opening a port waits for the board's first measurement, s.
-const OPEN_WAIT_S: f64 = 2.0;
-
-/// A tracker sample older than this on arrival is not used, s.
-const TIP_STALE_S: f64 = 0.25;
 
 /// The tracker's samples for one arm: the newest, and whether it is new.
 #[derive(Debug, Clone, Default)]

@@ -1,5 +1,6 @@
 //! Latency and jitter statistics over a sliding window of samples.
 
+use crate::tuning::HISTOGRAM_BUCKETS;
 use vinebank_msg::LoopTiming;
 
 /// The last `capacity` samples (us), for medians and tails.
@@ -80,8 +81,6 @@ pub struct Histogram {
     count: u64,
     max: f64,
 }
-
-const HISTOGRAM_BUCKETS: usize = 20_000;
 
 impl Default for Histogram {
     fn default() -> Self {

@@ -7,7 +7,9 @@
 //! * [`plant`]: the state and the integration step.
 //! * [`mocap`]: a 120 Hz tip tracker with latency and noise.
 //! * [`fruit`]: one fruit that the gripper can grasp, detach and drop.
+//! * [`from_config`]: the parameters of an arm's configuration.
 
+pub mod from_config;
 pub mod fruit;
 pub mod mocap;
 pub mod params;

@@ -4,6 +4,7 @@
 
 use crate::board_faults;
 use crate::frame::{BoardCommand, BoardFrame, BoardMeasurement, Frame, FrameError, FrameReader, HostFrame, encode};
+use crate::tuning::{ROUND_TRIPS_KEPT, SENT_KEPT};
 use std::collections::VecDeque;
 use vinebank_model::{ArmCommand, ArmFault, ArmSensors, BoardRefusal};
 
@@ -75,11 +76,6 @@ pub struct LinkStatus {
     /// Command-to-measurement round trips seen lately, s (oldest first).
     pub round_trips_s: Vec<f64>,
 }
-
-/// How many round-trip times the link keeps.
-const ROUND_TRIPS_KEPT: usize = 512;
-/// How many sent frames the link remembers for timing their echoes.
-const SENT_KEPT: usize = 64;
 
 /// The host's side of one serial link.
 #[derive(Debug, Clone)]

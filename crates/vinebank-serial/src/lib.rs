@@ -12,6 +12,7 @@
 //!   watchdog (a silent board is a fault), counters and round-trip times.
 //! * [`board`]: the board's side, as a firmware implements it (the emulator
 //!   runs it): handshake, its watchdog (no valid frame: hold), replies.
+//! * [`tuning`]: the design's tuning constants, each with what it trades.
 //!
 //! Nothing here reads a clock or touches a port: time comes in as `now_s`,
 //! bytes come in and go out as slices.
@@ -19,6 +20,7 @@
 pub mod board;
 pub mod frame;
 pub mod host;
+pub mod tuning;
 pub mod units;
 
 pub use board::{BoardLink, BoardLinkParams, BoardOrder};

@@ -95,7 +95,12 @@ impl BoardEmulator {
     #[must_use]
     pub fn new(arm: &BankArm, watchdog_ms: u16, faults: EmulatorFaults, seed: u64) -> Self {
         let c = &arm.config;
-        let plant = Plant::new(c.plant_params(&arm.mount), c.length_drive.initial_length_m, c.operating_pressure_pa(), seed);
+        let plant = Plant::new(
+            vinebank_plant::PlantParams::from_arm_config(c, &arm.mount),
+            c.length_drive.initial_length_m,
+            c.operating_pressure_pa(),
+            seed,
+        );
         let params = BoardLinkParams { arm: arm.id, firmware: EMULATOR_FIRMWARE, watchdog_ms };
         let mut board = BoardLink::new(params);
         board.speak_version(faults.protocol_version);
@@ -105,7 +110,7 @@ impl BoardEmulator {
             plant,
             mount: arm.mount,
             payload: c.payload_limit(),
-            max_pa: c.controller_params().operating_pressure_max_pa,
+            max_pa: vinebank_control::ArmControllerParams::from_arm_config(c).operating_pressure_max_pa,
             faults,
             rng: Pcg64Mcg::seed_from_u64(seed ^ 0x5EED_B0A2),
             time_s: 0.0,

@@ -12,6 +12,7 @@ mod observer;
 mod report;
 mod scene;
 mod sim_driver;
+pub mod tuning;
 mod world;
 
 pub use board_emulator::{BoardEmulator, EmulatorCounts, EmulatorFaults};

@@ -13,17 +13,12 @@
 //! publishing JSON, say) become real apples of the simulated row where they
 //! were reported, so they can be picked.
 
+use crate::tuning::{EXTERNAL_APPLE_MASS_KG, REANNOUNCE_PERIOD_S};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use vinebank_config::BankConfig;
 use vinebank_msg::{AppleId, AppleTruth, DetectedApple, Detections, Message, PickResult, PlatformOdometry, TrueApple};
 use vinebank_scene::{Orchard, Platform, Vision};
-
-/// How often apples still in view are announced again, s: a coordinator
-/// that started (or restarted) after vision first saw them learns of them.
-const REANNOUNCE_PERIOD_S: f64 = 1.0;
-/// Mass given to apples that others detected, kg.
-const EXTERNAL_APPLE_MASS_KG: f64 = 0.2;
 
 /// What the scene saw, written at the end of a run (`vinebank scene
 /// --report FILE`, JSON; it reads back as this type).

@@ -36,7 +36,12 @@ impl SimArmDriver {
     #[must_use]
     pub fn new(arm: &BankArm, seed: u64) -> Self {
         let c = &arm.config;
-        let plant = Plant::new(c.plant_params(&arm.mount), c.length_drive.initial_length_m, c.operating_pressure_pa(), seed);
+        let plant = Plant::new(
+            vinebank_plant::PlantParams::from_arm_config(c, &arm.mount),
+            c.length_drive.initial_length_m,
+            c.operating_pressure_pa(),
+            seed,
+        );
         Self { plant, command: ArmCommand::relaxed(c.operating_pressure_pa()), mount: arm.mount, truth: HashMap::new(), fruit_apple: None }
     }
 

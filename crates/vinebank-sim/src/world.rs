@@ -3,6 +3,7 @@
 use crate::report::{ArmReport, Report};
 use crate::scene::Scene;
 use crate::sim_driver::{SimArmDriver, deliver_to_arm};
+use crate::tuning::NETWORK_PERIOD_S;
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use vinebank_agent::{Agent, AgentParams};
@@ -113,9 +114,6 @@ pub struct World {
     /// The closest two working arms' bodies came (axis to axis), m.
     closest_bodies_m: f64,
 }
-
-/// Steps between transport polls of the agents and steps of the scene (10 ms at 1 kHz).
-const NETWORK_PERIOD_S: f64 = 0.01;
 
 impl World {
     /// Builds the world: grows the row, places the arms, starts every participant.
@@ -251,7 +249,7 @@ impl World {
             self.malformed += bad.unwrap_or(0);
             // New detections enter the book before the tick (a budget per
             // tick: the world has no clock; the coordinator process uses its spare time).
-            self.coordinator.take_in_detections(vinebank_coordinator::DETECTIONS_PER_TICK);
+            self.coordinator.take_in_detections(vinebank_coordinator::tuning::DETECTIONS_PER_TICK);
             let coordinator = &mut self.coordinator;
             observer.around_coordinator_tick(&mut || coordinator.tick(now));
             // The in-process bus cannot fail while the world holds it.

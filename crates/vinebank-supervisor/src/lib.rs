@@ -1,7 +1,7 @@
 //! Keeps the processes of one host running (`vinebank up`): starts each as
 //! a child, reaps a child the moment it exits (an unreaped zombie keeps its
 //! iceoryx2 resources locked), starts a dead one again after a back-off
-//! that doubles up to [`RESTART_BACKOFF_MAX`], gives it up after a limit,
+//! that doubles up to [`RESTART_BACKOFF_MAX`](crate::tuning::RESTART_BACKOFF_MAX), gives it up after a limit,
 //! and stops them all in order, killing whoever outlasts the grace period.
 //!
 //! It knows processes and signals only: which processes a bank has, how
@@ -12,19 +12,14 @@
 
 mod event;
 mod exits;
+pub mod tuning;
 
 pub use event::Event;
 
+use crate::tuning::{RESTART_BACKOFF, RESTART_BACKOFF_MAX};
 use exits::ChildExits;
 use std::process::{Child, ExitStatus};
 use std::time::{Duration, Instant};
-
-/// The first restart's delay; each further one doubles it, up to [`RESTART_BACKOFF_MAX`].
-pub const RESTART_BACKOFF: Duration = Duration::from_millis(500);
-/// The longest delay before a restart.
-pub const RESTART_BACKOFF_MAX: Duration = Duration::from_secs(10);
-/// How long a child may take to stop after SIGTERM before it is killed.
-pub const STOP_GRACE: Duration = Duration::from_secs(5);
 
 /// How long to wait before the `n`-th restart (1-based) of a process.
 #[must_use]

@@ -11,12 +11,14 @@
 //! - [`hosts`]: hosts as network namespaces joined by veth links that can
 //!   be cut, healed and made lossy (nftables; needs root and iproute2);
 //! - [`relay`]: a TCP relay that delays a link (this machine's kernel has
-//!   no `netem`).
+//!   no `netem`);
+//! - [`tuning`]: the fault runs' link leases and the harness's polling.
 
 pub mod hosts;
 pub mod processes;
 pub mod relay;
 pub mod status;
+pub mod tuning;
 pub mod wait;
 
 pub use hosts::{Hosts, HostsError, sh};

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::Duration;
 
+use crate::tuning::POLL;
 use crate::wait::poll_until;
 
 /// Why a child could not be started or signalled.
@@ -46,9 +47,6 @@ pub enum TestbedError {
         source: nix::Error,
     },
 }
-
-/// How often a waiting caller looks at a child.
-const POLL: Duration = Duration::from_millis(20);
 
 /// The children of a run, by name.
 pub struct Processes {

@@ -7,6 +7,8 @@
 //! events (the traffic feed also hears of failed picks that the simulation
 //! feed only sees as the apple going back to waiting).
 
+use crate::tuning::MAX_BUSY_STEP_S;
+use crate::tuning::PLACEHOLDER_DIAMETER_M;
 use std::collections::BTreeMap;
 pub use vinebank_msg::PHASE_NAMES;
 use vinebank_msg::{
@@ -99,9 +101,6 @@ pub struct PickTiming {
     pub grasp_attempts: u32,
 }
 
-/// The diameter drawn for an apple heard of without one, m.
-const PLACEHOLDER_DIAMETER_M: f64 = 0.08;
-
 /// What the view knows of one arm.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ArmSeen {
@@ -124,10 +123,6 @@ impl ArmSeen {
         (last > first).then(|| (self.busy_s / (last - first)).clamp(0.0, 1.0))
     }
 }
-
-/// The longest stretch between two states of an arm that counts towards
-/// its utilisation, s (a longer silence is a gap, not work).
-const MAX_BUSY_STEP_S: f64 = 1.0;
 
 /// The view's book: apples, arms, platform and pending events.
 #[derive(Debug, Clone, Default)]

@@ -4,6 +4,7 @@
 //! by each arm's mount. The recorder hangs everything on the platform under
 //! one moving transform, so only the bodies change from frame to frame.
 
+use crate::tuning::BODY_SEGMENTS;
 use nalgebra::Vector3;
 use vinebank_coordinator::ArmReach;
 use vinebank_model::pose::direction;
@@ -16,9 +17,6 @@ pub type P3 = [f32; 3];
 fn p3(v: &Vector3<f64>) -> P3 {
     [v.x as f32, v.y as f32, v.z as f32]
 }
-
-/// Points along the drawn body; enough for a smooth sag at display size.
-const BODY_SEGMENTS: usize = 12;
 
 /// An arm's body as drawn, platform frame.
 #[derive(Debug, Clone, PartialEq)]

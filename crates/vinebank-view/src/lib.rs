@@ -24,6 +24,7 @@ mod series;
 pub mod sim_feed;
 mod style;
 pub mod traffic_feed;
+pub mod tuning;
 
 pub use blueprint::RunTab;
 pub use book::{AppleMark, EventLevel, OUTCOME_PREFIX, PickTiming, StoryLine, ViewBook, ViewEvent};

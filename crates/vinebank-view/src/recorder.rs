@@ -7,10 +7,11 @@ use crate::error::log_err;
 use crate::geometry::{self, P3};
 use crate::paths;
 use crate::scenery;
-pub use crate::series::GAP_FRAMES;
 use crate::series::SeriesBuffer;
 pub use crate::style::arm_colour;
 use crate::style::{apple_class_id, apple_rgba, rgba};
+use crate::tuning::GAP_FRAMES;
+use crate::tuning::{BODY_REDRAW_M, FILE_SERIES_BATCH_FRAMES, LIVE_SERIES_BATCH_FRAMES};
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -32,17 +33,8 @@ pub enum ViewSink {
 /// The rerun crate version this build logs with (the viewer must match it).
 pub const RERUN_VERSION: &str = "0.36.3";
 
-/// Frames between sends of the buffered time series to a live viewer (one second at 30 Hz).
-const LIVE_SERIES_BATCH_FRAMES: u64 = 30;
-/// The same for a file: fewer, larger chunks (the file is smaller).
-const FILE_SERIES_BATCH_FRAMES: u64 = 600;
 /// How long a flush to a live viewer may take.
 pub const LIVE_FLUSH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
-
-/// Tip movement below which an arm's body is not redrawn, m (above the
-/// tracker's noise, so a resting arm is not redrawn every frame; well under
-/// the body's drawn radius).
-const BODY_REDRAW_M: f64 = 0.002;
 
 /// Counters of what was recorded.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -4,6 +4,7 @@
 use crate::clock::ViewClock;
 use crate::error::{ViewError, log_err};
 use crate::paths;
+use crate::tuning::GAP_FRAMES;
 use rerun::{RecordingStream, TimeColumn};
 use std::collections::BTreeMap;
 
@@ -18,13 +19,9 @@ struct Pending {
     last_t: Option<f64>,
 }
 
-/// Display frames without a sample after which a line series is broken
-/// (a NaN between its ends) instead of drawn across the stretch.
-pub const GAP_FRAMES: f64 = 3.0;
-
 /// Time series waiting to be sent as columns, by path. A run of equal
 /// values is stored as its first and last sample (the plot is the same
-/// line); a line with no sample for more than [`GAP_FRAMES`] display frames
+/// line); a line with no sample for more than [`GAP_FRAMES`](crate::tuning::GAP_FRAMES) display frames
 /// is broken by a NaN, which the viewer draws as a gap.
 #[derive(Debug)]
 pub(crate) struct SeriesBuffer {

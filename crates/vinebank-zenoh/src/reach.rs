@@ -11,14 +11,10 @@
 //! the join is said when it comes. Once a session is open, Zenoh itself
 //! re-connects a lost link.
 
+use crate::tuning::{FIRST_RETRY, MAX_RETRY};
 use crate::{ZenohError, ZenohTransport};
 use std::net::ToSocketAddrs;
 use std::time::{Duration, Instant};
-
-/// The wait before the second try; each further one doubles it.
-pub const FIRST_RETRY: Duration = Duration::from_millis(500);
-/// The longest wait between two tries (Zenoh's own connect retries stop at 4 s too).
-pub const MAX_RETRY: Duration = Duration::from_secs(4);
 
 /// How long to wait after the `failures`-th failed try (1-based) before the next.
 #[must_use]

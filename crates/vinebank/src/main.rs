@@ -17,6 +17,7 @@ macro_rules! say {
 mod cli;
 mod commands;
 mod shared;
+mod tuning;
 
 use clap::Parser;
 use std::process::ExitCode;

@@ -18,6 +18,7 @@ pub use params::{AgentParams, safety_limits};
 
 use crate::driver::ArmDriver;
 use crate::limits::LimitBreach;
+use crate::tuning::STALL_S;
 use halt::Halt;
 use nalgebra::Vector3;
 use pick::Current;
@@ -26,10 +27,6 @@ use vinebank_control::{ArmController, PickPhase, PickRecord, PickSequencer, Sequ
 use vinebank_model::{ArmCommand, ArmPose};
 use vinebank_msg::{AppleId, ArmId, ArmStatus, Message, PlatformOdometry};
 use watchdog::CoordinatorWatch;
-
-/// A gap between control periods longer than this is a stall (a stopped
-/// or starved process), not control time, s.
-const STALL_S: f64 = 0.25;
 
 /// What the agent counts for its status: picks done, commands the limits
 /// corrected, assignments refused.

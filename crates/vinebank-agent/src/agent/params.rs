@@ -6,10 +6,6 @@ use vinebank_control::{ArmControllerParams, SequencerParams};
 use vinebank_model::{ArmMount, PickTimeModel};
 use vinebank_msg::ArmId;
 
-/// Radius of the central pulley that reels the tip rope, m. Assumed: the
-/// paper gives no size. Only the state frame's `length_motor_deg` uses it.
-pub const CENTRAL_PULLEY_RADIUS_M: f64 = 0.02;
-
 /// Everything an agent needs to know about its arm and its duties.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AgentParams {
@@ -49,8 +45,8 @@ impl AgentParams {
         Self {
             arm: ArmId(arm.id),
             mount: arm.mount,
-            controller: c.controller_params_on(&arm.mount),
-            sequencer: c.sequencer_params(),
+            controller: vinebank_control::ArmControllerParams::working_arm(c, &arm.mount),
+            sequencer: vinebank_control::SequencerParams::from_arm_config(c),
             pick_time: c.pick_time_model(),
             state_period_s: 1.0 / bank.state_rate_hz,
             heartbeat_period_s: bank.heartbeat_period_s,
@@ -65,8 +61,8 @@ impl AgentParams {
 /// The limits of an arm of this configuration.
 #[must_use]
 pub fn safety_limits(c: &vinebank_config::ArmConfig) -> SafetyLimits {
-    let controller = c.controller_params();
-    let loaded = c.sequencer_params().loaded;
+    let controller = vinebank_control::ArmControllerParams::from_arm_config(c);
+    let loaded = vinebank_control::SequencerParams::from_arm_config(c).loaded;
     SafetyLimits {
         operating_limit_pa: controller.operating_pressure_max_pa,
         buckling: c.payload_limit(),

@@ -3,6 +3,7 @@
 //! report that ends it.
 
 use super::Agent;
+use crate::tuning::RETARGET_STEP_M;
 use nalgebra::Vector3;
 use vinebank_control::{PickOutcome, PickPhase, PickRecord};
 use vinebank_model::ArmPose;
@@ -25,9 +26,6 @@ pub(super) struct Current {
 /// An assigned apple farther than this from the row's origin on any axis
 /// is nonsense (a row is at most a few hundred metres), m.
 const MAX_ROW_COORDINATE_M: f64 = 1.0e4;
-
-/// Platform travel after which a running pick's target is moved, m.
-const RETARGET_STEP_M: f64 = 0.0005;
 
 impl Agent {
     /// An assignment: taken if it is for a known position, from this

@@ -2,7 +2,7 @@
 //! full-rate state frame for same-host readers, and the status report.
 
 use super::Agent;
-use super::params::CENTRAL_PULLEY_RADIUS_M;
+use crate::tuning::CENTRAL_PULLEY_RADIUS_M;
 use vinebank_control::PickPhase;
 use vinebank_model::{ArmPose, ArmSensors};
 use vinebank_msg::{ArmPhase, ArmStatus, ArmStatusReport, Heartbeat, LoopTiming, Message, StateFrame, fault_bits};

@@ -3,18 +3,8 @@
 //! of its apple when it goes away or restarts.
 
 use super::{AppleState, Coordinator};
+use crate::tuning::{LOST_ASSIGNMENT_S, MAX_ARM_EVENTS, OFFSET_SAMPLES};
 use vinebank_msg::{ArmEvent, ArmId, ArmPhase, Cancel, Message};
-
-/// How long an arm's state may say idle with no apple, while the book has
-/// one assigned to it, before that assignment counts as lost, s (its pick
-/// report, reliable, would have come long before).
-const LOST_ASSIGNMENT_S: f64 = 1.0;
-
-/// Heartbeats the clock-offset estimate looks back over.
-pub(super) const OFFSET_SAMPLES: usize = 16;
-
-/// Arm events kept for the status report.
-const MAX_ARM_EVENTS: usize = 256;
 
 impl Coordinator {
     /// An arm's state: the phase it is in, the apple it is on or holds.
@@ -60,7 +50,7 @@ impl Coordinator {
         }
     }
 
-    /// An arm whose state says idle with no apple, for [`LOST_ASSIGNMENT_S`],
+    /// An arm whose state says idle with no apple, for [`LOST_ASSIGNMENT_S`](crate::tuning::LOST_ASSIGNMENT_S),
     /// while the book has one assigned to it never got that assignment (or
     /// restarted): the apple goes back to the others.
     pub(super) fn check_assignment_held(&mut self, now_s: f64, status: &vinebank_msg::ArmStatus) {

@@ -41,7 +41,7 @@ mod tests;
 
 pub use arm_slot::{ArmLink, ArmSlot, ArmWork, PickTally};
 pub use book::{AppleHistory, AppleRecord, AppleState};
-pub use params::{CoordinatorParams, CoordinatorStats, DETECTIONS_PER_TICK};
+pub use params::{CoordinatorParams, CoordinatorStats};
 pub use status::NEVER_HEARD;
 
 use crate::policy::AssignmentPolicy;

@@ -2,10 +2,8 @@
 //! the planner expects of its next pick.
 
 use super::{AppleState, Coordinator};
+use crate::tuning::CYCLE_LEARNING_RATE;
 use vinebank_msg::{PickReport, PickResult};
-
-/// Weight of a new report in the learned cycle estimate.
-const CYCLE_LEARNING_RATE: f64 = 0.2;
 
 impl Coordinator {
     /// An arm's pick report: the apple's fate (a failure re-plans until

@@ -48,14 +48,6 @@ pub struct CoordinatorParams {
     pub arm_watchdog_s: f64,
 }
 
-/// How many queued detections the simulation takes in before each tick
-/// (it has no clock to budget by; the coordinator process takes them in
-/// one at a time in its spare time instead): one apple's windows take about
-/// 0.2-0.3 ms for an 8- or 16-arm bank in a release build (`vinebank
-/// bench replan`), so at most ~20 ms per tick, and 6,400 apples enter per
-/// second at a 10 ms tick, more than a camera detects.
-pub const DETECTIONS_PER_TICK: usize = 64;
-
 impl CoordinatorParams {
     /// The coordinator of a bank, as both the simulation and the coordinator
     /// process use it.

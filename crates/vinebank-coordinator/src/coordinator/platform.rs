@@ -3,13 +3,10 @@
 
 use super::{AppleState, Coordinator};
 use crate::policy::StopInput;
+use crate::tuning::STOP_INSIDE_WINDOW_M;
 use std::collections::BTreeSet;
 use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
 use vinebank_msg::{ArmId, Message, PlatformCommand, PlatformOdometry};
-
-/// An added stop lies this far inside the window it is for, m (less when
-/// the window is short).
-pub(super) const STOP_INSIDE_WINDOW_M: f64 = 0.02;
 
 impl Coordinator {
     /// The platform x believed at `now_s`.

@@ -6,6 +6,7 @@
 use super::wake::TRAFFIC_EVENT;
 use super::{Iceoryx2Transport, err, service_name};
 use crate::envelope::{BusClass, Envelope, EnvelopeKind, class_of};
+use crate::tuning::{BACKPRESSURE_LIMIT, HUNG_READER_MEMORY, HUNG_READER_PATIENCE};
 use crate::{BusSettings, Iceoryx2Error};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -15,18 +16,9 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use std::collections::{HashMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 use vinebank_msg::{Topic, TopicFilter};
 use vinebank_transport::{PayloadFormat, Received, SubscriptionId, Transport, TransportError};
-
-/// How long a publisher of must-not-lose traffic waits for a full reader
-/// before it gives that reader up (counted in [`BusCounters::undelivered`]).
-pub const BACKPRESSURE_LIMIT: Duration = Duration::from_secs(2);
-/// How long a reader that held a publisher up for [`BACKPRESSURE_LIMIT`]
-/// is waited for, per sample, while it is remembered as hung.
-pub const HUNG_READER_PATIENCE: Duration = Duration::from_millis(5);
-/// How long a hung reader is remembered after it last held a publisher up.
-pub const HUNG_READER_MEMORY: Duration = Duration::from_secs(10);
 
 /// What the bus counted: per endpoint, since it was opened.
 #[derive(Debug, Default)]
@@ -41,7 +33,7 @@ pub struct BusCounters {
     /// Samples whose envelope names no topic of ours, or fragments that
     /// did not join: dropped before decoding.
     pub malformed: AtomicU64,
-    /// Deliveries given up after [`BACKPRESSURE_LIMIT`].
+    /// Deliveries given up after [`BACKPRESSURE_LIMIT`](crate::tuning::BACKPRESSURE_LIMIT).
     pub undelivered: AtomicU64,
 }
 
@@ -122,9 +114,9 @@ pub(super) fn open_bus<S: Service>(node: &Node<S>, settings: &BusSettings, class
 }
 
 /// The reliable publisher's backpressure handler: a full reader is waited
-/// for up to [`BACKPRESSURE_LIMIT`]; a reader that has already made this
+/// for up to [`BACKPRESSURE_LIMIT`](crate::tuning::BACKPRESSURE_LIMIT); a reader that has already made this
 /// publisher wait that long (a hung, SIGSTOPped process) is remembered for
-/// [`HUNG_READER_MEMORY`] and gets only [`HUNG_READER_PATIENCE`] per sample,
+/// [`HUNG_READER_MEMORY`](crate::tuning::HUNG_READER_MEMORY) and gets only [`HUNG_READER_PATIENCE`](crate::tuning::HUNG_READER_PATIENCE) per sample,
 /// so one frozen process does not stall every publisher of the host for
 /// seconds per message (the faults command's stop-coordinator scenario
 /// found it: the gateway stood still while the coordinator was stopped).

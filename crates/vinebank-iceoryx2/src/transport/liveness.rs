@@ -4,21 +4,12 @@
 
 use super::wake::LIVENESS_EVENT;
 use super::{Iceoryx2Transport, err, node_name};
+use crate::tuning::{FULL_LIST_PERIOD, LIVENESS_CHECK};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use std::collections::BTreeMap;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 use vinebank_transport::{LivelinessEvent, Peer, TransportError};
-
-/// How often a watcher looks at the processes of the peers it saw alive:
-/// the bound on how late a SIGKILLed peer is reported gone (plus one
-/// runner turn). Cheap: one `/proc` read per peer.
-pub const LIVENESS_CHECK: Duration = Duration::from_millis(20);
-/// How often a watcher lists every node (new peers, and the resources of
-/// dead processes to remove). A declaration or withdrawal wakes watchers
-/// for a listing at once; this catches the rest. A listing of a bank's
-/// nodes costs milliseconds.
-pub const FULL_LIST_PERIOD: Duration = Duration::from_millis(500);
 
 /// A peer seen alive: its process and node.
 pub(super) struct Watched {

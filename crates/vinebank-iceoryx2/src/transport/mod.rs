@@ -9,7 +9,7 @@
 //!   set is small and closed, so one bus beats a service per topic and a
 //!   wildcard search). `latest` overflows safely (the oldest sample goes,
 //!   the publisher never waits); `reliable` does not overflow: a publisher
-//!   waits for a full reader, at most [`BACKPRESSURE_LIMIT`], then gives
+//!   waits for a full reader, at most [`BACKPRESSURE_LIMIT`](crate::tuning::BACKPRESSURE_LIMIT), then gives
 //!   that reader up and counts it (a reader hung that long is a fault the
 //!   liveness check reports).
 //! * `bus/wake`: an event service. A publisher notifies every listener, so
@@ -22,7 +22,7 @@
 //!   busy, as over Zenoh.
 //! * Liveliness: one iceoryx2 node per declared peer, named
 //!   `vinebank/<bank>/alive/<peer>`. A watcher lists the nodes (at most every
-//!   [`LIVENESS_CHECK`]); a SIGKILLed process's nodes are `Dead`, reported
+//!   [`LIVENESS_CHECK`](crate::tuning::LIVENESS_CHECK)); a SIGKILLed process's nodes are `Dead`, reported
 //!   gone and cleaned up (its stale ports too).
 //!
 //! Messages larger than one sample are cut into fragments on the reliable
@@ -53,12 +53,11 @@ mod status;
 pub(crate) mod tests;
 mod wake;
 
-pub use bus::{BACKPRESSURE_LIMIT, BusCounters, HUNG_READER_MEMORY, HUNG_READER_PATIENCE};
+pub use bus::BusCounters;
 pub(crate) use liveness::remove_dead_nodes;
-pub use liveness::{FULL_LIST_PERIOD, LIVENESS_CHECK};
-pub use status::SERVICE_SETTLE_LIMIT;
 
 use crate::envelope::BusClass;
+use crate::tuning::LIVENESS_CHECK;
 use crate::{BusSettings, Iceoryx2Error};
 use bus::{Bus, Partial, open_bus};
 use iceoryx2::port::listener::Listener;

@@ -8,6 +8,8 @@ use super::wake::{TRAFFIC_EVENT, open_event};
 use super::{Iceoryx2Transport, err, random_id, service_name};
 use crate::BusSettings;
 use crate::envelope::{BusClass, Envelope};
+use crate::tuning::SERVICE_SETTLE_LIMIT;
+use crate::tuning::STATUS_WAIT_SLICE;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -19,13 +21,6 @@ use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use vinebank_transport::{Peer, Transport, TransportError, Waker};
-
-/// How long a server waits for a service that is being created or removed
-/// by another process (or was left half made by a SIGKILLed one) before it
-/// gives up: iceoryx2's own open-or-create waits only its creation timeout.
-pub const SERVICE_SETTLE_LIMIT: Duration = Duration::from_secs(5);
-/// The longest a status query waits for its answer without draining its own bus readers.
-const STATUS_WAIT_SLICE: Duration = Duration::from_millis(10);
 
 /// The status service of one peer.
 pub(super) struct StatusPort<S: Service> {
@@ -61,7 +56,7 @@ impl<S: Service> Iceoryx2Transport<S> {
     /// Opens (or creates) `peer`'s status service for its server. A service
     /// that another process is creating or removing at this very moment, or
     /// that a SIGKILLed creator left half made, is waited for (the dead are
-    /// cleaned up between tries) up to [`SERVICE_SETTLE_LIMIT`].
+    /// cleaned up between tries) up to [`SERVICE_SETTLE_LIMIT`](crate::tuning::SERVICE_SETTLE_LIMIT).
     fn status_factory(&self, peer: Peer) -> Result<StatusFactory<S>, TransportError> {
         let t0 = Instant::now();
         loop {

@@ -1,7 +1,8 @@
 //! `vinebank estop`: engages (or releases) the emergency stop of a running bank.
 
 use crate::shared::Context;
-use crate::shared::deploy::{DeployArgs, Patience, TOOL_PATIENCE, open_transport};
+use crate::shared::deploy::{DeployArgs, Patience, open_transport};
+use crate::tuning::TOOL_PATIENCE;
 use anyhow::{Result, bail};
 use clap::Args;
 use std::time::{Duration, Instant};

@@ -7,6 +7,7 @@
 //! fault table.
 
 use crate::shared::Context;
+use crate::tuning::{HARVEST_TIMEOUT, STATUS_TIMEOUT, STOP_FOR};
 use anyhow::{Context as _, Result, bail};
 use clap::Args;
 use nix::sys::signal::Signal;
@@ -17,6 +18,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
 use vinebank_msg::{AppleStateKind, ArmId, ArmPhase, ArmStatusReport, CoordinatorStatusReport};
+use vinebank_testbed::tuning::{LOSSY_LEASE_MS, PARTITION_LEASE_MS};
 use vinebank_testbed::{DelayRelay, Hosts, LinkDelay, Processes, StatusClient, poll_until};
 
 /// A fault the command injects.
@@ -144,23 +146,6 @@ enum Layout {
     ArmsBehindLink { loss_percent: u32, delay: LinkDelay },
 }
 
-/// The Zenoh lease of a cut-off arm's run: seen gone within a second
-/// (keep-alives every 150 ms; a healthy link never goes quiet that long).
-const PARTITION_LEASE_MS: u32 = 600;
-/// The Zenoh lease over a lossy link: TCP at 10 % loss stalls for 1.4 to
-/// 3 s now and then (a segment lost three or four times running, its
-/// retransmission timeout doubling each time); a shorter lease closes
-/// healthy sessions. Zenoh's own default rides the stalls out, and the
-/// coordinator's silence rule (three heartbeats) still keeps an arm it
-/// does not hear from new work.
-const LOSSY_LEASE_MS: u32 = 10_000;
-
-/// How long a status query waits for its answer.
-const STATUS_TIMEOUT: Duration = Duration::from_millis(300);
-/// How long a whole harvest may take before its unfinished apples count as lost.
-const HARVEST_TIMEOUT: Duration = Duration::from_secs(600);
-/// How long a SIGSTOP lasts.
-const STOP_FOR: Duration = Duration::from_secs(5);
 /// The bank `faults` runs when given none: `config/bank-3-small.toml`.
 const SMALL_BANK_TOML: &str = include_str!("../../../../config/bank-3-small.toml");
 

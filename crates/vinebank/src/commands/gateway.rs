@@ -15,9 +15,9 @@ pub fn run(ctx: &Context, args: &DeployArgs) -> Result<()> {
     let turn = match local.waker() {
         Some(w) => {
             remote.on_arrival(w);
-            vinebank_node::gateway_node::GATEWAY_IDLE
+            vinebank_node::tuning::GATEWAY_IDLE
         }
-        None => vinebank_node::gateway_node::GATEWAY_TURN,
+        None => vinebank_node::tuning::GATEWAY_TURN,
     };
     say!("gateway {}: bank {} iceoryx2 prefix {} <-> Zenoh", std::process::id(), bank.name, bus_settings(&bank).prefix);
     let s = vinebank_node::run_gateway(local, remote, &stop, turn)?;

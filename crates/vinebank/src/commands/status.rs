@@ -1,7 +1,8 @@
 //! `vinebank status`: asks a running bank for the coordinator's (or one arm's) JSON status.
 
 use crate::shared::Context;
-use crate::shared::deploy::{DeployArgs, Patience, TOOL_PATIENCE, open_transport};
+use crate::shared::deploy::{DeployArgs, Patience, open_transport};
+use crate::tuning::TOOL_PATIENCE;
 use anyhow::{Context as _, Result, bail};
 use clap::Args;
 use std::time::Duration;

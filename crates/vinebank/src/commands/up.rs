@@ -12,7 +12,8 @@ use std::time::{Duration, Instant};
 use vinebank_config::BankConfig;
 use vinebank_msg::CoordinatorStatusReport;
 use vinebank_node::StopFlag;
-use vinebank_supervisor::{ChildSpec, RestartPolicy, STOP_GRACE, Supervisor};
+use vinebank_supervisor::tuning::STOP_GRACE;
+use vinebank_supervisor::{ChildSpec, RestartPolicy, Supervisor};
 use vinebank_transport::{Peer, Transport};
 
 /// `vinebank up ...`

@@ -35,10 +35,6 @@ pub enum Patience<'a> {
     Within(Duration),
 }
 
-/// How long a one-shot tool (`status`, `estop`) keeps trying to reach the
-/// router: long enough for a few lost handshakes on a lossy link.
-pub const TOOL_PATIENCE: Duration = Duration::from_secs(15);
-
 /// Opens the bank's Zenoh session as its `[zenoh]` section says, trying
 /// again while the router cannot be reached, as `patience` allows; `who`
 /// (`agent 1234`, say) names the process in the one line said while it waits.

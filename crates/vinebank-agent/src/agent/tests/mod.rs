@@ -30,8 +30,8 @@ pub(super) fn setup() -> (Agent, PlantDriver) {
     let agent = Agent::new(AgentParams {
         arm: ARM,
         mount,
-        controller: c.controller_params(),
-        sequencer: c.sequencer_params(),
+        controller: vinebank_control::ArmControllerParams::from_arm_config(&c),
+        sequencer: vinebank_control::SequencerParams::from_arm_config(&c),
         pick_time: c.pick_time_model(),
         state_period_s: 0.02,
         heartbeat_period_s: 0.5,
@@ -40,7 +40,7 @@ pub(super) fn setup() -> (Agent, PlantDriver) {
         epoch_us: 0,
         starts: 1,
     });
-    let plant = Plant::new(c.plant_params(&mount), 0.3, c.operating_pressure_pa(), 9);
+    let plant = Plant::new(vinebank_plant::PlantParams::from_arm_config(&c, &mount), 0.3, c.operating_pressure_pa(), 9);
     (agent, PlantDriver(plant, ArmCommand::relaxed(c.operating_pressure_pa())))
 }
 

@@ -1,11 +1,11 @@
 //! The coordinator's unit tests, by the job they pin, and the fixture
 //! they share: a coordinator over arms on a line, detections, reports.
 
-use super::links::OFFSET_SAMPLES;
-use super::platform::STOP_INSIDE_WINDOW_M;
 use super::*;
 use crate::policy::GreedySoonest;
 use crate::reach::{ArmReach, windows_for_all};
+use crate::tuning::OFFSET_SAMPLES;
+use crate::tuning::STOP_INSIDE_WINDOW_M;
 use nalgebra::Vector3;
 use vinebank_msg::{AppleStateKind, ArmPhase, ArmStatus, Assignment, Cancel, Heartbeat, PickResult, PlatformCommand, samples};
 

@@ -19,6 +19,7 @@
 //!   over iceoryx2 against the same bank over Zenoh, the process's CPU
 //!   share and the loops' jitter against a bare sleeping thread.
 
+use crate::tuning::SYNTHETIC_PICK_S;
 use anyhow::{Result, anyhow};
 use clap::Args;
 use std::collections::BTreeMap;
@@ -257,9 +258,6 @@ struct Capacity {
     replans: Samples,
 }
 
-/// How long a synthetic arm takes per pick, s.
-const SYNTHETIC_PICK_S: f64 = 3.0;
-
 fn coordinator_capacity(n: usize, seconds: f64) -> Result<Capacity> {
     let port = free_port()?;
     let bank = local_bank(n, port, "coord");
@@ -433,7 +431,7 @@ fn bus_latency(samples: usize) -> Result<BusLatency> {
         let (mut local, mut remote, s) = (vinebank_iceoryx2::IpcTransport::open(&settings)?, open(&bank)?, stop.clone());
         let waker = local.waker().ok_or_else(|| anyhow!("the iceoryx2 bus has a waker"))?;
         remote.on_arrival(waker);
-        std::thread::spawn(move || vinebank_node::run_gateway(local, remote, &s, vinebank_node::gateway_node::GATEWAY_IDLE))
+        std::thread::spawn(move || vinebank_node::run_gateway(local, remote, &s, vinebank_node::tuning::GATEWAY_IDLE))
     };
     let gateway_path = path_latency(vinebank_iceoryx2::IpcTransport::open(&settings)?, open(&bank)?, samples);
     let gateway_in = path_latency(open(&bank)?, vinebank_iceoryx2::IpcTransport::open(&settings)?, samples);

@@ -111,7 +111,7 @@ fn loaded_core(bank: &BankConfig, policy: &str, burst: &[DetectedApple]) -> Resu
     while core.pending_detections() > 0 {
         now += b.coordinator.period_s;
         let t = Instant::now();
-        core.take_in_detections(vinebank_coordinator::DETECTIONS_PER_TICK);
+        core.take_in_detections(vinebank_coordinator::tuning::DETECTIONS_PER_TICK);
         take_in_ms += t.elapsed().as_secs_f64() * 1e3;
         let t = Instant::now();
         core.tick(now);

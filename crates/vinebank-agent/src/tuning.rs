@@ -1,0 +1,25 @@
+//! The tuning of `vinebank-agent`: choices of the design, not of a deployment, each
+//! documented with what it trades against what (ARCHITECTURE, invariant
+//! 7). What a deployer sets lives in the config instead.
+
+// `agent`
+
+/// A gap between control periods longer than this is a stall (a stopped
+/// or starved process), not control time, s. Longer would let a stalled
+/// loop's catch-up integrate a stale error; shorter would call an ordinary
+/// scheduling hiccup at 1 kHz a stall.
+pub const STALL_S: f64 = 0.25;
+
+// `agent::pick`
+
+/// Platform travel after which a running pick's target is moved, m: small
+/// against the grasp radius, so the tip tracks a moving platform, and large
+/// against odometry noise, so the steering PIDs' target does not jitter.
+pub const RETARGET_STEP_M: f64 = 0.0005;
+
+// `agent::params`
+
+/// Radius of the central pulley that reels the tip rope, m. Assumed: the
+/// paper gives no size. Only the state frame's `length_motor_deg` uses it
+/// (a display figure; nothing is controlled by it).
+pub const CENTRAL_PULLEY_RADIUS_M: f64 = 0.02;

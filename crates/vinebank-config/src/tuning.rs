@@ -1,0 +1,14 @@
+//! The tuning of `vinebank-config`: choices of the design, not of a deployment, each
+//! documented with what it trades against what (ARCHITECTURE, invariant
+//! 7). What a deployer sets lives in the config instead.
+
+// `bank`
+
+/// Spacing of generated arm columns along the platform, m (a bank made by
+/// `--arms N`): wide enough that two neighbours' cones do not overlap at
+/// the canopy, close enough that a column's arms share the camera's view.
+pub const COLUMN_SPACING_M: f64 = 1.1;
+
+/// Collar heights of the two rows of a generated bank, m: their cones
+/// together cover the canopy face from the lowest apples to the top.
+pub const ROW_HEIGHTS_M: [f64; 2] = [1.25, 2.45];

@@ -1,0 +1,54 @@
+//! The tuning of `vinebank-iceoryx2`: choices of the design, not of a deployment, each
+//! documented with what it trades against what (ARCHITECTURE, invariant
+//! 7). What a deployer sets lives in the config instead.
+
+use std::time::Duration;
+
+// `transport::bus`
+
+/// How long a publisher of must-not-lose traffic waits for a full reader
+/// before it gives that reader up (counted in [`crate::BusCounters::undelivered`]).
+pub const BACKPRESSURE_LIMIT: Duration = Duration::from_secs(2);
+
+/// How long a reader that held a publisher up for [`BACKPRESSURE_LIMIT`]
+/// is waited for, per sample, while it is remembered as hung.
+pub const HUNG_READER_PATIENCE: Duration = Duration::from_millis(5);
+
+/// How long a hung reader is remembered after it last held a publisher up.
+pub const HUNG_READER_MEMORY: Duration = Duration::from_secs(10);
+
+// `transport::liveness`
+
+/// How often a watcher looks at the processes of the peers it saw alive:
+/// the bound on how late a SIGKILLed peer is reported gone (plus one
+/// runner turn). Cheap: one `/proc` read per peer.
+pub const LIVENESS_CHECK: Duration = Duration::from_millis(20);
+
+/// How often a watcher lists every node (new peers, and the resources of
+/// dead processes to remove). A declaration or withdrawal wakes watchers
+/// for a listing at once; this catches the rest. A listing of a bank's
+/// nodes costs milliseconds.
+pub const FULL_LIST_PERIOD: Duration = Duration::from_millis(500);
+
+// `transport::status`
+
+/// How long a server waits for a service that is being created or removed
+/// by another process (or was left half made by a SIGKILLed one) before it
+/// gives up: iceoryx2's own open-or-create waits only its creation timeout.
+pub const SERVICE_SETTLE_LIMIT: Duration = Duration::from_secs(5);
+
+/// The longest a status query waits for its answer without draining its own bus readers.
+pub const STATUS_WAIT_SLICE: Duration = Duration::from_millis(10);
+
+// `frame`
+
+/// Frames a reader holds before the oldest goes.
+pub const FRAME_READER_BUFFER: usize = 16;
+
+/// Readers per arm: the coordinator, a recorder and outside tools.
+pub const FRAME_MAX_READERS: usize = 16;
+
+/// Nodes per arm's frame service (at least iceoryx2's default, so that an
+/// opener that does not say gets in). An opener must ask for at most one
+/// publisher: one agent per arm.
+pub const FRAME_MAX_NODES: usize = 24;
