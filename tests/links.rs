@@ -131,13 +131,35 @@ fn a_harvest_over_a_lossy_slow_link_completes_with_every_apple_final_and_none_pi
     assert!(lossy.picked >= 1, "nothing picked over the lossy link: {:?}", lossy.states);
 }
 
+/// Test hosts are gone when dropped: the same names can be made again at
+/// once. (A namespace's deletion is asynchronous in the kernel; a veth pair
+/// left to go with it was still there when the next test made its hosts
+/// under the same names, and that test failed with "File exists".)
+#[test]
+fn test_hosts_are_gone_when_dropped_and_their_names_can_be_made_again_at_once() {
+    let _one = lock();
+    if !can_make_hosts() {
+        return;
+    }
+    let tag = format!("{}", std::process::id() % 10_000 + 3);
+    for round in 0..5 {
+        let hosts = Hosts::around_this_host(&tag, &["a"]).unwrap_or_else(|e| panic!("round {round}: {e}"));
+        hosts.lose(0, 10).unwrap_or_else(|e| panic!("round {round}: packet loss (is nftables installed?): {e}"));
+        drop(hosts);
+        let out = std::process::Command::new("ip").args(["-o", "link", "show"]).output().expect("ip link");
+        let links = String::from_utf8_lossy(&out.stdout);
+        assert!(!links.contains(&format!("vb{tag}ra")), "round {round}: the link outlived its hosts: {links}");
+    }
+}
+
 #[test]
 fn the_stop_halts_eight_arms_behind_a_lossy_slow_link() {
     let _one = lock();
     if !can_make_hosts() {
         return;
     }
-    let tag = format!("{}", std::process::id() % 10_000);
+    // Not the harvest's tag: two tests never share names.
+    let tag = format!("{}", std::process::id() % 10_000 + 2);
     let arms: Vec<u16> = (0..8).collect();
     let delay = LinkDelay { mean: Duration::from_millis(50), jitter: Duration::from_millis(20) };
     let (mut d, host) = agents_behind_a_link("bank-8.toml", &tag, &arms, 10, delay);

@@ -196,8 +196,14 @@ impl Hosts {
 
 impl Drop for Hosts {
     fn drop(&mut self) {
-        // A leaf's namespace takes its veth pair with it.
+        // Each veth pair goes first, by name: deleting one end removes both
+        // at once. A namespace's deletion only starts its teardown (the
+        // kernel frees it later), and a pair left to go with it is still
+        // there when `ip netns del` returns: the next hosts made with the
+        // same names then failed with "File exists".
         for leaf in &self.leaves {
+            let (here, _) = self.link_names(leaf);
+            let _ = self.on_router(&["link", "del", &here]);
             let _ = sh(&["ip", "netns", "del", &self.ns_of(leaf)]);
         }
         if let Some(r) = &self.router {
