@@ -1,0 +1,191 @@
+//! `vinebank bench plan`: the same seeded scenes through every planning
+//! policy, each run measured against its own upper bounds, the runs spread
+//! over the machine's cores, each kept as a CSV row as it ends.
+
+mod rows;
+mod sweep;
+mod sweep_log;
+mod table;
+mod timer;
+
+use crate::shared::Context;
+use anyhow::{Context as _, Result, ensure};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressState, ProgressStyle};
+use rows::{PolicyRow, RunRow};
+use std::collections::BTreeSet;
+use std::path::PathBuf;
+use std::time::Instant;
+use sweep::RunSpec;
+use sweep_log::SweepLog;
+use timer::{ReplanTimer, record_run};
+use vinebank_sim::{SimOptions, World};
+use vinebank_view::blueprint::RunTab;
+use vinebank_view::{RunsRecording, paths};
+
+/// `vinebank bench plan ...`
+#[derive(Debug, Args)]
+pub struct PlanBenchArgs {
+    /// Bank configuration (TOML). Default: the compiled-in config/bank-4.toml.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// How many scenes (seeds) to run.
+    #[arg(long, default_value_t = 5)]
+    pub scenes: usize,
+    /// The first seed (scenes use consecutive seeds; the default is not one the policies were tuned on).
+    #[arg(long, default_value_t = 100)]
+    pub first_seed: u64,
+    /// One policy, or `all` (greedy, hungarian, lookahead).
+    #[arg(long, default_value = "all")]
+    pub policy: String,
+    /// The table as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write one Rerun recording holding the first `--rrd-scenes`
+    /// scenes of every policy, each under `runs/<policy>-<seed>/`, side by side.
+    #[arg(long, value_name = "FILE")]
+    pub rrd: Option<PathBuf>,
+    /// Scenes per policy that go into the recording (the others still run).
+    #[arg(long, default_value_t = 2, value_name = "N")]
+    pub rrd_scenes: usize,
+    /// Frames per simulated second in the recording.
+    #[arg(long, default_value_t = 10.0, value_name = "HZ")]
+    pub rrd_rate_hz: f64,
+    /// Runs at once, each on its own thread (default: the machine's cores).
+    /// The rows do not depend on it; only the timing columns do.
+    #[arg(long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Keep every run as a CSV row (its parameters, outcomes and timings),
+    /// written as the run ends.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Continue the sweep in `--csv FILE`: its runs are not run again.
+    #[arg(long, requires = "csv", conflicts_with = "rrd")]
+    pub resume: bool,
+}
+
+/// Runs `vinebank bench plan`.
+pub fn run(ctx: &Context, args: &PlanBenchArgs) -> Result<()> {
+    ensure!((1..=1000).contains(&args.scenes), "--scenes {} must be between 1 and 1000", args.scenes);
+    let jobs = args.jobs.unwrap_or_else(sweep::default_jobs);
+    ensure!(jobs >= 1, "--jobs {jobs} must be at least 1");
+    let bank = ctx.bank(args.config.as_deref())?;
+    let policies: Vec<String> = if args.policy == "all" {
+        ["greedy", "hungarian", "lookahead"].iter().map(|s| (*s).to_owned()).collect()
+    } else {
+        ensure!(
+            vinebank_config::POLICY_NAMES.contains(&args.policy.as_str()),
+            "--policy {}: one of all, {}",
+            args.policy,
+            vinebank_config::POLICY_NAMES.join(", ")
+        );
+        vec![args.policy.clone()]
+    };
+    let specs = sweep::runs(&policies, args.first_seed, args.scenes);
+    let recorded = args.scenes.min(args.rrd_scenes);
+    let runs_rrd = match &args.rrd {
+        Some(path) => {
+            ensure!(args.rrd_rate_hz.is_finite() && args.rrd_rate_hz > 0.0, "--rrd-rate-hz {} must be a positive number", args.rrd_rate_hz);
+            let runs: Vec<RunTab> = specs
+                .iter()
+                .filter(|s| s.scene < recorded)
+                .map(|s| RunTab { tab: format!("seed {}", s.seed), title: s.policy.clone(), root: paths::run(&s.policy, s.seed) })
+                .collect();
+            Some(RunsRecording::create(path, &bank, &runs)?)
+        }
+        None => None,
+    };
+    let (mut log, mut rows) = match &args.csv {
+        Some(path) if args.resume => {
+            let (log, rows) = SweepLog::resume(path, &specs, &bank.name, bank.arms.len())?;
+            say!("{}: {} of the sweep's {} runs already done", path.display(), rows.len(), specs.len());
+            (Some(log), rows)
+        }
+        Some(path) => (Some(SweepLog::create(path)?), Vec::new()),
+        None => (None, Vec::new()),
+    };
+    let done: BTreeSet<usize> = rows.iter().map(|r| r.index).collect();
+    let pending: Vec<&RunSpec> = specs.iter().filter(|s| !done.contains(&s.index)).collect();
+
+    let run_one = |spec: &RunSpec| -> Result<RunRow> {
+        let mut b = bank.clone();
+        b.coordinator.policy.clone_from(&spec.policy);
+        let mut world = World::new(b, SimOptions { seed: spec.seed, duration_s: None });
+        let mut timer = ReplanTimer::default();
+        let started = Instant::now();
+        let report = match runs_rrd.as_ref().filter(|_| spec.scene < recorded) {
+            Some(runs) => record_run(runs, &mut world, &mut timer, args.rrd_rate_hz)?,
+            None => world.run(&mut timer),
+        };
+        let mut row = RunRow::new(spec.index, &report, started.elapsed().as_secs_f64(), &timer.samples_us);
+        row.policy.clone_from(&spec.policy);
+        Ok(row)
+    };
+    let bar = progress_bar(pending.len());
+    let started = Instant::now();
+    sweep::run_parallel(&pending, jobs, run_one, |row| {
+        if let Some(log) = log.as_mut() {
+            log.append(&row)?;
+        }
+        rows.push(row);
+        bar.inc(1);
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    let wall_s = started.elapsed().as_secs_f64();
+    say!(
+        "{} runs in {wall_s:.1} s on {jobs} threads: {:.1} runs per minute",
+        pending.len(),
+        60.0 * pending.len() as f64 / wall_s.max(1e-9)
+    );
+    rows.sort_by_key(|r| r.index);
+    let table: Vec<PolicyRow> = policies
+        .iter()
+        .filter_map(|p| {
+            let runs: Vec<&RunRow> = rows.iter().filter(|r| &r.policy == p).collect();
+            (!runs.is_empty()).then(|| PolicyRow::over(p, &runs))
+        })
+        .collect();
+
+    if let (Some(runs), Some(path)) = (runs_rrd, &args.rrd) {
+        runs.finish().context("cannot finish the recording")?;
+        let mb = std::fs::metadata(path).map_or(0.0, |m| m.len() as f64 / 1e6);
+        say!(
+            "recording {} ({mb:.1} MB): {} runs under runs/<policy>-<seed>/, one tab per scene; view it with `rerun {}`",
+            path.display(),
+            recorded * policies.len(),
+            path.display()
+        );
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&table)?);
+        return Ok(());
+    }
+    let last_seed = args.first_seed + args.scenes as u64 - 1;
+    table::print(
+        &format!(
+            "vinebank bench plan: {} ({} arms), seeds {}..={last_seed} ({} scenes, grasp failures {:.0} %)",
+            bank.name,
+            bank.arms.len(),
+            args.first_seed,
+            args.scenes,
+            100.0 * bank.orchard.grasp_failure_rate
+        ),
+        &table,
+    );
+    Ok(())
+}
+
+/// Runs done, runs per minute and the time left, on stderr (hidden when
+/// stderr is not a terminal).
+fn progress_bar(runs: usize) -> ProgressBar {
+    let bar = ProgressBar::new(runs as u64);
+    let style = ProgressStyle::with_template("[{bar:30}] {pos}/{len} runs, {per_min} runs/min, {eta} left")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .with_key("per_min", |s: &ProgressState, w: &mut dyn std::fmt::Write| {
+            let _ = write!(w, "{:.1}", 60.0 * s.per_sec());
+        })
+        .progress_chars("=> ");
+    bar.set_style(style);
+    bar
+}

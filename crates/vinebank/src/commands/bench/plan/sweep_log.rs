@@ -1,0 +1,208 @@
+//! A sweep's CSV file: one row per finished run, written (and flushed) as
+//! each run ends, so an interrupted sweep loses at most the runs under way
+//! and `--resume` continues it.
+
+use super::rows::RunRow;
+use super::sweep::RunSpec;
+use anyhow::{Context as _, Result, bail, ensure};
+use std::collections::BTreeSet;
+use std::fs::{File, OpenOptions};
+use std::path::{Path, PathBuf};
+
+/// The open CSV of a sweep, appended to as runs finish.
+pub struct SweepLog {
+    path: PathBuf,
+    writer: csv::Writer<File>,
+}
+
+impl SweepLog {
+    /// Starts `path` for a new sweep. An existing file is not overwritten:
+    /// it may hold hours of runs (`--resume` continues it).
+    ///
+    /// # Errors
+    /// The file exists, or cannot be created.
+    pub fn create(path: &Path) -> Result<Self> {
+        let file = OpenOptions::new().write(true).create_new(true).open(path).with_context(|| {
+            if path.exists() {
+                format!("{} already exists: pass --resume to continue that sweep, or remove the file", path.display())
+            } else {
+                format!("cannot create {}", path.display())
+            }
+        })?;
+        Ok(Self { path: path.to_owned(), writer: csv::Writer::from_writer(file) })
+    }
+
+    /// Opens `path` to continue the sweep `specs` of the bank `bank` with
+    /// `arms` arms: returns the rows already there and appends after them.
+    /// A last line cut off by an interruption is dropped (its run is run
+    /// again); any other row that is not one of this sweep's runs is an error,
+    /// as it means the file belongs to another sweep.
+    ///
+    /// # Errors
+    /// The file cannot be read, or holds a row that is not one of `specs`.
+    pub fn resume(path: &Path, specs: &[RunSpec], bank: &str, arms: usize) -> Result<(Self, Vec<RunRow>)> {
+        let mut text = std::fs::read_to_string(path).with_context(|| format!("cannot read {} to resume it", path.display()))?;
+        if !text.is_empty() && !text.ends_with('\n') {
+            let keep = text.rfind('\n').map_or(0, |i| i + 1);
+            say!("{}: its last line was cut off (an interrupted write); that run is run again", path.display());
+            text.truncate(keep);
+            std::fs::write(path, &text).with_context(|| format!("cannot rewrite {}", path.display()))?;
+        }
+        let rows = parse(path, &text, specs, bank, arms)?;
+        let file = OpenOptions::new().append(true).open(path).with_context(|| format!("cannot append to {}", path.display()))?;
+        let writer = csv::WriterBuilder::new().has_headers(text.is_empty()).from_writer(file);
+        Ok((Self { path: path.to_owned(), writer }, rows))
+    }
+
+    /// Appends one finished run and flushes it to the file.
+    ///
+    /// # Errors
+    /// The file cannot be written.
+    pub fn append(&mut self, row: &RunRow) -> Result<()> {
+        self.writer.serialize(row).with_context(|| format!("cannot write to {}", self.path.display()))?;
+        self.writer.flush().with_context(|| format!("cannot write to {}", self.path.display()))?;
+        Ok(())
+    }
+}
+
+/// The rows of `text` (the file `path`), each checked to be one of `specs`.
+fn parse(path: &Path, text: &str, specs: &[RunSpec], bank: &str, arms: usize) -> Result<Vec<RunRow>> {
+    let mut rows: Vec<RunRow> = Vec::new();
+    let mut seen = BTreeSet::new();
+    for (n, row) in csv::Reader::from_reader(text.as_bytes()).deserialize::<RunRow>().enumerate() {
+        let line = n + 2;
+        let row = row.with_context(|| format!("{} line {line}: not a row of `bench plan --csv`", path.display()))?;
+        let Some(spec) = specs.get(row.index) else {
+            bail!(
+                "{} line {line}: run {} is past this sweep's {} runs: the file is another sweep's",
+                path.display(),
+                row.index,
+                specs.len()
+            );
+        };
+        ensure!(
+            row.policy == spec.policy && row.seed == spec.seed && row.bank == bank && row.arms == arms,
+            "{} line {line}: run {} is {} seed {} on {} ({} arms), where this sweep's is {} seed {} on {bank} ({arms} arms): \
+             the file is another sweep's",
+            path.display(),
+            row.index,
+            row.policy,
+            row.seed,
+            row.bank,
+            row.arms,
+            spec.policy,
+            spec.seed
+        );
+        ensure!(seen.insert(row.index), "{} line {line}: run {} is there twice", path.display(), row.index);
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::sweep::runs;
+    use super::*;
+
+    /// A directory of this test's own, removed when it ends (pass or fail).
+    struct TestDir(PathBuf);
+
+    impl TestDir {
+        fn new(name: &str) -> Self {
+            let dir = std::env::temp_dir().join(format!("vinebank-sweep-log-{}-{name}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            Self(dir)
+        }
+
+        fn path(&self) -> &Path {
+            &self.0
+        }
+    }
+
+    impl Drop for TestDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    /// Writes `text` as the whole file `path` (a cut-off or foreign file).
+    fn write_raw(path: &Path, text: &str) {
+        std::fs::write(path, text).unwrap();
+    }
+
+    fn row(spec: &RunSpec) -> RunRow {
+        RunRow {
+            index: spec.index,
+            bank: "b".into(),
+            arms: 3,
+            policy: spec.policy.clone(),
+            seed: spec.seed,
+            apples_total: 10,
+            apples_picked: spec.index,
+            apples_pickable: 8,
+            picked_share_of_pickable: 0.3,
+            picked_share_of_reachable: 0.3,
+            apples_per_hour: 1.0 / 3.0,
+            upper_bound_apples_per_hour: 200.0,
+            arm_idle_share: 0.25,
+            mean_cycle_s: 5.0,
+            mean_cycle_bound_ratio: 1.5,
+            gap_to_bound: 0.1,
+            replans: 3,
+            interference_violations: 0,
+            double_picks: 0,
+            sim_duration_s: 60.0,
+            timing_wall_s: 1.0,
+            timing_replan_p50_us: 2.0,
+            timing_replan_p99_us: 4.0,
+        }
+    }
+
+    #[test]
+    fn a_resumed_sweep_reads_back_what_was_written_and_appends_after_it() {
+        let dir = TestDir::new("resumed");
+        let path = dir.path().join("sweep.csv");
+        let specs = runs(&["greedy".into(), "lookahead".into()], 100, 2);
+        let mut log = SweepLog::create(&path).unwrap();
+        log.append(&row(&specs[2])).unwrap();
+        log.append(&row(&specs[0])).unwrap();
+        drop(log);
+        let (mut log, rows) = SweepLog::resume(&path, &specs, "b", 3).unwrap();
+        assert_eq!(rows, [row(&specs[2]), row(&specs[0])]);
+        log.append(&row(&specs[1])).unwrap();
+        drop(log);
+        let (_, rows) = SweepLog::resume(&path, &specs, "b", 3).unwrap();
+        assert_eq!(rows.iter().map(|r| r.index).collect::<Vec<_>>(), [2, 0, 1], "one header, rows appended");
+    }
+
+    #[test]
+    fn an_existing_file_is_not_overwritten_by_a_new_sweep() {
+        let dir = TestDir::new("existing");
+        let path = dir.path().join("sweep.csv");
+        write_raw(&path, "hours of runs\n");
+        let err = SweepLog::create(&path).err().unwrap().to_string();
+        assert!(err.contains("--resume"), "{err}");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "hours of runs\n");
+    }
+
+    #[test]
+    fn a_cut_off_last_line_is_run_again_and_other_sweeps_rows_are_refused() {
+        let dir = TestDir::new("cutoff");
+        let path = dir.path().join("sweep.csv");
+        let specs = runs(&["greedy".into()], 100, 3);
+        let mut log = SweepLog::create(&path).unwrap();
+        log.append(&row(&specs[0])).unwrap();
+        log.append(&row(&specs[1])).unwrap();
+        drop(log);
+        let full = std::fs::read_to_string(&path).unwrap();
+        write_raw(&path, &full[..full.len() - 7]);
+        let (_, rows) = SweepLog::resume(&path, &specs, "b", 3).unwrap();
+        assert_eq!(rows, [row(&specs[0])], "the cut-off run is not taken as done");
+
+        let other = runs(&["greedy".into()], 200, 3);
+        let err = SweepLog::resume(&path, &other, "b", 3).err().unwrap().to_string();
+        assert!(err.contains("line 2") && err.contains("another sweep"), "{err}");
+        let err = SweepLog::resume(&path, &specs, "b", 4).err().unwrap().to_string();
+        assert!(err.contains("another sweep"), "{err}");
+    }
+}
