@@ -183,6 +183,42 @@ fn sim_writes_a_report_with_the_documented_keys() {
 }
 
 #[test]
+fn sim_lays_arms_out_on_the_orchard_of_the_bank_file_it_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    // bank-8's file with a short, sparse row: what --arms keeps of it shows in the fruit.
+    let bank8 = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/bank-8.toml")).unwrap();
+    let short = bank8.replace("row_length_m = 12.0", "row_length_m = 2.0").replace("apples_per_tree = 24.0", "apples_per_tree = 3.0");
+    assert_ne!(short, bank8, "the edits took");
+    let file = dir.path().join("short.toml");
+    std::fs::write(&file, short).unwrap();
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let report = dir.path().join("r.json");
+        let mut args = vec![
+            "sim",
+            "--config",
+            file.to_str().unwrap(),
+            "--duration-s",
+            "1",
+            "--seed",
+            "3",
+            "--quiet",
+            "--report",
+            report.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let out = vinebank(&args);
+        assert!(out.status.success(), "{}", stderr(&out));
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap()
+    };
+    let as_filed = run(&[]);
+    let three = run(&["--arms", "3"]);
+    assert_eq!(as_filed["arms"], 8);
+    assert_eq!(three["arms"], 3);
+    assert_eq!(three["apples_total"], as_filed["apples_total"], "the same orchard: {three} against {as_filed}");
+    assert!(three["apples_total"].as_u64().unwrap() < 20, "the file's short row, not the default one: {three}");
+}
+
+#[test]
 fn sim_rejects_bad_options_with_one_line() {
     assert_one_clear_error(&vinebank(&["sim", "--arms", "0"]), "--arms");
     assert_one_clear_error(&vinebank(&["sim", "--duration-s", "-3"]), "--duration-s");

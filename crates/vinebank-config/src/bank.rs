@@ -371,7 +371,10 @@ impl BankConfig {
 
     /// The default frame with `n` arms: columns 1.1 m apart, two rows (at
     /// 1.25 m and 2.45 m), all facing the canopy; every other setting as in
-    /// this bank. Stops are spaced with the bank's width.
+    /// this bank. Stops are spaced with the bank's width, and the camera's
+    /// view reaches at least as far ahead as the front column's reach (a
+    /// column whose fruit the camera only sees once it has passed would
+    /// only wait).
     #[must_use]
     pub fn with_generated_arms(&self, n: usize) -> Self {
         let mut out = self.clone();
@@ -389,6 +392,9 @@ impl BankConfig {
             .collect();
         out.name = format!("bank-{n}");
         out.platform.stop_spacing_m = 0.225 * cols as f64;
+        let front_m = out.arms.iter().map(|a| a.mount.arm_to_platform.translation.vector.x).fold(f64::NEG_INFINITY, f64::max);
+        let ahead_m = front_m + template.geometry.workspace_max_reach_m;
+        out.vision.view_x_m[1] = out.vision.view_x_m[1].max(ahead_m);
         out
     }
 }
@@ -430,6 +436,11 @@ mod tests {
     fn generated_layouts_have_n_arms_with_unique_ids() {
         let b = BankConfig::embedded_default().with_generated_arms(16);
         assert_eq!(b.arms.len(), 16);
+        // The front column (x = 3.85 m) reaches further ahead than the default view.
+        let reach = b.arms[0].config.geometry.workspace_max_reach_m;
+        assert!(b.vision.view_x_m[1] >= 3.85 + reach - 1e-9, "the camera sees the front column's fruit: {:?}", b.vision.view_x_m);
+        let four = BankConfig::embedded_default().with_generated_arms(4);
+        assert_eq!(four.vision.view_x_m[1], BankConfig::embedded_default().vision.view_x_m[1].max(0.55 + reach), "never narrower");
         let mut ids: Vec<u16> = b.arms.iter().map(|a| a.id).collect();
         ids.dedup();
         assert_eq!(ids.len(), 16);

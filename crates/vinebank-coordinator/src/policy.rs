@@ -12,10 +12,13 @@
 //!   (Kuhn-Munkres, from the `pathfinding` crate) over costs that weigh how
 //!   soon each apple is lost to the whole bank and how long the pick takes;
 //!   the platform moves as configured.
-//! * [`LookAhead`] (`lookahead`, and `best`): the same assignment, and it
+//! * [`LookAhead`] (`lookahead`, and `best`): the same assignment, leaving
+//!   the apples several arms could take to the arms with less work of their
+//!   own (a stop's work ends sooner), and it
 //!   drives the platform: it leaves a stop as soon as moving on loses no
 //!   apple (every waiting or assigned apple stays in reach of a working arm
-//!   past the next stop), so the bank dwells only as long as it has work.
+//!   past the next stop), and stays past the configured dwell while moving
+//!   on would lose one, so the bank dwells exactly as long as it has work.
 
 use crate::tuning::URGENCY_HORIZON_S;
 use pathfinding::kuhn_munkres::kuhn_munkres;
@@ -37,6 +40,11 @@ pub struct Candidate {
     pub distance_m: f64,
     /// The arm's current estimate of how long this pick takes, s.
     pub pick_estimate_s: f64,
+    /// When other working arms could start on this apple here too: the
+    /// work only this arm can do here, s (0 for an apple no other arm can
+    /// reach now). The look-ahead policy leaves shared apples to the arms
+    /// with less work of their own, so that a stop's work ends sooner.
+    pub share_penalty_s: f64,
 }
 
 /// One planning epoch, as a policy sees it.
@@ -80,6 +88,14 @@ pub trait AssignmentPolicy {
         None
     }
 
+    /// Whether the platform, standing at a stop whose time is running out,
+    /// should stay past it (a lease the coordinator renews while this says
+    /// so and the bank makes progress). `false`: the configured dwell is the
+    /// longest a stop lasts.
+    fn stay_at_stop(&mut self, _stop: &StopInput) -> bool {
+        false
+    }
+
     /// Whether this policy may order the platform away from a stop at any
     /// moment: then a pick started at a stop may see the platform drive on
     /// at cruise speed for its whole duration, and the interference rule is
@@ -117,10 +133,13 @@ impl AssignmentPolicy for GreedySoonest {
 
 /// The cost of a pair, s: how soon the bank loses the apple (slack at
 /// cruise speed, capped) plus how long this arm needs for it.
-fn pair_cost_s(c: &Candidate, input: &PlanInput<'_>) -> f64 {
+/// With `balance`, plus the arm's own work when the apple is one other
+/// arms could take (see [`Candidate::share_penalty_s`]).
+fn pair_cost_s(c: &Candidate, input: &PlanInput<'_>, balance: bool) -> f64 {
     let slack_m = (c.last_window_closes_x_m - input.platform_x_m).max(0.0);
     let slack_s = (slack_m / input.cruise_speed_mps.max(1e-6)).min(URGENCY_HORIZON_S);
-    slack_s + c.pick_estimate_s.clamp(0.0, URGENCY_HORIZON_S)
+    let share_s = if balance { c.share_penalty_s.clamp(0.0, URGENCY_HORIZON_S) } else { 0.0 };
+    slack_s + c.pick_estimate_s.clamp(0.0, URGENCY_HORIZON_S) + share_s
 }
 
 /// One optimal assignment per epoch: as many arms busy as possible, and
@@ -135,7 +154,7 @@ pub struct OptimalAssignment;
 /// took an apple outside its `n` cheapest, one of those is left free by the
 /// other `n - 1` arms and is at least as good), so the matrix stays
 /// arms x a few arms however many apples are in view.
-fn assign_optimally(input: &PlanInput<'_>) -> Vec<(ArmId, AppleId)> {
+fn assign_optimally(input: &PlanInput<'_>, balance: bool) -> Vec<(ArmId, AppleId)> {
     let mut arms: Vec<ArmId> = input.free_arms.iter().copied().filter(|a| input.candidates.iter().any(|c| c.arm == *a)).collect();
     arms.sort_unstable();
     arms.dedup();
@@ -147,7 +166,7 @@ fn assign_optimally(input: &PlanInput<'_>) -> Vec<(ArmId, AppleId)> {
     const SCALE: f64 = 1_000.0;
     const FEASIBLE: i64 = 10_000_000_000;
     const INFEASIBLE: i64 = -1_000_000_000_000;
-    let weight = |c: &Candidate| FEASIBLE - (pair_cost_s(c, input) * SCALE).round() as i64;
+    let weight = |c: &Candidate| FEASIBLE - (pair_cost_s(c, input, balance) * SCALE).round() as i64;
     let mut kept: Vec<(ArmId, AppleId, i64)> = Vec::new();
     for &arm in &arms {
         let mut mine: Vec<(ArmId, AppleId, i64)> =
@@ -187,7 +206,7 @@ impl AssignmentPolicy for OptimalAssignment {
     }
 
     fn plan(&mut self, input: &PlanInput<'_>) -> Vec<(ArmId, AppleId)> {
-        assign_optimally(input)
+        assign_optimally(input, false)
     }
 }
 
@@ -202,11 +221,15 @@ impl AssignmentPolicy for LookAhead {
     }
 
     fn plan(&mut self, input: &PlanInput<'_>) -> Vec<(ArmId, AppleId)> {
-        assign_optimally(input)
+        assign_optimally(input, true)
     }
 
     fn leave_stop(&mut self, stop: &StopInput) -> Option<bool> {
         Some(stop.at_risk == 0)
+    }
+
+    fn stay_at_stop(&mut self, stop: &StopInput) -> bool {
+        stop.at_risk > 0
     }
 
     fn drives_platform(&self) -> bool {
@@ -244,6 +267,7 @@ mod tests {
             last_window_closes_x_m: last,
             distance_m: d,
             pick_estimate_s: 6.0,
+            share_penalty_s: 0.0,
         }
     }
 
@@ -294,7 +318,7 @@ mod tests {
                 used.push(c.apple);
                 let (n, cost) = go(rest, used, cands, input);
                 used.pop();
-                let cand = (n + 1, cost + pair_cost_s(c, input));
+                let cand = (n + 1, cost + pair_cost_s(c, input, false));
                 if cand.0 > best.0 || (cand.0 == best.0 && cand.1 < best.1 - 1e-9) {
                     best = cand;
                 }
@@ -329,12 +353,24 @@ mod tests {
             let plan = OptimalAssignment.plan(&inp);
             let cost: f64 = plan
                 .iter()
-                .map(|(a, p)| pair_cost_s(cands.iter().find(|c| c.arm == *a && c.apple == *p).expect("a candidate"), &inp))
+                .map(|(a, p)| pair_cost_s(cands.iter().find(|c| c.arm == *a && c.apple == *p).expect("a candidate"), &inp, false))
                 .sum();
             let (n, best) = full_assignment_cost(&inp);
             assert_eq!(plan.len(), n, "as many arms busy as the full solve");
             assert!((cost - best).abs() < 1e-2, "cost {cost} vs optimal {best}");
         }
+    }
+
+    #[test]
+    fn the_look_ahead_policy_leaves_shared_apples_to_arms_with_less_work_of_their_own() {
+        // Arm 0 is free; apple 1 another arm could take too, apple 2 only
+        // arm 0 can, and arm 0 has 30 s of such work here.
+        let shared = Candidate { share_penalty_s: 30.0, ..c(0, 1, 1.0, 1.0, 0.5) };
+        let own = c(0, 2, 1.5, 1.5, 0.5);
+        let cands = [shared, own];
+        let arms = [ArmId(0)];
+        assert_eq!(LookAhead.plan(&input(&arms, &cands)), vec![(ArmId(0), AppleId(2))], "its own apple first");
+        assert_eq!(OptimalAssignment.plan(&input(&arms, &cands)), vec![(ArmId(0), AppleId(1))], "hungarian: the most urgent");
     }
 
     #[test]

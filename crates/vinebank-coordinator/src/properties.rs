@@ -23,7 +23,7 @@ use crate::{AppleState, Coordinator, CoordinatorParams};
 use nalgebra::Vector3;
 use proptest::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
-use vinebank_msg::{AppleId, ArmId, DetectedApple, Message, PickReport, PickResult, PlatformOdometry, samples};
+use vinebank_msg::{AppleId, ArmId, DetectedApple, Message, PickReport, PickResult, PlatformOdometry, PlatformOrder, samples};
 
 /// One random world.
 #[derive(Debug, Clone)]
@@ -124,6 +124,8 @@ fn play(s: &Scene) -> Result<usize, String> {
     let (mut x, mut t) = (0.0_f64, 0.0_f64);
     let mut stop_until_s = if s.stop_and_go { DWELL_S } else { 0.0 };
     let mut next_stop_x = STOP_SPACING_M;
+    // The coordinator's speed cap and when its lease runs out.
+    let mut speed_cap: Option<(f64, f64)> = None;
     let (mut pick_n, mut step_n) = (0usize, 0usize);
     while x < END_X_M || !running.is_empty() {
         t += DT_S;
@@ -133,7 +135,8 @@ fn play(s: &Scene) -> Result<usize, String> {
         }
         // The platform: stands at a stop until its dwell ends (or it is told to leave), else drives.
         let standing = s.stop_and_go && t < stop_until_s;
-        let speed = if standing || x >= END_X_M { 0.0 } else { s.cruise_mps };
+        let cruise = speed_cap.filter(|(_, until)| t < *until).map_or(s.cruise_mps, |(cap, _)| cap);
+        let speed = if standing || x >= END_X_M { 0.0 } else { cruise };
         x += speed * DT_S;
         if s.stop_and_go && !standing && x >= next_stop_x && x < END_X_M {
             x = next_stop_x;
@@ -147,7 +150,7 @@ fn play(s: &Scene) -> Result<usize, String> {
         } else {
             0.0
         };
-        let speed_now = if (s.stop_and_go && t < stop_until_s) || x >= END_X_M { 0.0 } else { s.cruise_mps };
+        let speed_now = if (s.stop_and_go && t < stop_until_s) || x >= END_X_M { 0.0 } else { cruise };
         c.handle(t, &Message::PlatformOdometry(PlatformOdometry { time_s: t, x_m: x, speed_mps: speed_now, stop_left_s }));
         // The camera: apples come into view a few metres ahead.
         let new: Vec<DetectedApple> = s
@@ -245,12 +248,25 @@ fn play(s: &Scene) -> Result<usize, String> {
                 Message::Cancel(k) if running.get(&k.arm).is_some_and(|r| r.apple == k.apple) => {
                     running.remove(&k.arm);
                 }
-                Message::PlatformCommand(p)
-                    if s.stop_and_go && (p.leave_stop_at_x_m - x).abs() < vinebank_msg::coordinator_to_platform::STOP_MATCH_M =>
-                {
-                    stop_until_s = t;
-                    if let Some(n) = p.stop_next_at_x_m.filter(|n| *n > x && *n < next_stop_x) {
-                        next_stop_x = n;
+                Message::PlatformCommand(p) => {
+                    use vinebank_msg::coordinator_to_platform::{MAX_LEASE_S, STOP_MATCH_M};
+                    let here = |stop_x_m: f64| s.stop_and_go && t < stop_until_s && (stop_x_m - x).abs() < STOP_MATCH_M;
+                    match p.order {
+                        PlatformOrder::Leave { stop_x_m, stop_next_at_x_m } if here(stop_x_m) => {
+                            stop_until_s = t;
+                            if let Some(n) = stop_next_at_x_m.filter(|n| *n > x) {
+                                next_stop_x = n;
+                            }
+                        }
+                        PlatformOrder::Stay { stop_x_m, for_s } if here(stop_x_m) && for_s.is_finite() && for_s > 0.0 => {
+                            stop_until_s = stop_until_s.max(t + for_s.min(MAX_LEASE_S));
+                        }
+                        PlatformOrder::Speed { max_speed_mps, for_s }
+                            if max_speed_mps.is_finite() && max_speed_mps >= 0.0 && for_s > 0.0 =>
+                        {
+                            speed_cap = Some((max_speed_mps.min(s.cruise_mps), t + for_s.min(MAX_LEASE_S)));
+                        }
+                        _ => {}
                     }
                 }
                 _ => {}

@@ -51,7 +51,62 @@ pub const URGENCY_HORIZON_S: f64 = 600.0;
 
 // `coordinator::platform`
 
-/// An added stop lies this far inside the window it is for, m (less when
-/// the window is short): a margin against odometry error at the stop,
-/// without giving up much of the window's time.
+/// A stop placed for an apple lies this much further inside its window
+/// than the margin a pick needs, m: a margin against rounding and odometry
+/// error at the stop, without giving up much of the window's time.
 pub const STOP_INSIDE_WINDOW_M: f64 = 0.02;
+
+/// The least a platform ordered on moves to its next stop, m: an apple
+/// whose last chance lies closer than this is lost to the move anyway
+/// (nothing could start on it here) and does not hold the next stop back.
+pub const MIN_STOP_ADVANCE_M: f64 = 0.05;
+
+/// A stay lease, s: how long one stay order holds the platform past its
+/// dwell. Longer needs fewer orders; shorter lets a coordinator that fell
+/// silent strand the platform for less (at most one lease).
+pub const STAY_LEASE_S: f64 = 5.0;
+
+/// A stay goes out when the stop has less than this left, s: enough for a
+/// few lost or late orders (one every `STAY_RESEND_S`) before the drive
+/// moves on.
+pub const STAY_LEAD_S: f64 = 3.0;
+
+/// The least time between two stay orders, s: the odometry shows the lease
+/// taken within a few of its periods; until then the order is not repeated.
+pub const STAY_RESEND_S: f64 = 1.0;
+
+/// A stop is stayed at only while some pick ended (or the platform
+/// arrived) within this long, s: a bank that makes no progress (every
+/// apple deferred, arms dying mid-pick) lets the platform move on. Longer
+/// than a slow pick with its grasp retries (about 6-15 s).
+pub const STAY_STALL_S: f64 = 20.0;
+
+// `coordinator::speed`
+
+/// How often the continuous platform's speed is planned again, s: often
+/// enough to slow down within a few centimetres at walking pace, rarely
+/// enough that the plan (a pass over the apples ahead) costs little.
+pub const SPEED_PLAN_PERIOD_S: f64 = 0.2;
+
+/// A planned speed is ordered when it differs from the last order by more
+/// than this share (or the last order is `SPEED_RESEND_S` old): fewer
+/// orders against a speed that follows the plan more closely.
+pub const SPEED_STEP_SHARE: f64 = 0.1;
+
+/// The least time between two unchanged speed orders, s (each renews the lease).
+pub const SPEED_RESEND_S: f64 = 1.0;
+
+/// A speed lease, s: after it the drive returns to its configured speed,
+/// so a coordinator that falls silent leaves the platform to its
+/// configured motion within one lease.
+pub const SPEED_LEASE_S: f64 = 5.0;
+
+/// How far ahead of the bank's reach the speed plan looks, m: the apples
+/// about to come into reach count against the speed before they arrive.
+pub const SPEED_LOOKAHEAD_M: f64 = 0.5;
+
+/// The planned speed never goes below this share of the configured speed:
+/// an apple no arm can start (deferred behind a busy neighbour) would
+/// otherwise slow the platform towards a stand for ever. Lower saves more
+/// of such apples at the cost of time.
+pub const SPEED_FLOOR_SHARE: f64 = 0.02;

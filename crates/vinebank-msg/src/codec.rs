@@ -16,7 +16,8 @@ use std::sync::Arc;
 /// Version 3: `PlatformCommand` says where to stop next.
 /// Version 4: heartbeats carry epoch, start count and the stop latch;
 /// assignments the coordinator's epoch; stops the time they were issued.
-pub const WIRE_VERSION: u16 = 4;
+/// Version 5: `PlatformCommand` orders Leave, Stay (a lease) or Speed (a cap).
+pub const WIRE_VERSION: u16 = 5;
 
 /// Why bytes did not decode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

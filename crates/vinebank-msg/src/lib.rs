@@ -3,7 +3,7 @@
 //! One file per direction (as in dora's message crate):
 //! * [`agent_to_coordinator`]: arm state, pick reports, heartbeats;
 //! * [`coordinator_to_agent`]: assignments, cancellations, heartbeats, emergency stop;
-//! * [`coordinator_to_platform`]: when to leave a stop;
+//! * [`coordinator_to_platform`]: when to leave a stop or stay at it, how fast to drive;
 //! * [`scene_to_coordinator`]: apple detections and platform odometry;
 //! * [`scene_to_agent`]: where the apples really are (simulated drivers only);
 //! * [`tracker_to_agent`]: where a real arm's tip is (motion capture);
@@ -37,7 +37,7 @@ pub use codec::{
     DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, decode_json_tip, encode, schema_of, status_from_json, status_to_json,
 };
 pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop, StopLatch};
-pub use coordinator_to_platform::PlatformCommand;
+pub use coordinator_to_platform::{PlatformCommand, PlatformOrder};
 pub use ids::{AppleId, ArmId};
 pub use scene_to_agent::{AppleTruth, TrueApple};
 pub use scene_to_coordinator::{DetectedApple, Detections, PlatformOdometry};

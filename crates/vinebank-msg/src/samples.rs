@@ -4,7 +4,7 @@
 
 use crate::{
     AppleId, AppleTruth, ArmId, ArmPhase, ArmStatus, Assignment, Cancel, DetectedApple, Detections, EmergencyStop, Heartbeat, Message,
-    PickReport, PickResult, PlatformCommand, PlatformOdometry, StopLatch, TipSample, TrueApple,
+    PickReport, PickResult, PlatformCommand, PlatformOdometry, PlatformOrder, StopLatch, TipSample, TrueApple,
 };
 
 /// One message of every type, with every optional part present.
@@ -64,7 +64,10 @@ pub fn one_of_each() -> Vec<Message> {
             time_s: 3.0,
             apples: vec![TrueApple { apple: AppleId(9), world_m: [4.0, 1.3, 2.2], mass_kg: 0.2, graspable: true }],
         }),
-        Message::PlatformCommand(PlatformCommand { time_s: 4.0, leave_stop_at_x_m: 2.25, stop_next_at_x_m: Some(2.5) }),
+        Message::PlatformCommand(PlatformCommand {
+            time_s: 4.0,
+            order: PlatformOrder::Leave { stop_x_m: 2.25, stop_next_at_x_m: Some(2.5) },
+        }),
         Message::TipSample(TipSample { arm: ArmId(1), time_s: 12.5, tip_arm_m: [0.61, 0.02, -0.05] }),
     ]
 }

@@ -37,6 +37,9 @@ pub struct Platform {
     speed_mps: f64,
     next_stop_x_m: f64,
     dwell_left_s: f64,
+    /// The coordinator's speed cap and how long it still holds, s.
+    speed_cap_mps: f64,
+    speed_cap_left_s: f64,
 }
 
 impl Platform {
@@ -49,6 +52,8 @@ impl Platform {
             speed_mps: 0.0,
             next_stop_x_m: params.start_x_m + params.stop_spacing_m,
             dwell_left_s: if params.mode == PlatformMode::StopAndGo { params.dwell_s } else { 0.0 },
+            speed_cap_mps: params.speed_mps,
+            speed_cap_left_s: 0.0,
         }
     }
 
@@ -84,21 +89,59 @@ impl Platform {
 
     /// An order to leave the stop at `stop_x_m` now (the coordinator's
     /// platform command), and to stop next at `stop_next_at_x_m` if that
-    /// lies ahead and short of the configured next stop (the spacing then
-    /// runs from there). Obeyed only while dwelling at that stop (within
+    /// lies ahead, short of the configured next stop or beyond it (the
+    /// spacing then runs from there). Obeyed only while dwelling at that stop (within
     /// `match_m`); anything else (driving, another stop, continuous motion)
     /// ignores it. Returns whether it was obeyed.
     pub fn leave_stop_at(&mut self, stop_x_m: f64, stop_next_at_x_m: Option<f64>, match_m: f64) -> bool {
         let dwelling = self.params.mode == PlatformMode::StopAndGo && self.dwell_left_s > 0.0 && !self.finished();
         if dwelling && stop_x_m.is_finite() && (self.x_m - stop_x_m).abs() <= match_m {
             self.dwell_left_s = 0.0;
-            if let Some(next) = stop_next_at_x_m.filter(|n| *n > self.x_m + match_m && *n < self.next_stop_x_m) {
+            if let Some(next) = stop_next_at_x_m.filter(|n| n.is_finite() && *n > self.x_m + match_m) {
                 self.next_stop_x_m = next;
             }
             true
         } else {
             false
         }
+    }
+
+    /// An order to stand at the stop at `stop_x_m` at least `for_s` more
+    /// seconds from now, past the configured dwell if need be (the
+    /// coordinator's stay lease, cut to `max_s`). Obeyed only while standing
+    /// at that stop (within `match_m`) with its dwell not yet run out: a stay
+    /// never stops a platform that drives, nor starts one. Returns whether
+    /// it was obeyed.
+    pub fn stay_at(&mut self, stop_x_m: f64, for_s: f64, match_m: f64, max_s: f64) -> bool {
+        let dwelling = self.params.mode == PlatformMode::StopAndGo && self.dwell_left_s > 0.0 && !self.finished();
+        if dwelling && stop_x_m.is_finite() && (self.x_m - stop_x_m).abs() <= match_m && for_s.is_finite() && for_s > 0.0 {
+            self.dwell_left_s = self.dwell_left_s.max(for_s.min(max_s));
+            true
+        } else {
+            false
+        }
+    }
+
+    /// An order to drive no faster than `max_speed_mps` for the next
+    /// `for_s` seconds (the coordinator's speed lease, cut to `max_s`), in
+    /// either mode; the configured speed stays the highest. Ignored unless
+    /// the speed is finite and at least 0 and the lease positive. Returns
+    /// whether it was obeyed.
+    pub fn cap_speed(&mut self, max_speed_mps: f64, for_s: f64, max_s: f64) -> bool {
+        if max_speed_mps.is_finite() && max_speed_mps >= 0.0 && for_s.is_finite() && for_s > 0.0 {
+            self.speed_cap_mps = max_speed_mps.min(self.params.speed_mps);
+            self.speed_cap_left_s = for_s.min(max_s);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// The speed the platform drives at now: the configured one, or the
+    /// coordinator's cap while its lease holds, m/s.
+    #[must_use]
+    pub fn driving_speed_mps(&self) -> f64 {
+        if self.speed_cap_left_s > 0.0 { self.speed_cap_mps } else { self.params.speed_mps }
     }
 
     /// Advances by `dt_s`.
@@ -108,18 +151,20 @@ impl Platform {
             return;
         }
         let p = self.params;
+        let v = self.driving_speed_mps();
+        self.speed_cap_left_s = (self.speed_cap_left_s - dt_s).max(0.0);
         match p.mode {
             PlatformMode::Continuous => {
-                self.speed_mps = p.speed_mps;
-                self.x_m += p.speed_mps * dt_s;
+                self.speed_mps = v;
+                self.x_m += v * dt_s;
             }
             PlatformMode::StopAndGo => {
                 if self.dwell_left_s > 0.0 {
                     self.dwell_left_s -= dt_s;
                     self.speed_mps = 0.0;
                 } else {
-                    self.speed_mps = p.speed_mps;
-                    self.x_m += p.speed_mps * dt_s;
+                    self.speed_mps = v;
+                    self.x_m += v * dt_s;
                     if self.x_m >= self.next_stop_x_m {
                         self.x_m = self.next_stop_x_m;
                         self.next_stop_x_m += p.stop_spacing_m;
@@ -182,6 +227,56 @@ mod tests {
         assert!(!c.leave_stop_at(0.0, None, 0.005));
     }
 
+    #[test]
+    fn a_stay_holds_the_platform_past_its_dwell_at_that_stop_only() {
+        let mut p = Platform::new(params(PlatformMode::StopAndGo));
+        assert!(!p.stay_at(1.0, 5.0, 0.005, 30.0), "not at that stop");
+        assert!(!p.stay_at(0.0, f64::NAN, 0.005, 30.0), "no NaN lease");
+        assert!(!p.stay_at(0.0, -1.0, 0.005, 30.0), "no negative lease");
+        assert!(p.stay_at(0.0, 5.0, 0.005, 30.0));
+        for _ in 0..450 {
+            p.step(0.01);
+        }
+        assert_eq!(p.x_m(), 0.0, "still standing after 4.5 s, past the 2 s dwell");
+        for _ in 0..60 {
+            p.step(0.01);
+        }
+        assert!(p.x_m() > 0.0, "drives on when the lease runs out");
+        assert!(!p.stay_at(p.x_m(), 5.0, 0.005, 30.0), "driving: a stay never stops it");
+        let mut q = Platform::new(params(PlatformMode::StopAndGo));
+        assert!(q.stay_at(0.0, 1e9, 0.005, 30.0));
+        assert!((q.stop_left_s() - 30.0).abs() < 1e-9, "a lease is cut to the longest: {}", q.stop_left_s());
+        let mut c = Platform::new(params(PlatformMode::Continuous));
+        assert!(!c.stay_at(0.0, 5.0, 0.005, 30.0), "continuous: nothing to stay at");
+    }
+
+    #[test]
+    fn a_speed_cap_holds_for_its_lease_and_never_raises_the_configured_speed() {
+        let mut p = Platform::new(params(PlatformMode::Continuous));
+        assert!(!p.cap_speed(f64::NAN, 5.0, 30.0));
+        assert!(!p.cap_speed(-0.1, 5.0, 30.0));
+        assert!(!p.cap_speed(0.1, 0.0, 30.0));
+        assert!(p.cap_speed(0.1, 1.0, 30.0));
+        for _ in 0..100 {
+            p.step(0.01);
+        }
+        assert!((p.x_m() - 0.1).abs() < 1e-9, "1 s at the cap: {}", p.x_m());
+        p.step(0.01);
+        assert!((p.speed_mps() - 0.5).abs() < 1e-12, "the lease ran out: the configured speed");
+        assert!(p.cap_speed(9.0, 5.0, 30.0));
+        p.step(0.01);
+        assert!((p.speed_mps() - 0.5).abs() < 1e-12, "a cap above the configured speed does not raise it");
+        assert!(p.cap_speed(0.0, 100.0, 30.0));
+        let x = p.x_m();
+        for _ in 0..2_000 {
+            p.step(0.01);
+        }
+        assert_eq!(p.x_m(), x, "a cap of 0 stands, for the longest lease");
+        p.step(10.0);
+        p.step(0.1);
+        assert!(p.x_m() > x, "then drives on");
+    }
+
     /// Drives until the platform stands still again; its x then.
     fn next_stand(p: &mut Platform) -> f64 {
         p.step(0.01);
@@ -198,10 +293,10 @@ mod tests {
         assert!((next_stand(&mut p) - 0.4).abs() < 1e-9, "stopped where told");
         assert!(p.leave_stop_at(0.4, None, 0.005));
         assert!((next_stand(&mut p) - 1.4).abs() < 1e-9, "then the configured spacing");
-        // Beyond the configured next stop, or behind: ignored.
-        assert!(p.leave_stop_at(1.4, Some(3.0), 0.005));
-        assert!((next_stand(&mut p) - 2.4).abs() < 1e-9);
-        assert!(p.leave_stop_at(2.4, Some(1.0), 0.005));
+        // Beyond the configured next stop: there; behind: ignored.
+        assert!(p.leave_stop_at(1.4, Some(2.7), 0.005));
+        assert!((next_stand(&mut p) - 2.7).abs() < 1e-9, "beyond the configured stop at 2.4");
+        assert!(p.leave_stop_at(2.7, Some(1.0), 0.005));
         assert!((next_stand(&mut p) - 3.0).abs() < 1e-9, "the row's end");
     }
 }

@@ -98,6 +98,14 @@ pub struct Report {
     /// only windows lay between two stops).
     #[serde(default)]
     pub stops_added: u64,
+    /// Stay orders the coordinator sent: each renews a lease that keeps the
+    /// platform at a stop past its dwell while its arms have work there.
+    #[serde(default)]
+    pub stays_ordered: u64,
+    /// Speed orders the coordinator sent to a continuous platform (its
+    /// speed planned with the picks).
+    #[serde(default)]
+    pub speed_orders: u64,
 }
 
 impl Report {

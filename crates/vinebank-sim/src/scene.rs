@@ -17,7 +17,7 @@ use crate::tuning::{EXTERNAL_APPLE_MASS_KG, REANNOUNCE_PERIOD_S};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use vinebank_config::BankConfig;
-use vinebank_msg::{AppleId, AppleTruth, DetectedApple, Detections, Message, PickResult, PlatformOdometry, TrueApple};
+use vinebank_msg::{AppleId, AppleTruth, DetectedApple, Detections, Message, PickResult, PlatformOdometry, PlatformOrder, TrueApple};
 use vinebank_scene::{Orchard, Platform, Vision};
 
 /// What the scene saw, written at the end of a run (`vinebank scene
@@ -42,6 +42,12 @@ pub struct SceneReport {
     pub platform_finished: bool,
     /// Stops left early on the coordinator's order.
     pub stops_left_early: u64,
+    /// Stay orders obeyed (each one a lease renewed at a stop).
+    #[serde(default)]
+    pub stays: u64,
+    /// Speed orders obeyed (each one a capped speed's lease).
+    #[serde(default)]
+    pub speed_orders: u64,
 }
 
 /// The scene's core: row, platform, vision and the record of picks.
@@ -123,14 +129,25 @@ impl Scene {
                     self.truth_changed = true;
                 }
             }
-            Message::PlatformCommand(c)
-                if self.platform.leave_stop_at(
-                    c.leave_stop_at_x_m,
-                    c.stop_next_at_x_m,
-                    vinebank_msg::coordinator_to_platform::STOP_MATCH_M,
-                ) =>
-            {
-                self.report.stops_left_early += 1;
+            Message::PlatformCommand(c) => {
+                use vinebank_msg::coordinator_to_platform::{MAX_LEASE_S, STOP_MATCH_M};
+                match c.order {
+                    PlatformOrder::Leave { stop_x_m, stop_next_at_x_m } => {
+                        if self.platform.leave_stop_at(stop_x_m, stop_next_at_x_m, STOP_MATCH_M) {
+                            self.report.stops_left_early += 1;
+                        }
+                    }
+                    PlatformOrder::Stay { stop_x_m, for_s } => {
+                        if self.platform.stay_at(stop_x_m, for_s, STOP_MATCH_M, MAX_LEASE_S) {
+                            self.report.stays += 1;
+                        }
+                    }
+                    PlatformOrder::Speed { max_speed_mps, for_s } => {
+                        if self.platform.cap_speed(max_speed_mps, for_s, MAX_LEASE_S) {
+                            self.report.speed_orders += 1;
+                        }
+                    }
+                }
             }
             Message::Detections(d) => self.add_external(&d.apples, d.platform_x_m),
             _ => {}
@@ -299,6 +316,8 @@ mod tests {
             platform_x_m: 3.25,
             platform_finished: true,
             stops_left_early: 2,
+            stays: 3,
+            speed_orders: 4,
         };
         let back: SceneReport = serde_json::from_slice(&serde_json::to_vec_pretty(&r).unwrap()).expect("reads back");
         assert_eq!(back, r);

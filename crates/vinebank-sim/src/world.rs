@@ -441,6 +441,8 @@ impl World {
             closest_bodies_m: if self.closest_bodies_m.is_finite() { self.closest_bodies_m } else { 0.0 },
             stops_left_early: self.coordinator.stats().stops_left_early,
             stops_added: self.coordinator.stats().stops_added,
+            stays_ordered: self.coordinator.stats().stays_ordered,
+            speed_orders: self.coordinator.stats().speed_orders,
         }
     }
 }

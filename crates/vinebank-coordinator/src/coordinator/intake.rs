@@ -31,6 +31,7 @@ impl Coordinator {
             }
             let p = a.position_platform_m;
             let world_m = Vector3::new(p[0] + d.platform_x_m, p[1], p[2]);
+            self.seen_to_x_m = self.seen_to_x_m.max(world_m.x);
             self.pending.push_back(PendingApple { id: a.apple, world_m, diameter_m: a.diameter_m, detected_s: now_s });
         }
     }

@@ -7,7 +7,8 @@
 //! * `intake`: detections queued, then entered with their windows;
 //! * `outcomes`: pick reports, the tally they feed and the cycle estimate;
 //! * `planning`: the re-plan of each tick and the rules a plan must keep;
-//! * `platform`: odometry in, orders to leave a stop out;
+//! * `platform`: odometry in, orders to leave a stop or stay at it out;
+//! * `speed`: the continuous platform's speed, planned with the picks;
 //! * `stop`: the emergency-stop latch as the coordinator knows it;
 //! * `status`: the status report, its means and whether the harvest is over;
 //! * `params`: its tuning and counters.
@@ -34,6 +35,7 @@ mod outcomes;
 mod params;
 mod planning;
 mod platform;
+mod speed;
 mod status;
 mod stop;
 #[cfg(test)]
@@ -90,6 +92,19 @@ pub struct Coordinator {
     stop_known: bool,
     /// The first tick, s.
     started_s: Option<f64>,
+    /// When the bank last made progress, s: a pick report came in, or the
+    /// platform came to a stand. A stay lease is renewed only while this is recent.
+    last_progress_s: f64,
+    /// When the last stay order went out, s.
+    last_stay_ordered_s: f64,
+    /// The continuous platform's planned speed, m/s (the configured speed
+    /// until the first plan), when it was last planned and last ordered, s.
+    planned_speed_mps: f64,
+    /// The furthest row x of any apple detected, m: fruit beyond it is not
+    /// known yet, which bounds how far the platform may be sent on.
+    seen_to_x_m: f64,
+    speed_planned_s: f64,
+    last_speed_ordered_s: f64,
 }
 
 impl Coordinator {
@@ -98,6 +113,7 @@ impl Coordinator {
     #[must_use]
     pub fn new(params: CoordinatorParams, policy: Box<dyn AssignmentPolicy>) -> Self {
         let arms = params.arms.iter().map(|r| (r.arm, ArmSlot::new(*r, params.cycle_estimate_s))).collect();
+        let cruise_speed_mps = params.cruise_speed_mps;
         Self {
             params,
             policy,
@@ -125,6 +141,12 @@ impl Coordinator {
             stop_heard: None,
             stop_known: false,
             started_s: None,
+            last_progress_s: f64::NEG_INFINITY,
+            last_stay_ordered_s: f64::NEG_INFINITY,
+            planned_speed_mps: cruise_speed_mps,
+            seen_to_x_m: f64::NEG_INFINITY,
+            speed_planned_s: f64::NEG_INFINITY,
+            last_speed_ordered_s: f64::NEG_INFINITY,
         }
     }
 
@@ -178,7 +200,7 @@ impl Coordinator {
             Message::Detections(d) => self.detections(now_s, d),
             Message::PickReport(r) => self.report(now_s, r),
             Message::ArmStatus(s) => self.arm_state(now_s, s),
-            Message::PlatformOdometry(o) => self.odometry(o),
+            Message::PlatformOdometry(o) => self.odometry(now_s, o),
             Message::Heartbeat(h) => {
                 if let Some(arm) = h.arm {
                     self.heard(now_s, arm);

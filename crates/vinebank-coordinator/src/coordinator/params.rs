@@ -102,6 +102,14 @@ pub struct CoordinatorStats {
     /// Stops the coordinator added short of the configured next stop (an
     /// apple's only windows lay between two stops).
     pub stops_added: u64,
+    /// Stops placed beyond the configured next one (nothing there to wait
+    /// for: every column of the bank meets fresh fruit at the new stop).
+    pub stops_further: u64,
+    /// Stay orders sent: leases that keep the platform at a stop past its
+    /// dwell while apples there would be lost by moving on.
+    pub stays_ordered: u64,
+    /// Speed orders sent to a continuous platform (each a capped speed's lease).
+    pub speed_orders: u64,
     /// Apples taken back from gone or silent arms (after their watchdog time).
     pub reclaimed: u64,
     /// Assignments an arm never got (its state said idle without them).

@@ -7,9 +7,9 @@ use super::{AppleState, Coordinator};
 use crate::interference;
 use crate::policy::{Candidate, PlanInput};
 use nalgebra::Vector3;
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
-use vinebank_msg::{AppleId, ArmId, Assignment, Heartbeat, Message, PlatformCommand, StopLatch};
+use vinebank_msg::{AppleId, ArmId, Assignment, Heartbeat, Message, PlatformCommand, PlatformOrder, StopLatch};
 
 impl Coordinator {
     /// Re-plans if anything changed, expires apples whose windows passed,
@@ -37,10 +37,14 @@ impl Coordinator {
                 && self.platform_speed_mps.abs() < 1e-9
                 && (self.platform_x_m - stop_x).abs() < STOP_MATCH_M
             {
-                let stop_next_at_x_m = self.stop_next_ordered_x_m;
-                self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, leave_stop_at_x_m: stop_x, stop_next_at_x_m }));
+                let order = PlatformOrder::Leave { stop_x_m: stop_x, stop_next_at_x_m: self.stop_next_ordered_x_m };
+                self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, order }));
             }
         }
+        // Checked every tick: a stop's lease can run out while nothing else
+        // changes (every arm busy, no outcome yet); and so is the speed.
+        self.stay_decision(now_s);
+        self.speed_decision(now_s);
         let x = self.platform_x_m(now_s);
         if self.stop_holds() || (!self.dirty && (x - self.planned_at_x_m).abs() < self.params.replan_distance_m) {
             // (Under a stop, or before its latch is known, no work is given out.)
@@ -56,10 +60,21 @@ impl Coordinator {
             self.not_holdable.clear();
         }
         let speed = self.platform_speed_mps;
+        // The speed a pick started now is carried at: the planned one where
+        // the coordinator plans the continuous platform's speed.
+        let cruise_mps = self.planning_speed_mps();
         // (None left once this stop has been ordered left: the odometry may
         // not say so yet.)
         let leaving = self.leave_ordered_at_x_m.is_some_and(|stop| (stop - x).abs() < STOP_MATCH_M);
-        let stop_left = if leaving { 0.0 } else { (self.stop_left_s - (now_s - self.odometry_time_s).max(0.0)).max(0.0) };
+        let stop_left = if leaving {
+            0.0
+        } else if self.policy.drives_platform() && self.params.stop_spacing_m.is_some() && speed.abs() < 1e-9 {
+            // It stays as long as moving on would lose an apple (a stay
+            // lease), so a pick started here keeps its stop.
+            f64::INFINITY
+        } else {
+            (self.stop_left_s - (now_s - self.odometry_time_s).max(0.0)).max(0.0)
+        };
         let free: Vec<ArmId> = self
             .arms
             .values()
@@ -67,6 +82,11 @@ impl Coordinator {
             .map(|s| s.reach.arm)
             .collect();
         let workable: BTreeSet<ArmId> = self.arms.values().filter(|s| s.workable()).map(|s| s.reach.arm).collect();
+        let (sharers, own_work_s) = if self.policy.drives_platform() && !free.is_empty() {
+            self.shared_and_own_work(x, &workable)
+        } else {
+            (BTreeMap::new(), BTreeMap::new())
+        };
         let mut candidates = Vec::new();
         for &arm in &free {
             let Some(slot) = self.arms.get(&arm) else { continue };
@@ -74,7 +94,7 @@ impl Coordinator {
             let estimate_s = slot.tally.cycle_estimate_s;
             // Travel during one pick: none while the stop lasts, cruise speed after.
             let moving_s = if speed > 1e-9 { estimate_s } else { (estimate_s - stop_left).max(0.0) };
-            let margin = self.params.min_window_left_m.max(moving_s * self.params.cruise_speed_mps);
+            let margin = self.params.min_window_left_m.max(moving_s * cruise_mps);
             let (lo, hi) = reach.apple_x_range_m(x);
             for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
                 if self.not_holdable.contains(&(arm, a.id)) {
@@ -93,17 +113,21 @@ impl Coordinator {
                     last_window_closes_x_m: last,
                     distance_m: reach.to_arm(&a.world_m, x).norm(),
                     pick_estimate_s: estimate_s,
+                    share_penalty_s: if sharers.get(&a.id).is_some_and(|n| *n > 1) {
+                        own_work_s.get(&arm).copied().unwrap_or(0.0)
+                    } else {
+                        0.0
+                    },
                 });
             }
         }
-        let input =
-            PlanInput { now_s, platform_x_m: x, cruise_speed_mps: self.params.cruise_speed_mps, free_arms: &free, candidates: &candidates };
+        let input = PlanInput { now_s, platform_x_m: x, cruise_speed_mps: cruise_mps, free_arms: &free, candidates: &candidates };
         let plan = self.policy.plan(&input);
         // How far the platform may carry running picks before the next
         // decision: to the next stop while standing, a pick's travel while
         // driving or when the policy may order it on at any moment.
         let sweep_m = if speed > 1e-9 || self.policy.drives_platform() {
-            self.params.cruise_speed_mps * self.params.cycle_estimate_s
+            cruise_mps * self.params.cycle_estimate_s
         } else {
             self.params.stop_spacing_m.unwrap_or(0.0)
         };
@@ -111,6 +135,32 @@ impl Coordinator {
             self.start_pick(now_s, x, sweep_m, arm, apple, &candidates);
         }
         self.platform_decision(now_s, x, &workable);
+    }
+
+    /// For the waiting apples near the bank at `x`: how many working arms
+    /// could start on each here, and for each arm the work (s, at its cycle
+    /// estimate) of the apples only it could start here.
+    fn shared_and_own_work(&self, x: f64, workable: &BTreeSet<ArmId>) -> (BTreeMap<AppleId, usize>, BTreeMap<ArmId, f64>) {
+        let margin = self.params.min_window_left_m;
+        let mut sharers = BTreeMap::new();
+        let mut own_work_s: BTreeMap<ArmId, f64> = BTreeMap::new();
+        let (lo, hi) = self.bank_apple_x_range_m(x);
+        for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
+            let mut arms = a
+                .windows
+                .iter()
+                .filter(|w| {
+                    workable.contains(&w.arm) && w.contains(x) && w.to_x_m - x >= margin && !self.not_holdable.contains(&(w.arm, a.id))
+                })
+                .map(|w| w.arm);
+            let Some(first) = arms.next() else { continue };
+            let n = 1 + arms.filter(|arm| *arm != first).count();
+            if n == 1 {
+                *own_work_s.entry(first).or_default() += self.arms.get(&first).map_or(0.0, |s| s.tally.cycle_estimate_s);
+            }
+            sharers.insert(a.id, n);
+        }
+        (sharers, own_work_s)
     }
 
     /// Starts one planned pick, unless it breaks a rule: not a candidate, the

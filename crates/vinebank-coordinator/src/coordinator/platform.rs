@@ -1,12 +1,13 @@
-//! The platform: its odometry in, and at a stop the decision to leave it
-//! early or to stop short of the configured next stop.
+//! The platform: its odometry in, and at a stop the decisions to leave it
+//! early (and to stop short of the configured next stop) or to stay past
+//! its dwell while moving on would lose apples.
 
 use super::{AppleState, Coordinator};
 use crate::policy::StopInput;
-use crate::tuning::STOP_INSIDE_WINDOW_M;
+use crate::tuning::{MIN_STOP_ADVANCE_M, STAY_LEAD_S, STAY_LEASE_S, STAY_RESEND_S, STAY_STALL_S, STOP_INSIDE_WINDOW_M};
 use std::collections::BTreeSet;
 use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
-use vinebank_msg::{ArmId, Message, PlatformCommand, PlatformOdometry};
+use vinebank_msg::{ArmId, Message, PlatformCommand, PlatformOdometry, PlatformOrder};
 
 impl Coordinator {
     /// The platform x believed at `now_s`.
@@ -16,11 +17,15 @@ impl Coordinator {
     }
 
     /// The platform's odometry: where it is, how fast it goes, how long its stop lasts.
-    pub(super) fn odometry(&mut self, o: &PlatformOdometry) {
+    pub(super) fn odometry(&mut self, now_s: f64, o: &PlatformOdometry) {
         if o.x_m.is_finite() && o.speed_mps.is_finite() && o.time_s.is_finite() && !o.stop_left_s.is_nan() {
             // Starting or stopping changes which apples are feasible.
             if (o.speed_mps > 1e-9) != (self.platform_speed_mps > 1e-9) {
                 self.dirty = true;
+                if o.speed_mps <= 1e-9 {
+                    // A new stop: its arms have not had their chance yet.
+                    self.last_progress_s = now_s;
+                }
             }
             self.platform_x_m = o.x_m;
             self.stop_left_s = o.stop_left_s.max(0.0);
@@ -38,6 +43,76 @@ impl Coordinator {
         if self.leave_ordered_at_x_m.is_some_and(|s| (s - x).abs() < STOP_MATCH_M) {
             return;
         }
+        let at_risk = self.apples_at_risk(x, spacing, workable);
+        let stop = StopInput { stop_x_m: x, next_stop_x_m: x + spacing, at_risk };
+        if self.policy.leave_stop(&stop) == Some(true) {
+            // Where to stop next, for a policy that drives the platform.
+            let stop_next_at_x_m = if self.policy.drives_platform() { self.next_stop_x_m(x, spacing, workable) } else { None };
+            self.leave_ordered_at_x_m = Some(x);
+            self.stop_next_ordered_x_m = stop_next_at_x_m;
+            self.stats.stops_left_early += 1;
+            match stop_next_at_x_m {
+                Some(n) if n < x + spacing => self.stats.stops_added += 1,
+                Some(_) => self.stats.stops_further += 1,
+                None => {}
+            }
+            let order = PlatformOrder::Leave { stop_x_m: x, stop_next_at_x_m };
+            self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, order }));
+        }
+    }
+
+    /// Where a platform leaving the stop at `x` should stop next: as far on
+    /// as it can without passing an apple by. Every apple still on the tree
+    /// (waiting, or in a running pick) must be inside a working arm's
+    /// window at that stop or at a later one, so the stop lies short of the
+    /// x where its last window closes; and an apple not yet detected (past
+    /// the furthest one seen) must be too: it stays in reach at least until
+    /// it is straight ahead of the rearmost collar, which bounds how far a
+    /// stop may go beyond the configured next one. Far from where the bank last
+    /// picked, every column of the bank meets fresh fruit; where an apple's
+    /// only chances lie short of the configured next stop, the stop is
+    /// added there. `None`: the configured next stop.
+    fn next_stop_x_m(&self, x: f64, spacing: f64, workable: &BTreeSet<ArmId>) -> Option<f64> {
+        // A stop inside a window by the margin a pick needs there, and a
+        // little more (at exactly the margin, rounding may leave the apple
+        // just short of it, and the stop after would pass it by).
+        let margin = self.params.min_window_left_m + STOP_INSIDE_WINDOW_M;
+        let configured = x + spacing;
+        let least = x + MIN_STOP_ADVANCE_M;
+        // An apple at row x `a` is in reach no later than platform x `a - lo_offset` (a bound
+        // wider than any window), and until at least `a - rear_m`: straight ahead of the
+        // rearmost collar, where every arm reaches.
+        let lo_offset_m = self.bank_apple_x_range_m(0.0).0;
+        let rear_m = self.params.arms.iter().map(|r| r.mount.arm_to_platform.translation.vector.x).fold(f64::INFINITY, f64::min);
+        let mut next = (self.seen_to_x_m - rear_m - margin).max(configured);
+        let closes_for = |a: &super::AppleRecord, arm: Option<ArmId>| {
+            a.windows
+                .iter()
+                .filter(|w| workable.contains(&w.arm) && arm.is_none_or(|m| m == w.arm))
+                .map(|w| w.to_x_m)
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        // (Only apples whose last chance can lie short of `next` matter.)
+        for a in self.waiting.between(x + lo_offset_m, next + rear_m + STOP_MATCH_M).filter_map(|id| self.apples.get(&id)) {
+            let last = closes_for(a, None) - margin;
+            if last >= least {
+                next = next.min(last);
+            }
+        }
+        for s in self.arms.values() {
+            let Some(a) = s.work.apple.filter(|a| s.work.holding != Some(*a)).and_then(|a| self.apples.get(&a)) else { continue };
+            let last = closes_for(a, Some(s.reach.arm)) - margin;
+            if last >= least {
+                next = next.min(last);
+            }
+        }
+        ((next - configured).abs() >= STOP_MATCH_M).then_some(next)
+    }
+
+    /// Apples, waiting or being picked, that moving on from the stop at `x`
+    /// to the next one `spacing` ahead would lose: no working arm could
+    /// start on them (or go on holding them) from a later stop.
+    fn apples_at_risk(&self, x: f64, spacing: f64, workable: &BTreeSet<ArmId>) -> usize {
         let next = x + spacing;
         let margin = self.params.min_window_left_m;
         let lost_after_move = |last_close: f64| last_close < next + margin;
@@ -68,36 +143,37 @@ impl Coordinator {
                 at_risk += 1;
             }
         }
-        // Where to stop next: short of the configured next stop if some
-        // apple's only chances lie between the two (inside a window ahead
-        // that holds no later stop), at the first such chance.
-        let stop_next_at_x_m = if self.policy.drives_platform() {
-            let mut first: Option<f64> = None;
-            for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
-                let windows = || a.windows.iter().filter(|w| workable.contains(&w.arm));
-                if windows().any(|w| w.holds_a_later_stop(x, spacing, margin)) {
-                    continue;
-                }
-                for w in windows().filter(|w| w.from_x_m > x + STOP_MATCH_M && w.from_x_m < next) {
-                    let at = (w.from_x_m + STOP_INSIDE_WINDOW_M).min(w.to_x_m - margin);
-                    if at >= w.from_x_m && first.is_none_or(|f| at < f) {
-                        first = Some(at);
-                    }
-                }
-            }
-            first
-        } else {
-            None
-        };
-        let stop = StopInput { stop_x_m: x, next_stop_x_m: stop_next_at_x_m.unwrap_or(next), at_risk };
-        if self.policy.leave_stop(&stop) == Some(true) {
-            self.leave_ordered_at_x_m = Some(x);
-            self.stop_next_ordered_x_m = stop_next_at_x_m;
-            self.stats.stops_left_early += 1;
-            if stop_next_at_x_m.is_some() {
-                self.stats.stops_added += 1;
-            }
-            self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, leave_stop_at_x_m: x, stop_next_at_x_m }));
+        at_risk
+    }
+
+    /// Near the end of a stop's time, asks the policy whether to stay for
+    /// the apples moving on would lose, and renews the stay lease if so:
+    /// only while the bank makes progress here (a pick report, or the
+    /// platform's arrival, within [`STAY_STALL_S`]: arms that die mid-pick
+    /// again and again do not hold it), never under the emergency stop, never
+    /// after the stop was ordered left. Each lease is [`STAY_LEASE_S`] on the
+    /// drive's clock; one goes out when the stop has less than
+    /// [`STAY_LEAD_S`] left, at most every [`STAY_RESEND_S`].
+    pub(super) fn stay_decision(&mut self, now_s: f64) {
+        let x = self.platform_x_m;
+        let left_s = self.stop_left_s - (now_s - self.odometry_time_s).max(0.0);
+        let standing = self.platform_speed_mps.abs() < 1e-9 && self.stop_left_s.is_finite() && self.stop_left_s > 0.0;
+        let Some(spacing) = self.params.stop_spacing_m.filter(|_| standing && left_s < STAY_LEAD_S) else { return };
+        if self.leave_ordered_at_x_m.is_some_and(|s| (s - x).abs() < STOP_MATCH_M)
+            || now_s - self.last_stay_ordered_s < STAY_RESEND_S
+            || now_s - self.last_progress_s.max(self.started_s.unwrap_or(now_s)) > STAY_STALL_S
+            || self.stop_holds()
+        {
+            return;
+        }
+        let workable: BTreeSet<ArmId> = self.arms.values().filter(|s| s.workable()).map(|s| s.reach.arm).collect();
+        let at_risk = self.apples_at_risk(x, spacing, &workable);
+        let stop = StopInput { stop_x_m: x, next_stop_x_m: x + spacing, at_risk };
+        if self.policy.stay_at_stop(&stop) {
+            self.last_stay_ordered_s = now_s;
+            self.stats.stays_ordered += 1;
+            let order = PlatformOrder::Stay { stop_x_m: x, for_s: STAY_LEASE_S };
+            self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, order }));
         }
     }
 

@@ -3,7 +3,7 @@
 use crate::shared::Context;
 use crate::shared::harvest_log;
 use crate::shared::view::{ViewArgs, open_view_for, print_view_summary};
-use anyhow::{Context as _, Result, bail, ensure};
+use anyhow::{Context as _, Result, ensure};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -18,7 +18,7 @@ pub struct SimArgs {
     /// Bank configuration (TOML). Default: the compiled-in config/bank-4.toml.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Without --config: lay N arms out on the default frame.
+    /// Lay N arms out on the bank's orchard and platform (the default bank's, or `--config`'s): columns 1.1 m apart, two rows, the bank's arm parameters, stops spaced with the bank's new width.
     #[arg(long, value_name = "N")]
     pub arms: Option<usize>,
     /// Scene and noise seed.
@@ -50,15 +50,17 @@ pub struct SimArgs {
     pub view: ViewArgs,
 }
 
+/// The bank with `arms` arms laid out on its orchard and platform (columns
+/// 1.1 m apart, two rows; its arm parameters, stops spaced with the new
+/// width), or as it is. Shared by `sim` and `bench plan`.
+pub fn with_arms(bank: BankConfig, arms: Option<usize>) -> Result<BankConfig> {
+    let Some(n) = arms else { return Ok(bank) };
+    ensure!((1..=64).contains(&n), "--arms {n} must be between 1 and 64");
+    Ok(bank.with_generated_arms(n))
+}
+
 fn bank_for(ctx: &Context, args: &SimArgs) -> Result<BankConfig> {
-    if args.config.is_some() && args.arms.is_some() {
-        bail!("--arms lays arms out on the default frame; it cannot be combined with --config");
-    }
-    let mut bank = ctx.bank(args.config.as_deref())?;
-    if let Some(n) = args.arms {
-        ensure!((1..=64).contains(&n), "--arms {n} must be between 1 and 64");
-        bank = bank.with_generated_arms(n);
-    }
+    let mut bank = with_arms(ctx.bank(args.config.as_deref())?, args.arms)?;
     if let Some(v) = args.platform_speed_mps {
         ensure!(v.is_finite() && v > 0.0 && v <= 5.0, "--platform-speed-mps {v} must be in (0, 5]");
         bank.platform.speed_mps = v;
@@ -175,6 +177,8 @@ fn print_summary(r: &Report) {
     println!("  grasp attempts        {:>6}", r.grasp_attempts);
     println!("  interference          {:>6}   violations (closest bodies {:.2} m apart)", r.interference_violations, r.closest_bodies_m);
     println!("  stops left early      {:>6}", r.stops_left_early);
+    println!("  stay orders           {:>6}   (a stop held past its dwell while apples there would be lost)", r.stays_ordered);
+    println!("  speed orders          {:>6}   (continuous: the speed planned with the picks)", r.speed_orders);
     println!("  stops added           {:>6}   (an apple's only windows lay between two stops)", r.stops_added);
     println!("  arm   picks   utilisation   mean cycle");
     for a in &r.per_arm {

@@ -5,13 +5,17 @@ use super::*;
 use crate::policy::GreedySoonest;
 use crate::reach::{ArmReach, windows_for_all};
 use crate::tuning::OFFSET_SAMPLES;
-use crate::tuning::STOP_INSIDE_WINDOW_M;
+use crate::tuning::{STAY_LEASE_S, STAY_RESEND_S, STAY_STALL_S, STOP_INSIDE_WINDOW_M};
 use nalgebra::Vector3;
-use vinebank_msg::{AppleStateKind, ArmPhase, ArmStatus, Assignment, Cancel, Heartbeat, PickResult, PlatformCommand, samples};
+use vinebank_msg::{
+    AppleStateKind, ArmPhase, ArmStatus, Assignment, Cancel, Heartbeat, PickResult, PlatformCommand, PlatformOdometry, PlatformOrder,
+    samples,
+};
 
 mod book;
 mod links;
 mod platform;
+mod speed;
 mod stop;
 
 pub(super) fn reach(id: u16, x: f64) -> ArmReach {

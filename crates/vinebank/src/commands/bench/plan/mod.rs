@@ -29,6 +29,9 @@ pub struct PlanBenchArgs {
     /// Bank configuration (TOML). Default: the compiled-in config/bank-4.toml.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+    /// Lay N arms out on the bank's orchard and platform, as `sim --arms` does.
+    #[arg(long, value_name = "N")]
+    pub arms: Option<usize>,
     /// How many scenes (seeds) to run.
     #[arg(long, default_value_t = 5)]
     pub scenes: usize,
@@ -69,7 +72,7 @@ pub fn run(ctx: &Context, args: &PlanBenchArgs) -> Result<()> {
     ensure!((1..=1000).contains(&args.scenes), "--scenes {} must be between 1 and 1000", args.scenes);
     let jobs = args.jobs.unwrap_or_else(sweep::default_jobs);
     ensure!(jobs >= 1, "--jobs {jobs} must be at least 1");
-    let bank = ctx.bank(args.config.as_deref())?;
+    let bank = crate::commands::sim::with_arms(ctx.bank(args.config.as_deref())?, args.arms)?;
     let policies: Vec<String> = if args.policy == "all" {
         ["greedy", "hungarian", "lookahead"].iter().map(|s| (*s).to_owned()).collect()
     } else {
