@@ -305,6 +305,30 @@ mod tests {
     }
 
     #[test]
+    fn platform_orders_are_leases_about_one_place_whatever_their_time_says() {
+        use vinebank_msg::{PlatformCommand, PlatformOrder};
+        let mut s = scene();
+        let start = s.platform().x_m();
+        let dwell = s.platform().stop_left_s();
+        let order = |time_s: f64, order: PlatformOrder| Message::PlatformCommand(PlatformCommand { time_s, order });
+        // Future dated, with a lease far past the longest: held one lease at most.
+        s.handle(&order(1e12, PlatformOrder::Stay { stop_x_m: start, for_s: 1e9 }));
+        let held = s.platform().stop_left_s();
+        assert!(held >= dwell && held <= dwell.max(vinebank_msg::coordinator_to_platform::MAX_LEASE_S), "{held}");
+        // For another stop (relayed from elsewhere, or replayed from one passed): nothing.
+        s.handle(&order(0.0, PlatformOrder::Leave { stop_x_m: start + 3.0, stop_next_at_x_m: None }));
+        assert_eq!(s.platform().stop_left_s(), held, "an order for another stop is ignored");
+        // Left, then the same stay replayed while driving: it does not stop the platform.
+        s.handle(&order(0.0, PlatformOrder::Leave { stop_x_m: start, stop_next_at_x_m: None }));
+        s.drive(0.01);
+        assert!(s.platform().speed_mps() > 0.0);
+        s.handle(&order(1e12, PlatformOrder::Stay { stop_x_m: start, for_s: 5.0 }));
+        s.drive(0.01);
+        assert!(s.platform().speed_mps() > 0.0, "a replayed stay never stops a driving platform");
+        assert_eq!(s.report().stays, 1);
+    }
+
+    #[test]
     fn the_report_reads_back_from_its_json() {
         let r = SceneReport {
             apples_total: 40,
