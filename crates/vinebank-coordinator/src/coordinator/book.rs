@@ -107,6 +107,16 @@ pub struct AppleRecord {
     pub history: AppleHistory,
 }
 
+impl AppleRecord {
+    /// The platform x at which the last of its windows that `keep` keeps
+    /// closes, m (negative infinity when none is kept): the apple's last
+    /// chance on those arms.
+    #[must_use]
+    pub fn last_close_x_m(&self, keep: impl Fn(&Window) -> bool) -> f64 {
+        self.windows.iter().filter(|w| keep(w)).map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
 /// When things happened to an apple: what a grower's harvest log keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AppleHistory {

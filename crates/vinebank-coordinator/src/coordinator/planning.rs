@@ -105,7 +105,7 @@ impl Coordinator {
                 if left_m < margin {
                     continue;
                 }
-                let last = a.windows.iter().filter(|w| workable.contains(&w.arm)).map(|w| w.to_x_m).fold(w.to_x_m, f64::max);
+                let last = a.last_close_x_m(|v| workable.contains(&v.arm)).max(w.to_x_m);
                 candidates.push(Candidate {
                     arm,
                     apple: a.id,

@@ -85,13 +85,8 @@ impl Coordinator {
         let lo_offset_m = self.bank_apple_x_range_m(0.0).0;
         let rear_m = self.params.arms.iter().map(|r| r.mount.arm_to_platform.translation.vector.x).fold(f64::INFINITY, f64::min);
         let mut next = (self.seen_to_x_m - rear_m - margin).max(configured);
-        let closes_for = |a: &super::AppleRecord, arm: Option<ArmId>| {
-            a.windows
-                .iter()
-                .filter(|w| workable.contains(&w.arm) && arm.is_none_or(|m| m == w.arm))
-                .map(|w| w.to_x_m)
-                .fold(f64::NEG_INFINITY, f64::max)
-        };
+        let closes_for =
+            |a: &super::AppleRecord, arm: Option<ArmId>| a.last_close_x_m(|w| workable.contains(&w.arm) && arm.is_none_or(|m| m == w.arm));
         // (Only apples whose last chance can lie short of `next` matter.)
         for a in self.waiting.between(x + lo_offset_m, next + rear_m + STOP_MATCH_M).filter_map(|id| self.apples.get(&id)) {
             let last = closes_for(a, None) - margin;
@@ -138,7 +133,7 @@ impl Coordinator {
             if holding == Some(a.id) || a.state != (AppleState::Assigned { arm }) {
                 continue;
             }
-            let closes = a.windows.iter().filter(|w| w.arm == arm && w.contains(x)).map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
+            let closes = a.last_close_x_m(|w| w.arm == arm && w.contains(x));
             if lost_after_move(closes) {
                 at_risk += 1;
             }

@@ -75,8 +75,7 @@ impl Coordinator {
                 continue; // off the tree: it goes with the arm
             }
             let Some(rec) = self.apples.get(&apple) else { continue };
-            let closes =
-                rec.windows.iter().filter(|w| w.arm == s.reach.arm && w.contains(x)).map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
+            let closes = rec.last_close_x_m(|w| w.arm == s.reach.arm && w.contains(x));
             if closes.is_finite() && left_s > 0.0 {
                 v = v.min(((closes - x).max(0.0)) / left_s);
             }
