@@ -50,7 +50,7 @@ fn a_killed_agent_is_seen_gone_and_its_apple_goes_to_another_arm() {
     // The arms' reach, to pick a victim whose apple another arm can take
     // over (the top arm alone reaches the top of the canopy).
     let bank = vinebank_config::BankConfig::load(d.config()).expect("the test's bank");
-    let reaches: Vec<vinebank_coordinator::ArmReach> = bank.arms.iter().map(vinebank_coordinator::ArmReach::for_bank_arm).collect();
+    let reaches: Vec<vinebank_coordinator::ArmReach> = vinebank_coordinator::ArmReach::all_for_bank(&bank);
     let another_arm_holds = |victim: vinebank_msg::ArmId, apple: &vinebank_msg::AppleEntry, x: f64| {
         let world = nalgebra::Vector3::from(apple.world_m);
         vinebank_coordinator::windows_for_all(&reaches, &world).iter().any(|w| w.arm != victim && w.from_x_m <= x && w.to_x_m > x + 0.05)

@@ -15,15 +15,27 @@ fn the_same_seed_gives_an_identical_report_and_other_seeds_other_scenes() {
     assert_ne!(a.orchard().apples, c.orchard().apples, "a different seed must grow a different row");
 }
 
+/// The small bank over catching belts.
+fn small_bank_over_belts() -> vinebank_config::BankConfig {
+    let mut b = small_bank();
+    b.catcher = Some(vinebank_config::BELTS_UNDER_THE_ROWS);
+    b
+}
+
 #[test]
 fn every_apple_ends_once_none_twice_and_every_pick_inside_the_cone() {
-    for seed in [1, 2, 3] {
-        let w = run(small_bank(), seed);
+    for (seed, belts) in [(1, false), (2, true), (3, true)] {
+        let w = run(if belts { small_bank_over_belts() } else { small_bank() }, seed);
         let r = w.report(0.0);
         assert!(r.apples_picked > 0, "seed {seed}: nothing picked: {r:?}");
         assert!(w.coordinator.apples().all(|a| a.state.is_final()), "seed {seed}: an apple is not final");
         assert_eq!(r.double_picks, 0);
         assert_eq!(r.picks_outside_workspace, 0);
+        // Let go over the belts, never from higher than the largest drop.
+        assert_eq!(r.drops_over_limit, 0, "seed {seed}: {r:?}");
+        if belts {
+            assert!(r.worst_drop_m > 0.0 && r.worst_drop_m <= 0.3, "seed {seed}: longest fall {} m", r.worst_drop_m);
+        }
         let finals = r.apples_picked + r.apples_missed + r.apples_failed + r.apples_unreachable + r.apples_never_reached;
         assert_eq!(finals, r.apples_detected, "seed {seed}: the states do not add up: {r:?}");
         // Every picked apple is in a catcher exactly once, and was grasped inside the picking arm's cone.
@@ -36,6 +48,23 @@ fn every_apple_ends_once_none_twice_and_every_pick_inside_the_cone() {
         }
         assert_eq!(w.catcher.len(), r.apples_picked);
     }
+}
+
+#[test]
+fn letting_go_over_the_belts_shortens_the_pick_cycle_against_reeling_to_the_collar() {
+    let belts = run(small_bank_over_belts(), 2).report(0.0);
+    let collar = run(small_bank(), 2).report(0.0);
+    assert!(belts.apples_picked > 0 && collar.apples_picked > 0);
+    assert_eq!(collar.worst_drop_m, 0.0, "no belts, no drops measured");
+    // Release is the loaded reel-in: to the canopy face, not the collar.
+    let (b, c) = (belts.phase_means_s["release"], collar.phase_means_s["release"]);
+    assert!(b < c, "release {b:.2} s over the belts, {c:.2} s to the collar");
+    assert!(
+        belts.mean_cycle_s < collar.mean_cycle_s,
+        "cycle {:.2} s over the belts, {:.2} s to the collar",
+        belts.mean_cycle_s,
+        collar.mean_cycle_s
+    );
 }
 
 #[test]

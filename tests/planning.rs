@@ -41,6 +41,12 @@ fn every_policy_keeps_the_rules_and_stays_under_its_bounds() {
             assert!(r.apples_picked_pickable <= r.apples_picked && r.gap_to_bound >= 0.0, "{at}");
             assert!(r.upper_bound_apples <= r.apples_pickable, "{at}");
             assert!(r.apples_per_hour <= r.upper_bound_apples_per_hour, "{at}: {} /h above the bound", r.apples_per_hour);
+            assert!(
+                r.least_time_s > 0.0 && r.last_pick_s >= r.least_time_s,
+                "{at}: the last pick at {:.1} s, before the time bound {:.1} s",
+                r.last_pick_s,
+                r.least_time_s
+            );
             assert!(r.grasp_attempts as usize >= r.apples_picked, "{at}: every pick closed the gripper at least once");
         }
     }
@@ -90,4 +96,25 @@ fn the_look_ahead_policy_leaves_stops_early_and_picks_faster_without_losing_appl
     assert!(ahead.sim_duration_s < greedy.sim_duration_s, "{} vs {}", ahead.sim_duration_s, greedy.sim_duration_s);
     assert!(ahead.apples_per_hour > 1.1 * greedy.apples_per_hour, "{} vs {}", ahead.apples_per_hour, greedy.apples_per_hour);
     assert!(ahead.apples_picked + 2 >= greedy.apples_picked, "{} vs {}", ahead.apples_picked, greedy.apples_picked);
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 6, ..proptest::prelude::ProptestConfig::default() })]
+
+    /// Random scenes (seed, fruit load, platform mode) and policies: no run
+    /// picks more pickable apples than the count bound, faster than the
+    /// rate bound, or its last pickable apple sooner than the time bound.
+    #[test]
+    fn no_run_beats_a_bound(seed in 1_000u64..100_000, policy in 0usize..3, load in 8.0f64..40.0, continuous in proptest::bool::ANY) {
+        let mut bank = small_bank(["greedy", "hungarian", "lookahead"][policy]);
+        bank.orchard.apples_per_tree = load;
+        if continuous {
+            bank.platform.mode = vinebank_scene::PlatformMode::Continuous;
+            bank.platform.speed_mps = 0.03;
+        }
+        let (_, r) = run(bank, seed);
+        proptest::prop_assert!(r.apples_picked_pickable <= r.upper_bound_apples, "{r:?}");
+        proptest::prop_assert!(r.apples_per_hour <= r.upper_bound_apples_per_hour, "{r:?}");
+        proptest::prop_assert!(r.last_pick_s >= r.least_time_s, "last pick {} s, bound {} s", r.last_pick_s, r.least_time_s);
+    }
 }

@@ -3,11 +3,11 @@
 
 use crate::arm::{ArmConfig, EMBEDDED_NAME, key_name, parse_toml};
 use crate::error::ConfigError;
-use crate::tuning::{COLUMN_SPACING_M, ROW_HEIGHTS_M};
+use crate::tuning::{COLUMN_SPACING_M, DEFAULT_ACCEL_MPS2, ROW_HEIGHTS_M, ROW_TOLERANCE_M};
 use crate::validate::Checker;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
-use vinebank_model::ArmMount;
+use vinebank_model::{ArmMount, CatchSurface, Catcher, ReleasePlanner};
 use vinebank_scene::{OrchardParams, PlatformMode, PlatformParams, VisionParams};
 
 #[derive(Debug, Clone, Deserialize)]
@@ -30,6 +30,28 @@ struct BankFile {
     transport: TransportSettings,
     #[serde(default)]
     zenoh: Option<toml::Table>,
+    #[serde(default)]
+    catcher: Option<CatcherSettings>,
+}
+
+/// The belts the guide and the measurements use: 0.3 m largest drop, each
+/// row's belt 0.6 m under its collars, 5 cm short of the canopy face.
+pub const BELTS_UNDER_THE_ROWS: CatcherSettings = CatcherSettings { max_drop_m: 0.3, below_collars_m: 0.6, clear_of_canopy_m: 0.05 };
+
+/// `[catcher]`: a padded catching belt under each row of arms, onto which
+/// a picked fruit is dropped as soon as it is over the belt within the
+/// largest drop (absent: each fruit is reeled back to a catcher under the
+/// collar, `sequencer.release_length_m`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CatcherSettings {
+    /// The highest a fruit may fall onto the padding without bruising, m.
+    pub max_drop_m: f64,
+    /// Each row's belt lies this far below the row's collars, m.
+    pub below_collars_m: f64,
+    /// And ends this far short of the canopy face, m (the fruit is out of
+    /// the canopy before it is let go).
+    pub clear_of_canopy_m: f64,
 }
 
 /// Which transport carries the traffic between processes of one host.
@@ -120,6 +142,14 @@ struct PlatformFile {
     start_x_m: f64,
     end_x_m: f64,
     odometry_rate_hz: f64,
+    #[serde(default = "default_accel_mps2")]
+    accel_mps2: f64,
+}
+
+/// A drive that takes half a second to reach 0.25 m/s, m/s^2 (when a bank
+/// file does not say).
+fn default_accel_mps2() -> f64 {
+    DEFAULT_ACCEL_MPS2
 }
 
 /// `[coordinator]`
@@ -194,6 +224,8 @@ pub struct BankConfig {
     pub transport: TransportSettings,
     /// Zenoh settings (an empty section when the file has none).
     pub zenoh: ZenohSection,
+    /// The catching belts' settings (`None`: the catcher under the collar).
+    pub catcher: Option<CatcherSettings>,
 }
 
 /// Name used in errors for the compiled-in default bank.
@@ -284,6 +316,7 @@ impl BankConfig {
         c.non_negative("platform.dwell_s", p.dwell_s);
         c.rule("platform.end_x_m", p.end_x_m > p.start_x_m, || format!("{} must be past platform.start_x_m ({})", p.end_x_m, p.start_x_m));
         c.within("platform.odometry_rate_hz", p.odometry_rate_hz, 0.1, 1000.0);
+        c.within("platform.accel_mps2", p.accel_mps2, 0.01, 100.0);
         let co = &raw.coordinator;
         c.non_negative("coordinator.cycle_estimate_s", co.cycle_estimate_s);
         c.non_negative("coordinator.min_window_left_m", co.min_window_left_m);
@@ -305,6 +338,11 @@ impl BankConfig {
             !prefix.is_empty() && prefix.len() <= 32 && prefix.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-'),
             || format!("{prefix:?} must be 1-32 letters, digits, '_' or '-' (it starts file names)"),
         );
+        if let Some(k) = &raw.catcher {
+            c.within("catcher.max_drop_m", k.max_drop_m, 0.01, 2.0);
+            c.within("catcher.below_collars_m", k.below_collars_m, 0.0, 3.0);
+            c.within("catcher.clear_of_canopy_m", k.clear_of_canopy_m, 0.0, 1.0);
+        }
         if let Some(z) = &raw.zenoh {
             c.rule("zenoh.file", z.get("file").is_none_or(toml::Value::is_str), || "must be a path string".into());
         }
@@ -340,6 +378,7 @@ impl BankConfig {
             arms.push(BankArm { id: a.id, mount: ArmMount::new(a.position_m, a.yaw_deg, a.elevation_deg, a.roll_deg), config });
         }
         arms.sort_by_key(|a| a.id);
+        check_view_covers_the_bank(&raw.vision, &arms).map_err(|reason| invalid("vision.view_x_m".into(), reason))?;
         Ok(Self {
             name: raw.name,
             arms,
@@ -354,12 +393,59 @@ impl BankConfig {
                 dwell_s: p.dwell_s,
                 start_x_m: p.start_x_m,
                 end_x_m: p.end_x_m,
+                accel_mps2: p.accel_mps2,
             },
             odometry_rate_hz: p.odometry_rate_hz,
             coordinator: raw.coordinator,
             deploy: raw.deploy,
             transport: raw.transport,
             zenoh: zenoh_section(raw.zenoh.unwrap_or_default(), file),
+            catcher: raw.catcher,
+        })
+    }
+
+    /// The catching belts, one under each row of arms (arms whose collars
+    /// are within a centimetre of one height), each reaching along the row
+    /// as far as the row's arms do, and from the row's collars to
+    /// `clear_of_canopy_m` short of the canopy face; `None` without
+    /// `[catcher]`.
+    #[must_use]
+    pub fn catcher(&self) -> Option<Catcher> {
+        let k = self.catcher?;
+        let mut rows: Vec<(f64, Vec<&BankArm>)> = Vec::new();
+        for a in &self.arms {
+            let z = a.mount.arm_to_platform.translation.vector.z;
+            match rows.iter_mut().find(|(rz, _)| (rz - z).abs() <= ROW_TOLERANCE_M) {
+                Some((_, arms)) => arms.push(a),
+                None => rows.push((z, vec![a])),
+            }
+        }
+        let face_y = self.orchard.canopy_near_y_m - k.clear_of_canopy_m;
+        let surfaces: Vec<CatchSurface> = rows
+            .iter()
+            .map(|(z, arms)| {
+                let at = |f: fn(&ArmMount) -> f64| arms.iter().map(move |a| f(&a.mount));
+                let reach = arms.iter().map(|a| a.config.geometry.workspace_max_reach_m).fold(0.0, f64::max);
+                let x_lo = at(|m| m.arm_to_platform.translation.vector.x).fold(f64::INFINITY, f64::min) - reach;
+                let x_hi = at(|m| m.arm_to_platform.translation.vector.x).fold(f64::NEG_INFINITY, f64::max) + reach;
+                let y_lo = at(|m| m.arm_to_platform.translation.vector.y).fold(f64::INFINITY, f64::min);
+                CatchSurface { z_m: z - k.below_collars_m, x_m: [x_lo, x_hi], y_m: [y_lo, face_y.max(y_lo)] }
+            })
+            .collect();
+        Some(Catcher::new(&surfaces, k.max_drop_m))
+    }
+
+    /// Where `arm` lets go of a fruit and which reaches the belts block
+    /// (`None` without `[catcher]`).
+    #[must_use]
+    pub fn release_planner(&self, arm: &BankArm) -> Option<ReleasePlanner> {
+        let c = &arm.config;
+        Some(ReleasePlanner {
+            mount: arm.mount,
+            catcher: self.catcher()?,
+            workspace: c.workspace(),
+            speeds: c.pick_time_model(),
+            payload_kg: c.tip.gripper_mass_kg + c.tip.fruit_mass_max_kg,
         })
     }
 
@@ -396,6 +482,27 @@ impl BankConfig {
         let ahead_m = front_m + template.geometry.workspace_max_reach_m;
         out.vision.view_x_m[1] = out.vision.view_x_m[1].max(ahead_m);
         out
+    }
+}
+
+/// The camera must see every fruit before the front column can reach it:
+/// its view ahead ends no shorter than the front collar plus its reach (a
+/// column whose fruit the camera sees only once it has passed would only
+/// wait). Says by how much it falls short, and what would do.
+fn check_view_covers_the_bank(vision: &VisionParams, arms: &[BankArm]) -> Result<(), String> {
+    let front = arms
+        .iter()
+        .map(|a| (a.id, a.mount.arm_to_platform.translation.vector.x, a.config.geometry.workspace_max_reach_m))
+        .max_by(|a, b| (a.1 + a.2).total_cmp(&(b.1 + b.2)));
+    match front {
+        Some((id, x, reach)) if vision.view_x_m[1] < x + reach - 1e-9 => Err(format!(
+            "{:?} ends {:.2} m short of the front column's reach (arm {id} at x = {x} m reaches to {:.2} m): fruit there is in reach before the camera sees it; make its high end at least {:.2}",
+            vision.view_x_m,
+            x + reach - vision.view_x_m[1],
+            x + reach,
+            x + reach
+        )),
+        _ => Ok(()),
     }
 }
 

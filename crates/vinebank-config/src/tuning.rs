@@ -12,3 +12,11 @@ pub const COLUMN_SPACING_M: f64 = 1.1;
 /// Collar heights of the two rows of a generated bank, m: their cones
 /// together cover the canopy face from the lowest apples to the top.
 pub const ROW_HEIGHTS_M: [f64; 2] = [1.25, 2.45];
+
+/// Arms whose collars are this close in height form one row over one
+/// catching belt, m.
+pub const ROW_TOLERANCE_M: f64 = 0.01;
+
+/// The platform drive's acceleration when a bank file gives none, m/s^2:
+/// a loaded orchard platform reaching its 0.25 m/s in half a second.
+pub const DEFAULT_ACCEL_MPS2: f64 = 0.5;

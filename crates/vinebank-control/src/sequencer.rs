@@ -7,9 +7,9 @@
 //! is free for the next pick; arm faults report at once and hold.
 
 use crate::arm::ArmSetpoint;
-use crate::tuning::STRAIGHTEN_WITHIN_M;
+use crate::tuning::{RELEASE_TIP_TOLERANCE_M, STRAIGHTEN_WITHIN_M};
 use serde::{Deserialize, Serialize};
-use vinebank_model::{ArmFault, ArmPose, ArmSensors, PayloadLimit};
+use vinebank_model::{ArmFault, ArmPose, ArmSensors, PayloadLimit, ReleasePlan, ReleasePlanner};
 
 /// The phases of one pick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -272,6 +272,17 @@ pub struct PickSequencer {
     length_m: f64,
     /// The length at which the current retreat (detach, release or retract) began, m.
     retreat_from_m: f64,
+    /// The bank's catching belts as this arm sees them, and its speed laws
+    /// (to choose the quickest release): `None`, the catcher under the collar.
+    catch: Option<ReleasePlanner>,
+    /// This pick's release over the belts, chosen when the fruit was taken.
+    release: Option<ReleasePlan>,
+    /// The arm has backed out along the line as far as `release` says and
+    /// now moves to its release pose.
+    off_line: bool,
+    /// The pick's outcome is out already (the fruit was let go over a belt
+    /// and the arm is free from there): going home reports nothing more.
+    reported: bool,
 }
 
 impl PickSequencer {
@@ -293,7 +304,35 @@ impl PickSequencer {
             attempt_started_s: 0.0,
             length_m: params.home_length_m,
             retreat_from_m: params.home_length_m,
+            catch: None,
+            release: None,
+            off_line: false,
+            reported: false,
         }
+    }
+
+    /// The same sequencer letting go of each fruit over the bank's
+    /// catching belts (the quickest pose within the largest drop, by the
+    /// planner's speed laws) instead of reeling it back to the collar; the
+    /// pick is reported once the gripper has opened, and the next may
+    /// start from there.
+    #[must_use]
+    pub fn with_catcher(mut self, planner: ReleasePlanner) -> Self {
+        self.catch = Some(planner);
+        self
+    }
+
+    /// True when a new pick may start: idle, or going home after a pick
+    /// that is reported already.
+    #[must_use]
+    pub fn can_start(&self) -> bool {
+        self.phase == PickPhase::Idle || (self.phase == PickPhase::Retract && self.reported && self.pending.is_none())
+    }
+
+    /// The release chosen for the fruit held now, if over the belts.
+    #[must_use]
+    pub fn release_plan(&self) -> Option<ReleasePlan> {
+        self.release
     }
 
     /// The current phase.
@@ -310,7 +349,7 @@ impl PickSequencer {
 
     /// Starts a pick of `target` (arm frame pose) at `now_s`.
     pub fn start(&mut self, now_s: f64, target: ArmPose) -> Result<(), SequencerError> {
-        if self.phase != PickPhase::Idle {
+        if !self.can_start() {
             return Err(SequencerError::Busy(self.phase));
         }
         if !target.is_finite() || !now_s.is_finite() {
@@ -321,6 +360,9 @@ impl PickSequencer {
         self.pending = None;
         self.phases = PhaseDurations::default();
         self.grasp_attempts = 0;
+        self.release = None;
+        self.off_line = false;
+        self.reported = false;
         self.phase = PickPhase::Idle;
         self.enter(PickPhase::Aim, now_s);
         Ok(())
@@ -343,6 +385,7 @@ impl PickSequencer {
     /// the catcher path) and report `Fault(Aborted)` when home.
     pub fn abort(&mut self, now_s: f64) {
         if self.phase != PickPhase::Idle && self.phase != PickPhase::Retract {
+            self.release = None;
             self.pending = Some(PickOutcome::Fault { reason: PickFault::Aborted });
             self.enter(PickPhase::Retract, now_s);
         }
@@ -366,7 +409,9 @@ impl PickSequencer {
     }
 
     fn enter(&mut self, phase: PickPhase, now_s: f64) {
-        self.phases.add(self.phase, now_s - self.phase_started_s);
+        if !self.reported {
+            self.phases.add(self.phase, now_s - self.phase_started_s);
+        }
         self.phase = phase;
         self.phase_started_s = now_s;
         self.release_opened_s = None;
@@ -464,6 +509,11 @@ impl PickSequencer {
                     }
                 } else if sensors.gripper_holding {
                     self.detach_from_m = sensors.length_m;
+                    // The release is planned from the end of the pull that breaks the stem.
+                    self.release = self.catch.as_ref().and_then(|planner| {
+                        let held = ArmPose { length_m: sensors.length_m - p.detach_pull_m, ..target };
+                        planner.plan_with(&held, &planner.speeds, p.loaded.payload_kg)
+                    });
                     self.enter(PickPhase::Detach, now_s);
                 } else if attempt_timed_out && self.grasp_attempts < p.max_grasp_attempts {
                     self.regrasp_until_s = Some(now_s + p.regrasp_open_s);
@@ -481,10 +531,42 @@ impl PickSequencer {
                 }
             }
             PickPhase::Release => {
-                let over_catcher = (sensors.length_m - p.release_length_m).abs() <= p.length_tolerance_m;
+                if let Some(plan) = &self.release
+                    && sensors.length_m <= plan.on_line.length_m + p.length_tolerance_m
+                {
+                    self.off_line = true;
+                }
+                let over_catcher = match (&self.release, &self.catch) {
+                    // Off the line, and the tip (as measured) safely over a
+                    // belt, or settled at the release pose.
+                    (Some(plan), Some(planner)) => {
+                        let at_length = (sensors.length_m - plan.release.length_m).abs() <= p.length_tolerance_m;
+                        let tip = measured_tip.map(ArmPose::to_cartesian);
+                        // On its way there, once safely over the padding (no
+                        // need to settle at the pose); or settled at the pose.
+                        let on_the_way = tip.is_some_and(|t| planner.safe_to_release_at(&t));
+                        let tip_there = tip.is_none_or(|t| {
+                            planner.may_release_at(&t) || (t - plan.release.to_cartesian()).norm() <= RELEASE_TIP_TOLERANCE_M
+                        });
+                        self.off_line && (on_the_way || (at_length && tip_there))
+                    }
+                    _ => (sensors.length_m - p.release_length_m).abs() <= p.length_tolerance_m,
+                };
                 match self.release_opened_s {
                     None if !sensors.gripper_holding => self.miss(MissReason::Dropped, now_s),
                     None if over_catcher => self.release_opened_s = Some(now_s),
+                    Some(opened) if now_s - opened >= p.release_open_s && self.release.is_some() => {
+                        // The fruit is on the belt: the pick is over, and the arm
+                        // free from where it is.
+                        self.enter(PickPhase::Retract, now_s);
+                        outcome = Some(PickOutcome::Picked);
+                        self.reported = true;
+                        // Home, if no next pick comes first, from the release pose.
+                        if let Some(plan) = self.release {
+                            self.target = Some(plan.release);
+                            self.target_m = plan.release.to_cartesian().into();
+                        }
+                    }
                     Some(opened) if now_s - opened >= p.release_open_s => {
                         self.pending = Some(PickOutcome::Picked);
                         self.enter(PickPhase::Retract, now_s);
@@ -501,8 +583,16 @@ impl PickSequencer {
                 // short arm sweeps nothing), and the next pick's aim starts
                 // from wherever the steering is.
                 let home = (sensors.length_m - p.home_length_m).abs() <= p.length_tolerance_m;
-                if home {
+                if home && self.reported {
+                    self.target = None;
+                    self.enter(PickPhase::Idle, now_s);
+                } else if home {
                     outcome = self.pending.take().or(Some(PickOutcome::Fault { reason: PickFault::Aborted }));
+                    self.target = None;
+                    self.enter(PickPhase::Idle, now_s);
+                } else if timed_out && self.reported {
+                    // Reported already; a slow way home is the next pick's
+                    // business (it starts from wherever the arm is).
                     self.target = None;
                     self.enter(PickPhase::Idle, now_s);
                 } else if timed_out {
@@ -535,8 +625,16 @@ impl PickSequencer {
             PickPhase::Grasp => (target, !regrasping),
             // The pull that breaks the stem runs on into the reel-in (no stop
             // at the pull's length); Detach ends when pulled far enough.
-            PickPhase::Detach => (retreat(p.release_length_m), true),
-            PickPhase::Release => (retreat(p.release_length_m), self.release_opened_s.is_none()),
+            // Over the belts: back out along the line, then lower.
+            PickPhase::Detach => match &self.release {
+                Some(plan) => (plan.on_line, true),
+                None => (retreat(p.release_length_m), true),
+            },
+            PickPhase::Release => match &self.release {
+                Some(plan) if self.off_line => (plan.release, self.release_opened_s.is_none()),
+                Some(plan) => (plan.on_line, true),
+                None => (retreat(p.release_length_m), self.release_opened_s.is_none()),
+            },
         };
         let carrying = sensors.gripper_holding && matches!(self.phase, PickPhase::Detach | PickPhase::Release);
         let pressure_pa = if carrying {

@@ -16,6 +16,12 @@ pub const BUMPLESS_JUMP_DEG: f64 = 10.0;
 /// fruit through the canopy, straightening late lands the body bent.
 pub const STRAIGHTEN_WITHIN_M: f64 = 0.05;
 
+/// Over the catching belts a fruit is let go once the measured tip is
+/// over padding within the largest drop, or this close to the release
+/// pose, m: the tip estimate is good to a centimetre or two, and the pose
+/// itself lies a few centimetres under the largest drop.
+pub const RELEASE_TIP_TOLERANCE_M: f64 = 0.03;
+
 // `arm`
 
 /// A retreating arm's feedforward is solved again each time it has reeled

@@ -12,6 +12,14 @@
 //!   allows at its quickest pick; shared apples count once.
 //! * [`upper_bound_apples_per_hour`]: every arm busy all the time, each pick
 //!   at its physical bound, averaged over the apples in the arm's reach.
+//!
+//! * [`least_time_to_pick_s`]: the least time any policy could need to pick
+//!   a set of apples (all arms busy at their quickest picks, or the
+//!   platform at full speed to the last apple's first window).
+//!
+//! Over catching belts a pick's bound ends where the fruit is let go, and
+//! starts where the arm let go of its last fruit, taken as where it would
+//! let go of this one.
 
 use crate::reach::{ArmReach, Window};
 use nalgebra::Vector3;
@@ -88,15 +96,73 @@ pub struct BoundArm {
 /// the window's ends and the point abeam.
 #[must_use]
 pub fn quickest_pick(arm: &BoundArm, apple: &BoundApple, window: &Window) -> (f64, f64) {
-    let abeam = arm.reach.abeam_x_m(&apple.world_m).clamp(window.from_x_m, window.to_x_m);
-    [window.from_x_m, abeam, window.to_x_m]
-        .iter()
-        .map(|&x| {
-            let target = ArmPose::from_cartesian(&arm.reach.to_arm(&apple.world_m, x));
-            let b = arm.pick_time.bound(arm.pick_time.home_length_m, &target, 0.0);
-            (b.total_s - b.reel_s - b.home_s, b.total_s)
-        })
+    pick_bounds(arm, apple, window)
+        .map(|b| (b.total_s - b.reel_s - b.home_s, b.total_s))
         .fold((f64::INFINITY, f64::INFINITY), |a, b| (a.0.min(b.0), a.1.min(b.1)))
+}
+
+/// The least time any policy could need to pick all of `apples` (each
+/// once), with the platform at `start_x_m` at time 0 and never faster than
+/// `max_speed_mps`, s: the longer of two relaxations. Work: every arm that
+/// has a window on them busy all the time, each pick no shorter than
+/// closing the gripper and bringing the fruit over the catcher (from
+/// wherever the last pick left the arm, so growing is not counted).
+/// Travel: the platform from rest at the start, at its full acceleration
+/// `accel_mps2` up to full speed and on, until the last of the apples'
+/// earliest windows opens (widened by the grasp radius), and the gripper
+/// closing there.
+#[must_use]
+pub fn least_time_to_pick_s(arms: &[BoundArm], apples: &[BoundApple], start_x_m: f64, max_speed_mps: f64, accel_mps2: f64) -> f64 {
+    let mut work_s = 0.0;
+    let mut travel_s: f64 = 0.0;
+    let mut working = BTreeSet::new();
+    for apple in apples {
+        let mut least_pick_s = f64::INFINITY;
+        let mut first_x = f64::INFINITY;
+        let mut close_s = f64::INFINITY;
+        for w in &apple.windows {
+            let Some(arm) = arms.iter().find(|a| a.reach.arm == w.arm) else { continue };
+            working.insert(w.arm);
+            let after_grasp_s = pick_bounds(arm, apple, w).map(|b| b.reel_s + b.home_s).fold(f64::INFINITY, f64::min);
+            least_pick_s = least_pick_s.min(arm.pick_time.gripper_close_time_s + after_grasp_s);
+            first_x = first_x.min(w.from_x_m - arm.pick_time.grasp_radius_m);
+            close_s = close_s.min(arm.pick_time.gripper_close_time_s);
+        }
+        if least_pick_s.is_finite() {
+            work_s += least_pick_s;
+            travel_s = travel_s.max(drive_time_s((first_x - start_x_m).max(0.0), max_speed_mps, accel_mps2) + close_s);
+        }
+    }
+    (work_s / working.len().max(1) as f64).max(travel_s)
+}
+
+/// The least time to drive `distance_m` from rest at up to `speed_mps`,
+/// accelerating at `accel_mps2`, s.
+#[must_use]
+pub fn drive_time_s(distance_m: f64, speed_mps: f64, accel_mps2: f64) -> f64 {
+    let v = speed_mps.max(1e-9);
+    if !(accel_mps2.is_finite() && accel_mps2 > 0.0) {
+        return distance_m / v;
+    }
+    let ramp_m = v * v / (2.0 * accel_mps2);
+    if distance_m >= ramp_m { distance_m / v + v / (2.0 * accel_mps2) } else { (2.0 * distance_m / accel_mps2).sqrt() }
+}
+
+/// The pick's physical bound of `apple` by `arm` at the window's ends and
+/// the point abeam (clamped into it).
+fn pick_bounds<'a>(arm: &'a BoundArm, apple: &'a BoundApple, window: &Window) -> impl Iterator<Item = vinebank_model::PickBound> + 'a {
+    let abeam = arm.reach.abeam_x_m(&apple.world_m).clamp(window.from_x_m, window.to_x_m);
+    [window.from_x_m, abeam, window.to_x_m].into_iter().map(move |x| {
+        let target = ArmPose::from_cartesian(&arm.reach.to_arm(&apple.world_m, x));
+        let catch = arm.reach.catch.as_ref();
+        // Over the belts an arm is free where it let go of the last
+        // fruit: it starts no shorter than its release of this one
+        // would leave it (the fruit it let go last was as near).
+        let start_m = catch
+            .and_then(|c| c.plan_with(&target, &arm.pick_time, arm.pick_time.gripper_mass_kg))
+            .map_or(arm.pick_time.home_length_m, |p| p.release.length_m.max(arm.pick_time.home_length_m));
+        arm.pick_time.bound_with_catcher(start_m, &target, 0.0, catch)
+    })
 }
 
 /// The quickest whole physical pick of `apple` by `arm` anywhere in `window`, s.
@@ -222,5 +288,23 @@ mod tests {
         let rate = upper_bound_apples_per_hour(&[a], &apples);
         assert!(rate > 360.0 && rate < 3600.0, "{rate}");
         let _ = ArmId(0);
+    }
+
+    #[test]
+    fn driving_from_rest_takes_the_ramp_and_the_time_bound_takes_the_longer_relaxation() {
+        // 1 m at 0.5 m/s with 0.5 m/s^2: 1 s of ramp (0.25 m), then 1.5 s.
+        assert!((drive_time_s(1.0, 0.5, 0.5) - 2.5).abs() < 1e-12);
+        assert!((drive_time_s(0.1, 0.5, 0.5) - (0.4f64).sqrt()).abs() < 1e-12, "all ramp");
+        assert!((drive_time_s(1.0, 0.5, f64::INFINITY) - 2.0).abs() < 1e-12, "no ramp");
+        let a = arm();
+        let near: Vec<BoundApple> = (0..3).map(|i| apple(&a, 0.1 * f64::from(i))).collect();
+        let far = [apple(&a, 30.0)];
+        let start = -1.0;
+        let work = least_time_to_pick_s(&[a], &near, start, 0.25, 0.5);
+        let travel = least_time_to_pick_s(&[a], &far, start, 0.25, 0.5);
+        assert!(work > 3.0 * a.pick_time.gripper_close_time_s, "three picks one after another: {work}");
+        let first = far[0].windows.iter().map(|w| w.from_x_m).fold(f64::INFINITY, f64::min);
+        assert!(travel >= drive_time_s(first - a.pick_time.grasp_radius_m - start, 0.25, 0.5), "{travel}");
+        assert_eq!(least_time_to_pick_s(&[a], &[], start, 0.25, 0.5), 0.0, "nothing to pick");
     }
 }

@@ -103,6 +103,7 @@ fn play(s: &Scene) -> Result<usize, String> {
         max_clock_offset_s: 0.05,
         arm_silence_s: 1.5,
         arm_watchdog_s: 2.5,
+        odometry_lost_s: 1.0,
     };
     let policy = policy_by_name(s.policy).map_err(|e| e.to_string())?;
     let mut c = Coordinator::new(params, policy);
@@ -231,7 +232,7 @@ fn play(s: &Scene) -> Result<usize, String> {
                     if let Some(clearance) = s.clearance_m {
                         let reach_of = |arm: ArmId, target: &Vector3<f64>| {
                             let r = reaches.iter().find(|r| r.arm == arm).expect("arm");
-                            Reach { collar_m: r.mount.arm_to_platform.translation.vector, target_m: target - Vector3::new(x, 0.0, 0.0) }
+                            Reach::straight(r.mount.arm_to_platform.translation.vector, target - Vector3::new(x, 0.0, 0.0))
                         };
                         let mine = reach_of(a.arm, &world);
                         for (&other, r) in &running {

@@ -2,7 +2,7 @@
 
 use crate::tuning::WINDOW_STEP_M;
 use nalgebra::Vector3;
-use vinebank_model::{ArmMount, GravityConditions, OutOfReach, Workspace};
+use vinebank_model::{ArmMount, GravityConditions, OutOfReach, ReleasePlanner, Workspace};
 use vinebank_msg::ArmId;
 
 /// What the coordinator knows of one arm's geometry.
@@ -16,6 +16,9 @@ pub struct ArmReach {
     pub workspace: Workspace,
     /// Gravity at its operating pressure with the gripper on.
     pub gravity: GravityConditions,
+    /// The bank's catching belts as this arm sees them: a target its body
+    /// would reach through a belt for is out of reach.
+    pub catch: Option<ReleasePlanner>,
 }
 
 /// A stretch of platform positions (row-frame x of the platform origin)
@@ -68,7 +71,14 @@ impl ArmReach {
                 sag: c.sag(),
                 layout: c.layout(),
             },
+            catch: None,
         }
+    }
+
+    /// Every arm of `bank`, each with the bank's catching belts.
+    #[must_use]
+    pub fn all_for_bank(bank: &vinebank_config::BankConfig) -> Vec<Self> {
+        bank.arms.iter().map(|a| Self { catch: bank.release_planner(a), ..Self::for_bank_arm(a) }).collect()
     }
 
     /// The apple (row frame) in this arm's frame with the platform at `platform_x_m`.
@@ -79,7 +89,12 @@ impl ArmReach {
 
     /// Checks the apple with the platform at `platform_x_m`.
     pub fn check(&self, apple_world_m: &Vector3<f64>, platform_x_m: f64) -> Result<(), OutOfReach> {
-        self.workspace.check(&self.to_arm(apple_world_m, platform_x_m), Some(&self.gravity)).map(|_| ())
+        let p = self.to_arm(apple_world_m, platform_x_m);
+        self.workspace.check(&p, Some(&self.gravity))?;
+        match self.catch.and_then(|c| c.belt_in_the_way(&p)) {
+            Some(why) => Err(why),
+            None => Ok(()),
+        }
     }
 
     /// Platform x at which the arm's collar is level with the apple along the row.
@@ -104,7 +119,9 @@ impl ArmReach {
     /// cone test first (no trigonometry), the gravity test only inside it.
     fn holds_at(&self, apple_world_m: &Vector3<f64>, x: f64) -> bool {
         let p = self.to_arm(apple_world_m, x);
-        self.workspace.in_cone(&p) && self.workspace.check(&p, Some(&self.gravity)).is_ok()
+        self.workspace.in_cone(&p)
+            && !self.catch.is_some_and(|c| c.body_blocked(&p))
+            && self.workspace.check(&p, Some(&self.gravity)).is_ok()
     }
 
     /// Every window of this arm for an apple: a coarse scan of the platform
@@ -187,6 +204,7 @@ fn same_shape(a: &ArmReach, b: &ArmReach) -> bool {
         && a.mount.arm_to_platform.rotation == b.mount.arm_to_platform.rotation
         && a.workspace == b.workspace
         && a.gravity == b.gravity
+        && a.catch.map(|c| c.catcher) == b.catch.map(|c| c.catcher)
 }
 
 #[cfg(test)]
@@ -209,6 +227,7 @@ pub(crate) mod tests {
                 sag: SagModel { bending_stiffness_nm_per_rad_per_psi: 4.5, arm_linear_density_kg_per_m: 0.12 },
                 layout: MotorLayout::default(),
             },
+            catch: None,
         }
     }
 

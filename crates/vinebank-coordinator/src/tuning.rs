@@ -110,3 +110,24 @@ pub const SPEED_LOOKAHEAD_M: f64 = 0.5;
 /// otherwise slow the platform towards a stand for ever. Lower saves more
 /// of such apples at the cost of time.
 pub const SPEED_FLOOR_SHARE: f64 = 0.02;
+
+// `coordinator/motion_watch`
+
+/// Odometry this many periods old stops the motion plan: fifty lost
+/// messages in a row (a second at 50 Hz); fewer would stop the plan on a
+/// brief network hiccup, more would order a platform it cannot see.
+pub const ODOMETRY_LOST_PERIODS: f64 = 50.0;
+
+/// ... and never less than this, s (a fast odometry does not make a
+/// network hiccup shorter).
+pub const ODOMETRY_LOST_MIN_S: f64 = 1.0;
+
+/// A drive that has not left a stop, or still runs over a speed cap, this
+/// long after the order does not follow orders, s: the leave order is
+/// repeated with every heartbeat (0.5 s), and braking to a cap takes under
+/// a second at the drive's acceleration.
+pub const DRIVE_FOLLOW_S: f64 = 3.0;
+
+/// How far over a speed cap the odometry may read before it counts as not
+/// followed, m/s (the odometry's own resolution and a little more).
+pub const SPEED_FOLLOW_TOLERANCE_MPS: f64 = 0.005;

@@ -363,6 +363,41 @@ pub fn pick_times_s(config: &ArmConfig, target: ArmPose) -> (Option<f64>, Option
     (reached, None)
 }
 
+/// One pick of a fruit at `target` by a harvest arm (the 0.45 kg gripper)
+/// over catching belts under the default bank (`config/bank-4.toml`, its
+/// arm 0's mount, with [`vinebank_config::BELTS_UNDER_THE_ROWS`]): seconds from the start of the reach until the arm is
+/// free for its next pick (the fruit let go over the belt and the gripper
+/// open), and how far the fruit fell, m. `None` when it was not picked.
+#[must_use]
+pub fn pick_cycle_over_belt_s(config: &ArmConfig, target: ArmPose) -> Option<(f64, f64)> {
+    let mut bank = vinebank_config::BankConfig::embedded_default();
+    bank.catcher = Some(vinebank_config::BELTS_UNDER_THE_ROWS);
+    let arm = bank.arms.first()?;
+    let mut config = config.clone();
+    config.tip.gripper_mass_kg = config.tip.gripper_mass_kg.max(HARVEST_GRIPPER_KG);
+    let planner = vinebank_model::ReleasePlanner {
+        mount: arm.mount,
+        catcher: bank.catcher()?,
+        workspace: config.workspace(),
+        speeds: config.pick_time_model(),
+        payload_kg: config.tip.gripper_mass_kg + config.tip.fruit_mass_max_kg,
+    };
+    let mut rig = ArmRig::new(&config, 3);
+    rig.sequencer = rig.sequencer.clone().with_catcher(planner);
+    rig.plant.place_fruit(Fruit::on_tree(target.to_cartesian(), 0.2));
+    rig.start_pick(target).ok()?;
+    let started = rig.plant.state().time_s;
+    for _ in 0..60_000 {
+        let (_, outcome) = rig.step_pick();
+        if let Some(o) = outcome {
+            let fell_from = rig.plant.fruit().map(|f| arm.mount.to_platform(&f.position_m))?;
+            let drop_m = planner.catcher.drop_at_m(&fell_from)?;
+            return (o == PickOutcome::Picked).then(|| (rig.plant.state().time_s - started, drop_m));
+        }
+    }
+    None
+}
+
 /// Targets over the three sectors, the canopy's lengths and pitches, for
 /// the time a pick spends growing to its fruit.
 #[must_use]
@@ -526,9 +561,24 @@ pub fn spec_table(config: &ArmConfig) -> Vec<SpecRow> {
     let (reach, cycle) = pick_times_s(config, target);
     rows.push(row("time to reach a fruit 0.9 m out (from home)", Text("-".into()), num(reach), "s"));
     // The paper's 2 s is a whole-pick target.
-    rows.push(row("whole pick cycle (reach, grasp, detach, release, home)", Number(2.0), num(cycle), "s"));
+    rows.push(row("whole pick cycle (reach, grasp, detach, reel to the collar, home)", Number(2.0), num(cycle), "s"));
+    // The paper's platform drops each fruit onto a catcher below the arm right after picking.
+    let over_belt = pick_cycle_over_belt_s(config, BELT_TARGET);
+    rows.push(row(
+        &format!(
+            "whole pick cycle over a belt (reach, grasp, detach, let go within {:.2} m of the padding; 0.45 kg gripper)",
+            over_belt.map_or(f64::NAN, |(_, d)| d)
+        ),
+        Number(2.0),
+        num(over_belt.map(|(t, _)| t)),
+        "s",
+    ));
     rows
 }
+
+/// The fruit of the whole-cycle row over a belt: 0.9 m out, 25 deg to the
+/// side and a little up (arm frame of a level arm facing the canopy).
+pub const BELT_TARGET: ArmPose = ArmPose { length_m: 0.9, pitch_deg: 25.0, rotation_deg: 60.0 };
 
 /// The harvest's soft gripper (the banks' `arm_overrides`), kg.
 pub const HARVEST_GRIPPER_KG: f64 = 0.45;

@@ -11,6 +11,8 @@
 //!   definition for the plant, the pressure schedule and the pick bound).
 //! * [`pick_time`]: the physical lower bound of one pick (actuator travel at
 //!   the best pressure the limits allow), the yardstick of every pick cycle.
+//! * [`catcher`]: the padded surfaces a picked fruit is dropped onto, and
+//!   where an arm lets go of it (the quickest pose within the largest drop).
 //! * [`arm_io`]: the command and sensor records that cross the arm boundary.
 //! * [`tuning`]: the design's tuning constants, each with what it trades.
 //!
@@ -19,6 +21,7 @@
 
 pub mod angles;
 pub mod arm_io;
+pub mod catcher;
 pub mod drive;
 pub mod mount;
 pub mod paper;
@@ -31,6 +34,7 @@ pub mod units;
 pub mod workspace;
 
 pub use arm_io::{ArmCommand, ArmFault, ArmSensors, BoardRefusal};
+pub use catcher::{CatchSurface, Catcher, ReleasePlan, ReleasePlanner};
 pub use drive::{LengthDriveLaws, PayloadLimit};
 pub use mount::ArmMount;
 pub use paper::{ModelError, MotorLayout, PaperModel, Sector};

@@ -10,6 +10,7 @@
 //! own bound. Everything that is a choice (settling tolerances, how long the
 //! gripper stays open, how far the sequencer pulls) is left out.
 
+use crate::catcher::ReleasePlanner;
 use crate::drive::{LengthDriveLaws, PayloadLimit};
 use crate::pose::ArmPose;
 use serde::{Deserialize, Serialize};
@@ -51,8 +52,9 @@ pub struct PickBound {
     pub steer_s: f64,
     /// Closing the gripper.
     pub close_s: f64,
-    /// Reeling the fruit in to the catcher at the lowest pressure that still
-    /// carries gripper and fruit at each length.
+    /// Bringing the fruit over the catcher: reeling it in at the lowest
+    /// pressure that still carries gripper and fruit at each length, and
+    /// lowering it where a catcher's plan says so.
     pub reel_s: f64,
     /// Going from the catcher back to the home length (0 when they coincide).
     pub home_s: f64,
@@ -74,9 +76,24 @@ impl PickTimeModel {
     }
 
     /// The bound of picking a fruit of `fruit_mass_kg` at `target` (arm
-    /// frame) starting at `start_length_m`.
+    /// frame) starting at `start_length_m`, the fruit reeled back to the
+    /// catcher under the collar (`catcher_length_m`) and the arm then home.
     #[must_use]
     pub fn bound(&self, start_length_m: f64, target: &ArmPose, fruit_mass_kg: f64) -> PickBound {
+        self.bound_with_catcher(start_length_m, target, fruit_mass_kg, None)
+    }
+
+    /// Like [`PickTimeModel::bound`], but with a catcher the fruit is let
+    /// go at the quickest pose over its padding (`catcher`'s plan) and the
+    /// arm is free there: no reel to the collar, no way home.
+    #[must_use]
+    pub fn bound_with_catcher(
+        &self,
+        start_length_m: f64,
+        target: &ArmPose,
+        fruit_mass_kg: f64,
+        catcher: Option<&ReleasePlanner>,
+    ) -> PickBound {
         let reach_m = (target.length_m - self.grasp_radius_m.max(0.0)).max(0.0);
         let grow_s = (reach_m - start_length_m).max(0.0) / self.extension_speed_mps(self.operating_limit_pa).max(1e-9);
         // A pitch needs at least pitch / gain of one motor's travel (two motors
@@ -84,8 +101,14 @@ impl PickTimeModel {
         let steer_s = target.pitch_deg.abs() / self.cable_gain_deg_per_deg.max(1e-9) / self.steer_motor_speed_dps.max(1e-9);
         let close_s = self.gripper_close_time_s.max(0.0);
         let payload = self.gripper_mass_kg + fruit_mass_kg;
-        let reel_s = self.reel_time_s(reach_m, self.catcher_length_m, payload);
-        let home_s = self.reel_time_s(self.catcher_length_m, self.home_length_m, self.gripper_mass_kg);
+        let held = ArmPose { length_m: reach_m, ..*target };
+        let (reel_s, home_s) = match catcher.and_then(|c| c.plan_with(&held, self, payload)) {
+            Some(plan) => (plan.least_time_s, 0.0),
+            None => (
+                self.reel_time_s(reach_m, self.catcher_length_m, payload),
+                self.reel_time_s(self.catcher_length_m, self.home_length_m, self.gripper_mass_kg),
+            ),
+        };
         let total_s = grow_s.max(steer_s) + close_s + reel_s + home_s;
         PickBound { grow_s, steer_s, close_s, reel_s, home_s, total_s }
     }
@@ -93,7 +116,8 @@ impl PickTimeModel {
     /// Time to reel in from `from_m` to `to_m` carrying `payload_kg`, at the
     /// lowest pressure that does not buckle at each length (pressure and
     /// therefore speed change along the way: integrated in small steps).
-    fn reel_time_s(&self, from_m: f64, to_m: f64, payload_kg: f64) -> f64 {
+    #[must_use]
+    pub fn reel_time_s(&self, from_m: f64, to_m: f64, payload_kg: f64) -> f64 {
         let span = from_m - to_m;
         if span <= 0.0 {
             return 0.0;

@@ -114,6 +114,12 @@ pub enum OutOfReach {
         /// Length of the check.
         length_m: f64,
     },
+    /// The arm's body would reach through a catching belt's padding.
+    #[error("the body would pass through the catching belt at {belt_z_m:.2} m on its way to the target")]
+    ThroughCatcher {
+        /// Height of the belt in the way, m.
+        belt_z_m: f64,
+    },
 }
 
 /// Below this collar pitch the wedge test is meaningless (rotation undefined).

@@ -294,6 +294,7 @@ mod tests {
             foreign_versions: std::collections::BTreeMap::from([(2, 5)]),
             reclaimed: 1,
             lost_assignments: 0,
+            motion: Some("no odometry for 1.5 s: the platform's motion is not planned".into()),
         }
     }
 

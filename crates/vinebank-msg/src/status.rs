@@ -256,6 +256,11 @@ pub struct CoordinatorStatusReport {
     /// had restarted, without the apple.
     #[serde(default)]
     pub lost_assignments: u64,
+    /// Why the coordinator does not plan the platform's motion now (lost
+    /// odometry, a drive that did not follow its orders); `None` while it
+    /// does, or when its policy leaves the platform to its configured motion.
+    #[serde(default)]
+    pub motion: Option<String>,
 }
 
 impl CoordinatorStatusReport {

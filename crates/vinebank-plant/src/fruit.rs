@@ -19,7 +19,8 @@ pub enum FruitState {
 /// A fruit the plant knows about (the scene tells the simulated arm).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Fruit {
-    /// Where it hangs, arm frame, m.
+    /// Where it is, arm frame, m: where it hangs until it comes off its
+    /// stem, then at the tip, then where the gripper let go of it.
     pub position_m: Vector3<f64>,
     /// Its mass, kg.
     pub mass_kg: f64,

@@ -338,6 +338,9 @@ impl Plant {
             };
             if f.state == FruitState::Held {
                 fruit_mass = f.mass_kg;
+                // Off its stem it goes where the gripper goes, and stays
+                // where the gripper let go of it.
+                f.position_m = tip;
             }
         }
         self.state.payload_kg = p.gripper_mass_kg + self.extra_payload_kg + fruit_mass;
@@ -514,10 +517,17 @@ mod tests {
         run(&mut p, &k, 0.5);
         assert_eq!(p.fruit().unwrap().state, FruitState::Held);
         assert!((p.state().payload_kg - 0.2).abs() < 1e-12);
+        assert!(
+            (p.fruit().unwrap().position_m - p.state().tip_position_m).norm() < 0.001,
+            "a held fruit is at the tip (as of the last step)"
+        );
+        let let_go_at = p.state().tip_position_m;
         k.gripper_closed = false;
         run(&mut p, &k, 0.3);
         assert_eq!(p.fruit().unwrap().state, FruitState::Released);
         assert_eq!(p.state().payload_kg, 0.0);
+        assert!((p.fruit().unwrap().position_m - let_go_at).norm() < 0.01, "it fell from where it was let go");
+        assert!((p.fruit().unwrap().position_m - at).norm() > 0.05, "not from where it hung");
     }
 
     proptest! {

@@ -27,6 +27,9 @@ pub struct PlatformParams {
     pub start_x_m: f64,
     /// Row-frame x where the run ends, m.
     pub end_x_m: f64,
+    /// The drive's largest acceleration and braking, m/s^2: it ramps up
+    /// from a stop and brakes so as to stand exactly at the next one.
+    pub accel_mps2: f64,
 }
 
 /// The platform's state.
@@ -153,19 +156,26 @@ impl Platform {
         let p = self.params;
         let v = self.driving_speed_mps();
         self.speed_cap_left_s = (self.speed_cap_left_s - dt_s).max(0.0);
+        // No faster or slower than the drive's acceleration allows from the last step.
+        let a = if p.accel_mps2.is_finite() && p.accel_mps2 > 0.0 { p.accel_mps2 } else { f64::INFINITY };
+        let ramp = |from: f64, to: f64| if a.is_infinite() { to } else { to.clamp(from - a * dt_s, from + a * dt_s) };
         match p.mode {
             PlatformMode::Continuous => {
-                self.speed_mps = v;
-                self.x_m += v * dt_s;
+                self.speed_mps = ramp(self.speed_mps, v).max(0.0);
+                self.x_m += self.speed_mps * dt_s;
             }
             PlatformMode::StopAndGo => {
                 if self.dwell_left_s > 0.0 {
                     self.dwell_left_s -= dt_s;
                     self.speed_mps = 0.0;
                 } else {
-                    self.speed_mps = v;
-                    self.x_m += v * dt_s;
-                    if self.x_m >= self.next_stop_x_m {
+                    // Brake so as to stand at the next stop: no faster than
+                    // stops in the distance left (and never crawl the last millimetres).
+                    let left_m = (self.next_stop_x_m - self.x_m).max(0.0);
+                    let braking = if a.is_infinite() { f64::INFINITY } else { (2.0 * a * left_m).sqrt().max(a * dt_s) };
+                    self.speed_mps = ramp(self.speed_mps, v.min(braking)).max(0.0);
+                    self.x_m += self.speed_mps * dt_s;
+                    if self.x_m >= self.next_stop_x_m - 1e-9 {
                         self.x_m = self.next_stop_x_m;
                         self.next_stop_x_m += p.stop_spacing_m;
                         self.dwell_left_s = p.dwell_s;
@@ -183,7 +193,36 @@ mod tests {
     use super::*;
 
     fn params(mode: PlatformMode) -> PlatformParams {
-        PlatformParams { mode, speed_mps: 0.5, stop_spacing_m: 1.0, dwell_s: 2.0, start_x_m: 0.0, end_x_m: 3.0 }
+        PlatformParams { mode, speed_mps: 0.5, stop_spacing_m: 1.0, dwell_s: 2.0, start_x_m: 0.0, end_x_m: 3.0, accel_mps2: f64::INFINITY }
+    }
+
+    #[test]
+    fn the_drive_ramps_up_at_its_acceleration_and_brakes_to_stand_at_the_stop() {
+        let mut p = Platform::new(PlatformParams { accel_mps2: 0.5, dwell_s: 0.0, ..params(PlatformMode::StopAndGo) });
+        let (dt, mut t, mut top, mut last) = (0.001, 0.0, 0.0f64, 0.0f64);
+        let mut stood_at = None;
+        while stood_at.is_none() && t < 10.0 {
+            p.step(dt);
+            t += dt;
+            let v = p.speed_mps();
+            assert!((v - last).abs() <= 0.5 * dt + 1e-9 || v == 0.0, "at {t:.3} s: {last} -> {v} m/s in one step");
+            top = top.max(v);
+            if v == 0.0 && last > 0.0 {
+                stood_at = Some((p.x_m(), t));
+            }
+            last = v;
+        }
+        let (x, t) = stood_at.expect("it stood at the stop");
+        assert!((x - 1.0).abs() < 1e-6, "stood at {x}, the stop is at 1 m");
+        assert!((top - 0.5).abs() < 1e-9, "reached its speed");
+        // 1 m at 0.5 m/s with 1 s ramps up and down: 3 s (instant: 2 s).
+        assert!((t - 3.0).abs() < 0.05, "took {t:.3} s");
+        // Continuous: 1 s to reach the speed.
+        let mut c = Platform::new(PlatformParams { accel_mps2: 0.5, ..params(PlatformMode::Continuous) });
+        for _ in 0..500 {
+            c.step(dt);
+        }
+        assert!((c.speed_mps() - 0.25).abs() < 1e-6, "{}", c.speed_mps());
     }
 
     #[test]

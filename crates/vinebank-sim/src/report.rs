@@ -55,6 +55,13 @@ pub struct Report {
     pub mean_cycle_s: f64,
     /// Apples picked more than once (must be 0).
     pub double_picks: usize,
+    /// Fruit let go over catching belts that fell further than the largest
+    /// drop or missed the padding, as the plant saw the fruit (must be 0;
+    /// always 0 without `[catcher]`).
+    pub drops_over_limit: usize,
+    /// The longest fall of a fruit onto a belt's padding, m (0 without
+    /// `[catcher]`).
+    pub worst_drop_m: f64,
     /// Picks whose grasp was outside the picking arm's workspace (must be 0).
     pub picks_outside_workspace: usize,
     /// Messages that failed to decode.
@@ -81,6 +88,13 @@ pub struct Report {
     pub gap_to_bound: f64,
     /// Every arm busy all the time at its physical per-pick bound.
     pub upper_bound_apples_per_hour: f64,
+    /// The least time any policy could need to pick the pickable apples
+    /// this run picked (`vinebank-coordinator::bound::least_time_to_pick_s`), s.
+    pub least_time_s: f64,
+    /// When this run's last pickable apple was reported picked, s.
+    pub last_pick_s: f64,
+    /// `1 - least_time_s / last_pick_s` (0 when nothing was picked).
+    pub gap_to_time_bound: f64,
     /// Mean seconds per phase over the picks (`aim` .. `retract`).
     pub phase_means_s: BTreeMap<String, f64>,
     /// Mean of `cycle / physical bound` over the picks.

@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use vinebank_agent::{Agent, AgentParams};
 use vinebank_config::BankConfig;
 use vinebank_control::PickPhase;
-use vinebank_coordinator::bound::{BoundApple, BoundArm, PathTime, upper_bound_apples, upper_bound_apples_per_hour};
+use vinebank_coordinator::bound::{BoundApple, BoundArm, PathTime, least_time_to_pick_s, upper_bound_apples, upper_bound_apples_per_hour};
 use vinebank_coordinator::{AppleState, ArmReach, Coordinator};
 use vinebank_model::{ArmMount, Workspace};
 use vinebank_msg::{AppleId, ArmId, Message, PickReport, Topic};
@@ -91,6 +91,12 @@ pub struct World {
     pub grasps: Vec<GraspRecord>,
     /// Apples that reached a catcher, with how many times (must be 1).
     pub catcher: BTreeMap<AppleId, u32>,
+    /// The bank's catching belts (`None`: the catcher under the collar).
+    belts: Option<vinebank_model::Catcher>,
+    /// Fruit let go over the belts from too high or off the padding.
+    drops_over_limit: usize,
+    /// The longest fall onto a belt, m.
+    worst_drop_m: f64,
     /// Every pick report the coordinator received, in order (the view and
     /// the harvest log read the phases of each pick from them).
     pub pick_reports: Vec<PickReport>,
@@ -152,6 +158,7 @@ impl World {
         let scene_pump = ScenePump::open(&mut scene_end).expect("in-process bus");
         let path_time = PathTime::new(bank.platform.start_x_m, bank.platform.end_x_m);
         let coordinator_every = ((co.period_s / dt_s).round() as u64).max(1);
+        let belts = bank.catcher();
         Self {
             scene,
             scene_end,
@@ -167,6 +174,9 @@ impl World {
             arms,
             grasps: Vec::new(),
             catcher: BTreeMap::new(),
+            belts,
+            drops_over_limit: 0,
+            worst_drop_m: 0.0,
             pick_reports: Vec::new(),
             reaches,
             reachable_truth,
@@ -285,6 +295,14 @@ impl World {
                 }
                 if b == FruitState::Held && a == FruitState::Released && arm.agent.phase() == PickPhase::Release {
                     *self.catcher.entry(apple).or_insert(0) += 1;
+                    // Where the fruit really fell from (the plant's fruit, not the agent's estimate).
+                    if let Some(belts) = &self.belts {
+                        let at = arm.agent.params().mount.to_platform(&pos);
+                        match belts.drop_at_m(&at) {
+                            Some(d) => self.worst_drop_m = self.worst_drop_m.max(d),
+                            None => self.drops_over_limit += 1,
+                        }
+                    }
                 }
             }
             let _ = arm.pump.publish_outbox(&mut arm.endpoint, &mut arm.agent);
@@ -403,6 +421,23 @@ impl World {
             .collect();
         let upper_bound = upper_bound_apples(&bound_arms, &bound_apples, &self.path_time);
         let picked_pickable = pickable.iter().filter(|a| is_picked(a.id)).count();
+        // The time bound of what this run picked, against when it picked the last of it.
+        let picked_bound_apples: Vec<BoundApple> =
+            pickable.iter().zip(&bound_apples).filter(|(a, _)| is_picked(a.id)).map(|(_, b)| b.clone()).collect();
+        let least_time_s = least_time_to_pick_s(
+            &bound_arms,
+            &picked_bound_apples,
+            self.bank.platform.start_x_m,
+            self.bank.platform.speed_mps,
+            self.bank.platform.accel_mps2,
+        );
+        let picked_ids: std::collections::BTreeSet<AppleId> = pickable.iter().map(|a| a.id).filter(|id| is_picked(*id)).collect();
+        let last_pick_s = self
+            .pick_reports
+            .iter()
+            .filter(|r| r.result == vinebank_msg::PickResult::Picked && picked_ids.contains(&r.apple))
+            .map(|r| r.time_s)
+            .fold(0.0, f64::max);
         let attempts: u32 = self.coordinator.arms().map(|s| s.tally.grasp_attempts).sum();
         Report {
             seed: self.seed,
@@ -423,6 +458,8 @@ impl World {
             apples_per_hour: picked as f64 / duration * 3600.0,
             mean_cycle_s: if total_picks > 0 { cycle_sum / f64::from(total_picks) } else { 0.0 },
             double_picks: self.catcher.values().filter(|n| **n > 1).count(),
+            drops_over_limit: self.drops_over_limit,
+            worst_drop_m: self.worst_drop_m,
             picks_outside_workspace: outside,
             malformed_messages: self.malformed_messages(),
             replans: self.coordinator.stats().replans,
@@ -434,6 +471,9 @@ impl World {
             upper_bound_apples: upper_bound,
             gap_to_bound: if upper_bound > 0 { 1.0 - picked_pickable as f64 / upper_bound as f64 } else { 0.0 },
             upper_bound_apples_per_hour: upper_bound_apples_per_hour(&bound_arms, &bound_apples),
+            least_time_s,
+            last_pick_s,
+            gap_to_time_bound: if last_pick_s > 0.0 { 1.0 - least_time_s / last_pick_s } else { 0.0 },
             phase_means_s: self.coordinator.phase_means_s(),
             mean_cycle_bound_ratio: self.coordinator.mean_cycle_bound_ratio(),
             grasp_attempts: attempts,

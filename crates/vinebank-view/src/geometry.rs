@@ -135,6 +135,17 @@ pub fn deck(reaches: &[ArmReach]) -> (P3, P3) {
     ([((x0 + x1) / 2.0) as f32, ((y0 + y1) / 2.0) as f32, 0.25], [((x1 - x0) / 2.0) as f32, ((y1 - y0) / 2.0) as f32, 0.25])
 }
 
+/// A catching belt as a box 2 cm thick whose top is the padding,
+/// platform frame: centre and half sizes.
+#[must_use]
+pub fn belt(s: &vinebank_model::CatchSurface) -> (P3, P3) {
+    let half_z = 0.01;
+    (
+        [((s.x_m[0] + s.x_m[1]) / 2.0) as f32, ((s.y_m[0] + s.y_m[1]) / 2.0) as f32, (s.z_m - half_z) as f32],
+        [((s.x_m[1] - s.x_m[0]) / 2.0) as f32, ((s.y_m[1] - s.y_m[0]) / 2.0) as f32, half_z as f32],
+    )
+}
+
 /// The mast from the deck up to each collar, platform frame.
 #[must_use]
 pub fn masts(reaches: &[ArmReach]) -> Vec<[P3; 2]> {

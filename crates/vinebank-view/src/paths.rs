@@ -5,6 +5,9 @@ use vinebank_msg::ArmId;
 
 /// The platform: its deck and masts, moved along the row by a transform.
 pub const PLATFORM: &str = "platform";
+/// The catching belts (thin boxes), platform frame, under the platform's
+/// moving transform.
+pub const CATCHER: &str = "platform/catcher";
 /// Everything on the platform (the arms), under the same moving transform.
 pub const BANK: &str = "bank";
 /// The fruiting wall (a box) of the row, row frame.

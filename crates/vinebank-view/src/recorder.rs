@@ -133,7 +133,7 @@ impl BankView {
             "" => String::new(),
             p => format!("{p}/"),
         };
-        let reaches = bank.arms.iter().map(ArmReach::for_bank_arm).collect();
+        let reaches = ArmReach::all_for_bank(bank);
         let v = Self {
             rec,
             clock,

@@ -51,6 +51,18 @@ pub(crate) fn draw(rec: &RecordingStream, bank: &BankConfig, reaches: &[ArmReach
         &rerun::LineStrips3D::new(geometry::masts(reaches)).with_radii([0.03]).with_colors([rgba([150, 150, 160, 255])]),
     )
     .map_err(log_err)?;
+    if let Some(belts) = bank.catcher() {
+        let (centres, halves): (Vec<[f32; 3]>, Vec<[f32; 3]>) = belts.surfaces().iter().map(geometry::belt).unzip();
+        rec.log_static(
+            at(paths::CATCHER),
+            &rerun::Boxes3D::from_centers_and_half_sizes(centres, halves)
+                .with_colors([rgba([200, 170, 90, 160])])
+                .with_fill_mode(rerun::FillMode::Solid)
+                .with_labels(["catching belt"])
+                .with_show_labels(false),
+        )
+        .map_err(log_err)?;
+    }
     for reach in reaches {
         let id = reach.arm;
         let colour = arm_colour(id);

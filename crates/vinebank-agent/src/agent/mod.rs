@@ -76,7 +76,10 @@ impl Agent {
         Self {
             params,
             controller: ArmController::new(params.controller),
-            sequencer: PickSequencer::new(params.sequencer),
+            sequencer: match params.catch {
+                Some(planner) => PickSequencer::new(params.sequencer).with_catcher(planner),
+                None => PickSequencer::new(params.sequencer),
+            },
             current: None,
             odometry: PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: 0.0 },
             halt: Halt::default(),

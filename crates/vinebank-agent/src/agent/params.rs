@@ -3,7 +3,7 @@
 
 use crate::limits::SafetyLimits;
 use vinebank_control::{ArmControllerParams, SequencerParams};
-use vinebank_model::{ArmMount, PickTimeModel};
+use vinebank_model::{ArmMount, PickTimeModel, ReleasePlanner};
 use vinebank_msg::ArmId;
 
 /// Everything an agent needs to know about its arm and its duties.
@@ -19,6 +19,9 @@ pub struct AgentParams {
     pub sequencer: SequencerParams,
     /// Its actuators' figures, for each pick's physical bound.
     pub pick_time: PickTimeModel,
+    /// The bank's catching belts as this arm sees them (`None`: each fruit
+    /// is reeled back to the catcher under the collar).
+    pub catch: Option<ReleasePlanner>,
     /// Period of `ArmStatus` messages, s (default 50 Hz).
     pub state_period_s: f64,
     /// Period of heartbeats, s.
@@ -48,6 +51,7 @@ impl AgentParams {
             controller: vinebank_control::ArmControllerParams::working_arm(c, &arm.mount),
             sequencer: vinebank_control::SequencerParams::from_arm_config(c),
             pick_time: c.pick_time_model(),
+            catch: bank.release_planner(arm),
             state_period_s: 1.0 / bank.state_rate_hz,
             heartbeat_period_s: bank.heartbeat_period_s,
             coordinator_watchdog_s: bank.deploy.coordinator_watchdog_s,

@@ -5,7 +5,7 @@
 use super::Agent;
 use crate::tuning::RETARGET_STEP_M;
 use nalgebra::Vector3;
-use vinebank_control::{PickOutcome, PickPhase, PickRecord};
+use vinebank_control::{PickOutcome, PickRecord};
 use vinebank_model::ArmPose;
 use vinebank_msg::{AppleId, Assignment, Cancel, Message, PickReport, PickResult};
 
@@ -57,7 +57,7 @@ impl Agent {
             self.outbox.push(Message::PickReport(report("emergency stop engaged")));
             return;
         }
-        if self.current.is_some() || self.sequencer.phase() != PickPhase::Idle {
+        if self.current.is_some() || !self.sequencer.can_start() {
             self.outbox.push(Message::PickReport(report("arm busy")));
             return;
         }
@@ -65,7 +65,7 @@ impl Agent {
         match self.sequencer.start(now_s, target) {
             Ok(()) => {
                 // The agent does not weigh the fruit: the bound of the lightest (none).
-                let bound_s = self.params.pick_time.bound(self.length_m, &target, 0.0).total_s;
+                let bound_s = self.params.pick_time.bound_with_catcher(self.length_m, &target, 0.0, self.params.catch.as_ref()).total_s;
                 self.current = Some(Current {
                     apple: a.apple,
                     world_m: world,
@@ -110,7 +110,7 @@ impl Agent {
         let bound_s = match cur.grasp_at_arm_m {
             Some(g) => {
                 let at_grasp = ArmPose::from_cartesian(&Vector3::from(g));
-                self.params.pick_time.bound(cur.start_length_m, &at_grasp, 0.0).total_s
+                self.params.pick_time.bound_with_catcher(cur.start_length_m, &at_grasp, 0.0, self.params.catch.as_ref()).total_s
             }
             None => cur.bound_s,
         };

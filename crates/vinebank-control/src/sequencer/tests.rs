@@ -246,3 +246,138 @@ fn a_carried_fruit_gets_the_least_pressure_that_holds_it_and_never_more_than_the
     assert_eq!(l.at_length_pa(0.0), l.floor_pa.max(l.at_length_pa(0.0)));
     assert!(l.at_length_pa(0.05) >= l.floor_pa);
 }
+
+mod over_the_belts {
+    use super::*;
+    use vinebank_model::{ArmMount, CatchSurface, Catcher, LengthDriveLaws, PickTimeModel, ReleasePlanner, Workspace};
+
+    /// A level arm facing the canopy from (0, 0.45, 1.25), the belt 0.6 m
+    /// under it, reaching to 5 cm short of the canopy face at y = 1.05.
+    fn planner() -> ReleasePlanner {
+        let belt = CatchSurface { z_m: 0.65, x_m: [-2.0, 2.0], y_m: [0.45, 1.0] };
+        ReleasePlanner {
+            mount: ArmMount::new([0.0, 0.45, 1.25], 90.0, 0.0, 0.0),
+            catcher: Catcher::new(&[belt], 0.3),
+            workspace: Workspace { min_reach_m: 0.3, max_reach_m: 1.2, max_pitch_deg: 60.0 },
+            speeds: speeds(),
+            payload_kg: 0.75,
+        }
+    }
+
+    fn speeds() -> PickTimeModel {
+        PickTimeModel {
+            drive: LengthDriveLaws {
+                extension_speed_per_psi_mps: 0.27 / 7.0,
+                eversion_threshold_psi: 1.0,
+                extension_speed_cap_mps: 0.4,
+                rope_free_speed_mps: 0.3,
+                rope_stall_pressure_psi: 18.0,
+            },
+            max_rope_speed_mps: 0.4,
+            operating_limit_pa: 68_947.0,
+            steer_motor_speed_dps: 720.0,
+            cable_gain_deg_per_deg: 0.104,
+            payload: PayloadLimit { kg_per_psi: 0.14, reference_length_m: 1.2 },
+            gripper_mass_kg: 0.45,
+            gripper_close_time_s: 0.15,
+            grasp_radius_m: 0.0,
+            catcher_length_m: 0.3,
+            home_length_m: 0.3,
+        }
+    }
+
+    fn target_at(platform: [f64; 3]) -> ArmPose {
+        ArmPose::from_cartesian(&planner().mount.to_arm(&Vector3::from(platform)))
+    }
+
+    struct Run {
+        phases: Vec<PickPhase>,
+        outcome: Option<PickOutcome>,
+        /// The tip (arm frame) when the gripper opened on the fruit.
+        opened_at: Option<Vector3<f64>>,
+        sequencer: PickSequencer,
+    }
+
+    /// A pick of `target` on a scripted arm whose tip is where it is told at once.
+    fn pick(target: ArmPose) -> Run {
+        let mut s = PickSequencer::new(params()).with_catcher(planner());
+        s.start(0.0, target).unwrap();
+        let mut phases = vec![s.phase()];
+        let (mut now, mut holding, mut opened_at) = (0.0, false, None);
+        let mut out = s.step(now, &sensors(0.3, false), None);
+        for _ in 0..10_000 {
+            now += 0.01;
+            let sp = out.setpoint.pose;
+            if out.setpoint.gripper_closed && out.phase == PickPhase::Grasp {
+                holding = true;
+            }
+            if !out.setpoint.gripper_closed && holding {
+                holding = false;
+                opened_at = Some(sp.to_cartesian());
+            }
+            let sens = ArmSensors { tip_position_m: Some(sp.to_cartesian()), ..sensors(sp.length_m, holding) };
+            out = s.step(now, &sens, Some(&sp));
+            if phases.last() != Some(&out.phase) {
+                phases.push(out.phase);
+            }
+            if out.outcome.is_some() {
+                return Run { phases, outcome: out.outcome, opened_at, sequencer: s };
+            }
+        }
+        Run { phases, outcome: None, opened_at, sequencer: s }
+    }
+
+    #[test]
+    fn the_fruit_is_let_go_over_the_belt_within_the_drop_and_the_arm_is_free_there() {
+        use PickPhase::*;
+        let planner = planner();
+        for platform in [[0.0, 1.3, 0.75], [0.2, 1.5, 1.25], [-0.3, 1.4, 1.9]] {
+            let run = pick(target_at(platform));
+            assert_eq!(run.outcome, Some(PickOutcome::Picked), "{platform:?}");
+            assert_eq!(run.phases, vec![Aim, Extend, Grasp, Detach, Release, Retract], "reported on leaving Release: {platform:?}");
+            let at = run.opened_at.expect("the gripper opened");
+            assert!(planner.may_release_at(&at), "{platform:?}: let go at {at:?}, over no padding within 0.3 m");
+            assert!(at.norm() > 0.5, "{platform:?}: let go {:.2} m out, not reeled to the collar", at.norm());
+            assert!(run.sequencer.can_start(), "free for the next pick from where it is");
+        }
+    }
+
+    #[test]
+    fn a_fruit_held_high_is_lowered_before_it_is_let_go() {
+        let run = pick(target_at([0.0, 1.4, 1.9]));
+        let plan = run.sequencer.release_plan().expect("a release over the belt");
+        assert_ne!(plan.on_line, plan.release, "lowered: {plan:?}");
+        let at = planner().mount.to_platform(&run.opened_at.expect("opened"));
+        assert!(at.z <= 0.65 + 0.3 && at.z > 0.65, "fell at most 0.3 m: {at:?}");
+    }
+
+    #[test]
+    fn the_next_pick_starts_where_the_last_let_go_and_going_home_reports_nothing() {
+        let mut run = pick(target_at([0.0, 1.3, 0.75]));
+        let s = &mut run.sequencer;
+        // Left alone, it goes home without a second report.
+        let mut now = 100.0;
+        let mut length = 0.7;
+        let mut outcomes = 0;
+        for _ in 0..2000 {
+            now += 0.01;
+            let out = s.step(now, &sensors(length, false), None);
+            length = out.setpoint.pose.length_m;
+            outcomes += usize::from(out.outcome.is_some());
+        }
+        assert_eq!((s.phase(), outcomes), (PickPhase::Idle, 0));
+        // Mid-way home, a next pick is taken at once.
+        let mut again = pick(target_at([0.0, 1.3, 0.75]));
+        again.sequencer.start(50.0, TARGET).expect("taken while going home");
+        assert_eq!(again.sequencer.phase(), PickPhase::Aim);
+        assert_eq!(again.sequencer.start(50.1, TARGET), Err(SequencerError::Busy(PickPhase::Aim)));
+    }
+
+    #[test]
+    fn a_miss_over_the_belts_still_reports_only_once_home() {
+        let mut s = PickSequencer::new(params()).with_catcher(planner());
+        s.start(0.0, target_at([0.0, 1.3, 0.75])).unwrap();
+        s.abort(0.1);
+        assert!(!s.can_start(), "an aborted pick is not free until home");
+    }
+}

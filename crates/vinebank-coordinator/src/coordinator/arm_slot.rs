@@ -67,6 +67,12 @@ pub struct ArmWork {
     pub(super) reported_apple: Option<AppleId>,
     /// Since when it has had its apple, s (for [`PickTally::busy_s`]).
     pub(super) busy_since_s: Option<f64>,
+    /// Over catching belts: where its pick will let go of the fruit, and
+    /// where it started from, platform frame (the interference rule).
+    pub(super) release_m: Option<nalgebra::Vector3<f64>>,
+    pub(super) start_m: Option<nalgebra::Vector3<f64>>,
+    /// Where its last pick left it (over a belt), until it is idle at home.
+    pub(super) rests_at_m: Option<nalgebra::Vector3<f64>>,
 }
 
 /// An arm's picks added up: what the run's report and the planner's cycle
@@ -113,6 +119,9 @@ impl ArmSlot {
                 idle_without_apple_since_s: None,
                 reported_apple: None,
                 busy_since_s: None,
+                release_m: None,
+                start_m: None,
+                rests_at_m: None,
             },
             tally: PickTally {
                 picks: 0,

@@ -9,6 +9,8 @@
 //! * `planning`: the re-plan of each tick and the rules a plan must keep;
 //! * `platform`: odometry in, orders to leave a stop or stay at it out;
 //! * `speed`: the continuous platform's speed, planned with the picks;
+//! * `motion_watch`: whether the motion may be planned (fresh odometry, a
+//!   drive that follows its orders);
 //! * `stop`: the emergency-stop latch as the coordinator knows it;
 //! * `status`: the status report, its means and whether the harvest is over;
 //! * `params`: its tuning and counters.
@@ -31,6 +33,7 @@ mod arm_slot;
 mod book;
 mod intake;
 mod links;
+mod motion_watch;
 mod outcomes;
 mod params;
 mod planning;
@@ -105,6 +108,20 @@ pub struct Coordinator {
     seen_to_x_m: f64,
     speed_planned_s: f64,
     last_speed_ordered_s: f64,
+    /// When odometry last arrived, on this coordinator's clock, s.
+    odometry_heard_s: Option<f64>,
+    /// When the standing leave order first went out, s.
+    leave_ordered_s: f64,
+    /// The last speed cap ordered, m/s, and until when its lease holds, s.
+    ordered_speed_mps: f64,
+    ordered_speed_until_s: f64,
+    /// Since when the odometry shows the drive over that cap, s.
+    speed_over_since_s: Option<f64>,
+    /// Why the platform's motion is not planned now (`None`: it is, where
+    /// the policy drives the platform).
+    motion_off: Option<String>,
+    /// The stop the drive was found not leaving when ordered.
+    drive_ignored_at_x_m: Option<f64>,
 }
 
 impl Coordinator {
@@ -147,6 +164,13 @@ impl Coordinator {
             seen_to_x_m: f64::NEG_INFINITY,
             speed_planned_s: f64::NEG_INFINITY,
             last_speed_ordered_s: f64::NEG_INFINITY,
+            odometry_heard_s: None,
+            leave_ordered_s: f64::NEG_INFINITY,
+            ordered_speed_mps: cruise_speed_mps,
+            ordered_speed_until_s: f64::NEG_INFINITY,
+            speed_over_since_s: None,
+            motion_off: None,
+            drive_ignored_at_x_m: None,
         }
     }
 

@@ -35,6 +35,10 @@ impl Coordinator {
             return;
         }
         slot.work.apple = None;
+        // Picked over a belt: the arm is where it let go of the fruit; else home.
+        slot.work.rests_at_m = if r.result == PickResult::Picked { slot.work.release_m } else { None };
+        slot.work.release_m = None;
+        slot.work.start_m = None;
         slot.stop_busy(now_s);
         self.last_progress_s = now_s;
         slot.tally.grasp_attempts += r.grasp_attempts;

@@ -1,6 +1,7 @@
 //! The coordinator's tuning, as a bank's config gives it, and its counters.
 
 use crate::reach::ArmReach;
+use crate::tuning::{ODOMETRY_LOST_MIN_S, ODOMETRY_LOST_PERIODS};
 use serde::Serialize;
 
 /// Coordinator tuning.
@@ -46,6 +47,9 @@ pub struct CoordinatorParams {
     /// has then surely aborted a pick that held no fruit, so two arms never
     /// reach for one apple, s.
     pub arm_watchdog_s: f64,
+    /// Odometry older than this stops the motion plan, s
+    /// (`motion_watch`; infinite: never).
+    pub odometry_lost_s: f64,
 }
 
 impl CoordinatorParams {
@@ -55,7 +59,7 @@ impl CoordinatorParams {
     pub fn for_bank(bank: &vinebank_config::BankConfig) -> Self {
         let co = &bank.coordinator;
         Self {
-            arms: bank.arms.iter().map(ArmReach::for_bank_arm).collect(),
+            arms: ArmReach::all_for_bank(bank),
             cycle_estimate_s: co.cycle_estimate_s,
             min_window_left_m: co.min_window_left_m,
             cruise_speed_mps: bank.platform.speed_mps,
@@ -70,6 +74,7 @@ impl CoordinatorParams {
             max_clock_offset_s: co.max_clock_offset_ms * 1e-3,
             arm_silence_s: 3.0 * bank.heartbeat_period_s,
             arm_watchdog_s: bank.deploy.coordinator_watchdog_s + bank.heartbeat_period_s,
+            odometry_lost_s: (ODOMETRY_LOST_PERIODS / bank.odometry_rate_hz).max(ODOMETRY_LOST_MIN_S),
         }
     }
 }
@@ -114,4 +119,7 @@ pub struct CoordinatorStats {
     pub reclaimed: u64,
     /// Assignments an arm never got (its state said idle without them).
     pub lost_assignments: u64,
+    /// Times the coordinator stopped planning the platform's motion (lost
+    /// odometry, or a drive that did not follow its orders).
+    pub motion_planning_stopped: u64,
 }

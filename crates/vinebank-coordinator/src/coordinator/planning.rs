@@ -9,13 +9,15 @@ use crate::policy::{Candidate, PlanInput};
 use nalgebra::Vector3;
 use std::collections::{BTreeMap, BTreeSet};
 use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
-use vinebank_msg::{AppleId, ArmId, Assignment, Heartbeat, Message, PlatformCommand, PlatformOrder, StopLatch};
+use vinebank_msg::{AppleId, ArmId, ArmPhase, Assignment, Heartbeat, Message, PlatformCommand, PlatformOrder, StopLatch};
 
 impl Coordinator {
     /// Re-plans if anything changed, expires apples whose windows passed,
     /// and queues assignments, platform commands and heartbeats.
     pub fn tick(&mut self, now_s: f64) {
         self.watch_arms(now_s);
+        // First: a stopped motion plan repeats no order either.
+        self.watch_motion(now_s);
         let started_s = *self.started_s.get_or_insert(now_s);
         if !self.stop_known && now_s - started_s >= self.params.stop_learn_s {
             self.stop_known = true;
@@ -68,7 +70,7 @@ impl Coordinator {
         let leaving = self.leave_ordered_at_x_m.is_some_and(|stop| (stop - x).abs() < STOP_MATCH_M);
         let stop_left = if leaving {
             0.0
-        } else if self.policy.drives_platform() && self.params.stop_spacing_m.is_some() && speed.abs() < 1e-9 {
+        } else if self.plans_motion() && self.params.stop_spacing_m.is_some() && speed.abs() < 1e-9 {
             // It stays as long as moving on would lose an apple (a stay
             // lease), so a pick started here keeps its stop.
             f64::INFINITY
@@ -189,7 +191,10 @@ impl Coordinator {
         let step_m = self.params.interference_clearance_m.filter(|c| *c > 0.0).map_or(f64::INFINITY, |c| c / 4.0);
         let samples = if sweep_m > 0.0 && step_m.is_finite() { (sweep_m / step_m).ceil().clamp(1.0, 200.0) as usize } else { 1 };
         let mut sweep = (0..=samples).map(|i| x + sweep_m * i as f64 / samples as f64);
-        if !sweep.all(|at| self.clear_of_running_picks(at, arm, apple)) {
+        // Over the belts, where it will let go of the fruit (the platform
+        // carries the belts with the arms: one point in the platform frame).
+        let release_m = self.release_point_m(arm, apple, x);
+        if !sweep.all(|at| self.clear_of_running_picks(at, arm, apple, release_m)) {
             self.stats.interference_deferred += 1;
             return;
         }
@@ -202,6 +207,8 @@ impl Coordinator {
         if let Some(slot) = self.arms.get_mut(&arm) {
             slot.work.apple = Some(apple);
             slot.work.busy_since_s = Some(now_s);
+            slot.work.release_m = release_m;
+            slot.work.start_m = slot.work.rests_at_m.take();
         }
         self.stats.assignments += 1;
         let stop = self.stop_latch().unwrap_or(StopLatch::NEVER);
@@ -210,19 +217,39 @@ impl Coordinator {
 
     /// The interference rule against every pick running now, with the
     /// platform at `x` (checked along the stretch it may drive during the pick).
-    pub(super) fn clear_of_running_picks(&self, x: f64, arm: ArmId, apple: AppleId) -> bool {
+    pub(super) fn clear_of_running_picks(&self, x: f64, arm: ArmId, apple: AppleId, release_m: Option<Vector3<f64>>) -> bool {
         let Some(clearance) = self.params.interference_clearance_m.filter(|c| *c > 0.0) else { return true };
-        let reach_of = |arm: ArmId, apple: AppleId| -> Option<interference::Reach> {
-            let slot = self.arms.get(&arm)?;
+        let collar_of = |s: &super::ArmSlot| s.reach.mount.arm_to_platform.translation.vector;
+        let reach_of = |s: &super::ArmSlot, apple: AppleId| -> Option<interference::Reach> {
             let rec = self.apples.get(&apple)?;
-            let collar = slot.reach.mount.arm_to_platform.translation.vector;
-            Some(interference::Reach { collar_m: collar, target_m: rec.world_m - Vector3::new(x, 0.0, 0.0) })
+            Some(interference::Reach::straight(collar_of(s), rec.world_m - Vector3::new(x, 0.0, 0.0)))
         };
-        let Some(mine) = reach_of(arm, apple) else { return true };
-        self.arms
-            .values()
-            .filter(|s| s.reach.arm != arm)
-            .filter_map(|s| s.work.apple.and_then(|a| reach_of(s.reach.arm, a)))
-            .all(|other| interference::compatible(&mine, &other, clearance))
+        let Some(me) = self.arms.get(&arm) else { return true };
+        let Some(mine) = reach_of(me, apple).map(|r| interference::Reach { release_m, start_m: me.work.rests_at_m, ..r }) else {
+            return true;
+        };
+        self.arms.values().filter(|s| s.reach.arm != arm).all(|s| {
+            let other = match s.work.apple {
+                Some(a) => reach_of(s, a).map(|r| interference::Reach { release_m: s.work.release_m, start_m: s.work.start_m, ..r }),
+                // Free, but still out where it let go of its last fruit.
+                None => s
+                    .work
+                    .rests_at_m
+                    .filter(|_| s.work.phase != ArmPhase::Idle && s.workable())
+                    .map(|p| interference::Reach::straight(collar_of(s), p)),
+            };
+            other.is_none_or(|o| interference::compatible(&mine, &o, clearance))
+        })
+    }
+
+    /// Over catching belts, where `arm` would let go of `apple` picked with
+    /// the platform at `x`, platform frame (`None`: no belts).
+    fn release_point_m(&self, arm: ArmId, apple: AppleId, x: f64) -> Option<Vector3<f64>> {
+        let slot = self.arms.get(&arm)?;
+        let planner = slot.reach.catch.as_ref()?;
+        let rec = self.apples.get(&apple)?;
+        let held = vinebank_model::ArmPose::from_cartesian(&slot.reach.to_arm(&rec.world_m, x));
+        let plan = planner.plan(&held)?;
+        Some(slot.reach.mount.to_platform(&plan.release.to_cartesian()))
     }
 }

@@ -31,6 +31,7 @@ impl Coordinator {
             self.stop_left_s = o.stop_left_s.max(0.0);
             self.platform_speed_mps = o.speed_mps;
             self.odometry_time_s = o.time_s;
+            self.heard_odometry(now_s);
         } else {
             self.stats.malformed += 1;
         }
@@ -40,7 +41,7 @@ impl Coordinator {
     pub(super) fn platform_decision(&mut self, now_s: f64, x: f64, workable: &BTreeSet<ArmId>) {
         let dwelling = self.platform_speed_mps.abs() < 1e-9 && self.stop_left_s > 0.0 && self.stop_left_s.is_finite();
         let Some(spacing) = self.params.stop_spacing_m.filter(|_| dwelling) else { return };
-        if self.leave_ordered_at_x_m.is_some_and(|s| (s - x).abs() < STOP_MATCH_M) {
+        if self.leave_ordered_at_x_m.is_some_and(|s| (s - x).abs() < STOP_MATCH_M) || self.motion_off.is_some() {
             return;
         }
         let at_risk = self.apples_at_risk(x, spacing, workable);
@@ -49,6 +50,7 @@ impl Coordinator {
             // Where to stop next, for a policy that drives the platform.
             let stop_next_at_x_m = if self.policy.drives_platform() { self.next_stop_x_m(x, spacing, workable) } else { None };
             self.leave_ordered_at_x_m = Some(x);
+            self.leave_ordered_s = now_s;
             self.stop_next_ordered_x_m = stop_next_at_x_m;
             self.stats.stops_left_early += 1;
             match stop_next_at_x_m {
@@ -158,6 +160,7 @@ impl Coordinator {
             || now_s - self.last_stay_ordered_s < STAY_RESEND_S
             || now_s - self.last_progress_s.max(self.started_s.unwrap_or(now_s)) > STAY_STALL_S
             || self.stop_holds()
+            || self.motion_off.is_some()
         {
             return;
         }

@@ -22,7 +22,7 @@ impl Coordinator {
     /// policy that drives the platform, on a platform that does not stop.
     #[must_use]
     pub(super) fn plans_speed(&self) -> bool {
-        self.params.stop_spacing_m.is_none() && self.policy.drives_platform()
+        self.params.stop_spacing_m.is_none() && self.plans_motion()
     }
 
     /// The speed the picks are planned at, m/s: the planned speed where the
@@ -49,6 +49,8 @@ impl Coordinator {
         if changed || now_s - self.last_speed_ordered_s >= SPEED_RESEND_S {
             self.planned_speed_mps = v;
             self.last_speed_ordered_s = now_s;
+            self.ordered_speed_mps = v;
+            self.ordered_speed_until_s = now_s + SPEED_LEASE_S;
             self.stats.speed_orders += 1;
             let order = PlatformOrder::Speed { max_speed_mps: v, for_s: SPEED_LEASE_S };
             self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, order }));

@@ -94,6 +94,7 @@ impl Coordinator {
             foreign_versions: BTreeMap::new(),
             reclaimed: self.stats.reclaimed,
             lost_assignments: self.stats.lost_assignments,
+            motion: self.motion_off.clone(),
         }
     }
 

@@ -161,11 +161,23 @@ fn print_summary(r: &Report) {
         r.apples_picked_pickable,
         100.0 * r.gap_to_bound
     );
+    println!(
+        "  last pick at          {:>8.1} s (time bound {:.1} s for what was picked, gap {:.1} %)",
+        r.last_pick_s,
+        r.least_time_s,
+        100.0 * r.gap_to_time_bound
+    );
     println!("  missed                {:>6}", r.apples_missed);
     println!("  failed                {:>6}", r.apples_failed);
     println!("  unreachable           {:>6}   (detected, no arm can hold it)", r.apples_unreachable);
     println!("  never reached         {:>6}   (reach window passed with no arm free)", r.apples_never_reached);
     println!("  double picks          {:>6}", r.double_picks);
+    if r.worst_drop_m > 0.0 || r.drops_over_limit > 0 {
+        println!(
+            "  drops onto the belts  {:>6}   over the largest drop or off the padding (longest fall {:.2} m)",
+            r.drops_over_limit, r.worst_drop_m
+        );
+    }
     println!(
         "  apples per hour       {:>8.0}   (bound {:.0}: every arm always busy at its physical pick time)",
         r.apples_per_hour, r.upper_bound_apples_per_hour

@@ -33,6 +33,7 @@ pub(super) fn setup() -> (Agent, PlantDriver) {
         controller: vinebank_control::ArmControllerParams::from_arm_config(&c),
         sequencer: vinebank_control::SequencerParams::from_arm_config(&c),
         pick_time: c.pick_time_model(),
+        catch: None,
         state_period_s: 0.02,
         heartbeat_period_s: 0.5,
         coordinator_watchdog_s: 2.0,
@@ -42,6 +43,23 @@ pub(super) fn setup() -> (Agent, PlantDriver) {
     });
     let plant = Plant::new(vinebank_plant::PlantParams::from_arm_config(&c, &mount), 0.3, c.operating_pressure_pa(), 9);
     (agent, PlantDriver(plant, ArmCommand::relaxed(c.operating_pressure_pa())))
+}
+
+/// As [`setup`], with a catching belt 0.6 m under the collar reaching to
+/// 5 cm short of a canopy face 0.6 m out.
+pub(super) fn setup_with_belt() -> (Agent, PlantDriver) {
+    let (agent, d) = setup();
+    let c = ArmConfig::embedded_default();
+    let mut params = *agent.params();
+    let belt = vinebank_model::CatchSurface { z_m: 0.9, x_m: [-2.0, 2.0], y_m: [0.45, 1.0] };
+    params.catch = Some(vinebank_model::ReleasePlanner {
+        mount: params.mount,
+        catcher: vinebank_model::Catcher::new(&[belt], 0.3),
+        workspace: c.workspace(),
+        speeds: c.pick_time_model(),
+        payload_kg: c.tip.gripper_mass_kg + c.tip.fruit_mass_max_kg,
+    });
+    (Agent::new(params), d)
 }
 
 /// Steps agent and plant for `seconds` from `t`, collecting messages.

@@ -23,6 +23,34 @@ fn an_assignment_ends_in_one_report_and_state_flows_at_its_rate() {
 }
 
 #[test]
+fn over_a_belt_the_pick_is_reported_where_the_fruit_is_let_go_and_the_next_is_taken_from_there() {
+    let (mut agent, mut d) = setup_with_belt();
+    let mut t = 0.0;
+    agent.handle(t, &assignment(7));
+    let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
+    d.0.place_fruit(Fruit::on_tree(target, 0.2));
+    let mut first = None;
+    for _ in 0..400 {
+        let r = reports(&run_heard(&mut agent, &mut d, &mut t, 0.05));
+        if let Some(r) = r.into_iter().next() {
+            first = Some(r);
+            break;
+        }
+    }
+    let first = first.expect("a report within 20 s");
+    assert_eq!(first.result, PickResult::Picked, "{first:?}");
+    let fell_from = agent.params().mount.to_platform(&d.0.fruit().expect("the fruit").position_m);
+    let drop = agent.params().catch.expect("a belt").catcher.drop_at_m(&fell_from);
+    assert!(drop.is_some_and(|m| m <= 0.3), "let go over the belt within 0.3 m: from {fell_from:?}");
+    assert!(d.0.state().length_m > 0.45, "reported out at {:.2} m, not home", d.0.state().length_m);
+    // The next assignment is taken where the arm is.
+    agent.handle(t, &assignment(8));
+    let refused = reports(&agent.drain_outbox().collect::<Vec<_>>());
+    assert!(refused.is_empty(), "taken, not refused: {refused:?}");
+    assert_eq!(agent.current_apple(), Some(AppleId(8)));
+}
+
+#[test]
 fn a_second_assignment_while_busy_is_refused_at_once() {
     let (mut agent, mut d) = setup();
     let mut t = 0.0;

@@ -14,6 +14,7 @@ use vinebank_msg::{
 
 mod book;
 mod links;
+mod motion_watch;
 mod platform;
 mod speed;
 mod stop;
@@ -39,6 +40,8 @@ pub(super) fn coordinator(arms: &[(u16, f64)]) -> Coordinator {
         max_clock_offset_s: 0.05,
         arm_silence_s: 1.5,
         arm_watchdog_s: 2.5,
+        // (The tests send odometry when it matters; motion_watch's own set a limit.)
+        odometry_lost_s: f64::INFINITY,
     };
     let mut c = Coordinator::new(params, Box::new(GreedySoonest));
     for &(id, _) in arms {

@@ -2,6 +2,7 @@
 //! policy, each run measured against its own upper bounds, the runs spread
 //! over the machine's cores, each kept as a CSV row as it ends.
 
+mod grid;
 mod rows;
 mod sweep;
 mod sweep_log;
@@ -65,6 +66,13 @@ pub struct PlanBenchArgs {
     /// Continue the sweep in `--csv FILE`: its runs are not run again.
     #[arg(long, requires = "csv", conflicts_with = "rrd")]
     pub resume: bool,
+    /// Run the grid instead of one bank: apples per tree 24, 48 and 72 x
+    /// 4, 8 and 16 arms (the `--arms` layout on a 40 m row of `--config`'s
+    /// orchard) x stop-and-go and continuous, each cell with every policy
+    /// on the same `--scenes` seeds; one table line per cell and policy,
+    /// and with `--csv` a row per run (its bank column names the cell).
+    #[arg(long, conflicts_with_all = ["arms", "rrd", "resume"])]
+    pub grid: bool,
 }
 
 /// Runs `vinebank bench plan`.
@@ -73,17 +81,10 @@ pub fn run(ctx: &Context, args: &PlanBenchArgs) -> Result<()> {
     let jobs = args.jobs.unwrap_or_else(sweep::default_jobs);
     ensure!(jobs >= 1, "--jobs {jobs} must be at least 1");
     let bank = crate::commands::sim::with_arms(ctx.bank(args.config.as_deref())?, args.arms)?;
-    let policies: Vec<String> = if args.policy == "all" {
-        ["greedy", "hungarian", "lookahead"].iter().map(|s| (*s).to_owned()).collect()
-    } else {
-        ensure!(
-            vinebank_config::POLICY_NAMES.contains(&args.policy.as_str()),
-            "--policy {}: one of all, {}",
-            args.policy,
-            vinebank_config::POLICY_NAMES.join(", ")
-        );
-        vec![args.policy.clone()]
-    };
+    let policies = policies_of(&args.policy)?;
+    if args.grid {
+        return run_grid(&bank, args, &policies, jobs);
+    }
     let specs = sweep::runs(&policies, args.first_seed, args.scenes);
     let recorded = args.scenes.min(args.rrd_scenes);
     let runs_rrd = match &args.rrd {
@@ -173,6 +174,75 @@ pub fn run(ctx: &Context, args: &PlanBenchArgs) -> Result<()> {
             args.first_seed,
             args.scenes,
             100.0 * bank.orchard.grasp_failure_rate
+        ),
+        &table,
+    );
+    Ok(())
+}
+
+/// The policies `--policy` names: one, or `all`.
+fn policies_of(policy: &str) -> Result<Vec<String>> {
+    if policy == "all" {
+        return Ok(["greedy", "hungarian", "lookahead"].iter().map(|s| (*s).to_owned()).collect());
+    }
+    ensure!(vinebank_config::POLICY_NAMES.contains(&policy), "--policy {policy}: one of all, {}", vinebank_config::POLICY_NAMES.join(", "));
+    Ok(vec![policy.to_owned()])
+}
+
+/// `bench plan --grid`: every cell of the grid with every policy.
+fn run_grid(base: &vinebank_config::BankConfig, args: &PlanBenchArgs, policies: &[String], jobs: usize) -> Result<()> {
+    let runs = grid::runs(policies, args.first_seed, args.scenes);
+    let banks: Vec<(grid::Cell, vinebank_config::BankConfig)> = grid::cells().into_iter().map(|c| (c, c.bank(base))).collect();
+    let mut log = args.csv.as_deref().map(SweepLog::create).transpose()?;
+    let specs: Vec<&RunSpec> = runs.iter().map(|r| &r.spec).collect();
+    let run_one = |spec: &RunSpec| -> Result<RunRow> {
+        let cell = runs[spec.index].cell;
+        let (_, bank) = banks.iter().find(|(c, _)| *c == cell).context("every run's cell has a bank")?;
+        let mut b = bank.clone();
+        b.coordinator.policy.clone_from(&spec.policy);
+        let mut world = World::new(b, SimOptions { seed: spec.seed, duration_s: None });
+        let mut timer = ReplanTimer::default();
+        let started = Instant::now();
+        let report = world.run(&mut timer);
+        let mut row = RunRow::new(spec.index, &report, started.elapsed().as_secs_f64(), &timer.samples_us);
+        row.policy.clone_from(&spec.policy);
+        Ok(row)
+    };
+    let bar = progress_bar(specs.len());
+    let started = Instant::now();
+    let mut rows = Vec::new();
+    sweep::run_parallel(&specs, jobs, run_one, |row| {
+        if let Some(log) = log.as_mut() {
+            log.append(&row)?;
+        }
+        rows.push(row);
+        bar.inc(1);
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    let wall_s = started.elapsed().as_secs_f64();
+    say!("{} runs in {wall_s:.1} s on {jobs} threads", specs.len());
+    let mut table = Vec::new();
+    for (cell, _) in &banks {
+        for p in policies {
+            let of: Vec<&RunRow> = rows.iter().filter(|r| runs[r.index].cell == *cell && &r.policy == p).collect();
+            if !of.is_empty() {
+                table.push(grid::CellRow::over(cell, p, &of));
+            }
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&table)?);
+        return Ok(());
+    }
+    let last_seed = args.first_seed + args.scenes as u64 - 1;
+    grid::print(
+        &format!(
+            "vinebank bench plan --grid: {}'s orchard on a {} m row, seeds {}..={last_seed} ({} per cell and policy)",
+            base.name,
+            grid::GRID_ROW_M,
+            args.first_seed,
+            args.scenes
         ),
         &table,
     );

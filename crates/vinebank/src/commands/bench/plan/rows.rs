@@ -46,6 +46,8 @@ pub struct RunRow {
     pub mean_cycle_bound_ratio: f64,
     /// `1 - picked pickable / the apples bound`.
     pub gap_to_bound: f64,
+    /// `1 - the time bound / when the last pickable apple was picked`.
+    pub gap_to_time_bound: f64,
     /// Coordinator re-plans.
     pub replans: u64,
     /// Interference violations (must be 0).
@@ -84,6 +86,7 @@ impl RunRow {
             mean_cycle_s: report.mean_cycle_s,
             mean_cycle_bound_ratio: report.mean_cycle_bound_ratio,
             gap_to_bound: report.gap_to_bound,
+            gap_to_time_bound: report.gap_to_time_bound,
             replans: report.replans,
             interference_violations: report.interference_violations,
             double_picks: report.double_picks,
@@ -205,6 +208,7 @@ mod tests {
             mean_cycle_s: 5.0,
             mean_cycle_bound_ratio: 1.5,
             gap_to_bound: 1.0 - share,
+            gap_to_time_bound: 0.5,
             replans: 3,
             interference_violations: 0,
             double_picks: 0,

@@ -148,6 +148,7 @@ mod tests {
             mean_cycle_s: 5.0,
             mean_cycle_bound_ratio: 1.5,
             gap_to_bound: 0.1,
+            gap_to_time_bound: 0.2,
             replans: 3,
             interference_violations: 0,
             double_picks: 0,
