@@ -125,18 +125,8 @@ pub fn run(ctx: &Context, args: &PlanBenchArgs) -> Result<()> {
         row.policy.clone_from(&spec.policy);
         Ok(row)
     };
-    let bar = progress_bar(pending.len());
-    let started = Instant::now();
-    sweep::run_parallel(&pending, jobs, run_one, |row| {
-        if let Some(log) = log.as_mut() {
-            log.append(&row)?;
-        }
-        rows.push(row);
-        bar.inc(1);
-        Ok(())
-    })?;
-    bar.finish_and_clear();
-    let wall_s = started.elapsed().as_secs_f64();
+    let (new_rows, wall_s) = run_logged(&pending, jobs, log.as_mut(), run_one)?;
+    rows.extend(new_rows);
     say!(
         "{} runs in {wall_s:.1} s on {jobs} threads: {:.1} runs per minute",
         pending.len(),
@@ -180,6 +170,29 @@ pub fn run(ctx: &Context, args: &PlanBenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// Runs `specs` on `jobs` threads with a progress bar, each row kept in
+/// `log` as it ends: the rows (in the order they ended) and the wall time, s.
+fn run_logged(
+    specs: &[&RunSpec],
+    jobs: usize,
+    mut log: Option<&mut SweepLog>,
+    run_one: impl Fn(&RunSpec) -> Result<RunRow> + Sync,
+) -> Result<(Vec<RunRow>, f64)> {
+    let bar = progress_bar(specs.len());
+    let started = Instant::now();
+    let mut rows = Vec::new();
+    sweep::run_parallel(specs, jobs, run_one, |row| {
+        if let Some(log) = log.as_mut() {
+            log.append(&row)?;
+        }
+        rows.push(row);
+        bar.inc(1);
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    Ok((rows, started.elapsed().as_secs_f64()))
+}
+
 /// The policies `--policy` names: one, or `all`.
 fn policies_of(policy: &str) -> Result<Vec<String>> {
     if policy == "all" {
@@ -208,19 +221,7 @@ fn run_grid(base: &vinebank_config::BankConfig, args: &PlanBenchArgs, policies: 
         row.policy.clone_from(&spec.policy);
         Ok(row)
     };
-    let bar = progress_bar(specs.len());
-    let started = Instant::now();
-    let mut rows = Vec::new();
-    sweep::run_parallel(&specs, jobs, run_one, |row| {
-        if let Some(log) = log.as_mut() {
-            log.append(&row)?;
-        }
-        rows.push(row);
-        bar.inc(1);
-        Ok(())
-    })?;
-    bar.finish_and_clear();
-    let wall_s = started.elapsed().as_secs_f64();
+    let (rows, wall_s) = run_logged(&specs, jobs, log.as_mut(), run_one)?;
     say!("{} runs in {wall_s:.1} s on {jobs} threads", specs.len());
     let mut table = Vec::new();
     for (cell, _) in &banks {
