@@ -35,6 +35,8 @@ fn every_apple_ends_once_none_twice_and_every_pick_inside_the_cone() {
         assert_eq!(r.drops_over_limit, 0, "seed {seed}: {r:?}");
         if belts {
             assert!(r.worst_drop_m > 0.0 && r.worst_drop_m <= 0.3, "seed {seed}: longest fall {} m", r.worst_drop_m);
+        } else {
+            assert_eq!(r.worst_drop_m, 0.0, "seed {seed}: no belts, no fall measured");
         }
         let finals = r.apples_picked + r.apples_missed + r.apples_failed + r.apples_unreachable + r.apples_never_reached;
         assert_eq!(finals, r.apples_detected, "seed {seed}: the states do not add up: {r:?}");

@@ -379,6 +379,14 @@ impl BankConfig {
         }
         arms.sort_by_key(|a| a.id);
         check_view_covers_the_bank(&raw.vision, &arms).map_err(|reason| invalid("vision.view_x_m".into(), reason))?;
+        let rows = row_heights_m(&arms).len();
+        if raw.catcher.is_some() && rows > vinebank_model::catcher::MAX_CATCH_SURFACES {
+            let reason = format!(
+                "the arms stand in {rows} rows (collar heights), one belt each; at most {} are modelled",
+                vinebank_model::catcher::MAX_CATCH_SURFACES
+            );
+            return Err(invalid("catcher".into(), reason));
+        }
         Ok(Self {
             name: raw.name,
             arms,
@@ -504,6 +512,18 @@ fn check_view_covers_the_bank(vision: &VisionParams, arms: &[BankArm]) -> Result
         )),
         _ => Ok(()),
     }
+}
+
+/// The distinct collar heights of `arms` (within [`ROW_TOLERANCE_M`]), m.
+fn row_heights_m(arms: &[BankArm]) -> Vec<f64> {
+    let mut rows: Vec<f64> = Vec::new();
+    for a in arms {
+        let z = a.mount.arm_to_platform.translation.vector.z;
+        if !rows.iter().any(|r| (r - z).abs() <= ROW_TOLERANCE_M) {
+            rows.push(z);
+        }
+    }
+    rows
 }
 
 /// Merges `over` into `base`, table by table.

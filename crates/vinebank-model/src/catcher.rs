@@ -83,7 +83,7 @@ pub struct Catcher {
 
 impl Catcher {
     /// A catcher of these surfaces (at most [`MAX_CATCH_SURFACES`]; the
-    /// rest are left out).
+    /// rest are left out: a bank file with more rows is refused at load).
     #[must_use]
     pub fn new(surfaces: &[CatchSurface], max_drop_m: f64) -> Self {
         let empty = CatchSurface { z_m: 0.0, x_m: [0.0, 0.0], y_m: [0.0, 0.0] };

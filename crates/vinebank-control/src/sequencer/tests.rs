@@ -249,7 +249,7 @@ fn a_carried_fruit_gets_the_least_pressure_that_holds_it_and_never_more_than_the
 
 mod over_the_belts {
     use super::*;
-    use vinebank_model::{ArmMount, CatchSurface, Catcher, LengthDriveLaws, PickTimeModel, ReleasePlanner, Workspace};
+    use vinebank_model::{ArmMount, CatchSurface, Catcher, PickTimeModel, ReleasePlanner, Workspace};
 
     /// A level arm facing the canopy from (0, 0.45, 1.25), the belt 0.6 m
     /// under it, reaching to 5 cm short of the canopy face at y = 1.05.
@@ -264,26 +264,9 @@ mod over_the_belts {
         }
     }
 
+    /// The shipped arm's speed laws (config/arm.toml), as a bank's planner has them.
     fn speeds() -> PickTimeModel {
-        PickTimeModel {
-            drive: LengthDriveLaws {
-                extension_speed_per_psi_mps: 0.27 / 7.0,
-                eversion_threshold_psi: 1.0,
-                extension_speed_cap_mps: 0.4,
-                rope_free_speed_mps: 0.3,
-                rope_stall_pressure_psi: 18.0,
-            },
-            max_rope_speed_mps: 0.4,
-            operating_limit_pa: 68_947.0,
-            steer_motor_speed_dps: 720.0,
-            cable_gain_deg_per_deg: 0.104,
-            payload: PayloadLimit { kg_per_psi: 0.14, reference_length_m: 1.2 },
-            gripper_mass_kg: 0.45,
-            gripper_close_time_s: 0.15,
-            grasp_radius_m: 0.0,
-            catcher_length_m: 0.3,
-            home_length_m: 0.3,
-        }
+        vinebank_config::ArmConfig::embedded_default().pick_time_model()
     }
 
     fn target_at(platform: [f64; 3]) -> ArmPose {
