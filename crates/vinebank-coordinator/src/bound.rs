@@ -161,7 +161,7 @@ fn pick_bounds<'a>(arm: &'a BoundArm, apple: &'a BoundApple, window: &Window) ->
         let start_m = catch
             .and_then(|c| c.plan_with(&target, &arm.pick_time, arm.pick_time.gripper_mass_kg))
             .map_or(arm.pick_time.home_length_m, |p| p.release.length_m.max(arm.pick_time.home_length_m));
-        arm.pick_time.bound_with_catcher(start_m, &target, 0.0, catch)
+        vinebank_model::catcher::pick_bound(&arm.pick_time, start_m, &target, 0.0, catch)
     })
 }
 

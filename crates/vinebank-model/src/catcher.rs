@@ -255,6 +255,26 @@ impl ReleasePlanner {
     }
 }
 
+/// A pick's physical bound by an arm with `speeds` ([`PickTimeModel::bound`]),
+/// over `catcher`'s belts when there are any: the fruit is let go at the
+/// quickest pose over the padding and the arm is free there.
+#[must_use]
+pub fn pick_bound(
+    speeds: &PickTimeModel,
+    start_length_m: f64,
+    target: &ArmPose,
+    fruit_mass_kg: f64,
+    catcher: Option<&ReleasePlanner>,
+) -> crate::pick_time::PickBound {
+    match catcher {
+        Some(c) => {
+            let release = |held: &ArmPose, payload_kg: f64| c.plan_with(held, speeds, payload_kg).map(|p| p.least_time_s);
+            speeds.bound_with_release(start_length_m, target, fruit_mass_kg, Some(&release))
+        }
+        None => speeds.bound(start_length_m, target, fruit_mass_kg),
+    }
+}
+
 fn angle_between_deg(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
     let (na, nb) = (a.norm(), b.norm());
     if na < 1e-12 || nb < 1e-12 {

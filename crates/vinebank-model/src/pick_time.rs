@@ -10,7 +10,6 @@
 //! own bound. Everything that is a choice (settling tolerances, how long the
 //! gripper stays open, how far the sequencer pulls) is left out.
 
-use crate::catcher::ReleasePlanner;
 use crate::drive::{LengthDriveLaws, PayloadLimit};
 use crate::pose::ArmPose;
 use serde::{Deserialize, Serialize};
@@ -42,6 +41,10 @@ pub struct PickTimeModel {
     /// Length the arm waits at between picks, m.
     pub home_length_m: f64,
 }
+
+/// The least time to bring a fruit held at a pose, carrying a payload (kg),
+/// to where it is let go, s (`None`: nowhere but the collar's catcher).
+pub type ReleaseTime<'a> = dyn Fn(&ArmPose, f64) -> Option<f64> + 'a;
 
 /// One pick's bound, split by what takes the time, s.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -80,19 +83,21 @@ impl PickTimeModel {
     /// catcher under the collar (`catcher_length_m`) and the arm then home.
     #[must_use]
     pub fn bound(&self, start_length_m: f64, target: &ArmPose, fruit_mass_kg: f64) -> PickBound {
-        self.bound_with_catcher(start_length_m, target, fruit_mass_kg, None)
+        self.bound_with_release(start_length_m, target, fruit_mass_kg, None)
     }
 
-    /// Like [`PickTimeModel::bound`], but with a catcher the fruit is let
-    /// go at the quickest pose over its padding (`catcher`'s plan) and the
-    /// arm is free there: no reel to the collar, no way home.
+    /// Like [`PickTimeModel::bound`], but when `release` says where the
+    /// fruit is let go (the arm held at the reach, so that the fruit is
+    /// over a catching belt, `vinebank-model::catcher::pick_bound`), the
+    /// release takes its least time and the arm is free there: no reel to
+    /// the collar, no way home.
     #[must_use]
-    pub fn bound_with_catcher(
+    pub fn bound_with_release(
         &self,
         start_length_m: f64,
         target: &ArmPose,
         fruit_mass_kg: f64,
-        catcher: Option<&ReleasePlanner>,
+        release: Option<&ReleaseTime<'_>>,
     ) -> PickBound {
         let reach_m = (target.length_m - self.grasp_radius_m.max(0.0)).max(0.0);
         let grow_s = (reach_m - start_length_m).max(0.0) / self.extension_speed_mps(self.operating_limit_pa).max(1e-9);
@@ -102,8 +107,8 @@ impl PickTimeModel {
         let close_s = self.gripper_close_time_s.max(0.0);
         let payload = self.gripper_mass_kg + fruit_mass_kg;
         let held = ArmPose { length_m: reach_m, ..*target };
-        let (reel_s, home_s) = match catcher.and_then(|c| c.plan_with(&held, self, payload)) {
-            Some(plan) => (plan.least_time_s, 0.0),
+        let (reel_s, home_s) = match release.and_then(|r| r(&held, payload)) {
+            Some(least_s) => (least_s, 0.0),
             None => (
                 self.reel_time_s(reach_m, self.catcher_length_m, payload),
                 self.reel_time_s(self.catcher_length_m, self.home_length_m, self.gripper_mass_kg),

@@ -65,7 +65,9 @@ impl Agent {
         match self.sequencer.start(now_s, target) {
             Ok(()) => {
                 // The agent does not weigh the fruit: the bound of the lightest (none).
-                let bound_s = self.params.pick_time.bound_with_catcher(self.length_m, &target, 0.0, self.params.catch.as_ref()).total_s;
+                let bound_s =
+                    vinebank_model::catcher::pick_bound(&self.params.pick_time, self.length_m, &target, 0.0, self.params.catch.as_ref())
+                        .total_s;
                 self.current = Some(Current {
                     apple: a.apple,
                     world_m: world,
@@ -110,7 +112,8 @@ impl Agent {
         let bound_s = match cur.grasp_at_arm_m {
             Some(g) => {
                 let at_grasp = ArmPose::from_cartesian(&Vector3::from(g));
-                self.params.pick_time.bound_with_catcher(cur.start_length_m, &at_grasp, 0.0, self.params.catch.as_ref()).total_s
+                vinebank_model::catcher::pick_bound(&self.params.pick_time, cur.start_length_m, &at_grasp, 0.0, self.params.catch.as_ref())
+                    .total_s
             }
             None => cur.bound_s,
         };
