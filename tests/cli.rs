@@ -64,6 +64,9 @@ fn bad_cli_input_is_one_clear_error() {
     assert_one_clear_error(&vinebank(&["step-response", "--target", "2.0,0,0"]), "too far");
     assert_one_clear_error(&vinebank(&["step-response", "--target", "0.8,0.1,0.1", "--pressure-psi", "15"]), "--pressure-psi");
     assert_one_clear_error(&vinebank(&["frobnicate"]), "frobnicate");
+    assert_one_clear_error(&vinebank(&["sim", "--kill-arm", "1"]), "ARM@SECONDS");
+    assert_one_clear_error(&vinebank(&["sim", "--kill-arm", "1@-3"]), "at or after 0");
+    assert_one_clear_error(&vinebank(&["sim", "--kill-arm", "9@10"]), "no arm 9");
 }
 
 #[test]

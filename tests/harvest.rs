@@ -195,3 +195,70 @@ proptest::proptest! {
         proptest::prop_assert!(r.apples_picked > 0 && highest_pa > 0.0, "the harvest did something: {r:?}");
     }
 }
+
+/// A harvest on the shipped bank (its `best` policy), arm 1's agent process
+/// killed at `kill_s`: the world at the end, and each apple the coordinator
+/// took back from it with the platform x then.
+fn harvest_with_a_dead_arm(seed: u64, kill_s: f64) -> (World, Vec<(vinebank_msg::AppleId, f64)>) {
+    let bank = vinebank_config::BankConfig::embedded_default();
+    assert_eq!(bank.coordinator.policy, "best");
+    let mut world = World::new(bank, SimOptions { seed, duration_s: None });
+    let dead = vinebank_msg::ArmId(1);
+    world.kill_arm_at(dead, kill_s);
+    let mut held: Option<vinebank_msg::AppleId> = None;
+    let mut handed_back = Vec::new();
+    let mut broken: Option<String> = None;
+    let mut watch = |w: &World| {
+        let now = w.coordinator.arms().find(|s| s.reach.arm == dead).and_then(|s| s.work.apple);
+        if let (Some(a), None) = (held, now)
+            && w.dead_arms().contains(&dead)
+            && w.coordinator.apple(a).is_some_and(|r| r.state == AppleState::Unassigned)
+        {
+            handed_back.push((a, w.platform().x_m()));
+        }
+        held = now;
+        if broken.is_none()
+            && let Err(e) = w.coordinator.check_invariants()
+        {
+            broken = Some(format!("t = {:.3} s: {e}", w.time_s));
+        }
+    };
+    while !world.done() {
+        world.step(&mut watch);
+    }
+    assert_eq!(broken, None);
+    (world, handed_back)
+}
+
+#[test]
+fn a_dead_arms_apple_goes_to_an_arm_that_can_still_reach_it_and_no_pick_comes_near_its_body() {
+    // Lookahead moves the platform on as soon as nothing is lost: an
+    // apple handed back by a dead arm must count as not yet picked.
+    // (Seeds and times at which the dead arm's body stood in others' way,
+    // and at which it held an apple others could reach later.)
+    let mut reachable_after = 0;
+    for (seed, kill_s) in [(3, 35.0), (6, 80.0), (2, 50.0), (5, 65.0)] {
+        let (w, handed_back) = harvest_with_a_dead_arm(seed, kill_s);
+        let r = w.report(0.0);
+        assert_eq!(r.dead_arms, vec![1], "seed {seed}");
+        assert!(w.coordinator.apples().all(|a| a.state.is_final()), "seed {seed}: the harvest ends with every apple final");
+        // Its body stays where it died: no other pick came near it.
+        assert_eq!(r.interference_violations, 0, "seed {seed}: {r:?}");
+        assert!(
+            w.coordinator
+                .apples()
+                .all(|a| !matches!(a.state, AppleState::Picked { arm } if arm.0 == 1 && a.history.finished_s.is_some_and(|t| t > kill_s))),
+            "seed {seed}: a dead arm picked"
+        );
+        let margin = w.bank.coordinator.min_window_left_m;
+        for (apple, x) in handed_back {
+            let rec = w.coordinator.apple(apple).expect("a known apple");
+            let later = rec.windows.iter().any(|win| win.arm.0 != 1 && win.to_x_m - margin > x && win.from_x_m <= w.bank.platform.end_x_m);
+            if later {
+                reachable_after += 1;
+                assert_ne!(rec.state, AppleState::Expired, "seed {seed}: apple {apple} handed back at x = {x:.2} m with {:?}", rec.windows);
+            }
+        }
+    }
+    assert!(reachable_after > 0, "no run handed back an apple another arm could reach: the test checks nothing");
+}

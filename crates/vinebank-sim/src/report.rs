@@ -120,6 +120,13 @@ pub struct Report {
     /// speed planned with the picks).
     #[serde(default)]
     pub speed_orders: u64,
+    /// Arms whose agent process died during the run (`--kill-arm`).
+    #[serde(default)]
+    pub dead_arms: Vec<u16>,
+    /// Apples the coordinator took back from a dead, silent or restarted
+    /// arm and gave to the others (its watchdog hand-back).
+    #[serde(default)]
+    pub apples_handed_back: u64,
 }
 
 impl Report {

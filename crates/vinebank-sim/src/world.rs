@@ -5,7 +5,7 @@ use crate::scene::Scene;
 use crate::sim_driver::{SimArmDriver, deliver_to_arm};
 use crate::tuning::NETWORK_PERIOD_S;
 use nalgebra::Vector3;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use vinebank_agent::{Agent, AgentParams};
 use vinebank_config::BankConfig;
 use vinebank_control::PickPhase;
@@ -119,6 +119,11 @@ pub struct World {
     interference_violations: u64,
     /// The closest two working arms' bodies came (axis to axis), m.
     closest_bodies_m: f64,
+    /// Agent processes due to die, (arm, at s), in no order.
+    deaths_due: Vec<(ArmId, f64)>,
+    /// Arms whose agent process has died: they step no more, and their
+    /// bodies stay where they were.
+    dead: BTreeSet<ArmId>,
 }
 
 impl World {
@@ -189,7 +194,24 @@ impl World {
             coordinator_every,
             duration_s: opts.duration_s,
             done: false,
+            deaths_due: Vec::new(),
+            dead: BTreeSet::new(),
         }
+    }
+
+    /// Kills `arm`'s agent process at simulated time `at_s`, as a crash
+    /// would: from then on it hears and says nothing, its motors hold (the
+    /// body stays where it was), and the coordinator learns it the way the
+    /// deployment does, by the arm's liveliness going away. What becomes of
+    /// its apple is the coordinator's business (the watchdog hand-back).
+    pub fn kill_arm_at(&mut self, arm: ArmId, at_s: f64) {
+        self.deaths_due.push((arm, at_s));
+    }
+
+    /// The arms whose agent process has died so far.
+    #[must_use]
+    pub fn dead_arms(&self) -> &BTreeSet<ArmId> {
+        &self.dead
     }
 
     /// Whether the run is over.
@@ -248,6 +270,15 @@ impl World {
             let _ = publish_all(&mut self.scene_end, self.scene.drain_outbox());
         }
 
+        // Agent processes that die now: gone from the bus at once.
+        let dying: Vec<ArmId> = self.deaths_due.iter().filter(|(_, at)| now >= *at).map(|(arm, _)| *arm).collect();
+        self.deaths_due.retain(|(_, at)| now < *at);
+        for arm in dying {
+            if self.dead.insert(arm) {
+                self.coordinator.arm_alive(now, arm, false);
+            }
+        }
+
         // Coordinator.
         if self.steps.is_multiple_of(self.coordinator_every) {
             let reports = &mut self.pick_reports;
@@ -270,6 +301,9 @@ impl World {
         // Arms.
         let platform_x = self.scene.platform().x_m();
         for arm in &mut self.arms {
+            if self.dead.contains(&arm.agent.arm()) {
+                continue;
+            }
             if poll {
                 let (agent, driver) = (&mut arm.agent, &mut arm.driver);
                 self.malformed += arm.pump.intake(&mut arm.endpoint, &mut |m| deliver_to_arm(agent, driver, now, &m)).unwrap_or(0);
@@ -314,7 +348,11 @@ impl World {
         // The deployment's test (the coordinator's book says the harvest is
         // over), and the arms really back at rest.
         let row_done = self.coordinator.harvest_finished(now)
-            && self.arms.iter().all(|a| a.agent.phase() == PickPhase::Idle && a.agent.current_apple().is_none());
+            && self
+                .arms
+                .iter()
+                .filter(|a| !self.dead.contains(&a.agent.arm()))
+                .all(|a| a.agent.phase() == PickPhase::Idle && a.agent.current_apple().is_none());
         if out_of_time || row_done {
             self.coordinator.close(now);
             self.done = true;
@@ -480,6 +518,8 @@ impl World {
             interference_violations: self.interference_violations,
             closest_bodies_m: if self.closest_bodies_m.is_finite() { self.closest_bodies_m } else { 0.0 },
             stops_left_early: self.coordinator.stats().stops_left_early,
+            dead_arms: self.dead.iter().map(|a| a.0).collect(),
+            apples_handed_back: self.coordinator.stats().reclaimed + self.coordinator.stats().lost_assignments,
             stops_added: self.coordinator.stats().stops_added,
             stays_ordered: self.coordinator.stats().stays_ordered,
             speed_orders: self.coordinator.stats().speed_orders,

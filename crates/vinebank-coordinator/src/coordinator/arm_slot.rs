@@ -73,6 +73,11 @@ pub struct ArmWork {
     pub(super) start_m: Option<nalgebra::Vector3<f64>>,
     /// Where its last pick left it (over a belt), until it is idle at home.
     pub(super) rests_at_m: Option<nalgebra::Vector3<f64>>,
+    /// Its tip as its last state put it, platform frame: where the body of
+    /// an arm that stopped talking out of home still is (a dead agent's
+    /// motors hold), an obstacle for the interference rule until it is
+    /// heard idle again.
+    pub(super) last_tip_m: Option<nalgebra::Vector3<f64>>,
 }
 
 /// An arm's picks added up: what the run's report and the planner's cycle
@@ -122,6 +127,7 @@ impl ArmSlot {
                 release_m: None,
                 start_m: None,
                 rests_at_m: None,
+                last_tip_m: None,
             },
             tally: PickTally {
                 picks: 0,
@@ -153,6 +159,13 @@ impl ArmSlot {
     #[must_use]
     pub fn workable(&self) -> bool {
         self.link.alive && self.work.phase != ArmPhase::Halted && self.link.excluded.is_none() && self.link.silent_since_s.is_none()
+    }
+
+    /// Out of home and not workable (gone, silent, halted or left out): its
+    /// body stays where it was last heard, and no pick may come near it.
+    #[must_use]
+    pub fn still_out(&self) -> bool {
+        !self.workable() && self.work.phase != ArmPhase::Idle
     }
 
     /// Ends its time with an apple at `now_s` (the apple itself is the caller's).

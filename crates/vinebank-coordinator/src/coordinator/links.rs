@@ -22,6 +22,10 @@ impl Coordinator {
             }
             slot.work.holding = holding;
             slot.work.phase = status.phase;
+            let tip = slot.reach.mount.to_platform(&nalgebra::Vector3::from(status.tip_arm_m));
+            if tip.iter().all(|v| v.is_finite()) {
+                slot.work.last_tip_m = Some(tip);
+            }
             if slot.work.reported_apple.is_some() && status.apple.is_none() {
                 self.dirty = true; // done with a pick the book did not give it: free again
             }

@@ -89,6 +89,7 @@ impl Coordinator {
         } else {
             (BTreeMap::new(), BTreeMap::new())
         };
+        let any_still = self.arms.values().any(super::ArmSlot::still_out);
         let mut candidates = Vec::new();
         for &arm in &free {
             let Some(slot) = self.arms.get(&arm) else { continue };
@@ -99,7 +100,9 @@ impl Coordinator {
             let margin = self.params.min_window_left_m.max(moving_s * cruise_mps);
             let (lo, hi) = reach.apple_x_range_m(x);
             for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
-                if self.not_holdable.contains(&(arm, a.id)) {
+                // (Nor one behind the body of an arm that died out of home:
+                // it does not move, so the pair is not worth a policy's choice.)
+                if self.not_holdable.contains(&(arm, a.id)) || (any_still && self.blocked_by_a_still_arm(x, arm, a.id)) {
                     continue;
                 }
                 let Some(w) = a.windows.iter().find(|w| w.arm == arm && w.contains(x)) else { continue };
@@ -216,21 +219,20 @@ impl Coordinator {
     }
 
     /// The interference rule against every pick running now, with the
-    /// platform at `x` (checked along the stretch it may drive during the pick).
+    /// platform at `x` (checked along the stretch it may drive during the
+    /// pick), and against the bodies of arms that stopped talking out of
+    /// home.
     pub(super) fn clear_of_running_picks(&self, x: f64, arm: ArmId, apple: AppleId, release_m: Option<Vector3<f64>>) -> bool {
         let Some(clearance) = self.params.interference_clearance_m.filter(|c| *c > 0.0) else { return true };
-        let collar_of = |s: &super::ArmSlot| s.reach.mount.arm_to_platform.translation.vector;
-        let reach_of = |s: &super::ArmSlot, apple: AppleId| -> Option<interference::Reach> {
-            let rec = self.apples.get(&apple)?;
-            Some(interference::Reach::straight(collar_of(s), rec.world_m - Vector3::new(x, 0.0, 0.0)))
-        };
         let Some(me) = self.arms.get(&arm) else { return true };
-        let Some(mine) = reach_of(me, apple).map(|r| interference::Reach { release_m, start_m: me.work.rests_at_m, ..r }) else {
+        let Some(mine) = self.reach_for(me, apple, x).map(|r| interference::Reach { release_m, start_m: me.work.rests_at_m, ..r }) else {
             return true;
         };
         self.arms.values().filter(|s| s.reach.arm != arm).all(|s| {
-            let other = match s.work.apple {
-                Some(a) => reach_of(s, a).map(|r| interference::Reach { release_m: s.work.release_m, start_m: s.work.start_m, ..r }),
+            let running = match s.work.apple {
+                Some(a) => {
+                    self.reach_for(s, a, x).map(|r| interference::Reach { release_m: s.work.release_m, start_m: s.work.start_m, ..r })
+                }
                 // Free, but still out where it let go of its last fruit.
                 None => s
                     .work
@@ -238,8 +240,34 @@ impl Coordinator {
                     .filter(|_| s.work.phase != ArmPhase::Idle && s.workable())
                     .map(|p| interference::Reach::straight(collar_of(s), p)),
             };
-            other.is_none_or(|o| interference::compatible(&mine, &o, clearance))
+            running.is_none_or(|o| interference::compatible(&mine, &o, clearance))
+                && self.still_body(s).is_none_or(|o| interference::compatible(&mine, &o, clearance))
         })
+    }
+
+    /// Whether the body of an arm that stopped talking out of home stands in
+    /// the way of `arm`'s straight reach to `apple` with the platform at
+    /// `x`: no pick can start on it until the platform has carried it clear.
+    pub(super) fn blocked_by_a_still_arm(&self, x: f64, arm: ArmId, apple: AppleId) -> bool {
+        let Some(clearance) = self.params.interference_clearance_m.filter(|c| *c > 0.0) else { return false };
+        let Some(mine) = self.arms.get(&arm).and_then(|me| self.reach_for(me, apple, x)) else { return false };
+        self.arms
+            .values()
+            .filter(|s| s.reach.arm != arm)
+            .filter_map(|s| self.still_body(s))
+            .any(|o| !interference::compatible(&mine, &o, clearance))
+    }
+
+    /// An arm's straight reach to `apple` with the platform at `x`, platform frame.
+    fn reach_for(&self, s: &super::ArmSlot, apple: AppleId, x: f64) -> Option<interference::Reach> {
+        let rec = self.apples.get(&apple)?;
+        Some(interference::Reach::straight(collar_of(s), rec.world_m - Vector3::new(x, 0.0, 0.0)))
+    }
+
+    /// The body of an arm that stopped talking out of home, from its collar
+    /// to where its last state put its tip.
+    fn still_body(&self, s: &super::ArmSlot) -> Option<interference::Reach> {
+        s.work.last_tip_m.filter(|_| s.still_out()).map(|tip| interference::Reach::straight(collar_of(s), tip))
     }
 
     /// Over catching belts, where `arm` would let go of `apple` picked with
@@ -252,4 +280,9 @@ impl Coordinator {
         let plan = planner.plan(&held)?;
         Some(slot.reach.mount.to_platform(&plan.release.to_cartesian()))
     }
+}
+
+/// An arm's collar, platform frame.
+fn collar_of(s: &super::ArmSlot) -> Vector3<f64> {
+    s.reach.mount.arm_to_platform.translation.vector
 }

@@ -118,9 +118,15 @@ impl Coordinator {
         let (lo, hi) = self.bank_apple_x_range_m(x);
         for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
             // (Not a pair found not holdable right here: waiting for it would
-            // only run the dwell out.)
+            // only run the dwell out.
+            // Nor one behind the body of an arm that died out of home: it
+            // stays blocked for as long as the platform stands here.)
             let startable = a.windows.iter().any(|w| {
-                workable.contains(&w.arm) && w.contains(x) && w.to_x_m - x >= margin && !self.not_holdable.contains(&(w.arm, a.id))
+                workable.contains(&w.arm)
+                    && w.contains(x)
+                    && w.to_x_m - x >= margin
+                    && !self.not_holdable.contains(&(w.arm, a.id))
+                    && !self.blocked_by_a_still_arm(x, w.arm, a.id)
             });
             // Lost by moving on unless a working arm can start on it at a
             // later stop (a window that falls between stops is passed by).

@@ -24,14 +24,16 @@ impl Coordinator {
             return false; // stopped, not finished
         }
         let workable = |arm: ArmId| self.arms.get(&arm).is_some_and(ArmSlot::workable);
-        // The same test `tick` applies when parked: in the window, with the margin left.
+        // The same test `tick` applies when parked: in the window, with the
+        // margin left (and not behind the body of an arm that died out of
+        // home: parked, nothing will carry it clear).
         let margin = self.params.min_window_left_m;
         let (lo, hi) = self.bank_apple_x_range_m(x);
-        !self
-            .waiting
-            .between(lo, hi)
-            .filter_map(|id| self.apples.get(&id))
-            .any(|a| a.windows.iter().any(|w| w.contains(x) && w.to_x_m - x >= margin && workable(w.arm)))
+        !self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)).any(|a| {
+            a.windows
+                .iter()
+                .any(|w| w.contains(x) && w.to_x_m - x >= margin && workable(w.arm) && !self.blocked_by_a_still_arm(x, w.arm, a.id))
+        })
     }
 
     /// The book as a status report (re-plan latency is the runner's to fill in).

@@ -33,6 +33,9 @@ pub struct SimArgs {
     /// Planning policy: greedy, hungarian, lookahead or best (default: the config's `[coordinator] policy`).
     #[arg(long, value_name = "NAME", value_parser = clap::builder::PossibleValuesParser::new(vinebank_config::POLICY_NAMES))]
     pub policy: Option<String>,
+    /// Kill an arm's agent process at a simulated time, as a crash would (`ARM@SECONDS`, repeatable): it says nothing more, its body stays where it was, the coordinator hears its liveliness go.
+    #[arg(long, value_name = "ARM@SECONDS", value_parser = parse_arm_death)]
+    pub kill_arm: Vec<(u16, f64)>,
     /// Pace the simulation to the wall clock (for watching it live).
     #[arg(long)]
     pub realtime: bool,
@@ -77,7 +80,12 @@ pub fn run(ctx: &Context, args: &SimArgs) -> Result<()> {
         ensure!(d.is_finite() && d > 0.0, "--duration-s {d} must be a positive number");
     }
     let bank = bank_for(ctx, args)?;
+    let arm_ids: Vec<u16> = bank.arms.iter().map(|a| a.id).collect();
     let mut world = World::new(bank, SimOptions { seed: args.seed, duration_s: args.duration_s });
+    for &(arm, at_s) in &args.kill_arm {
+        ensure!(arm_ids.contains(&arm), "--kill-arm {arm}@{at_s}: the bank has no arm {arm} (its arms: {arm_ids:?})");
+        world.kill_arm_at(vinebank_msg::ArmId(arm), at_s);
+    }
     let expected_s = args.duration_s.unwrap_or_else(|| estimate_duration_s(&world));
     let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new((expected_s * 10.0) as u64) };
     bar.set_style(
@@ -128,6 +136,17 @@ pub fn run(ctx: &Context, args: &SimArgs) -> Result<()> {
         print_view_summary(&args.view, &v.context("recording the view")?, report.sim_duration_s);
     }
     Ok(())
+}
+
+/// `ARM@SECONDS`: an arm id and a simulated time at or after 0.
+fn parse_arm_death(text: &str) -> Result<(u16, f64), String> {
+    let (arm, at) = text.split_once('@').ok_or_else(|| format!("{text:?}: expected ARM@SECONDS, e.g. 2@90"))?;
+    let arm: u16 = arm.trim().parse().map_err(|e| format!("{text:?}: arm {arm:?}: {e}"))?;
+    let at_s: f64 = at.trim().parse().map_err(|e| format!("{text:?}: time {at:?}: {e}"))?;
+    if !(at_s.is_finite() && at_s >= 0.0) {
+        return Err(format!("{text:?}: the time must be a number of seconds at or after 0"));
+    }
+    Ok((arm, at_s))
 }
 
 /// Simulated time the platform needs to pass the row (for the progress bar).
@@ -192,6 +211,9 @@ fn print_summary(r: &Report) {
     println!("  stay orders           {:>6}   (a stop held past its dwell while apples there would be lost)", r.stays_ordered);
     println!("  speed orders          {:>6}   (continuous: the speed planned with the picks)", r.speed_orders);
     println!("  stops added           {:>6}   (an apple's only windows lay between two stops)", r.stops_added);
+    if !r.dead_arms.is_empty() || r.apples_handed_back > 0 {
+        println!("  arms died             {:?}   ({} apples handed back to the others)", r.dead_arms, r.apples_handed_back);
+    }
     println!("  arm   picks   utilisation   mean cycle");
     for a in &r.per_arm {
         println!("  {:>3}   {:>5}   {:>10.1} %   {:>8.2} s", a.arm, a.picks, 100.0 * a.utilisation, a.mean_cycle_s);

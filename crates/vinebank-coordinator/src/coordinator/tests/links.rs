@@ -230,3 +230,38 @@ fn a_restarted_agent_gives_back_what_its_old_process_was_on() {
     c.tick(0.6);
     assert_eq!(assignments(&mut c).len(), 1);
 }
+
+#[test]
+fn an_arm_that_dies_out_of_home_keeps_every_pick_clear_of_its_body_until_it_is_heard_idle() {
+    let mut c = coordinator(&[(0, -0.3), (1, 0.3)]);
+    c.params.interference_clearance_m = Some(0.3);
+    // (Stops close together: the rule is checked along the way to the next.)
+    c.params.stop_spacing_m = Some(0.1);
+    detect(&mut c, 1, [0.0, 1.3, 1.6]);
+    c.tick(0.01);
+    let first = assignments(&mut c)[0].arm;
+    // Out on the pick, its tip near the apple.
+    let mount = c.arms().find(|s| s.reach.arm == first).unwrap().reach.mount;
+    let tip = mount.to_arm(&Vector3::new(0.0, 1.2, 1.6));
+    let out = ArmStatus { tip_arm_m: tip.into(), ..ArmStatus::synthetic(first, 0.3, ArmPhase::Extend, Some(AppleId(1))) };
+    c.handle(0.3, &Message::ArmStatus(out));
+    c.arm_alive(0.5, first, false);
+    c.tick(3.01);
+    assert_eq!(c.apple(AppleId(1)).unwrap().state, AppleState::Unassigned, "handed back after its watchdog time");
+    // (Without a state out of home it would go to the other arm at once:
+    // `an_arm_that_goes_away_gives_its_apple_to_another`.)
+    assert!(assignments(&mut c).is_empty(), "the other arm would reach into the dead arm's body");
+    // An apple well clear of the body, beyond the other arm, is fine.
+    let beyond_m = if first == ArmId(0) { 0.5 } else { -0.5 };
+    detect(&mut c, 2, [beyond_m, 1.3, 1.5]);
+    c.tick(3.02);
+    let clear = assignments(&mut c);
+    assert_eq!(clear.iter().map(|a| a.apple).collect::<Vec<_>>(), vec![AppleId(2)]);
+    // A restarted agent says it is home: its body no longer stands in the way.
+    c.handle(3.5, &report(clear[0].arm.0, 2, PickResult::Picked));
+    c.arm_alive(3.5, first, true);
+    c.handle(3.5, &state_of(first.0, ArmPhase::Idle, None));
+    c.tick(3.6);
+    assert_eq!(assignments(&mut c).iter().map(|a| a.apple).collect::<Vec<_>>(), vec![AppleId(1)]);
+    c.check_invariants().unwrap();
+}
