@@ -50,6 +50,16 @@ const BANK_CASES: &[Case] = &[
         "out of range",
     ),
     case("[platform]", "[catcher]\nmax_drop = 0.3\n\n[platform]", "catcher", "unknown field `max_drop`"),
+    // Five rows of arms (collar heights 0.9, 1.25, 1.6, 2.1, 2.45 m): one belt each, at most four modelled.
+    case(
+        "[platform]",
+        "[catcher]\nmax_drop_m = 0.3\nbelow_collars_m = 0.3\nclear_of_canopy_m = 0.05\n\n\
+         [[arms]]\nid = 4\nposition_m = [-0.55, 0.45, 0.9]\nyaw_deg = 90.0\nelevation_deg = 0.0\n\n\
+         [[arms]]\nid = 5\nposition_m = [0.55, 0.45, 1.6]\nyaw_deg = 90.0\nelevation_deg = 0.0\n\n\
+         [[arms]]\nid = 6\nposition_m = [-0.55, 0.45, 2.1]\nyaw_deg = 90.0\nelevation_deg = 0.0\n\n[platform]",
+        "catcher",
+        "stand in 5 rows",
+    ),
     case("accel_mps2 = 0.5", "accel_mps2 = 0.0", "platform.accel_mps2", "out of range"),
     case("mode = \"stop-and-go\"", "mode = \"hover\"", "platform.mode", "unknown variant `hover`"),
     case("speed_mps = 0.25", "speed_mps = 0.0", "platform.speed_mps", "positive"),
