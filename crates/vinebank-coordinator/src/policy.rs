@@ -20,7 +20,7 @@
 //!   past the next stop), and stays past the configured dwell while moving
 //!   on would lose one, so the bank dwells exactly as long as it has work.
 
-use crate::tuning::URGENCY_HORIZON_S;
+use crate::tuning::{MIN_HOP_M, URGENCY_HORIZON_S};
 use pathfinding::kuhn_munkres::kuhn_munkres;
 use pathfinding::matrix::Matrix;
 use vinebank_msg::{AppleId, ArmId};
@@ -72,6 +72,12 @@ pub struct StopInput {
     /// Apples, waiting or being picked, that moving to the next stop would
     /// lose: their last window on a working arm closes before it.
     pub at_risk: usize,
+    /// Free working arms with nothing they could start here.
+    pub arms_without_work: usize,
+    /// The furthest the platform could move on from here without passing
+    /// an apple by (every waiting or running pick stays inside a working
+    /// arm's window), m; at most to the next stop.
+    pub lossless_hop_m: f64,
 }
 
 /// A planning policy.
@@ -225,7 +231,10 @@ impl AssignmentPolicy for LookAhead {
     }
 
     fn leave_stop(&mut self, stop: &StopInput) -> Option<bool> {
-        Some(stop.at_risk == 0)
+        // Nothing is lost by moving on; or arms stand without work while a
+        // shorter move would lose nothing and bring them fruit (the rest
+        // keep their apples in reach at the nearer stop).
+        Some(stop.at_risk == 0 || (stop.arms_without_work > 0 && stop.lossless_hop_m >= MIN_HOP_M))
     }
 
     fn stay_at_stop(&mut self, stop: &StopInput) -> bool {
@@ -375,9 +384,14 @@ mod tests {
 
     #[test]
     fn the_look_ahead_policy_leaves_a_stop_only_when_nothing_is_lost() {
-        let at = |n| StopInput { stop_x_m: 1.0, next_stop_x_m: 1.45, at_risk: n };
+        let at = |n| StopInput { stop_x_m: 1.0, next_stop_x_m: 1.45, at_risk: n, arms_without_work: 0, lossless_hop_m: 0.0 };
         assert_eq!(LookAhead.leave_stop(&at(0)), Some(true));
         assert_eq!(LookAhead.leave_stop(&at(2)), Some(false));
+        // Arms without work, and a shorter move that loses nothing: go on to it.
+        let idle = |hop_m| StopInput { arms_without_work: 1, lossless_hop_m: hop_m, ..at(2) };
+        assert_eq!(LookAhead.leave_stop(&idle(MIN_HOP_M)), Some(true));
+        assert_eq!(LookAhead.leave_stop(&idle(0.5 * MIN_HOP_M)), Some(false), "too short a move to bring fruit");
+        assert_eq!(LookAhead.leave_stop(&StopInput { arms_without_work: 0, ..idle(0.3) }), Some(false), "every arm busy: stay");
         assert_eq!(GreedySoonest.leave_stop(&at(0)), None, "greedy keeps the configured motion");
     }
 

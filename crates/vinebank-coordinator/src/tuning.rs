@@ -56,6 +56,20 @@ pub const URGENCY_HORIZON_S: f64 = 600.0;
 /// error at the stop, without giving up much of the window's time.
 pub const STOP_INSIDE_WINDOW_M: f64 = 0.02;
 
+/// How much longer than its mean Detach, Release and Retract an arm holding its
+/// fruit off the tree may stay out (the interference rule keeps its body
+/// where it is for that long while the platform drives on): a margin for
+/// the longer reel-ins of far fruit.
+pub const HOLD_ENDS_WITHIN: f64 = 1.5;
+
+/// The shortest move on that the look-ahead policy orders while apples
+/// here would be lost to a full stop's move, to bring arms without work
+/// fresh fruit, m: a fifth of a typical reach window (about 1 m). Tuned on
+/// bank-8, 12 m row, seeds 100-102 at 24, 48 and 72 apples per tree (0.1,
+/// 0.2 and 0.3 m tried; 0.1 m shuffled the drive at 72 for less than it
+/// brought); checked on seeds 300-304 and on bank-4 (docs/results/planning.md).
+pub const MIN_HOP_M: f64 = 0.2;
+
 /// The least a platform ordered on moves to its next stop, m: an apple
 /// whose last chance lies closer than this is lost to the move anyway
 /// (nothing could start on it here) and does not hold the next stop back.

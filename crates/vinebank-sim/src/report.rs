@@ -120,6 +120,10 @@ pub struct Report {
     /// speed planned with the picks).
     #[serde(default)]
     pub speed_orders: u64,
+    /// Short moves on the coordinator ordered while a full stop's move
+    /// would lose apples, because arms stood without work (each loses nothing).
+    #[serde(default)]
+    pub hops: u64,
     /// Arms whose agent process died during the run (`--kill-arm`).
     #[serde(default)]
     pub dead_arms: Vec<u16>,

@@ -521,6 +521,7 @@ impl World {
             dead_arms: self.dead.iter().map(|a| a.0).collect(),
             apples_handed_back: self.coordinator.stats().reclaimed + self.coordinator.stats().lost_assignments,
             stops_added: self.coordinator.stats().stops_added,
+            hops: self.coordinator.stats().hops,
             stays_ordered: self.coordinator.stats().stays_ordered,
             speed_orders: self.coordinator.stats().speed_orders,
         }

@@ -107,6 +107,19 @@ pub struct PickTally {
     pub grasp_attempts: u32,
 }
 
+impl PickTally {
+    /// How long its picks have spent from pulling the fruit off the tree
+    /// to free (Detach, Release and Retract), s: the mean over its timed
+    /// picks, or half its cycle estimate before the first.
+    #[must_use]
+    pub fn release_estimate_s(&self) -> f64 {
+        if self.timed_picks == 0 {
+            return 0.5 * self.cycle_estimate_s;
+        }
+        self.phase_sum_s[3..].iter().sum::<f64>() / f64::from(self.timed_picks)
+    }
+}
+
 impl ArmSlot {
     /// An arm not heard yet, idle, with no picks; its next pick expected to
     /// take `cycle_estimate_s`.

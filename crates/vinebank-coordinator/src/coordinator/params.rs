@@ -107,6 +107,10 @@ pub struct CoordinatorStats {
     /// Stops the coordinator added short of the configured next stop (an
     /// apple's only windows lay between two stops).
     pub stops_added: u64,
+    /// Short moves on ordered while a full stop's move would lose apples,
+    /// because arms stood without work (each loses nothing; the look-ahead
+    /// policy only).
+    pub hops: u64,
     /// Stops placed beyond the configured next one (nothing there to wait
     /// for: every column of the bank meets fresh fruit at the new stop).
     pub stops_further: u64,

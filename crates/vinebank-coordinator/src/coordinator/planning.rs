@@ -6,6 +6,7 @@
 use super::{AppleState, Coordinator};
 use crate::interference;
 use crate::policy::{Candidate, PlanInput};
+use crate::tuning::HOLD_ENDS_WITHIN;
 use nalgebra::Vector3;
 use std::collections::{BTreeMap, BTreeSet};
 use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
@@ -139,7 +140,8 @@ impl Coordinator {
         for (arm, apple) in plan {
             self.start_pick(now_s, x, sweep_m, arm, apple, &candidates);
         }
-        self.platform_decision(now_s, x, &workable);
+        let arms_without_work = free.iter().filter(|arm| !candidates.iter().any(|c| c.arm == **arm)).count();
+        self.platform_decision(now_s, x, &workable, arms_without_work);
     }
 
     /// For the waiting apples near the bank at `x`: how many working arms
@@ -197,7 +199,7 @@ impl Coordinator {
         // Over the belts, where it will let go of the fruit (the platform
         // carries the belts with the arms: one point in the platform frame).
         let release_m = self.release_point_m(arm, apple, x);
-        if !sweep.all(|at| self.clear_of_running_picks(at, arm, apple, release_m)) {
+        if !sweep.all(|at| self.clear_of_running_picks(at, at - x, arm, apple, release_m)) {
             self.stats.interference_deferred += 1;
             return;
         }
@@ -219,17 +221,33 @@ impl Coordinator {
     }
 
     /// The interference rule against every pick running now, with the
-    /// platform at `x` (checked along the stretch it may drive during the
-    /// pick), and against the bodies of arms that stopped talking out of
-    /// home.
-    pub(super) fn clear_of_running_picks(&self, x: f64, arm: ArmId, apple: AppleId, release_m: Option<Vector3<f64>>) -> bool {
+    /// platform at `x`, `ahead_m` on from where the pick would start
+    /// (checked along the stretch it may drive during the pick), and
+    /// against the bodies of arms that stopped talking out of home.
+    pub(super) fn clear_of_running_picks(&self, x: f64, ahead_m: f64, arm: ArmId, apple: AppleId, release_m: Option<Vector3<f64>>) -> bool {
         let Some(clearance) = self.params.interference_clearance_m.filter(|c| *c > 0.0) else { return true };
         let Some(me) = self.arms.get(&arm) else { return true };
         let Some(mine) = self.reach_for(me, apple, x).map(|r| interference::Reach { release_m, start_m: me.work.rests_at_m, ..r }) else {
             return true;
         };
+        let cruise_mps = self.planning_speed_mps();
         self.arms.values().filter(|s| s.reach.arm != arm).all(|s| {
             let running = match s.work.apple {
+                // Off the tree, the fruit goes with the arm, not with the
+                // row: its body stays put in the platform frame (from its
+                // last reported tip) while the platform drives on, until it
+                // has let go of the fruit (then over a belt it rests at
+                // its release; without belts it is home).
+                Some(a) if s.work.holding == Some(a) && s.work.last_tip_m.is_some() => {
+                    let out_for_m = cruise_mps * HOLD_ENDS_WITHIN * s.tally.release_estimate_s();
+                    match (s.work.last_tip_m.filter(|_| ahead_m <= out_for_m), s.work.release_m) {
+                        (Some(tip), release_m) => {
+                            Some(interference::Reach { release_m, ..interference::Reach::straight(collar_of(s), tip) })
+                        }
+                        (None, Some(rest)) => Some(interference::Reach::straight(collar_of(s), rest)),
+                        (None, None) => None,
+                    }
+                }
                 Some(a) => {
                     self.reach_for(s, a, x).map(|r| interference::Reach { release_m: s.work.release_m, start_m: s.work.start_m, ..r })
                 }

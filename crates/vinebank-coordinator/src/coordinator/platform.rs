@@ -38,22 +38,33 @@ impl Coordinator {
     }
 
     /// At a stop, asks the policy whether to leave it, and orders it once.
-    pub(super) fn platform_decision(&mut self, now_s: f64, x: f64, workable: &BTreeSet<ArmId>) {
+    pub(super) fn platform_decision(&mut self, now_s: f64, x: f64, workable: &BTreeSet<ArmId>, arms_without_work: usize) {
         let dwelling = self.platform_speed_mps.abs() < 1e-9 && self.stop_left_s > 0.0 && self.stop_left_s.is_finite();
         let Some(spacing) = self.params.stop_spacing_m.filter(|_| dwelling) else { return };
         if self.leave_ordered_at_x_m.is_some_and(|s| (s - x).abs() < STOP_MATCH_M) || self.motion_off.is_some() {
             return;
         }
         let at_risk = self.apples_at_risk(x, spacing, workable);
-        let stop = StopInput { stop_x_m: x, next_stop_x_m: x + spacing, at_risk };
+        // (Only worth working out where some arm stands without work.)
+        let lossless_hop_m = if at_risk > 0 && arms_without_work > 0 { self.lossless_hop_m(x, spacing, workable) } else { 0.0 };
+        let stop = StopInput { stop_x_m: x, next_stop_x_m: x + spacing, at_risk, arms_without_work, lossless_hop_m };
         if self.policy.leave_stop(&stop) == Some(true) {
-            // Where to stop next, for a policy that drives the platform.
-            let stop_next_at_x_m = if self.policy.drives_platform() { self.next_stop_x_m(x, spacing, workable) } else { None };
+            // Where to stop next, for a policy that drives the platform: as
+            // far as loses nothing, or just that far when a full move would.
+            let stop_next_at_x_m = if !self.policy.drives_platform() {
+                None
+            } else if at_risk > 0 {
+                self.stats.hops += 1;
+                Some(x + lossless_hop_m)
+            } else {
+                self.next_stop_x_m(x, spacing, workable)
+            };
             self.leave_ordered_at_x_m = Some(x);
             self.leave_ordered_s = now_s;
             self.stop_next_ordered_x_m = stop_next_at_x_m;
             self.stats.stops_left_early += 1;
             match stop_next_at_x_m {
+                _ if at_risk > 0 => {}
                 Some(n) if n < x + spacing => self.stats.stops_added += 1,
                 Some(_) => self.stats.stops_further += 1,
                 None => {}
@@ -104,6 +115,35 @@ impl Coordinator {
             }
         }
         ((next - configured).abs() >= STOP_MATCH_M).then_some(next)
+    }
+
+    /// How far the platform may move on from `x` (at most `spacing`)
+    /// without passing an apple by: every waiting apple that a working arm
+    /// can still start on, here or further on, and every running pick's
+    /// apple still on the tree, stays inside a window with a pick's margin
+    /// left (and a little more, see [`STOP_INSIDE_WINDOW_M`]), m (0 when
+    /// none may move at all).
+    fn lossless_hop_m(&self, x: f64, spacing: f64, workable: &BTreeSet<ArmId>) -> f64 {
+        let margin = self.params.min_window_left_m + STOP_INSIDE_WINDOW_M;
+        let start_margin = self.params.min_window_left_m;
+        let mut furthest = x + spacing;
+        // (Only apples whose last chance can lie short of it matter: one at
+        // row x `a` stays in reach until it is straight ahead of the
+        // rearmost collar, platform x `a - rear_m`.)
+        let lo_offset_m = self.bank_apple_x_range_m(0.0).0;
+        let rear_m = self.params.arms.iter().map(|r| r.mount.arm_to_platform.translation.vector.x).fold(f64::INFINITY, f64::min);
+        for a in self.waiting.between(x + lo_offset_m, furthest + rear_m + STOP_MATCH_M).filter_map(|id| self.apples.get(&id)) {
+            // Still to be started on by some working arm, here or later.
+            let last = a.last_close_x_m(|w| workable.contains(&w.arm) && !self.not_holdable.contains(&(w.arm, a.id)));
+            if last - x >= start_margin {
+                furthest = furthest.min(last - margin);
+            }
+        }
+        for s in self.arms.values() {
+            let Some(a) = s.work.apple.filter(|a| s.work.holding != Some(*a)).and_then(|a| self.apples.get(&a)) else { continue };
+            furthest = furthest.min(a.last_close_x_m(|w| w.arm == s.reach.arm) - margin);
+        }
+        (furthest - x).max(0.0)
     }
 
     /// Apples, waiting or being picked, that moving on from the stop at `x`
@@ -172,7 +212,7 @@ impl Coordinator {
         }
         let workable: BTreeSet<ArmId> = self.arms.values().filter(|s| s.workable()).map(|s| s.reach.arm).collect();
         let at_risk = self.apples_at_risk(x, spacing, &workable);
-        let stop = StopInput { stop_x_m: x, next_stop_x_m: x + spacing, at_risk };
+        let stop = StopInput { stop_x_m: x, next_stop_x_m: x + spacing, at_risk, arms_without_work: 0, lossless_hop_m: 0.0 };
         if self.policy.stay_at_stop(&stop) {
             self.last_stay_ordered_s = now_s;
             self.stats.stays_ordered += 1;

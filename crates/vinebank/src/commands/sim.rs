@@ -211,6 +211,7 @@ fn print_summary(r: &Report) {
     println!("  stay orders           {:>6}   (a stop held past its dwell while apples there would be lost)", r.stays_ordered);
     println!("  speed orders          {:>6}   (continuous: the speed planned with the picks)", r.speed_orders);
     println!("  stops added           {:>6}   (an apple's only windows lay between two stops)", r.stops_added);
+    println!("  hops                  {:>6}   (short moves on that lose nothing, for arms without work)", r.hops);
     if !r.dead_arms.is_empty() || r.apples_handed_back > 0 {
         println!("  arms died             {:?}   ({} apples handed back to the others)", r.dead_arms, r.apples_handed_back);
     }

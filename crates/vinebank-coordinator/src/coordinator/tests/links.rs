@@ -265,3 +265,40 @@ fn an_arm_that_dies_out_of_home_keeps_every_pick_clear_of_its_body_until_it_is_h
     assert_eq!(assignments(&mut c).iter().map(|a| a.apple).collect::<Vec<_>>(), vec![AppleId(1)]);
     c.check_invariants().unwrap();
 }
+
+/// Arm 0 out on an apple in `phase`, its tip at the fruit; arm 1 (0.6 m
+/// on) free, an apple 0.6 m ahead of that fruit detected: what the
+/// coordinator starts.
+fn a_pick_beside(phase: ArmPhase) -> (Coordinator, Vec<Assignment>) {
+    let mut c = coordinator(&[(0, -0.3), (1, 0.3)]);
+    c.policy = Box::new(crate::policy::LookAhead);
+    c.params.interference_clearance_m = Some(0.3);
+    c.arm_alive(0.0, ArmId(1), false);
+    // (Its window closes short of the next stop: the platform stays for it.)
+    detect(&mut c, 1, [-0.7, 1.3, 1.6]);
+    c.tick(0.01);
+    assert_eq!(assignments(&mut c).iter().map(|a| a.arm).collect::<Vec<_>>(), vec![ArmId(0)]);
+    assert_eq!(c.stats().stops_left_early, 0);
+    let mount = c.arms().find(|s| s.reach.arm == ArmId(0)).unwrap().reach.mount;
+    let tip = mount.to_arm(&Vector3::new(-0.7, 1.25, 1.6));
+    let out = ArmStatus { tip_arm_m: tip.into(), ..ArmStatus::synthetic(ArmId(0), 0.2, phase, Some(AppleId(1))) };
+    c.handle(0.2, &Message::ArmStatus(out));
+    c.arm_alive(0.3, ArmId(1), true);
+    detect(&mut c, 2, [-0.1, 1.3, 1.6]);
+    c.tick(0.31);
+    let started = assignments(&mut c);
+    (c, started)
+}
+
+#[test]
+fn an_arm_holding_its_fruit_off_the_tree_keeps_its_body_where_it_is_while_the_platform_may_drive_on() {
+    // The look-ahead policy may order the platform on during arm 1's pick:
+    // 0.6 m on, arm 1's apple is where arm 0's body is if arm 0 holds its
+    // fruit off the tree (the fruit goes with the arm, not with the row).
+    let (c, started) = a_pick_beside(ArmPhase::Detach);
+    assert!(started.is_empty(), "the drive would carry arm 1's apple into arm 0's held body: {started:?}");
+    assert_eq!(c.stats().interference_deferred, 1);
+    // On the tree, arm 0's body moves with the row, 0.6 m from arm 1's apple.
+    let (_, started) = a_pick_beside(ArmPhase::Extend);
+    assert_eq!(started.iter().map(|a| (a.arm, a.apple)).collect::<Vec<_>>(), vec![(ArmId(1), AppleId(2))]);
+}

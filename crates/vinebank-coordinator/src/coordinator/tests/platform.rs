@@ -195,3 +195,43 @@ fn with_nothing_to_wait_for_the_platform_is_sent_as_far_on_as_no_apple_is_passed
     };
     assert!(*next_d < *next && *next_d <= near_closes - 0.05 + 1e-9, "{next_d} for an apple lost at {near_closes}");
 }
+
+#[test]
+fn lookahead_hops_a_short_way_on_when_an_arm_stands_without_work_and_a_full_move_would_lose_an_apple() {
+    // Arm 0 picks an apple whose last window closes 0.4 m on (short of the
+    // next stop at 0.45 m); arm 1, 5 m on, has nothing in reach.
+    let mut c = coordinator(&[(0, 0.0), (1, 5.0)]);
+    c.policy = Box::new(crate::policy::LookAhead);
+    let probe = windows_for_all(&c.params.arms, &Vector3::new(0.0, 1.3, 1.6));
+    let closes = probe.iter().map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
+    detect(&mut c, 1, [0.4 - closes, 1.3, 1.6]);
+    let last = c.apple(AppleId(1)).unwrap().windows.iter().map(|w| w.to_x_m).fold(f64::NEG_INFINITY, f64::max);
+    let arm_1_passed = c.apple(AppleId(1)).unwrap().windows.iter().all(|w| w.arm == ArmId(0) || w.to_x_m < 0.0);
+    assert!((last - 0.4).abs() < 1e-9 && arm_1_passed, "{last}");
+    c.tick(0.01);
+    let out: Vec<Message> = c.drain_outbox().collect();
+    assert_eq!(out.iter().filter(|m| matches!(m, Message::Assignment(a) if a.arm == ArmId(0))).count(), 1);
+    let leaves: Vec<Option<f64>> = out
+        .iter()
+        .filter_map(|m| match m {
+            Message::PlatformCommand(PlatformCommand { order: PlatformOrder::Leave { stop_next_at_x_m, .. }, .. }) => {
+                Some(*stop_next_at_x_m)
+            }
+            _ => None,
+        })
+        .collect();
+    // As far as keeps the running pick's apple in its window with a pick's margin.
+    let hop_to = 0.4 - c.params.min_window_left_m - STOP_INSIDE_WINDOW_M;
+    assert_eq!(leaves.len(), 1, "{out:?}");
+    assert!(leaves[0].is_some_and(|at| (at - hop_to).abs() < 1e-9), "{leaves:?}, expected {hop_to}");
+    assert_eq!(c.stats().hops, 1);
+    // With every arm at work, it stays for the apple instead.
+    let mut busy = coordinator(&[(0, 0.0)]);
+    busy.policy = Box::new(crate::policy::LookAhead);
+    detect(&mut busy, 1, [0.4 - closes, 1.3, 1.6]);
+    busy.tick(0.01);
+    assert!(
+        !busy.drain_outbox().any(|m| matches!(m, Message::PlatformCommand(PlatformCommand { order: PlatformOrder::Leave { .. }, .. })))
+    );
+    assert_eq!(busy.stats().hops, 0);
+}
