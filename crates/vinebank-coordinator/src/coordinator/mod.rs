@@ -31,6 +31,7 @@
 
 mod arm_slot;
 mod book;
+mod clearance;
 mod intake;
 mod links;
 mod motion_watch;

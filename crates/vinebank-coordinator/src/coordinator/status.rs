@@ -25,14 +25,19 @@ impl Coordinator {
         }
         let workable = |arm: ArmId| self.arms.get(&arm).is_some_and(ArmSlot::workable);
         // The same test `tick` applies when parked: in the window, with the
-        // margin left (and not behind the body of an arm that died out of
-        // home: parked, nothing will carry it clear).
+        // margin left, not a pair the exact workspace test refused here, and
+        // not behind the body of an arm that died out of home (parked,
+        // nothing changes either).
         let margin = self.params.min_window_left_m;
         let (lo, hi) = self.bank_apple_x_range_m(x);
         !self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)).any(|a| {
-            a.windows
-                .iter()
-                .any(|w| w.contains(x) && w.to_x_m - x >= margin && workable(w.arm) && !self.blocked_by_a_still_arm(x, w.arm, a.id))
+            a.windows.iter().any(|w| {
+                w.contains(x)
+                    && w.to_x_m - x >= margin
+                    && workable(w.arm)
+                    && !self.not_holdable.contains(&(w.arm, a.id))
+                    && !self.blocked_by_a_still_arm(x, w.arm, a.id)
+            })
         })
     }
 

@@ -174,3 +174,20 @@ fn the_harvest_is_finished_only_when_parked_and_idle() {
     assert_eq!(r.apples_by_state[&AppleStateKind::Unassigned], 0, "every state listed");
     assert_eq!(r.apples.len(), 1);
 }
+
+#[test]
+fn a_parked_harvest_does_not_wait_for_an_apple_whose_only_pair_the_workspace_test_refused_there() {
+    // (Seen in the grid: a 16-arm bank parked at the row's end with 27
+    // apples in windows, every pair refused by the exact workspace test,
+    // waited for them for ever.)
+    let mut c = coordinator(&[(0, 0.0)]);
+    c.handle(0.0, &Message::PlatformOdometry(samples::odometry(0.0, 0.0, f64::INFINITY)));
+    detect(&mut c, 1, [0.0, 1.3, 1.6]);
+    assert!(!c.harvest_finished(0.0), "an apple in reach of a free arm waits");
+    // Refused here, and the platform will not move again.
+    c.not_holdable.insert((ArmId(0), AppleId(1)));
+    c.not_holdable_at_x_m = 0.0;
+    c.tick(0.01);
+    assert!(assignments(&mut c).is_empty(), "the tick does not start it");
+    assert!(c.harvest_finished(0.02));
+}
