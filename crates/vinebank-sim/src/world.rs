@@ -271,11 +271,13 @@ impl World {
         }
 
         // Agent processes that die now: gone from the bus at once.
-        let dying: Vec<ArmId> = self.deaths_due.iter().filter(|(_, at)| now >= *at).map(|(arm, _)| *arm).collect();
-        self.deaths_due.retain(|(_, at)| now < *at);
-        for arm in dying {
-            if self.dead.insert(arm) {
-                self.coordinator.arm_alive(now, arm, false);
+        if self.deaths_due.iter().any(|(_, at)| now >= *at) {
+            let dying: Vec<ArmId> = self.deaths_due.iter().filter(|(_, at)| now >= *at).map(|(arm, _)| *arm).collect();
+            self.deaths_due.retain(|(_, at)| now < *at);
+            for arm in dying {
+                if self.dead.insert(arm) {
+                    self.coordinator.arm_alive(now, arm, false);
+                }
             }
         }
 

@@ -116,7 +116,8 @@ impl PickTally {
         if self.timed_picks == 0 {
             return 0.5 * self.cycle_estimate_s;
         }
-        self.phase_sum_s[3..].iter().sum::<f64>() / f64::from(self.timed_picks)
+        let detach = ArmPhase::PICK.iter().position(|p| *p == ArmPhase::Detach).unwrap_or(0);
+        self.phase_sum_s[detach..].iter().sum::<f64>() / f64::from(self.timed_picks)
     }
 }
 

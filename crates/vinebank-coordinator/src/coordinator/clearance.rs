@@ -59,12 +59,13 @@ impl Coordinator {
     /// `x`: no pick can start on it until the platform has carried it clear.
     pub(super) fn blocked_by_a_still_arm(&self, x: f64, arm: ArmId, apple: AppleId) -> bool {
         let Some(clearance) = self.params.interference_clearance_m.filter(|c| *c > 0.0) else { return false };
+        let mut bodies = self.arms.values().filter(|s| s.reach.arm != arm).filter_map(|s| self.still_body(s)).peekable();
+        // (Almost always none: then no reach is worked out.)
+        if bodies.peek().is_none() {
+            return false;
+        }
         let Some(mine) = self.arms.get(&arm).and_then(|me| self.reach_for(me, apple, x)) else { return false };
-        self.arms
-            .values()
-            .filter(|s| s.reach.arm != arm)
-            .filter_map(|s| self.still_body(s))
-            .any(|o| !interference::compatible(&mine, &o, clearance))
+        bodies.any(|o| !interference::compatible(&mine, &o, clearance))
     }
 
     /// An arm's straight reach to `apple` with the platform at `x`, platform frame.

@@ -88,7 +88,6 @@ impl Coordinator {
         } else {
             (BTreeMap::new(), BTreeMap::new())
         };
-        let any_still = self.arms.values().any(super::ArmSlot::still_out);
         let mut candidates = Vec::new();
         for &arm in &free {
             let Some(slot) = self.arms.get(&arm) else { continue };
@@ -101,7 +100,7 @@ impl Coordinator {
             for a in self.waiting.between(lo, hi).filter_map(|id| self.apples.get(&id)) {
                 // (Nor one behind the body of an arm that died out of home:
                 // it does not move, so the pair is not worth a policy's choice.)
-                if self.not_holdable.contains(&(arm, a.id)) || (any_still && self.blocked_by_a_still_arm(x, arm, a.id)) {
+                if self.not_holdable.contains(&(arm, a.id)) || self.blocked_by_a_still_arm(x, arm, a.id) {
                     continue;
                 }
                 let Some(w) = a.windows.iter().find(|w| w.arm == arm && w.contains(x)) else { continue };

@@ -96,7 +96,7 @@ impl Coordinator {
         // wider than any window), and until at least `a - rear_m`: straight ahead of the
         // rearmost collar, where every arm reaches.
         let lo_offset_m = self.bank_apple_x_range_m(0.0).0;
-        let rear_m = self.params.arms.iter().map(|r| r.mount.arm_to_platform.translation.vector.x).fold(f64::INFINITY, f64::min);
+        let rear_m = self.rearmost_collar_x_m();
         let mut next = (self.seen_to_x_m - rear_m - margin).max(configured);
         let closes_for =
             |a: &super::AppleRecord, arm: Option<ArmId>| a.last_close_x_m(|w| workable.contains(&w.arm) && arm.is_none_or(|m| m == w.arm));
@@ -131,7 +131,7 @@ impl Coordinator {
         // row x `a` stays in reach until it is straight ahead of the
         // rearmost collar, platform x `a - rear_m`.)
         let lo_offset_m = self.bank_apple_x_range_m(0.0).0;
-        let rear_m = self.params.arms.iter().map(|r| r.mount.arm_to_platform.translation.vector.x).fold(f64::INFINITY, f64::min);
+        let rear_m = self.rearmost_collar_x_m();
         for a in self.waiting.between(x + lo_offset_m, furthest + rear_m + STOP_MATCH_M).filter_map(|id| self.apples.get(&id)) {
             // Still to be started on by some working arm, here or later.
             let last = a.last_close_x_m(|w| workable.contains(&w.arm) && !self.not_holdable.contains(&(w.arm, a.id)));
@@ -219,6 +219,12 @@ impl Coordinator {
             let order = PlatformOrder::Stay { stop_x_m: x, for_s: STAY_LEASE_S };
             self.outbox.push(Message::PlatformCommand(PlatformCommand { time_s: now_s, order }));
         }
+    }
+
+    /// The platform-frame x of the rearmost collar, m: an apple stays in
+    /// reach at least until it is straight ahead of it.
+    fn rearmost_collar_x_m(&self) -> f64 {
+        self.params.arms.iter().map(|r| r.mount.arm_to_platform.translation.vector.x).fold(f64::INFINITY, f64::min)
     }
 
     /// The row-frame x of every apple any arm could hold with the platform at `x`, m.
