@@ -52,6 +52,25 @@ fn every_policy_keeps_the_rules_and_stays_under_its_bounds() {
     }
 }
 
+/// The shipped 8-arm bank, its own row and fruit, planned by `best`.
+fn bank_8() -> BankConfig {
+    BankConfig::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/bank-8.toml")).expect("bank-8.toml")
+}
+
+#[test]
+fn neighbours_keep_clear_of_each_others_sagging_and_drooping_bodies() {
+    // Seed 302: two neighbours whose reaches cross one above the other in
+    // plan view. With the body rule blind to the fruit's droop while it is
+    // reeled in, the lower arm grew into the upper one's drooping body (39
+    // ticks of violation, 5.6 cm between centre lines).
+    let bank = bank_8();
+    let gap_m = bank.coordinator.interference_gap_m;
+    assert!(gap_m > 0.0 && gap_m < 0.25, "the rule works closer than the old straight-reach one: {gap_m} m");
+    let (_, r) = run(bank, 302);
+    assert!(r.apples_picked > 200, "{r:?}");
+    assert_eq!(r.interference_violations, 0, "arms touched (closest {:.3} m)", r.closest_bodies_m);
+}
+
 #[test]
 fn the_physical_bound_is_never_beaten_and_the_phases_partition_each_pick() {
     let (w, r) = run(small_bank("greedy"), 13);

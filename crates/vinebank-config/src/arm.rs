@@ -5,7 +5,9 @@ use crate::validate::Checker;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use vinebank_model::units::psi_to_pa;
-use vinebank_model::{ArmMount, LengthDriveLaws, MotorLayout, PaperModel, PayloadLimit, PickTimeModel, SagModel, Workspace};
+use vinebank_model::{
+    ArmMount, LengthDriveLaws, LoadedPressure, MotorLayout, PaperModel, PayloadLimit, PickLoads, PickTimeModel, SagModel, Workspace,
+};
 use vinebank_msg::ArmPhase;
 
 /// One arm's configuration, as in `config/arm.toml`.
@@ -406,6 +408,31 @@ impl ArmConfig {
     #[must_use]
     pub fn payload_limit(&self) -> PayloadLimit {
         PayloadLimit { kg_per_psi: self.tip.payload_limit_kg_per_psi, reference_length_m: self.tip.payload_reference_length_m }
+    }
+
+    /// The pressure schedule while this arm carries a fruit (the
+    /// sequencer's, and what the coordinator predicts the loaded body by).
+    #[must_use]
+    pub fn loaded_pressure(&self) -> LoadedPressure {
+        LoadedPressure {
+            limit: self.payload_limit(),
+            payload_kg: self.tip.gripper_mass_kg + self.tip.fruit_mass_max_kg,
+            margin: self.pressure.carry_margin,
+            floor_pa: psi_to_pa(self.pressure.carry_min_psi),
+            ceiling_pa: psi_to_pa(self.pressure.operating_limit_psi),
+        }
+    }
+
+    /// What shapes this arm's body through a pick besides gravity: the
+    /// pull and the heaviest fruit at its carrying pressure.
+    #[must_use]
+    pub fn pick_loads(&self) -> PickLoads {
+        PickLoads {
+            detach_pull_m: self.sequencer.detach_pull_m,
+            fruit_mass_max_kg: self.tip.fruit_mass_max_kg,
+            loaded: self.loaded_pressure(),
+            reel_to_m: self.sequencer.release_length_m,
+        }
     }
 
     /// The actuator figures of this arm's pick-time bound (the plant's own

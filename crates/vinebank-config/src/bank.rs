@@ -168,9 +168,10 @@ pub struct CoordinatorSettings {
     pub period_s: f64,
     /// The planning policy, one of [`POLICY_NAMES`].
     pub policy: String,
-    /// Interference rule: two picks at once need targets this far apart
-    /// (and straight reaches half of it), m; 0 turns the rule off.
-    pub interference_clearance_m: f64,
+    /// Interference rule: every body two picks at once take (the arm's
+    /// sagging body reaching, pulling, carrying) stays this far from the
+    /// other's, centre line to centre line, m; 0 turns the rule off.
+    pub interference_gap_m: f64,
     /// An arm whose clock is further than this from the coordinator's (as
     /// its heartbeats show) is not planned with, ms. Absent: 50 ms (2.5 cm
     /// of platform travel at 0.5 m/s, half the grasp radius).
@@ -326,7 +327,7 @@ impl BankConfig {
         c.rule("coordinator.policy", POLICY_NAMES.contains(&co.policy.as_str()), || {
             format!("unknown policy {:?}: one of {}", co.policy, POLICY_NAMES.join(", "))
         });
-        c.within("coordinator.interference_clearance_m", co.interference_clearance_m, 0.0, 5.0);
+        c.within("coordinator.interference_gap_m", co.interference_gap_m, 0.0, 5.0);
         c.positive("coordinator.max_clock_offset_ms", co.max_clock_offset_ms);
         let d = &raw.deploy;
         c.within("deploy.coordinator_watchdog_s", d.coordinator_watchdog_s, 0.05, 3600.0);

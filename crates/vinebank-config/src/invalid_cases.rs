@@ -70,7 +70,7 @@ const BANK_CASES: &[Case] = &[
     case("max_failures = 3", "max_failures = -3", "coordinator.max_failures", "invalid value"),
     case("period_s = 0.01 ", "period_s = 0.0 ", "coordinator.period_s", "out of range"),
     case("policy = \"best\"", "policy = \"fastest\"", "coordinator.policy", "fastest"),
-    case("interference_clearance_m = 0.5", "interference_clearance_m = 9.0", "coordinator.interference_clearance_m", "out of range"),
+    case("interference_gap_m = 0.15", "interference_gap_m = 9.0", "coordinator.interference_gap_m", "out of range"),
     case("max_clock_offset_ms = 50", "max_clock_offset_ms = 0", "coordinator.max_clock_offset_ms", "positive"),
     case("coordinator_watchdog_s = 2.0", "coordinator_watchdog_s = 0.0", "deploy.coordinator_watchdog_s", "out of range"),
     case("[zenoh]\n", "[zenoh]\nfile = 3\n", "zenoh.file", "path string"),

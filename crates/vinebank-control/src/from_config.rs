@@ -3,7 +3,7 @@
 //! runs something does (the config crate knows only the model's vocabulary
 //! it is written in).
 
-use crate::sequencer::{LoadedPressure, PhaseTimeouts};
+use crate::sequencer::PhaseTimeouts;
 use crate::{ArmControllerParams, GravityFeedforward, PidGains, SequencerParams, SteeringParams};
 use vinebank_config::{ArmConfig, Gains};
 use vinebank_model::ArmMount;
@@ -74,13 +74,7 @@ impl SequencerParams {
             release_length_m: q.release_length_m,
             pressure_pa: psi_to_pa(c.pressure.grow_psi),
             retract_pressure_pa: psi_to_pa(c.pressure.retract_psi),
-            loaded: LoadedPressure {
-                limit: c.payload_limit(),
-                payload_kg: c.tip.gripper_mass_kg + c.tip.fruit_mass_max_kg,
-                margin: c.pressure.carry_margin,
-                floor_pa: psi_to_pa(c.pressure.carry_min_psi),
-                ceiling_pa: psi_to_pa(c.pressure.operating_limit_psi),
-            },
+            loaded: c.loaded_pressure(),
             aim_tolerance_deg: q.aim_tolerance_deg,
             steer_while_growing_deg: q.steer_while_growing_deg,
             grow_before_aimed_m: q.grow_before_aimed_m,

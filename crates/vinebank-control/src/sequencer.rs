@@ -9,7 +9,8 @@
 use crate::arm::ArmSetpoint;
 use crate::tuning::{RELEASE_TIP_TOLERANCE_M, STRAIGHTEN_WITHIN_M};
 use serde::{Deserialize, Serialize};
-use vinebank_model::{ArmFault, ArmPose, ArmSensors, PayloadLimit, ReleasePlan, ReleasePlanner};
+pub use vinebank_model::LoadedPressure;
+use vinebank_model::{ArmFault, ArmPose, ArmSensors, ReleasePlan, ReleasePlanner};
 
 /// The phases of one pick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -126,33 +127,6 @@ pub struct SequencerParams {
     pub release_open_s: f64,
     /// Timeouts per phase, s.
     pub timeouts: PhaseTimeouts,
-}
-
-/// The pressure schedule while the arm carries a fruit: never below the
-/// pressure at which the heaviest expected payload would buckle the arm at
-/// its current length (times a margin), never above the operating limit;
-/// as low as that allows, since a lower pressure reels in faster.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct LoadedPressure {
-    /// The buckling payload law (the plant's).
-    pub limit: PayloadLimit,
-    /// Gripper plus the heaviest fruit expected, kg.
-    pub payload_kg: f64,
-    /// Factor on the buckling pressure (at least 1).
-    pub margin: f64,
-    /// Never below this, Pa.
-    pub floor_pa: f64,
-    /// Never above this (the operating limit), Pa.
-    pub ceiling_pa: f64,
-}
-
-impl LoadedPressure {
-    /// The pressure to carry the payload at `length_m`, Pa.
-    #[must_use]
-    pub fn at_length_pa(&self, length_m: f64) -> f64 {
-        let buckle = self.limit.buckling_pa(self.payload_kg, length_m);
-        (buckle * self.margin.max(1.0)).max(self.floor_pa).min(self.ceiling_pa)
-    }
 }
 
 /// A number of seconds for each phase of a pick (Idle has none): the

@@ -16,7 +16,7 @@
 //! * nothing is forgotten: at the end every detected apple is in the book,
 //!   final.
 
-use crate::interference::{self, Reach};
+use crate::interference::{self, PickSweep};
 use crate::policy::policy_by_name;
 use crate::reach::ArmReach;
 use crate::{AppleState, Coordinator, CoordinatorParams};
@@ -96,7 +96,7 @@ fn play(s: &Scene) -> Result<usize, String> {
         heartbeat_period_s: 0.5,
         replan_distance_m: 0.01,
         stop_spacing_m: s.stop_and_go.then_some(STOP_SPACING_M),
-        interference_clearance_m: s.clearance_m,
+        interference_gap_m: s.clearance_m,
         epoch_us: 1,
         starts: 1,
         stop_learn_s: 0.0,
@@ -230,9 +230,10 @@ fn play(s: &Scene) -> Result<usize, String> {
                         return Err(format!("apple {} given to arm {} out of its workspace at x {x:.3}: {e}", a.apple, a.arm));
                     }
                     if let Some(clearance) = s.clearance_m {
+                        // (No belts in these scenes, and the arm starts from home.)
                         let reach_of = |arm: ArmId, target: &Vector3<f64>| {
                             let r = reaches.iter().find(|r| r.arm == arm).expect("arm");
-                            Reach::straight(r.mount.arm_to_platform.translation.vector, target - Vector3::new(x, 0.0, 0.0))
+                            PickSweep::pick(r, &(target - Vector3::new(x, 0.0, 0.0)), None, None)
                         };
                         let mine = reach_of(a.arm, &world);
                         for (&other, r) in &running {

@@ -2,7 +2,7 @@
 
 use crate::tuning::WINDOW_STEP_M;
 use nalgebra::Vector3;
-use vinebank_model::{ArmMount, GravityConditions, OutOfReach, ReleasePlanner, Workspace};
+use vinebank_model::{ArmMount, GravityConditions, OutOfReach, PickLoads, ReleasePlanner, Workspace};
 use vinebank_msg::ArmId;
 
 /// What the coordinator knows of one arm's geometry.
@@ -19,6 +19,9 @@ pub struct ArmReach {
     /// The bank's catching belts as this arm sees them: a target its body
     /// would reach through a belt for is out of reach.
     pub catch: Option<ReleasePlanner>,
+    /// What bends its body through a pick besides gravity (the pull, the
+    /// heaviest fruit): the interference rule's bodies.
+    pub loads: PickLoads,
 }
 
 /// A stretch of platform positions (row-frame x of the platform origin)
@@ -72,6 +75,7 @@ impl ArmReach {
                 layout: c.layout(),
             },
             catch: None,
+            loads: c.pick_loads(),
         }
     }
 
@@ -204,6 +208,7 @@ fn same_shape(a: &ArmReach, b: &ArmReach) -> bool {
         && a.mount.arm_to_platform.rotation == b.mount.arm_to_platform.rotation
         && a.workspace == b.workspace
         && a.gravity == b.gravity
+        && a.loads == b.loads
         && a.catch.map(|c| c.catcher) == b.catch.map(|c| c.catcher)
 }
 
@@ -228,6 +233,18 @@ pub(crate) mod tests {
                 layout: MotorLayout::default(),
             },
             catch: None,
+            loads: vinebank_model::PickLoads {
+                detach_pull_m: 0.08,
+                fruit_mass_max_kg: 0.3,
+                loaded: vinebank_model::LoadedPressure {
+                    limit: vinebank_model::PayloadLimit { kg_per_psi: 0.14, reference_length_m: 1.2 },
+                    payload_kg: 0.75,
+                    margin: 1.1,
+                    floor_pa: psi_to_pa(2.0),
+                    ceiling_pa: psi_to_pa(10.0),
+                },
+                reel_to_m: 0.3,
+            },
         }
     }
 

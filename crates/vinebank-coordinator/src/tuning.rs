@@ -145,3 +145,12 @@ pub const DRIVE_FOLLOW_S: f64 = 3.0;
 /// How far over a speed cap the odometry may read before it counts as not
 /// followed, m/s (the odometry's own resolution and a little more).
 pub const SPEED_FOLLOW_TOLERANCE_MPS: f64 = 0.005;
+
+// `interference`
+
+/// Steps the interference rule samples a move in (from where an arm let go
+/// of its last fruit to the next, from the fruit to where it lets go): the
+/// tip's direction and length change together, and at three steps of a
+/// metre-long move no body between two samples strays from them by more
+/// than a few centimetres, well inside the gap. More costs every start.
+pub const MOVE_STEPS: usize = 3;

@@ -6,6 +6,8 @@
 //! * [`mount`]: where an arm sits on the platform (arm frame <-> platform frame).
 //! * [`sag`]: how gravity bends the arm (shared by the simulated plant and the
 //!   workspace check, so both agree on what is reachable).
+//! * [`body`]: the arm's sagging body as one curve (the world's interference
+//!   check, the coordinator's rule and the viewer), and the bodies of a pick.
 //! * [`workspace`]: cone workspace membership that says why a point is out.
 //! * [`drive`]: the length drive's speed laws and the buckling payload (one
 //!   definition for the plant, the pressure schedule and the pick bound).
@@ -21,6 +23,7 @@
 
 pub mod angles;
 pub mod arm_io;
+pub mod body;
 pub mod catcher;
 pub mod drive;
 pub mod mount;
@@ -34,8 +37,9 @@ pub mod units;
 pub mod workspace;
 
 pub use arm_io::{ArmCommand, ArmFault, ArmSensors, BoardRefusal};
+pub use body::{ArmBody, PickLoads};
 pub use catcher::{CatchSurface, Catcher, ReleasePlan, ReleasePlanner};
-pub use drive::{LengthDriveLaws, PayloadLimit};
+pub use drive::{LengthDriveLaws, LoadedPressure, PayloadLimit};
 pub use mount::ArmMount;
 pub use paper::{ModelError, MotorLayout, PaperModel, Sector};
 pub use pick_time::{PickBound, PickTimeModel};

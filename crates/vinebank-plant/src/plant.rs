@@ -43,6 +43,24 @@ pub struct PlantState {
 }
 
 impl PlantState {
+    /// The direction the cables hold the body in at the collar, arm frame
+    /// (a unit vector): the body leaves the collar along it and gravity
+    /// bends it down to the tip.
+    #[must_use]
+    pub fn collar_direction(&self) -> Vector3<f64> {
+        let [by, bz] = self.collar_bend_deg;
+        let pitch = (by * by + bz * bz).sqrt();
+        // The bend vector's own direction is the rotation: no atan2 needed.
+        let (sa, ca) = pitch.to_radians().sin_cos();
+        if pitch > 0.0 { Vector3::new(ca, sa * by / pitch, sa * bz / pitch) } else { Vector3::x() }
+    }
+
+    /// The body from the collar to the tip as gravity bends it, arm frame.
+    #[must_use]
+    pub fn body(&self) -> vinebank_model::ArmBody {
+        vinebank_model::ArmBody::bent(&Vector3::zeros(), &self.collar_direction(), &self.tip_position_m)
+    }
+
     /// Tip pose (length, pitch, rotation) in the arm frame.
     #[must_use]
     pub fn tip_pose(&self) -> ArmPose {
@@ -309,11 +327,7 @@ impl Plant {
 
     fn update_tip(&mut self) {
         let p = &self.params;
-        let [by, bz] = self.state.collar_bend_deg;
-        let pitch = (by * by + bz * bz).sqrt();
-        // The bend vector's own direction is the rotation: no atan2 needed.
-        let (sa, ca) = pitch.to_radians().sin_cos();
-        let collar = if pitch > 0.0 { Vector3::new(ca, sa * by / pitch, sa * bz / pitch) } else { Vector3::x() };
+        let collar = self.state.collar_direction();
         // A buckled arm has lost its stiffness: sag as if unpressurised.
         let pressure = if matches!(self.state.fault, Some(ArmFault::Buckled { .. })) { 0.0 } else { self.state.pressure_pa };
         let sag = p.sag.sag_angle_rad(&collar, self.state.length_m, pressure, self.tip_mass_kg(), &p.gravity_arm);

@@ -11,6 +11,7 @@ use vinebank_config::BankConfig;
 use vinebank_control::PickPhase;
 use vinebank_coordinator::bound::{BoundApple, BoundArm, PathTime, least_time_to_pick_s, upper_bound_apples, upper_bound_apples_per_hour};
 use vinebank_coordinator::{AppleState, ArmReach, Coordinator};
+use vinebank_model::ArmBody;
 use vinebank_model::{ArmMount, Workspace};
 use vinebank_msg::{AppleId, ArmId, Message, PickReport, Topic};
 use vinebank_plant::FruitState;
@@ -362,27 +363,28 @@ impl World {
     }
 
     /// The interference check, every coordinator tick: two arms out on
-    /// picks (not idle) must not touch. Each body is taken as the straight
-    /// segment from its collar to its measured tip; their axes must stay at
-    /// least one arm diameter apart plus the most two tips can move towards
-    /// each other between checks (both at the rope speed limit).
+    /// picks (not idle) must not touch. Each body is the model's sagging
+    /// curve through the plant's true state (the collar direction its cables
+    /// hold, its true tip); their centre lines must stay at least one arm
+    /// diameter apart plus the most two tips can move towards each other
+    /// between checks (both at the rope speed limit).
     fn check_interference(&mut self) {
-        if self.bank.coordinator.interference_clearance_m <= 0.0 {
+        if self.bank.coordinator.interference_gap_m <= 0.0 {
             return;
         }
         let period_s = self.coordinator_every as f64 * self.dt_s;
         let diameter_m = self.bank.arms.iter().map(|a| a.config.geometry.diameter_m).fold(0.0, f64::max);
         let rope_mps = self.bank.arms.iter().map(|a| a.config.control.max_rope_speed_mps).fold(0.0, f64::max);
         let limit_m = diameter_m + 2.0 * rope_mps * period_s;
-        let bodies: Vec<(Vector3<f64>, Vector3<f64>)> = self
+        let bodies: Vec<ArmBody> = self
             .arms
             .iter()
             .filter(|a| a.agent.phase() != PickPhase::Idle)
-            .map(|a| (a.mount.to_platform(&Vector3::zeros()), a.mount.to_platform(&a.driver.plant().state().tip_position_m)))
+            .map(|a| a.driver.plant().state().body().mapped(|p| a.mount.to_platform(p)))
             .collect();
         for (i, a) in bodies.iter().enumerate() {
             for b in &bodies[i + 1..] {
-                let d = vinebank_coordinator::interference::segment_distance_m(&a.0, &a.1, &b.0, &b.1);
+                let d = a.distance_m(b);
                 self.closest_bodies_m = self.closest_bodies_m.min(d);
                 if d < limit_m {
                     self.interference_violations += 1;

@@ -4,9 +4,9 @@
 //! by each arm's mount. The recorder hangs everything on the platform under
 //! one moving transform, so only the bodies change from frame to frame.
 
-use crate::tuning::BODY_SEGMENTS;
 use nalgebra::Vector3;
 use vinebank_coordinator::ArmReach;
+use vinebank_model::ArmBody;
 use vinebank_model::pose::direction;
 use vinebank_msg::ArmStatus;
 use vinebank_scene::{OrchardParams, PlatformParams};
@@ -50,15 +50,8 @@ pub fn body_shape(reach: &ArmReach, s: &ArmStatus) -> Option<BodyShape> {
     let g = &reach.gravity;
     let collar = g.sag.collar_direction_for(&tip_dir, length_m, s.pressure_pa, g.tip_mass_kg, &g.gravity_arm);
     let collar = if collar.iter().all(|v| v.is_finite()) && collar.norm() > 1e-9 { collar.normalize() } else { tip_dir };
-    // A quadratic Bezier: tangent to the collar direction at the base, through the tip.
-    let control = collar * (0.5 * tip.norm());
-    let body = (0..=BODY_SEGMENTS)
-        .map(|i| {
-            let t = i as f64 / BODY_SEGMENTS as f64;
-            let p = 2.0 * (1.0 - t) * t * control + t * t * tip;
-            p3(&reach.mount.to_platform(&p))
-        })
-        .collect();
+    // The model's body: the one the interference rule plans with.
+    let body = ArmBody::bent(&Vector3::zeros(), &collar, &tip).points_m.iter().map(|p| p3(&reach.mount.to_platform(p))).collect();
     Some(BodyShape {
         body,
         collar_line: [p3(&reach.mount.to_platform(&Vector3::zeros())), p3(&reach.mount.to_platform(&(collar * length_m)))],
@@ -220,7 +213,7 @@ mod tests {
         let collar_pos = r.mount.arm_to_platform.translation.vector;
         assert!(dist(b.body[0], p3(&collar_pos)) < 1e-5);
         assert!(dist(*b.body.last().unwrap(), b.tip) < 1e-5);
-        assert_eq!(b.body.len(), BODY_SEGMENTS + 1);
+        assert_eq!(b.body.len(), vinebank_model::body::BODY_SEGMENTS + 1);
         // The cables hold the collar above the tip direction, so the collar line ends higher than the tip.
         assert!(collar.z.abs() > 1e-4 || collar.y.abs() > 1e-4, "gravity must move the collar direction: {collar:?}");
         assert!(b.collar_line[1][2] > b.tip[2], "collar line {:?} vs tip {:?}", b.collar_line, b.tip);

@@ -30,11 +30,6 @@ pub const BODY_REDRAW_M: f64 = 0.002;
 /// state period by far, below any real outage.
 pub const MAX_BUSY_STEP_S: f64 = 1.0;
 
-// `geometry`
-
-/// Points along the drawn body; enough for a smooth sag at display size.
-pub const BODY_SEGMENTS: usize = 12;
-
 // `book`, drawing
 
 /// The diameter drawn for an apple heard of without one, m: a typical

@@ -2,6 +2,7 @@
 
 use super::*;
 use nalgebra::Vector3;
+use vinebank_model::PayloadLimit;
 
 fn params() -> SequencerParams {
     SequencerParams {

@@ -5,7 +5,7 @@
 //! home (they stay where they were until heard idle).
 
 use super::Coordinator;
-use crate::interference;
+use crate::interference::{self, PickSweep};
 use crate::tuning::HOLD_ENDS_WITHIN;
 use nalgebra::Vector3;
 use vinebank_msg::{AppleId, ArmId, ArmPhase};
@@ -16,13 +16,21 @@ impl Coordinator {
     /// (checked along the stretch it may drive during the pick), and
     /// against the bodies of arms that stopped talking out of home.
     pub(super) fn clear_of_running_picks(&self, x: f64, ahead_m: f64, arm: ArmId, apple: AppleId, release_m: Option<Vector3<f64>>) -> bool {
-        let Some(clearance) = self.params.interference_clearance_m.filter(|c| *c > 0.0) else { return true };
+        let Some(gap_m) = self.params.interference_gap_m.filter(|c| *c > 0.0) else { return true };
         let Some(me) = self.arms.get(&arm) else { return true };
-        let Some(mine) = self.reach_for(me, apple, x).map(|r| interference::Reach { release_m, start_m: me.work.rests_at_m, ..r }) else {
-            return true;
-        };
+        let Some(target) = self.target_m(apple, x) else { return true };
+        // Every body lies within its longest reach of its collar: arms
+        // whose reaches cannot meet need no bodies worked out.
+        let my_reach_m =
+            [Some(target), release_m, me.work.rests_at_m].into_iter().flatten().map(|p| (p - collar_of(me)).norm()).fold(0.0, f64::max);
+        let mut mine = None;
         let cruise_mps = self.planning_speed_mps();
         self.arms.values().filter(|s| s.reach.arm != arm).all(|s| {
+            let their_reach_m = self.longest_reach_m(s, x);
+            if (collar_of(me) - collar_of(s)).norm() >= my_reach_m + their_reach_m + gap_m {
+                return true;
+            }
+            let mine = mine.get_or_insert_with(|| PickSweep::pick(&me.reach, &target, release_m.as_ref(), me.work.rests_at_m.as_ref()));
             let running = match s.work.apple {
                 // Off the tree, the fruit goes with the arm, not with the
                 // row: its body stays put in the platform frame (from its
@@ -32,52 +40,61 @@ impl Coordinator {
                 Some(a) if s.work.holding == Some(a) && s.work.last_tip_m.is_some() => {
                     let out_for_m = cruise_mps * HOLD_ENDS_WITHIN * s.tally.release_estimate_s();
                     match (s.work.last_tip_m.filter(|_| ahead_m <= out_for_m), s.work.release_m) {
-                        (Some(tip), release_m) => {
-                            Some(interference::Reach { release_m, ..interference::Reach::straight(collar_of(s), tip) })
-                        }
-                        (None, Some(rest)) => Some(interference::Reach::straight(collar_of(s), rest)),
+                        (Some(tip), release_m) => Some(PickSweep::carrying(&s.reach, &tip, release_m.as_ref())),
+                        (None, Some(rest)) => Some(PickSweep::standing(&s.reach, &rest, false)),
                         (None, None) => None,
                     }
                 }
-                Some(a) => {
-                    self.reach_for(s, a, x).map(|r| interference::Reach { release_m: s.work.release_m, start_m: s.work.start_m, ..r })
-                }
+                Some(a) => self.target_m(a, x).map(|t| PickSweep::pick(&s.reach, &t, s.work.release_m.as_ref(), s.work.start_m.as_ref())),
                 // Free, but still out where it let go of its last fruit.
                 None => s
                     .work
                     .rests_at_m
                     .filter(|_| s.work.phase != ArmPhase::Idle && s.workable())
-                    .map(|p| interference::Reach::straight(collar_of(s), p)),
+                    .map(|p| PickSweep::standing(&s.reach, &p, false)),
             };
-            running.is_none_or(|o| interference::compatible(&mine, &o, clearance))
-                && self.still_body(s).is_none_or(|o| interference::compatible(&mine, &o, clearance))
+            running.is_none_or(|o| interference::compatible(mine, &o, gap_m))
+                && self.still_body(s).is_none_or(|o| interference::compatible(mine, &o, gap_m))
         })
     }
 
+    /// The farthest from its collar any body of `s` may be with the
+    /// platform at `x` (its pick's target, where it starts from and lets
+    /// go, where it rests, its last reported tip), m: a body of the
+    /// model's curve never leaves the ball of its tip's distance.
+    fn longest_reach_m(&self, s: &super::ArmSlot, x: f64) -> f64 {
+        let target = s.work.apple.and_then(|a| self.target_m(a, x));
+        [target, s.work.release_m, s.work.start_m, s.work.rests_at_m, s.work.last_tip_m]
+            .into_iter()
+            .flatten()
+            .map(|p| (p - collar_of(s)).norm())
+            .fold(0.0, f64::max)
+    }
+
     /// Whether the body of an arm that stopped talking out of home stands in
-    /// the way of `arm`'s straight reach to `apple` with the platform at
-    /// `x`: no pick can start on it until the platform has carried it clear.
+    /// the way of `arm`'s reach to `apple` with the platform at `x`: no pick
+    /// can start on it until the platform has carried it clear.
     pub(super) fn blocked_by_a_still_arm(&self, x: f64, arm: ArmId, apple: AppleId) -> bool {
-        let Some(clearance) = self.params.interference_clearance_m.filter(|c| *c > 0.0) else { return false };
+        let Some(gap_m) = self.params.interference_gap_m.filter(|c| *c > 0.0) else { return false };
         let mut bodies = self.arms.values().filter(|s| s.reach.arm != arm).filter_map(|s| self.still_body(s)).peekable();
         // (Almost always none: then no reach is worked out.)
         if bodies.peek().is_none() {
             return false;
         }
-        let Some(mine) = self.arms.get(&arm).and_then(|me| self.reach_for(me, apple, x)) else { return false };
-        bodies.any(|o| !interference::compatible(&mine, &o, clearance))
+        let Some((me, target)) = self.arms.get(&arm).zip(self.target_m(apple, x)) else { return false };
+        let mine = PickSweep::pick(&me.reach, &target, None, None);
+        bodies.any(|o| !interference::compatible(&mine, &o, gap_m))
     }
 
-    /// An arm's straight reach to `apple` with the platform at `x`, platform frame.
-    fn reach_for(&self, s: &super::ArmSlot, apple: AppleId, x: f64) -> Option<interference::Reach> {
-        let rec = self.apples.get(&apple)?;
-        Some(interference::Reach::straight(collar_of(s), rec.world_m - Vector3::new(x, 0.0, 0.0)))
+    /// Where `apple` is with the platform at `x`, platform frame.
+    fn target_m(&self, apple: AppleId, x: f64) -> Option<Vector3<f64>> {
+        self.apples.get(&apple).map(|rec| rec.world_m - Vector3::new(x, 0.0, 0.0))
     }
 
-    /// The body of an arm that stopped talking out of home, from its collar
-    /// to where its last state put its tip.
-    fn still_body(&self, s: &super::ArmSlot) -> Option<interference::Reach> {
-        s.work.last_tip_m.filter(|_| s.still_out()).map(|tip| interference::Reach::straight(collar_of(s), tip))
+    /// The body of an arm that stopped talking out of home, through where
+    /// its last state put its tip.
+    fn still_body(&self, s: &super::ArmSlot) -> Option<PickSweep> {
+        s.work.last_tip_m.filter(|_| s.still_out()).map(|tip| PickSweep::standing(&s.reach, &tip, s.work.holding.is_some()))
     }
 }
 

@@ -188,9 +188,12 @@ impl Coordinator {
             self.dirty = true;
             return;
         }
-        // Checked along the stretch at a quarter of the clearance, so that two
-        // reaches cannot cross between two checks.
-        let step_m = self.params.interference_clearance_m.filter(|c| *c > 0.0).map_or(f64::INFINITY, |c| c / 4.0);
+        // Checked along the stretch at half the gap: every target moves with
+        // the row by the same step, so two bodies' corresponding points move
+        // by at most one step against each other between two checks, and
+        // bodies a gap apart at each check stay three quarters of it apart
+        // in between (0.11 m at 0.15 m: still clear of one arm diameter).
+        let step_m = self.params.interference_gap_m.filter(|c| *c > 0.0).map_or(f64::INFINITY, |c| c / 2.0);
         let samples = if sweep_m > 0.0 && step_m.is_finite() { (sweep_m / step_m).ceil().clamp(1.0, 200.0) as usize } else { 1 };
         let mut sweep = (0..=samples).map(|i| x + sweep_m * i as f64 / samples as f64);
         // Over the belts, where it will let go of the fruit (the platform

@@ -234,7 +234,7 @@ fn a_restarted_agent_gives_back_what_its_old_process_was_on() {
 #[test]
 fn an_arm_that_dies_out_of_home_keeps_every_pick_clear_of_its_body_until_it_is_heard_idle() {
     let mut c = coordinator(&[(0, -0.3), (1, 0.3)]);
-    c.params.interference_clearance_m = Some(0.3);
+    c.params.interference_gap_m = Some(0.3);
     // (Stops close together: the rule is checked along the way to the next.)
     c.params.stop_spacing_m = Some(0.1);
     detect(&mut c, 1, [0.0, 1.3, 1.6]);
@@ -272,7 +272,7 @@ fn an_arm_that_dies_out_of_home_keeps_every_pick_clear_of_its_body_until_it_is_h
 fn a_pick_beside(phase: ArmPhase) -> (Coordinator, Vec<Assignment>) {
     let mut c = coordinator(&[(0, -0.3), (1, 0.3)]);
     c.policy = Box::new(crate::policy::LookAhead);
-    c.params.interference_clearance_m = Some(0.3);
+    c.params.interference_gap_m = Some(0.2);
     c.arm_alive(0.0, ArmId(1), false);
     // (Its window closes short of the next stop: the platform stays for it.)
     detect(&mut c, 1, [-0.7, 1.3, 1.6]);

@@ -33,7 +33,7 @@ pub(super) fn coordinator(arms: &[(u16, f64)]) -> Coordinator {
         heartbeat_period_s: 0.5,
         replan_distance_m: 0.01,
         stop_spacing_m: Some(0.45),
-        interference_clearance_m: None,
+        interference_gap_m: None,
         epoch_us: 7,
         starts: 1,
         stop_learn_s: 0.0,
