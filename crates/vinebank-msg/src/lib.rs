@@ -36,7 +36,7 @@ pub use apple_state::AppleStateKind;
 pub use codec::{
     DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, decode_json_tip, encode, schema_of, status_from_json, status_to_json,
 };
-pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop, StopLatch};
+pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop, MAX_RELEASE_AHEAD_S, StopIgnored, StopLatch, learn_stop};
 pub use coordinator_to_platform::{PlatformCommand, PlatformOrder};
 pub use ids::{AppleId, ArmId};
 pub use scene_to_agent::{AppleTruth, TrueApple};

@@ -255,8 +255,11 @@ fn control_loop<D: RunnerDriver>(
                 estops = None;
             }
             for bytes in &stop_payloads {
-                if let Ok(m @ Message::EmergencyStop(_)) = vinebank_msg::decode(bytes) {
-                    agent.handle(now_s, &m);
+                // An engage only (a release on the engage key is refused):
+                // the tap takes the stop's own checks, not a shortcut past them.
+                match vinebank_pump::decode_tapped_stop(bytes) {
+                    Ok(m @ Message::EmergencyStop(_)) => agent.handle(now_s, &m),
+                    Ok(_) | Err(_) => agent.stop_refused(vinebank_msg::StopIgnored::OffItsKey),
                 }
             }
         }

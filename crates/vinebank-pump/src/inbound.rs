@@ -1,6 +1,6 @@
 //! Received bytes -> messages, through the one codec.
 
-use vinebank_msg::{DecodeError, DetectedApple, Message, TopicKind, decode, decode_json_detections, decode_json_tip};
+use vinebank_msg::{DecodeError, DetectedApple, Message, Topic, TopicKind, decode, decode_json_detections, decode_json_tip};
 use vinebank_transport::{PayloadFormat, Received};
 
 /// A decoded arrival.
@@ -35,10 +35,23 @@ pub fn decode_received(r: &Received) -> Result<Incoming, DecodeError> {
     }
 }
 
+/// Decodes what an agent's stop tap heard. The tap listens on the engage
+/// key only (the transport hands over bytes, not the key), so it takes an
+/// engage only: a release put on that key, where every credential may
+/// publish, is refused as any message off its own topic is, and so is any
+/// other message.
+pub fn decode_tapped_stop(payload: &[u8]) -> Result<Message, DecodeError> {
+    match decode_received(&Received::postcard(Topic::bank(TopicKind::Estop), payload.to_vec()))? {
+        Incoming::Message(m) => Ok(m),
+        // (Postcard is never taken for JSON.)
+        Incoming::JsonDetections(_) => Err(DecodeError::JsonNotAccepted { kind: TopicKind::Estop }),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vinebank_msg::{EmergencyStop, Topic, encode};
+    use vinebank_msg::{EmergencyStop, encode};
 
     #[test]
     fn json_is_taken_on_detections_only() {
@@ -82,5 +95,18 @@ mod tests {
         assert!(decode_received(&on_engage_key).is_err(), "a release where anyone may publish");
         let on_its_key = Received::postcard(Topic::bank(TopicKind::EstopRelease), encode(&release));
         assert_eq!(decode_received(&on_its_key), Ok(Incoming::Message(release)));
+    }
+
+    #[test]
+    fn the_stop_tap_takes_an_engage_only() {
+        // The attack: a real stop's bytes with the flag cleared, dated a
+        // second later, put back on the engage key the tap listens to.
+        let stop = EmergencyStop { engaged: true, reason: "pressed".into(), issued_s: 100.0 };
+        assert_eq!(decode_tapped_stop(&encode(&Message::EmergencyStop(stop.clone()))), Ok(Message::EmergencyStop(stop.clone())));
+        let forged = Message::EmergencyStop(EmergencyStop { engaged: false, issued_s: 101.0, ..stop });
+        assert!(matches!(decode_tapped_stop(&encode(&forged)), Err(DecodeError::WrongTopic { .. })));
+        let other = Message::Heartbeat(vinebank_msg::samples::coordinator_heartbeat(1.0, 1));
+        assert!(decode_tapped_stop(&encode(&other)).is_err(), "only stops");
+        assert!(decode_tapped_stop(&[1, 2, 3]).is_err());
     }
 }

@@ -19,7 +19,7 @@
 pub mod inbound;
 pub mod versions;
 
-pub use inbound::{Incoming, decode_received};
+pub use inbound::{Incoming, decode_received, decode_tapped_stop};
 pub use versions::ForeignVersions;
 
 use vinebank_agent::Agent;

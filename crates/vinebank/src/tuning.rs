@@ -26,3 +26,9 @@ pub const STOP_FOR: Duration = Duration::from_secs(5);
 /// How long a synthetic arm of the network benchmark takes per pick, s:
 /// near a real pick's cycle, so the traffic has a harvest's mix.
 pub const SYNTHETIC_PICK_S: f64 = 3.0;
+
+/// How often `vinebank estop` sends its command again until every arm it
+/// hears confirms it: a stop must not depend on one delivery (a lost TCP
+/// segment costs a retransmission timeout of 200 ms or more), and the
+/// latch takes a repeat as the same command.
+pub const ESTOP_REPEAT: Duration = Duration::from_millis(100);

@@ -33,15 +33,23 @@ impl Agent {
         self.halt.stop
     }
 
-    /// Takes the newest stop command heard (directly, or passed on by the
-    /// coordinator). Engaging freezes the pick where it is: the arm holds
-    /// position, pressure and gripper (a held fruit is neither vented nor
-    /// dropped). Releasing resumes a pick that holds its fruit (its phase
-    /// clocks do not count the stop) and aborts one that does not (the
-    /// platform may have moved the apple meanwhile: the coordinator plans it again).
-    pub(super) fn learn_stop(&mut self, now_s: f64, heard: StopLatch) {
+    /// Takes a stop command heard on the stop's own keys (`relayed` false)
+    /// or a latch passed on by the coordinator (`relayed` true: it may only
+    /// engage; `StopLatch::take_relayed`). Engaging freezes the pick where
+    /// it is: the arm holds position, pressure and gripper (a held fruit is
+    /// neither vented nor dropped). Releasing resumes a pick that holds its
+    /// fruit (its phase clocks do not count the stop) and aborts one that
+    /// does not (the platform may have moved the apple meanwhile: the
+    /// coordinator plans it again). A command refused is counted, with why.
+    pub(super) fn learn_stop(&mut self, now_s: f64, heard: StopLatch, relayed: bool) {
         let was = self.halted();
-        let latch = self.halt.stop.map_or(heard, |l| l.merge(heard));
+        let latch = match vinebank_msg::learn_stop(self.halt.stop, heard, now_s, relayed) {
+            Ok(l) => l,
+            Err(why) => {
+                self.stop_refused(why);
+                return;
+            }
+        };
         self.halt.stop = Some(latch);
         if latch.engaged && !was {
             self.halt.stopped_at_s = Some(now_s);
@@ -73,18 +81,38 @@ impl Agent {
         }
     }
 
-    /// Whether the arm is held still this period: under a stop, or frozen by the board.
+    /// A stop command refused before it reached [`Agent::handle`] (the
+    /// runner's stop tap heard something that is not an engage): counted
+    /// with the others, with why.
+    pub fn stop_refused(&mut self, why: vinebank_msg::StopIgnored) {
+        self.counts.ignored_stops += 1;
+        self.counts.last_ignored_stop = Some(why);
+    }
+
+    /// Whether the arm is held still this period: under a stop, while the
+    /// stop's state is not known yet (a restarted agent may be under one),
+    /// or frozen by the board.
     pub(super) fn holding_still(&self) -> bool {
-        self.halted() || self.halt.board_frozen_since_s.is_some()
+        self.halted() || self.halt.stop.is_none() || self.halt.board_frozen_since_s.is_some()
     }
 
     /// Turns this period's command into one that holds the arm where it is:
     /// cables at their encoder angles, rope still, pressure and gripper as
-    /// they were (no vent, no drop).
+    /// they were (no vent, no drop). Until the stop's state is known this
+    /// process has commanded nothing of its own: pressure and gripper are
+    /// then held as measured (a restarted agent finds the arm as the last
+    /// process left it, perhaps extended and holding a fruit).
     pub(super) fn hold(&self, cmd: &mut ArmCommand, sensors: &ArmSensors) {
         cmd.steer_motor_deg = sensors.steer_motor_deg.map(|a| if a.is_finite() { a } else { 0.0 });
         cmd.rope_speed_mps = 0.0;
-        cmd.pressure_setpoint_pa = self.last_command.pressure_setpoint_pa;
-        cmd.gripper_closed = self.last_command.gripper_closed;
+        if self.halt.stop.is_none() {
+            let measured = sensors.pressure_pa;
+            cmd.pressure_setpoint_pa =
+                if measured.is_finite() && measured > 0.0 { measured } else { self.last_command.pressure_setpoint_pa };
+            cmd.gripper_closed = sensors.gripper_holding || self.last_command.gripper_closed;
+        } else {
+            cmd.pressure_setpoint_pa = self.last_command.pressure_setpoint_pa;
+            cmd.gripper_closed = self.last_command.gripper_closed;
+        }
     }
 }

@@ -40,6 +40,10 @@ struct Counts {
     last_breach: Option<LimitBreach>,
     /// Assignments refused as nonsense (not finite, older epoch).
     refused_assignments: u64,
+    /// Stop commands that changed nothing because they were refused.
+    ignored_stops: u64,
+    /// Why the last of them was.
+    last_ignored_stop: Option<vinebank_msg::StopIgnored>,
 }
 
 /// One arm's agent.
@@ -178,7 +182,7 @@ impl Agent {
         match msg {
             Message::Assignment(a) if a.arm == self.params.arm => self.assign(now_s, a),
             Message::Cancel(c) if c.arm == self.params.arm => self.cancel(now_s, c),
-            Message::EmergencyStop(e) => self.learn_stop(now_s, e.latch()),
+            Message::EmergencyStop(e) => self.learn_stop(now_s, e.latch(), false),
             Message::PlatformOdometry(o) if o.time_s.is_finite() && o.x_m.is_finite() && o.speed_mps.is_finite() => {
                 self.odometry = o.clone();
             }

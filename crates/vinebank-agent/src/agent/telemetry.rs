@@ -33,6 +33,9 @@ impl Agent {
             None => faults.push("emergency stop state not known yet: taking no work".to_owned()),
             Some(_) => {}
         }
+        if let Some(why) = &self.counts.last_ignored_stop {
+            faults.push(format!("{} stop commands ignored, last: {why}", self.counts.ignored_stops));
+        }
         if let Some(b) = &self.counts.last_breach {
             faults.push(format!("{} commands corrected by the limits, last: {b}", self.counts.limit_faults));
         }

@@ -150,7 +150,7 @@ impl Coordinator {
             self.dirty = true;
         }
         if let Some(l) = h.stop {
-            self.learn_stop(l);
+            self.learn_stop(now_s, l, true);
         }
         if !self.stop_known && self.arms.values().all(|s| s.link.starts > 0) {
             self.stop_known = true;

@@ -232,7 +232,7 @@ impl Coordinator {
                     self.arm_heartbeat(now_s, arm, h);
                 }
             }
-            Message::EmergencyStop(e) => self.learn_stop(e.latch()),
+            Message::EmergencyStop(e) => self.learn_stop(now_s, e.latch(), false),
             Message::Assignment(_) | Message::Cancel(_) | Message::AppleTruth(_) | Message::PlatformCommand(_) | Message::TipSample(_) => {}
         }
     }

@@ -25,9 +25,10 @@ pub struct CoordinatorParams {
     pub replan_distance_m: f64,
     /// Stop-and-go: distance between stops, m (`None` for continuous motion).
     pub stop_spacing_m: Option<f64>,
-    /// Interference rule: concurrent targets at least this far apart, reaches
-    /// half of it (`None`: no rule), m.
-    pub interference_clearance_m: Option<f64>,
+    /// Interference rule: every body two concurrent picks take (the model's
+    /// sagging curves) stays this far apart, centre line to centre line
+    /// (`None`: no rule), m.
+    pub interference_gap_m: Option<f64>,
     /// This coordinator's epoch: its start, us since the Unix epoch. Every
     /// assignment carries it; agents refuse older ones.
     pub epoch_us: u64,
@@ -67,7 +68,7 @@ impl CoordinatorParams {
             heartbeat_period_s: bank.heartbeat_period_s,
             replan_distance_m: co.replan_distance_m,
             stop_spacing_m: (bank.platform.mode == vinebank_config::PlatformMode::StopAndGo).then_some(bank.platform.stop_spacing_m),
-            interference_clearance_m: Some(co.interference_clearance_m),
+            interference_gap_m: Some(co.interference_gap_m),
             epoch_us: 0,
             starts: 1,
             stop_learn_s: 2.5 * bank.heartbeat_period_s,
@@ -126,4 +127,7 @@ pub struct CoordinatorStats {
     /// Times the coordinator stopped planning the platform's motion (lost
     /// odometry, or a drive that did not follow its orders).
     pub motion_planning_stopped: u64,
+    /// Stop commands that changed nothing because they were refused (a
+    /// release passed on in an arm's heartbeat, one dated ahead of this clock).
+    pub stop_commands_ignored: u64,
 }

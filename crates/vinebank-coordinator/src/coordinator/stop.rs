@@ -1,5 +1,6 @@
 //! The emergency-stop latch as the coordinator knows it: learnt from stop
-//! messages and the arms' heartbeats; until it is known, no work is given out.
+//! messages and the arms' heartbeats (which may only engage it); until it
+//! is known, no work is given out.
 
 use super::Coordinator;
 use vinebank_msg::StopLatch;
@@ -17,9 +18,15 @@ impl Coordinator {
         self.stop_latch().is_none_or(|l| l.engaged)
     }
 
-    pub(super) fn learn_stop(&mut self, heard: StopLatch) {
+    /// Takes a stop command heard on the stop's own keys (`relayed` false)
+    /// or a latch an arm's heartbeat passes on (`relayed` true: it may only
+    /// engage; `StopLatch::take_relayed`). A command refused is counted.
+    pub(super) fn learn_stop(&mut self, now_s: f64, heard: StopLatch, relayed: bool) {
         let was = self.stop_holds();
-        self.stop_heard = Some(self.stop_heard.map_or(heard, |l| l.merge(heard)));
+        match vinebank_msg::learn_stop(self.stop_heard, heard, now_s, relayed) {
+            Ok(l) => self.stop_heard = Some(l),
+            Err(_) => self.stats.stop_commands_ignored += 1,
+        }
         if was != self.stop_holds() {
             self.dirty = true;
         }
