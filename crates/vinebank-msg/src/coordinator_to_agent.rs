@@ -103,14 +103,13 @@ impl StopLatch {
 
     /// Takes a latch another participant passes on (a coordinator's or an
     /// agent's heartbeat, an assignment): it may only engage. A relayed
-    /// release is refused whatever its time: only the operator's own
-    /// release, heard on its key, lifts a stop. (A relayed "no stop" still
-    /// tells a participant that knew nothing that none is in force.)
+    /// release never lifts a stop, whatever its time: only the operator's
+    /// own release, heard on its key, does. It is the sender's state, not a
+    /// command, so it is not refused either (every heartbeat after a
+    /// release carries one). (A relayed "no stop" still tells a participant
+    /// that knew nothing that none is in force: [`learn_stop`].)
     pub fn take_relayed(self, heard: Self, now_s: f64) -> Result<Self, StopIgnored> {
-        if heard.engaged {
-            return self.take_command(heard, now_s);
-        }
-        if self.engaged { Err(StopIgnored::ReleaseRelayed) } else { Ok(self) }
+        if heard.engaged { self.take_command(heard, now_s) } else { Ok(self) }
     }
 }
 
@@ -138,9 +137,6 @@ pub const MAX_RELEASE_AHEAD_S: f64 = 1.0;
 /// Why a stop command heard changed nothing.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum StopIgnored {
-    /// A release passed on by another participant: only the operator's own lifts a stop.
-    #[error("a release passed on in a heartbeat or an assignment (only the operator's own release lifts a stop)")]
-    ReleaseRelayed,
     /// Heard on a key it does not belong on (a release on the engage key,
     /// where every credential may publish), or not a stop command at all.
     #[error("not a stop on the stop's key (a release there is refused)")]
@@ -202,8 +198,8 @@ mod tests {
     fn a_relayed_latch_can_only_engage() {
         let now = 100.0;
         let stopped = latch(true, 50.0);
-        assert_eq!(stopped.take_relayed(latch(false, 60.0), now), Err(StopIgnored::ReleaseRelayed));
-        assert_eq!(stopped.take_relayed(StopLatch::NEVER, now), Err(StopIgnored::ReleaseRelayed));
+        assert_eq!(stopped.take_relayed(latch(false, 60.0), now), Ok(stopped), "a relayed release lifts nothing");
+        assert_eq!(stopped.take_relayed(StopLatch::NEVER, now), Ok(stopped));
         assert_eq!(latch(false, 40.0).take_relayed(latch(true, 50.0), now), Ok(stopped), "a relayed stop engages");
         assert_eq!(StopLatch::NEVER.take_relayed(StopLatch::NEVER, now), Ok(StopLatch::NEVER), "no stop in force, and none known");
         // A relayed copy of a stop that a later release lifted does not re-engage.
@@ -220,6 +216,6 @@ mod tests {
         assert_eq!(learn_stop(None, latch(false, 60.0), now, true), Ok(latch(false, 60.0)), "told that none is in force");
         assert_eq!(learn_stop(None, latch(false, 60.0), now, false), Ok(latch(false, 60.0)));
         assert!(learn_stop(None, latch(false, now + 60.0), now, false).is_err());
-        assert_eq!(learn_stop(Some(latch(true, 50.0)), latch(false, 60.0), now, true), Err(StopIgnored::ReleaseRelayed));
+        assert_eq!(learn_stop(Some(latch(true, 50.0)), latch(false, 60.0), now, true), Ok(latch(true, 50.0)));
     }
 }

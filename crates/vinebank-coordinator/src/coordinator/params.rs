@@ -127,7 +127,6 @@ pub struct CoordinatorStats {
     /// Times the coordinator stopped planning the platform's motion (lost
     /// odometry, or a drive that did not follow its orders).
     pub motion_planning_stopped: u64,
-    /// Stop commands that changed nothing because they were refused (a
-    /// release passed on in an arm's heartbeat, one dated ahead of this clock).
+    /// Stop commands refused (a release dated ahead of this clock).
     pub stop_commands_ignored: u64,
 }

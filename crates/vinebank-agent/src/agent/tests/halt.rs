@@ -147,8 +147,8 @@ fn a_release_passed_on_by_the_coordinator_never_lifts_a_stop() {
     let length = d.0.state().length_m;
     run(&mut agent, &mut d, &mut t, 0.5);
     assert!((d.0.state().length_m - length).abs() < 1e-3, "held");
-    let why = ignored_line(&agent, t).expect("counted, with why");
-    assert!(why.starts_with("2 stop commands ignored") && why.contains("passed on"), "{why}");
+    assert_eq!(agent.stop_latch(), Some(StopLatch { engaged: true, issued_s: 9.0 }));
+    assert!(ignored_line(&agent, t).is_none(), "a relayed release is the sender's state, not a command: not counted");
     // A relayed stop still engages, and the operator's own release lifts it.
     agent.handle(t, &estop(false, t));
     assert!(!agent.halted());

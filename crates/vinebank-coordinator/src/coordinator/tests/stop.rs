@@ -72,11 +72,11 @@ fn a_release_in_an_arms_heartbeat_does_not_lift_the_banks_stop() {
     c.tick(1.2);
     assert!(assignments(&mut c).is_empty(), "work under the stop");
     assert_eq!(c.stop_latch().map(|l| l.engaged), Some(true));
-    assert_eq!(c.stats().stop_commands_ignored, 1);
+    assert_eq!(c.stats().stop_commands_ignored, 0, "the arm's state, not a command");
     // Nor a release dated ahead of the coordinator's clock on the release key.
     c.handle(1.3, &stop_message(false, 1.3 + 3.0e8));
     assert_eq!(c.stop_latch().map(|l| l.engaged), Some(true));
-    assert_eq!(c.stats().stop_commands_ignored, 2);
+    assert_eq!(c.stats().stop_commands_ignored, 1);
     // A stop relayed by an arm still engages the bank.
     c.handle(1.4, &stop_message(false, 1.4));
     assert_eq!(c.stop_latch().map(|l| l.engaged), Some(false));
