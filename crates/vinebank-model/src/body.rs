@@ -88,10 +88,16 @@ impl ArmBody {
     /// test first: most pairs of a bank are far apart).
     #[must_use]
     pub fn clear_of(&self, other: &Self, gap_m: f64) -> bool {
+        self.box_gap_m(other) >= gap_m || self.distance_m(other) >= gap_m
+    }
+
+    /// How far apart the boxes around the two bodies are, m: never more
+    /// than [`ArmBody::distance_m`], and cheap.
+    #[must_use]
+    pub fn box_gap_m(&self, other: &Self) -> f64 {
         let (lo_a, hi_a) = self.bounds_m();
         let (lo_b, hi_b) = other.bounds_m();
-        let apart = (0..3).map(|k| (lo_a[k] - hi_b[k]).max(lo_b[k] - hi_a[k]).max(0.0)).fold(0.0, |s, d| s + d * d).sqrt();
-        apart >= gap_m || self.distance_m(other) >= gap_m
+        (0..3).map(|k| (lo_a[k] - hi_b[k]).max(lo_b[k] - hi_a[k]).max(0.0)).fold(0.0, |s, d| s + d * d).sqrt()
     }
 
     /// The box around the body, m (low corner, high corner).
@@ -289,6 +295,10 @@ mod tests {
         // Far apart boxes are clear without the segment test.
         let far = ArmBody::straight(&v(5.0, 5.0, 5.0), &v(6.0, 5.0, 5.0));
         assert!(far.clear_of(&low, 1.0));
+        for (a, b) in [(&far, &low), (&drooped, &low), (&high, &low)] {
+            assert!(a.box_gap_m(b) <= a.distance_m(b) + 1e-12, "the box gap is a lower bound");
+        }
+        assert!(far.box_gap_m(&low) > 6.0);
     }
 
     #[test]

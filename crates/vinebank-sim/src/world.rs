@@ -384,6 +384,11 @@ impl World {
             .collect();
         for (i, a) in bodies.iter().enumerate() {
             for b in &bodies[i + 1..] {
+                // Boxes further apart than the limit and than the closest
+                // pair so far can neither violate nor be the closest.
+                if a.box_gap_m(b) >= limit_m.max(self.closest_bodies_m) {
+                    continue;
+                }
                 let d = a.distance_m(b);
                 self.closest_bodies_m = self.closest_bodies_m.min(d);
                 if d < limit_m {
