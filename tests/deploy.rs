@@ -382,7 +382,7 @@ fn the_emergency_stop_halts_an_agent_and_releases_it() {
     // Engage from the test's own session, to time it: published -> in force in the agent's control loop.
     let estop = Topic::bank(TopicKind::Estop);
     wait_until(Duration::from_secs(10), "the agent's estop subscription", || d.transport().has_subscribers(&estop).ok()?.then_some(()));
-    let m = vinebank_msg::Message::EmergencyStop(samples::estop(true, vinebank_node::wall_now_s()));
+    let m = vinebank_msg::Message::EmergencyStop(samples::press(0x1234));
     let published_at = vinebank_node::wall_now_s();
     d.transport().publish(&estop, &vinebank_msg::encode(&m)).expect("publish estop");
     let st = wait_until(Duration::from_secs(5), "the arm halted", || d.arm_status(1).filter(|s| s.phase == ArmPhase::Halted));
@@ -394,17 +394,12 @@ fn the_emergency_stop_halts_an_agent_and_releases_it() {
     // Garbage on the agent's own keys is counted and dropped; the agent lives on.
     let t = d.transport();
     t.publish(&Topic::arm(TopicKind::ArmAssignment, vinebank_msg::ArmId(1)), &[0xff, 0xff, 0x01]).expect("publish garbage");
-    let release = std::process::Command::new(vinebank_bin())
-        .args(["estop", "--release", "--config"])
-        .arg(d.config())
-        .output()
-        .expect("estop release");
+    let release = d.estop_command(true).output().expect("estop release");
     assert!(release.status.success(), "{}", String::from_utf8_lossy(&release.stderr));
     let st = wait_until(Duration::from_secs(5), "the arm released", || d.arm_status(1).filter(|s| s.phase != ArmPhase::Halted));
     assert!(st.faults.is_empty() && st.estop_since_s.is_none(), "{st:?}");
     // The command line engages it too.
-    let stop =
-        std::process::Command::new(vinebank_bin()).args(["estop", "--reason", "cli", "--config"]).arg(d.config()).output().expect("estop");
+    let stop = d.estop_command(false).args(["--reason", "cli"]).output().expect("estop");
     assert!(stop.status.success(), "{}", String::from_utf8_lossy(&stop.stderr));
     wait_until(Duration::from_secs(5), "the arm halted by the CLI", || d.arm_status(1).filter(|s| s.phase == ArmPhase::Halted));
     assert!(d.terminate("agent 1"), "{}", d.logs());

@@ -29,6 +29,9 @@ pub struct Deployment {
 /// The environment variable that gives a process its iceoryx2 prefix.
 pub use vinebank_iceoryx2::PREFIX_ENV;
 
+/// The test operator's key file in a deployment's temp dir.
+const OPERATOR_KEY: &str = "operator.key";
+
 impl Deployment {
     /// A bank from `config/<fixture>` on a router port of its own,
     /// with `patch` (TOML text) appended to the config.
@@ -48,7 +51,11 @@ impl Deployment {
         };
         let dir = tempfile::tempdir().expect("temp dir");
         let config = dir.path().join("bank.toml");
-        std::fs::write(&config, format!("{text}\n{patch}\n")).expect("write config");
+        // The test's operator: its key in the temp dir, its public half in the config.
+        let operator = vinebank_msg::samples::operator_secret();
+        std::fs::write(dir.path().join(OPERATOR_KEY), operator.to_hex()).expect("write the operator key");
+        let operators = format!("[[operators]]\nname = \"test-operator\"\npublic_key = \"{}\"\n", operator.public_hex());
+        std::fs::write(&config, format!("{text}\n{patch}\n\n{operators}")).expect("write config");
         let prefix = format!("vbt{}_{port}_", std::process::id());
         // A `vinebank up` started by the test itself shares the prefix:
         // its files go at the end too.
@@ -317,17 +324,37 @@ impl Deployment {
         self.client().transport()
     }
 
+    /// The test operator's signing key (its public half is in the config).
+    #[must_use]
+    pub fn operator_key(&self) -> PathBuf {
+        self.dir.path().join(OPERATOR_KEY)
+    }
+
+    /// The audit log `vinebank estop` writes in this deployment.
+    #[must_use]
+    pub fn audit_log(&self) -> PathBuf {
+        self.dir.path().join("estop-audit.jsonl")
+    }
+
+    /// `vinebank estop [--release --key KEY]` against this bank, as an
+    /// operator runs it (not run yet: add arguments, then `output()`).
+    #[must_use]
+    pub fn estop_command(&self, release: bool) -> Command {
+        let mut cmd = Command::new(crate::vinebank_bin());
+        cmd.arg("estop").arg("--audit-log").arg(self.audit_log());
+        if release {
+            cmd.arg("--release").arg("--key").arg(self.operator_key());
+        }
+        cmd.arg("--config").arg(&self.config);
+        cmd
+    }
+
     /// `vinebank estop [--release]` against this bank, as an operator runs it.
     ///
     /// # Panics
     /// If the command fails.
     pub fn estop(&self, release: bool) {
-        let mut cmd = Command::new(crate::vinebank_bin());
-        cmd.arg("estop");
-        if release {
-            cmd.arg("--release");
-        }
-        let out = cmd.arg("--config").arg(&self.config).output().expect("run estop");
+        let out = self.estop_command(release).output().expect("run estop");
         assert!(out.status.success(), "estop: {}", String::from_utf8_lossy(&out.stderr));
     }
 

@@ -187,7 +187,6 @@ const NOT_TUNING: &[(&str, &str)] = &[
     ("GRAVITY_MPS2", "a unit"),
     ("STOP_MATCH_M", "the platform protocol's meaning of a stop"),
     ("MAX_LEASE_S", "the platform protocol's bound on a lease, which every drive enforces"),
-    ("MAX_RELEASE_AHEAD_S", "the stop protocol's bound on a command's date, which every receiver enforces"),
     ("JSON_DEFAULT_DIAMETER_M", "the JSON detections format's default"),
     ("MAX_ROW_COORDINATE_M", "a bound on nonsense input"),
     ("MAX_ABS_X_M", "a bound on nonsense input"),

@@ -37,19 +37,20 @@ fn the_stop_latches_an_agent_started_after_it_until_the_release() {
     d.estop(false);
     wait_until(Duration::from_secs(10), "arm 0 halted", || d.arm_status(0).filter(|s| s.phase == ArmPhase::Halted));
     let s = wait_until(Duration::from_secs(10), "the coordinator holds the latch", || {
-        d.coordinator_status().filter(|s| s.stop.is_some_and(|l| l.engaged))
+        d.coordinator_status().filter(|s| s.stop.as_ref().is_some_and(StopLatch::engaged))
     });
     assert!(!s.finished, "a stopped harvest is not finished");
     // Arm 1 starts now: it never heard the stop message, and must still not move.
     d.spawn("agent 1", &["agent", "--arm", "1"]);
     let st = wait_until(Duration::from_secs(30), "arm 1 learns the stop in force", || {
-        d.arm_status(1).filter(|s| s.stop.is_some_and(|l: StopLatch| l.engaged))
+        d.arm_status(1).filter(|s| s.stop.as_ref().is_some_and(StopLatch::engaged))
     });
     assert_eq!(st.phase, ArmPhase::Halted, "{st:?}");
     assert!(st.faults.iter().any(|f| f.contains("emergency stop engaged")), "{st:?}");
     d.estop(true);
     for arm in [0, 1] {
-        let st = wait_until(Duration::from_secs(10), "released", || d.arm_status(arm).filter(|s| s.stop.is_some_and(|l| !l.engaged)));
+        let st =
+            wait_until(Duration::from_secs(10), "released", || d.arm_status(arm).filter(|s| s.stop.as_ref().is_some_and(|l| !l.engaged())));
         assert_ne!(st.phase, ArmPhase::Halted, "arm {arm}: {st:?}");
         assert!(st.faults.is_empty(), "arm {arm}: {st:?}");
     }
@@ -279,23 +280,27 @@ fn a_secure_bank_refuses_strangers_and_lets_each_credential_do_only_its_part() {
     });
 
     // Anyone may engage the stop; only the operator may release it.
-    let engage = Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged: true, reason: "vision".into(), issued_s: 10.0 });
+    let engage =
+        Message::EmergencyStop(vinebank_msg::EmergencyStop { id: vinebank_msg::StopId(10), reason: "vision".into(), issued_s: 10.0 });
     wait_until(Duration::from_secs(10), "the stop's subscribers", || vision.has_subscribers(&engage.topic()).ok()?.then_some(()));
     vision.publish(&engage.topic(), &encode(&engage)).expect("engage");
     wait_until(Duration::from_secs(10), "arm 1 halted by vision's stop", || d.arm_status(1).filter(|s| s.phase == ArmPhase::Halted));
-    let release = Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged: false, reason: "vision".into(), issued_s: 11.0 });
+    // Vision's credential may not even put on the release key, and a
+    // release it forges (signed by no operator) lifts nothing either way.
+    let mallory = vinebank_msg::OperatorSecret::from_seed([1; 32]);
+    let forged = vinebank_msg::StopRelease::sign(d.bank(), vec![vinebank_msg::StopId(10)], 1, 11.0, "test-operator", &mallory);
+    let release = Message::StopRelease(forged);
     for _ in 0..3 {
         vision.publish(&release.topic(), &encode(&release)).expect("put returns");
+        vision.publish(&Topic::bank(TopicKind::Estop), &encode(&release)).expect("put returns");
         std::thread::sleep(Duration::from_millis(50));
     }
-    never_within(1.0, "vision released the stop", || d.arm_status(1).is_some_and(|s| s.stop.is_some_and(|l| !l.engaged)));
-    let out = std::process::Command::new(vinebank_bin())
-        .args(["estop", "--release", "--zenoh-file", &arg(&file("operator.json5")), "--config"])
-        .arg(d.config())
-        .output()
-        .expect("run estop");
+    never_within(1.0, "vision released the stop", || d.arm_status(1).is_some_and(|s| s.stop.as_ref().is_some_and(|l| !l.engaged())));
+    let out = d.estop_command(true).args(["--zenoh-file", &arg(&file("operator.json5"))]).output().expect("run estop");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    wait_until(Duration::from_secs(10), "the operator's release", || d.arm_status(1).filter(|s| s.stop.is_some_and(|l| !l.engaged)));
+    wait_until(Duration::from_secs(10), "the operator's release", || {
+        d.arm_status(1).filter(|s| s.stop.as_ref().is_some_and(|l| !l.engaged()))
+    });
     assert!(d.terminate("agent 1"), "{}", d.logs());
     assert!(d.terminate("coordinator"), "{}", d.logs());
 }

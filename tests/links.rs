@@ -170,9 +170,10 @@ fn the_stop_halts_eight_arms_behind_a_lossy_slow_link() {
     let stop_topic = Topic::bank(TopicKind::Estop);
     let mut latencies_ms = Vec::new();
     let (mut asked, mut unanswered) = (0u32, 0u32);
-    for round in 0..3 {
+    for round in 0..3u64 {
         let issued_s = vinebank_node::wall_now_s();
-        let m = Message::EmergencyStop(vinebank_msg::EmergencyStop { engaged: true, reason: format!("round {round}"), issued_s });
+        let id = vinebank_msg::StopId(0x5700 + round);
+        let m = Message::EmergencyStop(vinebank_msg::EmergencyStop { id, reason: format!("round {round}"), issued_s });
         d.transport().publish(&stop_topic, &encode(&m)).expect("publish the stop");
         let mut sent = Instant::now();
         for &arm in &arms {
@@ -190,7 +191,7 @@ fn the_stop_halts_eight_arms_behind_a_lossy_slow_link() {
                 }
                 asked += 1;
                 match d.arm_status(arm) {
-                    Some(s) if s.phase == ArmPhase::Halted && s.stop.is_some_and(|l| l.engaged && l.issued_s == issued_s) => break s,
+                    Some(s) if s.phase == ArmPhase::Halted && s.stop.as_ref().is_some_and(|l| l.in_force.contains(&id)) => break s,
                     Some(s) => last = Some((s.phase, s.stop, s.faults)),
                     None => unanswered += 1,
                 }
@@ -206,7 +207,7 @@ fn the_stop_halts_eight_arms_behind_a_lossy_slow_link() {
         d.estop(true);
         for &arm in &arms {
             wait_until(Duration::from_secs(20), &format!("arm {arm} released"), || {
-                d.arm_status(arm).filter(|s| s.stop.is_some_and(|l| !l.engaged))
+                d.arm_status(arm).filter(|s| s.stop.as_ref().is_some_and(|l| !l.engaged()))
             });
         }
     }

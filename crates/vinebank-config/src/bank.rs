@@ -32,6 +32,21 @@ struct BankFile {
     zenoh: Option<toml::Table>,
     #[serde(default)]
     catcher: Option<CatcherSettings>,
+    #[serde(default)]
+    operators: Vec<OperatorEntry>,
+}
+
+/// `[[operators]]`: one person (or tool) who may release the bank's
+/// emergency stops, by the public half of an Ed25519 key (`vinebank
+/// operator-key` makes one). No entry: a stop is lifted only by restarting
+/// every process of the bank.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct OperatorEntry {
+    /// Names the key in each release (and in the audit log).
+    name: String,
+    /// The public key, 64 hex digits.
+    public_key: String,
 }
 
 /// The belts the guide and the measurements use: 0.3 m largest drop, each
@@ -227,6 +242,8 @@ pub struct BankConfig {
     pub zenoh: ZenohSection,
     /// The catching belts' settings (`None`: the catcher under the collar).
     pub catcher: Option<CatcherSettings>,
+    /// Who may release the bank's emergency stops (`[[operators]]`).
+    pub operators: vinebank_msg::OperatorKeys,
 }
 
 /// Name used in errors for the compiled-in default bank.
@@ -388,6 +405,11 @@ impl BankConfig {
             );
             return Err(invalid("catcher".into(), reason));
         }
+        let operators = vinebank_msg::OperatorKeys::new(&raw.name, raw.operators.iter().map(|o| (o.name.as_str(), o.public_key.as_str())))
+            .map_err(|(i, why)| invalid(format!("operators[{i}].public_key"), why.to_string()))?;
+        if let Some(i) = raw.operators.iter().position(|o| o.name.is_empty()) {
+            return Err(invalid(format!("operators[{i}].name"), "must not be empty".into()));
+        }
         Ok(Self {
             name: raw.name,
             arms,
@@ -410,6 +432,7 @@ impl BankConfig {
             transport: raw.transport,
             zenoh: zenoh_section(raw.zenoh.unwrap_or_default(), file),
             catcher: raw.catcher,
+            operators,
         })
     }
 

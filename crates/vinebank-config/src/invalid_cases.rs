@@ -74,6 +74,15 @@ const BANK_CASES: &[Case] = &[
     case("max_clock_offset_ms = 50", "max_clock_offset_ms = 0", "coordinator.max_clock_offset_ms", "positive"),
     case("coordinator_watchdog_s = 2.0", "coordinator_watchdog_s = 0.0", "deploy.coordinator_watchdog_s", "out of range"),
     case("[zenoh]\n", "[zenoh]\nfile = 3\n", "zenoh.file", "path string"),
+    case("[platform]", "[[operators]]\nname = \"ana\"\npublic_key = \"abc\"\n\n[platform]", "operators[0].public_key", "64 hex digits"),
+    case(
+        "[platform]",
+        "[[operators]]\nname = \"ana\"\npublic_key = \"0000000000000000000000000000000000000000000000000000000000000000\"\n\n\
+         [[operators]]\nname = \"ana\"\npublic_key = \"0000000000000000000000000000000000000000000000000000000000000000\"\n\n[platform]",
+        "operators[1].public_key",
+        "named twice",
+    ),
+    case("[platform]", "[[operators]]\nname = \"ana\"\n\n[platform]", "operators", "missing field `public_key`"),
     case("id = 1\n", "id = 0\n", "arms.id", "unique"),
     case("id = 1\n", "id = 70000\n", "arms", "invalid value"),
     case("yaw_deg = 90.0", "yaw_deg = inf", "arms[0]", "finite"),

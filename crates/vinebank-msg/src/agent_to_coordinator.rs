@@ -193,7 +193,7 @@ pub struct Heartbeat {
     /// How many times this process has started (1 on the first start).
     pub starts: u32,
     /// The emergency-stop latch the sender knows (`None`: it does not know yet).
-    pub stop: Option<crate::coordinator_to_agent::StopLatch>,
+    pub stop: Option<crate::stop::StopLatch>,
 }
 
 #[cfg(test)]

@@ -17,7 +17,10 @@ use std::sync::Arc;
 /// Version 4: heartbeats carry epoch, start count and the stop latch;
 /// assignments the coordinator's epoch; stops the time they were issued.
 /// Version 5: `PlatformCommand` orders Leave, Stay (a lease) or Speed (a cap).
-pub const WIRE_VERSION: u16 = 5;
+/// Version 6: a stop names its press (`StopId`) and only engages; a release
+/// is its own message (`StopRelease`, signed by an operator); latches carry
+/// the stops in force and the operators' releases.
+pub const WIRE_VERSION: u16 = 6;
 
 /// Why bytes did not decode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -139,7 +142,7 @@ pub fn decode(bytes: &[u8]) -> Result<Message, DecodeError> {
 }
 
 /// The names of the message variants, in wire (discriminant) order.
-const TYPE_NAMES: [&str; 11] = [
+const TYPE_NAMES: [&str; 12] = [
     "ArmStatus",
     "PickReport",
     "Heartbeat",
@@ -151,6 +154,7 @@ const TYPE_NAMES: [&str; 11] = [
     "AppleTruth",
     "PlatformCommand",
     "TipSample",
+    "StopRelease",
 ];
 
 /// What an encoded message says it is: its type and wire version. Shown as
@@ -287,7 +291,7 @@ mod tests {
             phase_means_s: std::collections::BTreeMap::from([("aim".to_owned(), 0.4)]),
             mean_cycle_bound_ratio: 1.3,
             apples_pending: 0,
-            stop: Some(crate::StopLatch { engaged: true, issued_s: 3.5 }),
+            stop: Some(crate::StopLatch::of(crate::StopId(35))),
             epoch_us: 1_700_000_000_000_000,
             starts: 2,
             wire_version: WIRE_VERSION,

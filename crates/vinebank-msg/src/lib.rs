@@ -27,6 +27,7 @@ pub mod samples;
 pub mod scene_to_agent;
 pub mod scene_to_coordinator;
 pub mod status;
+pub mod stop;
 pub mod topic;
 pub mod tracker_to_agent;
 
@@ -36,12 +37,16 @@ pub use apple_state::AppleStateKind;
 pub use codec::{
     DecodeError, Schema, WIRE_VERSION, decode, decode_json_detections, decode_json_tip, encode, schema_of, status_from_json, status_to_json,
 };
-pub use coordinator_to_agent::{Assignment, Cancel, EmergencyStop, MAX_RELEASE_AHEAD_S, StopIgnored, StopLatch, learn_stop};
+pub use coordinator_to_agent::{Assignment, Cancel};
 pub use coordinator_to_platform::{PlatformCommand, PlatformOrder};
 pub use ids::{AppleId, ArmId};
 pub use scene_to_agent::{AppleTruth, TrueApple};
 pub use scene_to_coordinator::{DetectedApple, Detections, PlatformOdometry};
 pub use status::{AppleEntry, ArmEvent, ArmQueue, ArmStatusReport, CoordinatorStatusReport, DriverReport, LoopTiming};
+pub use stop::{
+    EmergencyStop, KeyError, MAX_STOPS_IN_FORCE, OperatorKeys, OperatorSecret, StopBook, StopChange, StopId, StopIgnored, StopLatch,
+    StopRelease,
+};
 pub use topic::{Topic, TopicFilter, TopicKind};
 pub use tracker_to_agent::TipSample;
 
@@ -60,7 +65,7 @@ pub enum Message {
     Assignment(Assignment),
     /// Coordinator -> agent: stop working on this apple.
     Cancel(Cancel),
-    /// Anyone -> everyone: stop (or resume).
+    /// Anyone -> everyone: stop (one press).
     EmergencyStop(EmergencyStop),
     /// Scene -> coordinator: apples seen.
     Detections(Detections),
@@ -72,6 +77,8 @@ pub enum Message {
     PlatformCommand(PlatformCommand),
     /// Tracker -> agent: where a real arm's tip is.
     TipSample(TipSample),
+    /// Operator -> everyone: release the stops named (signed).
+    StopRelease(StopRelease),
 }
 
 impl Message {
@@ -84,8 +91,8 @@ impl Message {
             Self::Heartbeat(h) if h.arm.is_some() => TopicKind::ArmHeartbeat,
             Self::Heartbeat(_) => TopicKind::CoordinatorHeartbeat,
             Self::Assignment(_) | Self::Cancel(_) => TopicKind::ArmAssignment,
-            Self::EmergencyStop(e) if e.engaged => TopicKind::Estop,
-            Self::EmergencyStop(_) => TopicKind::EstopRelease,
+            Self::EmergencyStop(_) => TopicKind::Estop,
+            Self::StopRelease(_) => TopicKind::EstopRelease,
             Self::Detections(_) => TopicKind::Detections,
             Self::PlatformOdometry(_) => TopicKind::Platform,
             Self::AppleTruth(_) => TopicKind::SceneApples,
@@ -109,6 +116,7 @@ impl Message {
             Self::AppleTruth(_) => "AppleTruth",
             Self::PlatformCommand(_) => "PlatformCommand",
             Self::TipSample(_) => "TipSample",
+            Self::StopRelease(_) => "StopRelease",
         }
     }
 

@@ -4,7 +4,8 @@
 
 use crate::{
     AppleId, AppleTruth, ArmId, ArmPhase, ArmStatus, Assignment, Cancel, DetectedApple, Detections, EmergencyStop, Heartbeat, Message,
-    PickReport, PickResult, PlatformCommand, PlatformOdometry, PlatformOrder, StopLatch, TipSample, TrueApple,
+    OperatorKeys, OperatorSecret, PickReport, PickResult, PlatformCommand, PlatformOdometry, PlatformOrder, StopId, StopLatch, StopRelease,
+    TipSample, TrueApple,
 };
 
 /// One message of every type, with every optional part present.
@@ -43,7 +44,7 @@ pub fn one_of_each() -> Vec<Message> {
             time_s: 0.2,
             epoch: 12,
             starts: 2,
-            stop: Some(StopLatch { engaged: true, issued_s: 0.1 }),
+            stop: Some(StopLatch { in_force: vec![StopId(3)], releases: vec![release(&[1, 2], 5)] }),
         }),
         Message::Assignment(Assignment {
             arm: ArmId(0),
@@ -53,7 +54,7 @@ pub fn one_of_each() -> Vec<Message> {
             stop: StopLatch::NEVER,
         }),
         Message::Cancel(Cancel { arm: ArmId(0), apple: AppleId(9) }),
-        Message::EmergencyStop(EmergencyStop { engaged: true, reason: "operator".into(), issued_s: 1.5 }),
+        Message::EmergencyStop(EmergencyStop { id: StopId(0x5eed), reason: "operator".into(), issued_s: 1.5 }),
         Message::Detections(Detections {
             time_s: 2.0,
             platform_x_m: 1.0,
@@ -69,6 +70,7 @@ pub fn one_of_each() -> Vec<Message> {
             order: PlatformOrder::Leave { stop_x_m: 2.25, stop_next_at_x_m: Some(2.5) },
         }),
         Message::TipSample(TipSample { arm: ArmId(1), time_s: 12.5, tip_arm_m: [0.61, 0.02, -0.05] }),
+        Message::StopRelease(release(&[0x5eed], 77)),
     ]
 }
 
@@ -128,8 +130,33 @@ pub fn coordinator_heartbeat(time_s: f64, epoch: u64) -> Heartbeat {
     Heartbeat { arm: None, seq: 1, time_s, epoch, starts: 1, stop: Some(StopLatch::NEVER) }
 }
 
-/// An emergency stop (`engaged`) or release issued at `issued_s`, for the reason `test`.
+/// The bank name the test operator's key signs for.
+pub const TEST_BANK: &str = "test";
+/// The test operator's name.
+pub const TEST_OPERATOR: &str = "test-operator";
+
+/// The test operator's signing key (a fixed seed: tests only).
 #[must_use]
-pub fn estop(engaged: bool, issued_s: f64) -> EmergencyStop {
-    EmergencyStop { engaged, reason: "test".into(), issued_s }
+pub fn operator_secret() -> OperatorSecret {
+    OperatorSecret::from_seed([0x42; 32])
+}
+
+/// The keys of bank [`TEST_BANK`]: the test operator only.
+#[must_use]
+pub fn operator_keys() -> OperatorKeys {
+    let public = operator_secret().public_hex();
+    OperatorKeys::new(TEST_BANK, [(TEST_OPERATOR, public.as_str())]).unwrap_or_default()
+}
+
+/// Press `id` of an emergency stop, for the reason `test`.
+#[must_use]
+pub fn press(id: u64) -> EmergencyStop {
+    EmergencyStop { id: StopId(id), reason: "test".into(), issued_s: 1.0 }
+}
+
+/// The test operator's release of the stops `lifts` on bank [`TEST_BANK`],
+/// with nonce `nonce`.
+#[must_use]
+pub fn release(lifts: &[u64], nonce: u64) -> StopRelease {
+    StopRelease::sign(TEST_BANK, lifts.iter().map(|&i| StopId(i)).collect(), nonce, 1.0, TEST_OPERATOR, &operator_secret())
 }

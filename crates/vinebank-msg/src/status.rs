@@ -5,8 +5,8 @@
 
 use crate::agent_to_coordinator::ArmPhase;
 use crate::apple_state::AppleStateKind;
-use crate::coordinator_to_agent::StopLatch;
 use crate::ids::{AppleId, ArmId};
+use crate::stop::StopLatch;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -289,24 +289,26 @@ mod null_tests {
         assert!(back.pose[0].is_nan() && back.pose[1] == 1.0);
     }
 
-    /// A status names the stop it holds by its sender time, and readers
-    /// compare that time with the stop they sent: it must read back to the
-    /// same bits (serde_json's default float parser may be one unit in the
-    /// last place off; the workspace turns on `float_roundtrip`).
+    /// A status names the stops it holds by their ids, and readers compare
+    /// them with the stop they sent: every id (a random u64, most above
+    /// 2^53) and the stop's start time must read back to the same bits
+    /// (serde_json's default float parser may be one unit in the last place
+    /// off; the workspace turns on `float_roundtrip`).
     #[test]
-    fn a_stop_time_reads_back_exactly() {
+    fn a_stop_id_and_time_read_back_exactly() {
         let mut r = sample();
         let mut off = 0;
         for i in 0..20_000u32 {
-            let issued_s = 1_797_639_582.0 + f64::from(i) * 0.000_123_457;
-            r.stop = Some(crate::StopLatch { engaged: true, issued_s });
-            r.estop_since_s = Some(issued_s + 0.07);
+            let since_s = 1_797_639_582.0 + f64::from(i) * 0.000_123_457;
+            let id = crate::StopId(u64::MAX - u64::from(i).wrapping_mul(0x9e37_79b9_7f4a_7c15) % (u64::MAX / 3));
+            r.stop = Some(crate::StopLatch::of(id));
+            r.estop_since_s = Some(since_s);
             let back: ArmStatusReport = serde_json::from_slice(&crate::status_to_json(&r)).expect("reads back");
-            if back.stop.map(|l| l.issued_s) != Some(issued_s) || back.estop_since_s != r.estop_since_s {
+            if back.stop != r.stop || back.estop_since_s != r.estop_since_s {
                 off += 1;
             }
         }
-        assert_eq!(off, 0, "{off} of 20000 wall-clock times read back changed");
+        assert_eq!(off, 0, "{off} of 20000 stops read back changed");
     }
 
     fn sample() -> ArmStatusReport {

@@ -51,7 +51,7 @@ pub fn decode_tapped_stop(payload: &[u8]) -> Result<Message, DecodeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vinebank_msg::{EmergencyStop, encode};
+    use vinebank_msg::{encode, samples};
 
     #[test]
     fn json_is_taken_on_detections_only() {
@@ -59,7 +59,7 @@ mod tests {
         let on = |kind| Received { topic: Topic::bank(kind), payload: json.clone(), format: PayloadFormat::Json };
         assert!(matches!(decode_received(&on(TopicKind::Detections)), Ok(Incoming::JsonDetections(a)) if a.len() == 1));
         assert!(decode_received(&on(TopicKind::Estop)).is_err());
-        let stop = Message::EmergencyStop(EmergencyStop { engaged: true, reason: "x".into(), issued_s: 1.0 });
+        let stop = Message::EmergencyStop(samples::press(1));
         let r = Received::postcard(Topic::bank(TopicKind::Estop), encode(&stop));
         assert_eq!(decode_received(&r), Ok(Incoming::Message(stop)));
         assert!(decode_received(&Received::postcard(Topic::bank(TopicKind::Estop), vec![9, 9, 9])).is_err());
@@ -89,7 +89,7 @@ mod tests {
 
     #[test]
     fn a_message_is_taken_on_its_own_topic_only() {
-        let release = Message::EmergencyStop(EmergencyStop { engaged: false, reason: "x".into(), issued_s: 1.0 });
+        let release = Message::StopRelease(samples::release(&[1], 1));
         assert_eq!(release.topic(), Topic::bank(TopicKind::EstopRelease));
         let on_engage_key = Received::postcard(Topic::bank(TopicKind::Estop), encode(&release));
         assert!(decode_received(&on_engage_key).is_err(), "a release where anyone may publish");
@@ -98,13 +98,13 @@ mod tests {
     }
 
     #[test]
-    fn the_stop_tap_takes_an_engage_only() {
-        // The attack: a real stop's bytes with the flag cleared, dated a
-        // second later, put back on the engage key the tap listens to.
-        let stop = EmergencyStop { engaged: true, reason: "pressed".into(), issued_s: 100.0 };
-        assert_eq!(decode_tapped_stop(&encode(&Message::EmergencyStop(stop.clone()))), Ok(Message::EmergencyStop(stop.clone())));
-        let forged = Message::EmergencyStop(EmergencyStop { engaged: false, issued_s: 101.0, ..stop });
-        assert!(matches!(decode_tapped_stop(&encode(&forged)), Err(DecodeError::WrongTopic { .. })));
+    fn the_stop_tap_takes_a_press_only() {
+        // The attack: a release (even a real, signed one) put on the engage
+        // key the tap listens to.
+        let stop = samples::press(7);
+        assert_eq!(decode_tapped_stop(&encode(&Message::EmergencyStop(stop.clone()))), Ok(Message::EmergencyStop(stop)));
+        let release = Message::StopRelease(samples::release(&[7], 1));
+        assert!(matches!(decode_tapped_stop(&encode(&release)), Err(DecodeError::WrongTopic { .. })));
         let other = Message::Heartbeat(vinebank_msg::samples::coordinator_heartbeat(1.0, 1));
         assert!(decode_tapped_stop(&encode(&other)).is_err(), "only stops");
         assert!(decode_tapped_stop(&[1, 2, 3]).is_err());

@@ -307,7 +307,7 @@ impl ScenePump {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vinebank_msg::{EmergencyStop, Topic};
+    use vinebank_msg::Topic;
     use vinebank_transport::{InProcBus, PayloadFormat};
 
     #[test]
@@ -316,7 +316,7 @@ mod tests {
         let mut agent_end = bus.endpoint();
         let mut other = bus.endpoint();
         let mut pump = AgentPump::open(&mut agent_end, ArmId(2)).unwrap();
-        let stop = Message::EmergencyStop(EmergencyStop { engaged: true, reason: "test".into(), issued_s: 1.0 });
+        let stop = Message::EmergencyStop(vinebank_msg::samples::press(1));
         publish_all(&mut other, [stop.clone()]).unwrap();
         let garbage = [u8::try_from(vinebank_msg::WIRE_VERSION).unwrap(), 0xff, 0xff, 0xff];
         other.publish(&Topic::arm(TopicKind::ArmAssignment, ArmId(2)), &garbage).unwrap();

@@ -43,8 +43,12 @@ impl TrafficFeed {
             Message::Cancel(c) => self.book.cancel(c),
             Message::Detections(d) => self.book.detections(d),
             Message::PlatformOdometry(o) => self.book.odometry(o.x_m),
-            Message::EmergencyStop(e) if e.engaged => self.book.note(EventLevel::Warn, format!("emergency stop engaged: {}", e.reason)),
-            Message::EmergencyStop(e) => self.book.note(EventLevel::Info, format!("emergency stop released: {}", e.reason)),
+            Message::EmergencyStop(e) => self.book.note(EventLevel::Warn, format!("emergency stop {} pressed: {}", e.id, e.reason)),
+            // The arms check the signature; the view only says what was asked.
+            Message::StopRelease(r) => {
+                let lifts: Vec<String> = r.lifts.iter().map(ToString::to_string).collect();
+                self.book.note(EventLevel::Info, format!("release of stop(s) {} sent by operator {:?}", lifts.join(", "), r.operator));
+            }
             Message::Heartbeat(_) | Message::AppleTruth(_) | Message::PlatformCommand(_) | Message::TipSample(_) => {}
         }
     }

@@ -4,7 +4,8 @@
 
 use crate::commands::bench::{self, BenchArgs};
 use crate::commands::{
-    agent, calibrate, coordinator, emulator, estop, faults, gateway, model, record, router, scene, sim, spec, status, step_response, up,
+    agent, calibrate, coordinator, emulator, estop, faults, gateway, model, operator_key, record, router, scene, sim, spec, status,
+    step_response, up,
 };
 use crate::shared::Context;
 use crate::shared::deploy::DeployArgs;
@@ -55,8 +56,10 @@ pub enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// One arm's board, emulated on a pseudo-terminal (the serial protocol, the plant, the tracker), with a real link's faults.
     Emulator(emulator::EmulatorArgs),
-    /// Engage (or release) the emergency stop of a running bank.
+    /// Press the emergency stop of a running bank (or, with an operator's key, release the stops in force).
     Estop(estop::EstopArgs),
+    /// Make an operator's key for releasing emergency stops, and print its config entry.
+    OperatorKey(operator_key::OperatorKeyArgs),
     /// Inject process faults (on loopback) and, as root, network faults (network namespaces) into banks of processes, N trials each, and print the fault table.
     Faults(faults::FaultsArgs),
     /// Join a running bank as a passive observer and record it for Rerun until Ctrl-C.
@@ -92,6 +95,7 @@ impl Cli {
             Command::Calibrate(a) => calibrate::run(&ctx, a),
             Command::Emulator(a) => emulator::run(&ctx, a),
             Command::Estop(a) => estop::run(&ctx, a),
+            Command::OperatorKey(a) => operator_key::run(a),
             Command::Faults(a) => faults::run(&ctx, a),
             Command::Record(a) => record::run(&ctx, a),
             Command::BenchNet(a) => bench::run_renamed("bench-net", "bench net", || bench::net::run(a)),

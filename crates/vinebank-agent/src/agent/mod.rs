@@ -19,7 +19,7 @@ pub use params::{AgentParams, safety_limits};
 use crate::driver::ArmDriver;
 use crate::limits::LimitBreach;
 use crate::tuning::STALL_S;
-use halt::Halt;
+use halt::{Halt, StopHeard};
 use nalgebra::Vector3;
 use pick::Current;
 use telemetry::Telemetry;
@@ -77,13 +77,13 @@ impl Agent {
     /// An idle agent.
     #[must_use]
     pub fn new(params: AgentParams) -> Self {
+        let sequencer = match params.catch {
+            Some(planner) => PickSequencer::new(params.sequencer).with_catcher(planner),
+            None => PickSequencer::new(params.sequencer),
+        };
         Self {
-            params,
             controller: ArmController::new(params.controller),
-            sequencer: match params.catch {
-                Some(planner) => PickSequencer::new(params.sequencer).with_catcher(planner),
-                None => PickSequencer::new(params.sequencer),
-            },
+            sequencer,
             current: None,
             odometry: PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: 0.0 },
             halt: Halt::default(),
@@ -96,6 +96,7 @@ impl Agent {
             last_phase: PickPhase::Idle,
             last_step_s: None,
             length_m: params.sequencer.home_length_m,
+            params,
         }
     }
 
@@ -182,7 +183,8 @@ impl Agent {
         match msg {
             Message::Assignment(a) if a.arm == self.params.arm => self.assign(now_s, a),
             Message::Cancel(c) if c.arm == self.params.arm => self.cancel(now_s, c),
-            Message::EmergencyStop(e) => self.learn_stop(now_s, e.latch(), false),
+            Message::EmergencyStop(e) => self.learn_stop(now_s, StopHeard::Press(e)),
+            Message::StopRelease(r) => self.learn_stop(now_s, StopHeard::Release(r)),
             Message::PlatformOdometry(o) if o.time_s.is_finite() && o.x_m.is_finite() && o.speed_mps.is_finite() => {
                 self.odometry = o.clone();
             }
@@ -222,6 +224,8 @@ impl Agent {
         let mut cmd = self.controller.update(&out.setpoint, &sensors, dt_s);
         if still {
             self.hold(&mut cmd, &sensors);
+        } else {
+            self.ran_unheld();
         }
         if let Some(b) = self.params.limits.enforce(&mut cmd, &sensors, self.last_command.pressure_setpoint_pa) {
             self.counts.limit_faults += 1;

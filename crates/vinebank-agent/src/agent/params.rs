@@ -7,7 +7,7 @@ use vinebank_model::{ArmMount, PickTimeModel, ReleasePlanner};
 use vinebank_msg::ArmId;
 
 /// Everything an agent needs to know about its arm and its duties.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct AgentParams {
     /// This arm.
     pub arm: ArmId,
@@ -37,6 +37,8 @@ pub struct AgentParams {
     pub epoch_us: u64,
     /// How many times this agent's process has started (1 the first time).
     pub starts: u32,
+    /// Who may release the bank's emergency stops.
+    pub operators: vinebank_msg::OperatorKeys,
 }
 
 impl AgentParams {
@@ -58,6 +60,7 @@ impl AgentParams {
             limits: safety_limits(c),
             epoch_us: 0,
             starts: 1,
+            operators: bank.operators.clone(),
         }
     }
 }

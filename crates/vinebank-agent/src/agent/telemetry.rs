@@ -28,9 +28,9 @@ impl Agent {
         if let Some(f) = s.and_then(|s| s.fault.clone()) {
             faults.push(f);
         }
-        match self.halt.stop {
-            Some(l) if l.engaged => faults.push("emergency stop engaged".to_owned()),
-            None => faults.push("emergency stop state not known yet: taking no work".to_owned()),
+        match &self.halt.stop {
+            Some(b) if b.engaged() => faults.push("emergency stop engaged".to_owned()),
+            None => faults.push("emergency stop state not known yet: holding, taking no work".to_owned()),
             Some(_) => {}
         }
         if let Some(why) = &self.counts.last_ignored_stop {
@@ -61,7 +61,7 @@ impl Agent {
             watchdog_trips: self.watch.trips,
             estop_since_s: self.halt.stopped_at_s,
             timing,
-            stop: self.halt.stop,
+            stop: self.stop_latch().cloned(),
             limit_faults: self.counts.limit_faults,
             refused_assignments: self.counts.refused_assignments,
             starts: self.params.starts,
@@ -155,7 +155,7 @@ impl Agent {
                 time_s: now_s,
                 epoch: self.params.epoch_us,
                 starts: self.params.starts,
-                stop: self.halt.stop,
+                stop: self.stop_latch().cloned(),
             }));
         }
     }

@@ -51,8 +51,8 @@ impl Agent {
         }
         self.watch.coordinator_epoch = h.epoch;
         self.heard_coordinator(now_s);
-        if let Some(l) = h.stop {
-            self.learn_stop(now_s, l, true);
+        if let Some(l) = &h.stop {
+            self.learn_stop(now_s, super::StopHeard::Relayed(l));
         }
     }
 

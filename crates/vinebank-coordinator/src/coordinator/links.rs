@@ -149,8 +149,8 @@ impl Coordinator {
             slot.link.excluded = excluded;
             self.dirty = true;
         }
-        if let Some(l) = h.stop {
-            self.learn_stop(now_s, l, true);
+        if let Some(l) = &h.stop {
+            self.learn_stop(super::stop::StopHeard::Relayed(l));
         }
         if !self.stop_known && self.arms.values().all(|s| s.link.starts > 0) {
             self.stop_known = true;

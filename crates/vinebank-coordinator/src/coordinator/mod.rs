@@ -54,7 +54,7 @@ use crate::policy::AssignmentPolicy;
 use crate::waiting::WaitingIndex;
 use intake::PendingApple;
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
-use vinebank_msg::{AppleId, ArmEvent, ArmId, Message, StopLatch};
+use vinebank_msg::{AppleId, ArmEvent, ArmId, Message, StopBook};
 
 /// The coordinator core.
 pub struct Coordinator {
@@ -90,8 +90,9 @@ pub struct Coordinator {
     /// left out of the candidates until the platform moves on.
     not_holdable: BTreeSet<(ArmId, AppleId)>,
     not_holdable_at_x_m: f64,
-    /// The newest emergency-stop latch heard (stop messages, the arms' heartbeats).
-    stop_heard: Option<StopLatch>,
+    /// What the coordinator knows of the emergency stop (presses, releases,
+    /// the arms' heartbeats).
+    stop_heard: StopBook,
     /// Whether the latch is known: every arm was heard, or `stop_learn_s` passed.
     stop_known: bool,
     /// The first tick, s.
@@ -156,7 +157,7 @@ impl Coordinator {
             stop_next_ordered_x_m: None,
             not_holdable: BTreeSet::new(),
             not_holdable_at_x_m: f64::NAN,
-            stop_heard: None,
+            stop_heard: StopBook::new(),
             stop_known: false,
             started_s: None,
             last_progress_s: f64::NEG_INFINITY,
@@ -232,7 +233,8 @@ impl Coordinator {
                     self.arm_heartbeat(now_s, arm, h);
                 }
             }
-            Message::EmergencyStop(e) => self.learn_stop(now_s, e.latch(), false),
+            Message::EmergencyStop(e) => self.learn_stop(stop::StopHeard::Press(e.id)),
+            Message::StopRelease(r) => self.learn_stop(stop::StopHeard::Release(r)),
             Message::Assignment(_) | Message::Cancel(_) | Message::AppleTruth(_) | Message::PlatformCommand(_) | Message::TipSample(_) => {}
         }
     }

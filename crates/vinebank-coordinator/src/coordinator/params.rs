@@ -51,6 +51,8 @@ pub struct CoordinatorParams {
     /// Odometry older than this stops the motion plan, s
     /// (`motion_watch`; infinite: never).
     pub odometry_lost_s: f64,
+    /// Who may release the bank's emergency stops.
+    pub operators: vinebank_msg::OperatorKeys,
 }
 
 impl CoordinatorParams {
@@ -76,6 +78,7 @@ impl CoordinatorParams {
             arm_silence_s: 3.0 * bank.heartbeat_period_s,
             arm_watchdog_s: bank.deploy.coordinator_watchdog_s + bank.heartbeat_period_s,
             odometry_lost_s: (ODOMETRY_LOST_PERIODS / bank.odometry_rate_hz).max(ODOMETRY_LOST_MIN_S),
+            operators: bank.operators.clone(),
         }
     }
 }

@@ -8,7 +8,7 @@ use crate::policy::{Candidate, PlanInput};
 use nalgebra::Vector3;
 use std::collections::{BTreeMap, BTreeSet};
 use vinebank_msg::coordinator_to_platform::STOP_MATCH_M;
-use vinebank_msg::{AppleId, ArmId, Assignment, Heartbeat, Message, PlatformCommand, PlatformOrder, StopLatch};
+use vinebank_msg::{AppleId, ArmId, Assignment, Heartbeat, Message, PlatformCommand, PlatformOrder};
 
 impl Coordinator {
     /// Re-plans if anything changed, expires apples whose windows passed,
@@ -33,8 +33,10 @@ impl Coordinator {
                 starts: self.params.starts,
                 stop: self.stop_latch(),
             }));
-            // Repeat a standing leave order (a lost message must not strand the platform).
+            // Repeat a standing leave order (a lost message must not strand
+            // the platform), never under a stop: the held arms are in the canopy.
             if let Some(stop_x) = self.leave_ordered_at_x_m
+                && !self.stop_holds()
                 && self.platform_speed_mps.abs() < 1e-9
                 && (self.platform_x_m - stop_x).abs() < STOP_MATCH_M
             {
@@ -216,7 +218,7 @@ impl Coordinator {
             slot.work.start_m = slot.work.rests_at_m.take();
         }
         self.stats.assignments += 1;
-        let stop = self.stop_latch().unwrap_or(StopLatch::NEVER);
+        let stop = self.stop_latch().unwrap_or_default();
         self.outbox.push(Message::Assignment(Assignment { arm, apple, apple_world_m: world.into(), epoch: self.params.epoch_us, stop }));
     }
 

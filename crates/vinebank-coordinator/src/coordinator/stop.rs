@@ -1,31 +1,47 @@
-//! The emergency-stop latch as the coordinator knows it: learnt from stop
-//! messages and the arms' heartbeats (which may only engage it); until it
-//! is known, no work is given out.
+//! The emergency stop as the coordinator knows it: learnt from presses,
+//! the operators' releases and the arms' heartbeats (which can only engage
+//! it, and carry the operators' releases as signed; `vinebank_msg::stop`);
+//! until it is known, no work is given out.
 
 use super::Coordinator;
-use vinebank_msg::StopLatch;
+use vinebank_msg::{StopLatch, StopRelease};
+
+/// A stop command as the coordinator hears it.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum StopHeard<'a> {
+    /// A press, on the engage key.
+    Press(vinebank_msg::StopId),
+    /// An operator's release, on the release key.
+    Release(&'a StopRelease),
+    /// An arm's latch, in its heartbeat.
+    Relayed(&'a StopLatch),
+}
 
 impl Coordinator {
-    /// The emergency-stop latch the coordinator knows: `None` while it is
-    /// still learning it from the arms' heartbeats.
+    /// The emergency-stop latch the coordinator passes on: `None` while it
+    /// is still learning it from the arms' heartbeats.
     #[must_use]
     pub fn stop_latch(&self) -> Option<StopLatch> {
-        self.stop_known.then(|| self.stop_heard.unwrap_or(StopLatch::NEVER))
+        self.stop_known.then(|| self.stop_heard.latch().clone())
     }
 
-    /// Whether a stop is in force, or not known yet: no work is given out.
+    /// Whether a stop is in force, or not known yet: no work is given out,
+    /// and the platform is ordered to stay.
     pub(super) fn stop_holds(&self) -> bool {
-        self.stop_latch().is_none_or(|l| l.engaged)
+        !self.stop_known || self.stop_heard.engaged()
     }
 
-    /// Takes a stop command heard on the stop's own keys (`relayed` false)
-    /// or a latch an arm's heartbeat passes on (`relayed` true: it may only
-    /// engage; `StopLatch::take_relayed`). A command refused is counted.
-    pub(super) fn learn_stop(&mut self, now_s: f64, heard: StopLatch, relayed: bool) {
+    /// Takes a stop command; one refused is counted (a repeat is not).
+    pub(super) fn learn_stop(&mut self, heard: StopHeard<'_>) {
         let was = self.stop_holds();
-        match vinebank_msg::learn_stop(self.stop_heard, heard, now_s, relayed) {
-            Ok(l) => self.stop_heard = Some(l),
-            Err(_) => self.stats.stop_commands_ignored += 1,
+        let keys = &self.params.operators;
+        let refused = match heard {
+            StopHeard::Press(id) => self.stop_heard.press(id).err(),
+            StopHeard::Release(r) => self.stop_heard.release(r, keys).err(),
+            StopHeard::Relayed(l) => self.stop_heard.relayed(l, keys).1,
+        };
+        if refused.is_some_and(|w| !w.is_repeat()) {
+            self.stats.stop_commands_ignored += 1;
         }
         if was != self.stop_holds() {
             self.dirty = true;

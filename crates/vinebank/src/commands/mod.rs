@@ -11,6 +11,7 @@ pub mod estop;
 pub mod faults;
 pub mod gateway;
 pub mod model;
+pub mod operator_key;
 pub mod record;
 pub mod router;
 pub mod scene;

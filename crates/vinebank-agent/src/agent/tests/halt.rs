@@ -8,7 +8,7 @@ fn an_emergency_stop_holds_the_arm_and_refuses_work() {
     let mut t = 0.0;
     agent.handle(t, &assignment(1));
     run(&mut agent, &mut d, &mut t, 1.0);
-    agent.handle(t, &estop(true, 1.0));
+    agent.handle(t, &press(1));
     let msgs = run(&mut agent, &mut d, &mut t, 0.05);
     assert_eq!(agent.last_command().rope_speed_mps, 0.0);
     assert!(msgs.iter().any(|m| matches!(m, Message::ArmStatus(s) if s.phase == ArmPhase::Halted)));
@@ -20,12 +20,12 @@ fn an_emergency_stop_holds_the_arm_and_refuses_work() {
     agent.handle(t, &assignment(2));
     let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
     assert_eq!(r[0].result, PickResult::Failed("emergency stop engaged".into()));
-    // A release issued before the stop (late, or from a skewed tool) changes nothing.
-    agent.handle(t, &estop(false, 0.5));
+    // A release of another stop (signed before this one was pressed) changes nothing.
+    agent.handle(t, &release(&[99], 1));
     assert!(agent.halted(), "the stop latched");
     // The release: the pick, not holding its fruit yet, is given up (the
     // apple may have moved meanwhile) and reported; the arm works again.
-    agent.handle(t, &estop(false, 3.0));
+    agent.handle(t, &release(&[1], 2));
     assert!(!agent.halted());
     let r = reports(&run(&mut agent, &mut d, &mut t, 15.0));
     assert_eq!(r.len(), 1, "{r:?}");
@@ -45,7 +45,7 @@ fn a_stopped_arm_holding_its_fruit_keeps_pressure_and_grip_and_finishes_the_pick
     }
     assert_eq!(agent.phase(), PickPhase::Detach);
     let before = *agent.last_command();
-    agent.handle(t, &estop(true, t));
+    agent.handle(t, &press(5));
     let (length, msgs) = (d.0.state().length_m, run_heard(&mut agent, &mut d, &mut t, 30.0));
     let held = *agent.last_command();
     assert!(held.gripper_closed && before.gripper_closed, "the gripper stays closed: no drop");
@@ -54,7 +54,7 @@ fn a_stopped_arm_holding_its_fruit_keeps_pressure_and_grip_and_finishes_the_pick
     assert!((d.0.state().length_m - length).abs() < 0.01, "it held position for 30 s");
     assert!(reports(&msgs).is_empty(), "no phase timed out during the stop: {:?}", reports(&msgs));
     assert_eq!(agent.phase(), PickPhase::Detach);
-    agent.handle(t, &estop(false, t));
+    agent.handle(t, &release(&[5], 1));
     let r = reports(&run_heard(&mut agent, &mut d, &mut t, 20.0));
     assert_eq!(r.len(), 1, "{r:?}");
     assert_eq!(r[0].result, PickResult::Picked, "the held fruit reaches the catcher after the release");
@@ -68,12 +68,12 @@ fn an_agent_learns_a_stop_in_force_from_the_coordinator_and_never_starts_under_i
     assert_eq!(agent.stop_latch(), None);
     let report = agent.status_report(0.0, LoopTiming::default());
     assert!(report.faults.iter().any(|f| f.contains("not known")), "{report:?}");
-    let engaged = StopLatch { engaged: true, issued_s: -5.0 };
-    agent.handle(0.0, &assignment_from(1, 1, engaged));
+    let engaged = StopLatch::of(StopId(4));
+    agent.handle(0.0, &assignment_from(1, 1, engaged.clone()));
     let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
     assert_eq!(r[0].result, PickResult::Failed("emergency stop engaged".into()));
     assert!(agent.halted() && agent.current_apple().is_none());
-    // A coordinator heartbeat carries the latch too; an older latch does not release it.
+    // A coordinator heartbeat carries the latch too; its word alone does not release it.
     let mut t = 0.0;
     agent.handle(t, &Message::Heartbeat(Heartbeat { stop: Some(StopLatch::NEVER), ..heartbeat_of_epoch(t, 1) }));
     assert!(agent.halted());
@@ -129,48 +129,72 @@ fn ignored_line(agent: &Agent, t: f64) -> Option<String> {
 }
 
 #[test]
-fn a_release_passed_on_by_the_coordinator_never_lifts_a_stop() {
+fn the_coordinators_word_never_lifts_a_stop_but_the_operators_release_it_carries_does() {
     // The attack: any credential that may publish a heartbeat (or an
-    // assignment) puts a release in its latch.
+    // assignment) says "no stop", or puts a forged release in its latch.
     let (mut agent, mut d) = setup();
     let mut t = 10.0;
     agent.handle(t, &coordinator_heartbeat(t));
-    agent.handle(t, &estop(true, 9.0));
+    agent.handle(t, &press(9));
     assert!(agent.halted());
-    let released = StopLatch { engaged: false, issued_s: 9.5 };
-    agent.handle(t, &Message::Heartbeat(Heartbeat { stop: Some(released), ..heartbeat_of_epoch(t, 1) }));
-    assert!(agent.halted(), "a relayed release in a heartbeat lifted the stop");
-    agent.handle(t, &assignment_from(1, 1, released));
-    assert!(agent.halted(), "a relayed release in an assignment lifted the stop");
+    agent.handle(t, &Message::Heartbeat(Heartbeat { stop: Some(StopLatch::NEVER), ..heartbeat_of_epoch(t, 1) }));
+    assert!(agent.halted(), "a heartbeat saying no stop lifted the stop");
+    agent.handle(t, &assignment_from(1, 1, StopLatch::NEVER));
+    assert!(agent.halted(), "an assignment saying no stop lifted the stop");
     let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
     assert_eq!(r[0].result, PickResult::Failed("emergency stop engaged".into()));
+    assert!(ignored_line(&agent, t).is_none(), "the sender's state is not a command: not counted");
+    let mut forged = samples::release(&[9], 3);
+    forged.signature[10] ^= 1;
+    let carrying = StopLatch { in_force: vec![], releases: vec![forged] };
+    agent.handle(t, &Message::Heartbeat(Heartbeat { stop: Some(carrying), ..heartbeat_of_epoch(t, 1) }));
+    assert!(agent.halted(), "a forged release in a heartbeat lifted the stop");
+    assert!(ignored_line(&agent, t).is_some_and(|l| l.contains("signature")), "{:?}", ignored_line(&agent, t));
     let length = d.0.state().length_m;
     run(&mut agent, &mut d, &mut t, 0.5);
     assert!((d.0.state().length_m - length).abs() < 1e-3, "held");
-    assert_eq!(agent.stop_latch(), Some(StopLatch { engaged: true, issued_s: 9.0 }));
-    assert!(ignored_line(&agent, t).is_none(), "a relayed release is the sender's state, not a command: not counted");
-    // A relayed stop still engages, and the operator's own release lifts it.
-    agent.handle(t, &estop(false, t));
-    assert!(!agent.halted());
-    agent.handle(
-        t,
-        &Message::Heartbeat(Heartbeat { stop: Some(StopLatch { engaged: true, issued_s: t + 0.1 }), ..heartbeat_of_epoch(t, 1) }),
-    );
+    assert_eq!(agent.stop_latch().map(|l| l.in_force.clone()), Some(vec![StopId(9)]));
+    // The operator's own release, passed on unchanged (this agent missed it), lifts it.
+    let carrying = StopLatch { in_force: vec![], releases: vec![samples::release(&[9], 4)] };
+    agent.handle(t, &Message::Heartbeat(Heartbeat { stop: Some(carrying), ..heartbeat_of_epoch(t, 1) }));
+    assert!(!agent.halted(), "the operator's release passed on");
+    // A relayed stop still engages; a relayed copy of the lifted one does not.
+    agent.handle(t, &Message::Heartbeat(Heartbeat { stop: Some(StopLatch::of(StopId(9))), ..heartbeat_of_epoch(t, 1) }));
+    assert!(!agent.halted(), "a late copy of a lifted stop re-engaged");
+    agent.handle(t, &Message::Heartbeat(Heartbeat { stop: Some(StopLatch::of(StopId(10))), ..heartbeat_of_epoch(t, 1) }));
     assert!(agent.halted(), "a relayed stop engages");
 }
 
 #[test]
-fn a_release_dated_in_the_future_does_not_disable_the_next_stop() {
+fn a_release_unsigned_by_an_operator_replayed_or_dated_anywhere_never_lifts_a_new_stop() {
     let (mut agent, _d) = setup();
-    agent.handle(10.0, &estop(true, 10.0));
-    // Dated years ahead, on the release key.
-    agent.handle(10.5, &estop(false, 10.0 + 3.0e8));
-    assert!(agent.halted(), "a release from the future lifted the stop");
-    assert!(ignored_line(&agent, 10.5).is_some_and(|l| l.contains("ahead of this clock")));
-    agent.handle(11.0, &estop(false, 11.0));
-    assert!(!agent.halted(), "the operator's release, dated now");
-    agent.handle(12.0, &estop(true, 12.0));
-    assert!(agent.halted(), "the next stop stops");
+    agent.handle(10.0, &press(1));
+    let mallory = vinebank_msg::OperatorSecret::from_seed([1; 32]);
+    let unknown = vinebank_msg::StopRelease::sign(samples::TEST_BANK, vec![StopId(1)], 5, 10.0, "mallory", &mallory);
+    agent.handle(10.5, &Message::StopRelease(unknown));
+    let as_operator = vinebank_msg::StopRelease::sign(samples::TEST_BANK, vec![StopId(1)], 6, 10.0, samples::TEST_OPERATOR, &mallory);
+    agent.handle(10.5, &Message::StopRelease(as_operator));
+    assert!(agent.halted(), "a release nobody of the bank signed lifted the stop");
+    assert!(ignored_line(&agent, 10.5).is_some_and(|l| l.starts_with("2 stop commands ignored")));
+    // Dated years ahead or behind: the date orders nothing; the signature and the ids do.
+    let mut future = samples::release(&[1], 7);
+    future.issued_s = 10.0 + 3.0e8;
+    agent.handle(11.0, &Message::StopRelease(future.clone()));
+    assert!(agent.halted(), "an altered date breaks the signature");
+    agent.handle(11.0, &release(&[1], 7));
+    assert!(!agent.halted(), "the operator's release");
+    agent.handle(12.0, &press(2));
+    agent.handle(12.5, &release(&[1], 7));
+    assert!(agent.halted(), "a replayed release lifted the next stop");
+    assert!(ignored_line(&agent, 12.5).is_some_and(|l| l.starts_with("3 stop commands ignored")), "a repeat is not counted");
+    agent.handle(12.5, &release(&[1], 8));
+    assert!(agent.halted(), "a fresh release that does not name the new stop lifted it");
+    agent.handle(13.0, &release(&[2], 9));
+    assert!(!agent.halted());
+    agent.handle(13.5, &press(1));
+    assert!(!agent.halted(), "a late copy of a lifted press re-engaged");
+    agent.handle(14.0, &press(3));
+    assert!(agent.halted(), "the next press stops");
 }
 
 #[test]
@@ -185,7 +209,7 @@ fn a_restarted_agent_holds_the_arm_as_it_finds_it_until_it_knows_the_stop() {
         run_heard(&mut old, &mut d, &mut t, 0.01);
     }
     assert_eq!(d.0.fruit().map(|f| f.state), Some(vinebank_plant::FruitState::Held));
-    old.handle(t, &estop(true, t));
+    old.handle(t, &press(1));
     run(&mut old, &mut d, &mut t, 0.2);
     let (tip, length) = (d.0.state().tip_position_m, d.0.state().length_m);
     assert!(length > 0.5, "out in the canopy: {length}");
@@ -198,13 +222,46 @@ fn a_restarted_agent_holds_the_arm_as_it_finds_it_until_it_knows_the_stop() {
     assert!(fresh.last_command().gripper_closed, "the gripper opened");
     assert_eq!(d.0.fruit().map(|f| f.state), Some(vinebank_plant::FruitState::Held), "the fruit was dropped");
     assert!(!fresh.halted() && fresh.status_report(t, LoopTiming::default()).faults.iter().any(|f| f.contains("not known")));
+    // A forged release cannot make it known as free.
+    let mut forged = samples::release(&[1], 2);
+    forged.signature[0] ^= 1;
+    fresh.handle(t, &Message::StopRelease(forged));
+    assert_eq!(fresh.stop_latch(), None, "a refused release taught it something");
     // It learns the stop from the coordinator and keeps holding.
-    fresh.handle(
-        t,
-        &Message::Heartbeat(Heartbeat { stop: Some(StopLatch { engaged: true, issued_s: t - 0.2 }), ..heartbeat_of_epoch(t, 1) }),
-    );
+    fresh.handle(t, &Message::Heartbeat(Heartbeat { stop: Some(StopLatch::of(StopId(1))), ..heartbeat_of_epoch(t, 1) }));
     run(&mut fresh, &mut d, &mut t, 2.0);
     assert!(fresh.halted());
     assert!((d.0.state().tip_position_m - tip).norm() < 0.005 && fresh.last_command().gripper_closed);
     assert_eq!(d.0.fruit().map(|f| f.state), Some(vinebank_plant::FruitState::Held));
+}
+
+#[test]
+fn a_hold_before_the_stop_is_known_keeps_the_pressure_it_found_whatever_the_sensor_drifts_to() {
+    // The pressure sensor drifts 50 Pa a period: a hold that followed it
+    // would ramp the arm's pressure up by 100 kPa in 2 s.
+    struct Drifting<'a>(&'a mut PlantDriver, f64);
+    impl ArmDriver for Drifting<'_> {
+        fn sensors(&mut self) -> vinebank_model::ArmSensors {
+            vinebank_model::ArmSensors { pressure_pa: self.0.sensors().pressure_pa + self.1, ..self.0.sensors() }
+        }
+        fn command(&mut self, cmd: &ArmCommand) {
+            self.0.command(cmd);
+        }
+    }
+    let (mut fresh, mut d) = setup();
+    let first_pa = d.sensors().pressure_pa + 50.0;
+    let mut commanded = Vec::new();
+    let mut t = 0.0;
+    for _ in 0..2000 {
+        t += 0.001;
+        let mut drifting = Drifting(&mut d, (commanded.len() + 1) as f64 * 50.0);
+        fresh.step(t, 0.001, &mut drifting);
+        let cmd = d.1;
+        d.0.step(0.001, &cmd);
+        commanded.push(cmd.pressure_setpoint_pa);
+    }
+    assert!(fresh.stop_latch().is_none());
+    let (lo, hi) = commanded.iter().fold((f64::MAX, f64::MIN), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    assert!(hi - lo < 1.0, "the held pressure set point drifted from {lo:.0} to {hi:.0} Pa");
+    assert!((commanded[0] - first_pa).abs() < 1.0, "held at the pressure first measured: {} vs {first_pa}", commanded[0]);
 }

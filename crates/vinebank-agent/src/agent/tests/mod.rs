@@ -4,7 +4,7 @@
 use super::*;
 use vinebank_config::ArmConfig;
 use vinebank_model::{ArmFault, ArmMount};
-use vinebank_msg::{ArmPhase, Assignment, Cancel, Heartbeat, LoopTiming, PickReport, PickResult, StopLatch, samples};
+use vinebank_msg::{ArmPhase, Assignment, Cancel, Heartbeat, LoopTiming, PickReport, PickResult, StopId, StopLatch, samples};
 use vinebank_plant::{Fruit, Plant};
 
 mod halt;
@@ -40,6 +40,7 @@ pub(super) fn setup() -> (Agent, PlantDriver) {
         limits: safety_limits(&c),
         epoch_us: 0,
         starts: 1,
+        operators: samples::operator_keys(),
     });
     let plant = Plant::new(vinebank_plant::PlantParams::from_arm_config(&c, &mount), 0.3, c.operating_pressure_pa(), 9);
     (agent, PlantDriver(plant, ArmCommand::relaxed(c.operating_pressure_pa())))
@@ -50,7 +51,7 @@ pub(super) fn setup() -> (Agent, PlantDriver) {
 pub(super) fn setup_with_belt() -> (Agent, PlantDriver) {
     let (agent, d) = setup();
     let c = ArmConfig::embedded_default();
-    let mut params = *agent.params();
+    let mut params = agent.params().clone();
     let belt = vinebank_model::CatchSurface { z_m: 0.9, x_m: [-2.0, 2.0], y_m: [0.45, 1.0] };
     params.catch = Some(vinebank_model::ReleasePlanner {
         mount: params.mount,
@@ -103,8 +104,14 @@ pub(super) fn assignment_from(apple: u32, epoch: u64, stop: StopLatch) -> Messag
     Message::Assignment(Assignment { arm: ARM, apple: AppleId(apple), apple_world_m: APPLE_WORLD, epoch, stop })
 }
 
-pub(super) fn estop(engaged: bool, issued_s: f64) -> Message {
-    Message::EmergencyStop(samples::estop(engaged, issued_s))
+/// Press `id` of the emergency stop.
+pub(super) fn press(id: u64) -> Message {
+    Message::EmergencyStop(samples::press(id))
+}
+
+/// The test operator's signed release of the stops `lifts`.
+pub(super) fn release(lifts: &[u64], nonce: u64) -> Message {
+    Message::StopRelease(samples::release(lifts, nonce))
 }
 
 pub(super) fn coordinator_heartbeat(t: f64) -> Message {

@@ -9,7 +9,7 @@ use crate::tuning::{STAY_LEASE_S, STAY_RESEND_S, STAY_STALL_S, STOP_INSIDE_WINDO
 use nalgebra::Vector3;
 use vinebank_msg::{
     AppleStateKind, ArmPhase, ArmStatus, Assignment, Cancel, Heartbeat, PickResult, PlatformCommand, PlatformOdometry, PlatformOrder,
-    samples,
+    StopLatch, samples,
 };
 
 mod book;
@@ -42,6 +42,7 @@ pub(super) fn coordinator(arms: &[(u16, f64)]) -> Coordinator {
         arm_watchdog_s: 2.5,
         // (The tests send odometry when it matters; motion_watch's own set a limit.)
         odometry_lost_s: f64::INFINITY,
+        operators: samples::operator_keys(),
     };
     let mut c = Coordinator::new(params, Box::new(GreedySoonest));
     for &(id, _) in arms {
@@ -73,8 +74,19 @@ pub(super) fn arm_beat(arm: u16, time_s: f64, stop: Option<StopLatch>) -> Messag
     Message::Heartbeat(Heartbeat { starts: 2, stop, ..samples::arm_heartbeat(arm, time_s, 3) })
 }
 
-pub(super) fn stop_message(engaged: bool, issued_s: f64) -> Message {
-    Message::EmergencyStop(samples::estop(engaged, issued_s))
+/// Press `id` of the emergency stop.
+pub(super) fn press(id: u64) -> Message {
+    Message::EmergencyStop(samples::press(id))
+}
+
+/// The test operator's signed release of `lifts`.
+pub(super) fn release(lifts: &[u64], nonce: u64) -> Message {
+    Message::StopRelease(samples::release(lifts, nonce))
+}
+
+/// The latch of the stops `ids` in force, nothing released.
+pub(super) fn in_force(ids: &[u64]) -> StopLatch {
+    StopLatch { in_force: ids.iter().map(|&i| vinebank_msg::StopId(i)).collect(), releases: Vec::new() }
 }
 
 pub(super) fn beats(c: &mut Coordinator) -> Vec<Heartbeat> {
