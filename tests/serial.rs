@@ -162,3 +162,79 @@ fn calibration_of_an_emulated_arm_recovers_its_parameters_within_the_stated_tole
     assert_eq!(fit.kinematics.cable_gain_deg_per_deg, 0.104, "the simulated arm's own truth is not touched");
     println!("calibrated: k {k:.4} (0.12), stiffness {stiffness:.3} (3.6), {per_psi:.4} m/s/psi (0.045) above {threshold:.2} psi (1.4)");
 }
+
+#[test]
+fn an_agent_killed_holding_its_fruit_under_a_stop_and_restarted_never_moves_the_arm() {
+    use std::time::Instant;
+    use vinebank_msg::{ArmId, Message, Topic, TopicFilter, TopicKind, encode, samples};
+    use vinebank_pump::{Incoming, decode_received};
+    use vinebank_transport::Transport;
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_router();
+    d.start_bank(&[]);
+    d.start_serial_arm(0, &[], "");
+    let tips = d.transport().subscribe(TopicFilter::arm(TopicKind::ArmTip, ArmId(0))).expect("subscribe to the tracker");
+    let estop = Topic::bank(TopicKind::Estop);
+    wait_until(Duration::from_secs(20), "the stop's subscribers", || d.transport().has_subscribers(&estop).ok()?.then_some(()));
+    // Out in the canopy with its fruit in the gripper, pulling it off (not
+    // reeling it in: that phase ends by letting it go, which a press a few
+    // milliseconds late could follow).
+    wait_until(Duration::from_secs(120), "arm 0 detaching a fruit", || d.arm_status(0).filter(|s| s.phase == ArmPhase::Detach));
+    let press = Message::EmergencyStop(samples::press(0x0de1));
+    d.transport().publish(&estop, &encode(&press)).expect("press");
+    let halted = wait_until(Duration::from_secs(5), "arm 0 halted", || d.arm_status(0).filter(|s| s.phase == ArmPhase::Halted));
+    // The tracker's samples, as the tip really is (arm frame, m).
+    let mut got = Vec::new();
+    let mut drain = |d: &mut Deployment, into: &mut Vec<[f64; 3]>| {
+        d.transport().poll(tips, &mut got).expect("poll");
+        for r in got.drain(..) {
+            if let Ok(Incoming::Message(Message::TipSample(t))) = decode_received(&r) {
+                into.push(t.tip_arm_m);
+            }
+        }
+    };
+    // The body settles from the stop itself (the reel-in halted mid-way:
+    // about 0.1 m of sway dying out over 1.5 s): wait until the last half
+    // second of samples lies within a millimetre, then kill.
+    let mut before = Vec::new();
+    let settle = Instant::now();
+    let span_mm = |s: &[[f64; 3]]| {
+        let last = s[s.len() - 1];
+        s.iter().map(|p| (0..3).map(|i| (p[i] - last[i]).powi(2)).sum::<f64>().sqrt() * 1e3).fold(0.0, f64::max)
+    };
+    loop {
+        drain(&mut d, &mut before);
+        if before.len() > 60 && span_mm(&before[before.len() - 60..]) < 1.0 {
+            break;
+        }
+        assert!(settle.elapsed() < Duration::from_secs(10), "the stopped arm never settled");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let held_at = *before.last().expect("tip samples while stopped");
+    d.kill("agent 0");
+    let mut after = Vec::new();
+    let gone = Instant::now();
+    while gone.elapsed() < Duration::from_millis(500) {
+        drain(&mut d, &mut after);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pty = d.file("arm-0.tty").display().to_string();
+    d.spawn("agent 0 again", &["agent", "--arm", "0", "--driver", &format!("serial:{pty}")]);
+    let st = wait_until(Duration::from_secs(30), "the restarted agent learns the stop", || {
+        d.arm_status(0).filter(|s| s.pid != halted.pid && s.stop.as_ref().is_some_and(vinebank_msg::StopLatch::engaged))
+    });
+    assert_eq!(st.phase, ArmPhase::Halted, "{st:?}");
+    let learnt = Instant::now();
+    while learnt.elapsed() < Duration::from_secs(3) {
+        drain(&mut d, &mut after);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(after.len() > 100, "the tracker kept sampling: {} samples", after.len());
+    let moved_mm = after.iter().map(|p| (0..3).map(|i| (p[i] - held_at[i]).powi(2)).sum::<f64>().sqrt() * 1e3).fold(0.0, f64::max);
+    println!("restart under a stop: the tip moved at most {moved_mm:.2} mm over {} samples", after.len());
+    assert!(moved_mm < 5.0, "the tip moved {moved_mm:.2} mm across the kill and restart\n{}", d.log_tails(30));
+    assert!(d.terminate("emulator 0"), "{}", d.logs());
+    let log = d.log("emulator 0");
+    assert!(log.contains("fruit in the gripper: yes"), "the fruit was let go: {log}");
+}

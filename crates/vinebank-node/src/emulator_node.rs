@@ -44,6 +44,9 @@ pub struct EmulatorSummary {
     pub tip_samples: u64,
     /// Bus messages that did not decode.
     pub malformed: u64,
+    /// Whether a fruit was in the gripper when the run ended (on its stem
+    /// or detached).
+    pub fruit_in_gripper: bool,
 }
 
 /// Removes the link when the run ends, however it ends.
@@ -128,5 +131,9 @@ pub fn run_emulator<T: Transport>(
         }
     }
     drop(slave);
-    Ok(EmulatorSummary { counts: emu.counts(), tip_samples, malformed })
+    let fruit_in_gripper = emu
+        .plant()
+        .fruit()
+        .is_some_and(|f| matches!(f.state, vinebank_plant::FruitState::GraspedOnStem | vinebank_plant::FruitState::Held));
+    Ok(EmulatorSummary { counts: emu.counts(), tip_samples, malformed, fruit_in_gripper })
 }

@@ -279,10 +279,18 @@ impl ScenePump {
     /// # Errors
     /// [`TransportError`] from the transport.
     pub fn open(transport: &mut dyn Transport) -> Result<Self, TransportError> {
-        let subs = [TopicKind::ArmOutcome, TopicKind::PlatformCommand, TopicKind::Detections]
-            .into_iter()
-            .map(|k| transport.subscribe(TopicFilter::all(k)))
-            .collect::<Result<_, _>>()?;
+        // The stop's keys and the coordinator's latch: the drive halts under a stop.
+        let subs = [
+            TopicKind::ArmOutcome,
+            TopicKind::PlatformCommand,
+            TopicKind::Detections,
+            TopicKind::Estop,
+            TopicKind::EstopRelease,
+            TopicKind::CoordinatorHeartbeat,
+        ]
+        .into_iter()
+        .map(|k| transport.subscribe(TopicFilter::all(k)))
+        .collect::<Result<_, _>>()?;
         Ok(Self { subs, rx: Vec::new(), versions: ForeignVersions::default() })
     }
 

@@ -186,6 +186,24 @@ impl Platform {
         }
         self.x_m = self.x_m.min(p.end_x_m);
     }
+
+    /// One step of the drive halted by an emergency stop: it brakes at its
+    /// acceleration to a standstill (no further than the stop it was
+    /// braking for) and stays there; a stop's dwell does not count down,
+    /// and no speed cap runs out, meanwhile.
+    pub fn halt(&mut self, dt_s: f64) {
+        let a = self.params.accel_mps2;
+        if !(dt_s.is_finite() && dt_s > 0.0 && a.is_finite() && a > 0.0) {
+            self.speed_mps = 0.0;
+            return;
+        }
+        self.speed_mps = (self.speed_mps - a * dt_s).max(0.0);
+        self.x_m += self.speed_mps * dt_s;
+        if self.params.mode == PlatformMode::StopAndGo {
+            self.x_m = self.x_m.min(self.next_stop_x_m);
+        }
+        self.x_m = self.x_m.min(self.params.end_x_m);
+    }
 }
 
 #[cfg(test)]

@@ -84,6 +84,10 @@ pub struct BoardEmulator {
     counts: EmulatorCounts,
     reset_done: bool,
     pending_tip: Option<[f64; 3]>,
+    /// The command a hold keeps, taken when the hold began: motors held
+    /// at the angles they had then (a hold that re-read the encoders every
+    /// period would let the cables' load back-drive them).
+    held: Option<vinebank_model::ArmCommand>,
 }
 
 /// The board's firmware build the emulator reports.
@@ -121,6 +125,7 @@ impl BoardEmulator {
             counts: EmulatorCounts::default(),
             reset_done: false,
             pending_tip: None,
+            held: None,
         }
     }
 
@@ -200,11 +205,16 @@ impl BoardEmulator {
         let now_us = self.time_us();
         if !stalled {
             let cmd = match self.board.order(now_us) {
-                BoardOrder::Follow(c) => c,
+                BoardOrder::Follow(c) => {
+                    self.held = None;
+                    c
+                }
                 BoardOrder::Hold => {
                     let s = self.plant.state();
                     let floor = self.payload.buckling_pa(s.payload_kg, s.length_m);
-                    hold_command(&self.plant.sensors(), self.board.last_command().as_ref(), floor, self.max_pa)
+                    let sensors = self.plant.sensors();
+                    let last = self.board.last_command();
+                    *self.held.get_or_insert_with(|| hold_command(&sensors, last.as_ref(), floor, self.max_pa))
                 }
             };
             self.plant.step(dt_s, &cmd);

@@ -17,7 +17,9 @@ use crate::tuning::{EXTERNAL_APPLE_MASS_KG, REANNOUNCE_PERIOD_S};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use vinebank_config::BankConfig;
-use vinebank_msg::{AppleId, AppleTruth, DetectedApple, Detections, Message, PickResult, PlatformOdometry, PlatformOrder, TrueApple};
+use vinebank_msg::{
+    AppleId, AppleTruth, DetectedApple, Detections, Message, OperatorKeys, PickResult, PlatformOdometry, PlatformOrder, StopBook, TrueApple,
+};
 use vinebank_scene::{Orchard, Platform, Vision};
 
 /// What the scene saw, written at the end of a run (`vinebank scene
@@ -48,6 +50,12 @@ pub struct SceneReport {
     /// Speed orders obeyed (each one a capped speed's lease).
     #[serde(default)]
     pub speed_orders: u64,
+    /// Leave orders refused because an emergency stop was in force.
+    #[serde(default)]
+    pub leaves_refused_under_stop: u64,
+    /// Stop commands refused (a release no operator signed, ...).
+    #[serde(default)]
+    pub stop_commands_ignored: u64,
 }
 
 /// The scene's core: row, platform, vision and the record of picks.
@@ -69,6 +77,9 @@ pub struct Scene {
     truth_changed: bool,
     next_reannounce_s: f64,
     outbox: Vec<Message>,
+    /// The emergency stop as the drive knows it: under a stop it halts.
+    stop: StopBook,
+    operators: OperatorKeys,
 }
 
 impl Scene {
@@ -99,6 +110,8 @@ impl Scene {
             next_reannounce_s: f64::NEG_INFINITY,
             outbox: Vec::new(),
             orchard,
+            stop: StopBook::new(),
+            operators: bank.operators.clone(),
         }
     }
 
@@ -129,9 +142,24 @@ impl Scene {
                     self.truth_changed = true;
                 }
             }
+            Message::EmergencyStop(e) => {
+                let refused = self.stop.press(e.id).err();
+                self.count_refused(refused);
+            }
+            Message::StopRelease(r) => {
+                let refused = self.stop.release(r, &self.operators).err();
+                self.count_refused(refused);
+            }
+            Message::Heartbeat(h) if h.arm.is_none() => {
+                if let Some(l) = &h.stop {
+                    let refused = self.stop.relayed(l, &self.operators).1;
+                    self.count_refused(refused);
+                }
+            }
             Message::PlatformCommand(c) => {
                 use vinebank_msg::coordinator_to_platform::{MAX_LEASE_S, STOP_MATCH_M};
                 match c.order {
+                    PlatformOrder::Leave { .. } if self.stop.engaged() => self.report.leaves_refused_under_stop += 1,
                     PlatformOrder::Leave { stop_x_m, stop_next_at_x_m } => {
                         if self.platform.leave_stop_at(stop_x_m, stop_next_at_x_m, STOP_MATCH_M) {
                             self.report.stops_left_early += 1;
@@ -173,7 +201,24 @@ impl Scene {
 
     /// Drives the platform on by `dt_s`.
     pub fn drive(&mut self, dt_s: f64) {
-        self.platform.step(dt_s);
+        if self.stop.engaged() {
+            self.platform.halt(dt_s);
+        } else {
+            self.platform.step(dt_s);
+        }
+    }
+
+    /// Whether an emergency stop halts the drive.
+    #[must_use]
+    pub fn halted(&self) -> bool {
+        self.stop.engaged()
+    }
+
+    /// Counts a stop command refused (a repeat of one taken is not).
+    fn count_refused(&mut self, refused: Option<vinebank_msg::StopIgnored>) {
+        if refused.is_some_and(|w| !w.is_repeat()) {
+            self.report.stop_commands_ignored += 1;
+        }
     }
 
     /// Queues what is due at `now_s` (the stamp on messages) and `scene_s`
@@ -305,6 +350,62 @@ mod tests {
     }
 
     #[test]
+    fn the_drive_halts_under_an_emergency_stop_and_takes_no_leave_order_until_the_operator_releases_it() {
+        use vinebank_msg::{PlatformCommand, PlatformOrder};
+        let mut bank = BankConfig::embedded_default();
+        bank.name = samples::TEST_BANK.into();
+        bank.operators = samples::operator_keys();
+        let mut s = Scene::for_bank(&bank, 1);
+        let start = s.platform().x_m();
+        let dwell = s.platform().stop_left_s();
+        s.handle(&Message::EmergencyStop(samples::press(1)));
+        assert!(s.halted());
+        let leave = Message::PlatformCommand(PlatformCommand {
+            time_s: 0.0,
+            order: PlatformOrder::Leave { stop_x_m: start, stop_next_at_x_m: None },
+        });
+        s.handle(&leave);
+        for _ in 0..10_000 {
+            s.drive(0.01);
+        }
+        assert_eq!((s.platform().x_m(), s.platform().speed_mps()), (start, 0.0), "it moved under the stop");
+        assert_eq!(s.platform().stop_left_s(), dwell, "the dwell ran down under the stop");
+        assert_eq!(s.report().leaves_refused_under_stop, 1);
+        // The coordinator's heartbeat saying "no stop", or a forged release, does not release it.
+        s.handle(&Message::Heartbeat(samples::coordinator_heartbeat(1.0, 1)));
+        let mut forged = samples::release(&[1], 2);
+        forged.signature[3] ^= 4;
+        s.handle(&Message::StopRelease(forged));
+        assert!(s.halted());
+        assert_eq!(s.report().stop_commands_ignored, 1);
+        s.handle(&Message::StopRelease(samples::release(&[1], 3)));
+        assert!(!s.halted());
+        s.handle(&leave);
+        s.drive(0.5);
+        assert!(s.platform().x_m() > start, "it drives on after the release");
+    }
+
+    #[test]
+    fn a_moving_drive_brakes_to_a_standstill_on_a_stop() {
+        let mut bank = BankConfig::embedded_default();
+        bank.platform.mode = vinebank_scene::PlatformMode::Continuous;
+        let mut s = Scene::for_bank(&bank, 1);
+        for _ in 0..1000 {
+            s.drive(0.01);
+        }
+        let (x, v) = (s.platform().x_m(), s.platform().speed_mps());
+        assert!(v > 0.2, "cruising: {v}");
+        s.handle(&Message::EmergencyStop(samples::press(1)));
+        for _ in 0..500 {
+            s.drive(0.01);
+        }
+        let braking_m = v * v / (2.0 * bank.platform.accel_mps2);
+        assert_eq!(s.platform().speed_mps(), 0.0);
+        let moved = s.platform().x_m() - x;
+        assert!(moved <= braking_m + 0.01, "it went {moved:.3} m on, its braking distance is {braking_m:.3} m");
+    }
+
+    #[test]
     fn platform_orders_are_leases_about_one_place_whatever_their_time_says() {
         use vinebank_msg::{PlatformCommand, PlatformOrder};
         let mut s = scene();
@@ -342,6 +443,8 @@ mod tests {
             stops_left_early: 2,
             stays: 3,
             speed_orders: 4,
+            leaves_refused_under_stop: 5,
+            stop_commands_ignored: 6,
         };
         let back: SceneReport = serde_json::from_slice(&serde_json::to_vec_pretty(&r).unwrap()).expect("reads back");
         assert_eq!(back, r);

@@ -234,8 +234,8 @@ proptest! {
                     let names: Vec<StopId> = pressed[..seen].to_vec();
                     nonce += 1;
                     let r = StopRelease::sign(BANK, names, nonce, 1.0, "alice", &operator());
-                    if let Some(b) = me.as_mut() {
-                        if b.release(&r, &keys).is_ok() { verified_release = Some(r.clone()); }
+                    if let Some(b) = me.as_mut() && b.release(&r, &keys).is_ok() {
+                        verified_release = Some(r.clone());
                     }
                     if !lost_by_peer { let _ = peer.release(&r, &keys); }
                     releases.push(r);
@@ -253,8 +253,8 @@ proptest! {
                 }
                 Heard::Replay(i) if !releases.is_empty() => {
                     let r = releases[i % releases.len()].clone();
-                    if let Some(b) = me.as_mut() {
-                        if b.release(&r, &keys).is_ok() { verified_release = Some(r); }
+                    if let Some(b) = me.as_mut() && b.release(&r, &keys).is_ok() {
+                        verified_release = Some(r);
                     }
                 }
                 Heard::Replay(_) => {}

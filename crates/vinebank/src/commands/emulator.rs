@@ -99,14 +99,15 @@ pub fn run(ctx: &Context, args: &EmulatorArgs) -> Result<()> {
         }
     )?);
     say!(
-        "emulator {pid}: arm {} stopped: {} frames in, {} corrupt frames dropped, {} bytes dropped, {} corrupted, {} resets, {} tip samples",
+        "emulator {pid}: arm {} stopped: {} frames in, {} corrupt frames dropped, {} bytes dropped, {} corrupted, {} resets, {} tip samples, fruit in the gripper: {}",
         args.arm,
         s.counts.frames_in,
         s.counts.corrupt_frames_in,
         s.counts.bytes_dropped,
         s.counts.bytes_corrupted,
         s.counts.resets,
-        s.tip_samples
+        s.tip_samples,
+        if s.fruit_in_gripper { "yes" } else { "no" }
     );
     Ok(())
 }
