@@ -403,12 +403,12 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     let network = can_make_hosts();
     let mut expected = vec!["kill-agent", "restart-coordinator", "stop-agent", "stop-coordinator"];
     if network {
-        expected.push("partition-agent");
+        expected.extend(["partition-agent", "estop-lossy-link"]);
     }
     let scenarios: Vec<&str> = expected.iter().flat_map(|s| ["--scenario", s]).collect();
     let state = tempfile::tempdir().expect("state dir");
     let out = std::process::Command::new(vinebank_bin())
-        .args(["faults", "--trials", "1", "--spread-s", "3", "--json"])
+        .args(["faults", "--trials", "1", "--spread-s", "3", "--presses", "3", "--json"])
         .args(&scenarios)
         .env(vinebank_node::process::STATE_DIR_ENV, state.path())
         .output()
@@ -418,7 +418,7 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     let rows: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).expect("a JSON list");
     let names: Vec<&str> = rows.iter().filter_map(|r| r["scenario"].as_str()).collect();
     assert_eq!(names, expected, "{log}");
-    for r in &rows {
+    for r in rows.iter().filter(|r| r["scenario"] != "estop-lossy-link") {
         for key in ["detect_p50_ms", "detect_max_ms", "recover_p50_ms", "recover_max_ms", "throughput_ratio"] {
             assert!(r[key].as_f64().is_some_and(|v| v.is_finite() && v >= 0.0), "{key} in {r}");
         }
@@ -432,6 +432,12 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     if network {
         // A cut-off agent is seen within its 600 ms lease and a bit.
         assert!(rows[4]["detect_max_ms"].as_f64().is_some_and(|d| d < 1500.0), "{}", rows[4]);
+        // Three presses behind the lossy link, each held at every arm and confirmed, then released.
+        let e = &rows[5];
+        assert_eq!(e["trials"], 3, "{e}\n{log}");
+        for key in ["detect_p50_ms", "detect_max_ms", "recover_p50_ms", "recover_max_ms"] {
+            assert!(e[key].as_f64().is_some_and(|v| v.is_finite() && v > 0.0 && v < 10_000.0), "{key} in {e}");
+        }
     }
 }
 

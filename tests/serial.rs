@@ -160,6 +160,8 @@ fn calibration_of_an_emulated_arm_recovers_its_parameters_within_the_stated_tole
     assert!((per_psi / 0.045 - 1.0).abs() < 0.02, "per psi {per_psi}");
     assert!((threshold - 1.4).abs() < 0.1, "threshold {threshold}");
     assert_eq!(fit.kinematics.cable_gain_deg_per_deg, 0.104, "the simulated arm's own truth is not touched");
+    let last = d.log("calibrate").lines().rfind(|l| l.contains("commands corrected by the limits")).map(str::to_owned);
+    assert!(last.as_deref().is_some_and(|l| l.contains("(0 commands corrected")), "the sweeps stay inside the arm's limits: {last:?}");
     println!("calibrated: k {k:.4} (0.12), stiffness {stiffness:.3} (3.6), {per_psi:.4} m/s/psi (0.045) above {threshold:.2} psi (1.4)");
 }
 
@@ -237,4 +239,57 @@ fn an_agent_killed_holding_its_fruit_under_a_stop_and_restarted_never_moves_the_
     assert!(d.terminate("emulator 0"), "{}", d.logs());
     let log = d.log("emulator 0");
     assert!(log.contains("fruit in the gripper: yes"), "the fruit was let go: {log}");
+}
+
+#[test]
+fn a_press_during_calibration_holds_the_arm_and_ends_the_sweeps() {
+    use std::time::Instant;
+    use vinebank_msg::{ArmId, Message, Topic, TopicFilter, TopicKind, encode, samples};
+    use vinebank_pump::{Incoming, decode_received};
+    use vinebank_transport::Transport;
+    let _one = lock();
+    let mut d = Deployment::new("bank-3-small.toml", "");
+    d.start_router();
+    let pty = d.file("arm-0.tty");
+    let pty_s = pty.display().to_string();
+    d.spawn("emulator 0", &["emulator", "--arm", "0", "--pty", &pty_s]);
+    wait_until(Duration::from_secs(20), "the emulator's pty", || std::fs::symlink_metadata(&pty).is_ok().then_some(()));
+    let out = d.file("arm-0-calibrated.toml").display().to_string();
+    d.spawn("calibrate", &["calibrate", "--arm", "0", "--driver", &format!("serial:{pty_s}"), "--out", &out]);
+    let estop = Topic::bank(TopicKind::Estop);
+    wait_until(Duration::from_secs(20), "calibrate listens for the stop", || d.transport().has_subscribers(&estop).ok()?.then_some(()));
+    wait_until(Duration::from_secs(120), "the sweeps under way", || {
+        let done = |l: &str| l.split_once(": ").and_then(|(_, r)| r.split_once(" % (")).and_then(|(p, _)| p.parse::<f64>().ok());
+        d.log("calibrate").lines().filter_map(done).any(|p| p >= 10.0).then_some(())
+    });
+    let tips = d.transport().subscribe(TopicFilter::arm(TopicKind::ArmTip, ArmId(0))).expect("subscribe to the tracker");
+    d.transport().publish(&estop, &encode(&Message::EmergencyStop(samples::press(0xca1)))).expect("press");
+    let status = d.wait_exit("calibrate", Duration::from_secs(20));
+    assert!(status.is_some_and(|s| !s.success()), "calibrate went on after the press: {status:?}\n{}", d.logs());
+    assert!(d.log("calibrate").contains("emergency stop pressed"), "{}", d.log("calibrate"));
+    assert!(!std::path::Path::new(&out).exists(), "no calibration written from abandoned sweeps");
+    // The arm is held (the board keeps the hold after the host went): it
+    // settles and stays, where the sweeps would have moved it on.
+    let (mut got, mut samples_m) = (Vec::new(), Vec::<[f64; 3]>::new());
+    let since = Instant::now();
+    let settled = loop {
+        d.transport().poll(tips, &mut got).expect("poll");
+        for r in got.drain(..) {
+            if let Ok(Incoming::Message(Message::TipSample(t))) = decode_received(&r) {
+                samples_m.push(t.tip_arm_m);
+            }
+        }
+        let n = samples_m.len();
+        if n > 120 {
+            let last = samples_m[n - 1];
+            let span =
+                samples_m[n - 120..].iter().map(|p| (0..3).map(|i| (p[i] - last[i]).powi(2)).sum::<f64>().sqrt()).fold(0.0, f64::max);
+            if span < 0.002 {
+                break since.elapsed();
+            }
+        }
+        assert!(since.elapsed() < Duration::from_secs(10), "the arm kept moving after the press");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    println!("calibration stopped: the arm settled {:.1} s after the press", settled.as_secs_f64());
 }

@@ -509,6 +509,7 @@ impl BankConfig {
             })
             .collect();
         out.name = format!("bank-{n}");
+        out.operators = self.operators.renamed(&out.name);
         out.platform.stop_spacing_m = 0.225 * cols as f64;
         let front_m = out.arms.iter().map(|a| a.mount.arm_to_platform.translation.vector.x).fold(f64::NEG_INFINITY, f64::max);
         let ahead_m = front_m + template.geometry.workspace_max_reach_m;

@@ -44,8 +44,8 @@ pub use scene_to_agent::{AppleTruth, TrueApple};
 pub use scene_to_coordinator::{DetectedApple, Detections, PlatformOdometry};
 pub use status::{AppleEntry, ArmEvent, ArmQueue, ArmStatusReport, CoordinatorStatusReport, DriverReport, LoopTiming};
 pub use stop::{
-    EmergencyStop, KeyError, MAX_STOPS_IN_FORCE, OperatorKeys, OperatorSecret, StopBook, StopChange, StopId, StopIgnored, StopLatch,
-    StopRelease,
+    EmergencyStop, KeyError, MAX_STOPS_IN_FORCE, OperatorKeys, OperatorSecret, StopBook, StopChange, StopHeard, StopId, StopIgnored,
+    StopLatch, StopRelease, learn_stop,
 };
 pub use topic::{Topic, TopicFilter, TopicKind};
 pub use tracker_to_agent::TipSample;

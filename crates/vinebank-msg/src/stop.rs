@@ -26,10 +26,20 @@ use std::collections::{BTreeMap, VecDeque};
 pub struct StopId(pub u64);
 
 impl StopId {
-    /// Stands for every press past [`MAX_STOPS_IN_FORCE`] (their ids are
-    /// not kept): a release must name it too, so none of them is lifted
-    /// unseen. No tool presses with it.
-    pub const MORE: Self = Self(u64::MAX);
+    /// The id that stands for the presses past [`MAX_STOPS_IN_FORCE`]
+    /// after `absorbed` joined them (`previous`: the one that stood for
+    /// them before): a new one with every press absorbed, so a release
+    /// signed before a press never names the id that covers it. Its top
+    /// bit is set (the operator's tool presses with ids whose top bit is
+    /// clear).
+    #[must_use]
+    pub fn overflow(previous: Option<Self>, absorbed: Self) -> Self {
+        // splitmix64 of the pair: any change of either changes the id.
+        let mut z = previous.map_or(0x9e37_79b9_7f4a_7c15, |p| p.0) ^ absorbed.0.rotate_left(17);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        Self((z ^ (z >> 31)) | 1 << 63)
+    }
 }
 
 impl std::fmt::Display for StopId {
@@ -184,6 +194,13 @@ impl OperatorKeys {
         self.keys.iter().find(|(_, k)| k.as_bytes() == &key).map(|(n, _)| n.as_str())
     }
 
+    /// The same keys for the bank renamed `bank` (a generated bank takes a
+    /// name of its own: releases are signed for that name).
+    #[must_use]
+    pub fn renamed(&self, bank: &str) -> Self {
+        Self { bank: bank.to_owned(), keys: self.keys.clone() }
+    }
+
     /// The bank these keys release stops of.
     #[must_use]
     pub fn bank(&self) -> &str {
@@ -214,8 +231,8 @@ impl OperatorKeys {
     }
 }
 
-/// The most stops a latch names at once; presses past it count as
-/// [`StopId::MORE`].
+/// The most stops a latch names at once; presses past it are stood for
+/// by one more id ([`StopId::overflow`]), new with each press absorbed.
 pub const MAX_STOPS_IN_FORCE: usize = 64;
 /// How many verified releases a latch passes on (the newest), so a
 /// participant that missed some learns them.
@@ -290,9 +307,16 @@ impl StopIgnored {
 
 /// What one participant knows of the stop: the latch it passes on, and
 /// the stops lifted and releases seen that it remembers.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StopBook {
     latch: StopLatch,
+    /// How many presses the latch names before it stands for the rest
+    /// with one overflow id ([`MAX_STOPS_IN_FORCE`]; smaller in tests).
+    cap: usize,
+    /// The id standing for the presses past the cap, if any (in `latch`).
+    overflow: Option<StopId>,
+    /// The presses it stands for (a repeat of one changes nothing).
+    absorbed: VecDeque<StopId>,
     lifted: VecDeque<StopId>,
     nonces: VecDeque<u64>,
     /// Nonces of verified releases refused here (a stop in force they do
@@ -311,11 +335,32 @@ pub enum StopChange {
     Released,
 }
 
+impl Default for StopBook {
+    fn default() -> Self {
+        Self::with_cap(MAX_STOPS_IN_FORCE)
+    }
+}
+
 impl StopBook {
     /// A participant that has heard of no stop.
     #[must_use]
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// As [`StopBook::new`], naming at most `cap` presses before the
+    /// overflow id stands for the rest (tests reach the cap with this).
+    #[must_use]
+    pub fn with_cap(cap: usize) -> Self {
+        Self {
+            latch: StopLatch::NEVER,
+            cap: cap.max(1),
+            overflow: None,
+            absorbed: VecDeque::new(),
+            lifted: VecDeque::new(),
+            nonces: VecDeque::new(),
+            refused: VecDeque::new(),
+        }
     }
 
     /// The latch to pass on.
@@ -339,15 +384,21 @@ impl StopBook {
         if self.lifted.contains(&id) {
             return Err(StopIgnored::AlreadyLifted(id));
         }
-        if self.latch.in_force.contains(&id) {
-            return Ok(StopChange::None);
-        }
-        let id = if self.latch.in_force.len() >= MAX_STOPS_IN_FORCE { StopId::MORE } else { id };
-        if self.latch.in_force.contains(&id) {
+        if self.latch.in_force.contains(&id) || self.absorbed.contains(&id) {
             return Ok(StopChange::None);
         }
         let was = self.engaged();
-        self.latch.in_force.push(id);
+        if self.latch.in_force.len() - usize::from(self.overflow.is_some()) >= self.cap {
+            // Past the cap: a new overflow id stands for this press and the
+            // ones before it (a release signed before now names the old one).
+            remember(&mut self.absorbed, id);
+            let next = StopId::overflow(self.overflow, id);
+            self.latch.in_force.retain(|i| Some(*i) != self.overflow);
+            self.overflow = Some(next);
+            self.latch.in_force.push(next);
+        } else {
+            self.latch.in_force.push(id);
+        }
         self.latch.in_force.sort_unstable();
         Ok(if was { StopChange::None } else { StopChange::Engaged })
     }
@@ -369,11 +420,16 @@ impl StopBook {
             return Err(StopIgnored::LeavesStopInForce(left));
         }
         remember(&mut self.nonces, r.nonce);
-        for &id in &r.lifts {
+        // The presses lifted: those it names (not an overflow id, which
+        // stands for others and is never pressed again) and those an
+        // overflow id here stood for.
+        let named = r.lifts.iter().copied().filter(|id| Some(*id) != self.overflow);
+        for id in named.chain(std::mem::take(&mut self.absorbed)) {
             if !self.lifted.contains(&id) {
                 remember(&mut self.lifted, id);
             }
         }
+        self.overflow = None;
         let was = self.engaged();
         self.latch.in_force.clear();
         self.latch.releases.push(r.clone());
@@ -395,7 +451,9 @@ impl StopBook {
     pub fn relayed(&mut self, heard: &StopLatch, keys: &OperatorKeys) -> (StopChange, Option<StopIgnored>) {
         let was = self.engaged();
         let mut refused = None;
-        for r in &heard.releases {
+        // No more than a latch passes on: a flood of forged ones costs
+        // at most this many checks per message.
+        for r in heard.releases.iter().rev().take(RELEASES_PASSED_ON).rev() {
             if self.nonces.contains(&r.nonce) || self.refused.contains(&r.nonce) {
                 continue;
             }
@@ -412,6 +470,47 @@ impl StopBook {
             _ => StopChange::None,
         };
         (change, refused)
+    }
+}
+
+/// A stop command as a participant hears it.
+#[derive(Debug, Clone, Copy)]
+pub enum StopHeard<'a> {
+    /// A press, on the engage key (or a runner's stop tap).
+    Press(StopId),
+    /// An operator's release, on the release key.
+    Release(&'a StopRelease),
+    /// Another participant's latch (a heartbeat, an assignment).
+    Relayed(&'a StopLatch),
+}
+
+/// What a participant that may know nothing yet (`known` `None`: it has
+/// just started, and holds) learns from `heard`; the one rule the agents
+/// apply. A press or a relayed latch teaches it the stop; a release does
+/// not (verified or not, it cannot say whether another stop is in force),
+/// so it stays unknowing and held. Returns what changed and the refusal,
+/// if any (to count unless [`StopIgnored::is_repeat`]).
+pub fn learn_stop(known: &mut Option<StopBook>, heard: StopHeard<'_>, keys: &OperatorKeys) -> (StopChange, Option<StopIgnored>) {
+    let Some(book) = known.as_mut() else {
+        let mut book = StopBook::new();
+        let (change, refused) = match heard {
+            StopHeard::Press(id) => (book.press(id).unwrap_or(StopChange::None), None),
+            StopHeard::Release(r) => return (StopChange::None, keys.verify(r).err()),
+            StopHeard::Relayed(l) => book.relayed(l, keys),
+        };
+        *known = Some(book);
+        return (change, refused);
+    };
+    match heard {
+        StopHeard::Press(id) => match book.press(id) {
+            Ok(c) => (c, None),
+            Err(why) => (StopChange::None, Some(why)),
+        },
+        StopHeard::Release(r) => match book.release(r, keys) {
+            Ok(c) => (c, None),
+            Err(why) => (StopChange::None, Some(why)),
+        },
+        StopHeard::Relayed(l) => book.relayed(l, keys),
     }
 }
 

@@ -47,7 +47,15 @@ pub struct Gateway {
     summary: GatewaySummary,
     local_subs: Vec<SubscriptionId>,
     remote_subs: Vec<SubscriptionId>,
+    /// The stop's keys, forwarded on their own turn before anything else.
+    local_stop_subs: Vec<SubscriptionId>,
+    remote_stop_subs: Vec<SubscriptionId>,
 }
+
+/// The stop's kinds: forwarded first in every turn, and again before every
+/// status query the gateway asks on a remote asker's behalf (each may wait
+/// up to [`LOCAL_STATUS_TIMEOUT`]).
+const STOP_KINDS: [TopicKind; 2] = [TopicKind::Estop, TopicKind::EstopRelease];
 
 impl Gateway {
     /// Subscribes both sides to every topic and watches both sides' liveliness.
@@ -58,7 +66,11 @@ impl Gateway {
         let mut g = Self::default();
         local.hear_only_others()?;
         remote.hear_only_others()?;
-        for kind in TopicKind::ALL {
+        for kind in STOP_KINDS {
+            g.local_stop_subs.push(local.subscribe(TopicFilter::all(kind))?);
+            g.remote_stop_subs.push(remote.subscribe(TopicFilter::all(kind))?);
+        }
+        for kind in TopicKind::ALL.into_iter().filter(|k| !STOP_KINDS.contains(k)) {
             g.local_subs.push(local.subscribe(TopicFilter::all(kind))?);
             g.remote_subs.push(remote.subscribe(TopicFilter::all(kind))?);
         }
@@ -67,12 +79,14 @@ impl Gateway {
         Ok(g)
     }
 
-    /// One turn: forward what waits on either side, follow liveliness,
-    /// answer remote status queries for local peers.
+    /// One turn: forward the stop, then what else waits on either side,
+    /// follow liveliness, answer remote status queries for local peers
+    /// (the stop forwarded again before each).
     ///
     /// # Errors
     /// [`TransportError`] from either side.
     pub fn turn(&mut self, local: &mut dyn Transport, remote: &mut dyn Transport) -> Result<(), TransportError> {
+        self.forward_stops(local, remote)?;
         self.summary.to_remote += forward(local, remote, &self.local_subs)?;
         self.summary.to_local += forward(remote, local, &self.remote_subs)?;
         // A peer alive on one side is declared on the other, unless it is
@@ -80,6 +94,7 @@ impl Gateway {
         follow(local, remote, &mut self.local_peers, &self.remote_peers)?;
         follow(remote, local, &mut self.remote_peers, &self.local_peers)?;
         for peer in self.local_peers.clone() {
+            self.forward_stops(local, remote)?;
             let mut answer: Option<Vec<u8>> = None;
             let n = remote.answer_status_queries(peer, &mut || {
                 if answer.is_none() {
@@ -89,8 +104,16 @@ impl Gateway {
             })?;
             self.summary.status_answers += n as u64;
         }
+        self.forward_stops(local, remote)?;
         self.summary.local_peers = self.local_peers.len();
         self.summary.remote_peers = self.remote_peers.len();
+        Ok(())
+    }
+
+    /// Forwards the stop traffic waiting on either side.
+    fn forward_stops(&mut self, local: &mut dyn Transport, remote: &mut dyn Transport) -> Result<(), TransportError> {
+        self.summary.to_remote += forward(local, remote, &self.local_stop_subs)?;
+        self.summary.to_local += forward(remote, local, &self.remote_stop_subs)?;
         Ok(())
     }
 
@@ -166,7 +189,7 @@ pub fn run_gateway<L: Transport, R: Transport>(
 mod tests {
     use super::*;
     use vinebank_msg::{ArmId, Topic};
-    use vinebank_transport::InProcBus;
+    use vinebank_transport::{InProcBus, Transport};
 
     /// Two hosts, each a bus; the gateway joins host A's bus to the "wide" bus B.
     #[test]
@@ -195,5 +218,98 @@ mod tests {
         assert_eq!(got.len(), 1, "the assignment once: {got:?}");
         assert_eq!(g.summary().to_remote, 5);
         assert_eq!(g.summary().to_local, 1);
+    }
+
+    /// A local bus whose status queries take their time: while the
+    /// gateway waits on the first, a stop is pressed on the local bus.
+    struct SlowLocal {
+        inner: vinebank_transport::InProcEndpoint,
+        presser: vinebank_transport::InProcEndpoint,
+        /// The gateway took the stop off this bus (it forwards at once).
+        stop_taken: bool,
+        /// At each query: whether the stop had gone across.
+        stop_across_at_query: Vec<bool>,
+    }
+
+    impl Transport for SlowLocal {
+        fn publish_as(&mut self, t: &Topic, p: &[u8], f: vinebank_transport::PayloadFormat) -> Result<(), TransportError> {
+            self.inner.publish_as(t, p, f)
+        }
+        fn hear_only_others(&mut self) -> Result<(), TransportError> {
+            self.inner.hear_only_others()
+        }
+        fn subscribe(&mut self, f: TopicFilter) -> Result<SubscriptionId, TransportError> {
+            self.inner.subscribe(f)
+        }
+        fn unsubscribe(&mut self, s: SubscriptionId) -> Result<(), TransportError> {
+            self.inner.unsubscribe(s)
+        }
+        fn poll(&mut self, s: SubscriptionId, out: &mut Vec<Received>) -> Result<(), TransportError> {
+            let before = out.len();
+            self.inner.poll(s, out)?;
+            self.stop_taken |= out[before..].iter().any(|r| r.topic.kind == TopicKind::Estop);
+            Ok(())
+        }
+        fn declare_alive(&mut self, p: Peer) -> Result<(), TransportError> {
+            self.inner.declare_alive(p)
+        }
+        fn undeclare_alive(&mut self, p: Peer) -> Result<(), TransportError> {
+            self.inner.undeclare_alive(p)
+        }
+        fn watch_liveliness(&mut self) -> Result<(), TransportError> {
+            self.inner.watch_liveliness()
+        }
+        fn poll_liveliness(&mut self, out: &mut Vec<LivelinessEvent>) -> Result<(), TransportError> {
+            self.inner.poll_liveliness(out)
+        }
+        fn wait(&mut self, t: Duration) -> Result<bool, TransportError> {
+            self.inner.wait(t)
+        }
+        fn serve_status(&mut self, p: Peer, json: Vec<u8>) -> Result<(), TransportError> {
+            self.inner.serve_status(p, json)
+        }
+        fn answer_status_queries(&mut self, p: Peer, b: &mut dyn FnMut() -> Vec<u8>) -> Result<usize, TransportError> {
+            self.inner.answer_status_queries(p, b)
+        }
+        fn query_status(&mut self, p: Peer, t: Duration) -> Result<Option<Vec<u8>>, TransportError> {
+            self.stop_across_at_query.push(self.stop_taken);
+            if self.stop_across_at_query.len() == 1 {
+                // Pressed while the gateway waits on this query.
+                self.presser.publish(&Topic::bank(TopicKind::Estop), b"stop")?;
+            }
+            self.inner.query_status(p, t)
+        }
+    }
+
+    #[test]
+    fn a_stop_pressed_while_the_gateway_waits_on_a_status_query_goes_across_before_the_next_query() {
+        let local_bus = InProcBus::new();
+        let wide_bus = InProcBus::new();
+        let mut wide = wide_bus.endpoint();
+        let wide_stops = wide.subscribe(TopicFilter::all(TopicKind::Estop)).unwrap();
+        let mut local =
+            SlowLocal { inner: local_bus.endpoint(), presser: local_bus.endpoint(), stop_taken: false, stop_across_at_query: Vec::new() };
+        let mut gw_wide = wide_bus.endpoint();
+        let mut asker = wide_bus.endpoint();
+        // Two arms on this host, each answering status queries.
+        let mut arms: Vec<_> = (1..=2).map(|_| local_bus.endpoint()).collect();
+        for (i, a) in arms.iter_mut().enumerate() {
+            let peer = Peer::Arm(ArmId(i as u16 + 1));
+            a.declare_alive(peer).unwrap();
+            a.serve_status(peer, b"{}".to_vec()).unwrap();
+        }
+        let mut g = Gateway::start(&mut local, &mut gw_wide).unwrap();
+        // The first turn asks each arm for the status it serves remotely.
+        g.turn(&mut local, &mut gw_wide).unwrap();
+        for arm in [1, 2] {
+            let _ = asker.query_status(Peer::Arm(ArmId(arm)), Duration::ZERO);
+        }
+        g.turn(&mut local, &mut gw_wide).unwrap();
+        let at = &local.stop_across_at_query;
+        assert!(at.len() >= 2, "both arms asked: {at:?}");
+        assert_eq!(at[..2], [false, true], "the stop waited behind the other query: {at:?}");
+        let mut got = Vec::new();
+        wide.poll(wide_stops, &mut got).unwrap();
+        assert_eq!(got.len(), 1, "the stop went across once");
     }
 }

@@ -77,6 +77,9 @@ pub enum NodeError {
     /// Calibration: stopped before the sweeps ended.
     #[error("driver: calibration: stopped before the sweeps ended")]
     CalibrationStopped,
+    /// Calibration: the emergency stop was pressed; the arm is held where it was.
+    #[error("driver: calibration: emergency stop pressed: the arm is held where it was, the sweeps are abandoned")]
+    CalibrationEmergencyStop,
     /// Calibration: the sweeps ended without a fit.
     #[error("driver: calibration")]
     Calibration(#[source] vinebank_lab::calibrate::CalibrationError),

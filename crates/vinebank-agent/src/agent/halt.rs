@@ -6,7 +6,7 @@
 use super::Agent;
 use vinebank_control::PickPhase;
 use vinebank_model::{ArmCommand, ArmSensors};
-use vinebank_msg::{EmergencyStop, StopBook, StopLatch, StopRelease};
+use vinebank_msg::{StopBook, StopHeard, StopLatch};
 
 /// The agent's reasons to hold the arm still.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -24,17 +24,6 @@ pub(super) struct Halt {
     /// until then a hold is built from what the sensors measure, not from
     /// this process's defaults.
     pub(super) commanded: bool,
-}
-
-/// A stop command as the agent hears it.
-#[derive(Debug, Clone, Copy)]
-pub(super) enum StopHeard<'a> {
-    /// A press, on the engage key (or the runner's stop tap).
-    Press(&'a EmergencyStop),
-    /// An operator's release, on the release key.
-    Release(&'a StopRelease),
-    /// The coordinator's latch, in its heartbeat or an assignment.
-    Relayed(&'a StopLatch),
 }
 
 impl Agent {
@@ -64,31 +53,14 @@ impl Agent {
     /// nothing.
     pub(super) fn learn_stop(&mut self, now_s: f64, heard: StopHeard<'_>) {
         let was = self.halted();
-        let mut book = self.halt.stop.clone().unwrap_or_default();
-        let keys = &self.params.operators;
-        let (learnt, refused) = match heard {
-            StopHeard::Press(e) => match book.press(e.id) {
-                Ok(_) => (true, None),
-                Err(why) => (self.halt.stop.is_some(), Some(why)),
-            },
-            StopHeard::Release(r) => match book.release(r, keys) {
-                Ok(_) => (true, None),
-                Err(why) => (false, Some(why)),
-            },
-            StopHeard::Relayed(l) => {
-                let (_, why) = book.relayed(l, keys);
-                (true, why)
-            }
-        };
+        let before = self.halt.stop.as_ref().map(|b| b.latch().in_force.clone());
+        let (_, refused) = vinebank_msg::learn_stop(&mut self.halt.stop, heard, &self.params.operators);
         if let Some(why) = refused.filter(|w| !w.is_repeat()) {
             self.stop_refused(why);
         }
-        if !learnt {
-            return;
-        }
-        let engaged = book.engaged();
-        self.halt.stop = Some(book);
-        match (was, engaged) {
+        let after = self.halt.stop.as_ref().map(|b| b.latch().in_force.clone());
+        self.telemetry.stop_news |= after.is_some() && after != before;
+        match (was, self.halted()) {
             (false, true) => self.halt.stopped_at_s = Some(now_s),
             (true, false) => self.resume(now_s),
             _ => {}

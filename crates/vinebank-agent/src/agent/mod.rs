@@ -19,12 +19,13 @@ pub use params::{AgentParams, safety_limits};
 use crate::driver::ArmDriver;
 use crate::limits::LimitBreach;
 use crate::tuning::STALL_S;
-use halt::{Halt, StopHeard};
+use halt::Halt;
 use nalgebra::Vector3;
 use pick::Current;
 use telemetry::Telemetry;
 use vinebank_control::{ArmController, PickPhase, PickRecord, PickSequencer, SequencerOutput};
 use vinebank_model::{ArmCommand, ArmPose};
+use vinebank_msg::StopHeard;
 use vinebank_msg::{AppleId, ArmId, ArmStatus, Message, PlatformOdometry};
 use watchdog::CoordinatorWatch;
 
@@ -183,7 +184,7 @@ impl Agent {
         match msg {
             Message::Assignment(a) if a.arm == self.params.arm => self.assign(now_s, a),
             Message::Cancel(c) if c.arm == self.params.arm => self.cancel(now_s, c),
-            Message::EmergencyStop(e) => self.learn_stop(now_s, StopHeard::Press(e)),
+            Message::EmergencyStop(e) => self.learn_stop(now_s, StopHeard::Press(e.id)),
             Message::StopRelease(r) => self.learn_stop(now_s, StopHeard::Release(r)),
             Message::PlatformOdometry(o) if o.time_s.is_finite() && o.x_m.is_finite() && o.speed_mps.is_finite() => {
                 self.odometry = o.clone();

@@ -52,7 +52,7 @@ impl Agent {
         // one after a partition heals is taken (refused until the next
         // heartbeat, it would count against the apple).
         self.heard_coordinator(now_s);
-        self.learn_stop(now_s, super::StopHeard::Relayed(&a.stop));
+        self.learn_stop(now_s, vinebank_msg::StopHeard::Relayed(&a.stop));
         if self.halted() {
             self.outbox.push(Message::PickReport(report("emergency stop engaged")));
             return;

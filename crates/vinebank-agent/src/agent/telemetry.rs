@@ -13,6 +13,9 @@ pub(super) struct Telemetry {
     pub(super) next_state_s: f64,
     pub(super) next_heartbeat_s: f64,
     pub(super) heartbeat_seq: u64,
+    /// The stops in force changed since the last heartbeat: the next
+    /// period sends one at once (the operator's tool waits for it).
+    pub(super) stop_news: bool,
     pub(super) last_status: Option<ArmStatus>,
     /// What the last period read and aimed at, for the state frame.
     pub(super) last_period: Option<(ArmSensors, ArmPose)>,
@@ -146,8 +149,11 @@ impl Agent {
             self.telemetry.last_status = Some(status.clone());
             self.outbox.push(Message::ArmStatus(status));
         }
-        if now_s >= self.telemetry.next_heartbeat_s {
-            self.telemetry.next_heartbeat_s = next_slot(self.telemetry.next_heartbeat_s, self.params.heartbeat_period_s, now_s);
+        if now_s >= self.telemetry.next_heartbeat_s || self.telemetry.stop_news {
+            if now_s >= self.telemetry.next_heartbeat_s {
+                self.telemetry.next_heartbeat_s = next_slot(self.telemetry.next_heartbeat_s, self.params.heartbeat_period_s, now_s);
+            }
+            self.telemetry.stop_news = false;
             self.telemetry.heartbeat_seq += 1;
             self.outbox.push(Message::Heartbeat(Heartbeat {
                 arm: Some(self.params.arm),

@@ -52,7 +52,7 @@ impl Agent {
         self.watch.coordinator_epoch = h.epoch;
         self.heard_coordinator(now_s);
         if let Some(l) = &h.stop {
-            self.learn_stop(now_s, super::StopHeard::Relayed(l));
+            self.learn_stop(now_s, vinebank_msg::StopHeard::Relayed(l));
         }
     }
 

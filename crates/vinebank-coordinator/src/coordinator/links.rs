@@ -150,9 +150,12 @@ impl Coordinator {
             self.dirty = true;
         }
         if let Some(l) = &h.stop {
-            self.learn_stop(super::stop::StopHeard::Relayed(l));
+            slot.link.told_stop = true;
+            self.learn_stop(vinebank_msg::StopHeard::Relayed(l));
         }
-        if !self.stop_known && self.arms.values().all(|s| s.link.starts > 0) {
+        // Known once every arm has told the latch it knows (one that knows
+        // none yet, restarted under a stop perhaps, tells nothing).
+        if !self.stop_known && self.arms.values().all(|s| s.link.told_stop) {
             self.stop_known = true;
             self.dirty = true;
         }

@@ -233,8 +233,8 @@ impl Coordinator {
                     self.arm_heartbeat(now_s, arm, h);
                 }
             }
-            Message::EmergencyStop(e) => self.learn_stop(stop::StopHeard::Press(e.id)),
-            Message::StopRelease(r) => self.learn_stop(stop::StopHeard::Release(r)),
+            Message::EmergencyStop(e) => self.learn_stop(vinebank_msg::StopHeard::Press(e.id)),
+            Message::StopRelease(r) => self.learn_stop(vinebank_msg::StopHeard::Release(r)),
             Message::Assignment(_) | Message::Cancel(_) | Message::AppleTruth(_) | Message::PlatformCommand(_) | Message::TipSample(_) => {}
         }
     }

@@ -4,18 +4,7 @@
 //! until it is known, no work is given out.
 
 use super::Coordinator;
-use vinebank_msg::{StopLatch, StopRelease};
-
-/// A stop command as the coordinator hears it.
-#[derive(Debug, Clone, Copy)]
-pub(super) enum StopHeard<'a> {
-    /// A press, on the engage key.
-    Press(vinebank_msg::StopId),
-    /// An operator's release, on the release key.
-    Release(&'a StopRelease),
-    /// An arm's latch, in its heartbeat.
-    Relayed(&'a StopLatch),
-}
+use vinebank_msg::{StopHeard, StopLatch};
 
 impl Coordinator {
     /// The emergency-stop latch the coordinator passes on: `None` while it

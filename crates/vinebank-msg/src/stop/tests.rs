@@ -130,17 +130,40 @@ fn a_participant_that_missed_several_releases_learns_them_in_order() {
 }
 
 #[test]
-fn presses_past_the_cap_are_kept_as_more_which_a_release_must_name() {
+fn presses_past_the_cap_are_stood_for_by_an_id_that_changes_with_each_so_an_older_release_lifts_none() {
     let keys = keys();
     let ids: Vec<u64> = (1..=MAX_STOPS_IN_FORCE as u64 + 5).collect();
     let mut b = stopped(&ids);
-    assert_eq!(b.latch().in_force.len(), MAX_STOPS_IN_FORCE + 1);
-    assert!(b.latch().in_force.contains(&StopId::MORE));
+    assert_eq!(b.latch().in_force.len(), MAX_STOPS_IN_FORCE + 1, "the cap's presses and one overflow id");
+    let overflow = *b.latch().in_force.iter().find(|i| i.0 >> 63 == 1).expect("the overflow id");
     let named: Vec<u64> = (1..=MAX_STOPS_IN_FORCE as u64).collect();
-    assert_eq!(b.release(&release(&named, 1), &keys), Err(StopIgnored::LeavesStopInForce(StopId::MORE)));
-    let mut all = named;
-    all.push(u64::MAX);
-    assert_eq!(b.release(&release(&all, 2), &keys), Ok(StopChange::Released));
+    assert_eq!(b.release(&release(&named, 1), &keys), Err(StopIgnored::LeavesStopInForce(overflow)));
+    // The operator looks (every id in force) and signs; meanwhile one more press lands.
+    let seen: Vec<u64> = b.latch().in_force.iter().map(|i| i.0).collect();
+    assert_eq!(b.press(StopId(999)), Ok(StopChange::None));
+    assert!(!b.latch().in_force.contains(&overflow), "a new press, a new overflow id");
+    assert!(b.press(StopId(999)).is_ok() && b.latch().in_force.len() == MAX_STOPS_IN_FORCE + 1, "a repeat changes nothing");
+    assert!(matches!(b.release(&release(&seen, 2), &keys), Err(StopIgnored::LeavesStopInForce(_))), "the late press was lifted unseen");
+    let now: Vec<u64> = b.latch().in_force.iter().map(|i| i.0).collect();
+    assert_eq!(b.release(&release(&now, 3), &keys), Ok(StopChange::Released));
+    assert_eq!(b.press(StopId(999)), Err(StopIgnored::AlreadyLifted(StopId(999))), "the presses it stood for are lifted");
+}
+
+#[test]
+fn an_agent_that_knows_nothing_learns_the_stop_from_a_press_or_a_latch_never_from_a_release() {
+    let keys = keys();
+    let mut known = None;
+    assert_eq!(learn_stop(&mut known, StopHeard::Release(&release(&[1], 1)), &keys), (StopChange::None, None));
+    assert!(known.is_none(), "a valid release cannot say that no other stop is in force");
+    let mut forged = release(&[1], 2);
+    forged.signature[1] ^= 1;
+    assert_eq!(learn_stop(&mut known, StopHeard::Release(&forged), &keys), (StopChange::None, Some(StopIgnored::BadSignature)));
+    assert!(known.is_none());
+    assert_eq!(learn_stop(&mut known, StopHeard::Relayed(&StopLatch::NEVER), &keys).0, StopChange::None);
+    assert!(known.as_ref().is_some_and(|b| !b.engaged()), "the coordinator's latch says none is in force");
+    let mut known = None;
+    assert_eq!(learn_stop(&mut known, StopHeard::Press(StopId(3)), &keys).0, StopChange::Engaged);
+    assert!(known.as_ref().is_some_and(StopBook::engaged));
 }
 
 #[test]
@@ -162,8 +185,8 @@ enum Heard {
     Press,
     /// A copy of an earlier press (a late relay, a repeat).
     OldPress(usize),
-    /// The operator's release of the stops in force at the operator's view
-    /// (which may lag: `lag` presses behind).
+    /// The operator's release of the stops it saw in force `lag` steps ago
+    /// (its snapshot of the two participants' latches, then signed).
     Release { lag: usize },
     /// A release with a bad signature, naming everything ever pressed.
     Forged,
@@ -171,130 +194,149 @@ enum Heard {
     Unknown,
     /// An earlier verified release again.
     Replay(usize),
-    /// Another participant's latch (which heard only some of the traffic).
+    /// The other participant's latch (which heard only some of the traffic).
     Relay,
-    /// The participant restarts: it knows nothing, and learns from a relay.
+    /// A latch an attacker made: stops lifted, forged releases.
+    ForgedRelay,
+    /// The participant restarts: it knows nothing until a press or a relay.
     Restart,
 }
 
 fn heard() -> impl Strategy<Value = Heard> {
     prop_oneof![
-        3 => Just(Heard::Press),
+        4 => Just(Heard::Press),
         2 => (0usize..8).prop_map(Heard::OldPress),
         3 => (0usize..3).prop_map(|lag| Heard::Release { lag }),
         1 => Just(Heard::Forged),
         1 => Just(Heard::Unknown),
         2 => (0usize..8).prop_map(Heard::Replay),
         2 => Just(Heard::Relay),
+        1 => Just(Heard::ForgedRelay),
         1 => Just(Heard::Restart),
     ]
 }
 
 proptest! {
+    #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
     /// Over random sequences of presses, releases (signed, forged, unknown,
-    /// replayed, stale), relays, lost messages and restarts: an engage is
-    /// never ignored unless a verified release lifted that very press; a
-    /// stop is lifted only by a verified release naming every stop in
-    /// force; a restarted participant is held until it learns the latch.
+    /// replayed, stale), relays (true and forged), lost messages and
+    /// restarts, with a cap small enough to be passed: a press is never
+    /// ignored unless a verified release lifted that very press; whenever
+    /// the participant goes from stopped to free, a release the operator
+    /// signed after every press it had heard did it; a restarted
+    /// participant knows nothing (held) until a press or a latch teaches it.
     #[test]
-    fn no_sequence_ignores_a_press_or_lifts_a_stop_without_the_operator(steps in proptest::collection::vec((heard(), any::<bool>()), 1..60)) {
+    fn no_sequence_ignores_a_press_or_lifts_one_made_after_the_release(steps in proptest::collection::vec((heard(), any::<bool>()), 1..120)) {
         let keys = keys();
-        let mut me: Option<StopBook> = Some(StopBook::new());
+        let mut me: Option<StopBook> = Some(StopBook::with_cap(3));
         // Another participant that hears the same traffic, but loses some of it.
-        let mut peer = StopBook::new();
+        let mut peer = StopBook::with_cap(3);
+        let mut pressed_at: std::collections::BTreeMap<StopId, usize> = Default::default();
         let mut pressed: Vec<StopId> = Vec::new();
-        let mut releases: Vec<StopRelease> = Vec::new();
+        // Each release with the step whose stops the operator looked at.
+        let mut releases: Vec<(StopRelease, usize)> = Vec::new();
+        // What the operator would see at each step (the two latches' stops).
+        let mut snapshots: Vec<Vec<StopId>> = Vec::new();
+        // The presses `me` heard since it was last free.
+        let mut heard_since_free: Vec<StopId> = Vec::new();
         let mut nonce = 0;
-        for (step, lost_by_peer) in steps {
-            let before = me.as_ref().map(|b| b.latch().in_force.clone());
-            let step_was = step.clone();
-            let mut verified_release: Option<StopRelease> = None;
-            match step {
+        for (k, (step, lost_by_peer)) in steps.into_iter().enumerate() {
+            let mut seen: Vec<StopId> = peer.latch().in_force.clone();
+            if let Some(b) = &me { seen.extend(b.latch().in_force.iter().copied()); }
+            seen.sort_unstable();
+            seen.dedup();
+            snapshots.push(seen);
+            let was_engaged = me.as_ref().map(StopBook::engaged);
+            // The releases that could lift `me` this step.
+            let mut candidates: Vec<usize> = Vec::new();
+            match step.clone() {
                 Heard::Press => {
                     let id = StopId(pressed.len() as u64 + 1);
                     pressed.push(id);
-                    let b = me.get_or_insert_with(StopBook::new);
-                    prop_assert!(b.press(id).is_ok());
-                    prop_assert!(b.engaged(), "a new press engages");
+                    pressed_at.insert(id, k);
+                    learn_stop(&mut me, StopHeard::Press(id), &keys);
+                    prop_assert!(me.as_ref().is_some_and(StopBook::engaged), "a new press engages");
+                    heard_since_free.push(id);
                     if !lost_by_peer { let _ = peer.press(id); }
                 }
                 Heard::OldPress(i) if !pressed.is_empty() => {
                     let id = pressed[i % pressed.len()];
-                    if let Some(b) = me.as_mut() {
-                        match b.press(id) {
-                            Ok(_) => prop_assert!(b.engaged()),
-                            Err(StopIgnored::AlreadyLifted(x)) => prop_assert!(releases.iter().any(|r| r.lifts.contains(&x)), "refused only if an operator lifted it"),
-                            Err(e) => prop_assert!(false, "unexpected {e}"),
+                    let (_, refused) = learn_stop(&mut me, StopHeard::Press(id), &keys);
+                    match refused {
+                        None => { prop_assert!(me.as_ref().is_some_and(StopBook::engaged)); heard_since_free.push(id); }
+                        Some(StopIgnored::AlreadyLifted(x)) => {
+                            let p = pressed_at[&x];
+                            prop_assert!(releases.iter().any(|(_, looked)| *looked > p), "press step {} refused, but no operator looked after it", p);
                         }
+                        Some(e) => prop_assert!(false, "unexpected {}", e),
                     }
                 }
                 Heard::OldPress(_) => {}
                 Heard::Release { lag } => {
-                    let seen = pressed.len().saturating_sub(lag);
-                    let names: Vec<StopId> = pressed[..seen].to_vec();
+                    let looked = k.saturating_sub(lag);
+                    let names = snapshots[looked].clone();
                     nonce += 1;
                     let r = StopRelease::sign(BANK, names, nonce, 1.0, "alice", &operator());
-                    if let Some(b) = me.as_mut() && b.release(&r, &keys).is_ok() {
-                        verified_release = Some(r.clone());
-                    }
+                    releases.push((r.clone(), looked));
+                    candidates.push(releases.len() - 1);
+                    learn_stop(&mut me, StopHeard::Release(&r), &keys);
                     if !lost_by_peer { let _ = peer.release(&r, &keys); }
-                    releases.push(r);
                 }
                 Heard::Forged => {
                     nonce += 1;
-                    let mut r = StopRelease::sign(BANK, pressed.clone(), nonce, 1.0, "alice", &operator());
+                    let mut r = StopRelease::sign(BANK, snapshots[snapshots.len() - 1].clone(), nonce, 1.0, "alice", &operator());
                     r.signature[5] ^= 0x10;
-                    if let Some(b) = me.as_mut() { prop_assert_eq!(b.release(&r, &keys), Err(StopIgnored::BadSignature)); }
+                    let (_, refused) = learn_stop(&mut me, StopHeard::Release(&r), &keys);
+                    prop_assert_eq!(refused, Some(StopIgnored::BadSignature));
                 }
                 Heard::Unknown => {
                     nonce += 1;
-                    let r = StopRelease::sign(BANK, pressed.clone(), nonce, 1.0, "mallory", &OperatorSecret::from_seed([3; 32]));
-                    if let Some(b) = me.as_mut() { prop_assert_eq!(b.release(&r, &keys), Err(StopIgnored::UnknownOperator)); }
+                    let r = StopRelease::sign(BANK, snapshots[snapshots.len() - 1].clone(), nonce, 1.0, "mallory", &OperatorSecret::from_seed([3; 32]));
+                    let (_, refused) = learn_stop(&mut me, StopHeard::Release(&r), &keys);
+                    prop_assert_eq!(refused, Some(StopIgnored::UnknownOperator));
                 }
                 Heard::Replay(i) if !releases.is_empty() => {
-                    let r = releases[i % releases.len()].clone();
-                    if let Some(b) = me.as_mut() && b.release(&r, &keys).is_ok() {
-                        verified_release = Some(r);
-                    }
+                    let i = i % releases.len();
+                    candidates.push(i);
+                    let r = releases[i].0.clone();
+                    learn_stop(&mut me, StopHeard::Release(&r), &keys);
                 }
                 Heard::Replay(_) => {}
                 Heard::Relay => {
-                    let b = me.get_or_insert_with(StopBook::new);
                     // Heartbeats go both ways (unless this one is lost).
-                    if !lost_by_peer {
+                    if let (false, Some(b)) = (lost_by_peer, &me) {
                         let _ = peer.relayed(b.latch(), &keys);
                     }
-                    let (_, _) = b.relayed(peer.latch(), &keys);
-                    // Whatever it lifted, a release the operator signed and
-                    // the peer passed on did.
-                    if before.as_ref().is_some_and(|f| !f.is_empty()) && !b.engaged() {
-                        let f = before.clone().unwrap_or_default();
-                        let carried = peer.latch().releases.iter().any(|r| f.iter().all(|id| r.lifts.contains(id)));
-                        prop_assert!(carried, "a relay lifted {:?} with no signed release naming them", f);
+                    for r in &peer.latch().releases {
+                        if let Some(i) = releases.iter().position(|(x, _)| x.nonce == r.nonce) { candidates.push(i); }
+                    }
+                    learn_stop(&mut me, StopHeard::Relayed(peer.latch()), &keys);
+                    // The relayed presses now in force here (a lifted one is skipped).
+                    if let Some(b) = &me {
+                        heard_since_free.extend(peer.latch().in_force.iter().filter(|id| b.latch().in_force.contains(id)).copied());
                     }
                 }
+                Heard::ForgedRelay => {
+                    let mut forged = StopRelease::sign(BANK, pressed.clone(), 9_999, 1.0, "alice", &operator());
+                    forged.lifts.push(StopId(12_345));
+                    let latch = StopLatch { in_force: vec![], releases: vec![forged] };
+                    learn_stop(&mut me, StopHeard::Relayed(&latch), &keys);
+                }
                 Heard::Restart => {
-                    // It knows nothing (held) until it learns the latch from a relay.
-                    let mut b = StopBook::new();
-                    let _ = b.relayed(peer.latch(), &keys);
-                    prop_assert_eq!(b.engaged(), peer.engaged(), "a restarted participant learns the peer's stop");
-                    me = Some(b);
+                    me = None;
+                    heard_since_free.clear();
                 }
             }
-            if let Some(r) = &verified_release {
-                // A release lifted the stops: it named every one in force.
-                let f = before.clone().unwrap_or_default();
-                prop_assert!(f.iter().all(|id| r.lifts.contains(id)));
+            let now_engaged = me.as_ref().map(StopBook::engaged);
+            if was_engaged == Some(true) && now_engaged == Some(false) {
+                // Lifted: by a release whose operator looked after every press it had heard.
+                let newest_press = heard_since_free.iter().filter_map(|id| pressed_at.get(id)).max().copied();
+                let ok = candidates.iter().any(|&i| newest_press.is_none_or(|p| releases[i].1 > p));
+                prop_assert!(ok, "step {}: free, but no operator looked after press step {:?}: {:?}", k, newest_press,
+                    candidates.iter().map(|&i| releases[i].1).collect::<Vec<_>>());
             }
-            let restarted = matches!(step_was, Heard::Restart);
-            if let (Some(f), Some(b)) = (&before, &me)
-                && !restarted
-                && !f.is_empty()
-                && !b.engaged()
-            {
-                let signed_one_naming_all = releases.iter().any(|r| f.iter().all(|id| r.lifts.contains(id)));
-                prop_assert!(signed_one_naming_all, "stops {:?} lifted without a signed release naming them all", f);
-            }
+            if now_engaged == Some(false) { heard_since_free.clear(); }
+            if matches!(step, Heard::Restart) { prop_assert!(me.is_none(), "a restarted participant is held"); }
         }
     }
 }

@@ -49,8 +49,8 @@ pub fn run(ctx: &Context, args: &CalibrateArgs) -> Result<()> {
         args.arm,
         serial,
         &stop,
-        &mut |p| {
-            say!("calibrate {pid}: {:.0} %", p * 100.0);
+        &mut |p, corrected| {
+            say!("calibrate {pid}: {:.0} % ({corrected} commands corrected by the limits)", p * 100.0);
         }
     )?);
     let pitch_note = format!("calibrated: {} pitch probes, rms {:.3} deg", fit.pitch_probes, fit.pitch_rms_deg);

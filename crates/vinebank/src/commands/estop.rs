@@ -112,6 +112,11 @@ pub fn run(ctx: &Context, args: &EstopArgs) -> Result<()> {
     let mut confirmed: BTreeMap<ArmId, Option<Duration>> = latches.keys().map(|&a| (a, None)).collect();
     let mut sent = None::<Instant>;
     let mut sends = 0u32;
+    let sent_s = vinebank_node::wall_now_s();
+    // Recorded before it goes out: a tool that dies mid-way leaves the record.
+    let nonce = if let Message::StopRelease(r) = &m { Some(r.nonce) } else { None };
+    let mut record = Sent { bank: &bank.name, ids: &ids, operator: operator.as_deref(), issued_s, sent_s, sends: 0, nonce };
+    audit(args, &format!("sending: {what}"), &record, &BTreeMap::new(), None);
     let outcome = loop {
         if sent.is_none_or(|at| at.elapsed() >= ESTOP_REPEAT) {
             t.publish(&m.topic(), &bytes)?;
@@ -142,7 +147,8 @@ pub fn run(ctx: &Context, args: &EstopArgs) -> Result<()> {
         t.wait(Duration::from_millis(10))?;
     };
     let last = confirmed.values().filter_map(|c| *c).max().unwrap_or_default();
-    audit(args, &bank.name, what, &ids, operator.as_deref(), issued_s, &confirmed, sends, outcome.as_ref().err());
+    record.sends = sends;
+    audit(args, what, &record, &confirmed, outcome.as_ref().err());
     if let Err(why) = outcome {
         bail!(why);
     }
@@ -166,7 +172,9 @@ pub fn run(ctx: &Context, args: &EstopArgs) -> Result<()> {
 /// lifts is (and no other: one pressed after the release was signed
 /// keeps the arm stopped, and a new release must name it).
 fn took(l: &StopLatch, release: bool, ids: &[StopId]) -> bool {
-    if release { !l.engaged() } else { ids.iter().all(|id| l.in_force.contains(id)) }
+    // An arm past the cap names this press by its overflow id.
+    let full = l.in_force.len() > vinebank_msg::MAX_STOPS_IN_FORCE;
+    if release { !l.engaged() } else { ids.iter().all(|id| l.in_force.contains(id)) || full }
 }
 
 /// The operator's signing key from its file.
@@ -196,31 +204,40 @@ fn default_audit_log() -> Option<PathBuf> {
     std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/state/vinebank/estop-audit.jsonl"))
 }
 
+/// What went out and when, for the audit log.
+struct Sent<'a> {
+    /// The bank.
+    bank: &'a str,
+    /// The stops pressed or released.
+    ids: &'a [StopId],
+    /// The operator who signed a release.
+    operator: Option<&'a str>,
+    /// Its date (the tool's clock, s since the Unix epoch).
+    issued_s: f64,
+    /// When it was first sent (the same clock): the confirmations count from here.
+    sent_s: f64,
+    /// How many times it was sent.
+    sends: u32,
+    /// A release's nonce.
+    nonce: Option<u64>,
+}
+
 /// Appends this press or release to the audit log (a failure to write is
 /// said, never fatal: the stop matters more than its record).
-#[allow(clippy::too_many_arguments)]
-fn audit(
-    args: &EstopArgs,
-    bank: &str,
-    what: &str,
-    ids: &[StopId],
-    operator: Option<&str>,
-    issued_s: f64,
-    confirmed: &BTreeMap<ArmId, Option<Duration>>,
-    sends: u32,
-    failed: Option<&String>,
-) {
+fn audit(args: &EstopArgs, what: &str, when: &Sent<'_>, confirmed: &BTreeMap<ArmId, Option<Duration>>, failed: Option<&String>) {
     let Some(path) = args.audit_log.clone().or_else(default_audit_log) else { return };
     let line = serde_json::json!({
-        "bank": bank,
+        "bank": when.bank,
         "action": what,
-        "stops": ids.iter().map(ToString::to_string).collect::<Vec<_>>(),
-        "operator": operator,
+        "stops": when.ids.iter().map(ToString::to_string).collect::<Vec<_>>(),
+        "operator": when.operator,
         "reason": args.reason,
         "host": std::env::var("HOSTNAME").ok(),
         "user": std::env::var("USER").ok(),
-        "issued_s": issued_s,
-        "sends": sends,
+        "issued_s": when.issued_s,
+        "sent_s": when.sent_s,
+        "sends": when.sends,
+        "nonce": when.nonce,
         "confirmed_ms": confirmed.iter().filter_map(|(a, c)| c.map(|d| (a.0.to_string(), (d.as_secs_f64() * 1e3).round()))).collect::<BTreeMap<_, _>>(),
         "not_confirmed": confirmed.iter().filter(|(_, c)| c.is_none()).map(|(a, _)| a.0).collect::<Vec<_>>(),
         "failed": failed,
@@ -248,6 +265,8 @@ mod tests {
         assert!(!took(&l(&[2]), false, &[StopId(1)]), "another stop is not this one");
         assert!(took(&l(&[]), true, &[StopId(1)]));
         assert!(!took(&l(&[3]), true, &[StopId(1)]), "a stop pressed after the release keeps it stopped");
+        let full: Vec<u64> = (1..=vinebank_msg::MAX_STOPS_IN_FORCE as u64 + 1).collect();
+        assert!(took(&l(&full), false, &[StopId(999)]), "an arm past the cap holds the press by its overflow id");
     }
 
     #[test]

@@ -39,23 +39,35 @@ pub enum Scenario {
     /// each way and 50 +- 20 ms delay each way, for the whole harvest (root
     /// and nftables only).
     LossyLink,
+    /// The emergency stop pressed and released `--presses` times (with
+    /// `vinebank estop`, as an operator does) while every agent sits behind
+    /// the lossy link: how long from the press to each arm held, and until
+    /// the tool has every arm's confirmation (root and nftables only).
+    EstopLossyLink,
 }
 
 impl Scenario {
     /// Every scenario, in the table's order.
-    pub const ALL: [Self; 6] =
-        [Self::KillAgent, Self::RestartCoordinator, Self::StopAgent, Self::StopCoordinator, Self::PartitionAgent, Self::LossyLink];
+    pub const ALL: [Self; 7] = [
+        Self::KillAgent,
+        Self::RestartCoordinator,
+        Self::StopAgent,
+        Self::StopCoordinator,
+        Self::PartitionAgent,
+        Self::LossyLink,
+        Self::EstopLossyLink,
+    ];
 
     /// Whether it needs network namespaces (root, iproute2).
     fn needs_hosts(self) -> bool {
-        matches!(self, Self::PartitionAgent | Self::LossyLink)
+        matches!(self, Self::PartitionAgent | Self::LossyLink | Self::EstopLossyLink)
     }
 
     /// Where its run's processes live; `arm` is the one a partition cuts off.
     fn layout(self, arm: u16) -> Layout {
         match self {
             Self::PartitionAgent => Layout::ArmApart { arm },
-            Self::LossyLink => Layout::ArmsBehindLink {
+            Self::LossyLink | Self::EstopLossyLink => Layout::ArmsBehindLink {
                 loss_percent: 10,
                 delay: LinkDelay { mean: Duration::from_millis(50), jitter: Duration::from_millis(20) },
             },
@@ -71,6 +83,7 @@ impl Scenario {
             Self::StopCoordinator => "stop-coordinator",
             Self::PartitionAgent => "partition-agent",
             Self::LossyLink => "lossy-link",
+            Self::EstopLossyLink => "estop-lossy-link",
         }
     }
 
@@ -85,6 +98,10 @@ impl Scenario {
                 "detect: coordinator sees the cut-off arm gone or silent (lease 600 ms); recover: after the heal, the arm heard again"
             }
             Self::LossyLink => "the whole harvest over the lossy link (lease 10 s); no single fault to detect",
+            Self::EstopLossyLink => {
+                "per press, behind the lossy link: detect = published -> held at each arm (its control period, one way); \
+                 recover = published -> every arm's heartbeat confirms it (vinebank estop's round trip); trials = presses"
+            }
         }
     }
 }
@@ -98,10 +115,14 @@ pub struct FaultRow {
     pub trials: usize,
     /// Fault to detection, median, ms (null in JSON for the lossy link: no single fault to time).
     pub detect_p50_ms: f64,
+    /// Fault to detection, 99th percentile, ms.
+    pub detect_p99_ms: f64,
     /// Fault to detection, largest, ms.
     pub detect_max_ms: f64,
     /// Recovery time (see the scenario's notes), median, ms.
     pub recover_p50_ms: f64,
+    /// Recovery time, 99th percentile, ms.
+    pub recover_p99_ms: f64,
     /// Recovery time, largest, ms.
     pub recover_max_ms: f64,
     /// Apples not final when the harvest ended (or timed out), all trials.
@@ -113,7 +134,7 @@ pub struct FaultRow {
 }
 
 /// What one harvest gave.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 struct Harvest {
     /// The coordinator's book at the end: apples by state.
     states: BTreeMap<AppleStateKind, usize>,
@@ -167,10 +188,13 @@ pub struct FaultsArgs {
     /// The fault comes at a random moment up to this long after the first pick, s.
     #[arg(long, default_value_t = 8.0)]
     pub spread_s: f64,
-    /// JSON on stdout: a list of {scenario, trials, detect_p50_ms, detect_max_ms,
-    /// recover_p50_ms, recover_max_ms, apples_lost, double_picks, throughput_ratio}.
+    /// JSON on stdout: a list of {scenario, trials, detect_p50_ms, detect_p99_ms, detect_max_ms,
+    /// recover_p50_ms, recover_p99_ms, recover_max_ms, apples_lost, double_picks, throughput_ratio}.
     #[arg(long)]
     pub json: bool,
+    /// Presses of the emergency stop in `estop-lossy-link` (each released before the next).
+    #[arg(long, default_value_t = 100)]
+    pub presses: usize,
 }
 
 /// `vinebank faults`
@@ -184,6 +208,21 @@ pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
             file
         }
     };
+    // The runs' own operator: a fresh key, its public half added to a copy of the config.
+    let secret = {
+        let mut seed = [0u8; 32];
+        getrandom::fill(&mut seed).map_err(|e| anyhow::anyhow!("the system's random generator: {e}"))?;
+        vinebank_msg::OperatorSecret::from_seed(seed)
+    };
+    let text = std::fs::read_to_string(&source).with_context(|| format!("reading {}", source.display()))?;
+    let scratch = std::env::temp_dir().join(format!("vinebank-faults-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch).with_context(|| format!("creating {}", scratch.display()))?;
+    let key = scratch.join("operator.key");
+    write_private(&key, &secret.to_hex())?;
+    let with_operator = scratch.join("bank.toml");
+    let operator = format!("\n[[operators]]\nname = \"vinebank-faults\"\npublic_key = \"{}\"\n", secret.public_hex());
+    std::fs::write(&with_operator, format!("{text}{operator}")).with_context(|| format!("writing {}", with_operator.display()))?;
+    let source = with_operator;
     let bank = ctx.bank(Some(&source))?;
     let source = Some(source);
     let mut scenarios: Vec<Scenario> = if args.scenario.is_empty() { Scenario::ALL.to_vec() } else { args.scenario.clone() };
@@ -218,6 +257,27 @@ pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
             let victim = arms[rng.random_range(0..arms.len())];
             let mut b = next_bank(&format!("{} trial {}", scenario.name(), t + 1), scenario.layout(victim))?;
             let delay = Duration::from_secs_f64(rng.random_range(0.0..args.spread_s.max(0.001)));
+            if scenario == Scenario::EstopLossyLink {
+                let (held_ms, confirmed_ms) = presses(&mut b, &key, args.presses)?;
+                let harvest = Harvest::default();
+                trials.extend(held_ms.iter().zip(confirmed_ms.iter().cycle()).map(|(&detect_ms, &recover_ms)| Trial {
+                    detect_ms,
+                    recover_ms,
+                    harvest: harvest.clone(),
+                }));
+                // The round trips are fewer than the arms' samples: their own percentiles.
+                let row = row(scenario, &trials, &baseline);
+                rows.push(FaultRow {
+                    trials: confirmed_ms.len(),
+                    recover_p50_ms: percentile(&confirmed_ms, 0.5),
+                    recover_p99_ms: percentile(&confirmed_ms, 0.99),
+                    recover_max_ms: percentile(&confirmed_ms, 1.0),
+                    throughput_ratio: f64::NAN,
+                    ..row
+                });
+                trials.clear();
+                break;
+            }
             let (detect_ms, recover_ms) = inject(&mut b, scenario, delay, &mut rng)?;
             let harvest = b.finish()?;
             say!(
@@ -236,8 +296,11 @@ pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
             );
             trials.push(Trial { detect_ms, recover_ms, harvest });
         }
-        rows.push(row(scenario, &trials, &baseline));
+        if !trials.is_empty() {
+            rows.push(row(scenario, &trials, &baseline));
+        }
     }
+    let _ = std::fs::remove_dir_all(&scratch);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
@@ -246,47 +309,116 @@ pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
     Ok(())
 }
 
+/// The `q` quantile (0..=1) of `v` by the nearest rank (NaN if empty).
+fn percentile(v: &[f64], q: f64) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    v[rank - 1]
+}
+
 fn row(scenario: Scenario, trials: &[Trial], baseline: &Harvest) -> FaultRow {
-    let median = |mut v: Vec<f64>| -> f64 {
-        v.sort_by(f64::total_cmp);
-        if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
-    };
-    let max = |v: Vec<f64>| v.into_iter().fold(f64::NAN, f64::max);
     let detect: Vec<f64> = trials.iter().map(|t| t.detect_ms).collect();
     let recover: Vec<f64> = trials.iter().map(|t| t.recover_ms).collect();
+    let ratios: Vec<f64> = trials.iter().map(|t| t.harvest.apples_per_h / baseline.apples_per_h).collect();
     FaultRow {
         scenario: scenario.name().to_owned(),
         trials: trials.len(),
-        detect_p50_ms: median(detect.clone()),
-        detect_max_ms: max(detect),
-        recover_p50_ms: median(recover.clone()),
-        recover_max_ms: max(recover),
+        detect_p50_ms: percentile(&detect, 0.5),
+        detect_p99_ms: percentile(&detect, 0.99),
+        detect_max_ms: percentile(&detect, 1.0),
+        recover_p50_ms: percentile(&recover, 0.5),
+        recover_p99_ms: percentile(&recover, 0.99),
+        recover_max_ms: percentile(&recover, 1.0),
         apples_lost: trials.iter().map(|t| t.harvest.lost).sum(),
         double_picks: trials.iter().map(|t| t.harvest.double_picks).sum(),
-        throughput_ratio: median(trials.iter().map(|t| t.harvest.apples_per_h / baseline.apples_per_h).collect()),
+        throughput_ratio: percentile(&ratios, 0.5),
     }
+}
+
+/// Writes a secret (mode 0600).
+fn write_private(path: &Path, text: &str) -> Result<()> {
+    use std::io::Write as _;
+    let mut open = std::fs::OpenOptions::new();
+    open.write(true).create(true).truncate(true);
+    std::os::unix::fs::OpenOptionsExt::mode(&mut open, 0o600);
+    let mut f = open.open(path).with_context(|| format!("creating {}", path.display()))?;
+    writeln!(f, "{text}")?;
+    Ok(())
+}
+
+/// Presses and releases the stop `n` times with `vinebank estop` (signed
+/// with `key`), each released before the next; gives each
+/// arm's published -> held (ms, from its status: the control period the
+/// stop took effect in, on its own clock, against the press's send time
+/// in the tool's audit log) and each press's confirmed round trip (ms, as
+/// the tool reports it).
+fn presses(b: &mut Bank, key: &Path, n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    b.wait_for(Duration::from_secs(120), "a first pick", |b| b.coordinator().filter(|s| s.count(AppleStateKind::Picked) >= 1))?;
+    let audit = b.dir.join("estop-audit.jsonl");
+    let (mut held_ms, mut confirmed_ms) = (Vec::new(), Vec::new());
+    for i in 0..n {
+        b.estop(&audit, None)?;
+        let line = std::fs::read_to_string(&audit)?.lines().last().map(str::to_owned).context("the audit log's line")?;
+        let entry: serde_json::Value = serde_json::from_str(&line)?;
+        let sent_s = entry["sent_s"].as_f64().context("the press's send time")?;
+        let last_ms = entry["confirmed_ms"].as_object().map(|m| m.values().filter_map(serde_json::Value::as_f64).fold(0.0, f64::max));
+        confirmed_ms.push(last_ms.context("confirmations")?);
+        for a in b.arms.clone() {
+            let since = b.wait_for(Duration::from_secs(20), "the arm's stop time", |b| b.arm(a).and_then(|s| s.estop_since_s))?;
+            held_ms.push((since - sent_s) * 1e3);
+        }
+        b.estop(&audit, Some(key))?;
+        if (i + 1) % 10 == 0 {
+            say!(
+                "faults: estop-lossy-link: {} presses; held p50 {:.0} ms, max {:.0} ms; confirmed p50 {:.0} ms, max {:.0} ms",
+                i + 1,
+                percentile(&held_ms, 0.5),
+                percentile(&held_ms, 1.0),
+                percentile(&confirmed_ms, 0.5),
+                percentile(&confirmed_ms, 1.0)
+            );
+        }
+    }
+    Ok((held_ms, confirmed_ms))
 }
 
 fn print_table(rows: &[FaultRow], baseline: &Harvest) {
     println!("fault-free run: {} apples picked, {:.0} apples/h", baseline.picked, baseline.apples_per_h);
     println!(
-        "{:<20} {:>6} {:>11} {:>11} {:>12} {:>12} {:>6} {:>7} {:>10}",
-        "scenario", "trials", "detect p50", "detect max", "recover p50", "recover max", "lost", "double", "throughput"
+        "{:<20} {:>6} {:>11} {:>11} {:>11} {:>12} {:>12} {:>12} {:>6} {:>7} {:>10}",
+        "scenario",
+        "trials",
+        "detect p50",
+        "detect p99",
+        "detect max",
+        "recover p50",
+        "recover p99",
+        "recover max",
+        "lost",
+        "double",
+        "throughput"
     );
     for r in rows {
-        // No single fault to time (the lossy link): a dash.
+        // No single fault to time (the lossy link), no harvest to compare (the stop's presses): a dash.
         let cell = |v: f64| if v.is_finite() { format!("{v:.0} ms") } else { "-".to_owned() };
+        let ratio = if r.throughput_ratio.is_finite() { format!("{:.2}", r.throughput_ratio) } else { "-".to_owned() };
         println!(
-            "{:<20} {:>6} {:>11} {:>11} {:>12} {:>12} {:>6} {:>7} {:>10.2}",
+            "{:<20} {:>6} {:>11} {:>11} {:>11} {:>12} {:>12} {:>12} {:>6} {:>7} {:>10}",
             r.scenario,
             r.trials,
             cell(r.detect_p50_ms),
+            cell(r.detect_p99_ms),
             cell(r.detect_max_ms),
             cell(r.recover_p50_ms),
+            cell(r.recover_p99_ms),
             cell(r.recover_max_ms),
             r.apples_lost,
             r.double_picks,
-            r.throughput_ratio
+            ratio
         );
     }
     for s in Scenario::ALL {
@@ -384,7 +516,8 @@ fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng)
             })?;
             Ok((ms(detect), ms(healed.elapsed())))
         }
-        Scenario::LossyLink => Ok((f64::NAN, f64::NAN)), // the fault is the whole run
+        // The fault is the whole run; the stop's presses are timed by `presses`.
+        Scenario::LossyLink | Scenario::EstopLossyLink => Ok((f64::NAN, f64::NAN)),
         Scenario::StopCoordinator => {
             b.signal("coordinator", Signal::SIGSTOP)?;
             let at = Instant::now();
@@ -633,6 +766,21 @@ impl Bank {
         }
         let states = end.apples_by_state.into_iter().filter(|(_, n)| *n > 0).collect();
         Ok(Harvest { states, picked, lost, double_picks, apples_per_h: picked as f64 / elapsed_h, failures })
+    }
+
+    /// Runs `vinebank estop` (a press, or with `key` a release) against
+    /// this bank, as an operator on the bank's side of the link would.
+    fn estop(&self, audit: &Path, key: Option<&Path>) -> Result<()> {
+        let mut cmd = Command::new(&self.exe);
+        cmd.arg("estop").args(&self.common).arg("--zenoh-file").arg(&self.client_overlay).arg("--audit-log").arg(audit);
+        if let Some(k) = key {
+            cmd.arg("--release").arg("--key").arg(k);
+        }
+        let out = cmd.output().context("running vinebank estop")?;
+        if !out.status.success() {
+            bail!("vinebank estop{}: {}", if key.is_some() { " --release" } else { "" }, String::from_utf8_lossy(&out.stderr));
+        }
+        Ok(())
     }
 
     /// SIGTERM, then SIGKILL after 5 s.

@@ -34,6 +34,23 @@ fn an_emergency_stop_holds_the_arm_and_refuses_work() {
 }
 
 #[test]
+fn an_arm_tells_a_change_of_the_stop_in_its_next_period_not_its_next_heartbeat_slot() {
+    let (mut agent, mut d) = setup();
+    let mut t = 0.0;
+    agent.handle(t, &coordinator_heartbeat(t));
+    run(&mut agent, &mut d, &mut t, 0.7);
+    let beat_latch = |msgs: &[Message]| msgs.iter().find_map(|m| if let Message::Heartbeat(h) = m { Some(h.stop.clone()) } else { None });
+    agent.handle(t, &press(4));
+    let msgs = run(&mut agent, &mut d, &mut t, 0.002);
+    assert_eq!(beat_latch(&msgs), Some(Some(StopLatch::of(StopId(4)))), "the press told at once");
+    let msgs = run(&mut agent, &mut d, &mut t, 0.1);
+    assert_eq!(beat_latch(&msgs), None, "once: the slots go on at their period");
+    agent.handle(t, &release(&[4], 1));
+    let msgs = run(&mut agent, &mut d, &mut t, 0.002);
+    assert!(beat_latch(&msgs).is_some_and(|l| l.is_some_and(|l| !l.engaged())), "the release told at once");
+}
+
+#[test]
 fn a_stopped_arm_holding_its_fruit_keeps_pressure_and_grip_and_finishes_the_pick_after_release() {
     let (mut agent, mut d) = setup();
     let mut t = 0.0;
@@ -227,6 +244,11 @@ fn a_restarted_agent_holds_the_arm_as_it_finds_it_until_it_knows_the_stop() {
     forged.signature[0] ^= 1;
     fresh.handle(t, &Message::StopRelease(forged));
     assert_eq!(fresh.stop_latch(), None, "a refused release taught it something");
+    // Nor a valid one: it cannot say that no other stop is in force.
+    fresh.handle(t, &release(&[1], 3));
+    assert_eq!(fresh.stop_latch(), None, "a release taught an agent that knew nothing that no stop is in force");
+    run(&mut fresh, &mut d, &mut t, 0.5);
+    assert!((d.0.state().tip_position_m - tip).norm() < 0.005, "it moved after a release it could not place");
     // It learns the stop from the coordinator and keeps holding.
     fresh.handle(t, &Message::Heartbeat(Heartbeat { stop: Some(StopLatch::of(StopId(1))), ..heartbeat_of_epoch(t, 1) }));
     run(&mut fresh, &mut d, &mut t, 2.0);
