@@ -243,13 +243,19 @@ pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
         Bank::start(&exe, source.as_deref(), ctx.arm_config_path(), &bank, args.seed, run, layout)
     };
 
-    let baseline = next_bank("fault-free", Layout::OneHost)?.finish()?;
-    say!(
-        "faults: fault-free: {} picked, {:.0} apples/h; {}",
-        baseline.picked,
-        baseline.apples_per_h,
-        serde_json::to_string(&baseline.states).unwrap_or_default()
-    );
+    // The stop's presses are timed, not set against a harvest: alone they need no fault-free run.
+    let baseline = if scenarios.iter().all(|s| *s == Scenario::EstopLossyLink) {
+        Harvest::default()
+    } else {
+        let b = next_bank("fault-free", Layout::OneHost)?.finish()?;
+        say!(
+            "faults: fault-free: {} picked, {:.0} apples/h; {}",
+            b.picked,
+            b.apples_per_h,
+            serde_json::to_string(&b.states).unwrap_or_default()
+        );
+        b
+    };
     let mut rows = Vec::new();
     for scenario in scenarios {
         let mut trials = Vec::new();
@@ -387,7 +393,9 @@ fn presses(b: &mut Bank, key: &Path, n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
 }
 
 fn print_table(rows: &[FaultRow], baseline: &Harvest) {
-    println!("fault-free run: {} apples picked, {:.0} apples/h", baseline.picked, baseline.apples_per_h);
+    if baseline.apples_per_h > 0.0 {
+        println!("fault-free run: {} apples picked, {:.0} apples/h", baseline.picked, baseline.apples_per_h);
+    }
     println!(
         "{:<20} {:>6} {:>11} {:>11} {:>11} {:>12} {:>12} {:>12} {:>6} {:>7} {:>10}",
         "scenario",
