@@ -17,6 +17,13 @@ pub const STALL_S: f64 = 0.25;
 /// against odometry noise, so the steering PIDs' target does not jitter.
 pub const RETARGET_STEP_M: f64 = 0.0005;
 
+/// How far ahead of the agent's clock a coordinator's epoch (its start
+/// time) may lie, s: an epoch is a moment already past, and the bank's
+/// clocks agree within tens of milliseconds (the coordinator checks). A
+/// later one is refused: taken, it would make the agent ignore the real
+/// coordinator (an older epoch) until the agent restarted.
+pub const EPOCH_AHEAD_TOLERANCE_S: f64 = 5.0;
+
 // `agent::params`
 
 /// Radius of the central pulley that reels the tip rope, m. Assumed: the

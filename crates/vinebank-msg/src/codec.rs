@@ -20,7 +20,9 @@ use std::sync::Arc;
 /// Version 6: a stop names its press (`StopId`) and only engages; a release
 /// is its own message (`StopRelease`, signed by an operator); latches carry
 /// the stops in force and the operators' releases.
-pub const WIRE_VERSION: u16 = 6;
+/// Version 7: assignments carry a sequence number within the epoch, and
+/// cancellations the coordinator's epoch.
+pub const WIRE_VERSION: u16 = 7;
 
 /// Why bytes did not decode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -18,6 +18,10 @@ pub struct Assignment {
     /// The epoch of the coordinator that sent it (a new one per start): an
     /// agent that heard a newer coordinator never starts this assignment.
     pub epoch: u64,
+    /// Its number within the epoch, one more with every assignment the
+    /// coordinator sends: an agent takes each (epoch, seq) once, in order,
+    /// so a replayed or late copy starts nothing.
+    pub seq: u64,
     /// The emergency-stop latch the coordinator knows (passed on: it can
     /// only engage, and carries the operators' releases as signed): an
     /// agent that knew no latch learns one with its work, and never starts
@@ -32,4 +36,7 @@ pub struct Cancel {
     pub arm: ArmId,
     /// Which apple.
     pub apple: AppleId,
+    /// The epoch of the coordinator that sent it: one from an older
+    /// coordinator than the newest heard is ignored.
+    pub epoch: u64,
 }

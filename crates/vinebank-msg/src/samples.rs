@@ -51,9 +51,10 @@ pub fn one_of_each() -> Vec<Message> {
             apple: AppleId(9),
             apple_world_m: [3.0, 1.2, 1.7],
             epoch: 12,
+            seq: 40,
             stop: StopLatch::NEVER,
         }),
-        Message::Cancel(Cancel { arm: ArmId(0), apple: AppleId(9) }),
+        Message::Cancel(Cancel { arm: ArmId(0), apple: AppleId(9), epoch: 12 }),
         Message::EmergencyStop(EmergencyStop { id: StopId(0x5eed), reason: "operator".into(), issued_s: 1.5 }),
         Message::Detections(Detections {
             time_s: 2.0,
@@ -96,7 +97,7 @@ pub fn odometry(time_s: f64, x_m: f64, stop_left_s: f64) -> PlatformOdometry {
 /// coordinator of epoch 1 that knows no stop.
 #[must_use]
 pub fn assignment(arm: u16, apple: u32, apple_world_m: [f64; 3]) -> Assignment {
-    Assignment { arm: ArmId(arm), apple: AppleId(apple), apple_world_m, epoch: 1, stop: StopLatch::NEVER }
+    Assignment { arm: ArmId(arm), apple: AppleId(apple), apple_world_m, epoch: 1, seq: u64::from(apple), stop: StopLatch::NEVER }
 }
 
 /// Arm `arm`'s pick of apple `apple` ended with `result` at 1 s, an 8 s

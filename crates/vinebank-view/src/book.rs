@@ -583,9 +583,9 @@ mod tests {
         let mut b = ViewBook::new([ArmId(0), ArmId(1)]);
         b.detections(&detections());
         b.assignment(&assign(1, 2, [1.5, 1.3, 2.0]));
-        b.cancel(&Cancel { arm: ArmId(0), apple: AppleId(2) });
+        b.cancel(&Cancel { arm: ArmId(0), apple: AppleId(2), epoch: 1 });
         assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleStateKind::Assigned);
-        b.cancel(&Cancel { arm: ArmId(1), apple: AppleId(2) });
+        b.cancel(&Cancel { arm: ArmId(1), apple: AppleId(2), epoch: 1 });
         assert_eq!(b.apple(AppleId(2)).unwrap().look, AppleStateKind::Unassigned);
         b.assignment(&assign(1, 2, [1.5, 1.3, 2.0]));
         b.pick_report(&PickReport { cycle_s: 1.0, ..samples::pick_report(1, 2, PickResult::Failed("burst".into())) });

@@ -39,8 +39,11 @@ struct Counts {
     limit_faults: u64,
     /// The last breach the limits corrected.
     last_breach: Option<LimitBreach>,
-    /// Assignments refused as nonsense (not finite, older epoch).
+    /// Assignments refused as nonsense (not finite, older or future epoch,
+    /// replayed).
     refused_assignments: u64,
+    /// Coordinator heartbeats refused (an epoch from the future).
+    refused_heartbeats: u64,
     /// Stop commands that changed nothing because they were refused.
     ignored_stops: u64,
     /// Why the last of them was.

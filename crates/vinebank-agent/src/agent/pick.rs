@@ -40,6 +40,20 @@ impl Agent {
             self.outbox.push(Message::PickReport(report("assignment refused: apple position not finite or out of range")));
             return;
         }
+        // A stop it carries counts whatever becomes of the work (a latch
+        // passed on can only engage).
+        if super::watchdog::epoch_from_the_future(a.epoch, now_s) {
+            self.counts.refused_assignments += 1;
+            self.learn_stop(now_s, vinebank_msg::StopHeard::Relayed(&a.stop));
+            return;
+        }
+        if self.watch.last_assignment.is_some_and(|last| (a.epoch, a.seq) <= last) {
+            // Replayed or late: no report (the pick it names may be running:
+            // a refusal would fail it), no watchdog reset, nothing started.
+            self.counts.refused_assignments += 1;
+            self.learn_stop(now_s, vinebank_msg::StopHeard::Relayed(&a.stop));
+            return;
+        }
         if a.epoch < self.watch.coordinator_epoch {
             self.counts.refused_assignments += 1;
             let why = format!("assignment refused: from coordinator epoch {}, older than {}", a.epoch, self.watch.coordinator_epoch);
@@ -47,6 +61,7 @@ impl Agent {
             return;
         }
         self.watch.coordinator_epoch = a.epoch;
+        self.watch.last_assignment = Some((a.epoch, a.seq));
         // An assignment is the coordinator's word as much as a heartbeat: a
         // pick taken before the first heartbeat arrived is watched too, and
         // one after a partition heals is taken (refused until the next
@@ -85,6 +100,10 @@ impl Agent {
 
     /// A cancel of the pick in hand: it aborts (retracts) and reports cancelled.
     pub(super) fn cancel(&mut self, now_s: f64, c: &Cancel) {
+        // From an older coordinator than the newest heard: not its word any more.
+        if c.epoch < self.watch.coordinator_epoch {
+            return;
+        }
         if let Some(cur) = self.current.as_mut().filter(|cur| cur.apple == c.apple) {
             cur.cancelled = true;
             self.sequencer.abort(now_s);

@@ -12,6 +12,9 @@ use vinebank_msg::Heartbeat;
 pub(super) struct CoordinatorWatch {
     /// The newest coordinator epoch heard: older assignments are refused.
     pub(super) coordinator_epoch: u64,
+    /// The last assignment taken, (epoch, seq): one not after it is a
+    /// replay or a late copy, and starts nothing.
+    pub(super) last_assignment: Option<(u64, u64)>,
     /// When the coordinator was last heard (heartbeat or assignment), s.
     pub(super) last_heard_s: Option<f64>,
     /// Whether the watchdog holds the arm.
@@ -46,6 +49,15 @@ impl Agent {
     /// coordinator heard (and the stop latch it knows); an older one is a
     /// late heartbeat of a dead process.
     pub(super) fn coordinator_heartbeat(&mut self, now_s: f64, h: &Heartbeat) {
+        if epoch_from_the_future(h.epoch, now_s) {
+            // Refused (it would make the real coordinator look old); a stop
+            // it carries still counts (a latch passed on can only engage).
+            self.counts.refused_heartbeats += 1;
+            if let Some(l) = &h.stop {
+                self.learn_stop(now_s, vinebank_msg::StopHeard::Relayed(l));
+            }
+            return;
+        }
         if h.epoch < self.watch.coordinator_epoch {
             return;
         }
@@ -61,4 +73,11 @@ impl Agent {
         self.watch.last_heard_s = Some(now_s);
         self.watch.tripped = false;
     }
+}
+
+/// Whether a coordinator epoch (its start, us since the Unix epoch) lies
+/// further ahead of `now_s` (the agent's clock, s since the Unix epoch)
+/// than [`EPOCH_AHEAD_TOLERANCE_S`](crate::tuning::EPOCH_AHEAD_TOLERANCE_S).
+pub(super) fn epoch_from_the_future(epoch_us: u64, now_s: f64) -> bool {
+    epoch_us as f64 * 1e-6 > now_s + crate::tuning::EPOCH_AHEAD_TOLERANCE_S
 }

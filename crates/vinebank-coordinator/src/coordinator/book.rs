@@ -142,7 +142,7 @@ impl Coordinator {
         match state {
             Some(s) if s.is_final() => return,
             Some(AppleState::Assigned { arm: other }) if other != arm => {
-                self.outbox.push(Message::Cancel(Cancel { arm, apple }));
+                self.outbox.push(Message::Cancel(Cancel { arm, apple, epoch: self.params.epoch_us }));
                 return;
             }
             Some(_) => {
@@ -210,7 +210,7 @@ impl Coordinator {
         for slot in self.arms.values_mut() {
             if let Some(apple) = slot.work.apple.take() {
                 slot.stop_busy(now_s);
-                self.outbox.push(Message::Cancel(Cancel { arm: slot.reach.arm, apple }));
+                self.outbox.push(Message::Cancel(Cancel { arm: slot.reach.arm, apple, epoch: self.params.epoch_us }));
             }
         }
         for a in self.apples.values_mut() {

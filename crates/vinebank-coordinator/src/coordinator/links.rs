@@ -111,7 +111,7 @@ impl Coordinator {
                 // An arm that still hears the coordinator but is not heard
                 // (a one-way loss) has no watchdog reason to stop: tell it.
                 // One that hears nothing has tripped its watchdog by now.
-                self.outbox.push(Message::Cancel(Cancel { arm, apple }));
+                self.outbox.push(Message::Cancel(Cancel { arm, apple, epoch: self.params.epoch_us }));
                 self.give_back(now_s, arm, apple);
             }
         }

@@ -93,6 +93,8 @@ pub struct Coordinator {
     /// What the coordinator knows of the emergency stop (presses, releases,
     /// the arms' heartbeats).
     stop_heard: StopBook,
+    /// The number of the last assignment sent (each one more).
+    assignment_seq: u64,
     /// Whether the latch is known: every arm was heard, or `stop_learn_s` passed.
     stop_known: bool,
     /// The first tick, s.
@@ -158,6 +160,7 @@ impl Coordinator {
             not_holdable: BTreeSet::new(),
             not_holdable_at_x_m: f64::NAN,
             stop_heard: StopBook::new(),
+            assignment_seq: 0,
             stop_known: false,
             started_s: None,
             last_progress_s: f64::NEG_INFINITY,

@@ -41,7 +41,7 @@ impl Coordinator {
         slot.work.start_m = None;
         slot.stop_busy(now_s);
         self.last_progress_s = now_s;
-        slot.tally.grasp_attempts += r.grasp_attempts;
+        slot.tally.grasp_attempts = slot.tally.grasp_attempts.saturating_add(r.grasp_attempts);
         let timed = r.cycle_s > 0.0 && r.cycle_s.is_finite() && r.phases_s.iter().all(|p| p.is_finite());
         if timed && r.result == PickResult::Picked {
             slot.tally.timed_picks += 1;

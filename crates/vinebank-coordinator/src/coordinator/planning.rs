@@ -219,7 +219,9 @@ impl Coordinator {
         }
         self.stats.assignments += 1;
         let stop = self.stop_latch().unwrap_or_default();
-        self.outbox.push(Message::Assignment(Assignment { arm, apple, apple_world_m: world.into(), epoch: self.params.epoch_us, stop }));
+        self.assignment_seq += 1;
+        let (epoch, seq) = (self.params.epoch_us, self.assignment_seq);
+        self.outbox.push(Message::Assignment(Assignment { arm, apple, apple_world_m: world.into(), epoch, seq, stop }));
     }
 
     /// Over catching belts, where `arm` would let go of `apple` picked with

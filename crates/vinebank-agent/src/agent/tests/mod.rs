@@ -101,7 +101,7 @@ pub(super) fn assignment(apple: u32) -> Message {
 }
 
 pub(super) fn assignment_from(apple: u32, epoch: u64, stop: StopLatch) -> Message {
-    Message::Assignment(Assignment { arm: ARM, apple: AppleId(apple), apple_world_m: APPLE_WORLD, epoch, stop })
+    Message::Assignment(Assignment { arm: ARM, apple: AppleId(apple), apple_world_m: APPLE_WORLD, epoch, seq: u64::from(apple), stop })
 }
 
 /// Press `id` of the emergency stop.

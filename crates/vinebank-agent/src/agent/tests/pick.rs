@@ -69,7 +69,7 @@ fn a_cancel_retracts_and_reports_cancelled() {
     let mut t = 0.0;
     agent.handle(t, &assignment(1));
     run(&mut agent, &mut d, &mut t, 1.5);
-    agent.handle(t, &Message::Cancel(Cancel { arm: ARM, apple: AppleId(1) }));
+    agent.handle(t, &Message::Cancel(Cancel { arm: ARM, apple: AppleId(1), epoch: 1 }));
     let r = reports(&run(&mut agent, &mut d, &mut t, 15.0));
     assert_eq!(r.len(), 1);
     assert_eq!(r[0].result, PickResult::Failed("cancelled".into()));
@@ -134,4 +134,60 @@ fn a_process_stalled_while_holding_its_fruit_finishes_the_pick_afterwards() {
     assert_eq!(r.len(), 1, "{r:?}");
     assert_eq!(r[0].result, PickResult::Picked, "the held fruit reaches the catcher");
     assert!(r[0].cycle_s < 20.0, "the stall is not counted in the cycle: {}", r[0].cycle_s);
+}
+
+#[test]
+fn a_replayed_assignment_starts_nothing_reports_nothing_and_does_not_feed_the_watchdog() {
+    let (mut agent, mut d) = setup();
+    let mut t = 0.0;
+    agent.handle(t, &coordinator_heartbeat(t));
+    agent.handle(t, &assignment(1));
+    assert_eq!(agent.current_apple(), Some(AppleId(1)));
+    run(&mut agent, &mut d, &mut t, 0.3);
+    agent.drain_outbox().for_each(drop);
+    // The coordinator falls silent; someone replays its assignment every 0.5 s.
+    let mut msgs = Vec::new();
+    for _ in 0..8 {
+        agent.handle(t, &assignment(1));
+        msgs.extend(run(&mut agent, &mut d, &mut t, 0.5));
+    }
+    assert!(agent.watchdog_tripped(), "replays kept the watchdog quiet");
+    assert!(
+        reports(&msgs).iter().all(|r| !matches!(&r.result, PickResult::Failed(w) if w.contains("refused") || w.contains("busy"))),
+        "{:?}",
+        reports(&msgs)
+    );
+    assert_eq!(agent.status_report(t, LoopTiming::default()).refused_assignments, 8);
+    // A later assignment of the same coordinator (the next number) is taken once the arm is free.
+    agent.handle(t, &coordinator_heartbeat(t));
+    run(&mut agent, &mut d, &mut t, 1.0);
+    agent.handle(t, &Message::Assignment(Assignment { seq: 2, ..samples::assignment(ARM.0, 5, APPLE_WORLD) }));
+    assert_eq!(agent.current_apple(), Some(AppleId(5)), "{:?}", agent.phase());
+}
+
+#[test]
+fn a_coordinator_epoch_from_the_future_is_refused_and_the_real_coordinator_still_heard() {
+    let (mut agent, _) = setup();
+    let t = 1_000.0;
+    // The attack: a heartbeat (and an assignment) of epoch u64::MAX.
+    let poisoned = Heartbeat { stop: Some(StopLatch::of(StopId(6))), ..heartbeat_of_epoch(t, u64::MAX) };
+    agent.handle(t, &Message::Heartbeat(poisoned));
+    agent.handle(t, &Message::Assignment(Assignment { epoch: u64::MAX, ..samples::assignment(ARM.0, 9, APPLE_WORLD) }));
+    assert_eq!(agent.current_apple(), None);
+    assert!(agent.halted(), "the stop it carried still counts");
+    agent.handle(t, &release(&[6], 1));
+    // The real coordinator (its epoch: its start, a moment ago).
+    let real = 999_000_000;
+    agent.handle(t, &Message::Heartbeat(heartbeat_of_epoch(t, real)));
+    agent.handle(t, &assignment_from(3, real, StopLatch::NEVER));
+    assert_eq!(agent.current_apple(), Some(AppleId(3)), "the real coordinator's work is refused");
+    assert_eq!(agent.status_report(t, LoopTiming::default()).refused_assignments, 1);
+    // A cancel of an older coordinator does not stop the real one's pick.
+    agent.handle(t, &Message::Cancel(Cancel { arm: ARM, apple: AppleId(3), epoch: real - 1 }));
+    assert_eq!(agent.current_apple(), Some(AppleId(3)));
+    agent.handle(t, &Message::Cancel(Cancel { arm: ARM, apple: AppleId(3), epoch: real }));
+    let mut d = setup().1;
+    let mut tt = t;
+    let r = reports(&run(&mut agent, &mut d, &mut tt, 15.0));
+    assert!(r.iter().any(|r| r.apple == AppleId(3) && r.result == PickResult::Failed("cancelled".into())), "{r:?}");
 }

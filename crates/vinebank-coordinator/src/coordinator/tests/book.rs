@@ -67,6 +67,9 @@ fn two_apples_two_arms_never_one_apple_twice() {
     assert_ne!(a[0].arm, b[0].arm);
     assert_ne!(a[0].apple, b[0].apple);
     c.check_invariants().unwrap();
+    // Each assignment is numbered one more than the last, within the epoch:
+    // an agent takes each (epoch, seq) once.
+    assert_eq!((a[0].epoch, a[0].seq, b[0].epoch, b[0].seq), (7, 1, 7, 2));
 }
 
 #[test]
@@ -152,7 +155,7 @@ fn an_arm_working_on_an_apple_given_to_another_is_cancelled() {
     let other = if holder == ArmId(0) { 1 } else { 0 };
     c2.handle(0.5, &working_on(other, Some(1)));
     let cancels: Vec<Message> = c2.drain_outbox().filter(|m| matches!(m, Message::Cancel(_))).collect();
-    assert_eq!(cancels, vec![Message::Cancel(Cancel { arm: ArmId(other), apple: AppleId(1) })]);
+    assert_eq!(cancels, vec![Message::Cancel(Cancel { arm: ArmId(other), apple: AppleId(1), epoch: 7 })]);
     c2.check_invariants().unwrap();
 }
 

@@ -118,7 +118,7 @@ fn a_silent_arm_gets_no_work_and_its_apple_goes_to_another_only_after_its_watchd
     let again: Vec<_> = out.iter().filter_map(|m| if let Message::Assignment(a) = m { Some((a.arm, a.apple)) } else { None }).collect();
     assert_eq!(again, vec![(ArmId(other), AppleId(1))]);
     // The silent arm is told too, in case it hears what it cannot answer (a one-way loss).
-    assert!(out.contains(&Message::Cancel(Cancel { arm: first, apple: AppleId(1) })), "{out:?}");
+    assert!(out.contains(&Message::Cancel(Cancel { arm: first, apple: AppleId(1), epoch: 7 })), "{out:?}");
     let cancel_at = out.iter().position(|m| matches!(m, Message::Cancel(_)));
     let assign_at = out.iter().position(|m| matches!(m, Message::Assignment(_)));
     assert!(cancel_at < assign_at, "the cancel goes out before the apple's new assignment: {out:?}");
@@ -154,7 +154,7 @@ fn an_arm_back_with_a_pick_the_book_gave_away_gets_no_work_until_that_pick_is_ov
     detect(&mut c, 2, [0.0, 1.3, 1.6]);
     c.tick(3.01);
     let out: Vec<Message> = c.drain_outbox().collect();
-    assert!(out.contains(&Message::Cancel(Cancel { arm: first, apple: AppleId(1) })), "{out:?}");
+    assert!(out.contains(&Message::Cancel(Cancel { arm: first, apple: AppleId(1), epoch: 7 })), "{out:?}");
     assert!(
         !out.iter().any(|m| matches!(m, Message::Assignment(a) if a.arm == first)),
         "an arm still on a pick got new work (it would refuse it: \"arm busy\", a failure against the apple): {out:?}"
