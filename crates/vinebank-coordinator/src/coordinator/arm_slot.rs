@@ -39,9 +39,6 @@ pub struct ArmLink {
     pub(super) offset_samples_s: VecDeque<f64>,
     /// Its process's epoch, from its heartbeats (a new one: it restarted).
     pub(super) epoch: Option<u64>,
-    /// Its heartbeats have told the stop latch it knows (an arm that knows
-    /// none yet tells the coordinator nothing about the stop).
-    pub(super) told_stop: bool,
 }
 
 /// What an arm is working on, as the book gave it and as the arm reports it.

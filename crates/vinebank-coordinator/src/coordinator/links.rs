@@ -150,12 +150,12 @@ impl Coordinator {
             self.dirty = true;
         }
         if let Some(l) = &h.stop {
-            slot.link.told_stop = true;
             self.learn_stop(vinebank_msg::StopHeard::Relayed(l));
         }
-        // Known once every arm has told the latch it knows (one that knows
-        // none yet, restarted under a stop perhaps, tells nothing).
-        if !self.stop_known && self.arms.values().all(|s| s.link.told_stop) {
+        // Known once every arm was heard: each told the latch it knows, or
+        // that it knows none (restarted, it holds; waiting longer for it
+        // would teach nothing more).
+        if !self.stop_known && self.arms.values().all(|s| s.link.starts > 0) {
             self.stop_known = true;
             self.dirty = true;
         }

@@ -40,14 +40,9 @@ fn a_new_coordinator_learns_a_stop_in_force_from_the_arms_before_it_gives_out_wo
     c.handle(0.2, &arm_beat(0, 0.2, Some(in_force(&[5]))));
     c.tick(0.3);
     assert!(assignments(&mut c).is_empty(), "still learning: arm 1 not heard");
-    // Arm 1 was restarted after the stop and knows nothing: it tells
-    // nothing, so the coordinator is still learning.
+    // Arm 1 was restarted after the stop and knows nothing: the bank is still stopped.
     c.handle(0.6, &arm_beat(1, 0.6, None));
     c.tick(0.6);
-    assert_eq!(c.stop_latch(), None, "an arm that knows no latch told it none");
-    assert!(assignments(&mut c).is_empty(), "still learning");
-    // The learning time passes: it goes by what it heard (arm 0's stop).
-    c.tick(1.3);
     assert_eq!(c.stop_latch(), Some(in_force(&[5])));
     assert!(assignments(&mut c).is_empty(), "no work under the stop it learnt");
     c.handle(0.7, &release(&[5], 1));
