@@ -439,6 +439,21 @@ impl StopBook {
         Ok(if was { StopChange::Released } else { StopChange::None })
     }
 
+    /// Takes any stop command: the one dispatch every participant uses.
+    /// Returns what changed and the refusal, if any (to count unless
+    /// [`StopIgnored::is_repeat`]).
+    pub fn hear(&mut self, heard: StopHeard<'_>, keys: &OperatorKeys) -> (StopChange, Option<StopIgnored>) {
+        let done = |r: Result<StopChange, StopIgnored>| match r {
+            Ok(c) => (c, None),
+            Err(why) => (StopChange::None, Some(why)),
+        };
+        match heard {
+            StopHeard::Press(id) => done(self.press(id)),
+            StopHeard::Release(r) => done(self.release(r, keys)),
+            StopHeard::Relayed(l) => self.relayed(l, keys),
+        }
+    }
+
     /// Takes a latch another participant passed on: its releases first
     /// (each checked as if heard directly; one already taken is skipped
     /// quietly), then its stops in force (each a press; one lifted here
@@ -491,27 +506,13 @@ pub enum StopHeard<'a> {
 /// so it stays unknowing and held. Returns what changed and the refusal,
 /// if any (to count unless [`StopIgnored::is_repeat`]).
 pub fn learn_stop(known: &mut Option<StopBook>, heard: StopHeard<'_>, keys: &OperatorKeys) -> (StopChange, Option<StopIgnored>) {
-    let Some(book) = known.as_mut() else {
-        let mut book = StopBook::new();
-        let (change, refused) = match heard {
-            StopHeard::Press(id) => (book.press(id).unwrap_or(StopChange::None), None),
-            StopHeard::Release(r) => return (StopChange::None, keys.verify(r).err()),
-            StopHeard::Relayed(l) => book.relayed(l, keys),
-        };
-        *known = Some(book);
-        return (change, refused);
-    };
-    match heard {
-        StopHeard::Press(id) => match book.press(id) {
-            Ok(c) => (c, None),
-            Err(why) => (StopChange::None, Some(why)),
-        },
-        StopHeard::Release(r) => match book.release(r, keys) {
-            Ok(c) => (c, None),
-            Err(why) => (StopChange::None, Some(why)),
-        },
-        StopHeard::Relayed(l) => book.relayed(l, keys),
+    if let Some(book) = known.as_mut() {
+        return book.hear(heard, keys);
     }
+    if let StopHeard::Release(r) = heard {
+        return (StopChange::None, keys.verify(r).err());
+    }
+    known.get_or_insert_with(StopBook::new).hear(heard, keys)
 }
 
 fn remember<T: PartialEq>(q: &mut VecDeque<T>, v: T) {

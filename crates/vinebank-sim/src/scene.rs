@@ -18,7 +18,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use vinebank_config::BankConfig;
 use vinebank_msg::{
-    AppleId, AppleTruth, DetectedApple, Detections, Message, OperatorKeys, PickResult, PlatformOdometry, PlatformOrder, StopBook, TrueApple,
+    AppleId, AppleTruth, DetectedApple, Detections, Message, OperatorKeys, PickResult, PlatformOdometry, PlatformOrder, StopBook,
+    StopHeard, TrueApple,
 };
 use vinebank_scene::{Orchard, Platform, Vision};
 
@@ -142,18 +143,11 @@ impl Scene {
                     self.truth_changed = true;
                 }
             }
-            Message::EmergencyStop(e) => {
-                let refused = self.stop.press(e.id).err();
-                self.count_refused(refused);
-            }
-            Message::StopRelease(r) => {
-                let refused = self.stop.release(r, &self.operators).err();
-                self.count_refused(refused);
-            }
+            Message::EmergencyStop(e) => self.hear_stop(StopHeard::Press(e.id)),
+            Message::StopRelease(r) => self.hear_stop(StopHeard::Release(r)),
             Message::Heartbeat(h) if h.arm.is_none() => {
                 if let Some(l) = &h.stop {
-                    let refused = self.stop.relayed(l, &self.operators).1;
-                    self.count_refused(refused);
+                    self.hear_stop(StopHeard::Relayed(l));
                 }
             }
             Message::PlatformCommand(c) => {
@@ -214,8 +208,9 @@ impl Scene {
         self.stop.engaged()
     }
 
-    /// Counts a stop command refused (a repeat of one taken is not).
-    fn count_refused(&mut self, refused: Option<vinebank_msg::StopIgnored>) {
+    /// Takes a stop command; one refused is counted (a repeat is not).
+    fn hear_stop(&mut self, heard: StopHeard<'_>) {
+        let (_, refused) = self.stop.hear(heard, &self.operators);
         if refused.is_some_and(|w| !w.is_repeat()) {
             self.report.stop_commands_ignored += 1;
         }

@@ -23,12 +23,7 @@ impl Coordinator {
     /// Takes a stop command; one refused is counted (a repeat is not).
     pub(super) fn learn_stop(&mut self, heard: StopHeard<'_>) {
         let was = self.stop_holds();
-        let keys = &self.params.operators;
-        let refused = match heard {
-            StopHeard::Press(id) => self.stop_heard.press(id).err(),
-            StopHeard::Release(r) => self.stop_heard.release(r, keys).err(),
-            StopHeard::Relayed(l) => self.stop_heard.relayed(l, keys).1,
-        };
+        let (_, refused) = self.stop_heard.hear(heard, &self.params.operators);
         if refused.is_some_and(|w| !w.is_repeat()) {
             self.stats.stop_commands_ignored += 1;
         }
