@@ -37,6 +37,12 @@ pub const FULL_LIST_PERIOD: Duration = Duration::from_millis(500);
 /// gives up: iceoryx2's own open-or-create waits only its creation timeout.
 pub const SERVICE_SETTLE_LIMIT: Duration = Duration::from_secs(5);
 
+/// How often a status server makes sure askers can still find its
+/// publisher (one service open, well under a millisecond in a release
+/// build): the bound on how long a server whose service was removed from
+/// under it stays unanswerable.
+pub const STATUS_SERVICE_CHECK: Duration = Duration::from_secs(1);
+
 /// The longest a status query waits for its answer without draining its own bus readers.
 pub const STATUS_WAIT_SLICE: Duration = Duration::from_millis(10);
 

@@ -35,6 +35,12 @@ pub struct BusCounters {
     pub malformed: AtomicU64,
     /// Deliveries given up after [`BACKPRESSURE_LIMIT`](crate::tuning::BACKPRESSURE_LIMIT).
     pub undelivered: AtomicU64,
+    /// Status services opened anew because askers could no longer find
+    /// this endpoint's publisher in them.
+    pub status_reopened: AtomicU64,
+    /// Nodes of dead processes whose resources this endpoint removed
+    /// (iceoryx2's own report of them is silenced: see the crate's docs).
+    pub dead_nodes_removed: AtomicU64,
 }
 
 /// The per-publisher sequence check of one bus class.

@@ -85,7 +85,9 @@ impl<S: Service> Iceoryx2Transport<S> {
                 // A dead process's ports stay in the services until someone
                 // removes them; a reader that died must not hold back publishers.
                 self.dead_nodes.remove(&view.id().value());
-                let _ = view.try_remove_stale_resources();
+                if view.try_remove_stale_resources().is_ok() {
+                    self.counters.dead_nodes_removed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
             }
         }
         let now = Instant::now();

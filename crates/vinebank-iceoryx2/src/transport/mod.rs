@@ -120,6 +120,16 @@ pub(crate) fn err(context: &'static str, e: impl std::error::Error + Send + Sync
     TransportError::Backend { backend: "iceoryx2", context, source: Box::new(e) }
 }
 
+/// Sets iceoryx2's own log to errors only, unless `IOX2_LOG_LEVEL` says
+/// otherwise (once per process, at the first endpoint). Its warnings
+/// (a dead process's clean-up, a missing config file) are multi-kilobyte
+/// dumps of its internal state, several per service after a crash; what
+/// they tell, the transport counts itself ([`BusCounters`]).
+fn quiet_iceoryx2_log() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| set_log_level_from_env_or(LogLevel::Error));
+}
+
 fn random_id() -> u64 {
     use std::hash::{BuildHasher, Hasher};
     static COUNTER: AtomicU64 = AtomicU64::new(0);
@@ -152,6 +162,7 @@ impl<S: Service> Iceoryx2Transport<S> {
     /// the thread that gives fixed answers, which must not wake on every
     /// publication of the bank).
     fn open_with(settings: &BusSettings, wake: &str) -> Result<Self, Iceoryx2Error> {
+        quiet_iceoryx2_log();
         let config = settings.iceoryx2_config()?;
         let node = NodeBuilder::new()
             .name(&node_name(&format!("vinebank/{}/endpoint", settings.bank))?)

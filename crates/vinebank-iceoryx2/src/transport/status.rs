@@ -8,8 +8,7 @@ use super::wake::{TRAFFIC_EVENT, open_event};
 use super::{Iceoryx2Transport, err, random_id, service_name};
 use crate::BusSettings;
 use crate::envelope::{BusClass, Envelope};
-use crate::tuning::SERVICE_SETTLE_LIMIT;
-use crate::tuning::STATUS_WAIT_SLICE;
+use crate::tuning::{SERVICE_SETTLE_LIMIT, STATUS_SERVICE_CHECK, STATUS_WAIT_SLICE};
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -25,6 +24,8 @@ use vinebank_transport::{Peer, Transport, TransportError, Waker};
 /// The status service of one peer.
 pub(super) struct StatusPort<S: Service> {
     publisher: Publisher<S, [u8], u64>,
+    /// When the server last made sure an asker can find this publisher.
+    checked: Instant,
 }
 
 type StatusFactory<S> = PubSubFactory<S, [u8], u64>;
@@ -88,9 +89,53 @@ impl<S: Service> Iceoryx2Transport<S> {
                 .allocation_strategy(AllocationStrategy::PowerOfTwo)
                 .create()
                 .map_err(|e| err("status publisher", e))?;
-            self.status_ports.insert(peer, StatusPort { publisher });
+            self.status_ports.insert(peer, StatusPort { publisher, checked: Instant::now() });
         }
         Ok(self.status_ports.get_mut(&peer).expect("inserted above"))
+    }
+
+    /// Whether an asker opening `peer`'s status service now would meet
+    /// this endpoint's publisher in it. Not when the service this endpoint
+    /// holds was removed from under it: a SIGKILLed server's clean-up (by
+    /// any participant) and its successor's open, racing, once left the
+    /// new server's publisher in a service no asker could open any more
+    /// (a restarted agent that answered no query in CI).
+    fn status_findable(&self, peer: Peer, port: &StatusPort<S>) -> Result<bool, TransportError> {
+        let factory = match self.status_builder(peer)?.open() {
+            Ok(f) => f,
+            Err(
+                PublishSubscribeOpenError::DoesNotExist
+                | PublishSubscribeOpenError::HangsInCreation
+                | PublishSubscribeOpenError::IsMarkedForDestruction,
+            ) => return Ok(false),
+            Err(_) => return Ok(true), // cannot tell: keep serving as we are
+        };
+        let mine = port.publisher.id();
+        let mut found = false;
+        factory.dynamic_config().list_publishers(|p| {
+            found = p.publisher_id == mine;
+            if found { CallbackProgression::Stop } else { CallbackProgression::Continue }
+        });
+        Ok(found)
+    }
+
+    /// Every [`STATUS_SERVICE_CHECK`]: makes sure askers can find `peer`'s
+    /// publisher, and opens the service anew if they cannot (counted in
+    /// [`crate::BusCounters::status_reopened`]).
+    fn keep_status_findable(&mut self, peer: Peer) -> Result<(), TransportError> {
+        let Some(port) = self.status_ports.get(&peer) else { return Ok(()) };
+        if port.checked.elapsed() < STATUS_SERVICE_CHECK {
+            return Ok(());
+        }
+        if self.status_findable(peer, port)? {
+            if let Some(port) = self.status_ports.get_mut(&peer) {
+                port.checked = Instant::now();
+            }
+            return Ok(());
+        }
+        self.status_ports.remove(&peer);
+        self.counters.status_reopened.fetch_add(1, Ordering::Relaxed);
+        self.status_port(peer).map(|_| ())
     }
 
     fn publish_status(&mut self, peer: Peer, query: u64, json: &[u8]) -> Result<(), TransportError> {
@@ -116,6 +161,7 @@ impl<S: Service> Iceoryx2Transport<S> {
             self.read_bus(BusClass::Reliable)?; // the queries come on it
             self.status_port(peer)?;
         }
+        self.keep_status_findable(peer)?;
         self.pump()?;
         let mine: Vec<u64> = self.asked.iter().filter(|(p, _)| *p == peer).map(|(_, q)| *q).collect();
         if mine.is_empty() {

@@ -4,6 +4,7 @@
 //! other modules' tests use.
 
 use super::liveness::process_alive;
+use crate::tuning::STATUS_SERVICE_CHECK;
 use super::*;
 use crate::{IpcTransport, LocalTransport};
 use std::sync::atomic::AtomicU32;
@@ -213,4 +214,37 @@ fn a_status_built_on_demand_answers_a_query_from_another_thread() {
     }
     assert_eq!(builds, 1, "built once, when asked");
     assert_eq!(asker.join().unwrap().as_deref(), Some(&br#"{"built":1}"#[..]));
+}
+
+#[test]
+fn a_status_server_whose_service_was_removed_from_under_it_opens_it_anew_and_answers_again() {
+    let settings = isolated("orphan");
+    let mut server = IpcTransport::open(&settings).unwrap();
+    let peer = Peer::Arm(ArmId(7));
+    server.serve_status(peer, br#"{"arm":7}"#.to_vec()).unwrap();
+    let mut asker = IpcTransport::open(&settings).unwrap();
+    assert_eq!(asker.query_status(peer, Duration::from_secs(5)).unwrap().as_deref(), Some(&br#"{"arm":7}"#[..]));
+    // What a dead server's clean-up racing its successor's open left once:
+    // the successor's publisher in a service no asker can open.
+    let config = settings.iceoryx2_config().unwrap();
+    let name = service_name(&format!("vinebank/{}/status/arm/7", settings.bank)).unwrap();
+    let details = <ipc_threadsafe::Service as iceoryx2::service::Service>::details(&name, &config, MessagingPattern::PublishSubscribe)
+        .unwrap()
+        .expect("the status service exists");
+    let file = format!("/tmp/iceoryx2/services/{}{}.service", settings.prefix, details.static_details.service_hash().as_str());
+    std::fs::remove_file(&file).unwrap_or_else(|e| panic!("remove {file}: {e}"));
+    assert!(
+        !<ipc_threadsafe::Service as iceoryx2::service::Service>::does_exist(&name, &config, MessagingPattern::PublishSubscribe).unwrap(),
+        "orphaned"
+    );
+    let t0 = Instant::now();
+    let answer = loop {
+        if let Some(a) = asker.query_status(peer, Duration::from_millis(100)).unwrap() {
+            break a;
+        }
+        assert!(t0.elapsed() < STATUS_SERVICE_CHECK * 3 + Duration::from_secs(2), "never answered again");
+        let _ = asker.wait(Duration::from_millis(20));
+    };
+    assert_eq!(answer, br#"{"arm":7}"#);
+    println!("answered again after {:?}", t0.elapsed());
 }
