@@ -192,10 +192,37 @@ pub struct CoordinatorSettings {
     /// of platform travel at 0.5 m/s, half the grasp radius).
     #[serde(default = "default_max_clock_offset_ms")]
     pub max_clock_offset_ms: f64,
+    /// A detections message with more apples than this is refused whole
+    /// (counted and logged: one vision credential must not queue tens of
+    /// millions of window searches). Absent: 50,000, five times the
+    /// largest burst the tests and `bench replan` send.
+    #[serde(default = "default_max_apples_per_message")]
+    pub max_apples_per_message: u32,
+    /// Detections waiting for their window search, at most; an apple past
+    /// it is refused (counted). Absent: 100,000.
+    #[serde(default = "default_max_pending_detections")]
+    pub max_pending_detections: u32,
+    /// Apples in the book (every state, finished ones included) and
+    /// waiting, at most; an apple past it is refused (counted). Absent:
+    /// 250,000 (a 40 m row holds a few hundred; a day's rows, thousands).
+    #[serde(default = "default_max_book_apples")]
+    pub max_book_apples: u32,
 }
 
 fn default_max_clock_offset_ms() -> f64 {
     50.0
+}
+
+fn default_max_apples_per_message() -> u32 {
+    50_000
+}
+
+fn default_max_pending_detections() -> u32 {
+    100_000
+}
+
+fn default_max_book_apples() -> u32 {
+    250_000
 }
 
 /// The planning policies `[coordinator] policy` and `--policy` accept
@@ -346,6 +373,13 @@ impl BankConfig {
         });
         c.within("coordinator.interference_gap_m", co.interference_gap_m, 0.0, 5.0);
         c.positive("coordinator.max_clock_offset_ms", co.max_clock_offset_ms);
+        c.rule("coordinator.max_apples_per_message", co.max_apples_per_message >= 1, || "must be at least 1".into());
+        c.rule("coordinator.max_pending_detections", co.max_pending_detections >= co.max_apples_per_message, || {
+            format!("{} must hold one whole message (coordinator.max_apples_per_message = {})", co.max_pending_detections, co.max_apples_per_message)
+        });
+        c.rule("coordinator.max_book_apples", co.max_book_apples >= co.max_pending_detections, || {
+            format!("{} must hold what may wait (coordinator.max_pending_detections = {})", co.max_book_apples, co.max_pending_detections)
+        });
         let d = &raw.deploy;
         c.within("deploy.coordinator_watchdog_s", d.coordinator_watchdog_s, 0.05, 3600.0);
         c.within("deploy.status_period_s", d.status_period_s, 0.001, 60.0);

@@ -25,8 +25,8 @@ mod waiting;
 mod properties;
 
 pub use coordinator::{
-    AppleHistory, AppleRecord, AppleState, ArmLink, ArmSlot, ArmWork, Coordinator, CoordinatorParams, CoordinatorStats, NEVER_HEARD,
-    PickTally,
+    AppleHistory, AppleRecord, AppleState, ArmLink, ArmSlot, ArmWork, Coordinator, CoordinatorParams, CoordinatorStats, IntakeLimits,
+    IntakeRefusal, NEVER_HEARD, PickTally,
 };
 pub use policy::{
     AssignmentPolicy, Candidate, GreedySoonest, LookAhead, OptimalAssignment, POLICY_NAMES, PlanInput, StopInput, UnknownPolicy,

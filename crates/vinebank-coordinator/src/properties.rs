@@ -105,6 +105,7 @@ fn play(s: &Scene) -> Result<usize, String> {
         arm_watchdog_s: 2.5,
         odometry_lost_s: 1.0,
         operators: vinebank_msg::OperatorKeys::default(),
+        intake: crate::IntakeLimits::default(),
     };
     let policy = policy_by_name(s.policy).map_err(|e| e.to_string())?;
     let mut c = Coordinator::new(params, policy);

@@ -154,3 +154,11 @@ pub const SPEED_FOLLOW_TOLERANCE_MPS: f64 = 0.005;
 /// metre-long move no body between two samples strays from them by more
 /// than a few centimetres, well inside the gap. More costs every start.
 pub const MOVE_STEPS: usize = 3;
+
+// `coordinator::status`
+
+/// Apples a status report lists one by one, at most (the first by id; the
+/// counts by state cover them all). A report of every apple of a full book
+/// (250,000) is tens of megabytes of JSON that no status query's wait
+/// covers; 20,000 is twice the largest burst the tests send.
+pub const STATUS_APPLES_LISTED: usize = 20_000;

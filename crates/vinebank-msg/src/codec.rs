@@ -301,6 +301,9 @@ mod tests {
             reclaimed: 1,
             lost_assignments: 0,
             motion: Some("no odometry for 1.5 s: the platform's motion is not planned".into()),
+            detections_refused: 1,
+            apples_refused: 2,
+            apples_unlisted: 3,
         }
     }
 

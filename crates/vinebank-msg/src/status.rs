@@ -261,6 +261,17 @@ pub struct CoordinatorStatusReport {
     /// does, or when its policy leaves the platform to its configured motion.
     #[serde(default)]
     pub motion: Option<String>,
+    /// Detections messages refused whole (more apples than
+    /// `coordinator.max_apples_per_message`).
+    #[serde(default)]
+    pub detections_refused: u64,
+    /// Apples refused because the pending queue or the book was full.
+    #[serde(default)]
+    pub apples_refused: u64,
+    /// Apples of the book not in `apples` (a report lists the first
+    /// 20,000 by id; `apples_by_state` counts them all).
+    #[serde(default)]
+    pub apples_unlisted: usize,
 }
 
 impl CoordinatorStatusReport {

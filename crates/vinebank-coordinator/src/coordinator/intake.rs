@@ -16,24 +16,141 @@ pub(super) struct PendingApple {
     detected_s: f64,
 }
 
+/// How much detection input the coordinator takes: each bound turns what
+/// lies past it into a counted refusal that names it, so that no sender
+/// (one vision credential) can make the coordinator queue without end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct IntakeLimits {
+    /// Apples in one detections message; a larger message is refused whole.
+    pub max_apples_per_message: usize,
+    /// Apples waiting for their window search.
+    pub max_pending: usize,
+    /// Apples in the book and waiting together.
+    pub max_book: usize,
+}
+
+impl Default for IntakeLimits {
+    /// The bank config's defaults.
+    fn default() -> Self {
+        Self { max_apples_per_message: 50_000, max_pending: 100_000, max_book: 250_000 }
+    }
+}
+
+impl IntakeLimits {
+    /// The limits a bank's `[coordinator]` section sets.
+    #[must_use]
+    pub fn for_bank(bank: &vinebank_config::BankConfig) -> Self {
+        let co = &bank.coordinator;
+        let n = |v: u32| usize::try_from(v).unwrap_or(usize::MAX);
+        Self {
+            max_apples_per_message: n(co.max_apples_per_message),
+            max_pending: n(co.max_pending_detections),
+            max_book: n(co.max_book_apples),
+        }
+    }
+}
+
+/// A detection input refused at one of the [`IntakeLimits`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IntakeRefusal {
+    /// A detections message with more apples than the per-message limit.
+    MessageTooLarge {
+        /// Its apples.
+        apples: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// Apples past the pending limit.
+    PendingFull {
+        /// The limit.
+        limit: usize,
+    },
+    /// Apples past the book's limit.
+    BookFull {
+        /// The limit.
+        limit: usize,
+    },
+}
+
+impl IntakeRefusal {
+    fn index(self) -> usize {
+        match self {
+            Self::MessageTooLarge { .. } => 0,
+            Self::PendingFull { .. } => 1,
+            Self::BookFull { .. } => 2,
+        }
+    }
+}
+
+impl std::fmt::Display for IntakeRefusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::MessageTooLarge { apples, limit } => write!(
+                f,
+                "refused a detections message of {apples} apples: more than coordinator.max_apples_per_message = {limit}"
+            ),
+            Self::PendingFull { limit } => {
+                write!(f, "refusing detections: {limit} apples already wait for their windows (coordinator.max_pending_detections)")
+            }
+            Self::BookFull { limit } => {
+                write!(f, "refusing detections: the book holds {limit} apples (coordinator.max_book_apples)")
+            }
+        }
+    }
+}
+
 impl Coordinator {
     /// Queues new detections; their windows are searched by
     /// [`Coordinator::take_in_detections`], a bounded number per tick.
+    /// What lies past the [`IntakeLimits`] is refused and counted.
     pub(super) fn detections(&mut self, now_s: f64, d: &Detections) {
+        let limits = self.params.intake;
+        if d.apples.len() > limits.max_apples_per_message {
+            self.stats.detections_refused += 1;
+            self.refuse(IntakeRefusal::MessageTooLarge { apples: d.apples.len(), limit: limits.max_apples_per_message });
+            return;
+        }
         for a in &d.apples {
             if !a.position_platform_m.iter().all(|v| v.is_finite()) || !d.platform_x_m.is_finite() || !a.diameter_m.is_finite() {
                 self.stats.malformed += 1;
                 continue;
             }
-            if self.apples.contains_key(&a.apple) || !self.pending_ids.insert(a.apple) {
+            if self.apples.contains_key(&a.apple) || self.pending_ids.contains(&a.apple) {
                 self.stats.duplicate_detections += 1;
                 continue;
             }
+            if self.pending.len() >= limits.max_pending {
+                self.stats.apples_refused += 1;
+                self.refuse(IntakeRefusal::PendingFull { limit: limits.max_pending });
+                continue;
+            }
+            if self.pending.len() + self.apples.len() >= limits.max_book {
+                self.stats.apples_refused += 1;
+                self.refuse(IntakeRefusal::BookFull { limit: limits.max_book });
+                continue;
+            }
+            self.pending_ids.insert(a.apple);
             let p = a.position_platform_m;
             let world_m = Vector3::new(p[0] + d.platform_x_m, p[1], p[2]);
             self.seen_to_x_m = self.seen_to_x_m.max(world_m.x);
             self.pending.push_back(PendingApple { id: a.apple, world_m, diameter_m: a.diameter_m, detected_s: now_s });
         }
+    }
+
+    /// Notes a refusal for the runner's log: the first of each kind only
+    /// (every one is counted in the stats).
+    fn refuse(&mut self, r: IntakeRefusal) {
+        let told = &mut self.intake_told[r.index()];
+        if !*told {
+            *told = true;
+            self.intake_notices.push(r);
+        }
+    }
+
+    /// The refusals to log since the last call: the first of each kind
+    /// (the stats count them all).
+    pub fn take_intake_notices(&mut self) -> Vec<IntakeRefusal> {
+        std::mem::take(&mut self.intake_notices)
     }
 
     /// Detected apples whose windows are not searched yet.

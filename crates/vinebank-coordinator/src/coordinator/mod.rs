@@ -47,6 +47,7 @@ mod tests;
 
 pub use arm_slot::{ArmLink, ArmSlot, ArmWork, PickTally};
 pub use book::{AppleHistory, AppleRecord, AppleState};
+pub use intake::{IntakeLimits, IntakeRefusal};
 pub use params::{CoordinatorParams, CoordinatorStats};
 pub use status::NEVER_HEARD;
 
@@ -68,6 +69,10 @@ pub struct Coordinator {
     pending: VecDeque<PendingApple>,
     /// The ids in `pending`, so a second detection is a duplicate.
     pending_ids: BTreeSet<AppleId>,
+    /// Intake refusals not yet taken by the runner, and which kinds were
+    /// already told (each kind is logged once).
+    intake_notices: Vec<IntakeRefusal>,
+    intake_told: [bool; 3],
     arms: BTreeMap<ArmId, ArmSlot>,
     platform_x_m: f64,
     platform_speed_mps: f64,
@@ -142,6 +147,8 @@ impl Coordinator {
             waiting: WaitingIndex::default(),
             pending: VecDeque::new(),
             pending_ids: BTreeSet::new(),
+            intake_notices: Vec::new(),
+            intake_told: [false; 3],
             arms,
             platform_x_m: 0.0,
             platform_speed_mps: 0.0,

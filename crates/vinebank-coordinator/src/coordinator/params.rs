@@ -53,6 +53,8 @@ pub struct CoordinatorParams {
     pub odometry_lost_s: f64,
     /// Who may release the bank's emergency stops.
     pub operators: vinebank_msg::OperatorKeys,
+    /// How much detection input is taken.
+    pub intake: super::IntakeLimits,
 }
 
 impl CoordinatorParams {
@@ -79,6 +81,7 @@ impl CoordinatorParams {
             arm_watchdog_s: bank.deploy.coordinator_watchdog_s + bank.heartbeat_period_s,
             odometry_lost_s: (ODOMETRY_LOST_PERIODS / bank.odometry_rate_hz).max(ODOMETRY_LOST_MIN_S),
             operators: bank.operators.clone(),
+            intake: super::IntakeLimits::for_bank(bank),
         }
     }
 }
@@ -132,4 +135,10 @@ pub struct CoordinatorStats {
     pub motion_planning_stopped: u64,
     /// Stop commands refused (a release dated ahead of this clock).
     pub stop_commands_ignored: u64,
+    /// Detections messages refused whole: more apples than
+    /// `coordinator.max_apples_per_message`.
+    pub detections_refused: u64,
+    /// Apples refused because the pending queue or the book was full
+    /// (`coordinator.max_pending_detections`, `coordinator.max_book_apples`).
+    pub apples_refused: u64,
 }

@@ -2,6 +2,7 @@
 //! over the picks, and whether the harvest is over.
 
 use super::{ArmSlot, Coordinator};
+use crate::tuning::STATUS_APPLES_LISTED;
 use std::collections::BTreeMap;
 use vinebank_msg::{AppleEntry, AppleStateKind, ArmId, ArmQueue, CoordinatorStatusReport, PHASE_NAMES};
 
@@ -45,15 +46,19 @@ impl Coordinator {
     #[must_use]
     pub fn status_report(&self, now_s: f64) -> CoordinatorStatusReport {
         let mut by_state: BTreeMap<AppleStateKind, usize> = AppleStateKind::ALL.into_iter().map(|k| (k, 0)).collect();
+        for a in self.apples.values() {
+            *by_state.entry(a.state.kind()).or_insert(0) += 1;
+        }
         let apples: Vec<AppleEntry> = self
             .apples
             .values()
+            .take(STATUS_APPLES_LISTED)
             .map(|a| {
                 let (state, arm, reason) = (a.state.kind(), a.state.arm(), a.state.reason().map(str::to_owned));
-                *by_state.entry(state).or_insert(0) += 1;
                 AppleEntry { apple: a.id, state, arm, reason, world_m: a.world_m.into(), diameter_m: Some(a.diameter_m) }
             })
             .collect();
+        let apples_unlisted = self.apples.len() - apples.len();
         CoordinatorStatusReport {
             time_s: now_s,
             apples_by_state: by_state,
@@ -102,6 +107,9 @@ impl Coordinator {
             reclaimed: self.stats.reclaimed,
             lost_assignments: self.stats.lost_assignments,
             motion: self.motion_off.clone(),
+            detections_refused: self.stats.detections_refused,
+            apples_refused: self.stats.apples_refused,
+            apples_unlisted,
         }
     }
 

@@ -17,6 +17,7 @@ mod links;
 mod motion_watch;
 mod platform;
 mod speed;
+mod intake;
 mod stop;
 
 pub(super) fn reach(id: u16, x: f64) -> ArmReach {
@@ -43,6 +44,7 @@ pub(super) fn coordinator(arms: &[(u16, f64)]) -> Coordinator {
         // (The tests send odometry when it matters; motion_watch's own set a limit.)
         odometry_lost_s: f64::INFINITY,
         operators: samples::operator_keys(),
+        intake: crate::IntakeLimits::default(),
     };
     let mut c = Coordinator::new(params, Box::new(GreedySoonest));
     for &(id, _) in arms {
