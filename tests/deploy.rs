@@ -181,13 +181,22 @@ fn bad_messages_are_counted_and_a_detection_out_of_reach_says_why() {
     let flood: Vec<String> = (0..=limit).map(|i| format!(r#"{{"id": {}, "x": 0.0, "y": 1.3, "z": 1.6}}"#, 100_000 + i)).collect();
     d.transport().publish_as(&detections, format!("[{}]", flood.join(",")).as_bytes(), PayloadFormat::Json).expect("publish the flood");
     let s = d.wait_for_coordinator(Duration::from_secs(20), "the flood refused", |s| (s.detections_refused == 1).then(|| s.clone()));
-    assert_eq!(s.apples.len() + s.apples_pending, 2, "nothing of the flood taken: {} in the book, {} pending", s.apples.len(), s.apples_pending);
+    assert_eq!(
+        s.apples.len() + s.apples_pending,
+        2,
+        "nothing of the flood taken: {} in the book, {} pending",
+        s.apples.len(),
+        s.apples_pending
+    );
     assert_eq!(s.apples_refused, 0);
     let log = d.logs();
-    assert!(log.contains(&format!("refused a detections message of {} apples", limit + 1)) && log.contains("coordinator.max_apples_per_message"), "{log}");
+    assert!(
+        log.contains(&format!("refused a detections message of {} apples", limit + 1))
+            && log.contains("coordinator.max_apples_per_message"),
+        "{log}"
+    );
     assert!(d.terminate("coordinator"), "still alive after the bad messages\n{}", d.logs());
 }
-
 
 #[test]
 fn a_burst_of_ten_thousand_detections_does_not_delay_the_heartbeats() {

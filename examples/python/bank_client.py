@@ -44,7 +44,12 @@ def detect(session: zenoh.Session, bank: str, values) -> int:
         for i in range(0, len(values), 4)
     ]
     key = f"vinebank/{bank}/detections"
-    publisher = session.declare_publisher(key, encoding=zenoh.Encoding.APPLICATION_JSON)
+    # BLOCK, not Zenoh's default DROP: a message that does not drain from
+    # this session's queue within 50 ms (a large batch) is otherwise dropped
+    # here, silently, and nobody downstream can count it.
+    publisher = session.declare_publisher(
+        key, encoding=zenoh.Encoding.APPLICATION_JSON, congestion_control=zenoh.CongestionControl.BLOCK
+    )
     # A put before the coordinator's subscription is known here would be lost.
     for _ in range(300):
         if publisher.matching_status.matching:

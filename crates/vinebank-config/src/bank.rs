@@ -90,11 +90,21 @@ pub struct TransportSettings {
     /// hosts (or tests) on one machine take two. The environment variable
     /// `VINEBANK_ICEORYX2_PREFIX` overrides it for one process.
     pub iceoryx2_prefix: String,
+    /// The largest message any transport of the bank carries, bytes: Zenoh's
+    /// `transport.link.rx.max_message_size` (unless the `[zenoh]` section
+    /// sets it) and the iceoryx2 bus's reassembly bound. A larger message is
+    /// refused by its sender with an error, and counted by an iceoryx2
+    /// reader. Default 16 MiB: a 50,000-apple detections message (the
+    /// coordinator's limit) is under 3 MB as JSON.
+    pub max_message_bytes: u64,
 }
+
+/// [`TransportSettings::max_message_bytes`] when a bank file does not say.
+pub const DEFAULT_MAX_MESSAGE_BYTES: u64 = 16 << 20;
 
 impl Default for TransportSettings {
     fn default() -> Self {
-        Self { local: LocalTransport::default(), iceoryx2_prefix: "vinebank_".into() }
+        Self { local: LocalTransport::default(), iceoryx2_prefix: "vinebank_".into(), max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES }
     }
 }
 
@@ -375,7 +385,10 @@ impl BankConfig {
         c.positive("coordinator.max_clock_offset_ms", co.max_clock_offset_ms);
         c.rule("coordinator.max_apples_per_message", co.max_apples_per_message >= 1, || "must be at least 1".into());
         c.rule("coordinator.max_pending_detections", co.max_pending_detections >= co.max_apples_per_message, || {
-            format!("{} must hold one whole message (coordinator.max_apples_per_message = {})", co.max_pending_detections, co.max_apples_per_message)
+            format!(
+                "{} must hold one whole message (coordinator.max_apples_per_message = {})",
+                co.max_pending_detections, co.max_apples_per_message
+            )
         });
         c.rule("coordinator.max_book_apples", co.max_book_apples >= co.max_pending_detections, || {
             format!("{} must hold what may wait (coordinator.max_pending_detections = {})", co.max_book_apples, co.max_pending_detections)
@@ -384,6 +397,9 @@ impl BankConfig {
         c.within("deploy.coordinator_watchdog_s", d.coordinator_watchdog_s, 0.05, 3600.0);
         c.within("deploy.status_period_s", d.status_period_s, 0.001, 60.0);
         c.within("deploy.apple_truth_period_s", d.apple_truth_period_s, 0.01, 600.0);
+        c.rule("transport.max_message_bytes", (64 << 10..=1 << 30).contains(&raw.transport.max_message_bytes), || {
+            format!("{} is out of range: 65536 (64 KiB) to 1073741824 (1 GiB)", raw.transport.max_message_bytes)
+        });
         let prefix = &raw.transport.iceoryx2_prefix;
         c.rule(
             "transport.iceoryx2_prefix",
@@ -463,8 +479,8 @@ impl BankConfig {
             odometry_rate_hz: p.odometry_rate_hz,
             coordinator: raw.coordinator,
             deploy: raw.deploy,
-            transport: raw.transport,
-            zenoh: zenoh_section(raw.zenoh.unwrap_or_default(), file),
+            transport: raw.transport.clone(),
+            zenoh: zenoh_section(raw.zenoh.unwrap_or_default(), file, raw.transport.max_message_bytes),
             catcher: raw.catcher,
             operators,
         })
@@ -597,7 +613,20 @@ fn merge(base: &mut toml::Table, over: &toml::Table) {
     }
 }
 
-fn zenoh_section(mut settings: toml::Table, origin: &Path) -> ZenohSection {
+/// The `[zenoh]` section, with `transport.link.rx.max_message_size` set
+/// to the bank's `max_message_bytes` unless the section sets it (Zenoh's
+/// own default is 1 GiB: one message could take that much memory of every
+/// process it reaches before anything of vinebank sees it).
+fn zenoh_section(mut settings: toml::Table, origin: &Path, max_message_bytes: u64) -> ZenohSection {
+    let rx = ["transport", "link", "rx"]
+        .into_iter()
+        .try_fold(&mut settings, |table, key| table.entry(key).or_insert_with(|| toml::Value::Table(toml::Table::new())).as_table_mut());
+    // (A `transport` that is not a table is Zenoh's to refuse.)
+    if let Some(rx) = rx
+        && rx.get("max_message_size").is_none()
+    {
+        rx.insert("max_message_size".into(), toml::Value::Integer(i64::try_from(max_message_bytes).unwrap_or(i64::MAX)));
+    }
     let file = settings
         .remove("file")
         .and_then(|v| v.as_str().map(PathBuf::from))
@@ -662,6 +691,14 @@ mod tests {
         assert_eq!(b.transport.iceoryx2_prefix, "host_a");
         let bad = format!("{}\n[transport]\niceoryx2_prefix = \"a/b\"\n", crate::EMBEDDED_BANK_TOML);
         assert_eq!(BankConfig::from_toml_str(&bad, Path::new("b.toml")).unwrap_err().key(), Some("transport.iceoryx2_prefix"));
+        let zenoh_rx = |b: &BankConfig| b.zenoh.settings["transport"]["link"]["rx"]["max_message_size"].as_integer();
+        assert_eq!(zenoh_rx(&b), Some(16 << 20), "Zenoh's message bound is the bank's");
+        let small = format!("{}\n[transport]\nmax_message_bytes = 1048576\n", crate::EMBEDDED_BANK_TOML);
+        assert_eq!(zenoh_rx(&BankConfig::from_toml_str(&small, Path::new("b.toml")).unwrap()), Some(1 << 20));
+        let huge = format!("{}\n[transport]\nmax_message_bytes = 2000000000\n", crate::EMBEDDED_BANK_TOML);
+        let e = BankConfig::from_toml_str(&huge, Path::new("b.toml")).unwrap_err();
+        assert_eq!(e.key(), Some("transport.max_message_bytes"), "{e}");
+        assert!(e.to_string().contains("b.toml") && e.to_string().contains("out of range"), "{e}");
         let unknown = format!("{}\n[transport]\nlocal = \"carrier-pigeon\"\n", crate::EMBEDDED_BANK_TOML);
         assert!(BankConfig::from_toml_str(&unknown, Path::new("b.toml")).is_err());
     }

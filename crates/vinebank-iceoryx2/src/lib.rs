@@ -60,11 +60,16 @@ pub struct BusSettings {
     pub latest_sample_bytes: usize,
     /// Bytes per reliable sample; larger messages travel in fragments.
     pub reliable_sample_bytes: usize,
+    /// The largest message, bytes: a publisher refuses a larger one
+    /// ([`vinebank_transport::TransportError::TooLarge`]), a reader refuses
+    /// to join one announced larger ([`BusCounters::oversized`]). The bank's
+    /// `[transport] max_message_bytes`.
+    pub max_message_bytes: usize,
 }
 
 impl BusSettings {
     /// The defaults for bank `bank`: 32 endpoints, latest buffer 256 samples
-    /// of 1 KiB, reliable buffer 64 samples of 4 KiB.
+    /// of 1 KiB, reliable buffer 64 samples of 4 KiB, messages up to 16 MiB.
     #[must_use]
     pub fn new(bank: &str) -> Self {
         Self {
@@ -75,7 +80,15 @@ impl BusSettings {
             reliable_buffer: 64,
             latest_sample_bytes: 1024,
             reliable_sample_bytes: 4096,
+            max_message_bytes: 16 << 20,
         }
+    }
+
+    /// The same settings with another message size bound.
+    #[must_use]
+    pub fn with_max_message_bytes(mut self, bytes: usize) -> Self {
+        self.max_message_bytes = bytes;
+        self
     }
 
     /// The same settings under another prefix.

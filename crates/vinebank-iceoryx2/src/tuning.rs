@@ -17,6 +17,22 @@ pub const HUNG_READER_PATIENCE: Duration = Duration::from_millis(5);
 /// How long a hung reader is remembered after it last held a publisher up.
 pub const HUNG_READER_MEMORY: Duration = Duration::from_secs(10);
 
+/// How long a reader keeps joining a message whose fragments stopped
+/// coming (its publisher died or a forger sent a first fragment only):
+/// a 16 MiB message is 4,096 samples, sent in well under a second.
+pub const FRAGMENT_MAX_AGE: Duration = Duration::from_secs(5);
+
+/// Publishers a reader keeps a sequence number or a message being joined
+/// for: four times the endpoints a bank's host may have (restarted
+/// processes are new publishers); the longest unheard goes first.
+pub const PUBLISHERS_TRACKED: usize = 128;
+
+/// The furthest a publisher's sequence number may jump ahead in one
+/// sample: a reader of the latest-value bus that slept an hour behind a
+/// 1 kHz publisher sees 3.6 million; a forged `u64::MAX` is refused
+/// instead of making every reader drop that publisher's later samples.
+pub const SEQ_JUMP_LIMIT: u64 = 1 << 32;
+
 // `transport::liveness`
 
 /// How often a watcher looks at the processes of the peers it saw alive:

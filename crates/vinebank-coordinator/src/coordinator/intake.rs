@@ -85,10 +85,9 @@ impl IntakeRefusal {
 impl std::fmt::Display for IntakeRefusal {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Self::MessageTooLarge { apples, limit } => write!(
-                f,
-                "refused a detections message of {apples} apples: more than coordinator.max_apples_per_message = {limit}"
-            ),
+            Self::MessageTooLarge { apples, limit } => {
+                write!(f, "refused a detections message of {apples} apples: more than coordinator.max_apples_per_message = {limit}")
+            }
             Self::PendingFull { limit } => {
                 write!(f, "refusing detections: {limit} apples already wait for their windows (coordinator.max_pending_detections)")
             }

@@ -6,7 +6,7 @@
 use super::wake::TRAFFIC_EVENT;
 use super::{Iceoryx2Transport, err, service_name};
 use crate::envelope::{BusClass, Envelope, EnvelopeKind, class_of};
-use crate::tuning::{BACKPRESSURE_LIMIT, HUNG_READER_MEMORY, HUNG_READER_PATIENCE};
+use crate::tuning::{BACKPRESSURE_LIMIT, FRAGMENT_MAX_AGE, HUNG_READER_MEMORY, HUNG_READER_PATIENCE, PUBLISHERS_TRACKED, SEQ_JUMP_LIMIT};
 use crate::{BusSettings, Iceoryx2Error};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -38,29 +38,59 @@ pub struct BusCounters {
     /// Status services opened anew because askers could no longer find
     /// this endpoint's publisher in them.
     pub status_reopened: AtomicU64,
+    /// Messages refused because their fragments announced more than
+    /// [`BusSettings::max_message_bytes`](crate::BusSettings::max_message_bytes).
+    pub oversized: AtomicU64,
+    /// Messages whose joining was abandoned: not finished within
+    /// [`FRAGMENT_MAX_AGE`](crate::tuning::FRAGMENT_MAX_AGE), or pushed out by
+    /// newer ones past [`PUBLISHERS_TRACKED`](crate::tuning::PUBLISHERS_TRACKED).
+    pub abandoned: AtomicU64,
+    /// Samples whose sequence number jumped further than
+    /// [`SEQ_JUMP_LIMIT`](crate::tuning::SEQ_JUMP_LIMIT) ahead: forged (a
+    /// `u64::MAX` would make every reader drop that publisher's later samples).
+    pub seq_jumps: AtomicU64,
     /// Nodes of dead processes whose resources this endpoint removed
     /// (iceoryx2's own report of them is silenced: see the crate's docs).
     pub dead_nodes_removed: AtomicU64,
 }
 
-/// The per-publisher sequence check of one bus class.
+/// The per-publisher sequence check of one bus class: the last sequence
+/// number of at most [`PUBLISHERS_TRACKED`] publishers (the longest
+/// unheard goes first; publisher ids are random per endpoint, so a
+/// restarted process is a new one).
 #[derive(Default)]
 struct SeqCheck {
-    last: HashMap<u64, u64>,
+    last: HashMap<u64, (u64, u64)>,
+    /// Samples accepted so far: the age of an entry, in samples.
+    heard: u64,
 }
 
 impl SeqCheck {
-    /// Records `seq` of `publisher`; false if it is a repeat (drop the sample).
+    /// Records `seq` of `publisher`; false if it is a repeat or a forged
+    /// jump (drop the sample).
     fn accept(&mut self, publisher: u64, seq: u64, counters: &BusCounters) -> bool {
-        let last = self.last.entry(publisher).or_insert(0);
+        if !self.last.contains_key(&publisher)
+            && self.last.len() >= PUBLISHERS_TRACKED
+            && let Some(oldest) = self.last.iter().min_by_key(|(_, (_, heard))| *heard).map(|(p, _)| *p)
+        {
+            self.last.remove(&oldest);
+        }
+        self.heard += 1;
+        let heard = self.heard;
+        let (last, at) = self.last.entry(publisher).or_insert((0, heard));
         if seq <= *last {
             counters.repeats.fetch_add(1, Ordering::Relaxed);
+            return false;
+        }
+        if seq - *last > SEQ_JUMP_LIMIT {
+            counters.seq_jumps.fetch_add(1, Ordering::Relaxed);
             return false;
         }
         if *last != 0 && seq > *last + 1 {
             counters.gaps.fetch_add(seq - *last - 1, Ordering::Relaxed);
         }
         *last = seq;
+        *at = heard;
         true
     }
 }
@@ -72,6 +102,10 @@ pub(super) struct Partial {
     next: u32,
     fragments: u32,
     bytes: Vec<u8>,
+    /// When its first fragment came.
+    started: Instant,
+    /// Announced past the size bound: its fragments are counted once and skipped.
+    refused: bool,
 }
 
 /// One bus class of an endpoint: its service, publisher and reader.
@@ -161,6 +195,9 @@ impl<S: Service> Iceoryx2Transport<S> {
     }
 
     pub(super) fn send(&mut self, class: BusClass, mut envelope: Envelope, payload: &[u8]) -> Result<(), TransportError> {
+        if payload.len() > self.settings.max_message_bytes {
+            return Err(TransportError::TooLarge { bytes: payload.len() });
+        }
         let chunk = self.bus(class).sample_len.max(1);
         let fragments = payload.len().div_ceil(chunk).max(1);
         envelope.fragments = u32::try_from(fragments).map_err(|_| TransportError::TooLarge { bytes: payload.len() })?;
@@ -191,6 +228,22 @@ impl<S: Service> Iceoryx2Transport<S> {
         }
         let _ = self.notifier.notify_with_custom_event_id(TRAFFIC_EVENT);
         Ok(())
+    }
+
+    /// Sends one sample with `envelope` exactly as given (publisher id,
+    /// sequence number, fragment numbers): a forger's sample, for tests.
+    #[cfg(test)]
+    pub(super) fn send_forged(&mut self, class: BusClass, envelope: Envelope, piece: &[u8]) {
+        let bus = self.bus(class);
+        let mut sample = bus.publisher.loan_slice_uninit(piece.len()).expect("loan");
+        *sample.user_header_mut() = envelope;
+        sample.write_from_slice(piece).send().expect("send");
+    }
+
+    /// Publishers whose sequence numbers the reliable bus's reader keeps (tests).
+    #[cfg(test)]
+    pub(super) fn reliable_check_len(&self) -> usize {
+        self.reliable.check.last.len()
     }
 
     /// Adds a subscription to `filter`, reading the buses it needs.
@@ -278,25 +331,59 @@ impl<S: Service> Iceoryx2Transport<S> {
         }
     }
 
+    /// Joins fragment `e` into its publisher's message; the whole message
+    /// once its last fragment came. Bounded: a message announced larger
+    /// than the size bound is refused at its first fragment, one unfinished
+    /// after [`FRAGMENT_MAX_AGE`] is abandoned, and at most
+    /// [`PUBLISHERS_TRACKED`] messages are joined at once (each counted).
     fn join(&mut self, e: Envelope, topic: Topic, format: PayloadFormat, bytes: &[u8]) -> Option<Vec<u8>> {
         if e.fragment == 0 {
-            if self.partials.remove(&e.publisher).is_some() {
+            if self.partials.remove(&e.publisher).is_some_and(|p| !p.refused) {
                 self.counters.malformed.fetch_add(1, Ordering::Relaxed);
             }
-            self.partials.insert(e.publisher, Partial { topic, format, next: 0, fragments: e.fragments, bytes: Vec::new() });
+            self.drop_stale_partials();
+            let chunk = self.reliable.sample_len.max(1) as u64;
+            let refused = u64::from(e.fragments) * chunk > self.settings.max_message_bytes as u64 + chunk;
+            if refused {
+                self.counters.oversized.fetch_add(1, Ordering::Relaxed);
+            }
+            let p = Partial { topic, format, next: 0, fragments: e.fragments, bytes: Vec::new(), started: Instant::now(), refused };
+            self.partials.insert(e.publisher, p);
         }
         let Some(p) = self.partials.get_mut(&e.publisher) else {
             self.counters.malformed.fetch_add(1, Ordering::Relaxed);
             return None;
         };
         if p.next != e.fragment || p.fragments != e.fragments || p.topic != topic || p.format != format {
+            if !p.refused {
+                self.counters.malformed.fetch_add(1, Ordering::Relaxed);
+            }
             self.partials.remove(&e.publisher);
-            self.counters.malformed.fetch_add(1, Ordering::Relaxed);
             return None;
         }
-        p.bytes.extend_from_slice(bytes);
         p.next += 1;
-        if p.next == p.fragments { self.partials.remove(&e.publisher).map(|p| p.bytes) } else { None }
+        if !p.refused {
+            p.bytes.extend_from_slice(bytes);
+        }
+        if p.next < p.fragments {
+            return None;
+        }
+        self.partials.remove(&e.publisher).filter(|p| !p.refused).map(|p| p.bytes)
+    }
+
+    /// Abandons the messages unfinished for [`FRAGMENT_MAX_AGE`], and the
+    /// oldest while [`PUBLISHERS_TRACKED`] are being joined.
+    fn drop_stale_partials(&mut self) {
+        let before = self.partials.len();
+        self.partials.retain(|_, p| p.started.elapsed() < FRAGMENT_MAX_AGE);
+        while self.partials.len() >= PUBLISHERS_TRACKED {
+            let Some(oldest) = self.partials.iter().min_by_key(|(_, p)| p.started).map(|(k, _)| *k) else { break };
+            self.partials.remove(&oldest);
+        }
+        let gone = before - self.partials.len();
+        if gone > 0 {
+            self.counters.abandoned.fetch_add(gone as u64, Ordering::Relaxed);
+        }
     }
 }
 

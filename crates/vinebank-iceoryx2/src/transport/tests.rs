@@ -4,8 +4,9 @@
 //! other modules' tests use.
 
 use super::liveness::process_alive;
-use crate::tuning::STATUS_SERVICE_CHECK;
 use super::*;
+use crate::envelope::Envelope;
+use crate::tuning::STATUS_SERVICE_CHECK;
 use crate::{IpcTransport, LocalTransport};
 use std::sync::atomic::AtomicU32;
 use vinebank_msg::{ArmId, TopicKind};
@@ -247,4 +248,87 @@ fn a_status_server_whose_service_was_removed_from_under_it_opens_it_anew_and_ans
     };
     assert_eq!(answer, br#"{"arm":7}"#);
     println!("answered again after {:?}", t0.elapsed());
+}
+
+/// A reader and a real publisher on one bus, and a forger beside them.
+fn reader_publisher_forger(name: &str) -> (Isolated, LocalTransport, LocalTransport, LocalTransport, SubscriptionId) {
+    let settings = isolated(name);
+    let mut reader = LocalTransport::open(&settings).unwrap();
+    let publisher = LocalTransport::open(&settings).unwrap();
+    let forger = LocalTransport::open(&settings).unwrap();
+    let sub = reader.subscribe(TopicFilter::all(TopicKind::ArmOutcome)).unwrap();
+    (settings, reader, publisher, forger, sub)
+}
+
+fn outcome() -> Topic {
+    Topic::arm(TopicKind::ArmOutcome, ArmId(1))
+}
+
+fn take(reader: &mut LocalTransport, sub: SubscriptionId) -> Vec<Vec<u8>> {
+    let mut rx = Vec::new();
+    reader.poll(sub, &mut rx).unwrap();
+    rx.into_iter().map(|r| r.payload).collect()
+}
+
+#[test]
+fn a_forged_sequence_number_far_ahead_is_refused_and_the_real_publisher_still_heard() {
+    let (_s, mut reader, mut publisher, mut forger, sub) = reader_publisher_forger("seq-jump");
+    publisher.publish(&outcome(), b"one").unwrap();
+    assert_eq!(take(&mut reader, sub), vec![b"one".to_vec()]);
+    // The forger names the real publisher's id with the largest sequence number.
+    let mut e = Envelope::message(&outcome(), PayloadFormat::Postcard);
+    e.publisher = publisher.id;
+    e.seq = u64::MAX;
+    e.fragments = 1;
+    forger.send_forged(BusClass::Reliable, e, b"forged");
+    publisher.publish(&outcome(), b"two").unwrap();
+    assert_eq!(take(&mut reader, sub), vec![b"two".to_vec()], "the forged sample dropped, the real one kept");
+    assert_eq!(reader.counters().seq_jumps.load(Ordering::Relaxed), 1);
+}
+
+#[test]
+fn a_message_announced_past_the_size_bound_is_refused_once_and_the_next_one_joined() {
+    let (settings, mut reader, mut publisher, mut forger, sub) = reader_publisher_forger("oversized");
+    // A first fragment that announces four times the bound, and a few more of it.
+    let chunk = settings.reliable_sample_bytes;
+    let fragments = u32::try_from(4 * settings.max_message_bytes / chunk).unwrap();
+    for i in 0..3 {
+        let mut e = Envelope::message(&outcome(), PayloadFormat::Postcard);
+        e.publisher = 77;
+        e.seq = u64::from(i) + 1;
+        e.fragment = i;
+        e.fragments = fragments;
+        forger.send_forged(BusClass::Reliable, e, &vec![0u8; chunk]);
+    }
+    let big = vec![7u8; 3 * chunk + 1]; // four fragments, well inside the bound
+    publisher.publish(&outcome(), &big).unwrap();
+    assert_eq!(take(&mut reader, sub), vec![big]);
+    let c = reader.counters();
+    assert_eq!(c.oversized.load(Ordering::Relaxed), 1, "counted once, not per fragment");
+    assert_eq!(c.malformed.load(Ordering::Relaxed), 0);
+    // A publisher refuses to send past the bound, with an error.
+    let too_big = vec![0u8; settings.max_message_bytes + 1];
+    assert!(matches!(publisher.publish(&outcome(), &too_big), Err(TransportError::TooLarge { .. })));
+}
+
+#[test]
+fn first_fragments_from_many_forged_publishers_are_abandoned_past_the_tracking_bound() {
+    let (_s, mut reader, mut publisher, mut forger, sub) = reader_publisher_forger("abandoned");
+    let n = crate::tuning::PUBLISHERS_TRACKED + 10;
+    for p in 0..n {
+        let mut e = Envelope::message(&outcome(), PayloadFormat::Postcard);
+        e.publisher = 1000 + p as u64;
+        e.seq = 1;
+        e.fragments = 2;
+        forger.send_forged(BusClass::Reliable, e, b"half");
+        if p % 32 == 31 {
+            let _ = take(&mut reader, sub); // keep the reader drained
+        }
+    }
+    let _ = take(&mut reader, sub);
+    assert!(reader.partials.len() <= crate::tuning::PUBLISHERS_TRACKED, "{} messages being joined", reader.partials.len());
+    assert!(reader.counters().abandoned.load(Ordering::Relaxed) >= 10);
+    assert!(reader.reliable_check_len() <= crate::tuning::PUBLISHERS_TRACKED, "sequence numbers of at most the bound");
+    publisher.publish(&outcome(), b"real").unwrap();
+    assert_eq!(take(&mut reader, sub), vec![b"real".to_vec()]);
 }

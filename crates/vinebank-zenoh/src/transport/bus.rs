@@ -4,6 +4,7 @@
 //! emergency-stop tap (straight from Zenoh's callback to the control loop).
 
 use super::{Inbound, ZenohTransport, other};
+use crate::tuning::{ESTOP_TAP_DEPTH, INBOX_MAX_BYTES, INBOX_MAX_SAMPLES};
 use std::borrow::Cow;
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -122,6 +123,16 @@ impl ZenohTransport {
                     counters.foreign_keys.fetch_add(1, Ordering::Relaxed);
                     return;
                 };
+                let bytes = sample.payload().len() as u64;
+                let must_arrive = matches!(topic.kind, TopicKind::Estop | TopicKind::EstopRelease);
+                let full = counters.inbox_samples.load(Ordering::Relaxed) >= INBOX_MAX_SAMPLES as u64
+                    || counters.inbox_bytes.load(Ordering::Relaxed) + bytes > INBOX_MAX_BYTES as u64;
+                if full && !must_arrive {
+                    counters.inbox_full.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
+                counters.inbox_samples.fetch_add(1, Ordering::Relaxed);
+                counters.inbox_bytes.fetch_add(bytes, Ordering::Relaxed);
                 let received = Received { topic, payload: sample.payload().to_bytes().into_owned(), format: format_of(sample.encoding()) };
                 let _ = tx.send(Inbound::Data(id, received));
                 if let Some(w) = arrival.get() {
@@ -147,12 +158,15 @@ impl ZenohTransport {
     }
 
     pub(super) fn open_estop_tap(&mut self) -> Result<Option<Box<dyn vinebank_transport::EstopTap>>, TransportError> {
-        let (tx, rx) = std::sync::mpsc::channel();
+        let (tx, rx) = std::sync::mpsc::sync_channel(ESTOP_TAP_DEPTH);
+        let counters = Arc::clone(&self.counters);
         let sub = self
             .session
             .declare_subscriber(Topic::bank(TopicKind::Estop).key_expr(&self.bank))
             .callback(move |sample| {
-                let _ = tx.send(sample.payload().to_bytes().into_owned());
+                if let Err(std::sync::mpsc::TrySendError::Full(_)) = tx.try_send(sample.payload().to_bytes().into_owned()) {
+                    counters.estop_tap_full.fetch_add(1, Ordering::Relaxed);
+                }
             })
             .wait()
             .map_err(other("estop tap"))?;

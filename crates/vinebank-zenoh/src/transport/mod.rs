@@ -64,6 +64,15 @@ pub struct ZenohCounters {
     pub foreign_keys: AtomicU64,
     /// Liveliness tokens that name no peer of ours.
     pub foreign_tokens: AtomicU64,
+    /// Data samples dropped because the inbox held
+    /// [`INBOX_MAX_BYTES`](crate::tuning::INBOX_MAX_BYTES) or
+    /// [`INBOX_MAX_SAMPLES`](crate::tuning::INBOX_MAX_SAMPLES) its runner had not taken yet.
+    pub inbox_full: AtomicU64,
+    /// Presses the stop tap dropped past [`ESTOP_TAP_DEPTH`](crate::tuning::ESTOP_TAP_DEPTH).
+    pub estop_tap_full: AtomicU64,
+    /// Data samples and their bytes in the inbox now.
+    pub(crate) inbox_samples: AtomicU64,
+    pub(crate) inbox_bytes: AtomicU64,
 }
 
 /// A vinebank participant on a Zenoh session.
@@ -201,6 +210,8 @@ impl ZenohTransport {
     fn dispatch(&mut self, item: Inbound) {
         match item {
             Inbound::Data(sub, r) => {
+                self.counters.inbox_samples.fetch_sub(1, std::sync::atomic::Ordering::Relaxed);
+                self.counters.inbox_bytes.fetch_sub(r.payload.len() as u64, std::sync::atomic::Ordering::Relaxed);
                 if let Some((_, q)) = self.subs.get_mut(&sub) {
                     q.push_back(r);
                 }

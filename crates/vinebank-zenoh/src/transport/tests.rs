@@ -132,3 +132,41 @@ fn samples_on_foreign_keys_are_counted_and_dropped() {
     assert_eq!(got.len(), 1, "{got:?}");
     assert_eq!(b.counters().foreign_keys.load(Ordering::Relaxed), 1);
 }
+
+#[test]
+fn a_full_inbox_drops_and_counts_data_but_never_a_stop() {
+    let mut h = Loopback { ports: Vec::new(), bank: format!("inbox-{}", std::process::id()) };
+    let mut reader = h.endpoint();
+    let mut sender = h.endpoint();
+    let sub = reader.subscribe(TopicFilter::all(TopicKind::Detections)).expect("subscribe");
+    let stops = reader.subscribe(TopicFilter::all(TopicKind::Estop)).expect("subscribe");
+    h.settle(&mut [&mut reader, &mut sender]);
+    // Five messages of a quarter of the inbox's bytes each, the reader taking none.
+    let big = vec![7u8; crate::tuning::INBOX_MAX_BYTES / 4];
+    for _ in 0..5 {
+        sender.publish(&Topic::bank(TopicKind::Detections), &big).expect("publish");
+    }
+    sender.publish(&Topic::bank(TopicKind::Estop), b"stop").expect("publish the stop");
+    h.settle(&mut [&mut sender, &mut reader]);
+    let mut got = Vec::new();
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    while got.is_empty() && std::time::Instant::now() < deadline {
+        let _ = reader.wait(Duration::from_millis(50));
+        reader.poll(stops, &mut got).expect("poll");
+    }
+    assert_eq!(got.len(), 1, "the stop arrives through a full inbox");
+    let mut data = Vec::new();
+    reader.poll(sub, &mut data).expect("poll");
+    assert_eq!(data.len(), 4, "four fit");
+    assert_eq!(reader.counters().inbox_full.load(Ordering::Relaxed), 1, "the fifth was dropped and counted");
+    // Taken, the room is there again.
+    sender.publish(&Topic::bank(TopicKind::Detections), b"small").expect("publish");
+    h.settle(&mut [&mut sender, &mut reader]);
+    let mut later = Vec::new();
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    while later.is_empty() && std::time::Instant::now() < deadline {
+        let _ = reader.wait(Duration::from_millis(50));
+        reader.poll(sub, &mut later).expect("poll");
+    }
+    assert_eq!(later.len(), 1);
+}

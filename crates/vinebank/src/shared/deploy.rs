@@ -51,7 +51,9 @@ pub fn open_transport(bank: &BankConfig, who: &str, patience: Patience<'_>) -> R
 /// The bank's iceoryx2 bus settings on this host.
 pub fn bus_settings(bank: &BankConfig) -> vinebank_iceoryx2::BusSettings {
     let prefix = std::env::var(vinebank_iceoryx2::PREFIX_ENV).unwrap_or_else(|_| bank.transport.iceoryx2_prefix.clone());
-    vinebank_iceoryx2::BusSettings::new(&bank.name).with_prefix(&prefix)
+    vinebank_iceoryx2::BusSettings::new(&bank.name)
+        .with_prefix(&prefix)
+        .with_max_message_bytes(usize::try_from(bank.transport.max_message_bytes).unwrap_or(usize::MAX))
 }
 
 /// Opens the bank's iceoryx2 bus on this host.

@@ -13,11 +13,11 @@ use vinebank_msg::{
 };
 
 mod book;
+mod intake;
 mod links;
 mod motion_watch;
 mod platform;
 mod speed;
-mod intake;
 mod stop;
 
 pub(super) fn reach(id: u16, x: f64) -> ArmReach {
