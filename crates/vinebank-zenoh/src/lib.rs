@@ -6,18 +6,21 @@
 //!   Zenoh's own configuration.
 //! * [`router`]: a `vinebank` process as the bank's Zenoh router.
 //! * [`reach`]: opening a session that keeps trying to reach its router.
+//! * [`refusals`]: counting what Zenoh drops and tells only at trace level.
 //! * [`bench`]: state latency through the transport against raw Zenoh.
 //! * [`tuning`]: the design's tuning constants, each with what it trades.
 
 pub mod bench;
 pub mod config;
 pub mod reach;
+pub mod refusals;
 pub mod router;
 pub mod transport;
 pub mod tuning;
 
 pub use config::{Role, connect_endpoints, free_port, loopback_config, loopback_section, zenoh_config};
 pub use reach::open_reaching;
+pub use refusals::{RefusalWatch, install_refusal_watch, zenoh_refusals};
 pub use router::Router;
 pub use transport::{SCHEMA_PREFIX, ZenohTransport, encoding_of};
 

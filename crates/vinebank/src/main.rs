@@ -39,6 +39,10 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // What Zenoh drops on receipt (a message past the bank's size limit) it
+    // tells only at trace level: counted and said here instead.
+    let pid = std::process::id();
+    vinebank_zenoh::install_refusal_watch(move |line| say!("vinebank {pid}: {line}"));
     match args.run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -170,3 +170,34 @@ fn a_full_inbox_drops_and_counts_data_but_never_a_stop() {
     }
     assert_eq!(later.len(), 1);
 }
+
+#[test]
+fn a_message_past_the_receivers_size_limit_is_counted() {
+    use tracing_subscriber::layer::SubscriberExt as _;
+    static TOLD: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+    let watch = crate::RefusalWatch::new(|line| TOLD.lock().expect("lock").push(line.to_owned()));
+    tracing::subscriber::set_global_default(tracing_subscriber::registry().with(watch)).expect("the only subscriber of this test binary");
+    let bank = format!("size-limit-{}", std::process::id());
+    let reader_port = free_port().expect("port");
+    let mut config = loopback_config(reader_port, &[]).expect("config");
+    config.insert_json5("transport/link/rx/max_message_size", "1048576").expect("limit");
+    let mut reader = ZenohTransport::open(config, &bank).expect("open");
+    let sub = reader.subscribe(TopicFilter::all(TopicKind::Detections)).expect("subscribe");
+    let mut sender =
+        ZenohTransport::open(loopback_config(free_port().expect("port"), &[reader_port]).expect("config"), &bank).expect("open");
+    let reader_zid = reader.zid();
+    assert!(sender.barrier(&reader_zid, Duration::from_secs(5)).expect("barrier"), "met");
+    let before = crate::zenoh_refusals();
+    sender.publish(&Topic::bank(TopicKind::Detections), &vec![1u8; 2 << 20]).expect("publish past the limit");
+    sender.publish(&Topic::bank(TopicKind::Detections), b"small").expect("publish");
+    let mut got = Vec::new();
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    while got.is_empty() && std::time::Instant::now() < deadline {
+        let _ = reader.wait(Duration::from_millis(50));
+        reader.poll(sub, &mut got).expect("poll");
+    }
+    assert_eq!(got.iter().map(|r| r.payload.len()).collect::<Vec<_>>(), vec![5], "the small one only");
+    assert_eq!(crate::zenoh_refusals() - before, 1, "the large one counted: {:?}", TOLD.lock().expect("lock"));
+    let told = TOLD.lock().expect("lock").clone();
+    assert!(told.iter().any(|l| l.contains("Defragmentation buffer full") && l.contains("max_message_size")), "{told:?}");
+}
