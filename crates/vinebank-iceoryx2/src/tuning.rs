@@ -27,6 +27,12 @@ pub const FRAGMENT_MAX_AGE: Duration = Duration::from_secs(5);
 /// processes are new publishers); the longest unheard goes first.
 pub const PUBLISHERS_TRACKED: usize = 128;
 
+/// Bytes a reader holds for messages being joined, together, in largest
+/// messages: past it the oldest unfinished one is abandoned, so a flood of
+/// forged first fragments costs a reader at most twice the largest
+/// message, however many publishers it names.
+pub const JOINING_MAX_MESSAGES: usize = 2;
+
 /// The furthest a publisher's sequence number may jump ahead in one
 /// sample: a reader of the latest-value bus that slept an hour behind a
 /// 1 kHz publisher sees 3.6 million; a forged `u64::MAX` is refused

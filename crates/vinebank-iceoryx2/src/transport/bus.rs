@@ -6,7 +6,10 @@
 use super::wake::TRAFFIC_EVENT;
 use super::{Iceoryx2Transport, err, service_name};
 use crate::envelope::{BusClass, Envelope, EnvelopeKind, class_of};
-use crate::tuning::{BACKPRESSURE_LIMIT, FRAGMENT_MAX_AGE, HUNG_READER_MEMORY, HUNG_READER_PATIENCE, PUBLISHERS_TRACKED, SEQ_JUMP_LIMIT};
+use crate::tuning::{
+    BACKPRESSURE_LIMIT, FRAGMENT_MAX_AGE, HUNG_READER_MEMORY, HUNG_READER_PATIENCE, JOINING_MAX_MESSAGES, PUBLISHERS_TRACKED,
+    SEQ_JUMP_LIMIT,
+};
 use crate::{BusSettings, Iceoryx2Error};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -240,6 +243,12 @@ impl<S: Service> Iceoryx2Transport<S> {
         sample.write_from_slice(piece).send().expect("send");
     }
 
+    /// Bytes held for messages being joined (tests).
+    #[cfg(test)]
+    pub(super) fn joining_bytes(&self) -> usize {
+        self.partials.values().map(|p| p.bytes.len()).sum()
+    }
+
     /// Publishers whose sequence numbers the reliable bus's reader keeps (tests).
     #[cfg(test)]
     pub(super) fn reliable_check_len(&self) -> usize {
@@ -366,9 +375,24 @@ impl<S: Service> Iceoryx2Transport<S> {
             p.bytes.extend_from_slice(bytes);
         }
         if p.next < p.fragments {
+            self.bound_joining_bytes(e.publisher);
             return None;
         }
         self.partials.remove(&e.publisher).filter(|p| !p.refused).map(|p| p.bytes)
+    }
+
+    /// Abandons the oldest messages being joined (never `keep`'s) while
+    /// together they hold more than [`JOINING_MAX_MESSAGES`] of the largest
+    /// message: forged first fragments cannot make a reader hold 128 times it.
+    fn bound_joining_bytes(&mut self, keep: u64) {
+        let bound = self.settings.max_message_bytes.saturating_mul(JOINING_MAX_MESSAGES);
+        while self.partials.values().map(|p| p.bytes.len()).sum::<usize>() > bound {
+            let Some(oldest) = self.partials.iter().filter(|(k, _)| **k != keep).min_by_key(|(_, p)| p.started).map(|(k, _)| *k) else {
+                break;
+            };
+            self.partials.remove(&oldest);
+            self.counters.abandoned.fetch_add(1, Ordering::Relaxed);
+        }
     }
 
     /// Abandons the messages unfinished for [`FRAGMENT_MAX_AGE`], and the

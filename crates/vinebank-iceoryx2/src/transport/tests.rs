@@ -332,3 +332,30 @@ fn first_fragments_from_many_forged_publishers_are_abandoned_past_the_tracking_b
     publisher.publish(&outcome(), b"real").unwrap();
     assert_eq!(take(&mut reader, sub), vec![b"real".to_vec()]);
 }
+
+#[test]
+fn forged_fragments_of_many_large_messages_hold_at_most_twice_the_largest_message() {
+    let settings = Isolated(BusSettings { max_message_bytes: 64 * 1024, ..isolated("joining").0.clone() });
+    let mut reader = LocalTransport::open(&settings).unwrap();
+    let mut forger = LocalTransport::open(&settings).unwrap();
+    let sub = reader.subscribe(TopicFilter::all(TopicKind::ArmOutcome)).unwrap();
+    let chunk = settings.reliable_sample_bytes;
+    let fragments = u32::try_from(settings.max_message_bytes / chunk).unwrap(); // each at the bound
+    // Ten publishers, each sending all but the last fragment of a largest message.
+    let mut seq = 0;
+    for p in 0..10u64 {
+        for i in 0..fragments - 1 {
+            seq += 1;
+            let mut e = Envelope::message(&outcome(), PayloadFormat::Postcard);
+            e.publisher = 500 + p;
+            e.seq = seq;
+            e.fragment = i;
+            e.fragments = fragments;
+            forger.send_forged(BusClass::Reliable, e, &vec![1u8; chunk]);
+            let _ = take(&mut reader, sub);
+        }
+    }
+    let held = reader.joining_bytes();
+    assert!(held <= 2 * settings.max_message_bytes, "{held} bytes held for unfinished messages");
+    assert!(reader.counters().abandoned.load(Ordering::Relaxed) >= 7, "the oldest abandoned");
+}
