@@ -120,7 +120,7 @@ fn play(s: &Scene) -> Result<usize, String> {
     // which every live arm sends each half second, as agents do.
     let mut epochs: BTreeMap<ArmId, u64> = arm_ids.iter().map(|&a| (a, 1)).collect();
     let beat = |arm: ArmId, t: f64, epoch: u64| {
-        Message::Heartbeat(vinebank_msg::Heartbeat { arm: Some(arm), seq: 0, time_s: t, epoch, starts: 1, stop: None })
+        Message::Heartbeat(vinebank_msg::Heartbeat { arm: Some(arm), seq: 0, time_s: t, epoch, starts: 1, stop: None, assignments_sent: 0 })
     };
     let mut picked: BTreeSet<AppleId> = BTreeSet::new();
     let mut detected: BTreeSet<AppleId> = BTreeSet::new();

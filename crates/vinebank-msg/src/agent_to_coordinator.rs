@@ -194,6 +194,11 @@ pub struct Heartbeat {
     pub starts: u32,
     /// The emergency-stop latch the sender knows (`None`: it does not know yet).
     pub stop: Option<crate::stop::StopLatch>,
+    /// The coordinator's: the number of the last assignment it sent in
+    /// this epoch (0 for an arm). An agent that knows no number of this
+    /// epoch yet (restarted) takes it as the floor: a replay of an earlier
+    /// assignment then starts nothing.
+    pub assignments_sent: u64,
 }
 
 #[cfg(test)]

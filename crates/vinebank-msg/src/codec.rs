@@ -22,7 +22,7 @@ use std::sync::Arc;
 /// the stops in force and the operators' releases.
 /// Version 7: assignments carry a sequence number within the epoch, and
 /// cancellations the coordinator's epoch.
-pub const WIRE_VERSION: u16 = 7;
+pub const WIRE_VERSION: u16 = 8;
 
 /// Why bytes did not decode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -45,6 +45,7 @@ pub fn one_of_each() -> Vec<Message> {
             epoch: 12,
             starts: 2,
             stop: Some(StopLatch { in_force: vec![StopId(3)], releases: vec![release(&[1, 2], 5)] }),
+            assignments_sent: 0,
         }),
         Message::Assignment(Assignment {
             arm: ArmId(0),
@@ -128,7 +129,7 @@ pub fn arm_heartbeat(arm: u16, time_s: f64, epoch: u64) -> Heartbeat {
 /// `epoch`, knowing that no stop was ever issued.
 #[must_use]
 pub fn coordinator_heartbeat(time_s: f64, epoch: u64) -> Heartbeat {
-    Heartbeat { arm: None, seq: 1, time_s, epoch, starts: 1, stop: Some(StopLatch::NEVER) }
+    Heartbeat { arm: None, seq: 1, time_s, epoch, starts: 1, stop: Some(StopLatch::NEVER), assignments_sent: 0 }
 }
 
 /// The bank name the test operator's key signs for.

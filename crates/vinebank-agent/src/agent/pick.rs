@@ -47,23 +47,26 @@ impl Agent {
             self.learn_stop(now_s, vinebank_msg::StopHeard::Relayed(&a.stop));
             return;
         }
-        if self.watch.last_assignment.is_some_and(|last| (a.epoch, a.seq) <= last) {
-            // Replayed or late: no report (the pick it names may be running:
-            // a refusal would fail it), no watchdog reset, nothing started.
-            self.counts.refused_assignments += 1;
-            self.learn_stop(now_s, vinebank_msg::StopHeard::Relayed(&a.stop));
-            return;
-        }
         if a.epoch < self.watch.coordinator_epoch {
             self.counts.refused_assignments += 1;
             let why = format!("assignment refused: from coordinator epoch {}, older than {}", a.epoch, self.watch.coordinator_epoch);
             self.outbox.push(Message::PickReport(report(&why)));
             return;
         }
+        // Replayed or late (the same coordinator's), or before this process
+        // knows where the numbering stands (no coordinator heartbeat yet: it
+        // could be a replay of its predecessor's work): no report (the pick
+        // it names may be running: a refusal would fail it), no watchdog
+        // reset, nothing started. The coordinator sends a refused one again
+        // once the arm's state shows it idle without it.
+        if self.watch.last_assignment.is_none_or(|last| (a.epoch, a.seq) <= last) {
+            self.counts.refused_assignments += 1;
+            self.learn_stop(now_s, vinebank_msg::StopHeard::Relayed(&a.stop));
+            return;
+        }
         self.watch.coordinator_epoch = a.epoch;
         self.watch.last_assignment = Some((a.epoch, a.seq));
-        // An assignment is the coordinator's word as much as a heartbeat: a
-        // pick taken before the first heartbeat arrived is watched too, and
+        // An assignment is the coordinator's word as much as a heartbeat:
         // one after a partition heals is taken (refused until the next
         // heartbeat, it would count against the apple).
         self.heard_coordinator(now_s);

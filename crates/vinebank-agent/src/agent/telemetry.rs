@@ -162,6 +162,7 @@ impl Agent {
                 epoch: self.params.epoch_us,
                 starts: self.params.starts,
                 stop: self.stop_latch().cloned(),
+                assignments_sent: 0,
             }));
         }
     }

@@ -62,6 +62,14 @@ impl Agent {
             return;
         }
         self.watch.coordinator_epoch = h.epoch;
+        // Knowing no assignment number of this epoch (a restarted agent, or
+        // a new coordinator), the heartbeat's count is the floor: an
+        // assignment sent before it, replayed, starts nothing. (One in
+        // flight that arrives after the heartbeat is refused too, silently:
+        // the coordinator sees the arm idle without it and sends it again.)
+        if self.watch.last_assignment.is_none_or(|(epoch, _)| epoch < h.epoch) {
+            self.watch.last_assignment = Some((h.epoch, h.assignments_sent));
+        }
         self.heard_coordinator(now_s);
         if let Some(l) = &h.stop {
             self.learn_stop(now_s, vinebank_msg::StopHeard::Relayed(l));

@@ -32,6 +32,7 @@ impl Coordinator {
                 epoch: self.params.epoch_us,
                 starts: self.params.starts,
                 stop: self.stop_latch(),
+                assignments_sent: self.assignment_seq,
             }));
             // Repeat a standing leave order (a lost message must not strand
             // the platform), never under a stop: the held arms are in the canopy.

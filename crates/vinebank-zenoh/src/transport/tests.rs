@@ -99,7 +99,15 @@ fn a_waker_ends_a_wait_early() {
 
 #[test]
 fn payloads_are_tagged_with_type_and_version() {
-    let m = vinebank_msg::Message::Heartbeat(vinebank_msg::Heartbeat { arm: None, seq: 1, time_s: 0.0, epoch: 1, starts: 1, stop: None });
+    let m = vinebank_msg::Message::Heartbeat(vinebank_msg::Heartbeat {
+        arm: None,
+        seq: 1,
+        time_s: 0.0,
+        epoch: 1,
+        starts: 1,
+        stop: None,
+        assignments_sent: 0,
+    });
     let tag = encoding_of(&vinebank_msg::encode(&m)).to_string();
     assert_eq!(tag, format!("application/octet-stream;vinebank/Heartbeat/v{}", vinebank_msg::WIRE_VERSION));
     assert_eq!(format_of(&Encoding::APPLICATION_JSON), PayloadFormat::Json);

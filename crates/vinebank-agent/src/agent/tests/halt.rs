@@ -6,6 +6,7 @@ use super::*;
 fn an_emergency_stop_holds_the_arm_and_refuses_work() {
     let (mut agent, mut d) = setup();
     let mut t = 0.0;
+    numbered(&mut agent, t);
     agent.handle(t, &assignment(1));
     run(&mut agent, &mut d, &mut t, 1.0);
     agent.handle(t, &press(1));
@@ -54,6 +55,7 @@ fn an_arm_tells_a_change_of_the_stop_in_its_next_period_not_its_next_heartbeat_s
 fn a_stopped_arm_holding_its_fruit_keeps_pressure_and_grip_and_finishes_the_pick_after_release() {
     let (mut agent, mut d) = setup();
     let mut t = 0.0;
+    numbered(&mut agent, t);
     agent.handle(t, &assignment(7));
     let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
     d.0.place_fruit(Fruit::on_tree(target, 0.2));
@@ -86,6 +88,7 @@ fn an_agent_learns_a_stop_in_force_from_the_coordinator_and_never_starts_under_i
     let report = agent.status_report(0.0, LoopTiming::default());
     assert!(report.faults.iter().any(|f| f.contains("not known")), "{report:?}");
     let engaged = StopLatch::of(StopId(4));
+    numbered(&mut agent, 0.0);
     agent.handle(0.0, &assignment_from(1, 1, engaged.clone()));
     let r = reports(&agent.drain_outbox().collect::<Vec<_>>());
     assert_eq!(r[0].result, PickResult::Failed("emergency stop engaged".into()));
@@ -219,6 +222,7 @@ fn a_restarted_agent_holds_the_arm_as_it_finds_it_until_it_knows_the_stop() {
     // The old process got the arm out and holding a fruit, then died under a stop.
     let (mut old, mut d) = setup();
     let mut t = 0.0;
+    numbered(&mut old, t);
     old.handle(t, &assignment(7));
     let target = old.world_to_arm(&Vector3::from(APPLE_WORLD), t);
     d.0.place_fruit(Fruit::on_tree(target, 0.2));

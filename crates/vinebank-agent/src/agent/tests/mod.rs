@@ -114,6 +114,13 @@ pub(super) fn release(lifts: &[u64], nonce: u64) -> Message {
     Message::StopRelease(samples::release(lifts, nonce))
 }
 
+/// The coordinator's heartbeat at `t`, carrying no latch: the agent then
+/// knows where the coordinator's numbering stands (it takes work only
+/// then) and nothing of the stop.
+pub(super) fn numbered(agent: &mut Agent, t: f64) {
+    agent.handle(t, &Message::Heartbeat(Heartbeat { stop: None, ..heartbeat_of_epoch(t, 1) }));
+}
+
 pub(super) fn coordinator_heartbeat(t: f64) -> Message {
     Message::Heartbeat(heartbeat_of_epoch(t, 1))
 }

@@ -6,6 +6,7 @@ use super::*;
 fn an_assignment_ends_in_one_report_and_state_flows_at_its_rate() {
     let (mut agent, mut d) = setup();
     let mut t = 0.0;
+    numbered(&mut agent, t);
     agent.handle(t, &assignment(7));
     let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
     d.0.place_fruit(Fruit::on_tree(target, 0.2));
@@ -26,6 +27,7 @@ fn an_assignment_ends_in_one_report_and_state_flows_at_its_rate() {
 fn over_a_belt_the_pick_is_reported_where_the_fruit_is_let_go_and_the_next_is_taken_from_there() {
     let (mut agent, mut d) = setup_with_belt();
     let mut t = 0.0;
+    numbered(&mut agent, t);
     agent.handle(t, &assignment(7));
     let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
     d.0.place_fruit(Fruit::on_tree(target, 0.2));
@@ -54,6 +56,7 @@ fn over_a_belt_the_pick_is_reported_where_the_fruit_is_let_go_and_the_next_is_ta
 fn a_second_assignment_while_busy_is_refused_at_once() {
     let (mut agent, mut d) = setup();
     let mut t = 0.0;
+    numbered(&mut agent, t);
     agent.handle(t, &assignment(1));
     run(&mut agent, &mut d, &mut t, 0.5);
     agent.handle(t, &assignment(2));
@@ -67,6 +70,7 @@ fn a_second_assignment_while_busy_is_refused_at_once() {
 fn a_cancel_retracts_and_reports_cancelled() {
     let (mut agent, mut d) = setup();
     let mut t = 0.0;
+    numbered(&mut agent, t);
     agent.handle(t, &assignment(1));
     run(&mut agent, &mut d, &mut t, 1.5);
     agent.handle(t, &Message::Cancel(Cancel { arm: ARM, apple: AppleId(1), epoch: 1 }));
@@ -97,6 +101,7 @@ fn an_assignment_from_an_older_coordinator_or_with_a_nonsense_apple_is_refused_a
 fn a_normal_pick_needs_no_correction_from_the_limits() {
     let (mut agent, mut d) = setup();
     let mut t = 0.0;
+    numbered(&mut agent, t);
     agent.handle(t, &assignment(7));
     let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
     d.0.place_fruit(Fruit::on_tree(target, 0.2));
@@ -118,6 +123,7 @@ fn messages_for_other_arms_are_ignored() {
 fn a_process_stalled_while_holding_its_fruit_finishes_the_pick_afterwards() {
     let (mut agent, mut d) = setup();
     let mut t = 0.0;
+    numbered(&mut agent, t);
     agent.handle(t, &assignment(7));
     let target = agent.world_to_arm(&Vector3::from(APPLE_WORLD), t);
     d.0.place_fruit(Fruit::on_tree(target, 0.2));
@@ -163,6 +169,27 @@ fn a_replayed_assignment_starts_nothing_reports_nothing_and_does_not_feed_the_wa
     run(&mut agent, &mut d, &mut t, 1.0);
     agent.handle(t, &Message::Assignment(Assignment { seq: 2, ..samples::assignment(ARM.0, 5, APPLE_WORLD) }));
     assert_eq!(agent.current_apple(), Some(AppleId(5)), "{:?}", agent.phase());
+}
+
+#[test]
+fn a_restarted_agent_takes_its_coordinator_s_count_as_the_floor_and_refuses_a_replay_of_earlier_work() {
+    // The coordinator has sent 7 assignments in epoch 1; apple 3's (seq 4) went to this arm's predecessor, which picked it.
+    let (mut agent, _) = setup();
+    let t = 0.0;
+    agent.handle(t, &Message::Heartbeat(Heartbeat { assignments_sent: 7, ..heartbeat_of_epoch(t, 1) }));
+    agent.handle(t, &Message::Assignment(Assignment { seq: 4, ..samples::assignment(ARM.0, 3, APPLE_WORLD) }));
+    assert_eq!(agent.current_apple(), None, "the replay started a pick");
+    assert_eq!(agent.status_report(t, LoopTiming::default()).refused_assignments, 1);
+    assert!(agent.drain_outbox().all(|m| !matches!(m, Message::PickReport(_))), "refused without a report");
+    // The coordinator's next one is taken.
+    agent.handle(t, &Message::Assignment(Assignment { seq: 8, ..samples::assignment(ARM.0, 5, APPLE_WORLD) }));
+    assert_eq!(agent.current_apple(), Some(AppleId(5)));
+    // A new coordinator (a newer epoch) sets a new floor.
+    let mut fresh = setup().0;
+    fresh.handle(t, &Message::Heartbeat(Heartbeat { assignments_sent: 2, ..heartbeat_of_epoch(t, 1) }));
+    fresh.handle(t, &Message::Heartbeat(Heartbeat { assignments_sent: 0, ..heartbeat_of_epoch(t, 2) }));
+    fresh.handle(t, &Message::Assignment(Assignment { epoch: 2, seq: 1, ..samples::assignment(ARM.0, 6, APPLE_WORLD) }));
+    assert_eq!(fresh.current_apple(), Some(AppleId(6)), "the new coordinator's first assignment");
 }
 
 #[test]

@@ -44,10 +44,18 @@ fn an_assignment_after_the_watchdog_tripped_is_the_coordinator_back_and_is_taken
 }
 
 #[test]
-fn a_pick_taken_before_the_first_heartbeat_is_watched_too() {
+fn no_pick_is_taken_before_the_first_heartbeat_and_one_taken_after_is_watched() {
     let (mut agent, mut d) = setup();
     let mut t = 0.0;
-    agent.handle(t, &assignment(1)); // the coordinator's first heartbeat is still on its way
+    // The coordinator's first heartbeat is still on its way: the agent does
+    // not know where its numbering stands (this could be a replay of its
+    // predecessor's work), so it starts nothing and says nothing.
+    agent.handle(t, &assignment(1));
+    assert_eq!(agent.current_apple(), None);
+    assert!(agent.drain_outbox().all(|m| !matches!(m, Message::PickReport(_))));
+    assert_eq!(agent.status_report(t, LoopTiming::default()).refused_assignments, 1);
+    agent.handle(t, &coordinator_heartbeat(t));
+    agent.handle(t, &assignment(1)); // sent again by the coordinator, which saw the arm idle without it
     assert_eq!(agent.current_apple(), Some(AppleId(1)));
     let msgs = run(&mut agent, &mut d, &mut t, 15.0);
     assert!(agent.watchdog_tripped(), "no heartbeat ever came: the arm must hold");
