@@ -32,6 +32,9 @@ pub struct SafetyLimits {
     pub steer_motor_range_deg: [f64; 2],
     /// Largest rope speed, m/s.
     pub rope_speed_max_mps: f64,
+    /// The length range, m: at its end the rope only moves back, and with
+    /// the length unknown (not finite) it stays still.
+    pub length_range_m: [f64; 2],
 }
 
 /// A rule a command broke (it was corrected before it reached the arm).
@@ -75,6 +78,20 @@ pub enum LimitBreach {
         /// Commanded.
         mps: f64,
     },
+    /// The rope driven on past an end of the length range.
+    #[error("rope at {mps:.3} m/s past the end of the length range at {length_m:.3} m")]
+    PastLengthEnd {
+        /// Commanded.
+        mps: f64,
+        /// Measured.
+        length_m: f64,
+    },
+    /// The rope driven while the length is unknown.
+    #[error("rope at {mps:.3} m/s with the length unknown")]
+    LengthUnknown {
+        /// Commanded.
+        mps: f64,
+    },
 }
 
 impl SafetyLimits {
@@ -113,6 +130,17 @@ impl SafetyLimits {
             note(LimitBreach::RopeTooFast { mps: cmd.rope_speed_mps });
             cmd.rope_speed_mps = cmd.rope_speed_mps.clamp(-self.rope_speed_max_mps, self.rope_speed_max_mps);
         }
+        let [shortest, longest] = self.length_range_m;
+        let length = sensors.length_m;
+        if cmd.rope_speed_mps != 0.0 {
+            if !length.is_finite() {
+                note(LimitBreach::LengthUnknown { mps: cmd.rope_speed_mps });
+                cmd.rope_speed_mps = 0.0;
+            } else if (length >= longest && cmd.rope_speed_mps > 0.0) || (length <= shortest && cmd.rope_speed_mps < 0.0) {
+                note(LimitBreach::PastLengthEnd { mps: cmd.rope_speed_mps, length_m: length });
+                cmd.rope_speed_mps = 0.0;
+            }
+        }
         if !cmd.pressure_setpoint_pa.is_finite() {
             note(LimitBreach::NotFinite { field: "pressure_setpoint_pa" });
             cmd.pressure_setpoint_pa = if hold_pa.is_finite() { hold_pa } else { self.operating_limit_pa };
@@ -143,6 +171,7 @@ mod tests {
             holding_payload_kg: 0.4,
             steer_motor_range_deg: [-30.0, 400.0],
             rope_speed_max_mps: 0.5,
+            length_range_m: [0.2, 1.5],
         }
     }
 
@@ -177,6 +206,21 @@ mod tests {
         assert!(c.is_finite());
         assert_eq!(c.steer_motor_deg[0], 10.0, "held at its encoder");
         assert_eq!(c.rope_speed_mps, 0.0);
+    }
+
+    #[test]
+    fn the_rope_only_moves_back_at_an_end_of_the_length_and_stays_still_with_the_length_unknown() {
+        let l = limits();
+        let mut grow = ArmCommand { rope_speed_mps: 0.1, ..good() };
+        assert!(matches!(l.enforce(&mut grow, &sensors(1.5, false), 50_000.0), Some(LimitBreach::PastLengthEnd { .. })));
+        assert_eq!(grow.rope_speed_mps, 0.0);
+        let mut back = ArmCommand { rope_speed_mps: -0.1, ..good() };
+        assert_eq!(l.enforce(&mut back, &sensors(1.5, false), 50_000.0), None, "at the longest it may reel in");
+        let mut reel = ArmCommand { rope_speed_mps: -0.1, ..good() };
+        assert!(matches!(l.enforce(&mut reel, &sensors(0.2, false), 50_000.0), Some(LimitBreach::PastLengthEnd { .. })));
+        let mut blind = ArmCommand { rope_speed_mps: 0.1, ..good() };
+        assert!(matches!(l.enforce(&mut blind, &sensors(f64::NAN, false), 50_000.0), Some(LimitBreach::LengthUnknown { .. })));
+        assert_eq!(blind.rope_speed_mps, 0.0, "the rope held, not the last speed kept");
     }
 
     #[test]

@@ -24,6 +24,22 @@ pub const RETARGET_STEP_M: f64 = 0.0005;
 /// coordinator (an older epoch) until the agent restarted.
 pub const EPOCH_AHEAD_TOLERANCE_S: f64 = 5.0;
 
+// `agent::odometry`
+
+/// How far ahead of the agent's clock an odometry message may be dated,
+/// s: the bank's clocks agree within the coordinator's
+/// `max_clock_offset_ms` (50 ms by default). A later one is refused:
+/// taken, it would be extrapolated backwards and hide the real ones.
+pub const ODOMETRY_AHEAD_S: f64 = 0.05;
+
+/// Odometry this many of its periods old is stale (the agent aborts a pick
+/// that holds no fruit and takes no work): as the coordinator's motion
+/// watch, fifty lost messages in a row, a second at 50 Hz.
+pub const ODOMETRY_STALE_PERIODS: f64 = 50.0;
+
+/// ... and never less than this, s.
+pub const ODOMETRY_STALE_MIN_S: f64 = 1.0;
+
 // `agent::params`
 
 /// Radius of the central pulley that reels the tip rope, m. Assumed: the

@@ -69,6 +69,10 @@ pub struct ArmStatusReport {
     /// Assignments refused as nonsense (not finite, from an older coordinator).
     #[serde(default)]
     pub refused_assignments: u64,
+    /// Odometry refused: not finite, dated more than 50 ms ahead of the
+    /// agent's clock, or older than the one it holds.
+    #[serde(default)]
+    pub refused_odometry: u64,
     /// How many times this agent's process has started.
     #[serde(default)]
     pub starts: u32,
@@ -128,6 +132,10 @@ pub struct DriverReport {
     pub tip_source: String,
     /// Tracker samples taken.
     pub tip_samples: u64,
+    /// Tracker samples refused: not finite, dated ahead of the agent's
+    /// clock by more than 50 ms, or not newer than the last taken.
+    #[serde(default)]
+    pub tip_refused: u64,
     /// Age of the newest tracker sample at its arrival's last use, s.
     pub tip_age_s: Option<f64>,
     /// Read or write errors on the port.

@@ -11,7 +11,7 @@
 
 use crate::NodeError;
 use crate::driver::{RunnerDriver, SerialSpec};
-use crate::tuning::{OPEN_WAIT_S, TIP_STALE_S};
+use crate::tuning::{OPEN_WAIT_S, TIP_AHEAD_S, TIP_STALE_S};
 use std::io::{Read, Write};
 use std::time::Duration;
 use vinebank_agent::{Agent, ArmDriver};
@@ -20,22 +20,34 @@ use vinebank_msg::{ArmId, DriverReport, Message, TipSample};
 use vinebank_serial::{HostLink, HostLinkParams, LinkState};
 
 /// The tracker's samples for one arm: the newest, and whether it is new.
+/// A sample is used only inside a two-sided window: not dated ahead of the
+/// agent's clock by more than [`TIP_AHEAD_S`], not older than
+/// [`TIP_STALE_S`], and in order (newer than the last one taken).
 #[derive(Debug, Clone, Default)]
 pub struct TipFeed {
     latest: Option<([f64; 3], f64)>,
     fresh: bool,
     samples: u64,
+    refused: u64,
     last_age_s: Option<f64>,
 }
 
 impl TipFeed {
-    /// Takes a sample that arrived at `now_s`; a non-finite one is dropped.
-    pub fn offer(&mut self, sample: &TipSample) {
-        if sample.tip_arm_m.iter().chain([&sample.time_s]).all(|v| v.is_finite()) {
-            self.latest = Some((sample.tip_arm_m, sample.time_s));
-            self.fresh = true;
-            self.samples += 1;
+    /// Takes a sample that arrived at `now_s`. Refused (and counted): one
+    /// not finite, one dated ahead of `now_s` by more than [`TIP_AHEAD_S`]
+    /// (used until its time passed, it would also have hidden every real
+    /// sample behind it), and one not newer than the last taken.
+    pub fn offer(&mut self, sample: &TipSample, now_s: f64) {
+        let finite = sample.tip_arm_m.iter().chain([&sample.time_s]).all(|v| v.is_finite());
+        let ahead = sample.time_s > now_s + TIP_AHEAD_S;
+        let in_order = self.latest.is_none_or(|(_, t)| sample.time_s > t);
+        if !finite || ahead || !in_order {
+            self.refused += 1;
+            return;
         }
+        self.latest = Some((sample.tip_arm_m, sample.time_s));
+        self.fresh = true;
+        self.samples += 1;
     }
 
     /// Puts the newest sample (if not stale at `now_s`) into `sensors`,
@@ -251,7 +263,7 @@ impl RunnerDriver for SerialArmDriver {
     fn take(&mut self, msg: &Message) -> bool {
         match msg {
             Message::TipSample(t) if t.arm == self.arm => {
-                self.tip.offer(t);
+                self.tip.offer(t, self.now_s);
                 true
             }
             Message::TipSample(_) | Message::AppleTruth(_) => true, // not ours: a real arm meets the real apple
@@ -291,6 +303,7 @@ impl RunnerDriver for SerialArmDriver {
             round_trip_max_ms: trips.last().copied(),
             tip_source: self.tip_source.name().to_owned(),
             tip_samples: self.tip.samples,
+            tip_refused: self.tip.refused,
             tip_age_s: self.tip.last_age_s,
             io_errors: self.io_errors,
         })
@@ -340,7 +353,7 @@ mod tests {
             gripper_holding: false,
             fault: None,
         };
-        feed.offer(&TipSample { arm: ArmId(0), time_s: 10.0, tip_arm_m: [0.5, 0.0, 0.1] });
+        feed.offer(&TipSample { arm: ArmId(0), time_s: 10.0, tip_arm_m: [0.5, 0.0, 0.1] }, 10.0);
         feed.apply(&mut s, 10.01);
         assert!(s.tip_sample_fresh && s.tip_position_m.is_some());
         let mut again = ArmSensors { tip_position_m: None, tip_sample_fresh: false, ..s };
@@ -349,7 +362,40 @@ mod tests {
         let mut late = ArmSensors { tip_position_m: None, tip_sample_fresh: false, ..s };
         feed.apply(&mut late, 10.5);
         assert!(late.tip_position_m.is_none(), "stale");
-        feed.offer(&TipSample { arm: ArmId(0), time_s: f64::NAN, tip_arm_m: [0.5, 0.0, 0.1] });
+        feed.offer(&TipSample { arm: ArmId(0), time_s: f64::NAN, tip_arm_m: [0.5, 0.0, 0.1] }, 10.5);
         assert_eq!(feed.samples, 1, "a non-finite sample is dropped");
+        assert_eq!(feed.refused, 1);
+    }
+
+    #[test]
+    fn a_tip_sample_from_the_future_or_out_of_order_is_refused_and_hides_no_real_one() {
+        let mut feed = TipFeed::default();
+        let blank = ArmSensors {
+            tip_position_m: None,
+            tip_sample_fresh: false,
+            steer_motor_deg: [0.0; 3],
+            length_m: 0.5,
+            pressure_pa: 1.0,
+            gripper_holding: false,
+            fault: None,
+        };
+        // Dated a minute ahead (a forger, or a tracker whose clock is off): refused.
+        feed.offer(&TipSample { arm: ArmId(0), time_s: 70.0, tip_arm_m: [9.0, 9.0, 9.0] }, 10.0);
+        let mut s = blank;
+        assert!(!feed.apply(&mut s, 10.0), "not used until its time passes");
+        // The real tracker's samples after it are taken.
+        feed.offer(&TipSample { arm: ArmId(0), time_s: 10.0, tip_arm_m: [0.5, 0.0, 0.1] }, 10.001);
+        let mut s = blank;
+        assert!(feed.apply(&mut s, 10.002));
+        assert_eq!(s.tip_position_m, Some(nalgebra::Vector3::new(0.5, 0.0, 0.1)));
+        // One older than the last taken (a late or replayed sample): refused.
+        feed.offer(&TipSample { arm: ArmId(0), time_s: 9.9, tip_arm_m: [7.0, 7.0, 7.0] }, 10.003);
+        let mut s = blank;
+        assert!(feed.apply(&mut s, 10.004));
+        assert_eq!(s.tip_position_m, Some(nalgebra::Vector3::new(0.5, 0.0, 0.1)));
+        assert_eq!((feed.samples, feed.refused), (1, 2));
+        // A little ahead (inside the clocks' agreement) is fine.
+        feed.offer(&TipSample { arm: ArmId(0), time_s: 10.004 + TIP_AHEAD_S * 0.5, tip_arm_m: [0.6, 0.0, 0.1] }, 10.004);
+        assert_eq!(feed.samples, 2);
     }
 }

@@ -30,6 +30,11 @@ pub const OPEN_WAIT_S: f64 = 2.0;
 /// tracker periods): the encoders' tip model is better than a stale fix.
 pub const TIP_STALE_S: f64 = 0.25;
 
+/// A tracker sample dated further ahead of the agent's clock than this is
+/// refused, s: the bank's hosts agree on time to within the coordinator's
+/// `max_clock_offset_ms` (50 ms by default).
+pub const TIP_AHEAD_S: f64 = 0.05;
+
 // `scene_node`
 
 /// The scene's step, s: the agents' network period, so platform motion is

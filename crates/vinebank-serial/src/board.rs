@@ -20,6 +20,58 @@ pub struct BoardLinkParams {
     pub watchdog_ms: u16,
 }
 
+/// The board's own range for every set point, in the units on the wire:
+/// applied to whatever the host sends, before the loops see it (the
+/// host's limits are the tighter rule; these are the firmware's envelope,
+/// from the arm's build, so a host with a bug, or a frame that slipped
+/// past the CRC, cannot drive a motor past its stop or the pressure out of
+/// its range).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BoardLimits {
+    /// Each steering motor's range, millidegrees.
+    pub steer_motor_mdeg: [i32; 2],
+    /// The largest rope speed either way, micrometres per second.
+    pub rope_speed_max_um_s: u32,
+    /// The length range, micrometres: at its end the rope only moves back.
+    pub length_um: [u32; 2],
+    /// The pressure set point's range, Pa: the floor keeps the empty arm
+    /// from buckling at its shortest, the ceiling is the operating limit.
+    pub pressure_pa: [u32; 2],
+}
+
+impl BoardLimits {
+    /// No limit at all (a board without a configured range; tests).
+    pub const NONE: Self = Self {
+        steer_motor_mdeg: [i32::MIN, i32::MAX],
+        rope_speed_max_um_s: u32::MAX,
+        length_um: [0, u32::MAX],
+        pressure_pa: [0, u32::MAX],
+    };
+
+    /// `c` inside the range, with the board's last measured length
+    /// (`None`: unknown, the rope stays still); whether anything was changed.
+    #[must_use]
+    pub fn apply(&self, c: BoardCommand, length_um: Option<u32>) -> (BoardCommand, bool) {
+        let [lo, hi] = self.steer_motor_mdeg;
+        let steer = c.steer_motor_mdeg.map(|m| m.clamp(lo, hi));
+        let max = i32::try_from(self.rope_speed_max_um_s).unwrap_or(i32::MAX);
+        let mut rope = c.rope_speed_um_s.clamp(-max, max);
+        match length_um {
+            Some(l) if (l >= self.length_um[1] && rope > 0) || (l <= self.length_um[0] && rope < 0) => rope = 0,
+            // Unknown length: still, unless the board has no range at all.
+            None if self.length_um != Self::NONE.length_um => rope = 0,
+            None => {}
+            Some(_) => {}
+        }
+        let pressure = c.pressure_setpoint_pa.clamp(self.pressure_pa[0], self.pressure_pa[1]);
+        let limited = BoardCommand { steer_motor_mdeg: steer, rope_speed_um_s: rope, pressure_setpoint_pa: pressure, ..c };
+        // A rope held still for want of a measured length is not the host's fault.
+        let changed =
+            steer != c.steer_motor_mdeg || pressure != c.pressure_setpoint_pa || (rope != c.rope_speed_um_s && length_um.is_some());
+        (limited, changed)
+    }
+}
+
 /// What the board's loops do this tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum BoardOrder {
@@ -63,6 +115,12 @@ pub struct BoardLink {
     estop_input: bool,
     corrupt_frames: u64,
     frames_in: u64,
+    limits: BoardLimits,
+    /// The length the board last measured, micrometres.
+    length_um: Option<u32>,
+    /// Commands the limits changed, and whether the one followed now was.
+    limited_commands: u64,
+    limiting: bool,
 }
 
 impl BoardLink {
@@ -85,7 +143,24 @@ impl BoardLink {
             estop_input: false,
             corrupt_frames: 0,
             frames_in: 0,
+            limits: BoardLimits::NONE,
+            length_um: None,
+            limited_commands: 0,
+            limiting: false,
         }
+    }
+
+    /// The same board with its own set-point range.
+    #[must_use]
+    pub fn with_limits(mut self, limits: BoardLimits) -> Self {
+        self.limits = limits;
+        self
+    }
+
+    /// Host commands the board's range changed so far.
+    #[must_use]
+    pub fn limited_commands(&self) -> u64 {
+        self.limited_commands
     }
 
     /// Frames in the board's answers carry this version (a firmware of
@@ -131,7 +206,10 @@ impl BoardLink {
             }
             HostFrame::Command(c) => {
                 if self.configured {
-                    self.last_command = Some(c);
+                    let (within, changed) = self.limits.apply(c, self.length_um);
+                    self.limited_commands += u64::from(changed);
+                    self.limiting = changed;
+                    self.last_command = Some(within);
                 }
                 self.replies_owed += 1;
             }
@@ -174,12 +252,17 @@ impl BoardLink {
         if self.watchdog_tripped || (self.configured && self.last_command.is_some() && self.watchdog_expired(now_us)) {
             f |= board_faults::WATCHDOG;
         }
+        if self.limiting {
+            f |= board_faults::LIMITED;
+        }
         f
     }
 
     /// The frames owed to the host (an acknowledgement per hello, a
     /// measurement per command or heartbeat), encoded for the wire.
     pub fn answer(&mut self, now_us: u64, sensors: &ArmSensors) -> Vec<u8> {
+        self.length_um = (sensors.length_m.is_finite() && sensors.length_m >= 0.0)
+            .then(|| (sensors.length_m * 1e6).round().min(f64::from(u32::MAX)) as u32);
         let mut faults = self.faults(now_us);
         if matches!(sensors.fault, Some(vinebank_model::ArmFault::Burst { .. })) {
             faults |= board_faults::OVERPRESSURE;
@@ -261,6 +344,77 @@ mod tests {
         assert!(h.gripper_closed, "does not drop the fruit");
         let over = ArmCommand { pressure_setpoint_pa: 20_000.0, ..last };
         assert_eq!(hold_command(&sensors(), Some(&over), 6_000.0, 14_000.0).pressure_setpoint_pa, 14_000.0);
+    }
+
+    fn limits() -> BoardLimits {
+        BoardLimits {
+            steer_motor_mdeg: [-30_000, 400_000],
+            rope_speed_max_um_s: 50_000,
+            length_um: [200_000, 1_500_000],
+            pressure_pa: [5_000, 14_000],
+        }
+    }
+
+    fn configured(limits: BoardLimits) -> BoardLink {
+        let mut b = BoardLink::new(BoardLinkParams { arm: 0, firmware: 1, watchdog_ms: 100 }).with_limits(limits);
+        b.receive(0, &encode(&Frame { seq: 1, body: HostFrame::Hello { arm: 0 } }));
+        b
+    }
+
+    fn send(b: &mut BoardLink, seq: u16, c: BoardCommand) -> u16 {
+        b.receive(u64::from(seq), &encode(&Frame { seq, body: HostFrame::Command(c) }));
+        let wire = b.answer(u64::from(seq), &sensors());
+        let mut faults = 0;
+        FrameReader::default().push::<BoardFrame>(&wire, &mut |f| {
+            if let Ok(Frame { body: BoardFrame::Measurement(m), .. }) = f {
+                faults = m.faults;
+            }
+        });
+        faults
+    }
+
+    #[test]
+    fn a_board_follows_an_out_of_range_command_clamped_to_its_own_range_and_says_so() {
+        let mut b = configured(limits());
+        let _ = b.answer(0, &sensors()); // the board measures its length (0.8 m)
+        let wild = BoardCommand {
+            steer_motor_mdeg: [-90_000, 999_000, 1_000],
+            rope_speed_um_s: -900_000,
+            pressure_setpoint_pa: 90_000,
+            gripper_closed: true,
+        };
+        let faults = send(&mut b, 2, wild);
+        assert!(faults & board_faults::LIMITED != 0, "the measurement says the command was limited");
+        let BoardOrder::Follow(c) = b.order(2) else { panic!("follows") };
+        assert_eq!(c.steer_motor_deg, [-30.0, 400.0, 1.0]);
+        assert_eq!(c.rope_speed_mps, -0.05);
+        assert_eq!(c.pressure_setpoint_pa, 14_000.0);
+        assert!(c.gripper_closed);
+        assert_eq!(b.limited_commands(), 1);
+        // A command inside the range clears the flag.
+        let good = BoardCommand {
+            steer_motor_mdeg: [0, 1_000, 2_000],
+            rope_speed_um_s: 10_000,
+            pressure_setpoint_pa: 9_000,
+            gripper_closed: false,
+        };
+        assert_eq!(send(&mut b, 3, good) & board_faults::LIMITED, 0);
+        assert_eq!(b.limited_commands(), 1);
+    }
+
+    #[test]
+    fn at_the_end_of_its_length_the_rope_only_moves_back_and_with_no_length_it_stays_still() {
+        let mut b = configured(BoardLimits { length_um: [200_000, 800_000], ..limits() });
+        let _ = b.answer(0, &sensors()); // 0.8 m: the longest
+        let grow = BoardCommand { steer_motor_mdeg: [0; 3], rope_speed_um_s: 20_000, pressure_setpoint_pa: 9_000, gripper_closed: false };
+        assert!(send(&mut b, 2, grow) & board_faults::LIMITED != 0);
+        assert!(matches!(b.order(2), BoardOrder::Follow(c) if c.rope_speed_mps == 0.0), "no growing past the end");
+        let back = BoardCommand { rope_speed_um_s: -20_000, ..grow };
+        assert_eq!(send(&mut b, 3, back) & board_faults::LIMITED, 0);
+        assert!(matches!(b.order(3), BoardOrder::Follow(c) if c.rope_speed_mps == -0.02));
+        let mut blind = configured(limits()); // has measured nothing yet
+        blind.receive(5, &encode(&Frame { seq: 2, body: HostFrame::Command(grow) }));
+        assert!(matches!(blind.order(5), BoardOrder::Follow(c) if c.rope_speed_mps == 0.0), "length unknown: the rope stays still");
     }
 
     #[test]

@@ -1,20 +1,25 @@
 //! The frames on the wire and the one place they are encoded and decoded.
 //!
-//! A frame before framing is `version u8, kind u8, seq u16, body, crc u16`
-//! (little-endian; the CRC is CRC-16/IBM-3740, also called CCITT-FALSE,
-//! over everything before it). It is then COBS-encoded and ends with one
+//! A frame before framing is `version u8, kind u8, seq u16, body, crc u32`
+//! (little-endian; the CRC is CRC-32C, Castagnoli, over everything before
+//! it). It is then COBS-encoded and ends with one
 //! `0x00`, so a reader that lost its place finds the next frame at the next
 //! zero. `docs/serial-protocol.md` has the same layout as a table.
 
 use crate::PROTOCOL_VERSION;
 
-/// CRC-16/IBM-3740 (poly 0x1021, init 0xFFFF, no reflection, no xor out).
-const CRC16: crc::Crc<u16> = crc::Crc::<u16>::new(&crc::CRC_16_IBM_3740);
+/// CRC-32C (Castagnoli: poly 0x1EDC6F41, init and xor out 0xFFFFFFFF,
+/// reflected), as `crc`'s `CRC_32_ISCSI`. Protocol version 1's CRC-16 let
+/// about one corrupt frame in 65,536 through, and a noisy link corrupts
+/// about a thousand a run; CRC-32C lets one in 4.3 billion through, and
+/// catches every error of up to 5 bits in frames this short (Hamming
+/// distance 6 far beyond 39 bytes).
+const CRC32C: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISCSI);
 
 /// Header bytes before the body: version, kind, sequence number.
 pub const HEADER_BYTES: usize = 4;
 /// CRC bytes after the body.
-pub const CRC_BYTES: usize = 2;
+pub const CRC_BYTES: usize = 4;
 /// The longest frame before framing (header, the longest body, CRC).
 pub const MAX_FRAME_BYTES: usize = HEADER_BYTES + BoardMeasurement::BODY_BYTES + CRC_BYTES;
 /// The longest frame on the wire: COBS adds one byte per 254 (here one), plus the delimiter.
@@ -40,12 +45,12 @@ pub enum FrameError {
         max: usize,
     },
     /// The CRC does not match: the frame was corrupted.
-    #[error("CRC {found:#06x} where {computed:#06x} was computed")]
+    #[error("CRC {found:#010x} where {computed:#010x} was computed")]
     Crc {
         /// CRC in the frame.
-        found: u16,
+        found: u32,
         /// CRC of the bytes received.
-        computed: u16,
+        computed: u32,
     },
     /// A frame of another protocol version (intact: its CRC matched).
     #[error("protocol version {found}, this side speaks {ours}")]
@@ -306,7 +311,7 @@ pub fn encode_as<B: Body>(frame: &Frame<B>, version: u8) -> Vec<u8> {
     raw.extend_from_slice(&[version, 0, 0, 0]);
     raw[1] = frame.body.write(&mut raw);
     raw[2..4].copy_from_slice(&frame.seq.to_le_bytes());
-    let crc = CRC16.checksum(&raw);
+    let crc = CRC32C.checksum(&raw);
     raw.extend_from_slice(&crc.to_le_bytes());
     let mut wire = cobs::encode_vec(&raw);
     wire.push(0);
@@ -329,8 +334,8 @@ pub fn decode<B: Body>(cobs_bytes: &[u8]) -> Result<Frame<B>, FrameError> {
         return Err(FrameError::TooShort { len: raw.len() });
     }
     let (covered, crc) = raw.split_at(raw.len() - CRC_BYTES);
-    let found = u16::from_le_bytes([crc[0], crc[1]]);
-    let computed = CRC16.checksum(covered);
+    let found = u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]);
+    let computed = CRC32C.checksum(covered);
     if found != computed {
         return Err(FrameError::Crc { found, computed });
     }
@@ -423,8 +428,8 @@ mod tests {
     #[test]
     fn the_frame_sizes_are_the_documented_ones() {
         let m = encode(&Frame { seq: 1, body: BoardFrame::Measurement(measurement()) });
-        assert_eq!(m.len(), MAX_WIRE_BYTES, "the measurement is the longest frame: 37 bytes on the wire");
-        assert_eq!(MAX_WIRE_BYTES, 37);
+        assert_eq!(m.len(), MAX_WIRE_BYTES, "the measurement is the longest frame: 39 bytes on the wire");
+        assert_eq!(MAX_WIRE_BYTES, 39);
         let c = encode(&Frame {
             seq: 1,
             body: HostFrame::Command(BoardCommand {
@@ -434,7 +439,15 @@ mod tests {
                 gripper_closed: false,
             }),
         });
-        assert_eq!(c.len(), 29);
+        assert_eq!(c.len(), 31);
+        assert_eq!(encode(&Frame { seq: 1, body: HostFrame::Hello { arm: 1 } }).len(), 12);
+        assert_eq!(encode(&Frame { seq: 1, body: HostFrame::Heartbeat }).len(), 10);
+        assert_eq!(encode(&Frame { seq: 1, body: BoardFrame::HelloAck { arm: 1, firmware: 1, watchdog_ms: 100 } }).len(), 16);
+    }
+
+    #[test]
+    fn the_crc_is_crc_32c_with_its_published_check_value() {
+        assert_eq!(CRC32C.checksum(b"123456789"), 0xE306_9283);
     }
 
     #[test]
@@ -454,8 +467,8 @@ mod tests {
 
     #[test]
     fn another_version_is_named_not_called_corrupt() {
-        let wire = encode_as(&Frame { seq: 1, body: HostFrame::Heartbeat }, 2);
-        assert_eq!(frames::<HostFrame>(&wire), vec![Err(FrameError::UnknownVersion { found: 2, ours: 1 })]);
+        let wire = encode_as(&Frame { seq: 1, body: HostFrame::Heartbeat }, 9);
+        assert_eq!(frames::<HostFrame>(&wire), vec![Err(FrameError::UnknownVersion { found: 9, ours: 2 })]);
     }
 
     #[test]

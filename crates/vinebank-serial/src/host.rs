@@ -60,6 +60,10 @@ pub struct LinkCounters {
     pub silences: u64,
     /// Commands refused before the wire (not finite or out of range).
     pub unsendable_commands: u64,
+    /// Measurements that said the board clamped the command it follows to
+    /// its own range (`limited`: the board's envelope caught what the
+    /// host's limits let through; not a fault, the arm goes on).
+    pub limited_by_board: u64,
 }
 
 /// The link at a glance, for the agent's status.
@@ -230,6 +234,9 @@ impl HostLink {
                 }
             }
             BoardFrame::Measurement(m) => {
+                if m.faults & board_faults::LIMITED != 0 {
+                    self.counters.limited_by_board += 1;
+                }
                 if m.faults & board_faults::NOT_CONFIGURED != 0 && matches!(self.state, LinkState::Open { .. }) {
                     // The board restarted under us: open again.
                     self.counters.board_resets += 1;
@@ -266,7 +273,8 @@ impl HostLink {
         }
         match (self.state, self.latest) {
             (LinkState::Opening, _) | (_, None) => Some(ArmFault::BoardFault { flags: board_faults::NOT_CONFIGURED }),
-            (_, Some(m)) if m.faults != 0 => Some(ArmFault::BoardFault { flags: m.faults }),
+            // `limited` is the board's report, not a fault: it follows the clamped command.
+            (_, Some(m)) if m.faults & !board_faults::LIMITED != 0 => Some(ArmFault::BoardFault { flags: m.faults }),
             _ => None,
         }
     }
@@ -379,9 +387,12 @@ mod tests {
         let mut host = HostLink::new(HostLinkParams::for_arm(1));
         host.command(0.0, &ArmCommand::relaxed(1.0));
         host.receive(0.001, &encode_as(&Frame { seq: 1, body: BoardFrame::HelloAck { arm: 1, firmware: 1, watchdog_ms: 100 } }, 3));
-        assert_eq!(host.fault(0.002), Some(ArmFault::BoardRefused { refusal: BoardRefusal::Version { board: 3, host: 1 } }));
+        assert_eq!(
+            host.fault(0.002),
+            Some(ArmFault::BoardRefused { refusal: BoardRefusal::Version { board: 3, host: crate::PROTOCOL_VERSION } })
+        );
         let text = host.fault(0.002).unwrap().to_string();
-        assert!(text.contains("version 3") && text.contains("host 1"), "{text}");
+        assert!(text.contains("version 3") && text.contains("host 2"), "{text}");
 
         let mut host = HostLink::new(HostLinkParams::for_arm(1));
         let mut board = BoardLink::new(BoardLinkParams { arm: 4, firmware: 1, watchdog_ms: 100 });

@@ -7,7 +7,7 @@
 //! agent's controllers run at that rate. `docs/serial-protocol.md` is the
 //! specification a firmware author implements from.
 //!
-//! * [`frame`]: the frames, COBS + CRC-16, and the one encoder and decoder.
+//! * [`frame`]: the frames, COBS + CRC-32C, and the one encoder and decoder.
 //! * [`host`]: the host's side: handshake, set points out, sensors in, its
 //!   watchdog (a silent board is a fault), counters and round-trip times.
 //! * [`board`]: the board's side, as a firmware implements it (the emulator
@@ -23,13 +23,15 @@ pub mod host;
 pub mod tuning;
 pub mod units;
 
-pub use board::{BoardLink, BoardLinkParams, BoardOrder};
+pub use board::{BoardLimits, BoardLink, BoardLinkParams, BoardOrder};
 pub use frame::{BoardCommand, BoardFrame, BoardMeasurement, Frame, FrameError, FrameReader, HostFrame};
 pub use host::{HostLink, HostLinkParams, LinkCounters, LinkState, LinkStatus};
 
 /// The protocol version this build speaks; a frame of another is refused
 /// by name ([`FrameError::UnknownVersion`]), never taken as corrupt.
-pub const PROTOCOL_VERSION: u8 = 1;
+/// Version 2: CRC-32C for version 1's CRC-16, and the board's own limits
+/// (the `limited` flag).
+pub const PROTOCOL_VERSION: u8 = 2;
 
 /// The board's fault flags ([`BoardMeasurement::faults`]).
 pub mod board_faults {
@@ -42,10 +44,18 @@ pub mod board_faults {
     pub const NOT_CONFIGURED: u16 = 1 << 2;
     /// The pressure went above the board's operating limit.
     pub const OVERPRESSURE: u16 = 1 << 3;
+    /// The command followed now lay outside the board's own range: the
+    /// board follows it clamped (protocol version 2).
+    pub const LIMITED: u16 = 1 << 4;
 
     /// Every flag with its name, for status and logs.
-    pub const NAMES: [(u16, &str); 4] =
-        [(ESTOP_INPUT, "estop_input"), (WATCHDOG, "watchdog"), (NOT_CONFIGURED, "not_configured"), (OVERPRESSURE, "overpressure")];
+    pub const NAMES: [(u16, &str); 5] = [
+        (ESTOP_INPUT, "estop_input"),
+        (WATCHDOG, "watchdog"),
+        (NOT_CONFIGURED, "not_configured"),
+        (OVERPRESSURE, "overpressure"),
+        (LIMITED, "limited"),
+    ];
 
     /// The names of the flags set in `flags`.
     #[must_use]

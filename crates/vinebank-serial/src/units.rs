@@ -1,6 +1,7 @@
 //! Between the agent's units (degrees, metres, pascals as `f64`) and the
 //! wire's integers (millidegrees, micrometres, pascals).
 
+use crate::board::BoardLimits;
 use crate::frame::{BoardCommand, BoardMeasurement, FrameError};
 use vinebank_model::{ArmCommand, ArmSensors};
 
@@ -42,6 +43,23 @@ impl BoardCommand {
             rope_speed_mps: f64::from(self.rope_speed_um_s) / 1e6,
             pressure_setpoint_pa: f64::from(self.pressure_setpoint_pa),
             gripper_closed: self.gripper_closed,
+        }
+    }
+}
+
+impl BoardLimits {
+    /// The board's range in the agent's units: each steering motor's range,
+    /// deg; the largest rope speed, m/s; the length range, m; the pressure
+    /// set point's floor and ceiling, Pa (rounded inwards to the wire's units).
+    #[must_use]
+    pub fn from_units(steer_motor_deg: [f64; 2], rope_speed_max_mps: f64, length_m: [f64; 2], pressure_pa: [f64; 2]) -> Self {
+        let i = |v: f64| (v * 1000.0).clamp(f64::from(i32::MIN), f64::from(i32::MAX));
+        let u = |v: f64| v.clamp(0.0, f64::from(u32::MAX));
+        Self {
+            steer_motor_mdeg: [i(steer_motor_deg[0]).ceil() as i32, i(steer_motor_deg[1]).floor() as i32],
+            rope_speed_max_um_s: u(rope_speed_max_mps * 1e6).floor() as u32,
+            length_um: [u(length_m[0] * 1e6).ceil() as u32, u(length_m[1] * 1e6).floor() as u32],
+            pressure_pa: [u(pressure_pa[0]).ceil() as u32, u(pressure_pa[1]).floor() as u32],
         }
     }
 }

@@ -17,7 +17,24 @@ use vinebank_model::{ArmMount, PayloadLimit};
 use vinebank_msg::{AppleId, Message, PlatformOdometry, TrueApple};
 use vinebank_plant::{Fruit, FruitState, Plant};
 use vinebank_serial::board::hold_command;
-use vinebank_serial::{BoardLink, BoardLinkParams, BoardOrder, PROTOCOL_VERSION};
+use vinebank_serial::{BoardLimits, BoardLink, BoardLinkParams, BoardOrder, PROTOCOL_VERSION};
+
+/// The board's own range for an arm of configuration `c`: the steering
+/// motors' and the rope's as the agent's limits have them, the length's
+/// from the geometry, and the pressure between the empty arm's buckling
+/// pressure at its shortest (the lowest any rule asks) and the operating
+/// limit. The agent's limits are tighter; these are the firmware's envelope.
+#[must_use]
+pub fn board_limits(c: &vinebank_config::ArmConfig) -> BoardLimits {
+    let controller = vinebank_control::ArmControllerParams::from_arm_config(c);
+    let floor_pa = c.payload_limit().buckling_pa(c.tip.gripper_mass_kg, c.geometry.length_min_m).min(controller.operating_pressure_max_pa);
+    BoardLimits::from_units(
+        controller.steer_motor_range_deg,
+        controller.max_rope_speed_mps,
+        [c.geometry.length_min_m, c.geometry.length_max_m],
+        [floor_pa, controller.operating_pressure_max_pa],
+    )
+}
 
 /// The faults the emulator can put on its link and board.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -69,6 +86,7 @@ pub struct EmulatorCounts {
 #[derive(Debug, Clone)]
 pub struct BoardEmulator {
     params: BoardLinkParams,
+    limits: BoardLimits,
     board: BoardLink,
     plant: Plant,
     mount: ArmMount,
@@ -106,10 +124,12 @@ impl BoardEmulator {
             seed,
         );
         let params = BoardLinkParams { arm: arm.id, firmware: EMULATOR_FIRMWARE, watchdog_ms };
-        let mut board = BoardLink::new(params);
+        let limits = board_limits(c);
+        let mut board = BoardLink::new(params).with_limits(limits);
         board.speak_version(faults.protocol_version);
         Self {
             params,
+            limits,
             board,
             plant,
             mount: arm.mount,
@@ -195,7 +215,7 @@ impl BoardEmulator {
             let (i, c) = self.board.frame_counts();
             self.counts.frames_in += i;
             self.counts.corrupt_frames_in += c;
-            self.board = BoardLink::new(self.params);
+            self.board = BoardLink::new(self.params).with_limits(self.limits);
             self.board.speak_version(self.faults.protocol_version);
         }
         let pressed = self.faults.estop.is_some_and(|(at, dur)| self.time_s >= at && self.time_s < at + dur);
@@ -380,11 +400,17 @@ mod tests {
         let (c, e) = (host.counters(), emu.counts());
         assert!(e.bytes_corrupted > 0 && e.bytes_dropped > 0);
         assert!(c.corrupt_frames > 0 && e.corrupt_frames_in > 0, "{c:?} {e:?}");
-        // A round trip is 29 + 37 bytes, each kept intact with p = 0.98:
+        // A round trip is 31 + 39 bytes, each kept intact with p = 0.98:
         // about a quarter of the 600 exchanges come through whole.
-        let expected = 600.0 * 0.98f64.powi(66);
+        let expected = 600.0 * 0.98f64.powi(70);
         assert!(c.frames_in as f64 > 0.6 * expected, "{c:?}, about {expected:.0} expected");
-        assert!(c.frames_in + c.missed_frames + c.corrupt_frames > 500, "the rest are seen missing or corrupt: {c:?}");
+        // The board answers every host frame it took intact; each answer
+        // arrives whole, arrives corrupt, or is seen missing by the next one's number.
+        let answers = e.frames_in;
+        assert!(
+            c.frames_in + c.missed_frames + c.corrupt_frames >= answers * 9 / 10,
+            "the rest are seen missing or corrupt: {c:?}, {answers} answers"
+        );
     }
 
     #[test]

@@ -7,6 +7,7 @@
 //! * `telemetry`: its state, heartbeats, state frames and status report.
 
 mod halt;
+mod odometry;
 mod params;
 mod pick;
 mod telemetry;
@@ -48,6 +49,8 @@ struct Counts {
     ignored_stops: u64,
     /// Why the last of them was.
     last_ignored_stop: Option<vinebank_msg::StopIgnored>,
+    /// Odometry refused (not finite, dated ahead of the agent's clock, older than the one held).
+    refused_odometry: u64,
 }
 
 /// One arm's agent.
@@ -59,6 +62,8 @@ pub struct Agent {
     /// The pick in hand.
     current: Option<Current>,
     odometry: PlatformOdometry,
+    /// Whether any odometry was taken yet.
+    odometry_heard: bool,
     /// Why the arm is held still, if it is.
     halt: Halt,
     /// The coordinator as this agent hears it.
@@ -90,6 +95,7 @@ impl Agent {
             sequencer,
             current: None,
             odometry: PlatformOdometry { time_s: 0.0, x_m: 0.0, speed_mps: 0.0, stop_left_s: 0.0 },
+            odometry_heard: false,
             halt: Halt::default(),
             watch: CoordinatorWatch::default(),
             telemetry: Telemetry::default(),
@@ -189,9 +195,7 @@ impl Agent {
             Message::Cancel(c) if c.arm == self.params.arm => self.cancel(now_s, c),
             Message::EmergencyStop(e) => self.learn_stop(now_s, StopHeard::Press(e.id)),
             Message::StopRelease(r) => self.learn_stop(now_s, StopHeard::Release(r)),
-            Message::PlatformOdometry(o) if o.time_s.is_finite() && o.x_m.is_finite() && o.speed_mps.is_finite() => {
-                self.odometry = o.clone();
-            }
+            Message::PlatformOdometry(o) => self.take_odometry(now_s, o),
             Message::Heartbeat(h) if h.arm.is_none() => self.coordinator_heartbeat(now_s, h),
             _ => {}
         }
@@ -214,6 +218,7 @@ impl Agent {
         }
         self.last_step_s = Some(now_s);
         self.watch_coordinator(now_s);
+        self.watch_odometry(now_s);
         let sensors = driver.sensors();
         self.watch_board(now_s, &sensors);
         self.retarget(now_s);

@@ -30,6 +30,10 @@ pub struct AgentParams {
     /// agent aborts a pick that holds no apple yet, lets one that holds an
     /// apple finish, and takes no new work until heartbeats return, s.
     pub coordinator_watchdog_s: f64,
+    /// Odometry older than this is stale: a pick that holds no fruit is
+    /// aborted and no work taken until odometry comes again, s (infinite:
+    /// never stale).
+    pub odometry_stale_s: f64,
     /// What every command is checked against before it reaches the arm.
     pub limits: SafetyLimits,
     /// This process's epoch: its start time, us since the Unix epoch (0 in
@@ -57,6 +61,7 @@ impl AgentParams {
             state_period_s: 1.0 / bank.state_rate_hz,
             heartbeat_period_s: bank.heartbeat_period_s,
             coordinator_watchdog_s: bank.deploy.coordinator_watchdog_s,
+            odometry_stale_s: (crate::tuning::ODOMETRY_STALE_PERIODS / bank.odometry_rate_hz).max(crate::tuning::ODOMETRY_STALE_MIN_S),
             limits: safety_limits(c),
             epoch_us: 0,
             starts: 1,
@@ -77,5 +82,6 @@ pub fn safety_limits(c: &vinebank_config::ArmConfig) -> SafetyLimits {
         holding_payload_kg: loaded.payload_kg,
         steer_motor_range_deg: controller.steer_motor_range_deg,
         rope_speed_max_mps: controller.max_rope_speed_mps,
+        length_range_m: [c.geometry.length_min_m, c.geometry.length_max_m],
     }
 }

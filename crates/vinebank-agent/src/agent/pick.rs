@@ -75,6 +75,10 @@ impl Agent {
             self.outbox.push(Message::PickReport(report("emergency stop engaged")));
             return;
         }
+        if let Some(age) = self.odometry_stale_s(now_s) {
+            self.outbox.push(Message::PickReport(report(&format!("assignment refused: odometry {age:.1} s old"))));
+            return;
+        }
         if self.current.is_some() || !self.sequencer.can_start() {
             self.outbox.push(Message::PickReport(report("arm busy")));
             return;

@@ -45,6 +45,9 @@ impl Agent {
         if self.watch.tripped {
             faults.push("no coordinator heartbeat: holding retracted".to_owned());
         }
+        if let Some(age) = self.odometry_stale_s(now_s) {
+            faults.push(format!("odometry {age:.1} s old: taking no work, a pick without its fruit aborted"));
+        }
         ArmStatusReport {
             arm: self.params.arm,
             time_s: now_s,
@@ -67,6 +70,7 @@ impl Agent {
             stop: self.stop_latch().cloned(),
             limit_faults: self.counts.limit_faults,
             refused_assignments: self.counts.refused_assignments,
+            refused_odometry: self.counts.refused_odometry,
             starts: self.params.starts,
             epoch_us: self.params.epoch_us,
             wire_version: vinebank_msg::WIRE_VERSION,

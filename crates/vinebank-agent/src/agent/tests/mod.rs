@@ -8,6 +8,7 @@ use vinebank_msg::{ArmPhase, Assignment, Cancel, Heartbeat, LoopTiming, PickRepo
 use vinebank_plant::{Fruit, Plant};
 
 mod halt;
+mod odometry;
 mod pick;
 mod watchdog;
 
@@ -37,6 +38,8 @@ pub(super) fn setup() -> (Agent, PlantDriver) {
         state_period_s: 0.02,
         heartbeat_period_s: 0.5,
         coordinator_watchdog_s: 2.0,
+        // (The tests send odometry when it matters; the odometry tests set a limit.)
+        odometry_stale_s: f64::INFINITY,
         limits: safety_limits(&c),
         epoch_us: 0,
         starts: 1,
