@@ -120,7 +120,7 @@ fn a_board_of_another_protocol_version_is_refused_by_name_and_the_arm_does_not_m
         std::thread::sleep(Duration::from_millis(200));
     };
     let r = driver(&s);
-    assert!(r.link.contains("protocol version 9") && r.link.contains("host 1"), "names both versions: {r:?}");
+    assert!(r.link.contains("protocol version 9") && r.link.contains("this host 2"), "names both versions: {r:?}");
     assert!(s.faults.iter().any(|f| f.contains("protocol version 9")), "and says so in its faults: {:?}", s.faults);
     assert_eq!(s.phase, ArmPhase::Halted, "{s:?}");
     assert_eq!(r.frames_in, 0, "no frame of the other version was taken: {r:?}");
