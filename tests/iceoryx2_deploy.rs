@@ -163,6 +163,15 @@ fn a_sigkilled_agent_is_seen_gone_on_the_bus_within_100_ms_and_on_zenoh_after() 
     while d.arm_status(1).is_none() {
         assert!(t0.elapsed() < Duration::from_secs(10), "the restarted agent answers no status query through the gateway\n{}", d.logs());
     }
+    // The clean-up after the dead agent (by whoever came first: a watcher,
+    // or the restarted agent's own open) leaves no dump of iceoryx2's
+    // internals in any log (one once filled kilobytes per service); a
+    // watcher's clean-up is one readable line.
+    let logs = d.logs();
+    assert!(!logs.contains("Detected dead node") && !logs.contains("StaticString<"), "iceoryx2's dumps are back:\n{logs}");
+    for line in logs.lines().filter(|l| l.contains("iceoryx2: removed what dead process")) {
+        println!("{line}");
+    }
 }
 
 fn python_with_iceoryx2() -> bool {

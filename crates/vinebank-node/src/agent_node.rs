@@ -159,7 +159,7 @@ pub fn run_agent_with<T: Transport, D: RunnerDriver + 'static>(
             malformed += pump.intake(&mut transport, &mut |m| {
                 let _ = to_control.send(ToControl::Message(m));
             })?;
-            for notice in pump.versions().take_notices() {
+            for notice in pump.versions().take_notices().into_iter().chain(transport.take_notices()) {
                 (info.say)(&format!("agent {}: arm {arm}: {notice}", std::process::id()));
             }
             while let Ok(out) = from_control.try_recv() {

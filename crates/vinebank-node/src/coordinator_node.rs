@@ -80,6 +80,9 @@ pub fn run_coordinator_with<T: Transport>(
         for notice in pump.versions().take_notices() {
             (info.say)(&format!("coordinator {}: {notice}", std::process::id()));
         }
+        for notice in transport.take_notices() {
+            (info.say)(&format!("coordinator {}: {notice}", std::process::id()));
+        }
         for refusal in core.take_intake_notices() {
             (info.say)(&format!("coordinator {}: {refusal} (each kind told once; counted in the status)", std::process::id()));
         }

@@ -160,7 +160,8 @@ fn follow(
     Ok(())
 }
 
-/// Runs a gateway between `local` and `remote` until `stop` is set, each
+/// Runs a gateway between `local` and `remote` until `stop` is set (what
+/// either transport notices on its own goes to `say`), each
 /// turn after waiting on the local side at most `turn` ([`GATEWAY_TURN`](crate::tuning::GATEWAY_TURN)
 /// if nothing wakes it for remote arrivals, [`GATEWAY_IDLE`](crate::tuning::GATEWAY_IDLE) if the
 /// remote side calls the local side's waker on arrival).
@@ -172,11 +173,15 @@ pub fn run_gateway<L: Transport, R: Transport>(
     mut remote: R,
     stop: &StopFlag,
     turn: Duration,
+    say: &dyn Fn(&str),
 ) -> Result<GatewaySummary, TransportError> {
     let mut g = Gateway::start(&mut local, &mut remote)?;
     while !stop.is_set() {
         local.wait(turn)?;
         g.turn(&mut local, &mut remote)?;
+        for notice in local.take_notices().into_iter().chain(remote.take_notices()) {
+            say(&notice);
+        }
     }
     // Withdraw the proxies: remote peers learn at once that this host's arms go.
     for p in std::mem::take(&mut g.local_peers) {

@@ -199,4 +199,10 @@ pub trait Transport {
     fn answer_status_queries(&mut self, peer: Peer, build: &mut dyn FnMut() -> Vec<u8>) -> Result<usize, TransportError>;
     /// Asks for `peer`'s status; `None` if nobody answered within `timeout`.
     fn query_status(&mut self, peer: Peer, timeout: Duration) -> Result<Option<Vec<u8>>, TransportError>;
+    /// One-line notices of what the transport did on its own since the
+    /// last call that an operator should see once (the clean-up after a
+    /// dead process); the runner logs them.
+    fn take_notices(&mut self) -> Vec<String> {
+        Vec::new()
+    }
 }

@@ -85,8 +85,13 @@ impl<S: Service> Iceoryx2Transport<S> {
                 // A dead process's ports stay in the services until someone
                 // removes them; a reader that died must not hold back publishers.
                 self.dead_nodes.remove(&view.id().value());
+                let who = view.details().as_ref().map_or_else(
+                    || "a dead process".to_owned(),
+                    |d| format!("dead process {} ({})", d.process_id().value(), d.name().as_str()),
+                );
                 if view.try_remove_stale_resources().is_ok() {
                     self.counters.dead_nodes_removed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    self.notices.push(format!("iceoryx2: removed what {who} left on the bus"));
                 }
             }
         }

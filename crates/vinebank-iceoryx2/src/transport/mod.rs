@@ -113,6 +113,8 @@ pub struct Iceoryx2Transport<S: Service> {
     /// Where an asker waits for its answer (made by the first query).
     answered_listener: Option<Listener<S>>,
     counters: Arc<BusCounters>,
+    /// One-line notices for the runner's log (clean-ups after dead processes).
+    notices: Vec<String>,
 }
 
 /// What iceoryx2 reported at the call `context`, as a transport error.
@@ -205,6 +207,7 @@ impl<S: Service> Iceoryx2Transport<S> {
             answered_notifier: None,
             answered_listener: None,
             counters: Arc::new(BusCounters::default()),
+            notices: Vec::new(),
         })
     }
 
@@ -320,6 +323,10 @@ where
 
     fn waker(&mut self) -> Option<Waker> {
         self.make_waker()
+    }
+
+    fn take_notices(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.notices)
     }
 
     fn serve_status(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError> {

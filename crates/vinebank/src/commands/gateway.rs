@@ -20,7 +20,8 @@ pub fn run(ctx: &Context, args: &DeployArgs) -> Result<()> {
         None => vinebank_node::tuning::GATEWAY_TURN,
     };
     say!("gateway {}: bank {} iceoryx2 prefix {} <-> Zenoh", std::process::id(), bank.name, bus_settings(&bank).prefix);
-    let s = vinebank_node::run_gateway(local, remote, &stop, turn)?;
+    let pid = std::process::id();
+    let s = vinebank_node::run_gateway(local, remote, &stop, turn, &|line| say!("gateway {pid}: {line}"))?;
     say!(
         "gateway {}: stopped: {} messages to Zenoh, {} from Zenoh, {} status answers",
         std::process::id(),
