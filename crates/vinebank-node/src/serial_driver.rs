@@ -341,10 +341,9 @@ mod tests {
         assert!(!est.apply(&mut unknown, 1.0), "no estimate without a length");
     }
 
-    #[test]
-    fn a_tip_sample_is_fresh_once_and_a_stale_one_is_not_used() {
-        let mut feed = TipFeed::default();
-        let mut s = ArmSensors {
+    /// Sensors of an arm at 0.5 m that know no tip.
+    fn no_tip() -> ArmSensors {
+        ArmSensors {
             tip_position_m: None,
             tip_sample_fresh: false,
             steer_motor_deg: [0.0; 3],
@@ -352,7 +351,13 @@ mod tests {
             pressure_pa: 1.0,
             gripper_holding: false,
             fault: None,
-        };
+        }
+    }
+
+    #[test]
+    fn a_tip_sample_is_fresh_once_and_a_stale_one_is_not_used() {
+        let mut feed = TipFeed::default();
+        let mut s = no_tip();
         feed.offer(&TipSample { arm: ArmId(0), time_s: 10.0, tip_arm_m: [0.5, 0.0, 0.1] }, 10.0);
         feed.apply(&mut s, 10.01);
         assert!(s.tip_sample_fresh && s.tip_position_m.is_some());
@@ -370,15 +375,7 @@ mod tests {
     #[test]
     fn a_tip_sample_from_the_future_or_out_of_order_is_refused_and_hides_no_real_one() {
         let mut feed = TipFeed::default();
-        let blank = ArmSensors {
-            tip_position_m: None,
-            tip_sample_fresh: false,
-            steer_motor_deg: [0.0; 3],
-            length_m: 0.5,
-            pressure_pa: 1.0,
-            gripper_holding: false,
-            fault: None,
-        };
+        let blank = no_tip();
         // Dated a minute ahead (a forger, or a tracker whose clock is off): refused.
         feed.offer(&TipSample { arm: ArmId(0), time_s: 70.0, tip_arm_m: [9.0, 9.0, 9.0] }, 10.0);
         let mut s = blank;

@@ -94,6 +94,20 @@ impl<S: Service> Iceoryx2Transport<S> {
         Ok(self.status_ports.get_mut(&peer).expect("inserted above"))
     }
 
+    /// Opens `peer`'s status service as an asker does, never creating it;
+    /// `None` if it does not exist, is being made or is being removed.
+    fn open_status(&self, peer: Peer) -> Result<Option<StatusFactory<S>>, TransportError> {
+        match self.status_builder(peer)?.open() {
+            Ok(f) => Ok(Some(f)),
+            Err(
+                PublishSubscribeOpenError::DoesNotExist
+                | PublishSubscribeOpenError::HangsInCreation
+                | PublishSubscribeOpenError::IsMarkedForDestruction,
+            ) => Ok(None),
+            Err(e) => Err(err("status service", e)),
+        }
+    }
+
     /// Whether an asker opening `peer`'s status service now would meet
     /// this endpoint's publisher in it. Not when the service this endpoint
     /// holds was removed from under it: a SIGKILLed server's clean-up (by
@@ -101,13 +115,9 @@ impl<S: Service> Iceoryx2Transport<S> {
     /// new server's publisher in a service no asker could open any more
     /// (a restarted agent that answered no query in CI).
     fn status_findable(&self, peer: Peer, port: &StatusPort<S>) -> Result<bool, TransportError> {
-        let factory = match self.status_builder(peer)?.open() {
-            Ok(f) => f,
-            Err(
-                PublishSubscribeOpenError::DoesNotExist
-                | PublishSubscribeOpenError::HangsInCreation
-                | PublishSubscribeOpenError::IsMarkedForDestruction,
-            ) => return Ok(false),
+        let factory = match self.open_status(peer) {
+            Ok(Some(f)) => f,
+            Ok(None) => return Ok(false),
             Err(_) => return Ok(true), // cannot tell: keep serving as we are
         };
         let mine = port.publisher.id();
@@ -182,14 +192,8 @@ impl<S: Service> Iceoryx2Transport<S> {
         // Open only: an asker that created the service of a peer that is
         // not there would remove it again a moment later, and a restarting
         // server would meet that churn as a service forever in creation.
-        let factory = match self.status_builder(peer)?.open() {
-            Ok(f) => f,
-            Err(
-                PublishSubscribeOpenError::DoesNotExist
-                | PublishSubscribeOpenError::HangsInCreation
-                | PublishSubscribeOpenError::IsMarkedForDestruction,
-            ) => return Ok(None), // nobody serves it (yet, or any more)
-            Err(e) => return Err(err("status service", e)),
+        let Some(factory) = self.open_status(peer)? else {
+            return Ok(None); // nobody serves it (yet, or any more)
         };
         if factory.dynamic_config().number_of_publishers() == 0 {
             return Ok(None); // nobody serves it
