@@ -269,3 +269,20 @@ fn a_bare_bench_takes_the_simulation_benchmarks_arguments() {
     assert_one_clear_error(&vinebank(&["bench", "--arms", "0", "--sim-s", "1", "--repeats", "1"]), "--arms 0");
     assert_one_clear_error(&vinebank(&["bench", "sim", "--arms", "0", "--sim-s", "1", "--repeats", "1"]), "--arms 0");
 }
+
+#[test]
+fn a_bank_off_loopback_without_tls_and_credentials_is_refused_unless_insecure() {
+    let dir = tempfile::tempdir().unwrap();
+    let bank = dir.path().join("far.toml");
+    let text = vinebank_config::EMBEDDED_BANK_TOML.replacen("tcp/127.0.0.1:7447", "tcp/10.231.9.9:7447", 1);
+    assert_ne!(text, vinebank_config::EMBEDDED_BANK_TOML, "the embedded bank names its router");
+    std::fs::write(&bank, text).unwrap();
+    for command in [&["status"][..], &["router"], &["estop", "--audit-log", "/dev/null"]] {
+        let mut args = command.to_vec();
+        args.extend(["--config", bank.to_str().unwrap()]);
+        let out = vinebank(&args);
+        assert_one_clear_error(&out, "tcp/10.231.9.9:7447 is not on this host");
+        let err = stderr(&out);
+        assert!(err.contains("far.toml") && err.contains("connect.endpoints") && err.contains("--insecure"), "{command:?}: {err}");
+    }
+}

@@ -141,6 +141,9 @@ pub struct ZenohSection {
     /// own credentials, or the router's access control (`--zenoh-file`;
     /// never read from the bank file, whose section all processes share).
     pub overlay: Option<PathBuf>,
+    /// Run off loopback without TLS and credentials (`--insecure`; never
+    /// read from the bank file).
+    pub insecure: bool,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -631,7 +634,7 @@ fn zenoh_section(mut settings: toml::Table, origin: &Path, max_message_bytes: u6
         .remove("file")
         .and_then(|v| v.as_str().map(PathBuf::from))
         .map(|rel| if rel.is_absolute() { rel } else { origin.parent().map_or_else(|| rel.clone(), |d| d.join(&rel)) });
-    ZenohSection { origin: origin.to_owned(), file, settings, overlay: None }
+    ZenohSection { origin: origin.to_owned(), file, settings, overlay: None, insecure: false }
 }
 
 #[cfg(test)]

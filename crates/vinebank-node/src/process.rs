@@ -16,6 +16,12 @@ use std::path::{Path, PathBuf};
 /// The environment variable that names the directory of start counts.
 pub const STATE_DIR_ENV: &str = "VINEBANK_STATE_DIR";
 
+/// The environment variable (`1`) that gives a `vinebank` process
+/// `--insecure`: a bank off loopback may run without TLS and credentials.
+/// For harnesses that start processes on a test network (the testbed's
+/// network namespaces), which children inherit.
+pub const INSECURE_ENV: &str = "VINEBANK_INSECURE";
+
 /// A process's identity on the wire.
 #[derive(Debug, Clone, Copy)]
 pub struct ProcessInfo {

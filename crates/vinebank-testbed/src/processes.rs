@@ -78,7 +78,11 @@ impl Processes {
         self.clean_prefix_at_end(prefix);
         let path = self.log_path(name);
         let log = std::fs::File::create(&path).map_err(|source| TestbedError::Log { path, source })?;
-        cmd.env(vinebank_iceoryx2::PREFIX_ENV, prefix).env(vinebank_node::process::STATE_DIR_ENV, &self.dir);
+        // The testbed's hosts are network namespaces on test addresses,
+        // linked by plain TCP: its processes run --insecure.
+        cmd.env(vinebank_iceoryx2::PREFIX_ENV, prefix)
+            .env(vinebank_node::process::STATE_DIR_ENV, &self.dir)
+            .env(vinebank_node::process::INSECURE_ENV, "1");
         let child =
             cmd.stdout(Stdio::null()).stderr(log).spawn().map_err(|source| TestbedError::Spawn { name: name.to_owned(), source })?;
         self.children.insert(name.to_owned(), child);

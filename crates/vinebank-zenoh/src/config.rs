@@ -56,6 +56,10 @@ pub fn zenoh_config(section: &ZenohSection, role: Role) -> Result<zenoh::Config,
     if let Some(path) = &section.overlay {
         lay_over(&mut config, path)?;
     }
+    if !section.insecure {
+        let files: Vec<&std::path::Path> = section.overlay.iter().chain(section.file.iter()).map(std::path::PathBuf::as_path).collect();
+        crate::exposure::check(&config, role, &origin, &files)?;
+    }
     Ok(config)
 }
 
@@ -143,7 +147,7 @@ pub fn loopback_section(router_port: u16) -> ZenohSection {
     let text = format!("mode = \"client\"\nconnect.endpoints = [\"tcp/127.0.0.1:{router_port}\"]\nscouting.multicast.enabled = false\n");
     // The text above is valid TOML by construction.
     let settings: toml::Table = toml::from_str(&text).unwrap_or_default();
-    ZenohSection { origin: "<loopback section>".into(), file: None, settings, overlay: None }
+    ZenohSection { origin: "<loopback section>".into(), file: None, settings, overlay: None, insecure: false }
 }
 
 /// A free TCP port on 127.0.0.1 (bound, read, released).
@@ -168,7 +172,13 @@ mod tests {
     use super::*;
 
     fn section(toml_text: &str) -> ZenohSection {
-        ZenohSection { origin: "bank.toml".into(), file: None, settings: toml::from_str(toml_text).expect("toml"), overlay: None }
+        ZenohSection {
+            origin: "bank.toml".into(),
+            file: None,
+            settings: toml::from_str(toml_text).expect("toml"),
+            overlay: None,
+            insecure: true, // (what may run off loopback: the exposure module's tests)
+        }
     }
 
     #[test]
@@ -189,7 +199,13 @@ mod tests {
         std::fs::create_dir_all(&dir).expect("dir");
         let file = dir.join("z.json5");
         std::fs::write(&file, r#"{ mode: "client", connect: { endpoints: ["tcp/127.0.0.1:7123"] } }"#).expect("write");
-        let s = ZenohSection { origin: "bank.toml".into(), file: Some(file.clone()), settings: toml::Table::new(), overlay: None };
+        let s = ZenohSection {
+            origin: "bank.toml".into(),
+            file: Some(file.clone()),
+            settings: toml::Table::new(),
+            overlay: None,
+            insecure: true, // (what may run off loopback: the exposure module's tests)
+        };
         assert_eq!(connect_endpoints(&s).expect("valid"), vec!["tcp/127.0.0.1:7123".to_owned()]);
         assert!(zenoh_config(&s, Role::Router).expect("the router listens there").to_string().contains("7123"));
         let _ = std::fs::remove_dir_all(&dir);

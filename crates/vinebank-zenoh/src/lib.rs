@@ -5,6 +5,7 @@
 //! * [`config`]: the bank config's `[zenoh]` section, passed through to
 //!   Zenoh's own configuration.
 //! * [`router`]: a `vinebank` process as the bank's Zenoh router.
+//! * [`exposure`]: secure off loopback (TLS and credentials, or `--insecure`).
 //! * [`reach`]: opening a session that keeps trying to reach its router.
 //! * [`refusals`]: counting what Zenoh drops and tells only at trace level.
 //! * [`bench`]: state latency through the transport against raw Zenoh.
@@ -12,6 +13,7 @@
 
 pub mod bench;
 pub mod config;
+pub mod exposure;
 pub mod reach;
 pub mod refusals;
 pub mod router;
@@ -47,6 +49,17 @@ pub enum ZenohError {
         key: String,
         /// The rule it breaks.
         reason: &'static str,
+    },
+    /// A bank that reaches beyond this host without encryption and
+    /// authentication (and was not started with `--insecure`).
+    #[error("{file}: key `{key}`: {reason}")]
+    Exposed {
+        /// The bank file.
+        file: String,
+        /// The key (dotted, as in the bank file's `[zenoh]` section).
+        key: String,
+        /// What is missing, and how to run anyway.
+        reason: String,
     },
     /// The session did not open (nothing listening where it must connect, a port taken, ...).
     #[error("cannot open the Zenoh session")]

@@ -20,6 +20,10 @@ pub struct Cli {
     /// (for `sim`: the bank's arm file; this replaces it, the bank's overrides still apply).
     #[arg(long, global = true, value_name = "FILE")]
     pub arm_config: Option<PathBuf>,
+    /// Run a bank whose Zenoh endpoints are not all on this host without
+    /// TLS and credentials (a test network). Also `VINEBANK_INSECURE=1`.
+    #[arg(long, global = true)]
+    pub insecure: bool,
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
@@ -78,7 +82,8 @@ pub enum Command {
 impl Cli {
     /// Runs the command.
     pub fn run(self) -> anyhow::Result<()> {
-        let ctx = Context::load(self.arm_config)?;
+        let insecure = self.insecure || std::env::var_os(vinebank_node::process::INSECURE_ENV).is_some_and(|v| v == "1");
+        let ctx = Context::load(self.arm_config)?.insecure(insecure);
         match &self.command {
             Command::Model(a) => model::run(&ctx, a),
             Command::StepResponse(a) => step_response::run(&ctx, a),

@@ -78,6 +78,9 @@ pub fn run(ctx: &Context, args: &UpArgs) -> Result<()> {
         if let Some(a) = ctx.arm_config_path() {
             cmd.arg("--arm-config").arg(a);
         }
+        if ctx.is_insecure() {
+            cmd.arg("--insecure");
+        }
         cmd.args(sub);
         for c in &config_args {
             cmd.arg("--config").arg(c);

@@ -13,6 +13,7 @@ use vinebank_config::{ArmConfig, BankConfig};
 pub struct Context {
     arm_config: Option<PathBuf>,
     arm: ArmConfig,
+    insecure: bool,
 }
 
 impl Context {
@@ -22,7 +23,20 @@ impl Context {
             Some(path) => ArmConfig::load(path)?,
             None => ArmConfig::embedded_default(),
         };
-        Ok(Self { arm_config, arm })
+        Ok(Self { arm_config, arm, insecure: false })
+    }
+
+    /// The same, with `--insecure`: a bank off loopback may run without TLS
+    /// and credentials.
+    #[must_use]
+    pub fn insecure(mut self, insecure: bool) -> Self {
+        self.insecure = insecure;
+        self
+    }
+
+    /// Whether `--insecure` was given (child processes get it too).
+    pub fn is_insecure(&self) -> bool {
+        self.insecure
     }
 
     /// The `--arm-config` file, if one was given (child processes get it too).
@@ -49,6 +63,7 @@ impl Context {
     /// over the `[zenoh]` section by every Zenoh session this process opens).
     pub fn deploy_bank(&self, args: &DeployArgs) -> Result<BankConfig> {
         let mut bank = self.bank(args.config.as_deref())?;
+        bank.zenoh.insecure = self.insecure;
         if let Some(file) = &args.zenoh_file {
             if !file.is_file() {
                 bail!("--zenoh-file {}: no such file", file.display());

@@ -604,6 +604,8 @@ impl Bank {
         }
         let mut mine = bank.clone();
         mine.zenoh.overlay = Some(client_overlay.clone());
+        // A test network (network namespaces, plain TCP), as the testbed's children.
+        mine.zenoh.insecure = true;
         let procs = Processes::new(&dir);
         let mut b = Self {
             dir,
@@ -725,7 +727,8 @@ impl Bank {
     /// this bank, as an operator on the bank's side of the link would.
     fn estop(&self, audit: &Path, key: Option<&Path>) -> Result<()> {
         let mut cmd = Command::new(&self.exe);
-        cmd.arg("estop").args(&self.common).arg("--zenoh-file").arg(&self.client_overlay).arg("--audit-log").arg(audit);
+        // --insecure: the scenario's network is a test network (plain TCP), as its children's.
+        cmd.arg("estop").arg("--insecure").args(&self.common).arg("--zenoh-file").arg(&self.client_overlay).arg("--audit-log").arg(audit);
         if let Some(k) = key {
             cmd.arg("--release").arg("--key").arg(k);
         }
