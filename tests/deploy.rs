@@ -316,7 +316,8 @@ fn agents_and_coordinator_on_separate_hosts_meet_through_a_router() {
         (ok(&a, "10.231.1.1") && ok(&c, "10.231.2.1")).then_some(())
     });
     run(&mut d, "gateway c", &["gateway"], &c, &coord_cfg);
-    run(&mut d, "gateway a", &["gateway"], &a, &arm_cfg);
+    // The arm computer's gateway exports its own arms' keys only.
+    run(&mut d, "gateway a", &["gateway", "--arms", "0,1,2"], &a, &arm_cfg);
     run(&mut d, "coordinator", &["coordinator"], &c, &coord_cfg);
     let report = d.file("scene.json").display().to_string();
     run(&mut d, "scene", &["scene", "--report", &report], &c, &coord_cfg);
@@ -328,7 +329,8 @@ fn agents_and_coordinator_on_separate_hosts_meet_through_a_router() {
         let out = std::process::Command::new("ip")
             .args(["netns", "exec", host])
             .arg(vinebank_bin())
-            .args(["status", "--timeout-ms", "1000", "--config"])
+            // The test hosts' links are plain TCP on test addresses.
+            .args(["--insecure", "status", "--timeout-ms", "1000", "--config"])
             .arg(cfg)
             .output()
             .ok()?;

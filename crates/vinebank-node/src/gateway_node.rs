@@ -12,6 +12,15 @@
 //! remote peer locally, each side's proxies told apart from its own peers.
 //! A remote status query for a local peer is asked on the local side.
 //!
+//! An arm computer's gateway exports only an allowlist
+//! ([`Gateway::export_only`]): its own arms' state, outcomes, heartbeats,
+//! tip samples, liveliness and status, and the stop and its release. Any
+//! process of the host's user may publish on the host's bus (iceoryx2 has
+//! no authorisation), so without the allowlist such a process could speak
+//! for the whole bank under the host's credential: assignments to any arm,
+//! odometry, detections, another host's arms' state. What it refuses is
+//! counted (`not_exported`). The coordinator host's gateway exports all.
+//!
 //! Generic over both transports, so its rules are tested with in-process
 //! buses and run in the binary with iceoryx2 and Zenoh.
 
@@ -19,7 +28,7 @@ use crate::StopFlag;
 use crate::tuning::LOCAL_STATUS_TIMEOUT;
 use std::collections::BTreeSet;
 use std::time::Duration;
-use vinebank_msg::{TopicFilter, TopicKind};
+use vinebank_msg::{ArmId, Topic, TopicFilter, TopicKind};
 use vinebank_transport::{LivelinessEvent, Peer, Received, SubscriptionId, Transport, TransportError};
 
 /// What a gateway did.
@@ -35,6 +44,8 @@ pub struct GatewaySummary {
     pub remote_peers: usize,
     /// Status queries answered for remote askers.
     pub status_answers: u64,
+    /// Local messages (and liveliness) not exported: outside the allowlist.
+    pub not_exported: u64,
 }
 
 /// The gateway's state between turns: which proxies it declared.
@@ -50,6 +61,20 @@ pub struct Gateway {
     /// The stop's keys, forwarded on their own turn before anything else.
     local_stop_subs: Vec<SubscriptionId>,
     remote_stop_subs: Vec<SubscriptionId>,
+    /// The arms whose keys this gateway exports (`None`: every key).
+    exports: Option<BTreeSet<ArmId>>,
+}
+
+/// Whether a local message on `topic` may go out when only `arms`' keys are exported.
+fn exported(topic: &Topic, arms: &BTreeSet<ArmId>) -> bool {
+    match topic.kind {
+        TopicKind::ArmState | TopicKind::ArmOutcome | TopicKind::ArmHeartbeat | TopicKind::ArmTip => {
+            topic.arm.is_some_and(|a| arms.contains(&a))
+        }
+        // Anyone may press the stop; a release is checked by its signature wherever it arrives.
+        TopicKind::Estop | TopicKind::EstopRelease => true,
+        _ => false,
+    }
 }
 
 /// The stop's kinds: forwarded first in every turn, and again before every
@@ -79,6 +104,12 @@ impl Gateway {
         Ok(g)
     }
 
+    /// From now on exports only `arms`' keys, liveliness and status, and
+    /// the stop and its release (an arm computer's gateway).
+    pub fn export_only(&mut self, arms: impl IntoIterator<Item = ArmId>) {
+        self.exports = Some(arms.into_iter().collect());
+    }
+
     /// One turn: forward the stop, then what else waits on either side,
     /// follow liveliness, answer remote status queries for local peers
     /// (the stop forwarded again before each).
@@ -87,12 +118,22 @@ impl Gateway {
     /// [`TransportError`] from either side.
     pub fn turn(&mut self, local: &mut dyn Transport, remote: &mut dyn Transport) -> Result<(), TransportError> {
         self.forward_stops(local, remote)?;
-        self.summary.to_remote += forward(local, remote, &self.local_subs)?;
-        self.summary.to_local += forward(remote, local, &self.remote_subs)?;
+        let exports = self.exports.clone();
+        let allowed = |t: &Topic| exports.as_ref().is_none_or(|arms| exported(t, arms));
+        let (out, refused) = forward(local, remote, &self.local_subs, &allowed)?;
+        self.summary.to_remote += out;
+        self.summary.not_exported += refused;
+        self.summary.to_local += forward(remote, local, &self.remote_subs, &|_| true)?.0;
         // A peer alive on one side is declared on the other, unless it is
-        // the other side's own proxy coming back.
-        follow(local, remote, &mut self.local_peers, &self.remote_peers)?;
-        follow(remote, local, &mut self.remote_peers, &self.local_peers)?;
+        // the other side's own proxy coming back (and, exporting an
+        // allowlist, only its own arms).
+        let peer_allowed = |p: &Peer| match (&exports, p) {
+            (None, _) => true,
+            (Some(arms), Peer::Arm(a)) => arms.contains(a),
+            (Some(_), Peer::Coordinator) => false,
+        };
+        self.summary.not_exported += follow(local, remote, &mut self.local_peers, &self.remote_peers, &peer_allowed)?;
+        follow(remote, local, &mut self.remote_peers, &self.local_peers, &|_| true)?;
         for peer in self.local_peers.clone() {
             self.forward_stops(local, remote)?;
             let mut answer: Option<Vec<u8>> = None;
@@ -112,8 +153,8 @@ impl Gateway {
 
     /// Forwards the stop traffic waiting on either side.
     fn forward_stops(&mut self, local: &mut dyn Transport, remote: &mut dyn Transport) -> Result<(), TransportError> {
-        self.summary.to_remote += forward(local, remote, &self.local_stop_subs)?;
-        self.summary.to_local += forward(remote, local, &self.remote_stop_subs)?;
+        self.summary.to_remote += forward(local, remote, &self.local_stop_subs, &|_| true)?.0;
+        self.summary.to_local += forward(remote, local, &self.remote_stop_subs, &|_| true)?.0;
         Ok(())
     }
 
@@ -124,40 +165,54 @@ impl Gateway {
     }
 }
 
-/// Republishes on `to` everything waiting on `from`'s subscriptions; how many.
-fn forward(from: &mut dyn Transport, to: &mut dyn Transport, subs: &[SubscriptionId]) -> Result<u64, TransportError> {
+/// Republishes on `to` everything waiting on `from`'s subscriptions that
+/// `allowed` lets out; how many went, and how many were held back.
+fn forward(
+    from: &mut dyn Transport,
+    to: &mut dyn Transport,
+    subs: &[SubscriptionId],
+    allowed: &dyn Fn(&Topic) -> bool,
+) -> Result<(u64, u64), TransportError> {
     let mut rx: Vec<Received> = Vec::new();
-    let mut n = 0;
+    let (mut n, mut refused) = (0, 0);
     for &sub in subs {
         rx.clear();
         from.poll(sub, &mut rx)?;
         for r in &rx {
+            if !allowed(&r.topic) {
+                refused += 1;
+                continue;
+            }
             to.publish_as(&r.topic, &r.payload, r.format)?;
             n += 1;
         }
     }
-    Ok(n)
+    Ok((n, refused))
 }
 
 /// Declares on `to` the peers that came alive on `from` (`proxied`: the
-/// ones declared so far), and withdraws those that went; `to`'s own proxies
-/// (`theirs`) seen on `from` are left alone.
+/// ones declared so far) that `allowed` lets out, and withdraws those that
+/// went; `to`'s own proxies (`theirs`) seen on `from` are left alone.
+/// Returns how many were held back.
 fn follow(
     from: &mut dyn Transport,
     to: &mut dyn Transport,
     proxied: &mut BTreeSet<Peer>,
     theirs: &BTreeSet<Peer>,
-) -> Result<(), TransportError> {
+    allowed: &dyn Fn(&Peer) -> bool,
+) -> Result<u64, TransportError> {
     let mut events = Vec::new();
     from.poll_liveliness(&mut events)?;
+    let mut refused = 0;
     for e in events {
         match e {
+            LivelinessEvent::Alive(p) if !allowed(&p) => refused += 1,
             LivelinessEvent::Alive(p) if !theirs.contains(&p) && proxied.insert(p) => to.declare_alive(p)?,
             LivelinessEvent::Gone(p) if proxied.remove(&p) => to.undeclare_alive(p)?,
             _ => {}
         }
     }
-    Ok(())
+    Ok(refused)
 }
 
 /// Runs a gateway between `local` and `remote` until `stop` is set (what
@@ -173,14 +228,23 @@ pub fn run_gateway<L: Transport, R: Transport>(
     mut remote: R,
     stop: &StopFlag,
     turn: Duration,
+    exports: Option<&[ArmId]>,
     say: &dyn Fn(&str),
 ) -> Result<GatewaySummary, TransportError> {
     let mut g = Gateway::start(&mut local, &mut remote)?;
+    if let Some(arms) = exports {
+        g.export_only(arms.iter().copied());
+    }
+    let mut told_not_exported = false;
     while !stop.is_set() {
         local.wait(turn)?;
         g.turn(&mut local, &mut remote)?;
         for notice in local.take_notices().into_iter().chain(remote.take_notices()) {
             say(&notice);
+        }
+        if g.summary.not_exported > 0 && !told_not_exported {
+            told_not_exported = true;
+            say("held back a local message outside this gateway's export allowlist (counted in its summary; told once)");
         }
     }
     // Withdraw the proxies: remote peers learn at once that this host's arms go.
@@ -223,6 +287,53 @@ mod tests {
         assert_eq!(got.len(), 1, "the assignment once: {got:?}");
         assert_eq!(g.summary().to_remote, 5);
         assert_eq!(g.summary().to_local, 1);
+    }
+
+    /// An arm computer's gateway for arms 1 and 2: a process of the host
+    /// (any process of its user may publish on the bus) speaking for other
+    /// arms or for the coordinator gets nothing out.
+    #[test]
+    fn an_arm_computer_s_gateway_exports_only_its_own_arms_and_the_stop() {
+        let local_bus = InProcBus::new();
+        let wide_bus = InProcBus::new();
+        let mut gw_local = local_bus.endpoint();
+        let mut gw_wide = wide_bus.endpoint();
+        let mut host = local_bus.endpoint();
+        let mut remote = wide_bus.endpoint();
+        let subs: Vec<_> = TopicKind::ALL.iter().map(|&k| remote.subscribe(TopicFilter::all(k)).unwrap()).collect();
+        remote.watch_liveliness().unwrap();
+        let mut g = Gateway::start(&mut gw_local, &mut gw_wide).unwrap();
+        g.export_only([ArmId(1), ArmId(2)]);
+        let ours = [Topic::arm(TopicKind::ArmState, ArmId(1)), Topic::arm(TopicKind::ArmOutcome, ArmId(2)), Topic::bank(TopicKind::Estop)];
+        let forged = [
+            Topic::arm(TopicKind::ArmAssignment, ArmId(1)), // work for an arm: the coordinator's word
+            Topic::arm(TopicKind::ArmState, ArmId(5)),      // another host's arm
+            Topic::bank(TopicKind::CoordinatorHeartbeat),
+            Topic::bank(TopicKind::Platform),
+            Topic::bank(TopicKind::Detections),
+        ];
+        for t in ours.iter().chain(&forged) {
+            host.publish(t, b"x").unwrap();
+        }
+        host.declare_alive(Peer::Arm(ArmId(1))).unwrap();
+        host.declare_alive(Peer::Arm(ArmId(5))).unwrap();
+        host.declare_alive(Peer::Coordinator).unwrap();
+        for _ in 0..3 {
+            g.turn(&mut gw_local, &mut gw_wide).unwrap();
+        }
+        let mut got = Vec::new();
+        for &sub in &subs {
+            remote.poll(sub, &mut got).unwrap();
+        }
+        let mut topics: Vec<Topic> = got.iter().map(|r| r.topic).collect();
+        topics.sort_by_key(|t| format!("{t:?}"));
+        let mut want = ours.to_vec();
+        want.sort_by_key(|t| format!("{t:?}"));
+        assert_eq!(topics, want, "only its own arms' keys and the stop went out");
+        let mut events = Vec::new();
+        remote.poll_liveliness(&mut events).unwrap();
+        assert_eq!(events, vec![LivelinessEvent::Alive(Peer::Arm(ArmId(1)))], "only its own arm is declared remotely");
+        assert_eq!(g.summary().not_exported, 7, "5 messages and 2 declarations held back");
     }
 
     /// A local bus whose status queries take their time: while the

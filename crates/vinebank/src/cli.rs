@@ -51,7 +51,7 @@ pub enum Command {
     /// The bank's Zenoh router (listens where `[zenoh] connect.endpoints` point).
     Router(DeployArgs),
     /// A host's gateway: joins its iceoryx2 processes to the bank's Zenoh (`[transport] local = "iceoryx2"`).
-    Gateway(DeployArgs),
+    Gateway(gateway::GatewayArgs),
     /// Router, gateway, scene, coordinator and every agent as child processes; Ctrl-C stops them all.
     Up(up::UpArgs),
     /// Ask a running bank for the coordinator's (or one arm's) JSON status.

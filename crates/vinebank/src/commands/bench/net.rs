@@ -431,7 +431,7 @@ fn bus_latency(samples: usize) -> Result<BusLatency> {
         let (mut local, mut remote, s) = (vinebank_iceoryx2::IpcTransport::open(&settings)?, open(&bank)?, stop.clone());
         let waker = local.waker().ok_or_else(|| anyhow!("the iceoryx2 bus has a waker"))?;
         remote.on_arrival(waker);
-        std::thread::spawn(move || vinebank_node::run_gateway(local, remote, &s, vinebank_node::tuning::GATEWAY_IDLE, &|_| {}))
+        std::thread::spawn(move || vinebank_node::run_gateway(local, remote, &s, vinebank_node::tuning::GATEWAY_IDLE, None, &|_| {}))
     };
     let gateway_path = path_latency(vinebank_iceoryx2::IpcTransport::open(&settings)?, open(&bank)?, samples);
     let gateway_in = path_latency(open(&bank)?, vinebank_iceoryx2::IpcTransport::open(&settings)?, samples);
