@@ -58,7 +58,8 @@ pub fn zenoh_config(section: &ZenohSection, role: Role) -> Result<zenoh::Config,
     }
     if !section.insecure {
         let files: Vec<&std::path::Path> = section.overlay.iter().chain(section.file.iter()).map(std::path::PathBuf::as_path).collect();
-        crate::exposure::check(&config, role, &origin, &files)?;
+        let side = if role == Role::Router { crate::exposure::Side::Router } else { crate::exposure::Side::Client };
+        crate::exposure::check(&config, side, &origin, &files)?;
     }
     Ok(config)
 }

@@ -7,10 +7,18 @@
 //! README's commands and the loopback tests run as they are.
 
 use crate::ZenohError;
-use crate::config::Role;
+
+/// Whose configuration is checked: the bank's router has rules of its own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    /// A client of the router (every other process and tool).
+    Client,
+    /// The router.
+    Router,
+}
 
 /// Why a configuration may not run off loopback, or `None` if it may.
-fn refusal(config: &zenoh::Config, role: Role, files: &[&std::path::Path]) -> Option<(String, String)> {
+fn refusal(config: &zenoh::Config, side: Side, files: &[&std::path::Path]) -> Option<(String, String)> {
     let get = |key: &str| config.get_json(key).ok().and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok());
     let mode = get("mode").and_then(|m| m.as_str().map(str::to_owned)).unwrap_or_else(|| "peer".into());
     let mut endpoints = endpoints_at(get("connect/endpoints"), &mode);
@@ -27,8 +35,8 @@ fn refusal(config: &zenoh::Config, role: Role, files: &[&std::path::Path]) -> Op
         return refuse("connect.endpoints", format!("{plain} is not encrypted: use tls/ (or quic/) endpoints and transport.link.tls"));
     }
     let text = |key: &str| get(key).and_then(|v| v.as_str().map(str::to_owned));
-    match role {
-        Role::Router => {
+    match side {
+        Side::Router => {
             if get("access_control/enabled").and_then(|v| v.as_bool()) != Some(true) {
                 return refuse("access_control.enabled", "the router needs access control".into());
             }
@@ -42,7 +50,7 @@ fn refusal(config: &zenoh::Config, role: Role, files: &[&std::path::Path]) -> Op
                 return refuse("transport.auth.usrpwd.dictionary_file", why);
             }
         }
-        Role::AsConfigured => {
+        Side::Client => {
             if text("transport/auth/usrpwd/user").is_none() {
                 return refuse("transport.auth.usrpwd.user", "every process needs its own user and password".into());
             }
@@ -97,8 +105,8 @@ fn is_loopback(endpoint: &str) -> bool {
 ///
 /// # Errors
 /// [`ZenohError::Exposed`].
-pub fn check(config: &zenoh::Config, role: Role, origin: &str, files: &[&std::path::Path]) -> Result<(), ZenohError> {
-    match refusal(config, role, files) {
+pub fn check(config: &zenoh::Config, side: Side, origin: &str, files: &[&std::path::Path]) -> Result<(), ZenohError> {
+    match refusal(config, side, files) {
         Some((key, reason)) => Err(ZenohError::Exposed { file: origin.to_owned(), key, reason }),
         None => Ok(()),
     }
@@ -121,10 +129,10 @@ mod tests {
 
     #[test]
     fn loopback_needs_nothing_and_every_loopback_spelling_counts() {
-        assert_eq!(refusal(&config(&LOOPBACK), Role::AsConfigured, &[]), None);
+        assert_eq!(refusal(&config(&LOOPBACK), Side::Client, &[]), None);
         // A peer listens on every interface by Zenoh's default: not loopback.
         let peer = [("mode", "\"peer\""), ("connect/endpoints", "[]"), ("scouting/multicast/enabled", "false")];
-        assert!(refusal(&config(&peer), Role::AsConfigured, &[]).expect("refused").1.contains("tcp/[::]:0 is not on this host"));
+        assert!(refusal(&config(&peer), Side::Client, &[]).expect("refused").1.contains("tcp/[::]:0 is not on this host"));
         for e in ["tcp/127.0.0.1:7447", "tcp/[::1]:7447", "tcp/localhost:7447", "tls/127.0.0.2:7447#iface=lo", "unixsock-stream//tmp/z"] {
             assert!(is_loopback(e), "{e}");
         }
@@ -136,21 +144,21 @@ mod tests {
     #[test]
     fn off_loopback_a_plain_link_no_credentials_or_an_example_password_is_refused() {
         let off = [("mode", "\"client\""), ("connect/endpoints", "[\"tcp/10.0.0.1:7447\"]"), ("scouting/multicast/enabled", "false")];
-        let (key, why) = refusal(&config(&off), Role::AsConfigured, &[]).expect("refused");
+        let (key, why) = refusal(&config(&off), Side::Client, &[]).expect("refused");
         assert_eq!(key, "connect.endpoints");
         assert!(why.contains("tcp/10.0.0.1:7447 is not on this host") && why.contains("--insecure"), "{why}");
         let tls = [("mode", "\"client\""), ("connect/endpoints", "[\"tls/10.0.0.1:7447\"]"), ("scouting/multicast/enabled", "false")];
-        assert_eq!(refusal(&config(&tls), Role::AsConfigured, &[]).expect("refused").0, "transport.auth.usrpwd.user");
+        assert_eq!(refusal(&config(&tls), Side::Client, &[]).expect("refused").0, "transport.auth.usrpwd.user");
         let mut with_example = tls.to_vec();
         with_example
             .extend([("transport/auth/usrpwd/user", "\"agent-1\""), ("transport/auth/usrpwd/password", "\"example-agent-1-480d64d3\"")]);
-        assert_eq!(refusal(&config(&with_example), Role::AsConfigured, &[]).expect("refused").0, "transport.auth.usrpwd.password");
+        assert_eq!(refusal(&config(&with_example), Side::Client, &[]).expect("refused").0, "transport.auth.usrpwd.password");
         let mut good = tls.to_vec();
         good.extend([("transport/auth/usrpwd/user", "\"agent-1\""), ("transport/auth/usrpwd/password", "\"a-long-secret\"")]);
-        assert_eq!(refusal(&config(&good), Role::AsConfigured, &[]), None);
+        assert_eq!(refusal(&config(&good), Side::Client, &[]), None);
         // Multicast scouting reaches off the host too.
         let scouting = [("mode", "\"client\""), ("connect/endpoints", "[\"tcp/127.0.0.1:7447\"]"), ("scouting/multicast/enabled", "true")];
-        assert!(refusal(&config(&scouting), Role::AsConfigured, &[]).expect("refused").1.contains("multicast"));
+        assert!(refusal(&config(&scouting), Side::Client, &[]).expect("refused").1.contains("multicast"));
     }
 
     #[test]
@@ -164,10 +172,10 @@ mod tests {
         let mut good =
             vec![("mode", "\"client\""), ("connect/endpoints", "[\"tls/10.0.0.1:7447\"]"), ("scouting/multicast/enabled", "false")];
         good.extend([("transport/auth/usrpwd/user", "\"agent-1\""), ("transport/auth/usrpwd/password", "\"a-long-secret\"")]);
-        let why = refusal(&config(&good), Role::AsConfigured, &[&file]).expect("refused").1;
+        let why = refusal(&config(&good), Side::Client, &[&file]).expect("refused").1;
         assert!(why.contains("chmod 600"), "{why}");
         std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o600)).unwrap();
-        assert_eq!(refusal(&config(&good), Role::AsConfigured, &[&file]), None);
+        assert_eq!(refusal(&config(&good), Side::Client, &[&file]), None);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
@@ -181,12 +189,12 @@ mod tests {
         std::fs::set_permissions(&dictionary, std::fs::Permissions::from_mode(0o600)).unwrap();
         let d = serde_json::to_string(&dictionary.display().to_string()).unwrap();
         let base = [("mode", "\"router\""), ("listen/endpoints", "[\"tls/0.0.0.0:7447\"]"), ("scouting/multicast/enabled", "false")];
-        assert_eq!(refusal(&config(&base), Role::Router, &[]).expect("refused").0, "access_control.enabled");
+        assert_eq!(refusal(&config(&base), Side::Router, &[]).expect("refused").0, "access_control.enabled");
         let mut acl = base.to_vec();
         acl.extend([("access_control/enabled", "true"), ("transport/auth/usrpwd/dictionary_file", d.as_str())]);
-        assert!(refusal(&config(&acl), Role::Router, &[]).expect("refused").1.contains("example passwords"));
+        assert!(refusal(&config(&acl), Side::Router, &[]).expect("refused").1.contains("example passwords"));
         std::fs::write(&dictionary, "agent-1:a-long-secret\n").unwrap();
-        assert_eq!(refusal(&config(&acl), Role::Router, &[]), None);
+        assert_eq!(refusal(&config(&acl), Side::Router, &[]), None);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
