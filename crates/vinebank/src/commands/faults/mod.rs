@@ -93,7 +93,9 @@ impl Scenario {
     /// What detection and recovery mean in this scenario (the table's notes).
     fn measures(self) -> &'static str {
         match self {
-            Self::KillAgent => "detect: coordinator sees the arm gone; recover: its apple final or with another arm",
+            Self::KillAgent => {
+                "detect: coordinator sees the arm gone; recover: its apple taken back from the dead arm (back to the others, or final)"
+            }
             Self::RestartCoordinator => "detect: the new coordinator answers; recover: it has work out (adopted or assigned)",
             Self::StopAgent => "detect: coordinator calls the arm silent; recover: after SIGCONT, the arm heard again",
             Self::StopCoordinator => "detect: an agent's coordinator watchdog trips; recover: after SIGCONT, no watchdog tripped",
@@ -406,9 +408,12 @@ fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng)
                     b.coordinator().filter(|s| s.arms.iter().any(|a| a.arm == arm && !a.alive))
                 })?;
                 let detect = at.elapsed();
-                b.wait_for(Duration::from_secs(60), "the killed arm's apple final or with another arm", |b| {
-                    b.coordinator()
-                        .filter(|s| s.apples.iter().any(|e| e.apple == apple && (e.state.is_final() || e.arm.is_some_and(|x| x != arm))))
+                // Recovered once the apple is no longer the dead arm's: back
+                // with the others (another arm takes it when one reaches it,
+                // which at a stop may be a dwell away: that wait is the
+                // platform's schedule, not the fault's), or final.
+                b.wait_for(Duration::from_secs(60), "the killed arm's apple taken back", |b| {
+                    b.coordinator().filter(|s| s.apples.iter().any(|e| e.apple == apple && (e.state.is_final() || e.arm != Some(arm))))
                 })?;
                 b.wait_child(&name); // it stays down
                 Ok((ms(detect), ms(at.elapsed())))
