@@ -262,3 +262,28 @@ fn a_dead_arms_apple_goes_to_an_arm_that_can_still_reach_it_and_no_pick_comes_ne
     }
     assert!(reachable_after > 0, "no run handed back an apple another arm could reach: the test checks nothing");
 }
+
+#[test]
+fn an_arm_dead_in_the_canopy_at_the_rows_end_does_not_keep_the_harvest_from_ending() {
+    // The faults suite's small bank, arm 0 killed while extending at the
+    // row's last stop: its body stands where others' picks would have been
+    // checked along a stretch the parked platform never drives, so every
+    // such pick was refused and the harvest waited for ever (seen in
+    // `vinebank faults --scenario kill-agent`: 2 trials of 7 timed out).
+    let bank = vinebank_config::BankConfig::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/bank-3-small.toml"))
+        .expect("config/bank-3-small.toml");
+    const CAP_S: f64 = 600.0;
+    for kill_s in [4.0, 5.0, 5.25] {
+        let mut world = World::new(bank.clone(), SimOptions { seed: 11, duration_s: Some(CAP_S) });
+        let dead = vinebank_msg::ArmId(0);
+        world.kill_arm_at(dead, kill_s);
+        while !world.done() {
+            world.step(&mut |_: &World| {});
+        }
+        let r = world.report(0.0);
+        assert_eq!(r.dead_arms, vec![0], "{kill_s}");
+        assert!(world.time_s < CAP_S - 1.0, "killed at {kill_s} s: the harvest ran to the {CAP_S} s cap");
+        assert!(world.coordinator.apples().all(|a| a.state.is_final()));
+        assert_eq!(r.interference_violations, 0, "killed at {kill_s} s: {r:?}");
+    }
+}

@@ -72,8 +72,12 @@ impl Coordinator {
     }
 
     /// Whether the body of an arm that stopped talking out of home stands in
-    /// the way of `arm`'s reach to `apple` with the platform at `x`: no pick
-    /// can start on it until the platform has carried it clear.
+    /// the way of `arm`'s pick of `apple` with the platform at `x`, swept as
+    /// [`Self::start_pick`] sweeps it there (from where the arm rests, and
+    /// over belts on to its release): no pick can start on it until the
+    /// platform has carried it clear. The harvest's end is judged by this
+    /// test, so it must refuse no less than the start does, or the harvest
+    /// waits for ever on an apple no start takes.
     pub(super) fn blocked_by_a_still_arm(&self, x: f64, arm: ArmId, apple: AppleId) -> bool {
         let Some(gap_m) = self.params.interference_gap_m.filter(|c| *c > 0.0) else { return false };
         let mut bodies = self.arms.values().filter(|s| s.reach.arm != arm).filter_map(|s| self.still_body(s)).peekable();
@@ -82,7 +86,8 @@ impl Coordinator {
             return false;
         }
         let Some((me, target)) = self.arms.get(&arm).zip(self.target_m(apple, x)) else { return false };
-        let mine = PickSweep::pick(&me.reach, &target, None, None);
+        let release_m = self.release_point_m(arm, apple, x);
+        let mine = PickSweep::pick(&me.reach, &target, release_m.as_ref(), me.work.rests_at_m.as_ref());
         bodies.any(|o| !interference::compatible(&mine, &o, gap_m))
     }
 

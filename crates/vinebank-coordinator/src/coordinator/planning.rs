@@ -132,7 +132,13 @@ impl Coordinator {
         // How far the platform may carry running picks before the next
         // decision: to the next stop while standing, a pick's travel while
         // driving or when the policy may order it on at any moment.
-        let sweep_m = if speed > 1e-9 || self.policy.drives_platform() {
+        // Parked for good (the row's end), it carries nothing anywhere: a
+        // pick checked along a stretch it will never drive could be refused
+        // for ever while the harvest waits for it.
+        let parked = self.stop_left_s.is_infinite() && speed.abs() < 1e-9;
+        let sweep_m = if parked {
+            0.0
+        } else if speed > 1e-9 || self.policy.drives_platform() {
             cruise_mps * self.params.cycle_estimate_s
         } else {
             self.params.stop_spacing_m.unwrap_or(0.0)
@@ -227,7 +233,7 @@ impl Coordinator {
 
     /// Over catching belts, where `arm` would let go of `apple` picked with
     /// the platform at `x`, platform frame (`None`: no belts).
-    fn release_point_m(&self, arm: ArmId, apple: AppleId, x: f64) -> Option<Vector3<f64>> {
+    pub(super) fn release_point_m(&self, arm: ArmId, apple: AppleId, x: f64) -> Option<Vector3<f64>> {
         let slot = self.arms.get(&arm)?;
         let planner = slot.reach.catch.as_ref()?;
         let rec = self.apples.get(&apple)?;
