@@ -41,7 +41,7 @@ def config_dir():
 
 HERE = config_dir()
 P = "vinebank/secure"
-KINDS = ["coordinator", "agent-1", "agent-2", "agent-3", "gateway-a", "scene", "vision", "operator"]
+KINDS = ["coordinator", "agent-1", "agent-2", "agent-3", "gateway-a", "gateway-c", "scene", "vision", "operator"]
 VERBOSE = "-v" in sys.argv
 SETTLE = 5.0  # s at most for declarations to reach the router (waited for, not slept)
 QUIET = 0.3  # s to wait after a positive control arrived before asserting a negative
@@ -318,6 +318,16 @@ def check_policy():
         check("(d) gateway-a's arm/3/state reaches the coordinator", ok)
         check("(d) gateway-a's put on arm/4/state does not", ok and not co_in.has(payload="state-4-forged-by-gw"))
         check("(d) gateway-a's put on arm/1/assignment does not reach agent 1", ok and not a1_in.has(payload="assign-1-forged-by-gw"))
+        # gateway of the coordinator's host: the coordinator's and vision's keys, no arm's
+        gc = bank["gateway-c"]
+        put(bank, gc, f"{P}/arm/1/assignment", "assign-1-gc")
+        put(bank, gc, f"{P}/detections", "det-gc")
+        put(bank, gc, f"{P}/arm/1/state", "state-1-forged-by-gc")
+        put(bank, a1, f"{P}/arm/1/state", "state-1-again")
+        ok = a1_in.wait(payload="assign-1-gc") and co_in.wait(payload="det-gc") and co_in.wait(payload="state-1-again")
+        time.sleep(QUIET)
+        check("(d) gateway-c's assignment reaches agent 1 and its detections the coordinator", ok)
+        check("(d) gateway-c's put on arm/1/state does not reach the coordinator", ok and not co_in.has(payload="state-1-forged-by-gc"))
 
         # platform / scene ---------------------------------------------
         put(bank, vi, f"{P}/platform", "odo-forged-by-vision")

@@ -24,6 +24,8 @@ pub struct Deployment {
     prefix: String,
     /// Credentials of the test's own client (a secure bank's), if any.
     credentials: Option<PathBuf>,
+    /// The link's protocol: `tcp`, or `tls` after [`Deployment::use_tls`].
+    link: &'static str,
 }
 
 /// The environment variable that gives a process its iceoryx2 prefix.
@@ -61,7 +63,7 @@ impl Deployment {
         // its files go at the end too.
         let mut procs = Processes::new(dir.path());
         procs.clean_prefix_at_end(&prefix);
-        Self { procs, dir, config, bank, port, client: None, prefix, credentials: None }
+        Self { procs, dir, config, bank, port, client: None, prefix, credentials: None, link: "tcp" }
     }
 
     /// The iceoryx2 prefix of the deployment's (first) host.
@@ -307,13 +309,41 @@ impl Deployment {
         self.client = None;
     }
 
+    /// From now on the bank's processes (and the test's own client) reach
+    /// the router over TLS on the same loopback port: the config's
+    /// endpoint becomes `tls/127.0.0.1:PORT` (call before starting any).
+    ///
+    /// # Panics
+    /// If the config cannot be rewritten.
+    pub fn use_tls(&mut self) {
+        let text = std::fs::read_to_string(&self.config).expect("read config");
+        let tcp = format!("tcp/127.0.0.1:{}", self.port);
+        assert!(text.contains(&tcp), "the config names no {tcp}");
+        std::fs::write(&self.config, text.replace(&tcp, &format!("tls/127.0.0.1:{}", self.port))).expect("write config");
+        self.link = "tls";
+        self.client = None;
+    }
+
     /// Another client session of this bank, with the credentials file
     /// `credentials` laid over the loopback section (none: no credentials).
     ///
     /// # Errors
     /// Zenoh's, as text, if the session cannot be opened (refused, say).
     pub fn open_client(&self, credentials: Option<&Path>) -> Result<ZenohTransport, String> {
+        self.open_client_over(self.link, credentials)
+    }
+
+    /// As [`Self::open_client`], over the link protocol `link` (`tcp`,
+    /// `tls`) whatever the bank's.
+    ///
+    /// # Errors
+    /// Zenoh's, as text, if the session cannot be opened (refused, say).
+    pub fn open_client_over(&self, link: &str, credentials: Option<&Path>) -> Result<ZenohTransport, String> {
         let mut section = loopback_section(self.port);
+        let endpoint = toml::Value::Array(vec![format!("{link}/127.0.0.1:{}", self.port).into()]);
+        if let Some(connect) = section.settings.get_mut("connect").and_then(toml::Value::as_table_mut) {
+            connect.insert("endpoints".into(), endpoint);
+        }
         section.overlay = credentials.map(Path::to_owned);
         let config = zenoh_config(&section, vinebank_zenoh::Role::AsConfigured).map_err(|e| crate::error_chain(&e))?;
         ZenohTransport::open(config, &self.bank).map_err(|e| crate::error_chain(&e))

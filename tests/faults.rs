@@ -194,21 +194,19 @@ fn never_within(secs: f64, what: &str, mut happened: impl FnMut() -> bool) {
 }
 
 #[test]
-fn a_secure_bank_refuses_strangers_and_lets_each_credential_do_only_its_part() {
+fn a_secure_bank_over_tls_on_keys_it_made_refuses_strangers_and_lets_each_credential_do_only_its_part() {
     let _one = lock();
     // Agents speak Zenoh themselves here, each with its own credential.
     let mut d = Deployment::new("bank-3-small.toml", "[transport]\nlocal = \"zenoh\"\n");
-    let secure = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/secure");
-    let file = |name: &str| secure.join(name).canonicalize().expect("config/secure file");
-    // The example's router, for this test's bank, its credentials file by absolute path.
-    let router = d.file("router.json5");
-    let text = std::fs::read_to_string(file("router.json5")).expect("router.json5");
-    let text = text
-        .replace("vinebank/secure/", &format!("vinebank/{}/", d.bank()))
-        .replace("\"config/secure/credentials.txt\"", &format!("{:?}", file("credentials.txt").display().to_string()));
-    std::fs::write(&router, text).expect("write router.json5");
+    d.use_tls();
+    // The bank's own authority, router certificate and credentials, made
+    // from config/secure's templates as an operator makes them.
+    let keys = d.file("keys");
     let arg = |p: &std::path::Path| p.display().to_string();
-    d.spawn("router", &["router", "--zenoh-file", &arg(&router)]);
+    let out = vinebank_tests::vinebank(&["keys", "--out", &arg(&keys), "--config", &arg(d.config()), "--host", "127.0.0.1"]);
+    assert!(out.status.success(), "vinebank keys: {}", String::from_utf8_lossy(&out.stderr));
+    let file = |name: &str| keys.join(name);
+    d.spawn("router", &["router", "--zenoh-file", &arg(&file("router.json5"))]);
     let addr: std::net::SocketAddr = format!("127.0.0.1:{}", d.port()).parse().expect("address");
     wait_until(Duration::from_secs(20), "the router listens", || std::net::TcpStream::connect(addr).is_ok().then_some(()));
     d.spawn("coordinator", &["coordinator", "--zenoh-file", &arg(&file("coordinator.json5"))]);
@@ -219,11 +217,32 @@ fn a_secure_bank_refuses_strangers_and_lets_each_credential_do_only_its_part() {
     });
     wait_until(Duration::from_secs(10), "arm 1 answers the operator", || d.arm_status(1));
 
-    // Strangers cannot even open a session.
+    // Strangers cannot even open a session: no credentials, a wrong
+    // password, a client that does not trust the bank's authority (the
+    // public roots only), plain TCP with a good credential.
     assert!(d.open_client(None).is_err(), "a client without credentials was let in");
+    let trusting = |user: &str, password: &str| {
+        let ca = serde_json::to_string(&arg(&file("ca.pem"))).expect("path");
+        format!(
+            "{{ transport: {{ link: {{ tls: {{ root_ca_certificate: {ca} }} }}, auth: {{ usrpwd: {{ user: {user:?}, password: {password:?} }} }} }} }}"
+        )
+    };
     let wrong = d.file("wrong.json5");
-    std::fs::write(&wrong, r#"{ transport: { auth: { usrpwd: { user: "vision", password: "guess" } } } }"#).expect("write");
+    std::fs::write(&wrong, trusting("vision", "guess")).expect("write");
     assert!(d.open_client(Some(&wrong)).is_err(), "a wrong password was let in");
+    let dictionary = std::fs::read_to_string(file("credentials.txt")).expect("credentials");
+    let vision_password = dictionary.lines().find_map(|l| l.strip_prefix("vision:")).expect("vision's line");
+    let right = d.file("right.json5");
+    std::fs::write(&right, trusting("vision", vision_password)).expect("write");
+    let untrusting = d.file("untrusting.json5");
+    std::fs::write(
+        &untrusting,
+        format!("{{ transport: {{ auth: {{ usrpwd: {{ user: \"vision\", password: {vision_password:?} }} }} }} }}"),
+    )
+    .expect("write");
+    assert!(d.open_client(Some(&untrusting)).is_err(), "a client that does not trust the bank's authority was let in");
+    assert!(d.open_client_over("tcp", Some(&right)).is_err(), "plain TCP was let in");
+    drop(d.open_client(Some(&right)).expect("the positive control: vision's password over TLS, trusting the bank's authority"));
 
     // Vision may publish detections...
     let mut vision = d.open_client(Some(&file("vision.json5"))).expect("vision logs in");

@@ -38,6 +38,57 @@ fn every_unit_keeps_iceoryx2s_shared_memory_and_logs_to_the_journal() {
     }
 }
 
+/// The value of `key` in a unit (its last setting), if set.
+fn setting<'a>(text: &'a str, key: &str) -> Option<&'a str> {
+    text.lines().filter_map(|l| l.strip_prefix(key)?.strip_prefix('=')).next_back()
+}
+
+#[test]
+fn every_unit_runs_as_a_user_of_its_own_with_no_new_privileges_and_a_read_only_system() {
+    for (name, text) in units() {
+        let user = setting(&text, "User").unwrap_or_else(|| panic!("{name}: no User= (it would run as root)"));
+        assert!(user != "root" && !user.is_empty(), "{name}: User={user}");
+        // The router holds the TLS key and the dictionary: not the bank processes' user.
+        assert_eq!(user == "vinebank-router", name == "vinebank-router.service", "{name}: User={user}");
+        for (key, value) in [("NoNewPrivileges", "yes"), ("ProtectSystem", "strict"), ("ProtectHome", "yes"), ("UMask", "0077")] {
+            assert_eq!(setting(&text, key), Some(value), "{name}: {key}");
+        }
+        let caps = setting(&text, "CapabilityBoundingSet").unwrap_or_else(|| panic!("{name}: every capability kept"));
+        let expected = if name == "vinebank-agent@.service" { "CAP_SYS_NICE" } else { "" };
+        assert_eq!(caps, expected, "{name}: capabilities");
+    }
+    let sysusers = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/systemd/vinebank.sysusers.conf"))
+        .expect("deploy/systemd/vinebank.sysusers.conf");
+    for user in ["u vinebank ", "u vinebank-router ", "m vinebank dialout"] {
+        assert!(sysusers.lines().any(|l| l.starts_with(user)), "sysusers: {user}");
+    }
+}
+
+#[test]
+fn systemd_rates_every_unit_ok_for_exposure() {
+    if Command::new("systemd-analyze").arg("--version").output().is_err() {
+        assert!(std::env::var_os("CI").is_none(), "systemd-analyze is missing (.ci/run installs systemd)");
+        eprintln!("skipped: systemd-analyze is not installed");
+        return;
+    }
+    // systemd-analyze security's 0 (locked down) to 10 (no protection)
+    // scale; the shipped units measured 1.5 to 2.4 (9.2 to 9.6 before).
+    const MOST_EXPOSED: f64 = 3.0;
+    let dir = tempfile::tempdir().expect("temp dir");
+    for (name, text) in units() {
+        let name = name.replace("@.service", "@0.service");
+        let p = dir.path().join(&name);
+        std::fs::write(&p, text).expect("write unit");
+        let out = Command::new("systemd-analyze").args(["security", "--offline=true", "--no-pager"]).arg(&p).output().expect("run");
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let level = stdout
+            .lines()
+            .find_map(|l| l.split("Overall exposure level for ").nth(1)?.split(": ").nth(1)?.split_whitespace().next()?.parse::<f64>().ok())
+            .unwrap_or_else(|| panic!("{name}: no exposure level in {stdout}{}", String::from_utf8_lossy(&out.stderr)));
+        assert!(level <= MOST_EXPOSED, "{name}: exposure {level} (at most {MOST_EXPOSED})");
+    }
+}
+
 #[test]
 fn systemd_accepts_every_unit() {
     if Command::new("systemd-analyze").arg("--version").output().is_err() {

@@ -68,7 +68,7 @@ pub fn zenoh_config(section: &ZenohSection, role: Role) -> Result<zenoh::Config,
 /// not an object; lists whole) is inserted at its slash path, so the file
 /// says only what it changes (credentials, access control) and the bank's
 /// endpoints stay the bank's.
-fn lay_over(config: &mut zenoh::Config, path: &std::path::Path) -> Result<(), ZenohError> {
+pub(crate) fn lay_over(config: &mut zenoh::Config, path: &std::path::Path) -> Result<(), ZenohError> {
     let file = path.display().to_string();
     let fail = |key: &str, source: vinebank_transport::BoxError| ZenohError::Config { file: file.clone(), key: key.to_owned(), source };
     let text = std::fs::read_to_string(path).map_err(|e| fail("(file)", e.into()))?;

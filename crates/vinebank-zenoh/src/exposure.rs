@@ -49,6 +49,11 @@ fn refusal(config: &zenoh::Config, side: Side, files: &[&std::path::Path]) -> Op
             if let Some(why) = readable_by_others(std::path::Path::new(&dictionary)) {
                 return refuse("transport.auth.usrpwd.dictionary_file", why);
             }
+            if let Some(key) = text("transport/link/tls/listen_private_key")
+                && let Some(why) = readable_by_others(std::path::Path::new(&key))
+            {
+                return refuse("transport.link.tls.listen_private_key", why);
+            }
         }
         Side::Client => {
             if text("transport/auth/usrpwd/user").is_none() {

@@ -6,6 +6,7 @@
 //!   Zenoh's own configuration.
 //! * [`router`]: a `vinebank` process as the bank's Zenoh router.
 //! * [`exposure`]: secure off loopback (TLS and credentials, or `--insecure`).
+//! * [`keys`]: a secure bank's certificates and credentials (`vinebank keys`).
 //! * [`reach`]: opening a session that keeps trying to reach its router.
 //! * [`refusals`]: counting what Zenoh drops and tells only at trace level.
 //! * [`bench`]: state latency through the transport against raw Zenoh.
@@ -14,6 +15,7 @@
 pub mod bench;
 pub mod config;
 pub mod exposure;
+pub mod keys;
 pub mod reach;
 pub mod refusals;
 pub mod router;

@@ -4,7 +4,7 @@
 
 use crate::commands::bench::{self, BenchArgs};
 use crate::commands::{
-    agent, calibrate, coordinator, emulator, estop, faults, gateway, model, operator_key, record, router, scene, sim, spec, status,
+    agent, calibrate, coordinator, emulator, estop, faults, gateway, keys, model, operator_key, record, router, scene, sim, spec, status,
     step_response, up,
 };
 use crate::shared::Context;
@@ -64,6 +64,8 @@ pub enum Command {
     Estop(estop::EstopArgs),
     /// Make an operator's key for releasing emergency stops, and print its config entry.
     OperatorKey(operator_key::OperatorKeyArgs),
+    /// Make a secure bank's certificates and credentials (TLS, a password per process) from config/secure's templates.
+    Keys(keys::KeysArgs),
     /// Inject process faults (on loopback) and, as root, network faults (network namespaces) into banks of processes, N trials each, and print the fault table.
     Faults(faults::FaultsArgs),
     /// Join a running bank as a passive observer and record it for Rerun until Ctrl-C.
@@ -101,6 +103,7 @@ impl Cli {
             Command::Emulator(a) => emulator::run(&ctx, a),
             Command::Estop(a) => estop::run(&ctx, a),
             Command::OperatorKey(a) => operator_key::run(a),
+            Command::Keys(a) => keys::run(&ctx, a),
             Command::Faults(a) => faults::run(&ctx, a),
             Command::Record(a) => record::run(&ctx, a),
             Command::BenchNet(a) => bench::run_renamed("bench-net", "bench net", || bench::net::run(a)),

@@ -10,6 +10,7 @@ pub mod emulator;
 pub mod estop;
 pub mod faults;
 pub mod gateway;
+pub mod keys;
 pub mod model;
 pub mod operator_key;
 pub mod record;

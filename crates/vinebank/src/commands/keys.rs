@@ -1,0 +1,96 @@
+//! `vinebank keys`: makes a secure bank's certificates and credentials
+//! (a certificate authority, the router's TLS certificate, a password per
+//! process) from the templates of `config/secure/`, ready to run off
+//! loopback.
+
+use crate::shared::Context;
+use anyhow::{Context as _, Result};
+use clap::Args;
+use std::path::PathBuf;
+use vinebank_zenoh::keys::{self, KeysPlan};
+
+/// `vinebank keys ...`
+#[derive(Debug, Args)]
+pub struct KeysArgs {
+    /// The folder to write them in (made mode 0700; nothing in it is overwritten).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Bank configuration (TOML): its `name`, and the hosts its `[zenoh] connect.endpoints` name.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// The bank's name (default: the config's).
+    #[arg(long)]
+    pub bank: Option<String>,
+    /// A name or address the clients reach the router by (repeat; default: the hosts of the config's endpoints).
+    #[arg(long = "host", value_name = "HOST")]
+    pub hosts: Vec<String>,
+    /// Years the certificates are valid, after this one.
+    #[arg(long, default_value_t = 5)]
+    pub years: u16,
+}
+
+/// `vinebank keys`
+pub fn run(ctx: &Context, args: &KeysArgs) -> Result<()> {
+    let mut bank = ctx.bank(args.config.as_deref())?;
+    // (Only read here: a bank without keys yet is what this is for.)
+    bank.zenoh.insecure = true;
+    let hosts = if args.hosts.is_empty() {
+        let endpoints = vinebank_zenoh::connect_endpoints(&bank.zenoh)?;
+        let mut hosts: Vec<String> = endpoints.iter().filter_map(|e| host_of(e)).collect();
+        hosts.dedup();
+        hosts
+    } else {
+        args.hosts.clone()
+    };
+    const YEAR_S: u64 = 31_556_952; // (the Gregorian calendar's mean year)
+    let since_1970 = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).context("the clock is before 1970")?;
+    let year_now = 1970 + i32::try_from(since_1970.as_secs() / YEAR_S).unwrap_or(0);
+    let plan = KeysPlan {
+        bank: args.bank.clone().unwrap_or_else(|| bank.name.clone()),
+        arms: bank.arms.iter().map(|a| a.id).collect(),
+        hosts,
+        years: args.years,
+        year_now,
+    };
+    let made = keys::make(&args.out, &plan).with_context(|| format!("making the keys of bank {:?}", plan.bank))?;
+    let dir = args.out.display();
+    say!(
+        "made the keys of bank {:?} in {dir} ({} credentials, agents of arms {:?}; the router's certificate for {}; valid until the end of {}):",
+        plan.bank,
+        made.users.len(),
+        plan.arms,
+        plan.hosts.join(", "),
+        plan.year_now + i32::from(plan.years)
+    );
+    for f in &made.files {
+        say!("  {}", f.display());
+    }
+    say!(
+        "next:\n  - the bank file's endpoints: tls/HOST:PORT, with HOST one of the names above;\n  \
+         - the router: vinebank router --config BANK.toml --zenoh-file {dir}/router.json5;\n  \
+         - every other process: --zenoh-file {dir}/<its kind>.json5 (copy to each host only its own files and {ca});\n  \
+         - {key}: keep it off the bank's hosts (it certifies another router name); the router's key stays on its host.",
+        ca = keys::CA_CERT,
+        key = keys::CA_KEY,
+    );
+    Ok(())
+}
+
+/// The host of a Zenoh endpoint `proto/host:port[#...]`.
+fn host_of(endpoint: &str) -> Option<String> {
+    let (_proto, rest) = endpoint.split_once('/')?;
+    let addr = rest.split(['#', '?']).next()?;
+    let (host, _port) = addr.rsplit_once(':')?;
+    Some(host.trim_start_matches('[').trim_end_matches(']').to_owned())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_host_of_an_endpoint() {
+        assert_eq!(super::host_of("tls/router.farm:7447").as_deref(), Some("router.farm"));
+        assert_eq!(super::host_of("tls/[fd00::1]:7447#iface=eth0").as_deref(), Some("fd00::1"));
+        assert_eq!(super::host_of("tcp/10.0.0.1:7447").as_deref(), Some("10.0.0.1"));
+        assert_eq!(super::host_of("nonsense"), None);
+    }
+}
