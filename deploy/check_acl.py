@@ -41,7 +41,7 @@ def config_dir():
 
 HERE = config_dir()
 P = "vinebank/secure"
-KINDS = ["coordinator", "agent-1", "agent-2", "agent-3", "gateway-a", "gateway-c", "scene", "vision", "operator"]
+KINDS = ["coordinator", "agent-1", "agent-2", "agent-3", "gateway-a", "gateway-c", "gateway", "scene", "vision", "operator"]
 VERBOSE = "-v" in sys.argv
 SETTLE = 5.0  # s at most for declarations to reach the router (waited for, not slept)
 QUIET = 0.3  # s to wait after a positive control arrived before asserting a negative

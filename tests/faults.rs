@@ -220,9 +220,11 @@ fn a_secure_bank_over_tls_on_keys_it_made_refuses_strangers_and_lets_each_creden
     // Strangers cannot even open a session: no credentials, a wrong
     // password, a client that does not trust the bank's authority (the
     // public roots only), plain TCP with a good credential.
-    assert!(d.open_client(None).is_err(), "a client without credentials was let in");
+    let ca = serde_json::to_string(&arg(&file("ca.pem"))).expect("path");
+    let anonymous = d.file("anonymous.json5");
+    std::fs::write(&anonymous, format!("{{ transport: {{ link: {{ tls: {{ root_ca_certificate: {ca} }} }} }} }}")).expect("write");
+    assert!(d.open_client(Some(&anonymous)).is_err(), "a client without credentials was let in");
     let trusting = |user: &str, password: &str| {
-        let ca = serde_json::to_string(&arg(&file("ca.pem"))).expect("path");
         format!(
             "{{ transport: {{ link: {{ tls: {{ root_ca_certificate: {ca} }} }}, auth: {{ usrpwd: {{ user: {user:?}, password: {password:?} }} }} }} }}"
         )

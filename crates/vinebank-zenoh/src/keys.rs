@@ -30,8 +30,9 @@ const AGENT: (&str, &str) = ("agent-1.json5", include_str!("../../../config/secu
 const TEMPLATE_ARM: u16 = 1;
 
 /// One client file per other credential: user and password for one process kind.
-const CLIENTS: [(&str, &str); 6] = [
+const CLIENTS: [(&str, &str); 7] = [
     ("coordinator.json5", include_str!("../../../config/secure/coordinator.json5")),
+    ("gateway.json5", include_str!("../../../config/secure/gateway.json5")),
     ("gateway-a.json5", include_str!("../../../config/secure/gateway-a.json5")),
     ("gateway-c.json5", include_str!("../../../config/secure/gateway-c.json5")),
     ("scene.json5", include_str!("../../../config/secure/scene.json5")),
@@ -62,10 +63,15 @@ pub struct KeysPlan {
     /// The names and addresses the clients reach the router by (the host
     /// part of their `tls/HOST:PORT` endpoints): the certificate's names.
     pub hosts: Vec<String>,
-    /// How long the certificates are valid, years from the start of this one.
+    /// How long the certificates are valid, years (of 365 days) from now.
     pub years: u16,
-    /// This year (the certificates' start; from the caller's clock).
-    pub year_now: i32,
+    /// Now, s since the Unix epoch (the caller's clock): the certificates
+    /// are valid from a day before (a host whose clock lags a little still
+    /// takes them).
+    pub now_unix_s: i64,
+    /// Where the files will be read from on the bank's hosts (the paths
+    /// written into the Zenoh files); `None`: where they are written.
+    pub install_dir: Option<PathBuf>,
 }
 
 /// What was made.
@@ -139,33 +145,27 @@ pub fn make(out: &Path, plan: &KeysPlan) -> Result<BankKeys, KeysError> {
     targets.extend(agents.iter().map(String::as_str));
     prepare_folder(out, &targets)?;
     let out = out.canonicalize().map_err(|source| KeysError::Io { path: out.to_owned(), source })?;
-    let at = |name: &str| out.join(name);
+    let installed = plan.install_dir.clone().unwrap_or_else(|| out.clone());
+    let at = |name: &str| installed.join(name).display().to_string();
 
     let certs = certificates(plan)?;
     let users = credentials(&plan.arms)?;
-    let quoted = |p: PathBuf| serde_json::to_string(&p.display().to_string()).unwrap_or_default();
-
-    let mut files = Vec::new();
-    let mut write = |name: &str, text: &str, mode: u32| -> Result<(), KeysError> {
-        write_new(&at(name), text, mode)?;
-        files.push(at(name));
-        Ok(())
-    };
-    write(CA_CERT, &certs.ca_cert, 0o644)?;
-    write(CA_KEY, &certs.ca_key, 0o600)?;
-    write(ROUTER_CERT, &certs.router_cert, 0o644)?;
-    write(ROUTER_KEY, &certs.router_key, 0o600)?;
-    let dictionary: String = users.iter().map(|u| format!("{}:{}\n", u.user, u.password)).collect();
-    write(CREDENTIALS.0, &dictionary, 0o600)?;
-
+    // Every text first, then the files: a template that no longer fits
+    // leaves nothing half written behind.
+    let mut texts: Vec<(String, String, u32)> = vec![
+        (CA_CERT.into(), certs.ca_cert, 0o644),
+        (CA_KEY.into(), certs.ca_key, 0o600),
+        (ROUTER_CERT.into(), certs.router_cert, 0o644),
+        (ROUTER_KEY.into(), certs.router_key, 0o600),
+        (CREDENTIALS.0.into(), users.iter().map(|u| format!("{}:{}\n", u.user, u.password)).collect(), 0o600),
+    ];
     let tls = serde_json::json!({
-        "root_ca_certificate": at(CA_CERT).display().to_string(),
-        "listen_certificate": at(ROUTER_CERT).display().to_string(),
-        "listen_private_key": at(ROUTER_KEY).display().to_string(),
+        "root_ca_certificate": at(CA_CERT),
+        "listen_certificate": at(ROUTER_CERT),
+        "listen_private_key": at(ROUTER_KEY),
     });
-    let router = router_file(plan, &users, &at(CREDENTIALS.0), tls)?;
-    write(ROUTER.0, &router, 0o600)?;
-    let client_tls = format!("root_ca_certificate: {},", quoted(at(CA_CERT)));
+    texts.push((ROUTER.0.into(), router_file(plan, &users, &at(CREDENTIALS.0), tls)?, 0o600));
+    let client_tls = format!("root_ca_certificate: {},", serde_json::to_string(&at(CA_CERT)).unwrap_or_default());
     for u in &users {
         let (file, template) = match u.arm {
             Some(_) => (AGENT.0, AGENT.1),
@@ -188,7 +188,12 @@ pub fn make(out: &Path, plan: &KeysPlan) -> Result<BankKeys, KeysError> {
                 "// Made by `vinebank keys`: this file's password is secret; keep it private (mode 0600).",
             )
             .replace("--zenoh-file config/secure/<this file>", "--zenoh-file <this file>");
-        write(&format!("{}.json5", u.user), &with_tls(file, &text, &client_tls)?, 0o600)?;
+        texts.push((format!("{}.json5", u.user), with_tls(file, &text, &client_tls)?, 0o600));
+    }
+    let mut files = Vec::new();
+    for (name, text, mode) in texts {
+        write_new(&out.join(&name), &text, mode)?;
+        files.push(out.join(name));
     }
     Ok(BankKeys { files, users: users.into_iter().map(|u| u.user).collect() })
 }
@@ -254,7 +259,7 @@ fn for_arm(text: &str, arm: u16) -> String {
 /// The router's file: the template's access control for the bank's name
 /// and arms, the dictionary at `dictionary`, and `tls`; JSON (which JSON5
 /// reads) under the template's header.
-fn router_file(plan: &KeysPlan, users: &[Credential], dictionary: &Path, tls: serde_json::Value) -> Result<String, KeysError> {
+fn router_file(plan: &KeysPlan, users: &[Credential], dictionary: &str, tls: serde_json::Value) -> Result<String, KeysError> {
     let fail = |reason| KeysError::Template { file: ROUTER.0, reason };
     let text = renamed(ROUTER.1, &plan.bank);
     let mut value: serde_json::Value = json5::from_str(&text).map_err(|_| fail("not JSON5"))?;
@@ -263,7 +268,7 @@ fn router_file(plan: &KeysPlan, users: &[Credential], dictionary: &Path, tls: se
     let transport = value.get_mut("transport").and_then(serde_json::Value::as_object_mut).ok_or(fail("no transport"))?;
     transport.insert("link".into(), serde_json::json!({ "tls": tls }));
     let usrpwd = transport.get_mut("auth").and_then(|a| a.get_mut("usrpwd")).and_then(serde_json::Value::as_object_mut);
-    usrpwd.ok_or(fail("no transport.auth.usrpwd"))?.insert("dictionary_file".into(), dictionary.display().to_string().into());
+    usrpwd.ok_or(fail("no transport.auth.usrpwd"))?.insert("dictionary_file".into(), dictionary.into());
     let header: String = text.lines().take_while(|l| l.starts_with("//")).map(|l| format!("{l}\n")).collect();
     let arms: Vec<String> = plan.arms.iter().map(u16::to_string).collect();
     let body = serde_json::to_string_pretty(&value).map_err(|_| fail("not writable as JSON"))?;
@@ -423,10 +428,12 @@ struct Certificates {
 fn certificates(plan: &KeysPlan) -> Result<Certificates, KeysError> {
     use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, Issuer, KeyPair, KeyUsagePurpose};
     let fail = |what| move |source| KeysError::Certificate { what, source };
-    let years = i32::from(plan.years);
+    const DAY_S: i64 = 86_400;
+    let date = |s: i64| time::OffsetDateTime::from_unix_timestamp(s).map_err(|_| KeysError::Invalid(format!("a time out of range: {s} s")));
+    let (from, to) = (date(plan.now_unix_s - DAY_S)?, date(plan.now_unix_s + i64::from(plan.years) * 365 * DAY_S)?);
     let valid = |p: &mut CertificateParams| {
-        p.not_before = rcgen::date_time_ymd(plan.year_now, 1, 1);
-        p.not_after = rcgen::date_time_ymd(plan.year_now + years, 12, 31);
+        p.not_before = from;
+        p.not_after = to;
     };
     let ca_key = KeyPair::generate().map_err(fail("authority's key"))?;
     let mut ca = CertificateParams::default();
@@ -458,7 +465,8 @@ mod tests {
             arms: vec![0, 1, 5],
             hosts: hosts.iter().map(|h| (*h).to_owned()).collect(),
             years: 2,
-            year_now: 2026,
+            now_unix_s: 1_798_000_000,
+            install_dir: None,
         }
     }
 
@@ -597,6 +605,17 @@ mod tests {
         let gateway = acl["policies"].as_array().expect("policies").iter().find(|p| p["id"] == "gateway-a").expect("gateway-a");
         let granted: Vec<&str> = gateway["rules"].as_array().expect("rules").iter().filter_map(|r| r.as_str()).collect();
         assert!(["arm-0", "arm-5-serve", "arm-1-alive", "gateway-read"].iter().all(|r| granted.contains(r)), "{granted:?}");
+        // The files point where they will lie on the hosts, when told.
+        let there = folder("there");
+        let installed = make(&there, &KeysPlan { install_dir: Some("/etc/vinebank/keys".into()), ..plan(&["127.0.0.1"]) }).expect("keys");
+        assert!(!installed.users.is_empty());
+        let router = std::fs::read_to_string(there.join(ROUTER.0)).expect("router");
+        let agent = std::fs::read_to_string(there.join("agent-0.json5")).expect("agent");
+        for (name, text) in [("router", &router), ("agent", &agent)] {
+            assert!(text.contains("/etc/vinebank/keys/ca.pem") && !text.contains(&there.display().to_string()), "{name}: {text}");
+        }
+        assert!(router.contains("/etc/vinebank/keys/credentials.txt") && router.contains("/etc/vinebank/keys/router-key.pem"));
+        let _ = std::fs::remove_dir_all(&there);
         // The agent's file speaks for its own arm only.
         let agent = std::fs::read_to_string(dir.join("agent-5.json5")).expect("agent-5");
         assert!(agent.contains("\"agent-5\"") && agent.contains("arm/5/status") && !agent.contains("arm/1/"), "{agent}");

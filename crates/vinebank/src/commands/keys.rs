@@ -24,9 +24,13 @@ pub struct KeysArgs {
     /// A name or address the clients reach the router by (repeat; default: the hosts of the config's endpoints).
     #[arg(long = "host", value_name = "HOST")]
     pub hosts: Vec<String>,
-    /// Years the certificates are valid, after this one.
+    /// Years (of 365 days) the certificates are valid, from now.
     #[arg(long, default_value_t = 5)]
     pub years: u16,
+    /// Where the files will lie on the bank's hosts (the paths written into
+    /// the Zenoh files; default: --out), e.g. /etc/vinebank/keys.
+    #[arg(long, value_name = "DIR")]
+    pub install_dir: Option<PathBuf>,
 }
 
 /// `vinebank keys`
@@ -37,38 +41,39 @@ pub fn run(ctx: &Context, args: &KeysArgs) -> Result<()> {
     let hosts = if args.hosts.is_empty() {
         let endpoints = vinebank_zenoh::connect_endpoints(&bank.zenoh)?;
         let mut hosts: Vec<String> = endpoints.iter().filter_map(|e| host_of(e)).collect();
+        hosts.sort();
         hosts.dedup();
         hosts
     } else {
         args.hosts.clone()
     };
-    const YEAR_S: u64 = 31_556_952; // (the Gregorian calendar's mean year)
     let since_1970 = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).context("the clock is before 1970")?;
-    let year_now = 1970 + i32::try_from(since_1970.as_secs() / YEAR_S).unwrap_or(0);
     let plan = KeysPlan {
         bank: args.bank.clone().unwrap_or_else(|| bank.name.clone()),
         arms: bank.arms.iter().map(|a| a.id).collect(),
         hosts,
         years: args.years,
-        year_now,
+        now_unix_s: i64::try_from(since_1970.as_secs()).unwrap_or(i64::MAX),
+        install_dir: args.install_dir.clone(),
     };
     let made = keys::make(&args.out, &plan).with_context(|| format!("making the keys of bank {:?}", plan.bank))?;
     let dir = args.out.display();
+    let there = args.install_dir.as_ref().map_or_else(|| dir.to_string(), |d| d.display().to_string());
     say!(
-        "made the keys of bank {:?} in {dir} ({} credentials, agents of arms {:?}; the router's certificate for {}; valid until the end of {}):",
+        "made the keys of bank {:?} in {dir} ({} credentials, agents of arms {:?}; the router's certificate for {}; valid for {} years):",
         plan.bank,
         made.users.len(),
         plan.arms,
         plan.hosts.join(", "),
-        plan.year_now + i32::from(plan.years)
+        plan.years
     );
     for f in &made.files {
         say!("  {}", f.display());
     }
     say!(
         "next:\n  - the bank file's endpoints: tls/HOST:PORT, with HOST one of the names above;\n  \
-         - the router: vinebank router --config BANK.toml --zenoh-file {dir}/router.json5;\n  \
-         - every other process: --zenoh-file {dir}/<its kind>.json5 (copy to each host only its own files and {ca});\n  \
+         - the router: vinebank router --config BANK.toml --zenoh-file {there}/router.json5;\n  \
+         - every other process: --zenoh-file {there}/<its kind>.json5 (copy to each host, into {there}, only its own files and {ca});\n  \
          - {key}: keep it off the bank's hosts (it certifies another router name); the router's key stays on its host.",
         ca = keys::CA_CERT,
         key = keys::CA_KEY,
