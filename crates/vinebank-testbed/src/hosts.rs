@@ -177,6 +177,28 @@ impl Hosts {
         self.on_router(&["link", "set", &here, "up"])
     }
 
+    /// Drops every packet leaf `i` sends on its link, until
+    /// [`Self::unmute`]: it still hears the others, they no longer hear it
+    /// (a one-way loss; loopback inside the host is spared).
+    ///
+    /// # Errors
+    /// The failing `nft` command (nftables must be installed).
+    pub fn mute(&self, i: usize) -> Result<(), HostsError> {
+        let ns = self.leaf(i);
+        let nft = |rule: &str| sh(&["ip", "netns", "exec", &ns, "nft", rule]);
+        nft("add table inet vbmute")?;
+        nft("add chain inet vbmute out { type filter hook output priority 0 ; }")?;
+        nft("add rule inet vbmute out oifname != \"lo\" drop")
+    }
+
+    /// Undoes [`Self::mute`].
+    ///
+    /// # Errors
+    /// The failing `nft` command.
+    pub fn unmute(&self, i: usize) -> Result<(), HostsError> {
+        sh(&["ip", "netns", "exec", &self.leaf(i), "nft", "delete table inet vbmute"])
+    }
+
     /// Drops `percent` % of the packets leaf `i` sends and of those it
     /// receives on its link, at random (nftables' `numgen random`, in the
     /// leaf's namespace: loopback inside the host is spared).

@@ -22,6 +22,7 @@ use vinebank_testbed::tuning::{LOSSY_LEASE_MS, PARTITION_LEASE_MS};
 use vinebank_testbed::{DelayRelay, Hosts, LinkDelay, Processes, StatusClient, poll_until};
 
 mod presses;
+mod router;
 use presses::{percentile, presses, write_private};
 
 /// A fault the command injects.
@@ -38,6 +39,14 @@ pub enum Scenario {
     /// An agent on a host (network namespace) of its own, its link cut for
     /// 5 s in the middle of a pick, then healed (root only).
     PartitionAgent,
+    /// An agent on a host of its own whose every outgoing packet is dropped
+    /// for 5 s in the middle of a pick (it still hears the bank), then
+    /// let through again (root and nftables only).
+    OneWayLoss,
+    /// The bank's router SIGSTOPped for 5 s, then SIGCONT, with an agent on
+    /// a host of its own that only the router joins to the coordinator
+    /// (root only).
+    FrozenRouter,
     /// Every agent on a host of its own behind a link with 10 % packet loss
     /// each way and 50 +- 20 ms delay each way, for the whole harvest (root
     /// and nftables only).
@@ -51,25 +60,27 @@ pub enum Scenario {
 
 impl Scenario {
     /// Every scenario, in the table's order.
-    pub const ALL: [Self; 7] = [
+    pub const ALL: [Self; 9] = [
         Self::KillAgent,
         Self::RestartCoordinator,
         Self::StopAgent,
         Self::StopCoordinator,
         Self::PartitionAgent,
+        Self::OneWayLoss,
+        Self::FrozenRouter,
         Self::LossyLink,
         Self::EstopLossyLink,
     ];
 
     /// Whether it needs network namespaces (root, iproute2).
     fn needs_hosts(self) -> bool {
-        matches!(self, Self::PartitionAgent | Self::LossyLink | Self::EstopLossyLink)
+        matches!(self, Self::PartitionAgent | Self::OneWayLoss | Self::FrozenRouter | Self::LossyLink | Self::EstopLossyLink)
     }
 
     /// Where its run's processes live; `arm` is the one a partition cuts off.
     fn layout(self, arm: u16) -> Layout {
         match self {
-            Self::PartitionAgent => Layout::ArmApart { arm },
+            Self::PartitionAgent | Self::OneWayLoss | Self::FrozenRouter => Layout::ArmApart { arm },
             Self::LossyLink | Self::EstopLossyLink => Layout::ArmsBehindLink {
                 loss_percent: 10,
                 delay: LinkDelay { mean: Duration::from_millis(50), jitter: Duration::from_millis(20) },
@@ -85,6 +96,8 @@ impl Scenario {
             Self::StopAgent => "stop-agent",
             Self::StopCoordinator => "stop-coordinator",
             Self::PartitionAgent => "partition-agent",
+            Self::OneWayLoss => "one-way-loss",
+            Self::FrozenRouter => "frozen-router",
             Self::LossyLink => "lossy-link",
             Self::EstopLossyLink => "estop-lossy-link",
         }
@@ -101,6 +114,13 @@ impl Scenario {
             Self::StopCoordinator => "detect: an agent's coordinator watchdog trips; recover: after SIGCONT, no watchdog tripped",
             Self::PartitionAgent => {
                 "detect: coordinator sees the cut-off arm gone or silent (lease 600 ms); recover: after the heal, the arm heard again"
+            }
+            Self::OneWayLoss => {
+                "detect: coordinator sees the muted arm gone or silent (lease 600 ms); recover: after its packets pass again, the arm heard again"
+            }
+            Self::FrozenRouter => {
+                "detect: coordinator records the arm apart gone (lease 600 ms; read after the thaw: the status goes through the router); \
+                 recover: after SIGCONT, the arm heard alive again"
             }
             Self::LossyLink => "the whole harvest over the lossy link (lease 10 s); no single fault to detect",
             Self::EstopLossyLink => {
@@ -448,8 +468,11 @@ fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng)
             })?;
             Ok((ms(detect), ms(at.elapsed())))
         }
-        Scenario::PartitionAgent => {
+        Scenario::PartitionAgent | Scenario::OneWayLoss => {
             let Layout::ArmApart { arm } = b.layout else { bail!("a partition needs its arm apart") };
+            type LinkStep = fn(&Hosts, usize) -> Result<(), vinebank_testbed::hosts::HostsError>;
+            let (cut, heal): (LinkStep, LinkStep) =
+                if scenario == Scenario::PartitionAgent { (Hosts::cut, Hosts::heal) } else { (Hosts::mute, Hosts::unmute) };
             let arm = ArmId(arm);
             // Its share of the row may be done already: then it is cut off idle.
             if b.wait_for(Duration::from_secs(60), "the arm apart in a pick", |b| {
@@ -459,14 +482,14 @@ fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng)
             {
                 say!("faults: arm {} got no pick within 60 s: cut off idle", arm.0);
             }
-            b.hosts.as_ref().context("the arm's host")?.cut(0)?;
+            cut(b.hosts.as_ref().context("the arm's host")?, 0)?;
             let at = Instant::now();
             let seen = b.wait_for(STOP_FOR, "the cut-off arm seen", |b| {
                 b.coordinator().filter(|s| s.arms.iter().any(|a| a.arm == arm && (!a.alive || a.excluded.is_some())))
             });
             let detect = at.elapsed();
             std::thread::sleep(STOP_FOR.saturating_sub(at.elapsed()));
-            b.hosts.as_ref().context("the arm's host")?.heal(0)?;
+            heal(b.hosts.as_ref().context("the arm's host")?, 0)?;
             seen?;
             let healed = Instant::now();
             b.wait_for(Duration::from_secs(30), "the cut-off arm heard again", |b| {
@@ -474,6 +497,7 @@ fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng)
             })?;
             Ok((ms(detect), ms(healed.elapsed())))
         }
+        Scenario::FrozenRouter => router::freeze(b),
         // The fault is the whole run; the stop's presses are timed by `presses`.
         Scenario::LossyLink | Scenario::EstopLossyLink => Ok((f64::NAN, f64::NAN)),
         Scenario::StopCoordinator => {
