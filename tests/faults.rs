@@ -424,7 +424,7 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     let network = can_make_hosts();
     let mut expected = vec!["kill-agent", "restart-coordinator", "stop-agent", "stop-coordinator"];
     if network {
-        expected.extend(["partition-agent", "estop-lossy-link"]);
+        expected.extend(["partition-agent", "one-way-loss", "frozen-router", "estop-lossy-link"]);
     }
     let scenarios: Vec<&str> = expected.iter().flat_map(|s| ["--scenario", s]).collect();
     let state = tempfile::tempdir().expect("state dir");
@@ -451,10 +451,13 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     // A hung agent is seen within three heartbeat periods and a bit.
     assert!(rows[2]["detect_max_ms"].as_f64().is_some_and(|d| d < 3000.0), "{}", rows[2]);
     if network {
-        // A cut-off agent is seen within its 600 ms lease and a bit.
-        assert!(rows[4]["detect_max_ms"].as_f64().is_some_and(|d| d < 1500.0), "{}", rows[4]);
+        // A cut-off agent, a muted one, and one that only a frozen router
+        // joined to the bank are each seen within its 600 ms lease and a bit.
+        for r in &rows[4..7] {
+            assert!(r["detect_max_ms"].as_f64().is_some_and(|d| d < 1500.0), "{r}");
+        }
         // Three presses behind the lossy link, each held at every arm and confirmed, then released.
-        let e = &rows[5];
+        let e = &rows[7];
         assert_eq!(e["trials"], 3, "{e}\n{log}");
         for key in ["detect_p50_ms", "detect_max_ms", "recover_p50_ms", "recover_max_ms"] {
             assert!(e[key].as_f64().is_some_and(|v| v.is_finite() && v > 0.0 && v < 10_000.0), "{key} in {e}");
