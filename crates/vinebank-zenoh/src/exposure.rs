@@ -21,8 +21,9 @@ pub enum Side {
 fn refusal(config: &zenoh::Config, side: Side, files: &[&std::path::Path]) -> Option<(String, String)> {
     let get = |key: &str| config.get_json(key).ok().and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok());
     let mode = get("mode").and_then(|m| m.as_str().map(str::to_owned)).unwrap_or_else(|| "peer".into());
-    let mut endpoints = endpoints_at(get("connect/endpoints"), &mode);
-    endpoints.extend(endpoints_at(get("listen/endpoints"), &mode));
+    // (Zenoh's default listens on `tcp/[::]:0` in peer mode and nowhere as a client.)
+    let mut endpoints = crate::config::endpoints_in(get("connect/endpoints").as_ref(), Some(&mode));
+    endpoints.extend(crate::config::endpoints_in(get("listen/endpoints").as_ref(), Some(&mode)));
     let multicast = get("scouting/multicast/enabled").and_then(|v| v.as_bool()).unwrap_or(true);
     let off_host: Vec<&String> = endpoints.iter().filter(|e| !is_loopback(e)).collect();
     if off_host.is_empty() && !multicast {
@@ -78,17 +79,6 @@ fn readable_by_others(file: &std::path::Path) -> Option<String> {
     use std::os::unix::fs::PermissionsExt;
     let mode = std::fs::metadata(file).ok()?.permissions().mode();
     (mode & 0o077 != 0).then(|| format!("{} may be read by others (mode {:o}): chmod 600 it", file.display(), mode & 0o777))
-}
-
-/// The endpoint strings of a `connect/endpoints` or `listen/endpoints`
-/// value for a process in `mode` (a list, or a list per mode: Zenoh's
-/// default listens on `tcp/[::]:0` in peer mode and nowhere as a client).
-fn endpoints_at(value: Option<serde_json::Value>, mode: &str) -> Vec<String> {
-    let list = match &value {
-        Some(serde_json::Value::Object(per_mode)) => per_mode.get(mode).cloned(),
-        other => other.clone(),
-    };
-    list.as_ref().and_then(|l| l.as_array()).into_iter().flatten().filter_map(|e| e.as_str().map(str::to_owned)).collect()
 }
 
 /// Whether a Zenoh endpoint (`proto/host:port[#...]`) stays on this host.
