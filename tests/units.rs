@@ -64,11 +64,19 @@ fn every_unit_runs_as_a_user_of_its_own_with_no_new_privileges_and_a_read_only_s
     }
 }
 
+/// Whether `systemd-analyze` is here; missing, a test is skipped, but fails under CI.
+fn have_systemd_analyze() -> bool {
+    if Command::new("systemd-analyze").arg("--version").output().is_ok() {
+        return true;
+    }
+    assert!(std::env::var_os("CI").is_none(), "systemd-analyze is missing (.ci/run installs systemd)");
+    eprintln!("skipped: systemd-analyze is not installed");
+    false
+}
+
 #[test]
 fn systemd_rates_every_unit_ok_for_exposure() {
-    if Command::new("systemd-analyze").arg("--version").output().is_err() {
-        assert!(std::env::var_os("CI").is_none(), "systemd-analyze is missing (.ci/run installs systemd)");
-        eprintln!("skipped: systemd-analyze is not installed");
+    if !have_systemd_analyze() {
         return;
     }
     // systemd-analyze security's 0 (locked down) to 10 (no protection)
@@ -91,9 +99,7 @@ fn systemd_rates_every_unit_ok_for_exposure() {
 
 #[test]
 fn systemd_accepts_every_unit() {
-    if Command::new("systemd-analyze").arg("--version").output().is_err() {
-        assert!(std::env::var_os("CI").is_none(), "systemd-analyze is missing (.ci/run installs systemd)");
-        eprintln!("skipped: systemd-analyze is not installed");
+    if !have_systemd_analyze() {
         return;
     }
     let dir = tempfile::tempdir().expect("temp dir");
