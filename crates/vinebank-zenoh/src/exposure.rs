@@ -22,8 +22,8 @@ fn refusal(config: &zenoh::Config, side: Side, files: &[&std::path::Path]) -> Op
     let get = |key: &str| config.get_json(key).ok().and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok());
     let mode = get("mode").and_then(|m| m.as_str().map(str::to_owned)).unwrap_or_else(|| "peer".into());
     // (Zenoh's default listens on `tcp/[::]:0` in peer mode and nowhere as a client.)
-    let mut endpoints = crate::config::endpoints_in(get("connect/endpoints").as_ref(), Some(&mode));
-    endpoints.extend(crate::config::endpoints_in(get("listen/endpoints").as_ref(), Some(&mode)));
+    let mut endpoints = crate::endpoints::endpoints_in(get("connect/endpoints").as_ref(), Some(&mode));
+    endpoints.extend(crate::endpoints::endpoints_in(get("listen/endpoints").as_ref(), Some(&mode)));
     let multicast = get("scouting/multicast/enabled").and_then(|v| v.as_bool()).unwrap_or(true);
     let off_host: Vec<&String> = endpoints.iter().filter(|e| !is_loopback(e)).collect();
     if off_host.is_empty() && !multicast {

@@ -14,6 +14,7 @@
 
 pub mod bench;
 pub mod config;
+mod endpoints;
 pub mod exposure;
 pub mod keys;
 pub mod reach;
