@@ -83,16 +83,12 @@ fn readable_by_others(file: &std::path::Path) -> Option<String> {
 
 /// Whether a Zenoh endpoint (`proto/host:port[#...]`) stays on this host.
 fn is_loopback(endpoint: &str) -> bool {
-    let Some((proto, rest)) = endpoint.split_once('/') else { return false };
+    let Some((proto, _)) = endpoint.split_once('/') else { return false };
     if proto.starts_with("unixsock") {
         return true;
     }
-    let addr = rest.split(['#', '?']).next().unwrap_or(rest);
-    let host = match addr.rsplit_once(':') {
-        Some((h, _port)) => h.trim_start_matches('[').trim_end_matches(']'),
-        None => addr,
-    };
-    host == "localhost" || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+    crate::endpoint_host(endpoint)
+        .is_some_and(|host| host == "localhost" || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback()))
 }
 
 /// Refuses `config` if it reaches beyond this host without encryption and

@@ -24,6 +24,7 @@ pub mod transport;
 pub mod tuning;
 
 pub use config::{Role, connect_endpoints, free_port, loopback_config, loopback_section, zenoh_config};
+pub use endpoints::endpoint_host;
 pub use reach::open_reaching;
 pub use refusals::{RefusalWatch, install_refusal_watch, zenoh_refusals};
 pub use router::Router;

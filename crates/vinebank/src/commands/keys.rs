@@ -40,7 +40,7 @@ pub fn run(ctx: &Context, args: &KeysArgs) -> Result<()> {
     bank.zenoh.insecure = true;
     let hosts = if args.hosts.is_empty() {
         let endpoints = vinebank_zenoh::connect_endpoints(&bank.zenoh)?;
-        let mut hosts: Vec<String> = endpoints.iter().filter_map(|e| host_of(e)).collect();
+        let mut hosts: Vec<String> = endpoints.iter().filter_map(|e| vinebank_zenoh::endpoint_host(e)).map(str::to_owned).collect();
         hosts.sort();
         hosts.dedup();
         hosts
@@ -79,23 +79,4 @@ pub fn run(ctx: &Context, args: &KeysArgs) -> Result<()> {
         key = keys::CA_KEY,
     );
     Ok(())
-}
-
-/// The host of a Zenoh endpoint `proto/host:port[#...]`.
-fn host_of(endpoint: &str) -> Option<String> {
-    let (_proto, rest) = endpoint.split_once('/')?;
-    let addr = rest.split(['#', '?']).next()?;
-    let (host, _port) = addr.rsplit_once(':')?;
-    Some(host.trim_start_matches('[').trim_end_matches(']').to_owned())
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn the_host_of_an_endpoint() {
-        assert_eq!(super::host_of("tls/router.farm:7447").as_deref(), Some("router.farm"));
-        assert_eq!(super::host_of("tls/[fd00::1]:7447#iface=eth0").as_deref(), Some("fd00::1"));
-        assert_eq!(super::host_of("tcp/10.0.0.1:7447").as_deref(), Some("10.0.0.1"));
-        assert_eq!(super::host_of("nonsense"), None);
-    }
 }
