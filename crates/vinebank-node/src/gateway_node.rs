@@ -260,15 +260,19 @@ mod tests {
     use vinebank_msg::{ArmId, Topic};
     use vinebank_transport::{InProcBus, Transport};
 
+    /// Two buses, a host's and the "wide" one (kept alive by the caller),
+    /// and on them: the gateway's local and wide ends, a process of the
+    /// host, a process across.
+    fn two_hosts() -> ([InProcBus; 2], [vinebank_transport::InProcEndpoint; 4]) {
+        let (local, wide) = (InProcBus::new(), InProcBus::new());
+        let ends = [local.endpoint(), wide.endpoint(), local.endpoint(), wide.endpoint()];
+        ([local, wide], ends)
+    }
+
     /// Two hosts, each a bus; the gateway joins host A's bus to the "wide" bus B.
     #[test]
     fn the_gateway_forwards_each_message_once_each_way_and_never_back() {
-        let local_bus = InProcBus::new();
-        let wide_bus = InProcBus::new();
-        let mut gw_local = local_bus.endpoint();
-        let mut gw_wide = wide_bus.endpoint();
-        let mut agent = local_bus.endpoint();
-        let mut remote_coordinator = wide_bus.endpoint();
+        let (_buses, [mut gw_local, mut gw_wide, mut agent, mut remote_coordinator]) = two_hosts();
         let s_remote = remote_coordinator.subscribe(TopicFilter::all(TopicKind::ArmOutcome)).unwrap();
         let s_agent = agent.subscribe(TopicFilter::all(TopicKind::ArmAssignment)).unwrap();
         let mut g = Gateway::start(&mut gw_local, &mut gw_wide).unwrap();
@@ -294,12 +298,7 @@ mod tests {
     /// arms or for the coordinator gets nothing out.
     #[test]
     fn an_arm_computer_s_gateway_exports_only_its_own_arms_and_the_stop() {
-        let local_bus = InProcBus::new();
-        let wide_bus = InProcBus::new();
-        let mut gw_local = local_bus.endpoint();
-        let mut gw_wide = wide_bus.endpoint();
-        let mut host = local_bus.endpoint();
-        let mut remote = wide_bus.endpoint();
+        let (_buses, [mut gw_local, mut gw_wide, mut host, mut remote]) = two_hosts();
         let subs: Vec<_> = TopicKind::ALL.iter().map(|&k| remote.subscribe(TopicFilter::all(k)).unwrap()).collect();
         remote.watch_liveliness().unwrap();
         let mut g = Gateway::start(&mut gw_local, &mut gw_wide).unwrap();

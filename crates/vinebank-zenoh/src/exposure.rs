@@ -152,14 +152,22 @@ mod tests {
         assert!(refusal(&config(&scouting), Side::Client, &[]).expect("refused").1.contains("multicast"));
     }
 
+    /// A file `name` holding `text` with `mode` in a scratch folder of the
+    /// test `tag`: (the folder, to remove at the end; the file).
+    fn scratch_file(tag: &str, name: &str, text: &str, mode: u32) -> (std::path::PathBuf, std::path::PathBuf) {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("vinebank-exposure-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join(name);
+        std::fs::write(&file, text).unwrap();
+        std::fs::set_permissions(&file, std::fs::Permissions::from_mode(mode)).unwrap();
+        (dir, file)
+    }
+
     #[test]
     fn off_loopback_a_credential_file_others_may_read_is_refused() {
         use std::os::unix::fs::PermissionsExt;
-        let dir = std::env::temp_dir().join(format!("vinebank-exposure-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join("agent-1.json5");
-        std::fs::write(&file, "{}").unwrap();
-        std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o644)).unwrap();
+        let (dir, file) = scratch_file("client", "agent-1.json5", "{}", 0o644);
         let mut good =
             vec![("mode", "\"client\""), ("connect/endpoints", "[\"tls/10.0.0.1:7447\"]"), ("scouting/multicast/enabled", "false")];
         good.extend([("transport/auth/usrpwd/user", "\"agent-1\""), ("transport/auth/usrpwd/password", "\"a-long-secret\"")]);
@@ -172,12 +180,7 @@ mod tests {
 
     #[test]
     fn off_loopback_a_router_needs_access_control_and_its_own_dictionary() {
-        use std::os::unix::fs::PermissionsExt;
-        let dir = std::env::temp_dir().join(format!("vinebank-exposure-router-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let dictionary = dir.join("credentials.txt");
-        std::fs::write(&dictionary, "agent-1:example-agent-1-480d64d3\n").unwrap();
-        std::fs::set_permissions(&dictionary, std::fs::Permissions::from_mode(0o600)).unwrap();
+        let (dir, dictionary) = scratch_file("router", "credentials.txt", "agent-1:example-agent-1-480d64d3\n", 0o600);
         let d = serde_json::to_string(&dictionary.display().to_string()).unwrap();
         let base = [("mode", "\"router\""), ("listen/endpoints", "[\"tls/0.0.0.0:7447\"]"), ("scouting/multicast/enabled", "false")];
         assert_eq!(refusal(&config(&base), Side::Router, &[]).expect("refused").0, "access_control.enabled");
