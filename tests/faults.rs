@@ -422,7 +422,7 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     // scenarios need root: under CI they must run.
     // (The lossy link, a whole harvest, has a test of its own in tests/links.rs.)
     let network = can_make_hosts();
-    let mut expected = vec!["kill-agent", "restart-coordinator", "stop-agent", "stop-coordinator"];
+    let mut expected = vec!["kill-agent", "restart-coordinator", "stop-agent", "stop-coordinator", "router-failover"];
     if network {
         expected.extend(["partition-agent", "one-way-loss", "frozen-router", "estop-lossy-link"]);
     }
@@ -450,14 +450,17 @@ fn the_faults_command_runs_its_scenarios_and_reports_no_apple_lost_or_picked_twi
     }
     // A hung agent is seen within three heartbeat periods and a bit.
     assert!(rows[2]["detect_max_ms"].as_f64().is_some_and(|d| d < 3000.0), "{}", rows[2]);
+    // With its first router killed, the bank is whole again through the
+    // second within a few Zenoh reconnection attempts.
+    assert!(rows[4]["recover_max_ms"].as_f64().is_some_and(|d| d < 10_000.0), "{}", rows[4]);
     if network {
         // A cut-off agent, a muted one, and one that only a frozen router
         // joined to the bank are each seen within its 600 ms lease and a bit.
-        for r in &rows[4..7] {
+        for r in &rows[5..8] {
             assert!(r["detect_max_ms"].as_f64().is_some_and(|d| d < 1500.0), "{r}");
         }
         // Three presses behind the lossy link, each held at every arm and confirmed, then released.
-        let e = &rows[7];
+        let e = &rows[8];
         assert_eq!(e["trials"], 3, "{e}\n{log}");
         for key in ["detect_p50_ms", "detect_max_ms", "recover_p50_ms", "recover_max_ms"] {
             assert!(e[key].as_f64().is_some_and(|v| v.is_finite() && v > 0.0 && v < 10_000.0), "{key} in {e}");
@@ -566,54 +569,4 @@ fn a_partitioned_agent_is_seen_gone_within_1_s_holds_and_nothing_is_picked_twice
     assert!(s.count(AppleStateKind::Picked) >= 4, "{:?}", s.apples_by_state);
     drop(d);
     drop(hosts);
-}
-
-#[test]
-fn with_two_routers_the_bank_fails_over_when_one_is_killed_and_the_harvest_goes_on() {
-    let _one = lock();
-    // Every process a Zenoh client (no iceoryx2 bus), so that every link
-    // goes through a router.
-    let mut d = Deployment::new("bank-3-small.toml", "[transport]\nlocal = \"zenoh\"\n");
-    let (pa, pb) = (d.port(), vinebank_zenoh::free_port().expect("a free port"));
-    let (a, b) = (format!("tcp/127.0.0.1:{pa}"), format!("tcp/127.0.0.1:{pb}"));
-    // Every client lists both routers; each router listens on its own
-    // endpoint, and the second links to the first.
-    let text = std::fs::read_to_string(d.config()).expect("config").replace(&format!("\"{a}\""), &format!("\"{a}\", \"{b}\""));
-    std::fs::write(d.config(), &text).expect("write config");
-    let overlay = |name: &str, json: serde_json::Value| {
-        let path = d.file(name);
-        std::fs::write(&path, json.to_string()).expect("write overlay");
-        path.display().to_string()
-    };
-    let ra = overlay("router-a.json5", serde_json::json!({ "listen": { "endpoints": [a] } }));
-    let rb = overlay("router-b.json5", serde_json::json!({ "listen": { "endpoints": [b] }, "connect": { "endpoints": [a] } }));
-    let both = overlay("client.json5", serde_json::json!({ "connect": { "endpoints": [a, b] } }));
-    d.use_client_overlay(std::path::Path::new(&both));
-    d.spawn("router a", &["router", "--zenoh-file", &ra]);
-    wait_until(Duration::from_secs(20), "router a listens", || std::net::TcpStream::connect(("127.0.0.1", pa)).ok());
-    d.spawn("router b", &["router", "--zenoh-file", &rb]);
-    wait_until(Duration::from_secs(20), "router b listens", || std::net::TcpStream::connect(("127.0.0.1", pb)).ok());
-    d.start_bank(&[0, 1, 2]);
-    d.wait_for_coordinator(Duration::from_secs(120), "a first pick", |s| (s.count(AppleStateKind::Picked) >= 1).then_some(()));
-
-    d.kill("router a");
-    let killed = std::time::Instant::now();
-    // Failed over: the coordinator answers through router b and hears every arm again.
-    d.wait_for_coordinator(Duration::from_secs(60), "every arm heard through router b", |s| {
-        s.arms.iter().all(|x| x.alive && x.excluded.is_none()).then_some(())
-    });
-    let failover = killed.elapsed();
-    println!("router a killed: the bank whole again through router b after {:.2} s", failover.as_secs_f64());
-    let s = d.wait_for_coordinator(Duration::from_secs(240), "the harvest to finish", |s| s.finished.then(|| s.clone()));
-    for e in &s.apples {
-        assert!(e.state.is_final(), "apple {} ends {}", e.apple.0, e.state);
-    }
-    assert!(d.terminate("scene"));
-    let report = d.scene_report();
-    assert_eq!(report.double_picks, 0, "{report:?}");
-    for (apple, arms) in &report.picked_by {
-        assert_eq!(arms.len(), 1, "apple {apple} picked more than once: {report:?}");
-    }
-    println!("after the failover: {} picked, {:?}", report.picked_by.len(), s.apples_by_state);
-    assert!(report.picked_by.len() >= 4, "the harvest went on: {:?}", s.apples_by_state);
 }

@@ -1,6 +1,7 @@
 //! `vinebank faults`: faults injected into a bank of processes (SIGKILL of
 //! an agent, a coordinator killed and restarted, SIGSTOP/SIGCONT of an
-//! agent or of the coordinator on loopback; as root, an agent on a network
+//! agent or of the coordinator, one of two routers killed, on loopback;
+//! as root, an agent on a network
 //! namespace of its own cut off for 5 s, and every agent behind a lossy,
 //! slow link), N trials per scenario at random moments, each trial a whole
 //! harvest, against a fault-free harvest of the same seed; prints the
@@ -36,6 +37,10 @@ pub enum Scenario {
     StopAgent,
     /// SIGSTOP of the coordinator for 5 s, then SIGCONT.
     StopCoordinator,
+    /// Two routers, the second linked to the first, every process a Zenoh
+    /// client of both: the first router SIGKILLed at a random moment (it
+    /// stays down).
+    RouterFailover,
     /// An agent on a host (network namespace) of its own, its link cut for
     /// 5 s in the middle of a pick, then healed (root only).
     PartitionAgent,
@@ -60,11 +65,12 @@ pub enum Scenario {
 
 impl Scenario {
     /// Every scenario, in the table's order.
-    pub const ALL: [Self; 9] = [
+    pub const ALL: [Self; 10] = [
         Self::KillAgent,
         Self::RestartCoordinator,
         Self::StopAgent,
         Self::StopCoordinator,
+        Self::RouterFailover,
         Self::PartitionAgent,
         Self::OneWayLoss,
         Self::FrozenRouter,
@@ -85,6 +91,7 @@ impl Scenario {
                 loss_percent: 10,
                 delay: LinkDelay { mean: Duration::from_millis(50), jitter: Duration::from_millis(20) },
             },
+            Self::RouterFailover => Layout::TwoRouters,
             _ => Layout::OneHost,
         }
     }
@@ -95,6 +102,7 @@ impl Scenario {
             Self::RestartCoordinator => "restart-coordinator",
             Self::StopAgent => "stop-agent",
             Self::StopCoordinator => "stop-coordinator",
+            Self::RouterFailover => "router-failover",
             Self::PartitionAgent => "partition-agent",
             Self::OneWayLoss => "one-way-loss",
             Self::FrozenRouter => "frozen-router",
@@ -112,6 +120,10 @@ impl Scenario {
             Self::RestartCoordinator => "detect: the new coordinator answers; recover: it has work out (adopted or assigned)",
             Self::StopAgent => "detect: coordinator calls the arm silent; recover: after SIGCONT, the arm heard again",
             Self::StopCoordinator => "detect: an agent's coordinator watchdog trips; recover: after SIGCONT, no watchdog tripped",
+            Self::RouterFailover => {
+                "detect: the coordinator and every agent answer again (through the second router); \
+                 recover: the coordinator then hears every arm alive and unexcluded (every process on Zenoh; throughput against a fault-free run so)"
+            }
             Self::PartitionAgent => {
                 "detect: coordinator sees the cut-off arm gone or silent (lease 600 ms); recover: after the heal, the arm heard again"
             }
@@ -190,6 +202,9 @@ enum Layout {
     /// Every agent (and a gateway) on a network namespace whose link goes
     /// through a delaying relay and drops packets.
     ArmsBehindLink { loss_percent: u32, delay: LinkDelay },
+    /// Every process on this host a Zenoh client of two routers (the
+    /// second, `router b`, linked to the first), no iceoryx2 bus.
+    TwoRouters,
 }
 
 /// The bank `faults` runs when given none: `config/bank-3-small.toml`.
@@ -249,7 +264,6 @@ pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
     std::fs::write(&with_operator, format!("{text}{operator}")).with_context(|| format!("writing {}", with_operator.display()))?;
     let source = with_operator;
     let bank = ctx.bank(Some(&source))?;
-    let source = Some(source);
     let mut scenarios: Vec<Scenario> = if args.scenario.is_empty() { Scenario::ALL.to_vec() } else { args.scenario.clone() };
     if let Some(why) = vinebank_testbed::hosts::missing_prerequisite() {
         if !args.scenario.is_empty() && scenarios.iter().any(|s| s.needs_hosts()) {
@@ -262,10 +276,28 @@ pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
     let mut run = 0usize;
     let arms: Vec<u16> = bank.arms.iter().map(|a| a.id).collect();
+    // Router failover: the same bank with every process a Zenoh client (no
+    // iceoryx2 bus), so that every link goes through a router.
+    let zenoh_only = if scenarios.contains(&Scenario::RouterFailover) {
+        let file = scratch.join("bank-zenoh.toml");
+        std::fs::write(&file, router::zenoh_only(&std::fs::read_to_string(&source)?))
+            .with_context(|| format!("writing {}", file.display()))?;
+        let b = ctx.bank(Some(&file))?;
+        if b.transport.local != vinebank_config::LocalTransport::Zenoh {
+            bail!("{}: could not set [transport] local = \"zenoh\" for router-failover", file.display());
+        }
+        Some((file, b))
+    } else {
+        None
+    };
+    let source = Some(source);
     let mut next_bank = |label: &str, layout: Layout| -> Result<Bank> {
         run += 1;
         say!("faults: run {run}: {label}");
-        Bank::start(&exe, source.as_deref(), ctx.arm_config_path(), &bank, args.seed, run, layout)
+        match (&zenoh_only, layout) {
+            (Some((file, b)), Layout::TwoRouters) => Bank::start(&exe, Some(file), ctx.arm_config_path(), b, args.seed, run, layout),
+            _ => Bank::start(&exe, source.as_deref(), ctx.arm_config_path(), &bank, args.seed, run, layout),
+        }
     };
 
     // The stop's presses are timed, not set against a harvest: alone they need no fault-free run.
@@ -281,8 +313,20 @@ pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
         );
         b
     };
+    // Router failover's trials run every process on Zenoh: their own fault-free run.
+    let zenoh_baseline = if scenarios.contains(&Scenario::RouterFailover) {
+        let b = next_bank("fault-free, every process on Zenoh (two routers)", Layout::TwoRouters)?.finish()?;
+        say!("faults: fault-free on Zenoh: {} picked, {:.0} apples/h", b.picked, b.apples_per_h);
+        Some(b)
+    } else {
+        None
+    };
     let mut rows = Vec::new();
     for scenario in scenarios {
+        let baseline = match (&zenoh_baseline, scenario) {
+            (Some(z), Scenario::RouterFailover) => z,
+            _ => &baseline,
+        };
         let mut trials = Vec::new();
         for t in 0..args.trials {
             let victim = arms[rng.random_range(0..arms.len())];
@@ -297,7 +341,7 @@ pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
                     harvest: harvest.clone(),
                 }));
                 // The round trips are fewer than the arms' samples: their own percentiles.
-                let row = row(scenario, &trials, &baseline);
+                let row = row(scenario, &trials, baseline);
                 rows.push(FaultRow {
                     trials: confirmed_ms.len(),
                     recover_p50_ms: percentile(&confirmed_ms, 0.5),
@@ -328,7 +372,7 @@ pub fn run(ctx: &Context, args: &FaultsArgs) -> Result<()> {
             trials.push(Trial { detect_ms, recover_ms, harvest });
         }
         if !trials.is_empty() {
-            rows.push(row(scenario, &trials, &baseline));
+            rows.push(row(scenario, &trials, baseline));
         }
     }
     let _ = std::fs::remove_dir_all(&scratch);
@@ -498,6 +542,7 @@ fn inject(b: &mut Bank, scenario: Scenario, delay: Duration, rng: &mut impl Rng)
             Ok((ms(detect), ms(healed.elapsed())))
         }
         Scenario::FrozenRouter => router::freeze(b),
+        Scenario::RouterFailover => router::fail_over(b),
         // The fault is the whole run; the stop's presses are timed by `presses`.
         Scenario::LossyLink | Scenario::EstopLossyLink => Ok((f64::NAN, f64::NAN)),
         Scenario::StopCoordinator => {
@@ -586,7 +631,7 @@ impl Bank {
         // A network scenario's other host, its link, and its lease.
         let tag = format!("{}{}", std::process::id() % 10_000, run % 1000);
         let (hosts, relay, leaf_arms, lease_ms) = match layout {
-            Layout::OneHost => (None, None, Vec::new(), None),
+            Layout::OneHost | Layout::TwoRouters => (None, None, Vec::new(), None),
             Layout::ArmApart { arm } => (Some(Hosts::around_this_host(&tag, &["p"])?), None, vec![arm], Some(PARTITION_LEASE_MS)),
             Layout::ArmsBehindLink { loss_percent, delay } => {
                 let hosts = Hosts::around_this_host(&tag, &["l"])?;
@@ -602,7 +647,16 @@ impl Bank {
             }
             v.to_string()
         };
-        std::fs::write(&client_overlay, lease(serde_json::json!({ "connect": { "endpoints": [endpoint] }, "scouting": scouting })))?;
+        // Two routers: the second's endpoint, after the first's in every client's list.
+        let second = match layout {
+            Layout::TwoRouters => Some(format!(
+                "tcp/127.0.0.1:{}",
+                std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).context("a free port")?.port()
+            )),
+            _ => None,
+        };
+        let connect: Vec<&String> = std::iter::once(&endpoint).chain(second.as_ref()).collect();
+        std::fs::write(&client_overlay, lease(serde_json::json!({ "connect": { "endpoints": connect }, "scouting": scouting })))?;
         let mut listen = vec![endpoint.clone()];
         let leaf = match (&hosts, &relay) {
             (Some(h), r) => {
@@ -655,6 +709,15 @@ impl Bank {
         b.spawn("router", &["router"], Some(&router_overlay))?;
         let addr = std::net::SocketAddr::from(([127, 0, 0, 1], port));
         b.wait_for(Duration::from_secs(10), "the router to listen", |_| std::net::TcpStream::connect(addr).ok())?;
+        if let Some(second) = &second {
+            let overlay = b.dir.join("router-b.json5");
+            let json =
+                serde_json::json!({ "listen": { "endpoints": [second] }, "connect": { "endpoints": [endpoint] }, "scouting": scouting });
+            std::fs::write(&overlay, json.to_string())?;
+            b.spawn("router b", &["router"], Some(&overlay))?;
+            let at: std::net::SocketAddr = second.trim_start_matches("tcp/").parse()?;
+            b.wait_for(Duration::from_secs(10), "router b to listen", |_| std::net::TcpStream::connect(at).ok())?;
+        }
         let session =
             crate::shared::deploy::open_transport(&b.bank, "faults", crate::shared::deploy::Patience::Within(Duration::from_secs(20)))?;
         b.status = Some(StatusClient::new(session, STATUS_TIMEOUT));
@@ -777,7 +840,7 @@ impl Bank {
 impl Drop for Bank {
     fn drop(&mut self) {
         let mut names: Vec<String> = self.procs.names().into_iter().filter(|n| n.starts_with("agent")).collect();
-        names.extend(["scene", "coordinator", "gateway apart", "gateway", "router"].map(str::to_owned));
+        names.extend(["scene", "coordinator", "gateway apart", "gateway", "router", "router b"].map(str::to_owned));
         for n in names {
             self.terminate(&n);
         }
