@@ -1,9 +1,10 @@
 //! `vinebank bench plan` as a sweep: the rows are the same whatever the
-//! threads, and an interrupted sweep resumes from its CSV to the same rows.
+//! threads, an interrupted sweep resumes from its CSV to the same rows, and
+//! a sweep split over a Ray cluster joins to the rows of a local run.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use vinebank_tests::vinebank_bin;
+use vinebank_tests::{hosts, vinebank_bin};
 
 fn small_bank() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/bank-3-small.toml")
@@ -92,4 +93,97 @@ fn an_interrupted_sweep_resumes_to_the_rows_of_a_whole_one() {
     let out = plan(&sweep, &cut);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--resume"), "{out:?}");
     assert_eq!(std::fs::read_to_string(&cut).unwrap(), before);
+}
+
+#[test]
+fn the_parts_of_a_split_sweep_merge_to_the_rows_of_the_whole_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let sweep = ["--policy", "all", "--scenes", "2", "--first-seed", "20", "--jobs", "1"];
+    let whole = dir.path().join("whole.csv");
+    ok(&plan(&sweep, &whole));
+    let parts: Vec<PathBuf> = (1..=3).map(|i| dir.path().join(format!("part-{i}.csv"))).collect();
+    for (i, part) in parts.iter().enumerate() {
+        let shard = format!("{}/3", i + 1);
+        ok(&plan(&[&sweep[..], &["--shard", &shard]].concat(), part));
+        assert_eq!(outcomes(part).1.len(), 2, "six runs dealt over three parts");
+    }
+    let merged = dir.path().join("merged.csv");
+    let merge = |files: &[&PathBuf], csv: &Path| {
+        Command::new(vinebank_bin()).args(["bench", "plan", "--merge"]).args(files).arg("--csv").arg(csv).output().expect("vinebank")
+    };
+    let out = merge(&[&parts[2], &parts[0], &parts[1]], &merged);
+    assert!(!ok(&out).contains("warning"), "{out:?}");
+    assert_eq!(outcomes(&merged), outcomes(&whole), "the parts' rows are the whole sweep's");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("6 runs from 3 files"), "{out:?}");
+
+    // A part left out is named; a part given twice is refused.
+    let out = merge(&[&parts[0], &parts[2]], &dir.path().join("some.csv"));
+    assert!(ok(&out).contains("warning: 2 runs below the last one are in none of the files"), "{out:?}");
+    let out = merge(&[&parts[0], &parts[0]], &dir.path().join("twice.csv"));
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("overlap"), "{out:?}");
+}
+
+/// Whether `python3` can import Ray (`.ci/run` installs it).
+fn python_with_ray() -> bool {
+    Command::new("python3").args(["-c", "import ray"]).output().is_ok_and(|o| o.status.success())
+}
+
+/// Every process left in a network namespace, killed when the test ends
+/// (pass or fail), before the namespace itself goes.
+struct KillAllIn(String);
+
+impl Drop for KillAllIn {
+    fn drop(&mut self) {
+        let Ok(out) = Command::new("ip").args(["netns", "pids", &self.0]).output() else { return };
+        for pid in String::from_utf8_lossy(&out.stdout).split_whitespace() {
+            let _ = Command::new("kill").args(["-9", pid]).status();
+        }
+    }
+}
+
+#[test]
+fn a_sweep_split_over_a_two_node_ray_cluster_gives_the_rows_of_a_local_run() {
+    if !python_with_ray() {
+        hosts::skip_unless_ci("python3 with ray is not installed (.ci/run installs it)");
+        return;
+    }
+    // The cluster lives on a host of its own with only a loopback
+    // interface: Ray, which avoids 127.0.0.1 when the machine has another
+    // address, stays on it there.
+    if !hosts::can_make_hosts() {
+        return;
+    }
+    let host = hosts::Hosts::make(&format!("ray{}", std::process::id() % 10_000), &[]).expect("a loopback-only host");
+    let ns = host.router().expect("its namespace").to_owned();
+    let _reaper = KillAllIn(ns.clone());
+    let dir = tempfile::tempdir().unwrap();
+    let sweep = ["--policy", "all", "--scenes", "2", "--first-seed", "30"];
+    let local_csv = dir.path().join("local.csv");
+    let local = plan(&[&sweep[..], &["--jobs", "1"]].concat(), &local_csv);
+    ok(&local);
+
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/python/ray_sweep.py");
+    let out_dir = dir.path().join("ray");
+    let ray = Command::new("ip")
+        .args(["netns", "exec", &ns, "python3"])
+        .arg(&script)
+        .arg("--vinebank")
+        .arg(vinebank_bin())
+        .arg("--out")
+        .arg(&out_dir)
+        .args(["--local-cluster", "2", "--parts", "3", "--", "--config"])
+        .arg(small_bank())
+        .args(sweep)
+        .output()
+        .expect("running the Ray driver");
+    let log = ok(&ray);
+    assert!(log.contains("3 parts on 2 Ray nodes"), "{log}");
+    let nodes: std::collections::BTreeSet<&str> =
+        log.lines().filter_map(|l| l.split(" runs on node ").nth(1)).filter_map(|r| r.split_whitespace().next()).collect();
+    assert_eq!(nodes.len(), 2, "the parts ran on both nodes: {log}");
+    assert_eq!(outcomes(&out_dir.join("merged.csv")), outcomes(&local_csv), "the Ray rows are the local run's\n{log}");
+    let table = |o: &Output| {
+        String::from_utf8_lossy(&o.stdout).lines().filter(|l| l.starts_with("greedy")).map(|l| l[..60].to_owned()).collect::<Vec<_>>()
+    };
+    assert_eq!(table(&ray), table(&local), "the same table (but its timing columns)");
 }

@@ -45,6 +45,12 @@ impl Cell {
         format!("grid-{}-{}-{}", self.arms, self.apples_per_tree, mode_name(self.mode))
     }
 
+    /// The cell whose bank name is `name`, if it is one of the grid's.
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        cells().into_iter().find(|c| c.name() == name)
+    }
+
     /// `base` with the cell's arms laid out (`--arms`), row, load and mode;
     /// the platform ends as far past the row as `base`'s does.
     #[must_use]
@@ -170,6 +176,29 @@ impl CellRow {
     }
 }
 
+/// The grid's table from its rows: a line per cell (in the grid's order)
+/// and policy (in the order the rows meet them), each over its seeds.
+#[must_use]
+pub fn table(rows: &[RunRow]) -> Vec<CellRow> {
+    let mut policies: Vec<&str> = Vec::new();
+    for r in rows {
+        if !policies.contains(&r.policy.as_str()) {
+            policies.push(&r.policy);
+        }
+    }
+    let mut out = Vec::new();
+    for cell in cells() {
+        let name = cell.name();
+        for p in &policies {
+            let of: Vec<&RunRow> = rows.iter().filter(|r| r.bank == name && r.policy == *p).collect();
+            if !of.is_empty() {
+                out.push(CellRow::over(&cell, p, &of));
+            }
+        }
+    }
+    out
+}
+
 /// Prints the grid's table, one line per cell and policy.
 pub fn print(header: &str, rows: &[CellRow]) {
     println!("{header}");
@@ -245,6 +274,8 @@ mod tests {
         assert_eq!(b.platform.mode, PlatformMode::Continuous);
         assert!((b.platform.end_x_m - b.orchard.row_length_m - (base.platform.end_x_m - base.orchard.row_length_m)).abs() < 1e-12);
         assert_eq!(b.name, "grid-16-72-continuous");
+        assert_eq!(Cell::from_name(&b.name), Some(cell), "a row's bank names its cell");
+        assert_eq!(Cell::from_name("grid-5-24-continuous"), None, "not a cell of the grid");
         assert!(b.catcher().is_some(), "the belts come with the layout");
     }
 }

@@ -1,19 +1,24 @@
 //! `vinebank bench plan`: the same seeded scenes through every planning
 //! policy, each run measured against its own upper bounds, the runs spread
-//! over the machine's cores, each kept as a CSV row as it ends.
+//! over the machine's cores, each kept as a CSV row as it ends; a sweep
+//! split into parts for several machines (`--shard`) and joined again
+//! (`--merge`).
 
 mod grid;
+mod merge;
 mod rows;
+mod shard;
 mod sweep;
 mod sweep_log;
 mod table;
 mod timer;
 
 use crate::shared::Context;
-use anyhow::{Context as _, Result, ensure};
+use anyhow::{Context as _, Result, bail, ensure};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressState, ProgressStyle};
-use rows::{PolicyRow, RunRow};
+use rows::RunRow;
+pub use shard::Shard;
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -73,10 +78,22 @@ pub struct PlanBenchArgs {
     /// and with `--csv` a row per run (its bank column names the cell).
     #[arg(long, conflicts_with_all = ["arms", "rrd", "resume"])]
     pub grid: bool,
+    /// Run only part I of N of the sweep (runs dealt round-robin by their
+    /// index), for a sweep split over several machines; their `--csv`
+    /// files are joined with `--merge`.
+    #[arg(long, value_name = "I/N", conflicts_with = "rrd")]
+    pub shard: Option<Shard>,
+    /// Run nothing: join the CSV rows of a sweep's parts (`--shard`) and
+    /// print its table (with `--csv FILE`, also write the joined rows).
+    #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with_all = ["config", "arms", "grid", "rrd", "resume", "shard"])]
+    pub merge: Vec<PathBuf>,
 }
 
 /// Runs `vinebank bench plan`.
 pub fn run(ctx: &Context, args: &PlanBenchArgs) -> Result<()> {
+    if !args.merge.is_empty() {
+        return run_merge(args);
+    }
     ensure!((1..=1000).contains(&args.scenes), "--scenes {} must be between 1 and 1000", args.scenes);
     let jobs = args.jobs.unwrap_or_else(sweep::default_jobs);
     ensure!(jobs >= 1, "--jobs {jobs} must be at least 1");
@@ -108,8 +125,16 @@ pub fn run(ctx: &Context, args: &PlanBenchArgs) -> Result<()> {
         Some(path) => (Some(SweepLog::create(path)?), Vec::new()),
         None => (None, Vec::new()),
     };
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    if let Some(r) = rows.iter().find(|r| !shard.holds(r.index)) {
+        bail!(
+            "{}: run {} is not part {shard}'s: the file is another part's",
+            args.csv.as_ref().map_or(String::new(), |p| p.display().to_string()),
+            r.index
+        );
+    }
     let done: BTreeSet<usize> = rows.iter().map(|r| r.index).collect();
-    let pending: Vec<&RunSpec> = specs.iter().filter(|s| !done.contains(&s.index)).collect();
+    let pending: Vec<&RunSpec> = specs.iter().filter(|s| !done.contains(&s.index) && shard.holds(s.index)).collect();
 
     let run_one = |spec: &RunSpec| -> Result<RunRow> {
         let mut b = bank.clone();
@@ -133,13 +158,7 @@ pub fn run(ctx: &Context, args: &PlanBenchArgs) -> Result<()> {
         60.0 * pending.len() as f64 / wall_s.max(1e-9)
     );
     rows.sort_by_key(|r| r.index);
-    let table: Vec<PolicyRow> = policies
-        .iter()
-        .filter_map(|p| {
-            let runs: Vec<&RunRow> = rows.iter().filter(|r| &r.policy == p).collect();
-            (!runs.is_empty()).then(|| PolicyRow::over(p, &runs))
-        })
-        .collect();
+    let table = rows::policy_table(&rows);
 
     if let (Some(runs), Some(path)) = (runs_rrd, &args.rrd) {
         runs.finish().context("cannot finish the recording")?;
@@ -158,12 +177,13 @@ pub fn run(ctx: &Context, args: &PlanBenchArgs) -> Result<()> {
     let last_seed = args.first_seed + args.scenes as u64 - 1;
     table::print(
         &format!(
-            "vinebank bench plan: {} ({} arms), seeds {}..={last_seed} ({} scenes, grasp failures {:.0} %)",
+            "vinebank bench plan: {} ({} arms), seeds {}..={last_seed} ({} scenes, grasp failures {:.0} %){}",
             bank.name,
             bank.arms.len(),
             args.first_seed,
             args.scenes,
-            100.0 * bank.orchard.grasp_failure_rate
+            100.0 * bank.orchard.grasp_failure_rate,
+            part_note(args.shard)
         ),
         &table,
     );
@@ -207,7 +227,8 @@ fn run_grid(base: &vinebank_config::BankConfig, args: &PlanBenchArgs, policies: 
     let runs = grid::runs(policies, args.first_seed, args.scenes);
     let banks: Vec<(grid::Cell, vinebank_config::BankConfig)> = grid::cells().into_iter().map(|c| (c, c.bank(base))).collect();
     let mut log = args.csv.as_deref().map(SweepLog::create).transpose()?;
-    let specs: Vec<&RunSpec> = runs.iter().map(|r| &r.spec).collect();
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    let specs: Vec<&RunSpec> = runs.iter().map(|r| &r.spec).filter(|s| shard.holds(s.index)).collect();
     let run_one = |spec: &RunSpec| -> Result<RunRow> {
         let cell = runs[spec.index].cell;
         let (_, bank) = banks.iter().find(|(c, _)| *c == cell).context("every run's cell has a bank")?;
@@ -221,17 +242,10 @@ fn run_grid(base: &vinebank_config::BankConfig, args: &PlanBenchArgs, policies: 
         row.policy.clone_from(&spec.policy);
         Ok(row)
     };
-    let (rows, wall_s) = run_logged(&specs, jobs, log.as_mut(), run_one)?;
+    let (mut rows, wall_s) = run_logged(&specs, jobs, log.as_mut(), run_one)?;
     say!("{} runs in {wall_s:.1} s on {jobs} threads", specs.len());
-    let mut table = Vec::new();
-    for (cell, _) in &banks {
-        for p in policies {
-            let of: Vec<&RunRow> = rows.iter().filter(|r| runs[r.index].cell == *cell && &r.policy == p).collect();
-            if !of.is_empty() {
-                table.push(grid::CellRow::over(cell, p, &of));
-            }
-        }
-    }
+    rows.sort_by_key(|r| r.index);
+    let table = grid::table(&rows);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&table)?);
         return Ok(());
@@ -239,14 +253,58 @@ fn run_grid(base: &vinebank_config::BankConfig, args: &PlanBenchArgs, policies: 
     let last_seed = args.first_seed + args.scenes as u64 - 1;
     grid::print(
         &format!(
-            "vinebank bench plan --grid: {}'s orchard on a {} m row, seeds {}..={last_seed} ({} per cell and policy)",
+            "vinebank bench plan --grid: {}'s orchard on a {} m row, seeds {}..={last_seed} ({} per cell and policy){}",
             base.name,
             grid::GRID_ROW_M,
             args.first_seed,
-            args.scenes
+            args.scenes,
+            part_note(args.shard)
         ),
         &table,
     );
+    Ok(())
+}
+
+/// The table header's note of a part of a sweep.
+fn part_note(shard: Option<Shard>) -> String {
+    shard.map_or(String::new(), |s| format!(", part {s} of the runs"))
+}
+
+/// `bench plan --merge FILES`: the joined rows' table (and with `--csv`, the rows).
+fn run_merge(args: &PlanBenchArgs) -> Result<()> {
+    let merged = merge::merge(&args.merge)?;
+    if !merged.missing.is_empty() {
+        say!(
+            "warning: {} runs below the last one are in none of the files (a part not merged, or not finished): {}",
+            merged.missing.len(),
+            merged.missing.iter().map(ToString::to_string).collect::<Vec<_>>().join(", ")
+        );
+    }
+    if let Some(path) = &args.csv {
+        let mut log = SweepLog::create(path)?;
+        for r in &merged.rows {
+            log.append(r)?;
+        }
+    }
+    let rows = &merged.rows;
+    let seeds = |f: fn(&RunRow) -> u64| rows.iter().map(f).collect::<BTreeSet<u64>>();
+    let (first, last) = (seeds(|r| r.seed).first().copied().unwrap_or(0), seeds(|r| r.seed).last().copied().unwrap_or(0));
+    let from = format!("{} runs from {} files, seeds {first}..={last}", rows.len(), args.merge.len());
+    if merged.grid {
+        let table = grid::table(rows);
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&table)?);
+        } else {
+            grid::print(&format!("vinebank bench plan --merge: the grid, {from}"), &table);
+        }
+    } else {
+        let table = rows::policy_table(rows);
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&table)?);
+        } else {
+            table::print(&format!("vinebank bench plan --merge: {} ({} arms), {from}", rows[0].bank, rows[0].arms), &table);
+        }
+    }
     Ok(())
 }
 

@@ -175,6 +175,25 @@ impl PolicyRow {
     }
 }
 
+/// The table of a one-bank sweep from its rows (in index order): a line
+/// per policy, in the order the rows meet them.
+#[must_use]
+pub fn policy_table(rows: &[RunRow]) -> Vec<PolicyRow> {
+    let mut policies: Vec<&str> = Vec::new();
+    for r in rows {
+        if !policies.contains(&r.policy.as_str()) {
+            policies.push(&r.policy);
+        }
+    }
+    policies
+        .into_iter()
+        .map(|p| {
+            let runs: Vec<&RunRow> = rows.iter().filter(|r| r.policy == p).collect();
+            PolicyRow::over(p, &runs)
+        })
+        .collect()
+}
+
 /// The `q` quantile of `values` (nearest rank; 0 for none).
 #[must_use]
 pub fn quantile(values: &[f64], q: f64) -> f64 {

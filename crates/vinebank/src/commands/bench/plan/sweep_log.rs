@@ -65,13 +65,32 @@ impl SweepLog {
     }
 }
 
+/// Every row of the sweep CSV `path` with its line number, as written
+/// (a part's file for `--merge`).
+///
+/// # Errors
+/// The file cannot be read, or a line is not a row of `bench plan --csv`.
+pub fn read(path: &Path) -> Result<Vec<(usize, RunRow)>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    rows_of(path, &text)
+}
+
+fn rows_of(path: &Path, text: &str) -> Result<Vec<(usize, RunRow)>> {
+    csv::Reader::from_reader(text.as_bytes())
+        .deserialize::<RunRow>()
+        .enumerate()
+        .map(|(n, row)| {
+            let line = n + 2;
+            Ok((line, row.with_context(|| format!("{} line {line}: not a row of `bench plan --csv`", path.display()))?))
+        })
+        .collect()
+}
+
 /// The rows of `text` (the file `path`), each checked to be one of `specs`.
 fn parse(path: &Path, text: &str, specs: &[RunSpec], bank: &str, arms: usize) -> Result<Vec<RunRow>> {
     let mut rows: Vec<RunRow> = Vec::new();
     let mut seen = BTreeSet::new();
-    for (n, row) in csv::Reader::from_reader(text.as_bytes()).deserialize::<RunRow>().enumerate() {
-        let line = n + 2;
-        let row = row.with_context(|| format!("{} line {line}: not a row of `bench plan --csv`", path.display()))?;
+    for (line, row) in rows_of(path, text)? {
         let Some(spec) = specs.get(row.index) else {
             bail!(
                 "{} line {line}: run {} is past this sweep's {} runs: the file is another sweep's",
