@@ -4,6 +4,10 @@
 //! by each arm's mount. The recorder hangs everything on the platform under
 //! one moving transform, so only the bodies change from frame to frame.
 
+use crate::tuning::BODY_DRAW_STRIDE;
+
+// The drawn points end at the tip.
+const _: () = assert!(vinebank_model::body::BODY_SEGMENTS.is_multiple_of(BODY_DRAW_STRIDE));
 use nalgebra::Vector3;
 use vinebank_coordinator::ArmReach;
 use vinebank_model::ArmBody;
@@ -50,8 +54,14 @@ pub fn body_shape(reach: &ArmReach, s: &ArmStatus) -> Option<BodyShape> {
     let g = &reach.gravity;
     let collar = g.sag.collar_direction_for(&tip_dir, length_m, s.pressure_pa, g.tip_mass_kg, &g.gravity_arm);
     let collar = if collar.iter().all(|v| v.is_finite()) && collar.norm() > 1e-9 { collar.normalize() } else { tip_dir };
-    // The model's body: the one the interference rule plans with.
-    let body = ArmBody::bent(&Vector3::zeros(), &collar, &tip).points_m.iter().map(|p| p3(&reach.mount.to_platform(p))).collect();
+    // The model's body (the one the interference rule plans with), every
+    // [`BODY_DRAW_STRIDE`]th point of it: the same curve on fewer chords.
+    let body = ArmBody::bent(&Vector3::zeros(), &collar, &tip)
+        .points_m
+        .iter()
+        .step_by(BODY_DRAW_STRIDE)
+        .map(|p| p3(&reach.mount.to_platform(p)))
+        .collect();
     Some(BodyShape {
         body,
         collar_line: [p3(&reach.mount.to_platform(&Vector3::zeros())), p3(&reach.mount.to_platform(&(collar * length_m)))],
@@ -213,10 +223,32 @@ mod tests {
         let collar_pos = r.mount.arm_to_platform.translation.vector;
         assert!(dist(b.body[0], p3(&collar_pos)) < 1e-5);
         assert!(dist(*b.body.last().unwrap(), b.tip) < 1e-5);
-        assert_eq!(b.body.len(), vinebank_model::body::BODY_SEGMENTS + 1);
+        assert_eq!(b.body.len(), vinebank_model::body::BODY_SEGMENTS / BODY_DRAW_STRIDE + 1);
         // The cables hold the collar above the tip direction, so the collar line ends higher than the tip.
         assert!(collar.z.abs() > 1e-4 || collar.y.abs() > 1e-4, "gravity must move the collar direction: {collar:?}");
         assert!(b.collar_line[1][2] > b.tip[2], "collar line {:?} vs tip {:?}", b.collar_line, b.tip);
+    }
+
+    #[test]
+    fn the_drawn_body_keeps_to_the_models_curve_within_a_few_millimetres() {
+        // The model's points the drawing leaves out, against the drawn
+        // chords, at the bank's longest arm (1.2 m) with its chord 15
+        // degrees off the collar direction.
+        let r = reach();
+        let length_m = r.workspace.max_reach_m;
+        let collar_dir = Vector3::x();
+        let tip = length_m * Vector3::new(15f64.to_radians().cos(), 0.0, -15f64.to_radians().sin());
+        let model = ArmBody::bent(&Vector3::zeros(), &collar_dir, &tip).points_m;
+        let drawn: Vec<Vector3<f64>> = model.iter().step_by(BODY_DRAW_STRIDE).copied().collect();
+        let mut worst_m: f64 = 0.0;
+        for (i, p) in model.iter().enumerate() {
+            let (a, b) = (drawn[i / BODY_DRAW_STRIDE], drawn[(i / BODY_DRAW_STRIDE + 1).min(drawn.len() - 1)]);
+            let ab = b - a;
+            let t = if ab.norm() > 0.0 { ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
+            worst_m = worst_m.max((p - (a + t * ab)).norm());
+        }
+        assert!(worst_m < 0.006, "a left-out point {:.1} mm off the drawn body (its radius: 25 mm)", worst_m * 1e3);
+        assert!(worst_m > 0.0, "the premise: the body bends");
     }
 
     #[test]

@@ -11,7 +11,7 @@ use crate::series::SeriesBuffer;
 pub use crate::style::arm_colour;
 use crate::style::{apple_class_id, apple_rgba, rgba};
 use crate::tuning::GAP_FRAMES;
-use crate::tuning::{BODY_REDRAW_M, FILE_SERIES_BATCH_FRAMES, LIVE_SERIES_BATCH_FRAMES};
+use crate::tuning::{BODY_REDRAW_M, FILE_CHUNK_TICK, FILE_SERIES_BATCH_FRAMES, LIVE_SERIES_BATCH_FRAMES};
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -80,7 +80,7 @@ impl BankView {
     pub fn open(sink: &ViewSink, bank: &BankConfig, clock: ViewClock) -> Result<Self, ViewError> {
         let builder = RecordingStreamBuilder::new("vinebank");
         let opened = match sink {
-            ViewSink::File(path) => builder.save(path),
+            ViewSink::File(path) => builder.batcher_config(file_batching()).save(path),
             ViewSink::Spawn => builder.spawn(),
             ViewSink::Connect(url) => {
                 check_viewer_listens(url)?;
@@ -415,6 +415,12 @@ impl Drop for BankView {
             std::mem::forget(self.rec.clone());
         }
     }
+}
+
+/// How the SDK batches rows into chunks for a file: Rerun's default but
+/// for its tick ([`FILE_CHUNK_TICK`]).
+pub(crate) fn file_batching() -> rerun::log::ChunkBatcherConfig {
+    rerun::log::ChunkBatcherConfig { flush_tick: FILE_CHUNK_TICK, ..rerun::log::ChunkBatcherConfig::DEFAULT }
 }
 
 /// Fails fast when nothing listens at a viewer's address (Rerun's client

@@ -18,6 +18,7 @@ impl RunsRecording {
     /// Creates `path` for `runs` of `bank` and sends their blueprint.
     pub fn create(path: &Path, bank: &BankConfig, runs: &[RunTab]) -> Result<Self, ViewError> {
         let rec = RecordingStreamBuilder::new("vinebank-runs")
+            .batcher_config(crate::recorder::file_batching())
             .save(path)
             .map_err(|e| ViewError::Open { sink: path.display().to_string(), reason: e.to_string() })?;
         blueprint::send_runs(&rec, bank, runs)?;

@@ -48,7 +48,13 @@ impl SeriesBuffer {
         self.series.get_mut(path)
     }
 
+    /// Adds a sample of a line series (held values folded into a run).
+    /// The value is kept at f32 precision, 7 significant digits: finer than
+    /// any plot shows, and a value so rounded has half its bytes zero, which
+    /// the recording's compression takes (a measured series never repeats a
+    /// value, the tracker's noise sees to that).
     pub(crate) fn push(&mut self, path: &str, t: f64, v: f64) {
+        let v = f64::from(v as f32);
         let gap_s = self.gap_s;
         let Some(p) = self.pending(path, t, v) else { return };
         if let Some(last_t) = p.last_t
