@@ -97,6 +97,22 @@ pub struct TransportSettings {
     /// reader. Default 16 MiB: a 50,000-apple detections message (the
     /// coordinator's limit) is under 3 MB as JSON.
     pub max_message_bytes: u64,
+    /// How long an iceoryx2 reader keeps joining a message whose fragments
+    /// stopped coming, ms (unset: the bus's own bound, 5 s). An abandoned
+    /// message is counted (`abandoned`).
+    pub fragment_max_age_ms: Option<u64>,
+    /// Publishers an iceoryx2 reader keeps a sequence number, or a message
+    /// being joined, for (unset: the bus's own, 128); the longest unheard
+    /// goes first.
+    pub publishers_tracked: Option<u32>,
+    /// Bytes of samples a Zenoh session's inbox holds before its process
+    /// takes them (unset: 64 MiB); past it a sample is dropped and counted
+    /// (`inbox_full`), a stop and its release never are. At least
+    /// `max_message_bytes`.
+    pub inbox_max_bytes: Option<u64>,
+    /// Samples a Zenoh session's inbox holds, whatever their size (unset:
+    /// 65,536, ten seconds of a 16-arm bank's traffic).
+    pub inbox_max_samples: Option<u64>,
 }
 
 /// [`TransportSettings::max_message_bytes`] when a bank file does not say.
@@ -104,7 +120,15 @@ pub const DEFAULT_MAX_MESSAGE_BYTES: u64 = 16 << 20;
 
 impl Default for TransportSettings {
     fn default() -> Self {
-        Self { local: LocalTransport::default(), iceoryx2_prefix: "vinebank_".into(), max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES }
+        Self {
+            local: LocalTransport::default(),
+            iceoryx2_prefix: "vinebank_".into(),
+            max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
+            fragment_max_age_ms: None,
+            publishers_tracked: None,
+            inbox_max_bytes: None,
+            inbox_max_samples: None,
+        }
     }
 }
 
@@ -403,6 +427,26 @@ impl BankConfig {
         c.rule("transport.max_message_bytes", (64 << 10..=1 << 30).contains(&raw.transport.max_message_bytes), || {
             format!("{} is out of range: 65536 (64 KiB) to 1073741824 (1 GiB)", raw.transport.max_message_bytes)
         });
+        let t = &raw.transport;
+        if let Some(ms) = t.fragment_max_age_ms {
+            c.rule("transport.fragment_max_age_ms", (100..=600_000).contains(&ms), || {
+                format!("{ms} is out of range: 100 to 600000 (10 min)")
+            });
+        }
+        if let Some(n) = t.publishers_tracked {
+            c.rule("transport.publishers_tracked", (8..=65_536).contains(&n), || format!("{n} is out of range: 8 to 65536"));
+        }
+        if let Some(b) = t.inbox_max_bytes {
+            c.rule("transport.inbox_max_bytes", (t.max_message_bytes..=16 << 30).contains(&b), || {
+                format!(
+                    "{b} is out of range: max_message_bytes ({}) to 17179869184 (16 GiB), so the largest message fits",
+                    t.max_message_bytes
+                )
+            });
+        }
+        if let Some(n) = t.inbox_max_samples {
+            c.rule("transport.inbox_max_samples", (1024..=1 << 24).contains(&n), || format!("{n} is out of range: 1024 to 16777216"));
+        }
         let prefix = &raw.transport.iceoryx2_prefix;
         c.rule(
             "transport.iceoryx2_prefix",

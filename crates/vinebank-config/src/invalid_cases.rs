@@ -50,6 +50,10 @@ const BANK_CASES: &[Case] = &[
         "out of range",
     ),
     case("[platform]", "[catcher]\nmax_drop = 0.3\n\n[platform]", "catcher", "unknown field `max_drop`"),
+    case("[platform]", "[transport]\nfragment_max_age_ms = 10\n\n[platform]", "transport.fragment_max_age_ms", "out of range"),
+    case("[platform]", "[transport]\npublishers_tracked = 2\n\n[platform]", "transport.publishers_tracked", "out of range"),
+    case("[platform]", "[transport]\ninbox_max_bytes = 1000\n\n[platform]", "transport.inbox_max_bytes", "so the largest message fits"),
+    case("[platform]", "[transport]\ninbox_max_samples = 10\n\n[platform]", "transport.inbox_max_samples", "out of range"),
     // Five rows of arms (collar heights 0.9, 1.25, 1.6, 2.1, 2.45 m): one belt each, at most four modelled.
     case(
         "[platform]",

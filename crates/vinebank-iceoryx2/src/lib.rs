@@ -65,6 +65,14 @@ pub struct BusSettings {
     /// to join one announced larger ([`BusCounters::oversized`]). The bank's
     /// `[transport] max_message_bytes`.
     pub max_message_bytes: usize,
+    /// How long a reader keeps joining a message whose fragments stopped
+    /// coming (`[transport] fragment_max_age_s`; default
+    /// [`tuning::FRAGMENT_MAX_AGE`]). Local to each reader.
+    pub fragment_max_age: std::time::Duration,
+    /// Publishers a reader keeps a sequence number, or a message being
+    /// joined, for (`[transport] publishers_tracked`; default
+    /// [`tuning::PUBLISHERS_TRACKED`]). Local to each reader.
+    pub publishers_tracked: usize,
 }
 
 impl BusSettings {
@@ -81,7 +89,18 @@ impl BusSettings {
             latest_sample_bytes: 1024,
             reliable_sample_bytes: 4096,
             max_message_bytes: 16 << 20,
+            fragment_max_age: tuning::FRAGMENT_MAX_AGE,
+            publishers_tracked: tuning::PUBLISHERS_TRACKED,
         }
+    }
+
+    /// The same settings with other bounds on the messages being joined and
+    /// the publishers tracked (at least one).
+    #[must_use]
+    pub fn with_reader_bounds(mut self, fragment_max_age: std::time::Duration, publishers_tracked: usize) -> Self {
+        self.fragment_max_age = fragment_max_age;
+        self.publishers_tracked = publishers_tracked.max(1);
+        self
     }
 
     /// The same settings with another message size bound.

@@ -19,12 +19,14 @@ pub const HUNG_READER_MEMORY: Duration = Duration::from_secs(10);
 
 /// How long a reader keeps joining a message whose fragments stopped
 /// coming (its publisher died or a forger sent a first fragment only):
-/// a 16 MiB message is 4,096 samples, sent in well under a second.
+/// a 16 MiB message is 4,096 samples, sent in well under a second. The
+/// default of the bank's `[transport] fragment_max_age_ms`.
 pub const FRAGMENT_MAX_AGE: Duration = Duration::from_secs(5);
 
 /// Publishers a reader keeps a sequence number or a message being joined
 /// for: four times the endpoints a bank's host may have (restarted
-/// processes are new publishers); the longest unheard goes first.
+/// processes are new publishers); the longest unheard goes first. The
+/// default of the bank's `[transport] publishers_tracked`.
 pub const PUBLISHERS_TRACKED: usize = 128;
 
 /// Bytes a reader holds for messages being joined, together, in largest

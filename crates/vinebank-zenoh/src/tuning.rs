@@ -18,11 +18,13 @@ pub const MAX_RETRY: Duration = Duration::from_secs(4);
 /// Bytes of data samples a transport's inbox holds before its runner takes
 /// them: four of the largest messages. A sample past it is dropped and
 /// counted ([`crate::ZenohCounters::inbox_full`]); the stop and its
-/// release never are (they are small, and must arrive).
+/// release never are (they are small, and must arrive). The default of
+/// the bank's `[transport] inbox_max_bytes`.
 pub const INBOX_MAX_BYTES: usize = 64 << 20;
 
 /// Data samples a transport's inbox holds, whatever their size: ten
-/// seconds of a 16-arm bank's state and heartbeats at their rates.
+/// seconds of a 16-arm bank's state and heartbeats at their rates. The
+/// default of the bank's `[transport] inbox_max_samples`.
 pub const INBOX_MAX_SAMPLES: usize = 65_536;
 
 /// Presses the control thread's stop tap holds between its polls (every

@@ -6,10 +6,7 @@
 use super::wake::TRAFFIC_EVENT;
 use super::{Iceoryx2Transport, err, service_name};
 use crate::envelope::{BusClass, Envelope, EnvelopeKind, class_of};
-use crate::tuning::{
-    BACKPRESSURE_LIMIT, FRAGMENT_MAX_AGE, HUNG_READER_MEMORY, HUNG_READER_PATIENCE, JOINING_MAX_MESSAGES, PUBLISHERS_TRACKED,
-    SEQ_JUMP_LIMIT,
-};
+use crate::tuning::{BACKPRESSURE_LIMIT, HUNG_READER_MEMORY, HUNG_READER_PATIENCE, JOINING_MAX_MESSAGES, SEQ_JUMP_LIMIT};
 use crate::{BusSettings, Iceoryx2Error};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -45,8 +42,8 @@ pub struct BusCounters {
     /// [`BusSettings::max_message_bytes`](crate::BusSettings::max_message_bytes).
     pub oversized: AtomicU64,
     /// Messages whose joining was abandoned: not finished within
-    /// [`FRAGMENT_MAX_AGE`](crate::tuning::FRAGMENT_MAX_AGE), or pushed out by
-    /// newer ones past [`PUBLISHERS_TRACKED`](crate::tuning::PUBLISHERS_TRACKED).
+    /// the settings' `fragment_max_age`, or pushed out by newer ones past
+    /// their `publishers_tracked`.
     pub abandoned: AtomicU64,
     /// Samples whose sequence number jumped further than
     /// [`SEQ_JUMP_LIMIT`](crate::tuning::SEQ_JUMP_LIMIT) ahead: forged (a
@@ -58,14 +55,15 @@ pub struct BusCounters {
 }
 
 /// The per-publisher sequence check of one bus class: the last sequence
-/// number of at most [`PUBLISHERS_TRACKED`] publishers (the longest
-/// unheard goes first; publisher ids are random per endpoint, so a
-/// restarted process is a new one).
-#[derive(Default)]
+/// number of at most `bound` publishers (the longest unheard goes first;
+/// publisher ids are random per endpoint, so a restarted process is a new
+/// one).
 struct SeqCheck {
     last: HashMap<u64, (u64, u64)>,
     /// Samples accepted so far: the age of an entry, in samples.
     heard: u64,
+    /// Publishers tracked at most (the settings' `publishers_tracked`).
+    bound: usize,
 }
 
 impl SeqCheck {
@@ -73,7 +71,7 @@ impl SeqCheck {
     /// jump (drop the sample).
     fn accept(&mut self, publisher: u64, seq: u64, counters: &BusCounters) -> bool {
         if !self.last.contains_key(&publisher)
-            && self.last.len() >= PUBLISHERS_TRACKED
+            && self.last.len() >= self.bound
             && let Some(oldest) = self.last.iter().min_by_key(|(_, (_, heard))| *heard).map(|(p, _)| *p)
         {
             self.last.remove(&oldest);
@@ -153,7 +151,15 @@ pub(super) fn open_bus<S: Service>(node: &Node<S>, settings: &BusSettings, class
         .set_backpressure_handler(hung_reader_aware_backpressure())
         .create()
         .map_err(Iceoryx2Error::open(format!("{full} publisher")))?;
-    Ok(Bus { factory, publisher, subscriber: None, buffer, seq: 0, check: SeqCheck::default(), sample_len })
+    Ok(Bus {
+        factory,
+        publisher,
+        subscriber: None,
+        buffer,
+        seq: 0,
+        check: SeqCheck { last: HashMap::new(), heard: 0, bound: settings.publishers_tracked },
+        sample_len,
+    })
 }
 
 /// The reliable publisher's backpressure handler: a full reader is waited
@@ -343,8 +349,8 @@ impl<S: Service> Iceoryx2Transport<S> {
     /// Joins fragment `e` into its publisher's message; the whole message
     /// once its last fragment came. Bounded: a message announced larger
     /// than the size bound is refused at its first fragment, one unfinished
-    /// after [`FRAGMENT_MAX_AGE`] is abandoned, and at most
-    /// [`PUBLISHERS_TRACKED`] messages are joined at once (each counted).
+    /// after the settings' `fragment_max_age` is abandoned, and at most
+    /// their `publishers_tracked` messages are joined at once (each counted).
     fn join(&mut self, e: Envelope, topic: Topic, format: PayloadFormat, bytes: &[u8]) -> Option<Vec<u8>> {
         if e.fragment == 0 {
             if self.partials.remove(&e.publisher).is_some_and(|p| !p.refused) {
@@ -395,12 +401,14 @@ impl<S: Service> Iceoryx2Transport<S> {
         }
     }
 
-    /// Abandons the messages unfinished for [`FRAGMENT_MAX_AGE`], and the
-    /// oldest while [`PUBLISHERS_TRACKED`] are being joined.
+    /// Abandons the messages unfinished for the settings'
+    /// `fragment_max_age`, and the oldest while their `publishers_tracked`
+    /// are being joined.
     fn drop_stale_partials(&mut self) {
         let before = self.partials.len();
-        self.partials.retain(|_, p| p.started.elapsed() < FRAGMENT_MAX_AGE);
-        while self.partials.len() >= PUBLISHERS_TRACKED {
+        let (max_age, bound) = (self.settings.fragment_max_age, self.settings.publishers_tracked);
+        self.partials.retain(|_, p| p.started.elapsed() < max_age);
+        while self.partials.len() >= bound {
             let Some(oldest) = self.partials.iter().min_by_key(|(_, p)| p.started).map(|(k, _)| *k) else { break };
             self.partials.remove(&oldest);
         }

@@ -311,11 +311,15 @@ fn a_message_announced_past_the_size_bound_is_refused_once_and_the_next_one_join
     assert!(matches!(publisher.publish(&outcome(), &too_big), Err(TransportError::TooLarge { .. })));
 }
 
-#[test]
-fn first_fragments_from_many_forged_publishers_are_abandoned_past_the_tracking_bound() {
-    let (_s, mut reader, mut publisher, mut forger, sub) = reader_publisher_forger("abandoned");
-    let n = crate::tuning::PUBLISHERS_TRACKED + 10;
-    for p in 0..n {
+/// First fragments from `bound + 10` forged publishers: at most `bound`
+/// messages are joined and sequence numbers kept, the rest abandoned, and
+/// the real publisher is still heard.
+fn forged_first_fragments_stay_within(settings: Isolated, bound: usize) {
+    let mut reader = LocalTransport::open(&settings).unwrap();
+    let mut publisher = LocalTransport::open(&settings).unwrap();
+    let mut forger = LocalTransport::open(&settings).unwrap();
+    let sub = reader.subscribe(TopicFilter::all(TopicKind::ArmOutcome)).unwrap();
+    for p in 0..bound + 10 {
         let mut e = Envelope::message(&outcome(), PayloadFormat::Postcard);
         e.publisher = 1000 + p as u64;
         e.seq = 1;
@@ -326,11 +330,24 @@ fn first_fragments_from_many_forged_publishers_are_abandoned_past_the_tracking_b
         }
     }
     let _ = take(&mut reader, sub);
-    assert!(reader.partials.len() <= crate::tuning::PUBLISHERS_TRACKED, "{} messages being joined", reader.partials.len());
+    assert!(reader.partials.len() <= bound, "{} messages being joined", reader.partials.len());
     assert!(reader.counters().abandoned.load(Ordering::Relaxed) >= 10);
-    assert!(reader.reliable_check_len() <= crate::tuning::PUBLISHERS_TRACKED, "sequence numbers of at most the bound");
+    assert!(reader.reliable_check_len() <= bound, "sequence numbers of at most the bound");
     publisher.publish(&outcome(), b"real").unwrap();
     assert_eq!(take(&mut reader, sub), vec![b"real".to_vec()]);
+}
+
+#[test]
+fn first_fragments_from_many_forged_publishers_are_abandoned_past_the_tracking_bound() {
+    forged_first_fragments_stay_within(isolated("abandoned"), crate::tuning::PUBLISHERS_TRACKED);
+}
+
+#[test]
+fn a_configured_tracking_bound_is_the_one_kept() {
+    let s = isolated("tracked-16");
+    let settings = Isolated(s.0.clone().with_reader_bounds(crate::tuning::FRAGMENT_MAX_AGE, 16));
+    std::mem::forget(s); // the same prefix: `settings` removes its files
+    forged_first_fragments_stay_within(settings, 16);
 }
 
 #[test]

@@ -4,7 +4,7 @@
 //! emergency-stop tap (straight from Zenoh's callback to the control loop).
 
 use super::{Inbound, ZenohTransport, other};
-use crate::tuning::{ESTOP_TAP_DEPTH, INBOX_MAX_BYTES, INBOX_MAX_SAMPLES};
+use crate::tuning::ESTOP_TAP_DEPTH;
 use std::borrow::Cow;
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -114,6 +114,7 @@ impl ZenohTransport {
         let bank = self.bank.clone();
         let counters = Arc::clone(&self.counters);
         let arrival = Arc::clone(&self.arrival);
+        let (max_bytes, max_samples) = self.inbox_bounds;
         let sub = self
             .session
             .declare_subscriber(filter.key_expr(&self.bank))
@@ -125,8 +126,8 @@ impl ZenohTransport {
                 };
                 let bytes = sample.payload().len() as u64;
                 let must_arrive = matches!(topic.kind, TopicKind::Estop | TopicKind::EstopRelease);
-                let full = counters.inbox_samples.load(Ordering::Relaxed) >= INBOX_MAX_SAMPLES as u64
-                    || counters.inbox_bytes.load(Ordering::Relaxed) + bytes > INBOX_MAX_BYTES as u64;
+                let full = counters.inbox_samples.load(Ordering::Relaxed) >= max_samples
+                    || counters.inbox_bytes.load(Ordering::Relaxed) + bytes > max_bytes;
                 if full && !must_arrive {
                     counters.inbox_full.fetch_add(1, Ordering::Relaxed);
                     return;

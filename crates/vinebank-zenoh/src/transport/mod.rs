@@ -100,6 +100,8 @@ pub struct ZenohTransport {
     others_only: bool,
     /// Called on Zenoh's thread after anything arrives (see `on_arrival`).
     arrival: Arc<std::sync::OnceLock<vinebank_transport::Waker>>,
+    /// The inbox's bounds: bytes, samples (see [`Self::set_inbox_bounds`]).
+    inbox_bounds: (u64, u64),
 }
 
 impl std::fmt::Debug for ZenohTransport {
@@ -150,7 +152,18 @@ impl ZenohTransport {
             woken: false,
             others_only: false,
             arrival: Arc::default(),
+            inbox_bounds: (crate::tuning::INBOX_MAX_BYTES as u64, crate::tuning::INBOX_MAX_SAMPLES as u64),
         })
+    }
+
+    /// Bounds the inbox of the subscriptions made from now on: bytes and
+    /// samples not yet taken by the runner (defaults
+    /// [`INBOX_MAX_BYTES`](crate::tuning::INBOX_MAX_BYTES) and
+    /// [`INBOX_MAX_SAMPLES`](crate::tuning::INBOX_MAX_SAMPLES); the bank's
+    /// `[transport] inbox_max_bytes`, `inbox_max_samples`). A sample past
+    /// either is dropped and counted; the stop and its release never are.
+    pub fn set_inbox_bounds(&mut self, max_bytes: u64, max_samples: u64) {
+        self.inbox_bounds = (max_bytes, max_samples);
     }
 
     /// From now on, everything that arrives (a sample, a token change, a

@@ -180,6 +180,25 @@ fn a_full_inbox_drops_and_counts_data_but_never_a_stop() {
 }
 
 #[test]
+fn a_configured_inbox_bound_is_the_one_kept() {
+    let mut h = Loopback { ports: Vec::new(), bank: format!("inbox-bound-{}", std::process::id()) };
+    let mut reader = h.endpoint();
+    reader.set_inbox_bounds(1 << 20, 3);
+    let mut sender = h.endpoint();
+    let sub = reader.subscribe(TopicFilter::all(TopicKind::Detections)).expect("subscribe");
+    h.settle(&mut [&mut reader, &mut sender]);
+    for _ in 0..5 {
+        sender.publish(&Topic::bank(TopicKind::Detections), b"small").expect("publish");
+    }
+    sender.publish(&Topic::bank(TopicKind::Detections), &vec![1u8; 2 << 20]).expect("publish");
+    h.settle(&mut [&mut sender, &mut reader]);
+    let mut data = Vec::new();
+    reader.poll(sub, &mut data).expect("poll");
+    assert_eq!(data.len(), 3, "three samples fit");
+    assert_eq!(reader.counters().inbox_full.load(Ordering::Relaxed), 3, "two small ones and the one past the bytes counted");
+}
+
+#[test]
 fn a_message_past_the_receivers_size_limit_is_counted() {
     use tracing_subscriber::layer::SubscriberExt as _;
     static TOLD: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());

@@ -44,16 +44,26 @@ pub fn open_transport(bank: &BankConfig, who: &str, patience: Patience<'_>) -> R
         Patience::UntilStopped(stop) => !stop.is_set(),
         Patience::Within(limit) => waited < limit,
     };
-    vinebank_zenoh::open_reaching(&config, &bank.name, &mut keep_trying, &mut |line| say!("{who}: {line}"))
-        .with_context(|| format!("bank {}", bank.name))
+    let mut t = vinebank_zenoh::open_reaching(&config, &bank.name, &mut keep_trying, &mut |line| say!("{who}: {line}"))
+        .with_context(|| format!("bank {}", bank.name))?;
+    let tr = &bank.transport;
+    if tr.inbox_max_bytes.is_some() || tr.inbox_max_samples.is_some() {
+        let (bytes, samples) = (vinebank_zenoh::tuning::INBOX_MAX_BYTES as u64, vinebank_zenoh::tuning::INBOX_MAX_SAMPLES as u64);
+        t.set_inbox_bounds(tr.inbox_max_bytes.unwrap_or(bytes), tr.inbox_max_samples.unwrap_or(samples));
+    }
+    Ok(t)
 }
 
 /// The bank's iceoryx2 bus settings on this host.
 pub fn bus_settings(bank: &BankConfig) -> vinebank_iceoryx2::BusSettings {
     let prefix = std::env::var(vinebank_iceoryx2::PREFIX_ENV).unwrap_or_else(|_| bank.transport.iceoryx2_prefix.clone());
-    vinebank_iceoryx2::BusSettings::new(&bank.name)
+    let settings = vinebank_iceoryx2::BusSettings::new(&bank.name)
         .with_prefix(&prefix)
-        .with_max_message_bytes(usize::try_from(bank.transport.max_message_bytes).unwrap_or(usize::MAX))
+        .with_max_message_bytes(usize::try_from(bank.transport.max_message_bytes).unwrap_or(usize::MAX));
+    // Unset keys: the bus's own bounds.
+    let age = bank.transport.fragment_max_age_ms.map_or(settings.fragment_max_age, Duration::from_millis);
+    let tracked = bank.transport.publishers_tracked.map_or(settings.publishers_tracked, |n| n as usize);
+    settings.with_reader_bounds(age, tracked)
 }
 
 /// Opens the bank's iceoryx2 bus on this host.
@@ -114,4 +124,23 @@ pub fn stop_on_signals() -> Result<StopFlag> {
         });
     })?;
     Ok(stop)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::bus_settings;
+    use std::time::Duration;
+    use vinebank_config::BankConfig;
+
+    #[test]
+    fn the_banks_reader_bounds_reach_the_bus_and_unset_ones_keep_the_bus_defaults() {
+        let base = include_str!("../../../../config/bank-4.toml");
+        let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/bank-4.toml");
+        let set = base.replace("[platform]", "[transport]\nfragment_max_age_ms = 700\npublishers_tracked = 16\n\n[platform]");
+        let s = bus_settings(&BankConfig::from_toml_str(&set, &file).expect("a bank"));
+        assert_eq!((s.fragment_max_age, s.publishers_tracked), (Duration::from_millis(700), 16));
+        let d = bus_settings(&BankConfig::from_toml_str(base, &file).expect("a bank"));
+        let defaults = vinebank_iceoryx2::BusSettings::new("x");
+        assert_eq!((d.fragment_max_age, d.publishers_tracked), (defaults.fragment_max_age, defaults.publishers_tracked));
+    }
 }
