@@ -32,6 +32,7 @@ import argparse
 import hashlib
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -85,9 +86,9 @@ class LocalCluster:
         self.nodes = []
         self.gcs = free_port()
         self.address = f"127.0.0.1:{self.gcs}"
-        temp = tempfile.mkdtemp(prefix="vbray-")
+        self.temp = tempfile.mkdtemp(prefix="vbray-")
         try:
-            self._start(["--head", f"--port={self.gcs}", "--include-dashboard=false", f"--temp-dir={temp}"], logs)
+            self._start(["--head", f"--port={self.gcs}", "--include-dashboard=false", f"--temp-dir={self.temp}"], logs)
             self._wait_for_gcs()
             for _ in range(nodes - 1):
                 self._start([f"--address={self.address}"], logs)
@@ -127,6 +128,8 @@ class LocalCluster:
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
+        # The session's sockets and logs (the nodes' own logs stay in --out).
+        shutil.rmtree(self.temp, ignore_errors=True)
 
 
 def main() -> int:

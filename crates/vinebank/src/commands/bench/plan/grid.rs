@@ -180,12 +180,7 @@ impl CellRow {
 /// and policy (in the order the rows meet them), each over its seeds.
 #[must_use]
 pub fn table(rows: &[RunRow]) -> Vec<CellRow> {
-    let mut policies: Vec<&str> = Vec::new();
-    for r in rows {
-        if !policies.contains(&r.policy.as_str()) {
-            policies.push(&r.policy);
-        }
-    }
+    let policies = super::rows::policies_in_order(rows);
     let mut out = Vec::new();
     for cell in cells() {
         let name = cell.name();

@@ -104,6 +104,39 @@ impl RunRow {
     pub fn outcome(&self) -> Self {
         Self { timing_wall_s: 0.0, timing_replan_p50_us: 0.0, timing_replan_p99_us: 0.0, ..self.clone() }
     }
+
+    /// A made-up row for tests: run `index` of `policy` on `bank` with
+    /// `arms` arms, seed `seed`, `index` apples picked, made-up figures.
+    #[cfg(test)]
+    #[must_use]
+    pub fn example(index: usize, bank: &str, arms: usize, policy: &str, seed: u64) -> Self {
+        Self {
+            index,
+            bank: bank.into(),
+            arms,
+            policy: policy.into(),
+            seed,
+            apples_total: 10,
+            apples_picked: index,
+            apples_pickable: 8,
+            picked_share_of_pickable: 0.5,
+            picked_share_of_reachable: 0.5,
+            apples_per_hour: 100.0,
+            upper_bound_apples_per_hour: 200.0,
+            arm_idle_share: 0.25,
+            mean_cycle_s: 5.0,
+            mean_cycle_bound_ratio: 1.5,
+            gap_to_bound: 0.1,
+            gap_to_time_bound: 0.2,
+            replans: 3,
+            interference_violations: 0,
+            double_picks: 0,
+            sim_duration_s: 60.0,
+            timing_wall_s: 1.0,
+            timing_replan_p50_us: 2.0,
+            timing_replan_p99_us: 4.0,
+        }
+    }
 }
 
 /// One policy's figures over the scenes.
@@ -175,10 +208,9 @@ impl PolicyRow {
     }
 }
 
-/// The table of a one-bank sweep from its rows (in index order): a line
-/// per policy, in the order the rows meet them.
+/// The policies of `rows`, each once, in the order the rows meet them.
 #[must_use]
-pub fn policy_table(rows: &[RunRow]) -> Vec<PolicyRow> {
+pub fn policies_in_order(rows: &[RunRow]) -> Vec<&str> {
     let mut policies: Vec<&str> = Vec::new();
     for r in rows {
         if !policies.contains(&r.policy.as_str()) {
@@ -186,6 +218,13 @@ pub fn policy_table(rows: &[RunRow]) -> Vec<PolicyRow> {
         }
     }
     policies
+}
+
+/// The table of a one-bank sweep from its rows (in index order): a line
+/// per policy, in the order the rows meet them.
+#[must_use]
+pub fn policy_table(rows: &[RunRow]) -> Vec<PolicyRow> {
+    policies_in_order(rows)
         .into_iter()
         .map(|p| {
             let runs: Vec<&RunRow> = rows.iter().filter(|r| r.policy == p).collect();
@@ -211,30 +250,15 @@ mod tests {
 
     fn row(index: usize, share: f64, p50: f64) -> RunRow {
         RunRow {
-            index,
-            bank: "b".into(),
-            arms: 2,
-            policy: "greedy".into(),
-            seed: 100 + index as u64,
-            apples_total: 10,
             apples_picked: 5,
-            apples_pickable: 8,
             picked_share_of_pickable: share,
             picked_share_of_reachable: share,
             apples_per_hour: 100.0 * share,
-            upper_bound_apples_per_hour: 200.0,
-            arm_idle_share: 0.25,
-            mean_cycle_s: 5.0,
-            mean_cycle_bound_ratio: 1.5,
             gap_to_bound: 1.0 - share,
             gap_to_time_bound: 0.5,
-            replans: 3,
-            interference_violations: 0,
-            double_picks: 0,
-            sim_duration_s: 60.0,
-            timing_wall_s: 1.0,
             timing_replan_p50_us: p50,
             timing_replan_p99_us: 2.0 * p50,
+            ..RunRow::example(index, "b", 2, "greedy", 100 + index as u64)
         }
     }
 

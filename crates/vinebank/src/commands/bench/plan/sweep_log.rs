@@ -150,32 +150,7 @@ mod tests {
     }
 
     fn row(spec: &RunSpec) -> RunRow {
-        RunRow {
-            index: spec.index,
-            bank: "b".into(),
-            arms: 3,
-            policy: spec.policy.clone(),
-            seed: spec.seed,
-            apples_total: 10,
-            apples_picked: spec.index,
-            apples_pickable: 8,
-            picked_share_of_pickable: 0.3,
-            picked_share_of_reachable: 0.3,
-            apples_per_hour: 1.0 / 3.0,
-            upper_bound_apples_per_hour: 200.0,
-            arm_idle_share: 0.25,
-            mean_cycle_s: 5.0,
-            mean_cycle_bound_ratio: 1.5,
-            gap_to_bound: 0.1,
-            gap_to_time_bound: 0.2,
-            replans: 3,
-            interference_violations: 0,
-            double_picks: 0,
-            sim_duration_s: 60.0,
-            timing_wall_s: 1.0,
-            timing_replan_p50_us: 2.0,
-            timing_replan_p99_us: 4.0,
-        }
+        RunRow::example(spec.index, "b", 3, &spec.policy, spec.seed)
     }
 
     #[test]
