@@ -66,32 +66,15 @@ mod tests {
     use super::super::rows::RunRow;
     use super::*;
 
-    /// A directory of this test's own, removed when it ends (pass or fail).
-    struct TestDir(PathBuf);
-
-    impl TestDir {
-        fn new(name: &str) -> Self {
-            let dir = std::env::temp_dir().join(format!("vinebank-merge-{}-{name}", std::process::id()));
-            std::fs::create_dir_all(&dir).unwrap();
-            Self(dir)
+    /// Writes `rows` as the sweep CSV `name` in `dir`.
+    fn write_csv(dir: &tempfile::TempDir, name: &str, rows: &[RunRow]) -> PathBuf {
+        let path = dir.path().join(name);
+        let mut w = csv::Writer::from_path(&path).unwrap();
+        for r in rows {
+            w.serialize(r).unwrap();
         }
-
-        /// Writes `rows` as the sweep CSV `name` in the directory.
-        fn csv(&self, name: &str, rows: &[RunRow]) -> PathBuf {
-            let path = self.0.join(name);
-            let mut w = csv::Writer::from_path(&path).unwrap();
-            for r in rows {
-                w.serialize(r).unwrap();
-            }
-            w.flush().unwrap();
-            path
-        }
-    }
-
-    impl Drop for TestDir {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
+        w.flush().unwrap();
+        path
     }
 
     fn row(index: usize, bank: &str) -> RunRow {
@@ -100,9 +83,9 @@ mod tests {
 
     #[test]
     fn the_parts_of_a_sweep_join_in_index_order_and_a_missing_part_is_named() {
-        let dir = TestDir::new("join");
-        let a = dir.csv("a.csv", &[row(0, "b4"), row(2, "b4"), row(4, "b4")]);
-        let b = dir.csv("b.csv", &[row(3, "b4"), row(1, "b4")]);
+        let dir = tempfile::tempdir().unwrap();
+        let a = write_csv(&dir, "a.csv", &[row(0, "b4"), row(2, "b4"), row(4, "b4")]);
+        let b = write_csv(&dir, "b.csv", &[row(3, "b4"), row(1, "b4")]);
         let m = merge(&[b.clone(), a.clone()]).unwrap();
         assert_eq!(m.rows.iter().map(|r| r.index).collect::<Vec<_>>(), [0, 1, 2, 3, 4]);
         assert!(!m.grid && m.missing.is_empty());
@@ -112,20 +95,20 @@ mod tests {
 
     #[test]
     fn overlapping_parts_and_rows_of_several_sweeps_are_refused_with_where() {
-        let dir = TestDir::new("refuse");
-        let a = dir.csv("a.csv", &[row(0, "b4"), row(1, "b4")]);
-        let again = dir.csv("again.csv", &[row(1, "b4")]);
+        let dir = tempfile::tempdir().unwrap();
+        let a = write_csv(&dir, "a.csv", &[row(0, "b4"), row(1, "b4")]);
+        let again = write_csv(&dir, "again.csv", &[row(1, "b4")]);
         let err = merge(&[a.clone(), again]).unwrap_err().to_string();
         assert!(err.contains("run 1") && err.contains("a.csv line 3") && err.contains("again.csv line 2"), "{err}");
-        let other = dir.csv("other.csv", &[row(2, "bank-8")]);
+        let other = write_csv(&dir, "other.csv", &[row(2, "bank-8")]);
         let err = merge(&[a.clone(), other]).unwrap_err().to_string();
         assert!(err.contains("several sweeps") && err.contains("bank-8"), "{err}");
-        let cell = dir.csv("cell.csv", &[row(2, "grid-4-24-continuous")]);
+        let cell = write_csv(&dir, "cell.csv", &[row(2, "grid-4-24-continuous")]);
         let err = merge(&[a, cell.clone()]).unwrap_err().to_string();
         assert!(err.contains("several sweeps"), "{err}");
-        let m = merge(&[cell, dir.csv("cell2.csv", &[row(3, "grid-8-48-stop-and-go")])]).unwrap();
+        let m = merge(&[cell, write_csv(&dir, "cell2.csv", &[row(3, "grid-8-48-stop-and-go")])]).unwrap();
         assert!(m.grid, "rows of two cells are one grid's");
-        let empty = dir.csv("empty.csv", &[]);
+        let empty = write_csv(&dir, "empty.csv", &[]);
         assert!(merge(&[empty]).unwrap_err().to_string().contains("no rows"));
     }
 }

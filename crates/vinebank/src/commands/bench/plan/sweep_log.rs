@@ -123,27 +123,6 @@ mod tests {
     use super::super::sweep::runs;
     use super::*;
 
-    /// A directory of this test's own, removed when it ends (pass or fail).
-    struct TestDir(PathBuf);
-
-    impl TestDir {
-        fn new(name: &str) -> Self {
-            let dir = std::env::temp_dir().join(format!("vinebank-sweep-log-{}-{name}", std::process::id()));
-            std::fs::create_dir_all(&dir).unwrap();
-            Self(dir)
-        }
-
-        fn path(&self) -> &Path {
-            &self.0
-        }
-    }
-
-    impl Drop for TestDir {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
-
     /// Writes `text` as the whole file `path` (a cut-off or foreign file).
     fn write_raw(path: &Path, text: &str) {
         std::fs::write(path, text).unwrap();
@@ -155,7 +134,7 @@ mod tests {
 
     #[test]
     fn a_resumed_sweep_reads_back_what_was_written_and_appends_after_it() {
-        let dir = TestDir::new("resumed");
+        let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("sweep.csv");
         let specs = runs(&["greedy".into(), "lookahead".into()], 100, 2);
         let mut log = SweepLog::create(&path).unwrap();
@@ -172,7 +151,7 @@ mod tests {
 
     #[test]
     fn an_existing_file_is_not_overwritten_by_a_new_sweep() {
-        let dir = TestDir::new("existing");
+        let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("sweep.csv");
         write_raw(&path, "hours of runs\n");
         let err = SweepLog::create(&path).err().unwrap().to_string();
@@ -182,7 +161,7 @@ mod tests {
 
     #[test]
     fn a_cut_off_last_line_is_run_again_and_other_sweeps_rows_are_refused() {
-        let dir = TestDir::new("cutoff");
+        let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("sweep.csv");
         let specs = runs(&["greedy".into()], 100, 3);
         let mut log = SweepLog::create(&path).unwrap();
