@@ -160,10 +160,12 @@ impl ZenohTransport {
     /// samples not yet taken by the runner (defaults
     /// [`INBOX_MAX_BYTES`](crate::tuning::INBOX_MAX_BYTES) and
     /// [`INBOX_MAX_SAMPLES`](crate::tuning::INBOX_MAX_SAMPLES); the bank's
-    /// `[transport] inbox_max_bytes`, `inbox_max_samples`). A sample past
-    /// either is dropped and counted; the stop and its release never are.
-    pub fn set_inbox_bounds(&mut self, max_bytes: u64, max_samples: u64) {
-        self.inbox_bounds = (max_bytes, max_samples);
+    /// `[transport] inbox_max_bytes`, `inbox_max_samples`; `None` keeps
+    /// the bound as it is). A sample past either is dropped and counted;
+    /// the stop and its release never are.
+    pub fn set_inbox_bounds(&mut self, max_bytes: Option<u64>, max_samples: Option<u64>) {
+        let (bytes, samples) = self.inbox_bounds;
+        self.inbox_bounds = (max_bytes.unwrap_or(bytes), max_samples.unwrap_or(samples));
     }
 
     /// From now on, everything that arrives (a sample, a token change, a

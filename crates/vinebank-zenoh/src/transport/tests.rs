@@ -183,7 +183,7 @@ fn a_full_inbox_drops_and_counts_data_but_never_a_stop() {
 fn a_configured_inbox_bound_is_the_one_kept() {
     let mut h = Loopback { ports: Vec::new(), bank: format!("inbox-bound-{}", std::process::id()) };
     let mut reader = h.endpoint();
-    reader.set_inbox_bounds(1 << 20, 3);
+    reader.set_inbox_bounds(Some(1 << 20), Some(3));
     let mut sender = h.endpoint();
     let sub = reader.subscribe(TopicFilter::all(TopicKind::Detections)).expect("subscribe");
     h.settle(&mut [&mut reader, &mut sender]);

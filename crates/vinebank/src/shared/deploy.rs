@@ -46,11 +46,8 @@ pub fn open_transport(bank: &BankConfig, who: &str, patience: Patience<'_>) -> R
     };
     let mut t = vinebank_zenoh::open_reaching(&config, &bank.name, &mut keep_trying, &mut |line| say!("{who}: {line}"))
         .with_context(|| format!("bank {}", bank.name))?;
-    let tr = &bank.transport;
-    if tr.inbox_max_bytes.is_some() || tr.inbox_max_samples.is_some() {
-        let (bytes, samples) = (vinebank_zenoh::tuning::INBOX_MAX_BYTES as u64, vinebank_zenoh::tuning::INBOX_MAX_SAMPLES as u64);
-        t.set_inbox_bounds(tr.inbox_max_bytes.unwrap_or(bytes), tr.inbox_max_samples.unwrap_or(samples));
-    }
+    // Unset keys: the transport's own bounds.
+    t.set_inbox_bounds(bank.transport.inbox_max_bytes, bank.transport.inbox_max_samples);
     Ok(t)
 }
 
