@@ -287,8 +287,7 @@ fn run_merge(args: &PlanBenchArgs) -> Result<()> {
         }
     }
     let rows = &merged.rows;
-    let seeds = |f: fn(&RunRow) -> u64| rows.iter().map(f).collect::<BTreeSet<u64>>();
-    let (first, last) = (seeds(|r| r.seed).first().copied().unwrap_or(0), seeds(|r| r.seed).last().copied().unwrap_or(0));
+    let (first, last) = (rows.iter().map(|r| r.seed).min().unwrap_or(0), rows.iter().map(|r| r.seed).max().unwrap_or(0));
     let from = format!("{} runs from {} files, seeds {first}..={last}", rows.len(), args.merge.len());
     if merged.grid {
         let table = grid::table(rows);
