@@ -61,6 +61,15 @@ pub const FULL_LIST_PERIOD: Duration = Duration::from_millis(500);
 /// gives up: iceoryx2's own open-or-create waits only its creation timeout.
 pub const SERVICE_SETTLE_LIMIT: Duration = Duration::from_secs(5);
 
+/// How long a status service must have hung in creation before a server
+/// takes what is left of it for half made and removes it: a static config
+/// whose dynamic config is gone, or one never finalised. Its creator or
+/// its remover stopped half way, and no dead node is left to clean up
+/// (CI once saw a restarted agent wait out [`SERVICE_SETTLE_LIMIT`] on
+/// one and exit). A creator takes microseconds; each try of iceoryx2's
+/// open already waits its creation timeout (1 s), so this is two tries.
+pub const HALF_MADE_AFTER: Duration = Duration::from_secs(2);
+
 /// How often a status server makes sure askers can still find its
 /// publisher (one service open, well under a millisecond in a release
 /// build): the bound on how long a server whose service was removed from

@@ -38,6 +38,10 @@ pub struct BusCounters {
     /// Status services opened anew because askers could no longer find
     /// this endpoint's publisher in them.
     pub status_reopened: AtomicU64,
+    /// Status services removed because what was left of them could never
+    /// open again (a static config with no dynamic one, or one never
+    /// finalised): see [`HALF_MADE_AFTER`](crate::tuning::HALF_MADE_AFTER).
+    pub half_made_removed: AtomicU64,
     /// Messages refused because their fragments announced more than
     /// [`BusSettings::max_message_bytes`](crate::BusSettings::max_message_bytes).
     pub oversized: AtomicU64,

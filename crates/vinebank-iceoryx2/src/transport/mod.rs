@@ -326,6 +326,9 @@ where
     }
 
     fn take_notices(&mut self) -> Vec<String> {
+        if let Some(fixed) = &self.fixed {
+            fixed.take_notices(&mut self.notices);
+        }
         std::mem::take(&mut self.notices)
     }
 

@@ -8,13 +8,14 @@ use super::wake::{TRAFFIC_EVENT, open_event};
 use super::{Iceoryx2Transport, err, random_id, service_name};
 use crate::BusSettings;
 use crate::envelope::{BusClass, Envelope};
-use crate::tuning::{SERVICE_SETTLE_LIMIT, STATUS_SERVICE_CHECK, STATUS_WAIT_SLICE};
+use crate::tuning::{HALF_MADE_AFTER, SERVICE_SETTLE_LIMIT, STATUS_SERVICE_CHECK, STATUS_WAIT_SLICE};
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::service::service_hash::ServiceHash;
 use std::collections::BTreeMap;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
@@ -57,8 +58,10 @@ impl<S: Service> Iceoryx2Transport<S> {
     /// Opens (or creates) `peer`'s status service for its server. A service
     /// that another process is creating or removing at this very moment, or
     /// that a SIGKILLed creator left half made, is waited for (the dead are
-    /// cleaned up between tries) up to [`SERVICE_SETTLE_LIMIT`](crate::tuning::SERVICE_SETTLE_LIMIT).
-    fn status_factory(&self, peer: Peer) -> Result<StatusFactory<S>, TransportError> {
+    /// cleaned up between tries) up to [`SERVICE_SETTLE_LIMIT`](crate::tuning::SERVICE_SETTLE_LIMIT);
+    /// one still hanging in creation after [`HALF_MADE_AFTER`] is removed
+    /// if what is left of it can never open (see [`Self::remove_half_made_status`]).
+    fn status_factory(&mut self, peer: Peer) -> Result<StatusFactory<S>, TransportError> {
         let t0 = Instant::now();
         loop {
             match self.status_builder(peer)?.open_or_create() {
@@ -69,6 +72,13 @@ impl<S: Service> Iceoryx2Transport<S> {
                     )
                     | PublishSubscribeOpenOrCreateError::SystemInFlux),
                 ) => {
+                    let hangs = matches!(
+                        e,
+                        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(PublishSubscribeOpenError::HangsInCreation)
+                    );
+                    if hangs && t0.elapsed() >= HALF_MADE_AFTER && self.remove_half_made_status(peer)? {
+                        continue;
+                    }
                     if t0.elapsed() >= SERVICE_SETTLE_LIMIT {
                         return Err(err("status service", e));
                     }
@@ -78,6 +88,50 @@ impl<S: Service> Iceoryx2Transport<S> {
                 Err(e) => return Err(err("status service", e)),
             }
         }
+    }
+
+    /// Removes what is left of `peer`'s status service if it can never
+    /// open: a static config whose dynamic config is gone or was never
+    /// finalised (no process can be in such a service: every user is
+    /// registered in the dynamic config), or a static config never
+    /// finalised (its creator died creating it: iceoryx2 reads it as
+    /// absent, yet no create can take its name). Called only once the
+    /// service has hung in creation for [`HALF_MADE_AFTER`], far longer
+    /// than any creation takes. Counted in
+    /// [`crate::BusCounters::half_made_removed`], with a notice. Returns
+    /// whether anything was removed.
+    pub(super) fn remove_half_made_status(&mut self, peer: Peer) -> Result<bool, TransportError> {
+        let full = status_service(&self.settings.bank, peer);
+        let name = service_name(&full).map_err(|e| err("status name", e))?;
+        let config = self.node.config();
+        let half_made = match S::details(&name, config, MessagingPattern::PublishSubscribe) {
+            Ok(Some(d)) => d.dynamic_details.is_none(),
+            Ok(None) => true, // absent to iceoryx2: never finalised, if its file is there
+            Err(_) => false,  // cannot tell: leave it
+        };
+        // What iceoryx2's own removal of such a service comes to: without a
+        // dynamic config it has no ports or segments, only this file, the
+        // name a create is refused for. (A dynamic config never finalised
+        // stays in /dev/shm, under an id no new service takes.)
+        let hash = ServiceHash::new::<S::ServiceNameHasher>(&name, MessagingPattern::PublishSubscribe);
+        let file = std::path::PathBuf::from(config.global.service_dir().to_string()).join(format!(
+            "{}{}{}",
+            config.global.prefix,
+            hash.as_str(),
+            config.global.service.static_config_storage_suffix
+        ));
+        let removed = half_made
+            && match std::fs::remove_file(&file) {
+                Ok(()) => true,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
+                Err(e) => return Err(err("status service removal", e)),
+            };
+        if removed {
+            self.counters.half_made_removed.fetch_add(1, Ordering::Relaxed);
+            self.notices
+                .push(format!("iceoryx2: removed the half-made service {full} (left by a process that stopped creating or removing it)"));
+        }
+        Ok(removed)
     }
 
     fn status_port(&mut self, peer: Peer) -> Result<&mut StatusPort<S>, TransportError> {
@@ -261,6 +315,8 @@ where
 /// of its own that answers on demand from the latest answer set.
 pub(super) struct FixedStatusServer {
     answers: Arc<Mutex<BTreeMap<Peer, Vec<u8>>>>,
+    /// The status thread's endpoint's notices, for the runner's log.
+    notices: Arc<Mutex<Vec<String>>>,
     new_peer: std::sync::mpsc::Sender<Peer>,
     ready: std::sync::mpsc::Receiver<Result<(), TransportError>>,
     stop: Arc<std::sync::atomic::AtomicBool>,
@@ -276,11 +332,12 @@ impl FixedStatusServer {
         Iceoryx2Transport<S>: Send,
     {
         let answers: Arc<Mutex<BTreeMap<Peer, Vec<u8>>>> = Arc::default();
+        let notices: Arc<Mutex<Vec<String>>> = Arc::default();
         let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
         let (new_peer, peers) = std::sync::mpsc::channel::<Peer>();
         let (ready_tx, ready) = std::sync::mpsc::channel();
         let (waker_tx, waker_rx) = std::sync::mpsc::channel();
-        let (a, st) = (Arc::clone(&answers), Arc::clone(&stop));
+        let (a, st, said) = (Arc::clone(&answers), Arc::clone(&stop), Arc::clone(&notices));
         let thread = std::thread::Builder::new()
             .name("iceoryx2-status".into())
             .spawn(move || {
@@ -294,10 +351,19 @@ impl FixedStatusServer {
                 };
                 let _ = waker_tx.send(endpoint.waker());
                 let mut served: Vec<Peer> = Vec::new();
+                let pass_on = |endpoint: &mut Iceoryx2Transport<S>| {
+                    let new = endpoint.take_notices();
+                    if !new.is_empty()
+                        && let Ok(mut n) = said.lock()
+                    {
+                        n.extend(new);
+                    }
+                };
                 while !st.load(Ordering::Relaxed) {
                     while let Ok(peer) = peers.try_recv() {
                         // The first call opens the peer's status publisher.
                         let r = endpoint.answer_status_queries(peer, &mut Vec::new).map(|_| ());
+                        pass_on(&mut endpoint);
                         served.push(peer);
                         let _ = ready_tx.send(r);
                     }
@@ -306,12 +372,13 @@ impl FixedStatusServer {
                             a.lock().map(|m| m.get(&peer).cloned().unwrap_or_default()).unwrap_or_default()
                         });
                     }
+                    pass_on(&mut endpoint);
                     let _ = endpoint.wait(Duration::from_millis(200));
                 }
             })
             .map_err(|e| err("status thread", e))?;
         let waker = waker_rx.recv().ok().flatten();
-        Ok(Self { answers, new_peer, ready, stop, waker, thread: Some(thread) })
+        Ok(Self { answers, notices, new_peer, ready, stop, waker, thread: Some(thread) })
     }
 
     fn serve(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError> {
@@ -325,6 +392,15 @@ impl FixedStatusServer {
             self.ready.recv().map_err(|_| TransportError::Closed)??;
         }
         Ok(())
+    }
+}
+
+impl FixedStatusServer {
+    /// Moves the status thread's notices so far into `out`.
+    pub(super) fn take_notices(&self, out: &mut Vec<String>) {
+        if let Ok(mut n) = self.notices.lock() {
+            out.append(&mut n);
+        }
     }
 }
 

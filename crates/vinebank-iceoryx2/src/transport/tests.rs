@@ -250,6 +250,85 @@ fn a_status_server_whose_service_was_removed_from_under_it_opens_it_anew_and_ans
     println!("answered again after {:?}", t0.elapsed());
 }
 
+/// The static config file of `peer`'s status service in `settings`' bus.
+fn status_static_file(settings: &BusSettings, peer: Peer) -> std::path::PathBuf {
+    let Peer::Arm(arm) = peer else { unreachable!("arms only") };
+    let name = service_name(&format!("vinebank/{}/status/arm/{}", settings.bank, arm.0)).unwrap();
+    type Hasher = <ipc_threadsafe::Service as iceoryx2::service::Service>::ServiceNameHasher;
+    let hash = iceoryx2::service::service_hash::ServiceHash::new::<Hasher>(&name, MessagingPattern::PublishSubscribe);
+    std::path::PathBuf::from(format!("/tmp/iceoryx2/services/{}{}.service", settings.prefix, hash.as_str()))
+}
+
+/// Serves `peer` on a new endpoint of `settings`' bus over a half-made
+/// service, and checks that the server removed it (counted, with a
+/// notice) and that an asker then gets the answer.
+fn serves_over_a_half_made_status_service(settings: &BusSettings, peer: Peer) {
+    let mut server = IpcTransport::open(settings).unwrap();
+    let t0 = Instant::now();
+    server.serve_status(peer, br#"{"arm":7}"#.to_vec()).expect("served despite the half-made service");
+    println!("served after {:?}", t0.elapsed());
+    assert!(t0.elapsed() >= crate::tuning::HALF_MADE_AFTER, "waited for a creator first: {:?}", t0.elapsed());
+    assert_eq!(server.counters().half_made_removed.load(Ordering::Relaxed), 0, "the status thread's endpoint removed it, not this one");
+    let notices = server.take_notices();
+    assert!(notices.iter().any(|n| n.contains("removed the half-made service") && n.contains("status/arm/7")), "{notices:?}");
+    let mut asker = IpcTransport::open(settings).unwrap();
+    assert_eq!(asker.query_status(peer, Duration::from_secs(5)).unwrap().as_deref(), Some(&br#"{"arm":7}"#[..]));
+}
+
+#[test]
+fn a_status_service_whose_creator_died_before_finalising_it_is_removed_and_served() {
+    // What a creator SIGKILLed half way through leaves: a static config
+    // still in its creation mode (owner read-write), which iceoryx2 reads
+    // as absent and yet creates nothing over. Without the removal a
+    // server waited SERVICE_SETTLE_LIMIT and failed with HangsInCreation.
+    let settings = isolated("unfinalised");
+    let peer = Peer::Arm(ArmId(7));
+    let file = status_static_file(&settings, peer);
+    std::fs::create_dir_all(file.parent().unwrap()).unwrap();
+    std::fs::write(&file, b"half").unwrap();
+    std::fs::set_permissions(&file, std::os::unix::fs::PermissionsExt::from_mode(0o600)).unwrap();
+    serves_over_a_half_made_status_service(&settings, peer);
+}
+
+#[test]
+fn a_status_service_whose_dynamic_config_is_gone_is_removed_and_served() {
+    // What a remover stopped between its two steps leaves (iceoryx2 removes
+    // the dynamic config first, the static one last): a finalised static
+    // config and no dynamic one, which every open waits on as "in creation".
+    let settings = isolated("no-dynamic");
+    let peer = Peer::Arm(ArmId(7));
+    let shm = |p: &str| -> std::collections::BTreeSet<String> {
+        std::fs::read_dir("/dev/shm")
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with(p) && n.ends_with(".dynamic"))
+            .collect()
+    };
+    let config = settings.iceoryx2_config().unwrap();
+    let node = NodeBuilder::new().config(&config).create::<ipc_threadsafe::Service>().unwrap();
+    let before = shm(&settings.prefix);
+    let name = service_name(&format!("vinebank/{}/status/arm/7", settings.bank)).unwrap();
+    let factory = node
+        .service_builder(&name)
+        .publish_subscribe::<[u8]>()
+        .user_header::<u64>()
+        .history_size(0)
+        .subscriber_max_buffer_size(4)
+        .enable_safe_overflow(true)
+        .max_publishers(2)
+        .max_subscribers(settings.max_endpoints)
+        .max_nodes(settings.max_endpoints * 2)
+        .create()
+        .unwrap();
+    let made: Vec<String> = shm(&settings.prefix).difference(&before).cloned().collect();
+    assert_eq!(made.len(), 1, "one dynamic config: {made:?}");
+    std::fs::remove_file(format!("/dev/shm/{}", made[0])).unwrap();
+    std::mem::forget(factory); // its drop would deregister and remove the rest
+    assert!(status_static_file(&settings, peer).exists(), "the static config stays");
+    serves_over_a_half_made_status_service(&settings, peer);
+}
+
 /// A reader and a real publisher on one bus, and a forger beside them.
 fn reader_publisher_forger(name: &str) -> (Isolated, LocalTransport, LocalTransport, LocalTransport, SubscriptionId) {
     let settings = isolated(name);
