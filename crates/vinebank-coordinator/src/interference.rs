@@ -18,8 +18,8 @@
 use crate::reach::ArmReach;
 use crate::tuning::MOVE_STEPS;
 use nalgebra::Vector3;
-use vinebank_model::ArmBody;
 pub use vinebank_model::body::segment_distance_m;
+use vinebank_model::{ArmBody, BodyBox};
 
 /// The bodies one arm takes through a pick, platform frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,6 +28,8 @@ pub struct PickSweep {
     /// The farthest any point of a body lies from the collar, m.
     radius_m: f64,
     bodies: Vec<ArmBody>,
+    /// Each body's box, worked out once for all the bodies it is tested against.
+    boxes: Vec<BodyBox>,
 }
 
 impl PickSweep {
@@ -93,7 +95,8 @@ impl PickSweep {
         let bodies: Vec<ArmBody> = bodies_arm.iter().map(|b| b.mapped(|p| reach.mount.to_platform(p))).collect();
         let collar_m = reach.mount.to_platform(&Vector3::zeros());
         let radius_m = bodies.iter().flat_map(|b| b.points_m.iter()).map(|p| (p - collar_m).norm()).fold(0.0, f64::max);
-        Self { collar_m, radius_m, bodies }
+        let boxes = bodies.iter().map(ArmBody::bounds_m).collect();
+        Self { collar_m, radius_m, bodies, boxes }
     }
 
     /// The bodies, platform frame.
@@ -132,7 +135,7 @@ pub fn compatible(a: &PickSweep, b: &PickSweep, gap_m: f64) -> bool {
     if (a.collar_m - b.collar_m).norm() >= a.radius_m + b.radius_m + gap_m {
         return true;
     }
-    a.bodies.iter().all(|p| b.bodies.iter().all(|q| p.clear_of(q, gap_m)))
+    a.bodies.iter().zip(&a.boxes).all(|(p, pb)| b.bodies.iter().zip(&b.boxes).all(|(q, qb)| p.clear_of_boxed(pb, q, qb, gap_m)))
 }
 
 #[cfg(test)]

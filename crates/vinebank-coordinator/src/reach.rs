@@ -101,6 +101,14 @@ impl ArmReach {
         }
     }
 
+    /// Whether [`ArmReach::check`] would accept the apple with the platform
+    /// at `platform_x_m`, without working out the reason of a refusal.
+    #[must_use]
+    pub fn holds(&self, apple_world_m: &Vector3<f64>, platform_x_m: f64) -> bool {
+        let p = self.to_arm(apple_world_m, platform_x_m);
+        self.workspace.admits(&p, Some(&self.gravity)) && self.catch.and_then(|c| c.belt_in_the_way(&p)).is_none()
+    }
+
     /// Platform x at which the arm's collar is level with the apple along the row.
     #[must_use]
     pub fn abeam_x_m(&self, apple_world_m: &Vector3<f64>) -> f64 {
@@ -123,9 +131,7 @@ impl ArmReach {
     /// cone test first (no trigonometry), the gravity test only inside it.
     fn holds_at(&self, apple_world_m: &Vector3<f64>, x: f64) -> bool {
         let p = self.to_arm(apple_world_m, x);
-        self.workspace.in_cone(&p)
-            && !self.catch.is_some_and(|c| c.body_blocked(&p))
-            && self.workspace.check(&p, Some(&self.gravity)).is_ok()
+        self.workspace.in_cone(&p) && !self.catch.is_some_and(|c| c.body_blocked(&p)) && self.workspace.admits(&p, Some(&self.gravity))
     }
 
     /// Every window of this arm for an apple: a coarse scan of the platform
@@ -258,6 +264,23 @@ pub(crate) mod tests {
         assert!(w(0.5, 1.0).holds_a_later_stop(0.0, 0.45, 0.05), "the stop after next");
         assert!(!w(-1.0, -0.1).holds_a_later_stop(0.0, 0.45, 0.05), "behind");
         assert!(!w(-0.2, 0.6).holds_a_later_stop(0.0, 0.0, 0.05), "no stops");
+    }
+
+    #[test]
+    fn holds_agrees_with_the_check_over_a_canopy_and_the_platform_s_travel() {
+        // At 3 psi the gravity bands are wide: refusals of every kind.
+        let mut arm = reach(0, 0.0, 1.25);
+        arm.gravity.pressure_pa = vinebank_model::units::psi_to_pa(3.0);
+        let (mut yes, mut no) = (0, 0);
+        for i in 0..600 {
+            let f = f64::from(i);
+            let apple = Vector3::new((f * 0.173) % 2.0 - 1.0, 1.0 + (f * 0.071) % 0.8, 0.6 + (f * 0.057) % 1.6);
+            let x = (f * 0.31) % 1.2 - 0.6;
+            let holds = arm.holds(&apple, x);
+            assert_eq!(holds, arm.check(&apple, x).is_ok(), "apple {apple:?} at x {x}");
+            if holds { yes += 1 } else { no += 1 }
+        }
+        assert!(yes > 50 && no > 50, "both answers tried: {yes} held, {no} not");
     }
 
     #[test]

@@ -88,20 +88,44 @@ impl ArmBody {
     /// test first: most pairs of a bank are far apart).
     #[must_use]
     pub fn clear_of(&self, other: &Self, gap_m: f64) -> bool {
-        self.box_gap_m(other) >= gap_m || self.distance_m(other) >= gap_m
+        self.clear_of_boxed(&self.bounds_m(), other, &other.bounds_m(), gap_m)
+    }
+
+    /// [`ArmBody::clear_of`] with each body's [`ArmBody::bounds_m`] worked
+    /// out already: for a body tested against many (an interference check
+    /// tests every body of one pick against every body of another). The
+    /// same answer as `clear_of`, bit for bit: the same box gap, and the
+    /// nearest pair of segments compared with the gap, stopping at the
+    /// first pair nearer than it.
+    #[must_use]
+    pub fn clear_of_boxed(&self, mine: &BodyBox, other: &Self, theirs: &BodyBox, gap_m: f64) -> bool {
+        box_gap_between_m(mine, theirs) >= gap_m || self.stays_apart(other, gap_m)
+    }
+
+    /// Whether `distance_m(other) >= gap_m`, stopping at the first pair of
+    /// segments nearer than `gap_m` (a NaN distance never counts as
+    /// nearer, as `f64::min` skips it; a NaN gap is never kept).
+    fn stays_apart(&self, other: &Self, gap_m: f64) -> bool {
+        for a in self.points_m.windows(2) {
+            for b in other.points_m.windows(2) {
+                if segment_distance_m(&a[0], &a[1], &b[0], &b[1]) < gap_m {
+                    return false;
+                }
+            }
+        }
+        !gap_m.is_nan()
     }
 
     /// How far apart the boxes around the two bodies are, m: never more
     /// than [`ArmBody::distance_m`], and cheap.
     #[must_use]
     pub fn box_gap_m(&self, other: &Self) -> f64 {
-        let (lo_a, hi_a) = self.bounds_m();
-        let (lo_b, hi_b) = other.bounds_m();
-        (0..3).map(|k| (lo_a[k] - hi_b[k]).max(lo_b[k] - hi_a[k]).max(0.0)).fold(0.0, |s, d| s + d * d).sqrt()
+        box_gap_between_m(&self.bounds_m(), &other.bounds_m())
     }
 
     /// The box around the body, m (low corner, high corner).
-    fn bounds_m(&self) -> (Vector3<f64>, Vector3<f64>) {
+    #[must_use]
+    pub fn bounds_m(&self) -> BodyBox {
         let mut lo = self.points_m[0];
         let mut hi = lo;
         for p in &self.points_m[1..] {
@@ -110,6 +134,14 @@ impl ArmBody {
         }
         (lo, hi)
     }
+}
+
+/// The box around a body, m (low corner, high corner): [`ArmBody::bounds_m`].
+pub type BodyBox = (Vector3<f64>, Vector3<f64>);
+
+/// How far apart two boxes are, m.
+fn box_gap_between_m((lo_a, hi_a): &BodyBox, (lo_b, hi_b): &BodyBox) -> f64 {
+    (0..3).map(|k| (lo_a[k] - hi_b[k]).max(lo_b[k] - hi_a[k]).max(0.0)).fold(0.0, |s, d| s + d * d).sqrt()
 }
 
 /// What shapes an arm's body through a pick besides gravity's conditions
@@ -299,6 +331,32 @@ mod tests {
             assert!(a.box_gap_m(b) <= a.distance_m(b) + 1e-12, "the box gap is a lower bound");
         }
         assert!(far.box_gap_m(&low) > 6.0);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn the_boxed_clear_test_agrees_with_the_distance_bit_for_bit(
+            a in proptest::array::uniform6(-1.0f64..1.0),
+            b in proptest::array::uniform6(-1.0f64..1.0),
+            bend in proptest::array::uniform3(-1.0f64..1.0),
+            gap_m in 0.0f64..1.5,
+        ) {
+            let body = |p: [f64; 6]| ArmBody::bent(&v(p[0], p[1], p[2]), &v(bend[0], bend[1], bend[2]), &v(p[3], p[4], p[5]));
+            let (x, y) = (body(a), body(b));
+            let by_distance = x.box_gap_m(&y) >= gap_m || x.distance_m(&y) >= gap_m;
+            proptest::prop_assert_eq!(x.clear_of(&y, gap_m), by_distance);
+            proptest::prop_assert_eq!(x.clear_of_boxed(&x.bounds_m(), &y, &y.bounds_m(), gap_m), by_distance);
+        }
+    }
+
+    #[test]
+    fn a_nan_gap_is_never_kept_and_a_nan_body_only_where_the_distance_says() {
+        let low = ArmBody::straight(&v(0.0, 0.0, 0.0), &v(1.0, 0.0, 0.0));
+        let high = ArmBody::straight(&v(0.0, 0.0, 0.5), &v(1.0, 0.0, 0.5));
+        assert!(!low.clear_of(&high, f64::NAN));
+        let broken = ArmBody { points_m: [v(f64::NAN, 0.0, 0.0); BODY_SEGMENTS + 1] };
+        let by_distance = low.box_gap_m(&broken) >= 0.2 || low.distance_m(&broken) >= 0.2;
+        assert_eq!(low.clear_of(&broken, 0.2), by_distance);
     }
 
     #[test]

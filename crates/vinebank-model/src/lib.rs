@@ -37,7 +37,7 @@ pub mod units;
 pub mod workspace;
 
 pub use arm_io::{ArmCommand, ArmFault, ArmSensors, BoardRefusal};
-pub use body::{ArmBody, PickLoads};
+pub use body::{ArmBody, BodyBox, PickLoads};
 pub use catcher::{CatchSurface, Catcher, ReleasePlan, ReleasePlanner};
 pub use drive::{LengthDriveLaws, LoadedPressure, PayloadLimit};
 pub use mount::ArmMount;

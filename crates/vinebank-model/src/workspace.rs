@@ -137,6 +137,23 @@ impl Workspace {
         r >= self.min_reach_m && r <= self.max_reach_m && target_arm.x >= r * self.max_pitch_deg.to_radians().cos()
     }
 
+    /// Whether [`Workspace::check`] would accept the arm-frame point, without
+    /// working out why not: a refusal's reason (the gravity band around a
+    /// target costs dozens of sag solves) is for people, and a search that
+    /// asks only yes or no (the reach windows of every new apple) must not
+    /// pay for it. Agrees with `check(..).is_ok()` everywhere (a test).
+    #[must_use]
+    pub fn admits(&self, target_arm: &Vector3<f64>, gravity: Option<&GravityConditions>) -> bool {
+        if !(target_arm.x.is_finite() && target_arm.y.is_finite() && target_arm.z.is_finite()) {
+            return false;
+        }
+        let pose = ArmPose::from_cartesian(target_arm);
+        if pose.length_m < self.min_reach_m || pose.length_m > self.max_reach_m || pose.pitch_deg > self.max_pitch_deg {
+            return false;
+        }
+        gravity.is_none_or(|g| matches!(self.holds(&pose, g), Hold::Yes))
+    }
+
     /// Checks an arm-frame point. Without gravity conditions only the cone is
     /// tested; with them, whether the paper's cable scheme can hold it.
     pub fn check(&self, target_arm: &Vector3<f64>, gravity: Option<&GravityConditions>) -> Result<ArmPose, OutOfReach> {
@@ -360,6 +377,33 @@ mod tests {
             let c = p.to_cartesian();
             assert_eq!(w.in_cone(&c), w.check(&c, None).is_ok(), "{p:?}");
         }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn admits_agrees_with_the_check_with_and_without_gravity(
+            length_m in 0.0f64..1.5,
+            pitch_deg in 0.0f64..90.0,
+            rotation_deg in 0.0f64..360.0,
+            pressure_psi in 0.0f64..10.0,
+        ) {
+            let w = Workspace::default();
+            let c = ArmPose { length_m, pitch_deg, rotation_deg }.to_cartesian();
+            let g = conditions(pressure_psi);
+            proptest::prop_assert_eq!(w.admits(&c, None), w.check(&c, None).is_ok());
+            proptest::prop_assert_eq!(w.admits(&c, Some(&g)), w.check(&c, Some(&g)).is_ok());
+        }
+    }
+
+    #[test]
+    fn admits_refuses_what_the_check_refuses_in_every_way() {
+        let w = Workspace::default();
+        let g = conditions(3.0);
+        let band = ArmPose { length_m: 1.12, pitch_deg: 30.0, rotation_deg: 350.0 }.to_cartesian();
+        for p in [Vector3::new(0.1, 0.0, 0.0), Vector3::new(1.5, 0.0, 0.0), Vector3::new(f64::NAN, 0.0, 0.0), band, Vector3::zeros()] {
+            assert_eq!(w.admits(&p, Some(&g)), w.check(&p, Some(&g)).is_ok(), "{p:?}");
+        }
+        assert!(!w.admits(&band, Some(&g)) && w.admits(&band, None));
     }
 
     #[test]

@@ -3,7 +3,6 @@
 //! the one-process simulation and `vinebank agent --driver sim`.
 
 use nalgebra::Vector3;
-use std::collections::HashMap;
 use vinebank_agent::{Agent, ArmDriver};
 use vinebank_config::BankArm;
 use vinebank_model::{ArmCommand, ArmMount, ArmSensors};
@@ -27,7 +26,10 @@ pub struct SimArmDriver {
     plant: Plant,
     command: ArmCommand,
     mount: ArmMount,
-    truth: HashMap<AppleId, TrueApple>,
+    /// The scene's latest truth, sorted by apple (a stable sort: of two
+    /// entries for one apple the later one counts, as a map filled in order
+    /// would keep it). Taken in a few times a second, looked up every step.
+    truth: Vec<TrueApple>,
     fruit_apple: Option<AppleId>,
 }
 
@@ -42,12 +44,19 @@ impl SimArmDriver {
             c.operating_pressure_pa(),
             seed,
         );
-        Self { plant, command: ArmCommand::relaxed(c.operating_pressure_pa()), mount: arm.mount, truth: HashMap::new(), fruit_apple: None }
+        Self { plant, command: ArmCommand::relaxed(c.operating_pressure_pa()), mount: arm.mount, truth: Vec::new(), fruit_apple: None }
     }
 
     /// Takes the scene's latest word on where the apples are.
     pub fn set_truth(&mut self, truth: &AppleTruth) {
-        self.truth = truth.apples.iter().map(|a| (a.apple, a.clone())).collect();
+        self.truth.clone_from(&truth.apples);
+        self.truth.sort_by_key(|a| a.apple); // the scene sends them sorted: one pass
+    }
+
+    /// The truth on `apple`: the last entry for it.
+    #[cfg(test)]
+    fn truth_of(&self, apple: AppleId) -> Option<&TrueApple> {
+        truth_in(&self.truth, apple)
     }
 
     /// Hangs the apple the agent is after in front of the arm (where it
@@ -57,7 +66,7 @@ impl SimArmDriver {
             self.plant.remove_fruit();
             self.fruit_apple = current;
         }
-        let Some(apple) = current.and_then(|id| self.truth.get(&id)) else { return };
+        let Some(apple) = current.and_then(|id| truth_in(&self.truth, id)) else { return };
         let p = self.in_arm(apple.world_m, platform_x_m);
         match self.plant.fruit_mut() {
             // Still hanging: it moves in the arm frame while the platform drives.
@@ -92,6 +101,12 @@ impl SimArmDriver {
     }
 }
 
+/// The last entry for `apple` in `truth` (sorted by apple, stably).
+fn truth_in(truth: &[TrueApple], apple: AppleId) -> Option<&TrueApple> {
+    let after = truth.partition_point(|a| a.apple <= apple);
+    after.checked_sub(1).map(|i| &truth[i]).filter(|a| a.apple == apple)
+}
+
 impl ArmDriver for SimArmDriver {
     fn sensors(&mut self) -> ArmSensors {
         self.plant.sensors()
@@ -121,5 +136,22 @@ mod tests {
         assert_eq!(f.state, FruitState::OnTree);
         d.sync_fruit(None, 0.0);
         assert!(d.plant().fruit().is_none(), "taken away when the agent moves on");
+    }
+
+    #[test]
+    fn the_truth_is_found_in_any_order_and_the_later_of_two_words_counts() {
+        let bank = BankConfig::embedded_default();
+        let mut d = SimArmDriver::new(&bank.arms[0], 1);
+        let apple = |id: u32, mass_kg: f64| TrueApple { apple: AppleId(id), world_m: [-0.5, 1.2, 1.4], mass_kg, graspable: true };
+        d.set_truth(&AppleTruth { time_s: 0.0, apples: vec![apple(9, 0.1), apple(2, 0.2), apple(9, 0.3), apple(5, 0.4)] });
+        assert_eq!(d.truth_of(AppleId(9)).map(|a| a.mass_kg), Some(0.3), "the later word");
+        assert_eq!(d.truth_of(AppleId(2)).map(|a| a.mass_kg), Some(0.2));
+        assert_eq!(d.truth_of(AppleId(5)).map(|a| a.mass_kg), Some(0.4));
+        for missing in [0, 3, 6, 10] {
+            assert!(d.truth_of(AppleId(missing)).is_none(), "apple {missing}");
+        }
+        d.set_truth(&AppleTruth { time_s: 1.0, apples: vec![apple(2, 0.25)] });
+        assert!(d.truth_of(AppleId(9)).is_none(), "the latest truth replaces the last");
+        assert_eq!(d.truth_of(AppleId(2)).map(|a| a.mass_kg), Some(0.25));
     }
 }

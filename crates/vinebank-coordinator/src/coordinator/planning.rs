@@ -188,7 +188,7 @@ impl Coordinator {
         }
         // The windows are searched at a few centimetres' resolution: the
         // exact workspace test, here and now, for the pairs actually started.
-        let holds = self.arms.get(&arm).zip(self.apples.get(&apple)).is_some_and(|(s, r)| s.reach.check(&r.world_m, x).is_ok());
+        let holds = self.arms.get(&arm).zip(self.apples.get(&apple)).is_some_and(|(s, r)| s.reach.holds(&r.world_m, x));
         if !holds {
             self.stats.not_holdable_deferred += 1;
             self.not_holdable.insert((arm, apple));
