@@ -38,21 +38,29 @@ fn status_service(bank: &str, peer: Peer) -> String {
     }
 }
 
+/// The builder of `peer`'s status service on `node`, with the settings
+/// every participant must agree on.
+pub(super) fn status_builder_on<S: Service>(
+    node: &Node<S>,
+    settings: &BusSettings,
+    peer: Peer,
+) -> Result<iceoryx2::service::builder::publish_subscribe::Builder<[u8], u64, S>, TransportError> {
+    Ok(node
+        .service_builder(&service_name(&status_service(&settings.bank, peer)).map_err(|e| err("status name", e))?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<u64>()
+        .history_size(0)
+        .subscriber_max_buffer_size(4)
+        .enable_safe_overflow(true)
+        .max_publishers(2)
+        .max_subscribers(settings.max_endpoints)
+        .max_nodes(settings.max_endpoints * 2))
+}
+
 impl<S: Service> Iceoryx2Transport<S> {
-    /// The builder of `peer`'s status service, with the settings every
-    /// participant must agree on.
+    /// The builder of `peer`'s status service for this endpoint.
     fn status_builder(&self, peer: Peer) -> Result<iceoryx2::service::builder::publish_subscribe::Builder<[u8], u64, S>, TransportError> {
-        Ok(self
-            .node
-            .service_builder(&service_name(&status_service(&self.settings.bank, peer)).map_err(|e| err("status name", e))?)
-            .publish_subscribe::<[u8]>()
-            .user_header::<u64>()
-            .history_size(0)
-            .subscriber_max_buffer_size(4)
-            .enable_safe_overflow(true)
-            .max_publishers(2)
-            .max_subscribers(self.settings.max_endpoints)
-            .max_nodes(self.settings.max_endpoints * 2))
+        status_builder_on(&self.node, &self.settings, peer)
     }
 
     /// Opens (or creates) `peer`'s status service for its server. A service

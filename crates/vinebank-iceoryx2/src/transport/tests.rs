@@ -308,19 +308,7 @@ fn a_status_service_whose_dynamic_config_is_gone_is_removed_and_served() {
     let config = settings.iceoryx2_config().unwrap();
     let node = NodeBuilder::new().config(&config).create::<ipc_threadsafe::Service>().unwrap();
     let before = shm(&settings.prefix);
-    let name = service_name(&format!("vinebank/{}/status/arm/7", settings.bank)).unwrap();
-    let factory = node
-        .service_builder(&name)
-        .publish_subscribe::<[u8]>()
-        .user_header::<u64>()
-        .history_size(0)
-        .subscriber_max_buffer_size(4)
-        .enable_safe_overflow(true)
-        .max_publishers(2)
-        .max_subscribers(settings.max_endpoints)
-        .max_nodes(settings.max_endpoints * 2)
-        .create()
-        .unwrap();
+    let factory = super::status::status_builder_on(&node, &settings, peer).unwrap().create().unwrap();
     let made: Vec<String> = shm(&settings.prefix).difference(&before).cloned().collect();
     assert_eq!(made.len(), 1, "one dynamic config: {made:?}");
     std::fs::remove_file(format!("/dev/shm/{}", made[0])).unwrap();
