@@ -71,6 +71,7 @@ impl<S: Service> Iceoryx2Transport<S> {
     /// if what is left of it can never open (see [`Self::remove_half_made_status`]).
     fn status_factory(&mut self, peer: Peer) -> Result<StatusFactory<S>, TransportError> {
         let t0 = Instant::now();
+        let mut removed_once = false; // then the limit holds: no endless remove and retry
         loop {
             match self.status_builder(peer)?.open_or_create() {
                 Ok(f) => return Ok(f),
@@ -84,7 +85,8 @@ impl<S: Service> Iceoryx2Transport<S> {
                         e,
                         PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(PublishSubscribeOpenError::HangsInCreation)
                     );
-                    if hangs && t0.elapsed() >= HALF_MADE_AFTER && self.remove_half_made_status(peer)? {
+                    if hangs && !removed_once && t0.elapsed() >= HALF_MADE_AFTER && self.remove_half_made_status(peer)? {
+                        removed_once = true;
                         continue;
                     }
                     if t0.elapsed() >= SERVICE_SETTLE_LIMIT {
@@ -389,6 +391,13 @@ impl FixedStatusServer {
         Ok(Self { answers, notices, new_peer, ready, stop, waker, thread: Some(thread) })
     }
 
+    /// Moves the status thread's notices so far into `out`.
+    pub(super) fn take_notices(&self, out: &mut Vec<String>) {
+        if let Ok(mut n) = self.notices.lock() {
+            out.append(&mut n);
+        }
+    }
+
     fn serve(&mut self, peer: Peer, json: Vec<u8>) -> Result<(), TransportError> {
         // A poisoned lock: the status thread panicked, and serves no more.
         let first = self.answers.lock().map_err(|_| TransportError::Closed)?.insert(peer, json).is_none();
@@ -400,15 +409,6 @@ impl FixedStatusServer {
             self.ready.recv().map_err(|_| TransportError::Closed)??;
         }
         Ok(())
-    }
-}
-
-impl FixedStatusServer {
-    /// Moves the status thread's notices so far into `out`.
-    pub(super) fn take_notices(&self, out: &mut Vec<String>) {
-        if let Ok(mut n) = self.notices.lock() {
-            out.append(&mut n);
-        }
     }
 }
 
