@@ -144,19 +144,22 @@ impl Workspace {
     /// pay for it. Agrees with `check(..).is_ok()` everywhere (a test).
     #[must_use]
     pub fn admits(&self, target_arm: &Vector3<f64>, gravity: Option<&GravityConditions>) -> bool {
-        if !(target_arm.x.is_finite() && target_arm.y.is_finite() && target_arm.z.is_finite()) {
-            return false;
-        }
-        let pose = ArmPose::from_cartesian(target_arm);
-        if pose.length_m < self.min_reach_m || pose.length_m > self.max_reach_m || pose.pitch_deg > self.max_pitch_deg {
-            return false;
-        }
-        gravity.is_none_or(|g| matches!(self.holds(&pose, g), Hold::Yes))
+        self.check_cone(target_arm).is_ok_and(|pose| gravity.is_none_or(|g| matches!(self.holds(&pose, g), Hold::Yes)))
     }
 
     /// Checks an arm-frame point. Without gravity conditions only the cone is
     /// tested; with them, whether the paper's cable scheme can hold it.
     pub fn check(&self, target_arm: &Vector3<f64>, gravity: Option<&GravityConditions>) -> Result<ArmPose, OutOfReach> {
+        let pose = self.check_cone(target_arm)?;
+        if let Some(g) = gravity {
+            self.check_gravity(&pose, g)?;
+        }
+        Ok(pose)
+    }
+
+    /// The cone part of [`Workspace::check`] (finite, distance, pitch), with
+    /// its reason: cheap, so [`Workspace::admits`] shares it.
+    fn check_cone(&self, target_arm: &Vector3<f64>) -> Result<ArmPose, OutOfReach> {
         if !(target_arm.x.is_finite() && target_arm.y.is_finite() && target_arm.z.is_finite()) {
             return Err(OutOfReach::NotFinite);
         }
@@ -169,9 +172,6 @@ impl Workspace {
         }
         if pose.pitch_deg > self.max_pitch_deg {
             return Err(OutOfReach::PitchBeyondLimit { pitch_deg: pose.pitch_deg, max_deg: self.max_pitch_deg });
-        }
-        if let Some(g) = gravity {
-            self.check_gravity(&pose, g)?;
         }
         Ok(pose)
     }
