@@ -12,6 +12,8 @@ use serde::{Deserialize, Serialize};
 pub use vinebank_model::LoadedPressure;
 use vinebank_model::{ArmFault, ArmPose, ArmSensors, ReleasePlan, ReleasePlanner};
 
+mod measured;
+
 /// The phases of one pick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -257,6 +259,9 @@ pub struct PickSequencer {
     /// The pick's outcome is out already (the fruit was let go over a belt
     /// and the arm is free from there): going home reports nothing more.
     reported: bool,
+    /// The measured tip's Cartesian form and aim error for the last pose
+    /// seen (the tracker's pose repeats for several steps).
+    measured: measured::MeasuredTip,
 }
 
 impl PickSequencer {
@@ -282,6 +287,7 @@ impl PickSequencer {
             release: None,
             off_line: false,
             reported: false,
+            measured: measured::MeasuredTip::default(),
         }
     }
 
@@ -404,17 +410,6 @@ impl PickSequencer {
         PickRecord { phases: self.phases, grasp_attempts: self.grasp_attempts }
     }
 
-    /// The angle between the measured tip's direction and the target's, degrees.
-    fn aim_error_deg(&self, measured: &ArmPose) -> f64 {
-        let m = measured.to_cartesian();
-        let t = nalgebra::Vector3::from(self.target_m);
-        let (mn, tn) = (m.norm(), t.norm());
-        if mn < 1e-9 || tn < 1e-9 {
-            return 0.0;
-        }
-        (m.dot(&t) / (mn * tn)).clamp(-1.0, 1.0).acos().to_degrees()
-    }
-
     fn miss(&mut self, reason: MissReason, now_s: f64) {
         self.pending = Some(PickOutcome::Missed { reason });
         self.enter(PickPhase::Retract, now_s);
@@ -441,8 +436,9 @@ impl PickSequencer {
             outcome = Some(PickOutcome::Fault { reason: PickFault::Arm(fault) });
         }
         // Only aiming and growing look at the aim (an arm at rest computes nothing).
-        let aim_error_deg =
-            measured_tip.filter(|_| matches!(self.phase, PickPhase::Aim | PickPhase::Extend)).map(|m| self.aim_error_deg(m));
+        let aim_error_deg = measured_tip
+            .filter(|_| matches!(self.phase, PickPhase::Aim | PickPhase::Extend))
+            .map(|m| self.measured.aim_error_deg(m, &self.target_m));
         if sensors.length_m.is_finite() {
             self.length_m = sensors.length_m;
         }
@@ -464,7 +460,7 @@ impl PickSequencer {
             }
             PickPhase::Extend => {
                 let goal = nalgebra::Vector3::from(self.target_m);
-                let reached = measured_tip.is_some_and(|m| (m.to_cartesian() - goal).norm() <= p.reach_tolerance_m);
+                let reached = measured_tip.is_some_and(|m| (self.measured.cartesian_m(m) - goal).norm() <= p.reach_tolerance_m);
                 if reached {
                     self.enter(PickPhase::Grasp, now_s);
                 } else if timed_out {
@@ -515,7 +511,7 @@ impl PickSequencer {
                     // belt, or settled at the release pose.
                     (Some(plan), Some(planner)) => {
                         let at_length = (sensors.length_m - plan.release.length_m).abs() <= p.length_tolerance_m;
-                        let tip = measured_tip.map(ArmPose::to_cartesian);
+                        let tip = measured_tip.map(|m| self.measured.cartesian_m(m));
                         // On its way there, once safely over the padding (no
                         // need to settle at the pose); or settled at the pose.
                         let on_the_way = tip.is_some_and(|t| planner.safe_to_release_at(&t));

@@ -105,9 +105,21 @@ impl ArmBody {
     /// Whether `distance_m(other) >= gap_m`, stopping at the first pair of
     /// segments nearer than `gap_m` (a NaN distance never counts as
     /// nearer, as `f64::min` skips it; a NaN gap is never kept).
+    ///
+    /// A pair of segments whose boxes lie more than [`SEGMENT_BOX_MARGIN_M`]
+    /// beyond the gap apart is passed without its distance: the distance
+    /// is at least the box gap, and the margin is far wider than the
+    /// rounding of either figure, so the answer is the one the distance
+    /// would give.
     fn stays_apart(&self, other: &Self, gap_m: f64) -> bool {
+        let limit_sq = (gap_m + SEGMENT_BOX_MARGIN_M) * (gap_m + SEGMENT_BOX_MARGIN_M);
+        let theirs: [BodyBox; BODY_SEGMENTS] = std::array::from_fn(|j| segment_box(&other.points_m[j], &other.points_m[j + 1]));
         for a in self.points_m.windows(2) {
-            for b in other.points_m.windows(2) {
+            let mine = segment_box(&a[0], &a[1]);
+            for (b, tb) in other.points_m.windows(2).zip(&theirs) {
+                if box_gap_sq_m2(&mine, tb) >= limit_sq {
+                    continue;
+                }
                 if segment_distance_m(&a[0], &a[1], &b[0], &b[1]) < gap_m {
                     return false;
                 }
@@ -139,9 +151,34 @@ impl ArmBody {
 /// The box around a body, m (low corner, high corner): [`ArmBody::bounds_m`].
 pub type BodyBox = (Vector3<f64>, Vector3<f64>);
 
-/// How far apart two boxes are, m.
-fn box_gap_between_m((lo_a, hi_a): &BodyBox, (lo_b, hi_b): &BodyBox) -> f64 {
+/// How far apart two boxes are, m: [`ArmBody::box_gap_m`] of bodies whose
+/// boxes are worked out already (never more than their distance).
+#[must_use]
+pub fn box_gap_between_m((lo_a, hi_a): &BodyBox, (lo_b, hi_b): &BodyBox) -> f64 {
     (0..3).map(|k| (lo_a[k] - hi_b[k]).max(lo_b[k] - hi_a[k]).max(0.0)).fold(0.0, |s, d| s + d * d).sqrt()
+}
+
+/// How far beyond the gap two segments' boxes must lie apart for the
+/// segments to be passed without their distance, m: a micrometre, some
+/// nine orders of magnitude above the rounding of a distance between
+/// points a few metres from the origin.
+const SEGMENT_BOX_MARGIN_M: f64 = 1e-6;
+
+/// The box around one segment.
+fn segment_box(p: &Vector3<f64>, q: &Vector3<f64>) -> BodyBox {
+    (p.inf(q), p.sup(q))
+}
+
+/// The square of the gap between two boxes, m². (A segment with a NaN end
+/// is passed here or by its NaN distance: either way it is never nearer
+/// than the gap, as before.)
+fn box_gap_sq_m2((lo_a, hi_a): &BodyBox, (lo_b, hi_b): &BodyBox) -> f64 {
+    let mut sum = 0.0;
+    for k in 0..3 {
+        let d = (lo_a[k] - hi_b[k]).max(lo_b[k] - hi_a[k]).max(0.0);
+        sum += d * d;
+    }
+    sum
 }
 
 /// What shapes an arm's body through a pick besides gravity's conditions
@@ -346,6 +383,23 @@ mod tests {
             let by_distance = x.box_gap_m(&y) >= gap_m || x.distance_m(&y) >= gap_m;
             proptest::prop_assert_eq!(x.clear_of(&y, gap_m), by_distance);
             proptest::prop_assert_eq!(x.clear_of_boxed(&x.bounds_m(), &y, &y.bounds_m(), gap_m), by_distance);
+        }
+
+        /// With the gap within a nanometre of the bodies' distance (where
+        /// passing segments by their boxes could go wrong if it were not
+        /// exact), the answer is still the distance's.
+        #[test]
+        fn the_segment_boxes_pass_nothing_the_distance_would_not(
+            a in proptest::array::uniform6(-1.0f64..1.0),
+            b in proptest::array::uniform6(-1.0f64..1.0),
+            bend in proptest::array::uniform3(-1.0f64..1.0),
+            off_m in -1e-9f64..1e-9,
+        ) {
+            let body = |p: [f64; 6]| ArmBody::bent(&v(p[0], p[1], p[2]), &v(bend[0], bend[1], bend[2]), &v(p[3], p[4], p[5]));
+            let (x, y) = (body(a), body(b));
+            let gap_m = (x.distance_m(&y) + off_m).max(0.0);
+            let by_distance = x.box_gap_m(&y) >= gap_m || x.distance_m(&y) >= gap_m;
+            proptest::prop_assert_eq!(x.clear_of(&y, gap_m), by_distance);
         }
     }
 

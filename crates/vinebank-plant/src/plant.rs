@@ -253,12 +253,7 @@ impl Plant {
             pull[0] += tension * dir[0];
             pull[1] += tension * dir[1];
         }
-        let mag = (pull[0] * pull[0] + pull[1] * pull[1]).sqrt();
-        if mag > p.max_pitch_deg {
-            let scale = p.max_pitch_deg / mag;
-            pull[0] *= scale;
-            pull[1] *= scale;
-        }
+        let pull = capped_bend_deg(pull, p.max_pitch_deg);
         let a_collar = lags.collar;
         s.collar_bend_deg[0] += (pull[0] - s.collar_bend_deg[0]) * a_collar;
         s.collar_bend_deg[1] += (pull[1] - s.collar_bend_deg[1]) * a_collar;
@@ -410,12 +405,60 @@ fn lag(dt_s: f64, tau_s: f64) -> f64 {
     if tau_s <= 0.0 { 1.0 } else { 1.0 - (-dt_s / tau_s).exp() }
 }
 
+/// A bend vector no longer than `cap_deg` (scaled back along itself).
+/// Well inside the cap (its square a part in 10^12 below the cap's) the
+/// root could not reach the cap, so it is not taken: the same answer as
+/// always taking it, without a root and a division on every step.
+fn capped_bend_deg(mut pull: [f64; 2], cap_deg: f64) -> [f64; 2] {
+    let mag_sq = pull[0] * pull[0] + pull[1] * pull[1];
+    if cap_deg <= 0.0 || cap_deg.is_nan() || mag_sq > cap_deg * cap_deg * (1.0 - 1e-12) {
+        let mag = mag_sq.sqrt();
+        if mag > cap_deg {
+            let scale = cap_deg / mag;
+            pull[0] *= scale;
+            pull[1] *= scale;
+        }
+    }
+    pull
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::params::test_params;
     use proptest::prelude::*;
     use vinebank_model::units::psi_to_pa;
+
+    /// The cap as it was written first: always the root and the comparison.
+    fn capped_by_root(mut pull: [f64; 2], cap_deg: f64) -> [f64; 2] {
+        let mag = (pull[0] * pull[0] + pull[1] * pull[1]).sqrt();
+        if mag > cap_deg {
+            let scale = cap_deg / mag;
+            pull[0] *= scale;
+            pull[1] *= scale;
+        }
+        pull
+    }
+
+    proptest! {
+        /// Skipping the root well inside the cap changes no bit, above all
+        /// for bends within a few parts in 10^12 of the cap, and for a cap
+        /// of zero or below.
+        #[test]
+        fn the_bend_cap_without_a_root_is_the_cap_with_one(
+            angle in 0.0f64..std::f64::consts::TAU,
+            near in -1e-11f64..1e-11,
+            far in 0.0f64..2.0,
+            cap_deg in prop_oneof![Just(60.0), Just(0.0), Just(-5.0), 1.0f64..90.0],
+            at_the_cap in proptest::bool::ANY,
+        ) {
+            let scale = if at_the_cap { 1.0 + near } else { far };
+            let mag = cap_deg.abs().max(1.0) * scale;
+            let pull = [mag * angle.cos(), mag * angle.sin()];
+            let fast = capped_bend_deg(pull, cap_deg).map(f64::to_bits);
+            prop_assert_eq!(fast, capped_by_root(pull, cap_deg).map(f64::to_bits));
+        }
+    }
 
     fn run(plant: &mut Plant, cmd: &ArmCommand, seconds: f64) {
         let n = (seconds / 0.001).round() as usize;

@@ -31,6 +31,9 @@ pub struct SimArmDriver {
     /// would keep it). Taken in a few times a second, looked up every step.
     truth: Vec<TrueApple>,
     fruit_apple: Option<AppleId>,
+    /// Where in `truth` the entry for `fruit_apple` is: found again when
+    /// either changes (a few times a second), read every step.
+    fruit_truth: Option<usize>,
 }
 
 impl SimArmDriver {
@@ -44,19 +47,27 @@ impl SimArmDriver {
             c.operating_pressure_pa(),
             seed,
         );
-        Self { plant, command: ArmCommand::relaxed(c.operating_pressure_pa()), mount: arm.mount, truth: Vec::new(), fruit_apple: None }
+        Self {
+            plant,
+            command: ArmCommand::relaxed(c.operating_pressure_pa()),
+            mount: arm.mount,
+            truth: Vec::new(),
+            fruit_apple: None,
+            fruit_truth: None,
+        }
     }
 
     /// Takes the scene's latest word on where the apples are.
     pub fn set_truth(&mut self, truth: &AppleTruth) {
         self.truth.clone_from(&truth.apples);
         self.truth.sort_by_key(|a| a.apple); // the scene sends them sorted: one pass
+        self.fruit_truth = self.fruit_apple.and_then(|id| truth_index(&self.truth, id));
     }
 
     /// The truth on `apple`: the last entry for it.
     #[cfg(test)]
     fn truth_of(&self, apple: AppleId) -> Option<&TrueApple> {
-        truth_in(&self.truth, apple)
+        truth_index(&self.truth, apple).map(|i| &self.truth[i])
     }
 
     /// Hangs the apple the agent is after in front of the arm (where it
@@ -65,21 +76,21 @@ impl SimArmDriver {
         if current != self.fruit_apple {
             self.plant.remove_fruit();
             self.fruit_apple = current;
+            self.fruit_truth = current.and_then(|id| truth_index(&self.truth, id));
         }
-        let Some(apple) = current.and_then(|id| truth_in(&self.truth, id)) else { return };
-        let p = self.in_arm(apple.world_m, platform_x_m);
+        let Some(apple) = self.fruit_truth.map(|i| &self.truth[i]) else { return };
+        // Where it hangs in the arm frame, worked out only while it is on
+        // the tree (a grasped or held fruit goes where the gripper goes).
+        let mount = &self.mount;
+        let hanging_at = || mount.row_to_arm(&Vector3::from(apple.world_m), platform_x_m);
         match self.plant.fruit_mut() {
             // Still hanging: it moves in the arm frame while the platform drives.
-            Some(f) if f.state == FruitState::OnTree => f.position_m = p,
+            Some(f) if f.state == FruitState::OnTree => f.position_m = hanging_at(),
             Some(_) => {}
             // Not placed yet (the assignment came before the scene's word on
             // this apple): hang it now.
-            None => self.plant.place_fruit(Fruit { graspable: apple.graspable, ..Fruit::on_tree(p, apple.mass_kg) }),
+            None => self.plant.place_fruit(Fruit { graspable: apple.graspable, ..Fruit::on_tree(hanging_at(), apple.mass_kg) }),
         }
-    }
-
-    fn in_arm(&self, world_m: [f64; 3], platform_x_m: f64) -> Vector3<f64> {
-        self.mount.row_to_arm(&Vector3::from(world_m), platform_x_m)
     }
 
     /// Advances the plant by one period under the last command.
@@ -101,10 +112,10 @@ impl SimArmDriver {
     }
 }
 
-/// The last entry for `apple` in `truth` (sorted by apple, stably).
-fn truth_in(truth: &[TrueApple], apple: AppleId) -> Option<&TrueApple> {
+/// Where the last entry for `apple` is in `truth` (sorted by apple, stably).
+fn truth_index(truth: &[TrueApple], apple: AppleId) -> Option<usize> {
     let after = truth.partition_point(|a| a.apple <= apple);
-    after.checked_sub(1).map(|i| &truth[i]).filter(|a| a.apple == apple)
+    after.checked_sub(1).filter(|&i| truth[i].apple == apple)
 }
 
 impl ArmDriver for SimArmDriver {
@@ -153,5 +164,28 @@ mod tests {
         d.set_truth(&AppleTruth { time_s: 1.0, apples: vec![apple(2, 0.25)] });
         assert!(d.truth_of(AppleId(9)).is_none(), "the latest truth replaces the last");
         assert_eq!(d.truth_of(AppleId(2)).map(|a| a.mass_kg), Some(0.25));
+    }
+
+    #[test]
+    fn the_hung_apple_follows_each_new_truth_wherever_its_entry_lands() {
+        let bank = BankConfig::embedded_default();
+        let mut d = SimArmDriver::new(&bank.arms[0], 1);
+        let apple = |id: u32, y: f64| TrueApple { apple: AppleId(id), world_m: [-0.5, y, 1.4], mass_kg: 0.2, graspable: true };
+        let hung = |d: &SimArmDriver| d.plant().fruit().map(|f| f.position_m);
+        d.set_truth(&AppleTruth { time_s: 0.0, apples: vec![apple(4, 1.2)] });
+        d.sync_fruit(Some(AppleId(4)), 0.0);
+        let first = hung(&d).expect("hung");
+        // The apple's entry moves from first to third, and the apple 5 cm.
+        d.set_truth(&AppleTruth { time_s: 1.0, apples: vec![apple(1, 1.0), apple(2, 1.0), apple(4, 1.25)] });
+        d.sync_fruit(Some(AppleId(4)), 0.0);
+        let moved = hung(&d).expect("still hung");
+        let expected = bank.arms[0].mount.row_to_arm(&nalgebra::Vector3::new(-0.5, 1.25, 1.4), 0.0);
+        assert_eq!(moved, expected, "where the new truth puts it, not {first}");
+        // A truth without it leaves it where it was; another apple is hung afresh.
+        d.set_truth(&AppleTruth { time_s: 2.0, apples: vec![apple(2, 1.1)] });
+        d.sync_fruit(Some(AppleId(4)), 0.0);
+        assert_eq!(hung(&d), Some(moved));
+        d.sync_fruit(Some(AppleId(2)), 0.0);
+        assert_eq!(hung(&d), Some(bank.arms[0].mount.row_to_arm(&nalgebra::Vector3::new(-0.5, 1.1, 1.4), 0.0)));
     }
 }

@@ -11,7 +11,8 @@ use vinebank_config::BankConfig;
 use vinebank_control::PickPhase;
 use vinebank_coordinator::bound::{BoundApple, BoundArm, PathTime, least_time_to_pick_s, upper_bound_apples, upper_bound_apples_per_hour};
 use vinebank_coordinator::{AppleState, ArmReach, Coordinator};
-use vinebank_model::ArmBody;
+use vinebank_model::body::box_gap_between_m;
+use vinebank_model::{ArmBody, BodyBox};
 use vinebank_model::{ArmMount, Workspace};
 use vinebank_msg::{AppleId, ArmId, Message, PickReport, Topic};
 use vinebank_plant::FruitState;
@@ -382,11 +383,13 @@ impl World {
             .filter(|a| a.agent.phase() != PickPhase::Idle)
             .map(|a| a.driver.plant().state().body().mapped(|p| a.mount.to_platform(p)))
             .collect();
-        for (i, a) in bodies.iter().enumerate() {
-            for b in &bodies[i + 1..] {
+        // Each body's box once, not once per pair.
+        let boxes: Vec<BodyBox> = bodies.iter().map(ArmBody::bounds_m).collect();
+        for (i, (a, a_box)) in bodies.iter().zip(&boxes).enumerate() {
+            for (b, b_box) in bodies[i + 1..].iter().zip(&boxes[i + 1..]) {
                 // Boxes further apart than the limit and than the closest
                 // pair so far can neither violate nor be the closest.
-                if a.box_gap_m(b) >= limit_m.max(self.closest_bodies_m) {
+                if box_gap_between_m(a_box, b_box) >= limit_m.max(self.closest_bodies_m) {
                     continue;
                 }
                 let d = a.distance_m(b);

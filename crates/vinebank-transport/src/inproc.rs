@@ -8,13 +8,20 @@ use std::rc::{Rc, Weak};
 use std::time::Duration;
 use vinebank_msg::{Topic, TopicFilter};
 
+/// One subscription: its filter and the arrivals not yet polled.
+type Subscription = (TopicFilter, VecDeque<Received>);
+
 #[derive(Debug, Default)]
 struct Bus {
     next_endpoint: u32,
     /// Endpoints that must not hear their own publications.
     deaf_to_self: BTreeSet<u32>,
-    /// endpoint -> (subscription -> (filter, queue))
-    subscriptions: BTreeMap<u32, BTreeMap<SubscriptionId, (TopicFilter, VecDeque<Received>)>>,
+    /// By endpoint id, then by subscription id (both handed out in
+    /// order from 0): each live subscription's filter and unpolled
+    /// arrivals (`None` once unsubscribed; a dropped endpoint has none).
+    /// A publication reaches subscribers in this order: endpoint, then
+    /// subscription.
+    subscriptions: Vec<Vec<Option<Subscription>>>,
     /// Which endpoint declared which peers.
     tokens: BTreeMap<u32, BTreeSet<Peer>>,
     /// Endpoints watching liveliness, with their event queues.
@@ -57,7 +64,8 @@ impl InProcBus {
         let mut bus = self.inner.borrow_mut();
         let id = bus.next_endpoint;
         bus.next_endpoint += 1;
-        bus.subscriptions.insert(id, BTreeMap::new());
+        debug_assert_eq!(bus.subscriptions.len(), id as usize, "endpoint ids are handed out in order");
+        bus.subscriptions.push(Vec::new());
         InProcEndpoint { bus: Rc::downgrade(&self.inner), id, next_sub: 0 }
     }
 }
@@ -80,12 +88,12 @@ impl Transport for InProcEndpoint {
     fn publish_as(&mut self, topic: &Topic, payload: &[u8], format: PayloadFormat) -> Result<(), TransportError> {
         let bus = self.bus()?;
         let mut bus = bus.borrow_mut();
-        let skip = bus.deaf_to_self.contains(&self.id).then_some(self.id);
-        for (endpoint, subs) in &mut bus.subscriptions {
-            if Some(*endpoint) == skip {
+        let skip = bus.deaf_to_self.contains(&self.id).then_some(self.id as usize);
+        for (endpoint, subs) in bus.subscriptions.iter_mut().enumerate() {
+            if Some(endpoint) == skip {
                 continue;
             }
-            for (filter, queue) in subs.values_mut() {
+            for (filter, queue) in subs.iter_mut().flatten() {
                 if filter.matches(topic) {
                     queue.push_back(Received { topic: *topic, payload: payload.to_vec(), format });
                 }
@@ -103,22 +111,32 @@ impl Transport for InProcEndpoint {
         let bus = self.bus()?;
         let id = SubscriptionId(self.next_sub);
         self.next_sub += 1;
-        bus.borrow_mut().subscriptions.entry(self.id).or_default().insert(id, (filter, VecDeque::new()));
+        let mut bus = bus.borrow_mut();
+        let subs = bus.subscriptions.get_mut(self.id as usize).ok_or(TransportError::Closed)?;
+        debug_assert_eq!(subs.len(), id.0 as usize, "subscription ids are handed out in order");
+        subs.push(Some((filter, VecDeque::new())));
         Ok(id)
     }
 
     fn unsubscribe(&mut self, sub: SubscriptionId) -> Result<(), TransportError> {
         let bus = self.bus()?;
-        let removed = bus.borrow_mut().subscriptions.get_mut(&self.id).and_then(|s| s.remove(&sub));
+        let removed =
+            bus.borrow_mut().subscriptions.get_mut(self.id as usize).and_then(|s| s.get_mut(sub.0 as usize)).and_then(Option::take);
         removed.map(|_| ()).ok_or(TransportError::UnknownSubscription(sub))
     }
 
     fn poll(&mut self, sub: SubscriptionId, out: &mut Vec<Received>) -> Result<(), TransportError> {
         let bus = self.bus()?;
         let mut bus = bus.borrow_mut();
-        let (_, queue) =
-            bus.subscriptions.get_mut(&self.id).and_then(|s| s.get_mut(&sub)).ok_or(TransportError::UnknownSubscription(sub))?;
-        out.extend(queue.drain(..));
+        let (_, queue) = bus
+            .subscriptions
+            .get_mut(self.id as usize)
+            .and_then(|s| s.get_mut(sub.0 as usize))
+            .and_then(Option::as_mut)
+            .ok_or(TransportError::UnknownSubscription(sub))?;
+        if !queue.is_empty() {
+            out.extend(queue.drain(..));
+        }
         Ok(())
     }
 
@@ -163,7 +181,7 @@ impl Transport for InProcEndpoint {
     fn wait(&mut self, _timeout: Duration) -> Result<bool, TransportError> {
         let bus = self.bus()?;
         let bus = bus.borrow();
-        let messages = bus.subscriptions.get(&self.id).is_some_and(|s| s.values().any(|(_, q)| !q.is_empty()));
+        let messages = bus.subscriptions.get(self.id as usize).is_some_and(|s| s.iter().flatten().any(|(_, q)| !q.is_empty()));
         let events = bus.watchers.get(&self.id).is_some_and(|q| !q.is_empty());
         Ok(messages || events)
     }
@@ -200,7 +218,9 @@ impl Drop for InProcEndpoint {
     fn drop(&mut self) {
         let Some(bus) = self.bus.upgrade() else { return };
         let mut bus = bus.borrow_mut();
-        bus.subscriptions.remove(&self.id);
+        if let Some(subs) = bus.subscriptions.get_mut(self.id as usize) {
+            subs.clear();
+        }
         bus.watchers.remove(&self.id);
         let id = self.id;
         bus.status.retain(|_, (owner, _)| *owner != id);

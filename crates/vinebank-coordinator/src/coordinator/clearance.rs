@@ -8,14 +8,51 @@ use super::Coordinator;
 use crate::interference::{self, PickSweep};
 use crate::tuning::HOLD_ENDS_WITHIN;
 use nalgebra::Vector3;
+use std::collections::BTreeMap;
 use vinebank_msg::{AppleId, ArmId, ArmPhase};
+
+/// The bodies of other arms that do not move with the row while the
+/// platform drives (an arm carrying its fruit off the tree, one resting
+/// where it let go, one that stopped talking out of home): the same at
+/// every point of one start's sweep, so each is worked out once for the
+/// sweep instead of at each point. Built from `&Coordinator` state that
+/// the sweep does not change; dropped with the sweep.
+#[derive(Debug, Default)]
+pub(super) struct FixedBodies {
+    by_arm: BTreeMap<ArmId, FixedOf>,
+}
+
+/// One arm's fixed bodies; `None` until first asked for, then what was
+/// worked out (itself `None` when the arm has no such body).
+#[derive(Debug, Default)]
+struct FixedOf {
+    carrying: Option<Option<PickSweep>>,
+    resting_at_release: Option<Option<PickSweep>>,
+    resting: Option<Option<PickSweep>>,
+    still: Option<Option<PickSweep>>,
+}
+
+/// The memo's entry, working it out on first use.
+fn once(slot: &mut Option<Option<PickSweep>>, make: impl FnOnce() -> Option<PickSweep>) -> Option<&PickSweep> {
+    slot.get_or_insert_with(make).as_ref()
+}
 
 impl Coordinator {
     /// The interference rule against every pick running now, with the
     /// platform at `x`, `ahead_m` on from where the pick would start
     /// (checked along the stretch it may drive during the pick), and
     /// against the bodies of arms that stopped talking out of home.
-    pub(super) fn clear_of_running_picks(&self, x: f64, ahead_m: f64, arm: ArmId, apple: AppleId, release_m: Option<Vector3<f64>>) -> bool {
+    /// `fixed` carries the bodies that are the same at every point of the
+    /// sweep from one point to the next.
+    pub(super) fn clear_of_running_picks(
+        &self,
+        x: f64,
+        ahead_m: f64,
+        arm: ArmId,
+        apple: AppleId,
+        release_m: Option<Vector3<f64>>,
+        fixed: &mut FixedBodies,
+    ) -> bool {
         let Some(gap_m) = self.params.interference_gap_m.filter(|c| *c > 0.0) else { return true };
         let Some(me) = self.arms.get(&arm) else { return true };
         let Some(target) = self.target_m(apple, x) else { return true };
@@ -31,6 +68,8 @@ impl Coordinator {
                 return true;
             }
             let mine = mine.get_or_insert_with(|| PickSweep::pick(&me.reach, &target, release_m.as_ref(), me.work.rests_at_m.as_ref()));
+            let memo = fixed.by_arm.entry(s.reach.arm).or_default();
+            let on_the_row;
             let running = match s.work.apple {
                 // Off the tree, the fruit goes with the arm, not with the
                 // row: its body stays put in the platform frame (from its
@@ -40,21 +79,30 @@ impl Coordinator {
                 Some(a) if s.work.holding == Some(a) && s.work.last_tip_m.is_some() => {
                     let out_for_m = cruise_mps * HOLD_ENDS_WITHIN * s.tally.release_estimate_s();
                     match (s.work.last_tip_m.filter(|_| ahead_m <= out_for_m), s.work.release_m) {
-                        (Some(tip), release_m) => Some(PickSweep::carrying(&s.reach, &tip, release_m.as_ref())),
-                        (None, Some(rest)) => Some(PickSweep::standing(&s.reach, &rest, false)),
+                        (Some(tip), release_m) => {
+                            once(&mut memo.carrying, || Some(PickSweep::carrying(&s.reach, &tip, release_m.as_ref())))
+                        }
+                        (None, Some(rest)) => once(&mut memo.resting_at_release, || Some(PickSweep::standing(&s.reach, &rest, false))),
                         (None, None) => None,
                     }
                 }
-                Some(a) => self.target_m(a, x).map(|t| PickSweep::pick(&s.reach, &t, s.work.release_m.as_ref(), s.work.start_m.as_ref())),
+                Some(a) => {
+                    on_the_row =
+                        self.target_m(a, x).map(|t| PickSweep::pick(&s.reach, &t, s.work.release_m.as_ref(), s.work.start_m.as_ref()));
+                    on_the_row.as_ref()
+                }
                 // Free, but still out where it let go of its last fruit.
-                None => s
-                    .work
-                    .rests_at_m
-                    .filter(|_| s.work.phase != ArmPhase::Idle && s.workable())
-                    .map(|p| PickSweep::standing(&s.reach, &p, false)),
+                None => once(&mut memo.resting, || {
+                    s.work
+                        .rests_at_m
+                        .filter(|_| s.work.phase != ArmPhase::Idle && s.workable())
+                        .map(|p| PickSweep::standing(&s.reach, &p, false))
+                }),
             };
-            running.is_none_or(|o| interference::compatible(mine, &o, gap_m))
-                && self.still_body(s).is_none_or(|o| interference::compatible(mine, &o, gap_m))
+            if !running.is_none_or(|o| interference::compatible(mine, o, gap_m)) {
+                return false;
+            }
+            once(&mut memo.still, || self.still_body(s)).is_none_or(|o| interference::compatible(mine, o, gap_m))
         })
     }
 

@@ -208,7 +208,8 @@ impl Coordinator {
         // Over the belts, where it will let go of the fruit (the platform
         // carries the belts with the arms: one point in the platform frame).
         let release_m = self.release_point_m(arm, apple, x);
-        if !sweep.all(|at| self.clear_of_running_picks(at, at - x, arm, apple, release_m)) {
+        let mut fixed = super::clearance::FixedBodies::default();
+        if !sweep.all(|at| self.clear_of_running_picks(at, at - x, arm, apple, release_m, &mut fixed)) {
             self.stats.interference_deferred += 1;
             return;
         }
