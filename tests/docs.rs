@@ -203,6 +203,7 @@ const NOT_TUNING: &[(&str, &str)] = &[
     ("DWELL_S", "a test's fixture (coordinator properties)"),
     ("CAMERA_AHEAD_M", "a test's fixture (coordinator properties)"),
     ("END_X_M", "a test's fixture (coordinator properties)"),
+    ("SEGMENT_BOX_MARGIN_M", "an exactness bound, not a choice: far wider than rounding, so the box shortcut changes no answer"),
 ];
 
 /// The `f64` and `Duration` constants declared at the top of a file, by name.
