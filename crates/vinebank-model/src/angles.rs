@@ -16,9 +16,31 @@ pub fn short_way_deg(from: f64, to: f64) -> f64 {
     if d >= 180.0 { d - 360.0 } else { d }
 }
 
+/// The angle between two vectors' directions, degrees, in `[0, 180]`; 0
+/// when either is shorter than `no_direction_below` (it has no direction
+/// to speak of). Callers keep their own threshold: each is part of the
+/// results it gives.
+#[must_use]
+pub fn angle_between_deg(a: &nalgebra::Vector3<f64>, b: &nalgebra::Vector3<f64>, no_direction_below: f64) -> f64 {
+    let (na, nb) = (a.norm(), b.norm());
+    if na < no_direction_below || nb < no_direction_below {
+        return 0.0;
+    }
+    (a.dot(b) / (na * nb)).clamp(-1.0, 1.0).acos().to_degrees()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_angle_between_directions_ignores_lengths_and_short_vectors() {
+        let v = nalgebra::Vector3::new;
+        assert!((angle_between_deg(&v(1.0, 0.0, 0.0), &v(0.0, 3.0, 0.0), 1e-9) - 90.0).abs() < 1e-12);
+        assert!((angle_between_deg(&v(2.0, 0.0, 0.0), &v(-1.0, 0.0, 0.0), 1e-9) - 180.0).abs() < 1e-12);
+        assert_eq!(angle_between_deg(&v(1e-10, 0.0, 0.0), &v(0.0, 1.0, 0.0), 1e-9), 0.0, "too short to have a direction");
+        assert!(angle_between_deg(&v(1e-10, 0.0, 0.0), &v(0.0, 1.0, 0.0), 1e-12) > 89.0, "long enough at a finer threshold");
+    }
 
     #[test]
     fn wraps_into_half_open_range() {

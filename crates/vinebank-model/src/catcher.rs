@@ -14,6 +14,7 @@
 //! Platform frame throughout (docs/reference/frames-and-units.md); the
 //! planner turns poses into arm-frame poses with the arm's mount.
 
+use crate::angles::angle_between_deg;
 use crate::mount::ArmMount;
 use crate::pick_time::PickTimeModel;
 use crate::pose::ArmPose;
@@ -186,7 +187,7 @@ impl ReleasePlanner {
                 break;
             }
             if let Some((release, drop_m)) = self.lowered(&p) {
-                let turn_deg = angle_between_deg(&on_line.to_cartesian(), &release.to_cartesian());
+                let turn_deg = angle_between_deg(&on_line.to_cartesian(), &release.to_cartesian(), 1e-12);
                 let grow_m = (release.length_m - length).abs();
                 let move_s = (turn_deg / steer_dps).max(grow_m / speeds.retraction_speed_mps(speeds.operating_limit_pa).max(1e-9));
                 let total_s = reel_s + move_s;
@@ -273,14 +274,6 @@ pub fn pick_bound(
         }
         None => speeds.bound(start_length_m, target, fruit_mass_kg),
     }
-}
-
-fn angle_between_deg(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
-    let (na, nb) = (a.norm(), b.norm());
-    if na < 1e-12 || nb < 1e-12 {
-        return 0.0;
-    }
-    (a.dot(b) / (na * nb)).clamp(-1.0, 1.0).acos().to_degrees()
 }
 
 #[cfg(test)]

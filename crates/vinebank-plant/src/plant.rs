@@ -442,8 +442,8 @@ mod tests {
 
     proptest! {
         /// Skipping the root well inside the cap changes no bit, above all
-        /// for bends within a few parts in 10^12 of the cap, and for a cap
-        /// of zero or below.
+        /// for bends within a part in 10^11 of the cap, and for a cap of
+        /// zero or below.
         #[test]
         fn the_bend_cap_without_a_root_is_the_cap_with_one(
             angle in 0.0f64..std::f64::consts::TAU,

@@ -18,9 +18,9 @@ struct Bus {
     deaf_to_self: BTreeSet<u32>,
     /// By endpoint id, then by subscription id (both handed out in
     /// order from 0): each live subscription's filter and unpolled
-    /// arrivals (`None` once unsubscribed; a dropped endpoint has none).
-    /// A publication reaches subscribers in this order: endpoint, then
-    /// subscription.
+    /// arrivals (`None` once unsubscribed: ids are never used again, so
+    /// the slot stays; a dropped endpoint has none). A publication
+    /// reaches subscribers in this order: endpoint, then subscription.
     subscriptions: Vec<Vec<Option<Subscription>>>,
     /// Which endpoint declared which peers.
     tokens: BTreeMap<u32, BTreeSet<Peer>>,

@@ -59,11 +59,7 @@ impl MeasuredTip {
 /// The angle between two directions, degrees; 0 when either is (nearly)
 /// the zero vector.
 fn angle_between_deg(m: &Vector3<f64>, t: &Vector3<f64>) -> f64 {
-    let (mn, tn) = (m.norm(), t.norm());
-    if mn < 1e-9 || tn < 1e-9 {
-        return 0.0;
-    }
-    (m.dot(t) / (mn * tn)).clamp(-1.0, 1.0).acos().to_degrees()
+    vinebank_model::angles::angle_between_deg(m, t, 1e-9)
 }
 
 #[cfg(test)]
